@@ -1,0 +1,16 @@
+"""sysid: system identification and experiment analysis workbench.
+
+Read a log, estimate, fit, report::
+
+    import sysid
+    rec = sysid.read("run.parquet")
+"""
+
+from .core import FRF, KINDS, ROLES, Channel, Provenance, Record
+from .errors import SysidError
+from .io import read
+
+__version__ = "0.1.0"
+
+__all__ = ["read", "Record", "Channel", "Provenance", "FRF", "KINDS", "ROLES",
+           "SysidError", "__version__"]

@@ -1,0 +1,469 @@
+"""The core objects every layer passes along: :class:`Record` and :class:`FRF`.
+
+A :class:`Record` is what every reader returns: uniformly sampled channels as
+one 2-D float array (``data[:, k]`` is channel ``k``), the sample rate, one
+:class:`Channel` (name, unit, role) per column, the test kind, free-form tags
+and the :class:`Provenance` (source file, its sha256, the reader, and the
+history of processing applied since).
+
+Records are immutable in spirit: processing returns a new Record whose
+provenance history has one more entry, so every derived number can be traced
+back to the raw file and the parameters used.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import html
+import json
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from .errors import ChannelError, DataError, ParameterError
+
+__all__ = [
+    "KINDS",
+    "ROLES",
+    "Channel",
+    "Provenance",
+    "Record",
+    "FRF",
+    "check_option",
+    "json_default",
+]
+
+#: Test kinds a run can have (the manifest's ``kind``).
+KINDS = ("sweep", "step", "impact", "dwell", "gust", "random", "other")
+#: Channel roles: what a channel measures in the test.
+ROLES = ("input", "output", "force", "response", "reference", "time", "other")
+
+#: Version of the metadata layout stored in Parquet files.
+METADATA_VERSION = 1
+
+
+def check_option(name: str, value: Any, allowed: Iterable[Any]) -> Any:
+    """Return ``value`` if it is one of ``allowed``, else raise ParameterError.
+
+    The message names the parameter, the allowed values and what was given.
+    """
+    allowed = tuple(allowed)
+    if value not in allowed:
+        choices = ", ".join(repr(a) for a in allowed)
+        raise ParameterError(f"invalid {name} {value!r}: expected one of {choices}")
+    return value
+
+
+def json_default(obj: Any) -> Any:
+    """``json.dumps(default=...)`` hook for numpy scalars and arrays."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if dataclasses.is_dataclass(obj):
+        return dataclasses.asdict(obj)
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+@dataclass(frozen=True)
+class Channel:
+    """Name, unit and role of one channel."""
+
+    name: str
+    unit: str = ""
+    role: str = "other"
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "unit": self.unit, "role": self.role}
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a Record came from and what was done to it since.
+
+    Parameters
+    ----------
+    source : str
+        Path of the raw file as given to the reader.
+    sha256 : str
+        Hex digest of the raw file's bytes.
+    reader : str
+        Name of the reader (``"csv"``, ``"mat"``, ...).
+    history : tuple of dict
+        One entry per processing step: ``{"step": name, **parameters}``.
+    """
+
+    source: str = ""
+    sha256: str = ""
+    reader: str = ""
+    history: tuple = ()
+
+    def to_dict(self) -> dict:
+        return {
+            "source": self.source,
+            "sha256": self.sha256,
+            "reader": self.reader,
+            "history": [dict(h) for h in self.history],
+        }
+
+
+class Record:
+    """Uniformly sampled multi-channel measurement of one run.
+
+    Parameters
+    ----------
+    data : array_like, shape (n_samples, n_channels)
+        Samples, one column per channel; stored as float64 in column-major
+        order so each channel is contiguous.
+    fs : float
+        Sample rate in Hz.
+    channels : sequence of Channel or str
+        One per column; plain names get an empty unit and role ``"other"``.
+    kind : str
+        Test kind, one of :data:`KINDS`.
+    tags : mapping
+        Free-form test conditions (configuration, dynamic pressure, ...).
+    provenance : Provenance
+    t0 : float
+        Time of the first sample in seconds.
+    id : str
+        Run identifier (the manifest's run id, or the file stem).
+
+    Examples
+    --------
+    >>> import numpy as np, sysid
+    >>> t = np.arange(1000) / 100.0
+    >>> rec = sysid.Record(np.c_[np.sin(t), np.cos(t)], fs=100.0,
+    ...                    channels=["u", sysid.Channel("y", "deg", "output")])
+    >>> rec["y"].shape, rec.duration
+    ((1000,), 10.0)
+    """
+
+    def __init__(
+        self,
+        data: Any,
+        fs: float,
+        channels: Sequence[Channel | str],
+        *,
+        kind: str = "other",
+        tags: Mapping[str, Any] | None = None,
+        provenance: Provenance | None = None,
+        t0: float = 0.0,
+        id: str = "",
+    ) -> None:
+        arr = np.asarray(data, dtype=np.float64)
+        if arr.ndim == 1:
+            arr = arr[:, None]
+        if arr.ndim != 2:
+            raise DataError(f"record data must be 2-D (samples x channels), got {arr.ndim}-D")
+        chans = tuple(c if isinstance(c, Channel) else Channel(str(c)) for c in channels)
+        if len(chans) != arr.shape[1]:
+            raise DataError(
+                f"record has {arr.shape[1]} data columns but {len(chans)} channel names"
+            )
+        seen: set[str] = set()
+        for c in chans:
+            if c.name in seen:
+                raise ChannelError(f"duplicate channel name {c.name!r}")
+            seen.add(c.name)
+        fs = float(fs)
+        if not np.isfinite(fs) or fs <= 0:
+            raise DataError(f"sample rate must be a positive number, got {fs!r}")
+        check_option("kind", kind, KINDS)
+        self.data = np.asfortranarray(arr)
+        self.fs = fs
+        self.channels = chans
+        self.kind = kind
+        self.tags = dict(tags or {})
+        self.provenance = provenance or Provenance()
+        self.t0 = float(t0)
+        self.id = id
+
+    # -- shape and access -------------------------------------------------
+    @property
+    def n_samples(self) -> int:
+        return self.data.shape[0]
+
+    @property
+    def n_channels(self) -> int:
+        return self.data.shape[1]
+
+    @property
+    def duration(self) -> float:
+        """Length in seconds, ``n_samples / fs``."""
+        return self.n_samples / self.fs
+
+    @property
+    def names(self) -> list[str]:
+        return [c.name for c in self.channels]
+
+    @property
+    def time(self) -> np.ndarray:
+        """Time of each sample in seconds."""
+        return self.t0 + np.arange(self.n_samples) / self.fs
+
+    def index(self, name: str) -> int:
+        """Column index of channel ``name``; ChannelError lists the available ones."""
+        for k, c in enumerate(self.channels):
+            if c.name == name:
+                return k
+        where = f" in {self.provenance.source}" if self.provenance.source else ""
+        raise ChannelError(
+            f"no channel {name!r}{where}; available: {', '.join(self.names)}"
+        )
+
+    def channel(self, name: str) -> Channel:
+        return self.channels[self.index(name)]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[:, self.index(name)]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.names
+
+    def __len__(self) -> int:
+        return self.n_samples
+
+    def unit(self, name: str) -> str:
+        return self.channel(name).unit
+
+    def by_role(self, role: str) -> list[str]:
+        """Names of the channels with the given role."""
+        return [c.name for c in self.channels if c.role == role]
+
+    # -- derivation -------------------------------------------------------
+    def replace(self, **changes: Any) -> "Record":
+        """A copy with some attributes replaced (data is shared, not copied)."""
+        kw = dict(
+            data=self.data, fs=self.fs, channels=self.channels, kind=self.kind,
+            tags=self.tags, provenance=self.provenance, t0=self.t0, id=self.id,
+        )
+        kw.update(changes)
+        data = kw.pop("data")
+        fs = kw.pop("fs")
+        channels = kw.pop("channels")
+        return Record(data, fs, channels, **kw)
+
+    def with_step(self, step: str, **params: Any) -> "Record":
+        """A copy whose processing history records ``step`` and its parameters."""
+        entry = {"step": step, **params}
+        prov = dataclasses.replace(
+            self.provenance, history=self.provenance.history + (entry,)
+        )
+        return self.replace(provenance=prov)
+
+    def select(self, names: Sequence[str]) -> "Record":
+        """A Record with only the named channels, in that order."""
+        idx = [self.index(n) for n in names]
+        return self.replace(
+            data=self.data[:, idx], channels=[self.channels[i] for i in idx]
+        ).with_step("select", channels=list(names))
+
+    def update_channels(self, meta: Mapping[str, Mapping[str, Any]]) -> "Record":
+        """Set unit/role/name of channels from ``{name: {unit, role, rename}}``."""
+        chans = list(self.channels)
+        for name, m in meta.items():
+            k = self.index(name)
+            c = chans[k]
+            role = m.get("role", c.role)
+            check_option(f"role of channel {name!r}", role, ROLES)
+            chans[k] = Channel(m.get("rename", c.name), m.get("unit", c.unit), role)
+        return self.replace(channels=chans)
+
+    # -- identity ---------------------------------------------------------
+    def metadata(self) -> dict:
+        """Everything but the samples, as a JSON-ready dict."""
+        return {
+            "version": METADATA_VERSION,
+            "id": self.id,
+            "fs": self.fs,
+            "t0": self.t0,
+            "n_samples": self.n_samples,
+            "kind": self.kind,
+            "tags": self.tags,
+            "channels": [c.to_dict() for c in self.channels],
+            "provenance": self.provenance.to_dict(),
+        }
+
+    def content_hash(self) -> str:
+        """sha256 over the samples and the metadata that changes results.
+
+        Two Records with the same hash give the same result in every
+        estimator; the campaign cache keys on it.
+        """
+        h = hashlib.sha256()
+        meta = {
+            "fs": self.fs, "t0": self.t0, "kind": self.kind, "tags": self.tags,
+            "channels": [c.to_dict() for c in self.channels],
+        }
+        h.update(json.dumps(meta, sort_keys=True, default=json_default).encode())
+        h.update(np.ascontiguousarray(self.data.T).tobytes())
+        return h.hexdigest()
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Record):
+            return NotImplemented
+        return (
+            self.fs == other.fs and self.channels == other.channels
+            and self.kind == other.kind and self.tags == other.tags
+            and self.t0 == other.t0 and self.data.shape == other.data.shape
+            and bool(np.array_equal(self.data, other.data, equal_nan=True))
+        )
+
+    __hash__ = None  # type: ignore[assignment]  # mutable array inside
+
+    # -- views ------------------------------------------------------------
+    def to_pandas(self):
+        """DataFrame with a ``time_s`` index and one column per channel."""
+        import pandas as pd
+
+        df = pd.DataFrame(self.data, columns=self.names,
+                          index=pd.Index(self.time, name="time_s"))
+        df.attrs.update(self.metadata())
+        return df
+
+    def plot(self, channels: Sequence[str] | None = None, **kwargs: Any):
+        """Plot channels against time; see :func:`sysid.plot.record.plot_record`."""
+        from .plot.record import plot_record
+
+        return plot_record(self, channels=channels, **kwargs)
+
+    def __repr__(self) -> str:
+        chans = ", ".join(f"{c.name}[{c.unit}]" if c.unit else c.name for c in self.channels)
+        src = f" from {self.provenance.source!r}" if self.provenance.source else ""
+        return (
+            f"<Record {self.id or '(no id)'}: {self.kind}, {self.n_channels} channels "
+            f"({chans}), {self.n_samples} samples at {self.fs:g} Hz "
+            f"({self.duration:g} s){src}>"
+        )
+
+    def _repr_html_(self) -> str:
+        e = html.escape
+        rows = "".join(
+            f"<tr><td>{e(c.name)}</td><td>{e(c.unit)}</td><td>{e(c.role)}</td>"
+            f"<td>{np.nanmin(self.data[:, k]):.4g}</td><td>{np.nanmax(self.data[:, k]):.4g}</td></tr>"
+            for k, c in enumerate(self.channels)
+        ) if self.n_samples else ""
+        tags = ", ".join(f"{e(str(k))}={e(str(v))}" for k, v in self.tags.items()) or "none"
+        return (
+            f"<div><strong>Record {e(self.id or '(no id)')}</strong> &mdash; {e(self.kind)}, "
+            f"{self.n_samples} samples at {self.fs:g} Hz ({self.duration:g} s)<br>"
+            f"tags: {tags}<br>source: <code>{e(self.provenance.source or '-')}</code> "
+            f"(reader {e(self.provenance.reader or '-')}, sha256 {e(self.provenance.sha256[:12] or '-')})"
+            "<table><thead><tr><th>channel</th><th>unit</th><th>role</th><th>min</th>"
+            f"<th>max</th></tr></thead><tbody>{rows}</tbody></table></div>"
+        )
+
+
+@dataclass(eq=False)
+class FRF:
+    """Frequency response functions between input and output channels.
+
+    Parameters
+    ----------
+    freq : ndarray, shape (n_freq,)
+        Frequencies in Hz.
+    data : ndarray, complex, shape (n_outputs, n_inputs, n_freq)
+        ``data[o, i]`` is the FRF from input ``i`` to output ``o``.
+    inputs, outputs : list of str
+        Channel names.
+    coherence : ndarray, shape (n_outputs, n_inputs, n_freq), optional
+        Ordinary coherence for each pair (None where unknown, e.g. read
+        from a file that does not carry it).
+    estimator : str
+        ``"H1"``, ``"H2"``, ``"Hv"``, or ``"measured"`` for FRFs read from files.
+    input_units, output_units : list of str
+    params : dict
+        Parameters used to compute it (window, nperseg, n_averages, ...).
+    provenance : Provenance
+    """
+
+    freq: np.ndarray
+    data: np.ndarray
+    inputs: list[str]
+    outputs: list[str]
+    coherence: np.ndarray | None = None
+    estimator: str = "H1"
+    input_units: list[str] = field(default_factory=list)
+    output_units: list[str] = field(default_factory=list)
+    params: dict = field(default_factory=dict)
+    provenance: Provenance = field(default_factory=Provenance)
+
+    def __post_init__(self) -> None:
+        self.freq = np.asarray(self.freq, dtype=float)
+        self.data = np.asarray(self.data, dtype=complex)
+        if self.data.ndim == 1:
+            self.data = self.data[None, None, :]
+        if self.data.shape != (len(self.outputs), len(self.inputs), self.freq.size):
+            raise DataError(
+                f"FRF data shape {self.data.shape} does not match "
+                f"({len(self.outputs)} outputs, {len(self.inputs)} inputs, {self.freq.size} freqs)"
+            )
+        if self.coherence is not None:
+            self.coherence = np.broadcast_to(
+                np.asarray(self.coherence, dtype=float), self.data.shape
+            ).copy()
+        if not self.input_units:
+            self.input_units = [""] * len(self.inputs)
+        if not self.output_units:
+            self.output_units = [""] * len(self.outputs)
+
+    def pair(self, output: str, input: str | None = None) -> np.ndarray:
+        """FRF from ``input`` (default: the only input) to ``output``."""
+        return self.data[self._out(output), self._in(input)]
+
+    def coherence_of(self, output: str, input: str | None = None) -> np.ndarray | None:
+        if self.coherence is None:
+            return None
+        return self.coherence[self._out(output), self._in(input)]
+
+    def _out(self, name: str) -> int:
+        if name not in self.outputs:
+            raise ChannelError(f"no output {name!r} in FRF; available: {', '.join(self.outputs)}")
+        return self.outputs.index(name)
+
+    def _in(self, name: str | None) -> int:
+        if name is None:
+            if len(self.inputs) != 1:
+                raise ParameterError(
+                    f"FRF has {len(self.inputs)} inputs ({', '.join(self.inputs)}); name one"
+                )
+            return 0
+        if name not in self.inputs:
+            raise ChannelError(f"no input {name!r} in FRF; available: {', '.join(self.inputs)}")
+        return self.inputs.index(name)
+
+    def to_pandas(self):
+        """Long-format DataFrame: one row per (output, input, frequency)."""
+        import pandas as pd
+
+        frames = []
+        for o, out in enumerate(self.outputs):
+            for i, inp in enumerate(self.inputs):
+                h = self.data[o, i]
+                d = {
+                    "output": out, "input": inp, "freq_hz": self.freq,
+                    "re": h.real, "im": h.imag, "mag": np.abs(h),
+                    "phase_deg": np.degrees(np.angle(h)),
+                }
+                if self.coherence is not None:
+                    d["coherence"] = self.coherence[o, i]
+                frames.append(pd.DataFrame(d))
+        df = pd.concat(frames, ignore_index=True)
+        df.attrs.update({"estimator": self.estimator, "params": self.params})
+        return df
+
+    def plot(self, **kwargs: Any):
+        """Bode magnitude/phase with coherence; see :func:`sysid.plot.frf.plot_frf`."""
+        from .plot.frf import plot_frf
+
+        return plot_frf(self, **kwargs)
+
+    def __repr__(self) -> str:
+        return (
+            f"<FRF {self.estimator}: {', '.join(self.inputs)} -> {', '.join(self.outputs)}, "
+            f"{self.freq.size} lines, {self.freq[0]:g}..{self.freq[-1]:g} Hz>"
+            if self.freq.size else "<FRF (empty)>"
+        )

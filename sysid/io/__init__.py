@@ -1,0 +1,149 @@
+"""Readers for the log formats labs really have, one module per format.
+
+Every format module exposes the same small interface (ObsPy's plugin idea):
+
+``FORMAT``
+    short name (``"csv"``, ``"mat"``, ``"uff"``, ``"tdms"``, ``"parquet"``)
+``EXTENSIONS``
+    lower-case file name endings it claims, e.g. ``(".csv", ".tsv", ".txt")``
+``is_format(path) -> bool``
+    cheap content probe (magic bytes, header); never raises
+``read(path, *, fs=None, allow_nan=False) -> Record``
+    the whole file as a :class:`~sysid.core.Record`, with provenance set
+    (source, sha256, reader). ``fs`` is used where the file has no time
+    base, and checked against it where it has one.
+
+:func:`read` finds the reader by extension first, then by probing content,
+and applies the run-level metadata (id, kind, tags, channel units/roles).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import os
+from pathlib import Path
+from types import ModuleType
+from typing import Any, Mapping
+
+from ..core import Record
+from ..errors import FormatError, UnknownFormatError
+
+__all__ = ["read", "detect_format", "reader", "file_sha256", "FORMATS"]
+
+#: Format name -> module, in probing order.
+FORMATS = ("parquet", "mat", "tdms", "uff", "csv")
+
+_HASH_CHUNK = 1 << 22
+
+
+def reader(fmt: str) -> ModuleType:
+    """The reader module of format ``fmt``."""
+    if fmt not in FORMATS:
+        raise UnknownFormatError(
+            f"unknown format {fmt!r}: expected one of {', '.join(FORMATS)}"
+        )
+    return importlib.import_module(f"{__name__}.{fmt}")
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """Hex sha256 of a file's bytes, read in chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while chunk := f.read(_HASH_CHUNK):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def detect_format(path: str | os.PathLike) -> str:
+    """Name of the format of ``path``: by extension, confirmed by content.
+
+    A file whose extension claims a format but whose content does not match
+    it (binary garbage named ``.csv``) is refused rather than guessed.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise FormatError(f"{path}: no such file")
+    if p.is_dir():
+        raise FormatError(f"{path}: is a directory, not a log file")
+    if p.stat().st_size == 0:
+        raise FormatError(f"{path}: file is empty")
+    ext = "".join(p.suffixes[-1:]).lower()
+    by_ext = [f for f in FORMATS if ext in reader(f).EXTENSIONS]
+    for fmt in by_ext:
+        if reader(fmt).is_format(p):
+            return fmt
+    for fmt in FORMATS:
+        if fmt not in by_ext and reader(fmt).is_format(p):
+            return fmt
+    if by_ext:
+        raise FormatError(
+            f"{path}: not a valid {by_ext[0].upper()} file (content does not match its extension)"
+        )
+    raise UnknownFormatError(
+        f"{path}: unknown format (extension {ext or 'none'!r}; expected one of "
+        f"{', '.join(FORMATS)})"
+    )
+
+
+def read(
+    path: str | os.PathLike,
+    *,
+    format: str | None = None,
+    fs: float | None = None,
+    kind: str | None = None,
+    tags: Mapping[str, Any] | None = None,
+    channels: Mapping[str, Mapping[str, Any]] | None = None,
+    id: str | None = None,
+    allow_nan: bool = False,
+) -> Record:
+    """Read a raw log or a stored run into a :class:`~sysid.core.Record`.
+
+    Parameters
+    ----------
+    path : path-like
+    format : str, optional
+        Skip detection and use this reader (one of :data:`FORMATS`).
+    fs : float, optional
+        Sample rate for files without a time base; checked against the
+        file's own time base where there is one.
+    kind : str, optional
+        Test kind (sweep, step, impact, ...); overrides the stored one.
+    tags : mapping, optional
+        Test conditions, merged over the stored ones.
+    channels : mapping, optional
+        ``{name: {"unit": ..., "role": ..., "rename": ...}}``.
+    id : str, optional
+        Run id; defaults to the stored id or the file stem.
+    allow_nan : bool
+        Accept NaN samples (they are refused by default).
+
+    Examples
+    --------
+    >>> rec = sysid.read("../shared/data/f16-gvt/F16Data_SineSw_Level1.mat")  # doctest: +SKIP
+    >>> rec.fs, rec.names[:2]                                                 # doctest: +SKIP
+    (400.0, ['Force', 'Voltage'])
+    """
+    fmt = format or detect_format(path)
+    rec = reader(fmt).read(path, fs=fs, allow_nan=allow_nan)
+    return apply_run_metadata(rec, path=path, kind=kind, tags=tags, channels=channels, id=id)
+
+
+def apply_run_metadata(
+    rec: Record,
+    *,
+    path: str | os.PathLike,
+    kind: str | None = None,
+    tags: Mapping[str, Any] | None = None,
+    channels: Mapping[str, Mapping[str, Any]] | None = None,
+    id: str | None = None,
+) -> Record:
+    """Apply manifest/CLI metadata (kind, tags, channel units and roles) to a Record."""
+    if channels:
+        rec = rec.update_channels(channels)
+    merged = {**rec.tags, **(tags or {})}
+    return rec.replace(
+        kind=kind or rec.kind,
+        tags=merged,
+        id=id or rec.id or Path(path).stem,
+    )
