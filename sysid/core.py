@@ -33,6 +33,8 @@ __all__ = [
     "FRF",
     "check_option",
     "json_default",
+    "apply_channel_meta",
+    "record_metadata",
 ]
 
 #: Test kinds a run can have (the manifest's ``kind``).
@@ -107,6 +109,48 @@ class Provenance:
             "reader": self.reader,
             "history": [dict(h) for h in self.history],
         }
+
+
+def apply_channel_meta(channels: Sequence[Channel], meta: Mapping[str, Mapping[str, Any]],
+                       source: str = "") -> list[Channel]:
+    """Channels with unit/role/name set from ``{name: {"unit", "role", "rename"}}``.
+
+    Raises ChannelError for a name not among ``channels`` (listing them).
+    """
+    chans = list(channels)
+    names = [c.name for c in chans]
+    for name, m in (meta or {}).items():
+        if name not in names:
+            where = f" in {source}" if source else ""
+            raise ChannelError(f"no channel {name!r}{where}; available: {', '.join(names)}")
+        k = names.index(name)
+        c = chans[k]
+        role = m.get("role", c.role)
+        check_option(f"role of channel {name!r}", role, ROLES)
+        chans[k] = Channel(str(m.get("rename", c.name)), str(m.get("unit", c.unit)), role)
+    seen: set[str] = set()
+    for c in chans:
+        if c.name in seen:
+            raise ChannelError(f"duplicate channel name {c.name!r} after renaming")
+        seen.add(c.name)
+    return chans
+
+
+def record_metadata(*, id: str, fs: float, t0: float, n_samples: int, kind: str,
+                    tags: Mapping[str, Any], channels: Sequence[Channel],
+                    provenance: Provenance) -> dict:
+    """The JSON-ready metadata of a run (what the Parquet store keeps beside the samples)."""
+    return {
+        "version": METADATA_VERSION,
+        "id": id,
+        "fs": fs,
+        "t0": t0,
+        "n_samples": n_samples,
+        "kind": kind,
+        "tags": dict(tags),
+        "channels": [c.to_dict() for c in channels],
+        "provenance": provenance.to_dict(),
+    }
 
 
 class Record:
@@ -263,29 +307,17 @@ class Record:
 
     def update_channels(self, meta: Mapping[str, Mapping[str, Any]]) -> "Record":
         """Set unit/role/name of channels from ``{name: {unit, role, rename}}``."""
-        chans = list(self.channels)
-        for name, m in meta.items():
-            k = self.index(name)
-            c = chans[k]
-            role = m.get("role", c.role)
-            check_option(f"role of channel {name!r}", role, ROLES)
-            chans[k] = Channel(m.get("rename", c.name), m.get("unit", c.unit), role)
-        return self.replace(channels=chans)
+        return self.replace(
+            channels=apply_channel_meta(self.channels, meta, self.provenance.source)
+        )
 
     # -- identity ---------------------------------------------------------
     def metadata(self) -> dict:
         """Everything but the samples, as a JSON-ready dict."""
-        return {
-            "version": METADATA_VERSION,
-            "id": self.id,
-            "fs": self.fs,
-            "t0": self.t0,
-            "n_samples": self.n_samples,
-            "kind": self.kind,
-            "tags": self.tags,
-            "channels": [c.to_dict() for c in self.channels],
-            "provenance": self.provenance.to_dict(),
-        }
+        return record_metadata(
+            id=self.id, fs=self.fs, t0=self.t0, n_samples=self.n_samples, kind=self.kind,
+            tags=self.tags, channels=self.channels, provenance=self.provenance,
+        )
 
     def content_hash(self) -> str:
         """sha256 over the samples and the metadata that changes results.
@@ -390,6 +422,9 @@ class FRF:
     output_units: list[str] = field(default_factory=list)
     params: dict = field(default_factory=dict)
     provenance: Provenance = field(default_factory=Provenance)
+    #: Multiple coherence (n_outputs, n_freq) of each output with all
+    #: inputs together; set when there are several inputs.
+    multiple_coherence: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.freq = np.asarray(self.freq, dtype=float)
@@ -454,6 +489,115 @@ class FRF:
         df = pd.concat(frames, ignore_index=True)
         df.attrs.update({"estimator": self.estimator, "params": self.params})
         return df
+
+    def random_error(self) -> np.ndarray:
+        """Normalised 1-sigma random error of ``|H|`` (also the phase std in rad).
+
+        Bendat & Piersol: ``sqrt(1 - g2) / (sqrt(g2) * sqrt(2 n_d))`` with
+        ``g2`` the coherence and ``n_d`` the effective number of independent
+        averages (``params["n_averages_effective"]``, else ``n_averages``).
+        """
+        if self.coherence is None:
+            raise ParameterError("FRF has no coherence; its random error is unknown")
+        n_d = self.params.get("n_averages_effective", self.params.get("n_averages"))
+        if not n_d:
+            raise ParameterError("FRF params carry no n_averages; its random error is unknown")
+        g2 = np.clip(self.coherence, 1e-300, 1.0)
+        return np.sqrt(1.0 - g2) / (np.sqrt(g2) * np.sqrt(2.0 * float(n_d)))
+
+    _PARQUET_KEY = b"sysid.frf"
+
+    def to_parquet(self, path: Any) -> None:
+        """Write :meth:`to_pandas` atomically; metadata as JSON in the schema."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        from .store import atomic_path
+
+        df = self.to_pandas()
+        meta = {
+            "version": METADATA_VERSION, "estimator": self.estimator,
+            "inputs": self.inputs, "outputs": self.outputs,
+            "input_units": self.input_units, "output_units": self.output_units,
+            "params": self.params, "provenance": self.provenance.to_dict(),
+        }
+        if self.multiple_coherence is not None:
+            meta["multiple_coherence"] = self.multiple_coherence
+        table = pa.Table.from_pandas(df, preserve_index=False)
+        table = table.replace_schema_metadata(
+            {self._PARQUET_KEY: json.dumps(meta, default=json_default).encode()})
+        with atomic_path(path) as tmp:
+            pq.write_table(table, tmp)
+
+    @classmethod
+    def from_parquet(cls, path: Any) -> "FRF":
+        """Read a file written by :meth:`to_parquet`."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        from .errors import FormatError
+
+        try:
+            table = pq.read_table(path)
+        except (pa.ArrowException, OSError) as e:
+            raise FormatError(f"{path}: not a readable Parquet file ({e})") from e
+        raw = (table.schema.metadata or {}).get(cls._PARQUET_KEY)
+        if raw is None:
+            raise FormatError(f"{path}: no sysid FRF metadata (not written by FRF.to_parquet)")
+        meta = json.loads(raw)
+        df = table.to_pandas()
+        ins, outs = meta["inputs"], meta["outputs"]
+        first = df[(df["output"] == outs[0]) & (df["input"] == ins[0])]
+        freq = first["freq_hz"].to_numpy()
+        data = np.empty((len(outs), len(ins), freq.size), dtype=complex)
+        coh = np.empty(data.shape) if "coherence" in df else None
+        for o, out in enumerate(outs):
+            for i, inp in enumerate(ins):
+                part = df[(df["output"] == out) & (df["input"] == inp)]
+                if len(part) != freq.size:
+                    raise FormatError(
+                        f"{path}: pair {inp!r} -> {out!r} has {len(part)} rows; expected {freq.size}"
+                    )
+                data[o, i] = part["re"].to_numpy() + 1j * part["im"].to_numpy()
+                if coh is not None:
+                    coh[o, i] = part["coherence"].to_numpy()
+        prov = meta.get("provenance") or {}
+        mcoh = meta.get("multiple_coherence")
+        return cls(
+            freq=freq, data=data, inputs=list(ins), outputs=list(outs), coherence=coh,
+            estimator=meta.get("estimator", "measured"),
+            input_units=meta.get("input_units") or [], output_units=meta.get("output_units") or [],
+            params=meta.get("params") or {},
+            provenance=Provenance(prov.get("source", ""), prov.get("sha256", ""),
+                                  prov.get("reader", ""),
+                                  tuple(prov.get("history", ()))),
+            multiple_coherence=None if mcoh is None else np.asarray(mcoh, dtype=float),
+        )
+
+    def to_uff(self, path: Any) -> None:
+        """Write UFF-58 records; delegates to :func:`sysid.io.uff.write_frf`."""
+        try:
+            from .io.uff import write_frf
+        except ImportError as e:
+            raise ParameterError("UFF export is not available (sysid.io.uff.write_frf missing)") from e
+        write_frf(self, path)
+
+    def write(self, path: Any) -> None:
+        """Write the FRF table atomically: ``.parquet``, ``.csv`` or ``.uff`` by extension."""
+        from pathlib import Path
+
+        from .store import atomic_path
+
+        ext = Path(path).suffix.lower()
+        check_option("FRF file extension", ext, (".parquet", ".csv", ".uff", ".unv"))
+        if ext == ".parquet":
+            self.to_parquet(path)
+        elif ext == ".csv":
+            df = self.to_pandas()
+            with atomic_path(path) as tmp:
+                df.to_csv(tmp, index=False)
+        else:
+            self.to_uff(path)
 
     def plot(self, **kwargs: Any):
         """Bode magnitude/phase with coherence; see :func:`sysid.plot.frf.plot_frf`."""

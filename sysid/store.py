@@ -8,12 +8,21 @@ file where a reader would find it.
 from __future__ import annotations
 
 import contextlib
+import dataclasses as _dc
+import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Callable, Iterable, Iterator, Mapping
 
-__all__ = ["atomic_path"]
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .core import Provenance, apply_channel_meta, json_default, record_metadata
+from .errors import FormatError
+
+__all__ = ["atomic_path", "RunEntry", "run_path", "ingest_file", "ingest_files",
+           "catalog", "write_catalog", "CATALOG"]
 
 
 @contextlib.contextmanager
@@ -40,3 +49,218 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
+
+
+# --------------------------------------------------------------------------
+# runs
+# --------------------------------------------------------------------------
+CATALOG = "catalog.parquet"
+
+
+@_dc.dataclass(frozen=True)
+class RunEntry:
+    """One ingested run: where its Parquet file is and what it holds."""
+
+    id: str
+    path: Path
+    fs: float
+    n_samples: int
+    kind: str
+    channels: tuple
+    tags: dict
+    sha256: str
+    source: str
+    cached: bool = False
+
+    @property
+    def duration_s(self) -> float:
+        return self.n_samples / self.fs
+
+    def to_dict(self) -> dict:
+        return {
+            "id": self.id, "path": str(self.path), "fs": self.fs,
+            "n_samples": self.n_samples, "duration_s": self.duration_s, "kind": self.kind,
+            "channels": [dict(c) for c in self.channels], "tags": self.tags,
+            "sha256": self.sha256, "source": self.source, "cached": self.cached,
+        }
+
+    @classmethod
+    def from_metadata(cls, path: Path, meta: dict, cached: bool = False) -> "RunEntry":
+        p = meta.get("provenance", {})
+        return cls(meta.get("id") or path.stem, path, float(meta["fs"]), int(meta["n_samples"]),
+                   meta.get("kind", "other"), tuple(meta.get("channels", ())),
+                   meta.get("tags", {}), p.get("sha256", ""), p.get("source", ""), cached)
+
+
+def run_path(store_dir: str | os.PathLike, run_id: str) -> Path:
+    """Path of run ``run_id``'s Parquet file in ``store_dir``."""
+    return Path(store_dir) / f"{run_id}.parquet"
+
+
+def _ingest_step(fmt: str, fs, kind, tags, channels, allow_nan, size: int) -> dict:
+    """The history entry that describes an ingest; equal entries mean an equal output."""
+    from . import __version__
+
+    return json.loads(json.dumps({
+        "step": "ingest", "format": fmt, "fs": fs, "kind": kind, "tags": dict(tags or {}),
+        "channels": {k: dict(v) for k, v in (channels or {}).items()},
+        "allow_nan": bool(allow_nan), "size": size, "sysid": __version__,
+    }, default=json_default))
+
+
+def _up_to_date(target: Path, src: Path, step: dict) -> dict | None:
+    """The stored metadata if ``target`` was made from the same bytes with the same settings."""
+    from .io import file_sha256
+    from .io.parquet import read_metadata
+
+    if not target.exists():
+        return None
+    try:
+        meta = read_metadata(target)
+    except FormatError:
+        return None
+    if not meta:
+        return None
+    hist = meta.get("provenance", {}).get("history", [])
+    if not hist or hist[0] != step:
+        return None
+    if meta["provenance"].get("sha256") != file_sha256(src):
+        return None
+    return meta
+
+
+def ingest_file(
+    path: str | os.PathLike,
+    store_dir: str | os.PathLike,
+    *,
+    id: str | None = None,
+    fs: float | None = None,
+    kind: str | None = None,
+    tags: Mapping[str, Any] | None = None,
+    channels: Mapping[str, Mapping[str, Any]] | None = None,
+    allow_nan: bool = False,
+    format: str | None = None,
+) -> RunEntry:
+    """Ingest one raw log into ``store_dir/<id>.parquet``.
+
+    A no-op (``cached=True``) when the target was made from a file with the
+    same sha256 and the same settings. CSV files stream block by block into
+    Parquet, so memory stays bounded; other formats go through a Record.
+    The raw file is only read.
+    """
+    from .core import KINDS, check_option
+    from .io import apply_run_metadata, detect_format
+    from .io import read as io_read
+
+    src = Path(path)
+    fmt = format or detect_format(src)
+    if kind is not None:
+        check_option("kind", kind, KINDS)
+    rid = id or src.stem
+    target = run_path(store_dir, rid)
+    step = _ingest_step(fmt, fs, kind, tags, channels, allow_nan, src.stat().st_size)
+    meta = _up_to_date(target, src, step)
+    if meta is not None:
+        return RunEntry.from_metadata(target, meta, cached=True)
+    if fmt == "csv":
+        meta = _stream_csv(src, target, rid, step, fs=fs, kind=kind, tags=tags,
+                           channels=channels, allow_nan=allow_nan)
+    else:
+        from .io.parquet import write
+
+        rec = io_read(src, format=fmt, fs=fs, allow_nan=allow_nan)
+        rec = apply_run_metadata(rec, path=src, kind=kind, tags=tags, channels=channels, id=rid)
+        prov = _dc.replace(rec.provenance, history=(step,) + tuple(rec.provenance.history))
+        rec = rec.replace(provenance=prov)
+        write(rec, target)
+        meta = rec.metadata()
+    return RunEntry.from_metadata(target, meta)
+
+
+def _stream_csv(src: Path, target: Path, rid: str, step: dict, *, fs, kind, tags, channels,
+                allow_nan) -> dict:
+    from .io import csv as csv_io
+
+    scan = csv_io.scan(src, fs=fs, allow_nan=allow_nan)
+    chans = apply_channel_meta(scan.channels, channels or {}, str(src))
+    schema = pa.schema([pa.field(c.name, pa.float64()) for c in chans])
+    with atomic_path(target) as tmp:
+        with pq.ParquetWriter(tmp, schema, compression="snappy") as writer:
+            for batch in scan:
+                writer.write_batch(pa.RecordBatch.from_arrays(batch.columns, schema=schema))
+            meta = record_metadata(
+                id=rid, fs=scan.fs, t0=scan.t0, n_samples=scan.n_samples,
+                kind=kind or "other", tags=tags or {}, channels=chans,
+                provenance=Provenance(str(src), scan.sha256, csv_io.FORMAT, (step,)),
+            )
+            writer.add_key_value_metadata(
+                {"sysid": json.dumps(meta, default=json_default)}
+            )
+    return meta
+
+
+def ingest_files(paths: Iterable[str | os.PathLike], store_dir: str | os.PathLike, *,
+                 progress: Callable[[Iterable], Iterable] | None = None,
+                 **options: Any) -> list[RunEntry]:
+    """Ingest several files with the same options, then refresh the store's catalog."""
+    paths = list(paths)
+    ids = [Path(p).stem for p in paths]
+    dup = {i for i in ids if ids.count(i) > 1}
+    if dup:
+        raise FormatError(
+            f"two inputs would be stored under the same run id {sorted(dup)[0]!r}; "
+            "rename one or ingest them into different folders"
+        )
+    it = progress(paths) if progress else paths
+    entries = [ingest_file(p, store_dir, **options) for p in it]
+    write_catalog(store_dir)
+    return entries
+
+
+# --------------------------------------------------------------------------
+# catalog
+# --------------------------------------------------------------------------
+def catalog(store_dir: str | os.PathLike):
+    """DataFrame with one row per run in ``store_dir`` (read from the files' footers).
+
+    Columns: id, kind, fs, n_samples, duration_s, channels, units, tags (JSON),
+    sha256, source, path, and one ``tag.<name>`` column per tag.
+    """
+    import pandas as pd
+
+    from .io.parquet import read_metadata
+
+    rows = []
+    for p in sorted(Path(store_dir).glob("*.parquet")):
+        if p.name == CATALOG:
+            continue
+        meta = read_metadata(p)
+        if not meta:
+            continue
+        e = RunEntry.from_metadata(p, meta)
+        row = {
+            "id": e.id, "kind": e.kind, "fs": e.fs, "n_samples": e.n_samples,
+            "duration_s": e.duration_s,
+            "channels": [c["name"] for c in e.channels],
+            "units": [c.get("unit", "") for c in e.channels],
+            "tags": json.dumps(e.tags, sort_keys=True, default=json_default),
+            "sha256": e.sha256, "source": e.source, "path": str(p),
+        }
+        for k, v in e.tags.items():
+            row[f"tag.{k}"] = v if isinstance(v, (int, float, str, bool)) else json.dumps(v)
+        rows.append(row)
+    cols = ["id", "kind", "fs", "n_samples", "duration_s", "channels", "units", "tags",
+            "sha256", "source", "path"]
+    return pd.DataFrame(rows, columns=cols + sorted({k for r in rows for k in r} - set(cols)))
+
+
+def write_catalog(store_dir: str | os.PathLike) -> Path:
+    """Rebuild ``store_dir/catalog.parquet`` from the run files (atomically)."""
+    df = catalog(store_dir)
+    for c in [c for c in df.columns if c.startswith("tag.")]:
+        if df[c].map(type).nunique() > 1:  # mixed types: keep them readable as text
+            df[c] = df[c].map(lambda v: None if v is None or v != v else str(v))
+    target = Path(store_dir) / CATALOG
+    with atomic_path(target) as tmp:
+        pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp)
+    return target

@@ -1,0 +1,1026 @@
+"""Damping from free decay: decay segment, logarithmic decrement, damped-sine fit.
+
+A dwell test drives a structure at (or near) one of its modes, then stops the
+excitation; the response rings down. This module finds that ring-down in a
+:class:`~sysid.core.Record`, and estimates the damping ratio three ways:
+
+* :func:`log_decrement` -- the logarithmic decrement of the peaks of the
+  (by default band-passed) decay, with every successive estimate, a
+  regression of ln(amplitude) against cycle index and the same estimate on
+  the unfiltered signal for comparison;
+* :func:`damped_sine_fit` -- a least-squares fit of one exponentially
+  decaying sinusoid plus offset to the same segment;
+* :func:`compare_damping` -- those side by side with the half-power bandwidth
+  of a sweep's FRF or PSD.
+
+Pitfalls handled
+----------------
+* Offsets (laser, strain): the band-pass removes them; the unfiltered
+  estimate subtracts the offset of the damped-sine fit, and its regression
+  carries a sign term so a residual offset does not bias the slope.
+* A second mode ringing in the decay: a zero-phase Butterworth band-pass
+  (``sosfiltfilt``) around the decay's dominant frequency. A linear filter
+  maps a decaying exponential onto itself, so the decrement is preserved
+  exactly once the filter's own transients have died out; those transients
+  (at the stop of the input and at the end of the record) are trimmed by the
+  measured settling time of the filter's impulse response.
+* Noise lifting late peaks: the segment ends where the band-passed envelope
+  falls to ``noise_factor`` (20) times the in-band noise level.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..core import Provenance, Record
+from ..errors import EstimationError, ParameterError
+
+__all__ = [
+    "DecaySegment",
+    "DecayResult",
+    "DampedSineFit",
+    "DampingComparison",
+    "decay_segment",
+    "log_decrement",
+    "damped_sine_fit",
+    "compare_damping",
+    "zeta_from_decrement",
+]
+
+TWO_PI = 2.0 * math.pi
+
+
+def zeta_from_decrement(delta: Any) -> Any:
+    """Damping ratio from the logarithmic decrement per cycle.
+
+    ``zeta = delta / sqrt(4 pi^2 + delta^2)`` (exact for viscous damping);
+    a negative decrement (growing oscillation) gives a negative ratio.
+
+    Examples
+    --------
+    >>> round(zeta_from_decrement(2 * np.pi * 0.05 / np.sqrt(1 - 0.05**2)), 12)
+    0.05
+    """
+    d = np.asarray(delta, dtype=float)
+    z = d / np.sqrt(4.0 * math.pi**2 + d**2)
+    return float(z) if z.ndim == 0 else z
+
+
+def _dzeta_ddelta(delta: float) -> float:
+    return 4.0 * math.pi**2 / (4.0 * math.pi**2 + delta**2) ** 1.5
+
+
+# ---------------------------------------------------------------------------
+# signal helpers (private: one engine shared by the public functions)
+# ---------------------------------------------------------------------------
+
+def _where(record: Record, channel: str) -> str:
+    src = record.provenance.source
+    return f"channel {channel!r} of {src}" if src else f"channel {channel!r}"
+
+
+def _dominant_frequency(x: np.ndarray, fs: float, fmin: float, fmax: float) -> float:
+    """Frequency of the largest periodogram peak in [fmin, fmax], interpolated."""
+    n = x.size
+    nfft = 1 << int(math.ceil(math.log2(max(8 * n, 256))))
+    spec = np.abs(np.fft.rfft(x - np.mean(x), nfft))
+    freq = np.fft.rfftfreq(nfft, 1.0 / fs)
+    sel = np.flatnonzero((freq >= fmin) & (freq <= fmax))
+    if sel.size < 3:
+        return float("nan")
+    k = sel[np.argmax(spec[sel])]
+    if 0 < k < spec.size - 1:
+        y0, y1, y2 = np.log(spec[k - 1 : k + 2] + 1e-300)
+        den = y0 - 2 * y1 + y2
+        p = 0.5 * (y0 - y2) / den if den != 0 else 0.0
+        return float((k + np.clip(p, -0.5, 0.5)) * fs / nfft)
+    return float(freq[k])
+
+
+def _filter_sos(band: tuple, fs: float, order: int):
+    """Butterworth band-pass ``[fmin, fmax]``, or low-pass when fmin is None."""
+    from scipy import signal
+
+    fmin, fmax = band
+    if fmin is None:
+        return signal.butter(order, fmax, btype="lowpass", fs=fs, output="sos")
+    return signal.butter(order, [fmin, fmax], btype="bandpass", fs=fs, output="sos")
+
+
+def _settling_time(sos, fs: float, tol: float = 1e-3) -> float:
+    """Time after which the zero-phase filter's impulse response stays below
+    ``tol`` times its peak (same on both sides: the kernel is symmetric)."""
+    from scipy import signal
+
+    n = 1 << 16
+    imp = np.zeros(n)
+    imp[n // 2] = 1.0
+    h = np.abs(signal.sosfiltfilt(sos, imp, padtype=None))
+    above = np.flatnonzero(h > tol * h.max())
+    return float((above[-1] - n // 2) / fs) if above.size else 0.0
+
+
+def _envelope(x: np.ndarray, fs: float, f0: float) -> np.ndarray:
+    """Hilbert envelope smoothed over one period of ``f0``."""
+    from scipy import signal
+
+    env = np.abs(signal.hilbert(x))
+    w = max(1, int(round(fs / f0)))
+    if w > 1 and env.size > w:
+        env = np.convolve(env, np.ones(w) / w, mode="same")
+    return env
+
+
+def _noise_floor(t: np.ndarray, env: np.ndarray, f0: float) -> float:
+    """In-band noise RMS under a decaying envelope, or nan if never reached.
+
+    Fits ``env^2 = A^2 exp(-2 sigma t) + N^2`` (the expected squared envelope
+    of a decaying sinusoid in Gaussian noise, ``N^2 = 2 noise_rms^2``) in
+    the log domain, so the decaying part and the floor weigh alike.
+    """
+    from scipy.optimize import least_squares
+
+    step = max(1, int(env.size / max((t[-1] - t[0]) * f0 * 4.0, 1.0)))
+    tt, e2 = t[::step] - t[0], np.maximum(env[::step], 1e-300) ** 2
+    le = np.log(e2)
+    if tt.size < 8:
+        return float("nan")
+    half = tt <= tt[-1] / 2.0
+    slope = np.polyfit(tt[half], le[half], 1)[0] if np.count_nonzero(half) > 2 else 0.0
+    p0 = np.array([le[0], max(-slope / 2.0, 1e-6), np.min(le)])
+
+    def resid(p):
+        return np.logaddexp(p[0] - 2.0 * p[1] * tt, p[2]) - le
+
+    sol = least_squares(resid, p0)
+    ln_a2, sigma, ln_n2 = sol.x
+    # the floor is reached only if the decay falls well under it in the record
+    if sigma <= 0 or ln_a2 - 2.0 * sigma * tt[-1] > ln_n2 - math.log(4.0):
+        return float("nan")
+    return float(math.exp(0.5 * ln_n2) / math.sqrt(2.0))
+
+
+def _find_peaks(x: np.ndarray, fs: float, f0: float) -> tuple[np.ndarray, np.ndarray]:
+    """Alternating positive/negative peaks, one per half period, with parabolic
+    interpolation of time and amplitude. Returns (times from x[0], amplitudes)."""
+    from scipy import signal
+
+    dist = max(1, int(0.7 * fs / f0))
+    idx = []
+    for s in (1.0, -1.0):
+        k, _ = signal.find_peaks(s * x, distance=dist)
+        k = k[(k > 0) & (k < x.size - 1)]
+        k = k[s * x[k] > 0]
+        idx.append(k)
+    k_all = np.concatenate(idx)
+    order = np.argsort(k_all)
+    k_all = k_all[order]
+    # keep alternation: of two consecutive same-sign extrema keep the larger
+    keep: list[int] = []
+    for k in k_all:
+        if keep and np.sign(x[k]) == np.sign(x[keep[-1]]):
+            if abs(x[k]) > abs(x[keep[-1]]):
+                keep[-1] = k
+            continue
+        keep.append(k)
+    k = np.asarray(keep, dtype=int)
+    if k.size == 0:
+        return np.empty(0), np.empty(0)
+    y0, y1, y2 = x[k - 1], x[k], x[k + 1]
+    den = y0 - 2.0 * y1 + y2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = np.where(den != 0, 0.5 * (y0 - y2) / den, 0.0)
+    p = np.clip(p, -0.5, 0.5)
+    amp = y1 - 0.25 * (y0 - y2) * p
+    return (k + p) / fs, amp
+
+
+@dataclass
+class _PeakFit:
+    delta: float
+    delta_std: float
+    zeta: float
+    zeta_std: float
+    zeta_each: np.ndarray
+    freq_hz: float
+    freq_std_hz: float
+    cycles: np.ndarray
+    delta_n: float
+    n_cycles: float
+
+
+def _peak_decrement(t: np.ndarray, a: np.ndarray, f0: float) -> _PeakFit:
+    """Decrement statistics from alternating peaks (times t, signed amplitudes a)."""
+    # cycle index from time, robust to an occasional missed peak
+    half = np.round((t - t[0]) * 2.0 * f0)
+    # refine the period from the peak times, then re-index
+    if half[-1] > 0:
+        slope = np.polyfit(half, t, 1)[0]
+        half = np.round((t - t[0]) / slope)
+    cycles = half / 2.0
+    la = np.log(np.abs(a))
+    # regression ln|a| = c0 + c1*parity - delta*cycles; parity absorbs a
+    # residual offset that lifts one sign of peaks and lowers the other
+    parity = np.where(a > 0, 0.5, -0.5)
+    cols = [np.ones_like(cycles), -cycles]
+    if np.unique(parity).size == 2 and a.size >= 4:
+        cols.append(parity)
+    X = np.column_stack(cols)
+    coef, *_ = np.linalg.lstsq(X, la, rcond=None)
+    resid = la - X @ coef
+    dof = max(a.size - X.shape[1], 1)
+    s2 = float(resid @ resid) / dof
+    cov = s2 * np.linalg.pinv(X.T @ X)
+    delta = float(coef[1])
+    delta_std = float(math.sqrt(max(cov[1, 1], 0.0)))
+    # successive one-cycle estimates: same-sign peaks one cycle apart
+    each = []
+    for i in range(a.size):
+        for j in range(i + 1, a.size):
+            dc = cycles[j] - cycles[i]
+            if dc >= 1.0:
+                if dc == 1.0:
+                    each.append(math.log(abs(a[i]) / abs(a[j])))
+                break
+    zeta_each = zeta_from_decrement(np.asarray(each, dtype=float)) if each else np.empty(0)
+    # damped period from the peak times (half a period between peaks)
+    if half[-1] >= 2:
+        pt, pcov = np.polyfit(half, t, 1, cov=True) if a.size > 3 else (np.polyfit(half, t, 1), None)
+        period = 2.0 * pt[0]
+        period_std = 2.0 * math.sqrt(pcov[0, 0]) if pcov is not None else float("nan")
+        freq = 1.0 / period
+        freq_std = period_std / period**2
+    else:
+        freq, freq_std = float("nan"), float("nan")
+    # decrement over the n whole cycles between the first and last same-sign peaks
+    same = np.flatnonzero(np.sign(a) == np.sign(a[0]))
+    n_cyc = float(cycles[same[-1]] - cycles[same[0]])
+    delta_n = math.log(abs(a[same[0]]) / abs(a[same[-1]])) / n_cyc if n_cyc > 0 else float("nan")
+    return _PeakFit(
+        delta=delta, delta_std=delta_std, zeta=zeta_from_decrement(delta),
+        zeta_std=_dzeta_ddelta(delta) * delta_std, zeta_each=zeta_each,
+        freq_hz=float(freq), freq_std_hz=float(freq_std), cycles=cycles,
+        delta_n=float(delta_n), n_cycles=n_cyc,
+    )
+
+
+# ---------------------------------------------------------------------------
+# decay segment
+# ---------------------------------------------------------------------------
+
+@dataclass
+class DecaySegment:
+    """Where the free decay is in a record and how it was found.
+
+    Attributes
+    ----------
+    channel : str
+        Response channel.
+    t_stop : float
+        Time (s) the excitation stopped (or the given ``start``).
+    t_start, t_end : float
+        Analysed part of the decay (s), after skipping the stop transient and
+        the filter's settling, up to the noise floor.
+    f0 : float
+        Dominant frequency of the decay (Hz), used to centre the band.
+    band : tuple of float or None
+        Band-pass edges (Hz), None when unfiltered.
+    offset : float
+        Offset of the response (its unit), from the tail of the record.
+    noise_level : float
+        RMS of the band-passed response once the decay has died out (nan when
+        the record ends before the decay reaches its noise floor).
+    stop_from : str
+        ``"input:<name>"``, ``"envelope"`` or ``"start"``.
+    settle_s : float
+        Settling time of the zero-phase band-pass (s).
+    """
+
+    channel: str
+    t_stop: float
+    t_start: float
+    t_end: float
+    f0: float
+    band: tuple[float, float] | None
+    offset: float
+    noise_level: float
+    stop_from: str
+    settle_s: float
+    filtered_signal: np.ndarray = field(repr=False, default_factory=lambda: np.empty(0))
+    sos: Any = field(repr=False, default=None)
+
+    def filtered(self, y: np.ndarray, offset: float) -> np.ndarray:
+        """``y - offset`` through the segment's zero-phase filter."""
+        from scipy import signal
+
+        x = np.asarray(y, dtype=float) - offset
+        return signal.sosfiltfilt(self.sos, x) if self.sos is not None else x
+
+
+def _check_band(fmin: float, fmax: float, fs: float, where: str) -> None:
+    nyq = fs / 2.0
+    if not (np.isfinite(fmin) and np.isfinite(fmax)) or fmin <= 0 or fmax >= nyq or fmin >= fmax:
+        raise ParameterError(
+            f"band-pass band [{fmin:g}, {fmax:g}] Hz for {where} is outside the usable "
+            f"range: expected 0 < fmin < fmax < Nyquist = {nyq:g} Hz"
+        )
+
+
+def _stop_from_input(record: Record, name: str, where_y: str) -> float:
+    u = record[name]
+    t = record.time
+    n = u.size
+    ref = float(np.median(u[-max(n // 10, 1):]))
+    dev = np.abs(u - ref)
+    amp = float(np.percentile(dev, 99.0))
+    if not np.isfinite(amp) or amp <= 0:
+        raise EstimationError(
+            f"input channel {name!r} never moves (constant {ref:g}); no dwell to stop, "
+            f"so no free decay of {where_y}"
+        )
+    active = np.flatnonzero(dev > 0.1 * amp)
+    last = int(active[-1])
+    if last >= n - max(n // 20, 3):
+        raise EstimationError(
+            f"no decay in the record: input channel {name!r} is still active at the end "
+            f"(above 10% of its amplitude until t={t[last]:.4g} s of {t[-1]:.4g} s)"
+        )
+    return float(t[min(last + 1, n - 1)])
+
+
+def decay_segment(
+    record: Record,
+    channel: str,
+    *,
+    input: str | None = None,
+    start: float | None = None,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    filter: bool = True,
+    order: int = 4,
+    noise_factor: float = 20.0,
+) -> DecaySegment:
+    """Find the free decay of ``channel`` in a dwell-then-stop record.
+
+    Parameters
+    ----------
+    record : Record
+    channel : str
+        Response channel.
+    input : str, optional
+        Excitation channel; default the record's only ``input``-role channel.
+        The decay starts where it stops. Without one the stop is taken from
+        the response envelope (last time it is at 90% of its maximum).
+    start : float, optional
+        Time (s) the free decay starts; overrides the detection. No extra
+        transient is skipped then.
+    fmin, fmax : float, optional
+        Band-pass edges (Hz). Default: an octave either side of the decay's
+        dominant frequency ``[f0/2, 2 f0]``.
+    filter : bool
+        Band-pass the response (default True).
+    order : int
+        Butterworth order of the band-pass (applied forward and backward).
+    noise_factor : float
+        The segment ends where the smoothed envelope falls to this many times
+        the in-band noise level.
+
+    Returns
+    -------
+    DecaySegment
+    """
+    from scipy import signal
+
+    where = _where(record, channel)
+    y = record[channel]
+    fs = record.fs
+    t = record.time
+    nyq = fs / 2.0
+    if not np.all(np.isfinite(y)):
+        bad = int(np.flatnonzero(~np.isfinite(y))[0])
+        raise EstimationError(f"{where} has a non-finite sample at row {bad}")
+    if y.size < 16:
+        raise EstimationError(f"{where} has only {y.size} samples; a decay needs more")
+    for name, val in (("fmin", fmin), ("fmax", fmax)):
+        if val is not None and not (np.isfinite(val) and 0 < val < nyq):
+            raise ParameterError(
+                f"band-pass {name} = {val:g} Hz for {where} is outside the usable range: "
+                f"expected 0 < {name} < Nyquist = {nyq:g} Hz"
+            )
+    if fmin is not None and fmax is not None:
+        _check_band(fmin, fmax, fs, where)
+    # excitation
+    if input is None and start is None:
+        ins = [c for c in record.by_role("input") if c != channel]
+        input = ins[0] if len(ins) >= 1 else None
+    if start is not None:
+        if not (t[0] <= start < t[-1]):
+            raise ParameterError(
+                f"start {start:g} s is outside the record {where} ({t[0]:g}..{t[-1]:g} s)"
+            )
+        t_stop, stop_from = float(start), "start"
+    elif input is not None:
+        t_stop, stop_from = _stop_from_input(record, input, where), f"input:{input}"
+    else:
+        t_stop, stop_from = None, "envelope"
+    # dominant frequency: of the decay when the stop is known, else of the whole record
+    lo_search = max(4.0 / (t[-1] - t[0]), fs / y.size)
+    lo = fmin if fmin is not None else lo_search
+    hi = fmax if fmax is not None else 0.45 * fs
+    if input is not None and start is None and fmin is None and fmax is None:
+        fd = _dominant_frequency(record[input][t < t_stop], fs, lo_search, 0.45 * fs)
+        if np.isfinite(fd):
+            lo, hi = fd / 1.5, min(fd * 1.5, 0.45 * fs)
+    seg0 = y[t >= t_stop] if t_stop is not None else y
+    f0 = _dominant_frequency(seg0, fs, lo, hi)
+    if not np.isfinite(f0):
+        raise EstimationError(f"{where}: no spectral peak between {lo:g} and {hi:g} Hz")
+    # zero-phase Butterworth filter around the mode. Without a given fmin
+    # there is no high-pass: its poles near fmin would ring longer than the
+    # decay itself; the offset is subtracted instead (the parity term of the
+    # peak regression absorbs what is left of it).
+    offset = float(np.median(y[-max(y.size // 10, 1):]))
+    if filter:
+        band = (fmin, fmax if fmax is not None else min(2.5 * f0, 0.9 * nyq))
+        if band[0] is not None:
+            _check_band(band[0], band[1], fs, where)
+        sos = _filter_sos(band, fs, order)
+        settle = _settling_time(sos, fs)
+        yf = signal.sosfiltfilt(sos, y - offset)
+    else:
+        band, sos, settle = None, None, 0.0
+        yf = y - offset
+    env = _envelope(yf, fs, f0)
+    if t_stop is None:
+        core = (t >= t[0] + settle) & (t <= t[-1] - settle)
+        if not np.any(core):
+            core = np.ones_like(t, dtype=bool)
+        emax = env[core].max()
+        i_stop = int(np.flatnonzero(core & (env >= 0.9 * emax))[-1])
+        after = env[i_stop:][t[i_stop:] <= t[-1] - settle]
+        if after.size == 0 or after.min() > 0.5 * emax:
+            raise EstimationError(
+                f"no decay in the record: the response {where} never falls (its envelope "
+                f"stays above half its maximum after t={t[i_stop]:.4g} s)"
+            )
+        t_stop = float(t[i_stop])
+    # skip the stop transient: one period, and the filter's settling from the stop
+    if stop_from == "start":
+        t_start = max(t_stop, t[0] + settle)
+    else:
+        t_start = t_stop + max(1.0 / f0, settle)
+    t_last = t[-1] - settle
+    usable = (t >= t_start) & (t <= t_last)
+    if np.count_nonzero(usable) < 4:
+        raise EstimationError(
+            f"decay of {where} too short: {t_start:.4g}..{t_last:.4g} s after skipping "
+            f"the stop transient and the filter settling ({settle:.3g} s)"
+        )
+    noise = _noise_floor(t[usable], env[usable], f0)
+    t_end = t_last
+    if np.isfinite(noise):
+        below = np.flatnonzero(usable & (env < noise_factor * noise))
+        if below.size:
+            t_end = float(t[below[0]])
+    return DecaySegment(
+        channel=channel, t_stop=float(t_stop), t_start=float(t_start), t_end=float(t_end),
+        f0=float(f0), band=band, offset=offset, noise_level=noise, stop_from=stop_from,
+        settle_s=float(settle), filtered_signal=yf, sos=sos,
+    )
+
+
+# ---------------------------------------------------------------------------
+# damped-sine fit
+# ---------------------------------------------------------------------------
+
+@dataclass
+class DampedSineFit:
+    """Least-squares fit ``y = A exp(-sigma t) cos(wd t + phi) + offset``.
+
+    Attributes
+    ----------
+    zeta, zeta_std : float
+        Damping ratio ``sigma / sqrt(sigma^2 + wd^2)`` and its 1-sigma
+        uncertainty (from the Jacobian and the residual variance; optimistic
+        when the residual is coloured, e.g. by another mode).
+    freq_hz, freq_std_hz : float
+        Damped frequency ``wd / 2 pi``.
+    freq_natural_hz : float
+    amplitude, phase_rad, offset, offset_std : float
+        At the segment start ``t0``.
+    t0 : float
+    rms_residual : float
+    fit_percent : float
+        ``100 (1 - |resid| / |y - mean y|)``.
+    """
+
+    zeta: float
+    zeta_std: float
+    freq_hz: float
+    freq_std_hz: float
+    freq_natural_hz: float
+    amplitude: float
+    phase_rad: float
+    offset: float
+    offset_std: float
+    t0: float
+    rms_residual: float
+    fit_percent: float
+
+    def model(self, t: np.ndarray) -> np.ndarray:
+        """The fitted curve at times ``t`` (s)."""
+        wd = TWO_PI * self.freq_hz
+        sigma = self.zeta * wd / math.sqrt(1.0 - self.zeta**2)
+        tau = np.asarray(t, dtype=float) - self.t0
+        return self.amplitude * np.exp(-sigma * tau) * np.cos(wd * tau + self.phase_rad) + self.offset
+
+
+def damped_sine_fit(
+    t: np.ndarray, y: np.ndarray, *, freq_hz: float, zeta: float = 0.02,
+) -> DampedSineFit:
+    """Fit one exponentially decaying sinusoid plus offset to ``(t, y)``.
+
+    Parameters
+    ----------
+    t, y : ndarray
+        Times (s) and samples of the decay segment.
+    freq_hz : float
+        Starting value for the damped frequency (Hz).
+    zeta : float
+        Starting value for the damping ratio (may be negative).
+
+    Returns
+    -------
+    DampedSineFit
+
+    Examples
+    --------
+    >>> t = np.arange(2000) / 100.0
+    >>> y = 3 * np.exp(-0.02 * 2 * np.pi * t) * np.cos(2 * np.pi * t) + 0.5
+    >>> round(damped_sine_fit(t, y, freq_hz=1.05).zeta, 4)
+    0.02
+    """
+    from scipy.optimize import least_squares
+
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if t.size < 8:
+        raise EstimationError(f"damped-sine fit needs at least 8 samples, got {t.size}")
+    t0 = float(t[0])
+    tau = t - t0
+    scale = float(np.std(y)) or 1.0
+    yn = y / scale
+
+    def basis(sigma, wd):
+        e = np.exp(-sigma * tau)
+        return np.column_stack([e * np.cos(wd * tau), e * np.sin(wd * tau), np.ones_like(tau)])
+
+    wd0 = TWO_PI * freq_hz
+    sigma0 = zeta * wd0 / math.sqrt(max(1.0 - zeta**2, 1e-6))
+    lin, *_ = np.linalg.lstsq(basis(sigma0, wd0), yn, rcond=None)
+    p0 = np.array([sigma0, wd0, *lin])
+
+    def resid(p):
+        return basis(p[0], p[1]) @ p[2:] - yn
+
+    sol = least_squares(resid, p0, method="lm", x_scale="jac")
+    if not sol.success or not np.all(np.isfinite(sol.x)):
+        raise EstimationError(f"damped-sine fit did not converge: {sol.message}")
+    sigma, wd, a, b, c = sol.x
+    if wd < 0:
+        wd, b = -wd, -b
+    r = sol.fun
+    dof = max(t.size - 5, 1)
+    s2 = float(r @ r) / dof
+    J = sol.jac
+    try:
+        cov = np.linalg.inv(J.T @ J) * s2
+    except np.linalg.LinAlgError:
+        cov = np.full((5, 5), np.nan)
+    wn2 = sigma**2 + wd**2
+    z = sigma / math.sqrt(wn2)
+    # gradient of zeta with respect to (sigma, wd)
+    g = np.array([wd**2 / wn2**1.5, -sigma * wd / wn2**1.5])
+    z_var = float(g @ cov[:2, :2] @ g)
+    amp = math.hypot(a, b) * scale
+    phase = math.atan2(-b, a)
+    ss_tot = float(np.sum((yn - yn.mean()) ** 2))
+    fitp = 100.0 * (1.0 - math.sqrt(float(r @ r) / ss_tot)) if ss_tot > 0 else float("nan")
+    return DampedSineFit(
+        zeta=float(z), zeta_std=math.sqrt(max(z_var, 0.0)),
+        freq_hz=float(wd / TWO_PI), freq_std_hz=float(math.sqrt(max(cov[1, 1], 0.0)) / TWO_PI),
+        freq_natural_hz=float(math.sqrt(wn2) / TWO_PI), amplitude=float(amp),
+        phase_rad=float(phase), offset=float(c * scale),
+        offset_std=float(math.sqrt(max(cov[4, 4], 0.0)) * scale), t0=t0,
+        rms_residual=float(math.sqrt(float(r @ r) / r.size) * scale), fit_percent=float(fitp),
+    )
+
+
+# ---------------------------------------------------------------------------
+# logarithmic decrement
+# ---------------------------------------------------------------------------
+
+@dataclass(eq=False)
+class DecayResult:
+    """Damping of one free decay by logarithmic decrement.
+
+    Attributes
+    ----------
+    zeta : float
+        Damping ratio from the regression of ln|peak| against cycle index
+        (negative for a growing oscillation; never clipped).
+    zeta_std : float
+        1-sigma uncertainty of ``zeta`` (regression standard error).
+    zeta_each : ndarray
+        One estimate per pair of same-sign peaks one cycle apart.
+    zeta_each_mean, zeta_each_std : float
+        Mean and sample standard deviation of ``zeta_each``.
+    delta, delta_std : float
+        Logarithmic decrement per cycle (regression) and its uncertainty.
+    delta_n_cycles, n_cycles : float
+        Decrement per cycle over the ``n_cycles`` whole cycles between the
+        first and last same-sign peaks, ``ln(a_0 / a_n) / n``.
+    n_peaks : int
+        Peaks used (both signs).
+    freq_hz, freq_std_hz : float
+        Damped frequency from the peak spacing (Hz).
+    freq_natural_hz : float
+        ``freq_hz / sqrt(1 - zeta^2)``.
+    t_stop, t_start, t_end : float
+        Stop of the excitation and the analysed segment (s).
+    peak_times, peak_amplitudes : ndarray
+        Peaks used (s; signed, in the channel's unit, offset removed).
+    zeta_unfiltered, zeta_unfiltered_std : float
+        The same regression on the unfiltered, offset-removed signal (nan if
+        it finds fewer than three peaks).
+    unfiltered_peak_times, unfiltered_peak_amplitudes : ndarray
+    fit : DampedSineFit or None
+        Damped-sinusoid least-squares fit of the same segment (cross-check).
+    band : tuple or None
+        Band-pass edges (Hz) when filtered.
+    channel, unit, run_id : str
+    tags : dict
+        The record's tags (configuration, dynamic pressure...), for trends.
+    stable : bool
+        False when the oscillation grows (``zeta < 0``).
+    segment_time, segment_signal, segment_filtered : ndarray
+        The analysed segment (for plotting).
+    params : dict
+        Everything that determines the result.
+    provenance : Provenance
+    """
+
+    zeta: float
+    zeta_std: float
+    zeta_each: np.ndarray
+    zeta_each_mean: float
+    zeta_each_std: float
+    delta: float
+    delta_std: float
+    delta_n_cycles: float
+    n_cycles: float
+    n_peaks: int
+    freq_hz: float
+    freq_std_hz: float
+    freq_natural_hz: float
+    t_stop: float
+    t_start: float
+    t_end: float
+    peak_times: np.ndarray
+    peak_amplitudes: np.ndarray
+    zeta_unfiltered: float
+    zeta_unfiltered_std: float
+    unfiltered_peak_times: np.ndarray
+    unfiltered_peak_amplitudes: np.ndarray
+    fit: DampedSineFit | None
+    band: tuple[float, float] | None
+    channel: str
+    unit: str
+    run_id: str
+    tags: dict
+    stable: bool
+    segment_time: np.ndarray = field(repr=False)
+    segment_signal: np.ndarray = field(repr=False)
+    segment_filtered: np.ndarray = field(repr=False)
+    offset: float = 0.0
+    noise_level: float = float("nan")
+    params: dict = field(default_factory=dict)
+    provenance: Provenance = field(default_factory=Provenance)
+
+    @property
+    def zeta_fit(self) -> float:
+        """Damping ratio of the damped-sine fit (nan without a fit)."""
+        return self.fit.zeta if self.fit is not None else float("nan")
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (the ``sysid logdec --json`` object)."""
+        f = self.fit
+        return {
+            "channel": self.channel,
+            "zeta": self.zeta,
+            "zeta_std": self.zeta_std,
+            "zeta_each": [float(z) for z in self.zeta_each],
+            "zeta_each_mean": self.zeta_each_mean,
+            "zeta_each_std": self.zeta_each_std,
+            "freq_hz": self.freq_hz,
+            "freq_std_hz": self.freq_std_hz,
+            "freq_natural_hz": self.freq_natural_hz,
+            "n_peaks": self.n_peaks,
+            "t_stop": self.t_stop,
+            "t_start": self.t_start,
+            "t_end": self.t_end,
+            "delta": self.delta,
+            "delta_std": self.delta_std,
+            "delta_n_cycles": self.delta_n_cycles,
+            "n_cycles": self.n_cycles,
+            "stable": self.stable,
+            "zeta_fit": f.zeta if f else None,
+            "zeta_fit_std": f.zeta_std if f else None,
+            "freq_fit_hz": f.freq_hz if f else None,
+            "zeta_unfiltered": self.zeta_unfiltered,
+            "zeta_unfiltered_std": self.zeta_unfiltered_std,
+            "band": list(self.band) if self.band else None,
+            "offset": self.offset,
+            "noise_level": self.noise_level,
+            "peaks": [{"t": float(a), "amplitude": float(b)}
+                      for a, b in zip(self.peak_times, self.peak_amplitudes)],
+            "params": self.params,
+        }
+
+    def to_pandas(self):
+        """One row per peak used: time, signed amplitude, cycle index, ln|a|."""
+        import pandas as pd
+
+        cycles = self.params.get("cycles", [np.nan] * self.n_peaks)
+        df = pd.DataFrame({
+            "time_s": self.peak_times,
+            "amplitude": self.peak_amplitudes,
+            "cycle": np.asarray(cycles, dtype=float),
+            "ln_amplitude": np.log(np.abs(self.peak_amplitudes)),
+        })
+        df.attrs.update({k: v for k, v in self.to_dict().items() if k not in ("peaks",)})
+        return df
+
+    def plot(self, **kwargs: Any):
+        """Decay, peaks and ln|peak| regression; see :func:`sysid.plot.decay.plot_decay`."""
+        from ..plot.decay import plot_decay
+
+        return plot_decay(self, **kwargs)
+
+    def __repr__(self) -> str:
+        return (
+            f"<DecayResult {self.channel}: zeta={self.zeta:.5g} ± {self.zeta_std:.2g}, "
+            f"f={self.freq_hz:.5g} Hz, {self.n_peaks} peaks, "
+            f"{self.t_start:.4g}..{self.t_end:.4g} s>"
+        )
+
+
+def log_decrement(
+    record: Record,
+    channel: str,
+    *,
+    input: str | None = None,
+    start: float | None = None,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    filter: bool = True,
+    order: int = 4,
+    noise_factor: float = 20.0,
+    min_peaks: int = 3,
+) -> DecayResult:
+    """Damping ratio of a free decay by logarithmic decrement.
+
+    Finds the decay (:func:`decay_segment`), band-passes it around the mode
+    (zero-phase Butterworth), takes the alternating peaks of both signs with
+    parabolic interpolation, and regresses ln|peak| on cycle index:
+    ``delta`` is minus the slope and ``zeta = delta / sqrt(4 pi^2 + delta^2)``.
+    The same is done on the unfiltered signal for comparison, and a
+    damped-sinusoid fit of the segment is attached as a cross-check.
+
+    Parameters
+    ----------
+    record : Record
+    channel : str
+        Response channel.
+    input, start, fmin, fmax, filter, order, noise_factor
+        See :func:`decay_segment`.
+    min_peaks : int
+        Fewest peaks accepted (default 3).
+
+    Returns
+    -------
+    DecayResult
+
+    Raises
+    ------
+    EstimationError
+        No decay in the record, or fewer than ``min_peaks`` usable peaks.
+    ParameterError
+        Band outside (0, Nyquist), or ``start`` outside the record.
+
+    Examples
+    --------
+    >>> import sysid
+    >>> fs, z, f = 200.0, 0.03, 1.5
+    >>> t = np.arange(int(30 * fs)) / fs
+    >>> wd = 2 * np.pi * f * np.sqrt(1 - z**2)
+    >>> y = np.exp(-z * 2 * np.pi * f * t) * np.cos(wd * t) + 0.2
+    >>> rec = sysid.Record(y, fs, ["y"])
+    >>> res = log_decrement(rec, "y", start=0.0)
+    >>> round(res.zeta, 4), round(res.freq_natural_hz, 3)
+    (0.03, 1.5)
+    """
+    where = _where(record, channel)
+    if min_peaks < 3:
+        raise ParameterError(f"min_peaks must be at least 3, got {min_peaks}")
+    seg = decay_segment(
+        record, channel, input=input, start=start, fmin=fmin, fmax=fmax,
+        filter=filter, order=order, noise_factor=noise_factor,
+    )
+    fs = record.fs
+    t = record.time
+    y = record[channel]
+    sel = (t >= seg.t_start) & (t <= seg.t_end)
+    ts, ys, yfs = t[sel], y[sel], seg.filtered_signal[sel]
+    f0 = seg.f0
+
+    # cross-check fit first: its offset serves the unfiltered estimate
+    fit: DampedSineFit | None
+    try:
+        fit = damped_sine_fit(ts, ys, freq_hz=f0, zeta=0.02)
+        if not (np.isfinite(fit.zeta) and abs(fit.freq_hz - f0) < 0.5 * f0):
+            fit = None
+    except EstimationError:
+        fit = None
+    offset = fit.offset if fit is not None else seg.offset
+    if filter and seg.band is not None and seg.band[0] is None:
+        yfs = seg.filtered(y, offset)[sel]
+
+    def peaks_of(x):
+        pt, pa = _find_peaks(x, fs, f0)
+        return pt + ts[0], pa
+
+    pt, pa = peaks_of(yfs if filter else ys - offset)
+    if pt.size < min_peaks:
+        raise EstimationError(
+            f"only {pt.size} usable peaks in {where} between t={seg.t_start:.4g} and "
+            f"{seg.t_end:.4g} s; need at least {min_peaks} (record too short, decay too "
+            f"fast for the band-pass settling of {seg.settle_s:.3g} s, or no oscillation)"
+        )
+    pk = _peak_decrement(pt, pa, f0)
+    # unfiltered comparison on the same segment
+    ut, ua = peaks_of(ys - offset)
+    if filter and ut.size >= 3:
+        upk = _peak_decrement(ut, ua, f0)
+        z_unf, z_unf_std = upk.zeta, upk.zeta_std
+    elif not filter:
+        z_unf, z_unf_std = pk.zeta, pk.zeta_std
+    else:
+        z_unf, z_unf_std = float("nan"), float("nan")
+    each = pk.zeta_each
+    zeta = pk.zeta
+    fn = pk.freq_hz / math.sqrt(1.0 - zeta**2) if abs(zeta) < 1 else float("nan")
+    ch = record.channel(channel)
+    params = {
+        "input": input if input is not None else (seg.stop_from.split(":", 1)[1]
+                                                  if seg.stop_from.startswith("input:") else None),
+        "start": start, "fmin": fmin, "fmax": fmax, "filter": filter, "order": order,
+        "noise_factor": noise_factor, "min_peaks": min_peaks, "stop_from": seg.stop_from,
+        "f0_hz": seg.f0, "settle_s": seg.settle_s, "fs": fs,
+        "filter_design": ("butterworth band-pass, sosfiltfilt (zero phase)" if filter else None),
+        "cycles": pk.cycles.tolist(),
+    }
+    return DecayResult(
+        zeta=zeta, zeta_std=pk.zeta_std, zeta_each=each,
+        zeta_each_mean=float(np.mean(each)) if each.size else float("nan"),
+        zeta_each_std=float(np.std(each, ddof=1)) if each.size > 1 else float("nan"),
+        delta=pk.delta, delta_std=pk.delta_std, delta_n_cycles=pk.delta_n,
+        n_cycles=pk.n_cycles, n_peaks=int(pt.size), freq_hz=pk.freq_hz,
+        freq_std_hz=pk.freq_std_hz, freq_natural_hz=float(fn), t_stop=seg.t_stop,
+        t_start=float(ts[0]), t_end=float(ts[-1]), peak_times=pt, peak_amplitudes=pa,
+        zeta_unfiltered=float(z_unf), zeta_unfiltered_std=float(z_unf_std),
+        unfiltered_peak_times=ut, unfiltered_peak_amplitudes=ua, fit=fit, band=seg.band,
+        channel=channel, unit=ch.unit, run_id=record.id, tags=dict(record.tags),
+        stable=bool(zeta >= 0), segment_time=ts, segment_signal=ys - offset,
+        segment_filtered=yfs, offset=float(offset), noise_level=seg.noise_level,
+        params=params, provenance=record.provenance,
+    )
+
+
+# ---------------------------------------------------------------------------
+# cross-checks side by side
+# ---------------------------------------------------------------------------
+
+@dataclass(eq=False)
+class DampingComparison:
+    """Damping estimates of one mode by several methods, side by side.
+
+    Attributes
+    ----------
+    rows : list of dict
+        ``{method, zeta, zeta_std, freq_hz, source}`` per method.
+    """
+
+    rows: list[dict]
+    params: dict = field(default_factory=dict)
+
+    def to_pandas(self):
+        """One row per method."""
+        import pandas as pd
+
+        return pd.DataFrame(self.rows, columns=["method", "zeta", "zeta_std", "freq_hz", "source"])
+
+    def to_dict(self) -> dict:
+        return {"methods": [dict(r) for r in self.rows], "params": self.params}
+
+    def plot(self, **kwargs: Any):
+        """Bar chart with error bars; see :func:`sysid.plot.decay.plot_damping_comparison`."""
+        from ..plot.decay import plot_damping_comparison
+
+        return plot_damping_comparison(self, **kwargs)
+
+
+def compare_damping(
+    decay: DecayResult,
+    spectrum: Any = None,
+    *,
+    output: str | None = None,
+    input: str | None = None,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    power: bool | None = None,
+) -> DampingComparison:
+    """Log decrement, unfiltered log decrement, damped-sine fit and half-power
+    bandwidth of the same mode in one table.
+
+    Parameters
+    ----------
+    decay : DecayResult
+    spectrum : FRF, Spectrum, or (freq, values) tuple, optional
+        A sweep of the same configuration: an FRF (|H| is used), a PSD
+        (``power=True`` is implied) or arrays. Half-power bandwidth is taken
+        by :func:`sysid.estimate.modal.half_power_bandwidth`.
+    output, input : str, optional
+        FRF pair or PSD channel to use (default: the first).
+    fmin, fmax : float, optional
+        Band around the mode for the half-power search (default: the decay's
+        natural frequency ±30%).
+    power : bool, optional
+        Whether ``spectrum`` values are power-like (PSD). Default: True for a
+        Spectrum, False for an FRF or arrays.
+
+    Returns
+    -------
+    DampingComparison
+    """
+    src = decay.run_id or decay.provenance.source or decay.channel
+    rows = [
+        {"method": "log decrement (band-passed)" if decay.band else "log decrement",
+         "zeta": decay.zeta, "zeta_std": decay.zeta_std, "freq_hz": decay.freq_natural_hz,
+         "source": src},
+    ]
+    if decay.band:
+        rows.append({"method": "log decrement (unfiltered)", "zeta": decay.zeta_unfiltered,
+                     "zeta_std": decay.zeta_unfiltered_std, "freq_hz": decay.freq_natural_hz,
+                     "source": src})
+    if decay.fit is not None:
+        rows.append({"method": "damped-sine fit", "zeta": decay.fit.zeta,
+                     "zeta_std": decay.fit.zeta_std, "freq_hz": decay.fit.freq_natural_hz,
+                     "source": src})
+    params: dict = {"fmin": fmin, "fmax": fmax}
+    if spectrum is not None:
+        from .modal import half_power_bandwidth
+
+        from ..core import FRF
+
+        if isinstance(spectrum, FRF):
+            freq = spectrum.freq
+            vals = np.abs(spectrum.pair(output or spectrum.outputs[0], input))
+            is_power = bool(power) if power is not None else False
+            label = f"FRF {spectrum.estimator} {output or spectrum.outputs[0]}"
+        elif hasattr(spectrum, "psd") and hasattr(spectrum, "freq"):
+            freq = np.asarray(spectrum.freq)
+            chans = list(getattr(spectrum, "channels", []))
+            k = chans.index(output) if output in chans else 0
+            vals = np.atleast_2d(np.asarray(spectrum.psd))[k]
+            is_power = True if power is None else bool(power)
+            label = f"PSD {chans[k] if chans else ''}".strip()
+        else:
+            freq, vals = (np.asarray(a) for a in spectrum)
+            if np.iscomplexobj(vals):
+                vals = np.abs(vals)
+            is_power = bool(power)
+            label = "spectrum"
+        fn = decay.freq_natural_hz
+        lo = fmin if fmin is not None else 0.7 * fn
+        hi = fmax if fmax is not None else 1.3 * fn
+        hp = half_power_bandwidth(freq, vals, fmin=lo, fmax=hi, power=is_power)
+        rows.append({"method": "half-power bandwidth", "zeta": float(hp["zeta"]),
+                     "zeta_std": float(hp.get("zeta_std", float("nan"))),
+                     "freq_hz": float(hp["freq_hz"]), "source": label})
+        params.update({"half_power_band": [lo, hi], "power": is_power})
+    return DampingComparison(rows=rows, params=params)

@@ -1,0 +1,754 @@
+"""Modal parameters from frequency response functions.
+
+Three estimators, from the most general to the simplest cross-check:
+
+:func:`lscf`
+    Least-squares complex-frequency (LSCF, the pole estimator inside
+    PolyMAX): a common-denominator rational model in the z-domain basis
+    ``Omega_k = exp(j omega_k dt)`` with real coefficients, fitted by the
+    real-valued normal equations reduced to the denominator, for model
+    orders 2..N. Poles are tracked across orders in a stabilization diagram
+    (frequency, damping and mode-shape tolerances), the stable poles are
+    clustered automatically, and residues (mode shapes) for every response
+    follow from a least-squares frequency-domain (LSFD) fit with lower and
+    upper residuals.
+:func:`half_power_bandwidth`
+    Peak frequency and ``zeta = (f2 - f1) / (2 f_peak)`` from the -3 dB
+    points of ``|H|`` (or of a PSD with ``power=True``).
+:func:`circle_fit`
+    Kennedy-Pancu circle fit on the mobility near one resonance.
+
+Band handling: the true angular frequencies are used in the basis, with
+``dt = 1 / (2 fmax)`` so the band ``[fmin, fmax]`` lies on the upper half of
+the unit circle and poles map back with ``s = ln(z) / dt``; a band starting
+above zero therefore gives the same poles (a known peer bug re-maps the band
+to start at 0 and shifts every frequency).
+
+Exponential windows: an exponential window ``exp(-t / tau)`` applied to force
+and response moves every pole left by ``1 / tau``. Pass ``tau`` and every
+damping estimate is corrected by the exact pole shift
+(``sigma_true = sigma_measured - 1 / tau``, to first order
+``zeta_true = zeta_measured - 1 / (tau * omega)``); residues are unaffected.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..core import FRF, check_option
+from ..errors import EstimationError, ParameterError
+
+__all__ = [
+    "ModalResult",
+    "lscf",
+    "lsfd",
+    "half_power_bandwidth",
+    "circle_fit",
+    "remove_window_damping",
+    "FRF_TYPES",
+]
+
+#: What an FRF measures per unit force: the power of ``j omega`` it carries
+#: relative to receptance (displacement / force).
+FRF_TYPES = {"receptance": 0, "mobility": 1, "accelerance": 2}
+
+
+# ---------------------------------------------------------------------------
+# exponential-window correction
+# ---------------------------------------------------------------------------
+def remove_window_damping(freq_hz, zeta, tau):
+    """Undo the damping an exponential window ``exp(-t/tau)`` added.
+
+    The window multiplies each modal decay by ``exp(-t/tau)``: the pole
+    ``-sigma + j omega_d`` becomes ``-(sigma + 1/tau) + j omega_d``. This
+    removes that shift exactly (the damped frequency is unchanged), which to
+    first order is ``zeta_true = zeta_measured - 1 / (tau * omega_n)``.
+
+    Parameters
+    ----------
+    freq_hz, zeta : float or array_like
+        Natural frequency (Hz) and damping ratio measured on windowed data.
+    tau : float or None
+        Window time constant in seconds; None or inf means no window.
+
+    Returns
+    -------
+    freq_hz, zeta : ndarray
+        Corrected natural frequency and damping ratio.
+
+    Examples
+    --------
+    >>> f, z = remove_window_damping(10.0, 0.02 + 1 / (0.5 * 2 * np.pi * 10.0), 0.5)
+    >>> round(float(z), 4)
+    0.02
+    """
+    f = np.asarray(freq_hz, dtype=float)
+    z = np.asarray(zeta, dtype=float)
+    if tau is None or not np.isfinite(tau):
+        return f.copy(), z.copy()
+    if tau <= 0:
+        raise ParameterError(f"exponential window time constant must be > 0 s, got {tau!r}")
+    wn = 2 * np.pi * f
+    sigma = z * wn - 1.0 / tau
+    wd = wn * np.sqrt(np.clip(1 - z**2, 0.0, None))
+    wn_true = np.hypot(sigma, wd)
+    return wn_true / (2 * np.pi), sigma / wn_true
+
+
+def _pole(freq_hz: float, zeta: float) -> complex:
+    wn = 2 * np.pi * freq_hz
+    return complex(-zeta * wn, wn * math.sqrt(max(1 - zeta**2, 0.0)))
+
+
+def _pole_params(poles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    wn = np.abs(poles)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return wn / (2 * np.pi), -poles.real / wn
+
+
+# ---------------------------------------------------------------------------
+# half-power bandwidth
+# ---------------------------------------------------------------------------
+def half_power_bandwidth(freq, H, fmin=None, fmax=None, power=False) -> dict:
+    """Peak frequency and damping from the half-power (-3 dB) points.
+
+    The peak is refined by a parabola through the three lines around the
+    maximum of ``|H|**2``; each half-power frequency is interpolated linearly
+    in ``|H|**2`` between the lines that bracket half the peak power. Then
+    ``zeta = (f_upper - f_lower) / (2 * freq_hz)`` (exact for a mobility,
+    within ``O(zeta**2)`` for receptance or accelerance).
+
+    Parameters
+    ----------
+    freq : array_like, shape (n,)
+        Frequencies in Hz, increasing.
+    H : array_like, shape (n,)
+        FRF (complex or magnitude), or a PSD if ``power=True``.
+    fmin, fmax : float, optional
+        Band searched for the peak; the half-power points must lie inside.
+    power : bool
+        ``H`` is already a power quantity (PSD): half power is ``peak / 2``.
+
+    Returns
+    -------
+    dict
+        ``freq_hz`` (peak), ``zeta``, ``f_lower_hz``, ``f_upper_hz``,
+        ``peak`` (interpolated peak of ``|H|``, or of the PSD),
+        ``n_lines`` (lines between the half-power points) and
+        ``resolution_limited`` (True when fewer than 3 lines lie between
+        them, so the estimate is only an order of magnitude).
+
+    Raises
+    ------
+    EstimationError
+        If the band holds fewer than 3 lines, the peak is at the band edge
+        or a half-power point is not inside the band.
+
+    Examples
+    --------
+    >>> f = np.linspace(5, 15, 2001); s = 2j * np.pi * f; wn = 2 * np.pi * 10
+    >>> H = 1 / (s**2 + 2 * 0.02 * wn * s + wn**2)
+    >>> r = half_power_bandwidth(f, H)
+    >>> round(r["freq_hz"], 2), round(r["zeta"], 4)
+    (9.99, 0.02)
+    """
+    f = np.asarray(freq, dtype=float)
+    h = np.asarray(H)
+    if f.ndim != 1 or h.shape != f.shape:
+        raise ParameterError(
+            f"half_power_bandwidth needs 1-D freq and H of equal length, got {f.shape} and {h.shape}"
+        )
+    p = h.real.astype(float) if power else np.abs(h) ** 2
+    if power and np.iscomplexobj(h):
+        p = np.abs(h)
+    lo = -np.inf if fmin is None else float(fmin)
+    hi = np.inf if fmax is None else float(fmax)
+    sel = np.flatnonzero((f >= lo) & (f <= hi) & np.isfinite(p))
+    if sel.size < 3:
+        raise EstimationError(
+            f"half-power bandwidth: band {lo:g}..{hi:g} Hz holds {sel.size} lines, need at least 3"
+        )
+    fb, pb = f[sel], p[sel]
+    k = int(np.argmax(pb))
+    if k == 0 or k == pb.size - 1:
+        raise EstimationError(
+            f"half-power bandwidth: the maximum in {fb[0]:g}..{fb[-1]:g} Hz is at the band edge "
+            f"({fb[k]:g} Hz), not a resonance peak"
+        )
+    # parabolic refinement of the peak
+    y0, y1, y2 = pb[k - 1], pb[k], pb[k + 1]
+    den = y0 - 2 * y1 + y2
+    d = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+    d = float(np.clip(d, -0.5, 0.5))
+    df_line = 0.5 * (fb[k + 1] - fb[k - 1])
+    f_peak = fb[k] + d * df_line
+    p_peak = y1 - 0.25 * (y0 - y2) * d
+    half = 0.5 * p_peak
+    below = np.flatnonzero(pb[:k] < half)
+    above = np.flatnonzero(pb[k + 1:] < half)
+    if below.size == 0 or above.size == 0:
+        raise EstimationError(
+            f"half-power bandwidth: the -3 dB points of the peak at {f_peak:.6g} Hz are not "
+            f"inside {fb[0]:g}..{fb[-1]:g} Hz"
+        )
+    i = below[-1]  # pb[i] < half <= pb[i+1]
+    f1 = fb[i] + (half - pb[i]) / (pb[i + 1] - pb[i]) * (fb[i + 1] - fb[i])
+    j = k + 1 + above[0]  # pb[j-1] >= half > pb[j]
+    f2 = fb[j - 1] + (pb[j - 1] - half) / (pb[j - 1] - pb[j]) * (fb[j] - fb[j - 1])
+    n_lines = int(j - i - 1)
+    return {
+        "freq_hz": float(f_peak),
+        "zeta": float((f2 - f1) / (2 * f_peak)),
+        "f_lower_hz": float(f1),
+        "f_upper_hz": float(f2),
+        "peak": float(p_peak if power else math.sqrt(p_peak)),
+        "n_lines": n_lines,
+        "resolution_limited": n_lines < 3,
+    }
+
+
+# ---------------------------------------------------------------------------
+# circle fit
+# ---------------------------------------------------------------------------
+def _to_mobility(freq: np.ndarray, h: np.ndarray, frf_type: str) -> np.ndarray:
+    jw = 2j * np.pi * freq
+    return h * jw ** (1 - FRF_TYPES[frf_type])
+
+
+def circle_fit(freq, H, fmin, fmax, *, frf_type="accelerance") -> dict:
+    """Kennedy-Pancu circle fit of one mode on the mobility.
+
+    Near a mode the mobility of a viscously damped structure traces a
+    circle. The circle is fitted algebraically (least squares) to the lines
+    in ``[fmin, fmax]``; the natural frequency is where the angle swept per
+    unit frequency is largest (parabola through the finite differences), and
+    damping follows from pairs of points below (b) and above (a) it::
+
+        zeta = (w_a**2 - w_b**2) / (2 w_n (w_a tan(theta_a/2) + w_b tan(theta_b/2)))
+
+    with ``theta`` the angle at the circle's centre from the resonance point.
+
+    Parameters
+    ----------
+    freq, H : array_like
+        Frequencies (Hz) and complex FRF.
+    fmin, fmax : float
+        Lines used; at least 5 must lie inside, spanning the resonance.
+    frf_type : {"accelerance", "mobility", "receptance"}
+        What ``H`` is, so it can be converted to mobility.
+
+    Returns
+    -------
+    dict
+        ``freq_hz``, ``zeta`` (median over point pairs), ``zeta_spread``
+        (their standard deviation), ``diameter`` (of the mobility circle),
+        ``modal_constant`` (``|A| = diameter * 2 zeta omega_n``, receptance
+        residue scale), ``n_points``.
+
+    Raises
+    ------
+    EstimationError
+        Fewer than 5 lines, or the points do not straddle a resonance.
+    """
+    check_option("frf_type", frf_type, FRF_TYPES)
+    f = np.asarray(freq, dtype=float)
+    h = np.asarray(H, dtype=complex)
+    sel = (f >= fmin) & (f <= fmax) & (f > 0)
+    if sel.sum() < 5:
+        raise EstimationError(
+            f"circle fit: {int(sel.sum())} lines in {fmin:g}..{fmax:g} Hz, need at least 5"
+        )
+    fb = f[sel]
+    y = _to_mobility(fb, h[sel], frf_type)
+    # Kasa fit: x^2 + y^2 + D x + E y + F = 0
+    xr, xi = y.real, y.imag
+    A = np.c_[xr, xi, np.ones_like(xr)]
+    b = -(xr**2 + xi**2)
+    (D, E, F0), *_ = np.linalg.lstsq(A, b, rcond=None)
+    c = complex(-D / 2, -E / 2)
+    radius = math.sqrt(max(abs(c) ** 2 - F0, 0.0))
+    phi = np.unwrap(np.angle(y - c))
+    w = 2 * np.pi * fb
+    rate = np.abs(np.diff(phi) / np.diff(w))
+    wm = 0.5 * (w[1:] + w[:-1])
+    k = int(np.argmax(rate))
+    if k == 0 or k == rate.size - 1:
+        raise EstimationError(
+            f"circle fit: no resonance inside {fmin:g}..{fmax:g} Hz (angle sweep peaks at the edge)"
+        )
+    r0, r1, r2 = rate[k - 1], rate[k], rate[k + 1]
+    den = r0 - 2 * r1 + r2
+    d = float(np.clip(0.5 * (r0 - r2) / den, -0.5, 0.5)) if den < 0 else 0.0
+    wn = wm[k] + d * 0.5 * (wm[k + 1] - wm[k - 1])
+    phin = float(np.interp(wn, w, phi))
+    theta = np.abs(phi - phin)
+    below = np.flatnonzero((w < wn) & (theta > 1e-3) & (theta < np.pi * 0.95))
+    above = np.flatnonzero((w > wn) & (theta > 1e-3) & (theta < np.pi * 0.95))
+    if below.size == 0 or above.size == 0:
+        raise EstimationError(
+            f"circle fit: the lines in {fmin:g}..{fmax:g} Hz do not straddle the resonance"
+        )
+    wa = w[above][:, None]
+    wb = w[below][None, :]
+    ta = np.tan(theta[above] / 2)[:, None]
+    tb = np.tan(theta[below] / 2)[None, :]
+    zetas = ((wa**2 - wb**2) / (2 * wn * (wa * ta + wb * tb))).ravel()
+    zeta = float(np.median(zetas))
+    return {
+        "freq_hz": float(wn / (2 * np.pi)),
+        "zeta": zeta,
+        "zeta_spread": float(np.std(zetas)) if zetas.size > 1 else float("nan"),
+        "diameter": 2 * radius,
+        "modal_constant": 2 * radius * 2 * zeta * wn,
+        "n_points": int(fb.size),
+    }
+
+
+# ---------------------------------------------------------------------------
+# LSFD: residues for given poles
+# ---------------------------------------------------------------------------
+def lsfd(freq, H, poles, *, frf_type="accelerance", residuals=True):
+    """Residues of known poles for every response (least squares, frequency domain).
+
+    Model, per response, with ``s = j omega`` and ``p`` the power of ``s`` of
+    the FRF type (0 receptance, 1 mobility, 2 accelerance)::
+
+        H(s) = s**p * ( sum_m R_m/(s - l_m) + conj(R_m)/(s - conj(l_m))
+                        + LR / s**2 + UR )
+
+    ``LR`` (lower residual: modes below the band, rigid body) and ``UR``
+    (upper residual: modes above) are real. The fit is linear in
+    ``Re R, Im R, LR, UR``; real and imaginary parts are stacked.
+
+    Parameters
+    ----------
+    freq : array_like, shape (F,)
+        Frequencies (Hz) of the lines to fit.
+    H : array_like, shape (n_out, F)
+        Complex FRFs.
+    poles : array_like of complex, shape (M,)
+        Continuous-time poles with positive imaginary part (rad/s).
+    frf_type : {"accelerance", "mobility", "receptance"}
+    residuals : bool
+        Include ``LR`` and ``UR``.
+
+    Returns
+    -------
+    residues : ndarray, complex, shape (n_out, M)
+        Receptance residues ``R_m`` (mode shape times participation).
+    lower, upper : ndarray, shape (n_out,)
+        The residual terms (zeros if ``residuals`` is False).
+    synthesis : ndarray, complex, shape (n_out, F)
+        The fitted model at ``freq``.
+    """
+    check_option("frf_type", frf_type, FRF_TYPES)
+    f = np.asarray(freq, dtype=float)
+    h = np.atleast_2d(np.asarray(H, dtype=complex))
+    lam = np.asarray(poles, dtype=complex).ravel()
+    s = 2j * np.pi * f
+    sp = s ** FRF_TYPES[frf_type]
+    cols = []
+    for l in lam:
+        a = 1 / (s - l)
+        b = 1 / (s - np.conj(l))
+        cols += [a + b, 1j * (a - b)]
+    n_modal = len(cols)
+    if residuals:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cols += [1 / s**2, np.ones_like(s)]
+    basis = np.array(cols).T * sp[:, None]  # (F, K)
+    ok = np.all(np.isfinite(basis), axis=1)
+    A = np.r_[basis[ok].real, basis[ok].imag]
+    B = np.r_[h[:, ok].real.T, h[:, ok].imag.T]
+    # column scaling keeps the least-squares problem well conditioned
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    coef, *_ = np.linalg.lstsq(A / scale, B, rcond=None)
+    coef = coef / scale[:, None]  # (K, n_out)
+    res = (coef[0:n_modal:2] + 1j * coef[1:n_modal:2]).T
+    if residuals:
+        lower, upper = coef[n_modal], coef[n_modal + 1]
+    else:
+        lower = upper = np.zeros(h.shape[0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        synthesis = (np.array(cols).T @ coef).T * sp[None, :]
+    return res, lower, upper, synthesis
+
+
+# ---------------------------------------------------------------------------
+# LSCF
+# ---------------------------------------------------------------------------
+def _lscf_normal_equations(omega, h, dt, max_order):
+    """Reduced normal matrix blocks for the highest order.
+
+    Returns ``R, S, T`` summed the way the reduction needs them: a list of
+    per-output ``(R_o, S_o, T_o)``; leading sub-blocks give lower orders.
+    """
+    z = np.exp(1j * omega * dt)
+    X = z[:, None] ** np.arange(max_order + 1)[None, :]  # (F, n+1)
+    blocks = []
+    for ho in h:
+        w = 1.0 / max(np.sqrt(np.mean(np.abs(ho) ** 2)), 1e-300)  # equal weight per output
+        Xw = X * w
+        Yw = -(ho * w)[:, None] * X
+        R = (Xw.conj().T @ Xw).real
+        S = (Xw.conj().T @ Yw).real
+        T = (Yw.conj().T @ Yw).real
+        blocks.append((R, S, T))
+    return blocks
+
+
+def _lscf_poles(blocks, order, dt):
+    n1 = order + 1
+    M = np.zeros((n1, n1))
+    for R, S, T in blocks:
+        Rn, Sn, Tn = R[:n1, :n1], S[:n1, :n1], T[:n1, :n1]
+        M += Tn - Sn.T @ np.linalg.solve(Rn, Sn)
+    # monic denominator: alpha_n = 1
+    try:
+        alpha = np.linalg.solve(M[:order, :order], -M[:order, order])
+    except np.linalg.LinAlgError:
+        alpha = np.linalg.lstsq(M[:order, :order], -M[:order, order], rcond=None)[0]
+    coeffs = np.r_[alpha, 1.0]  # ascending powers of z
+    zr = np.roots(coeffs[::-1])
+    zr = zr[np.abs(zr) > 0]
+    return np.log(zr) / dt
+
+
+def _physical_poles(poles, fmin, fmax, max_zeta):
+    f, z = _pole_params(poles)
+    keep = (poles.imag > 0) & (z > 0) & (z < max_zeta) & (f >= fmin) & (f <= fmax)
+    p = poles[keep]
+    return p[np.argsort(p.imag)]
+
+
+def _mac(a: np.ndarray, b: np.ndarray) -> float:
+    num = abs(np.vdot(a, b)) ** 2
+    den = np.vdot(a, a).real * np.vdot(b, b).real
+    return float(num / den) if den > 0 else 0.0
+
+
+@dataclass(eq=False)
+class ModalResult:
+    """Modal parameters identified from an FRF.
+
+    Attributes
+    ----------
+    freq_hz, zeta : ndarray, shape (n_modes,)
+        Natural frequencies (Hz) and damping ratios, corrected for the
+        exponential window if one was applied.
+    zeta_std, freq_std_hz : ndarray
+        Standard deviation across repeated measurements (hits), NaN where
+        not computed (a single FRF).
+    zeta_spread, freq_spread_hz : ndarray
+        Scatter of the stable poles of each cluster across model orders (a
+        consistency measure of the fit, not a statistical uncertainty).
+    n_stable : ndarray of int
+        Number of model orders in which the mode was stable.
+    residues : ndarray, complex, shape (n_outputs, n_modes)
+        Receptance residues per response (mode shapes scaled by the
+        driving-point participation).
+    half_power, circle : list of dict
+        Cross-check estimates per mode (``freq_hz``, ``zeta`` corrected for
+        the window, plus method details), or ``{}`` where not possible.
+    stabilization : list of dict
+        Every in-band pole of every order: ``order``, ``freq_hz``, ``zeta``
+        (as measured), ``status`` (``"o"`` new, ``"f"`` frequency stable,
+        ``"d"`` + damping, ``"v"`` + vector, ``"s"`` all stable).
+    outputs, inputs : list of str
+    freq, frf : ndarray
+        The fitted lines and FRFs ``(n_outputs, F)``.
+    synthesis : ndarray, complex, shape (n_outputs, F)
+        The LSFD model evaluated at ``freq`` (windowed poles, as fitted).
+    params : dict
+        Band, orders, tolerances, window tau, frf type.
+    """
+
+    freq_hz: np.ndarray
+    zeta: np.ndarray
+    zeta_std: np.ndarray
+    freq_std_hz: np.ndarray
+    zeta_spread: np.ndarray
+    freq_spread_hz: np.ndarray
+    n_stable: np.ndarray
+    residues: np.ndarray
+    half_power: list = field(default_factory=list)
+    circle: list = field(default_factory=list)
+    stabilization: list = field(default_factory=list)
+    outputs: list = field(default_factory=list)
+    inputs: list = field(default_factory=list)
+    freq: np.ndarray | None = None
+    frf: np.ndarray | None = None
+    synthesis: np.ndarray | None = None
+    params: dict = field(default_factory=dict)
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.freq_hz.size)
+
+    def modes(self) -> list[dict]:
+        """One JSON-ready dict per mode."""
+        out = []
+        for m in range(self.n_modes):
+            hp = self.half_power[m] if m < len(self.half_power) else {}
+            cf = self.circle[m] if m < len(self.circle) else {}
+            out.append({
+                "freq_hz": float(self.freq_hz[m]),
+                "zeta": float(self.zeta[m]),
+                "zeta_std": float(self.zeta_std[m]),
+                "freq_std_hz": float(self.freq_std_hz[m]),
+                "zeta_spread": float(self.zeta_spread[m]),
+                "freq_spread_hz": float(self.freq_spread_hz[m]),
+                "n_stable": int(self.n_stable[m]),
+                "half_power_freq_hz": hp.get("freq_hz", float("nan")),
+                "half_power_zeta": hp.get("zeta", float("nan")),
+                "half_power_resolution_limited": hp.get("resolution_limited"),
+                "circle_freq_hz": cf.get("freq_hz", float("nan")),
+                "circle_zeta": cf.get("zeta", float("nan")),
+                "shape": {
+                    o: {"re": float(self.residues[k, m].real), "im": float(self.residues[k, m].imag)}
+                    for k, o in enumerate(self.outputs)
+                },
+            })
+        return out
+
+    def to_pandas(self):
+        """Modes table: one row per mode, residues as complex columns per response."""
+        import pandas as pd
+
+        rows = []
+        for m, d in enumerate(self.modes()):
+            row = {k: v for k, v in d.items() if k != "shape"}
+            for k, o in enumerate(self.outputs):
+                row[f"residue_{o}"] = self.residues[k, m]
+            rows.append(row)
+        df = pd.DataFrame(rows)
+        df.index.name = "mode"
+        df.attrs["params"] = self.params
+        return df
+
+    def stabilization_table(self):
+        """Every in-band pole of every model order, with its stability status."""
+        import pandas as pd
+
+        return pd.DataFrame(self.stabilization, columns=["order", "freq_hz", "zeta", "status"])
+
+    def plot(self, **kwargs: Any):
+        """Stabilization diagram over the FRF; see :func:`sysid.plot.modal.plot_stabilization`."""
+        from ..plot.modal import plot_stabilization
+
+        return plot_stabilization(self, **kwargs)
+
+    def __repr__(self) -> str:
+        modes = ", ".join(f"{f:.4g} Hz/{z:.3%}" for f, z in zip(self.freq_hz, self.zeta))
+        return f"<ModalResult {self.n_modes} modes: {modes}>"
+
+
+def _cluster(stable: list[dict], freq_tol: float) -> list[list[dict]]:
+    stable = sorted(stable, key=lambda p: p["freq_hz"])
+    clusters: list[list[dict]] = []
+    for p in stable:
+        if clusters:
+            c = clusters[-1]
+            ref = float(np.median([q["freq_hz"] for q in c]))
+            if abs(p["freq_hz"] - ref) <= freq_tol * ref:
+                c.append(p)
+                continue
+        clusters.append([p])
+    return clusters
+
+
+def lscf(
+    frf: FRF,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    *,
+    max_order: int = 40,
+    min_order: int = 2,
+    n_modes: int | None = None,
+    freq_tol: float = 0.01,
+    zeta_tol: float = 0.05,
+    mac_tol: float = 0.02,
+    min_stable: int | None = None,
+    max_zeta: float = 0.2,
+    tau: float | None = None,
+    frf_type: str = "accelerance",
+    input: str | None = None,
+    outputs: Sequence[str] | None = None,
+) -> ModalResult:
+    """Modal parameters by LSCF (PolyMAX-style poles) with a stabilization diagram.
+
+    Parameters
+    ----------
+    frf : FRF
+        Measured FRFs; one input is used (``input``), all or the named outputs.
+    fmin, fmax : float, optional
+        Band in Hz (default: the FRF's first non-zero line to its last line).
+    max_order, min_order : int
+        Denominator orders fitted (number of poles incl. conjugates).
+    n_modes : int, optional
+        Keep the ``n_modes`` clusters stable in most orders; default: every
+        cluster stable in at least ``min_stable`` orders.
+    freq_tol, zeta_tol, mac_tol : float
+        Stability tolerances between consecutive orders: relative frequency,
+        relative damping and ``1 - MAC`` of the residue vectors.
+    min_stable : int, optional
+        Orders a cluster must be stable in to count as a mode (default:
+        a quarter of the orders fitted, at least 3).
+    max_zeta : float
+        Poles with more damping than this (as measured) are not physical.
+    tau : float, optional
+        Time constant (s) of an exponential window applied to force and
+        response; removed from every damping estimate.
+    frf_type : {"accelerance", "mobility", "receptance"}
+        Used by the residual terms and the circle fit.
+    input : str, optional
+    outputs : sequence of str, optional
+
+    Returns
+    -------
+    ModalResult
+
+    Raises
+    ------
+    ParameterError
+        Band outside the FRF's lines, bad orders.
+    EstimationError
+        Too few lines for the order, or no stable pole found.
+
+    Examples
+    --------
+    >>> f = np.arange(1, 201) * 0.5; s = 2j * np.pi * f; wn = 2 * np.pi * 40
+    >>> H = s**2 / (s**2 + 2 * 0.01 * wn * s + wn**2)
+    >>> res = lscf(FRF(f, H, ["F"], ["a"]), max_order=12)
+    >>> round(float(res.freq_hz[0]), 3), round(float(res.zeta[0]), 5)
+    (40.0, 0.01)
+    """
+    check_option("frf_type", frf_type, FRF_TYPES)
+    if min_order < 1 or max_order < min_order:
+        raise ParameterError(
+            f"model orders must satisfy 1 <= min_order <= max_order, got {min_order}..{max_order}"
+        )
+    i_in = frf._in(input)
+    outs = list(outputs) if outputs is not None else list(frf.outputs)
+    o_idx = [frf._out(o) for o in outs]
+    f_all = frf.freq
+    pos = f_all[f_all > 0]
+    if pos.size == 0:
+        raise EstimationError("LSCF: the FRF has no lines above 0 Hz")
+    lo = float(pos[0]) if fmin is None else float(fmin)
+    hi = float(f_all[-1]) if fmax is None else float(fmax)
+    if not (0 <= lo < hi) or hi > f_all[-1] * (1 + 1e-9) or lo < 0:
+        raise ParameterError(
+            f"band {lo:g}..{hi:g} Hz is not inside the FRF's lines {f_all[0]:g}..{f_all[-1]:g} Hz"
+        )
+    sel = (f_all >= lo) & (f_all <= hi) & (f_all > 0)
+    freq = f_all[sel]
+    h = frf.data[o_idx, i_in][:, sel]
+    if not np.all(np.isfinite(h)):
+        raise EstimationError("LSCF: the FRF holds NaN or inf lines in the band")
+    if freq.size < max_order + 2:
+        raise EstimationError(
+            f"LSCF: {freq.size} lines in {lo:g}..{hi:g} Hz are too few for model order {max_order}"
+        )
+    omega = 2 * np.pi * freq
+    dt = 1.0 / (2.0 * hi)  # the band's top maps to the Nyquist point z = -1
+    blocks = _lscf_normal_equations(omega, h, dt, max_order)
+
+    orders = list(range(min_order, max_order + 1))
+    if min_stable is None:
+        min_stable = max(3, len(orders) // 4)
+    stab: list[dict] = []
+    prev: list[dict] = []
+    stable_pts: list[dict] = []
+    for n in orders:
+        poles = _physical_poles(_lscf_poles(blocks, n, dt), lo, hi, max_zeta)
+        if poles.size:
+            res, *_ = lsfd(freq, h, poles, frf_type=frf_type)
+        cur = []
+        fz = _pole_params(poles)
+        for m, p in enumerate(poles):
+            fm, zm = float(fz[0][m]), float(fz[1][m])
+            status = "o"
+            if prev:
+                q = min(prev, key=lambda q: abs(q["freq_hz"] - fm))
+                if abs(q["freq_hz"] - fm) <= freq_tol * fm:
+                    status = "f"
+                    dz = abs(q["zeta"] - zm) <= zeta_tol * abs(zm)
+                    dv = 1 - _mac(q["shape"], res[:, m]) <= mac_tol
+                    status = "s" if dz and dv else "d" if dz else "v" if dv else "f"
+            d = {"order": n, "freq_hz": fm, "zeta": zm, "status": status,
+                 "pole": complex(p), "shape": res[:, m]}
+            cur.append(d)
+            if status == "s":
+                stable_pts.append(d)
+        stab += [{k: d[k] for k in ("order", "freq_hz", "zeta", "status")} for d in cur]
+        prev = cur
+
+    clusters = [c for c in _cluster(stable_pts, freq_tol) if len({p["order"] for p in c}) >= min_stable]
+    if n_modes is not None:
+        clusters = sorted(clusters, key=lambda c: -len({p["order"] for p in c}))[:n_modes]
+    if not clusters:
+        raise EstimationError(
+            f"LSCF: no pole stable in at least {min_stable} of orders {min_order}..{max_order} "
+            f"in {lo:g}..{hi:g} Hz (tolerances: frequency {freq_tol:.0%}, damping {zeta_tol:.0%})"
+        )
+    reps = []
+    for c in clusters:
+        fc = np.array([p["freq_hz"] for p in c])
+        zc = np.array([p["zeta"] for p in c])
+        reps.append((float(np.median(fc)), float(np.median(zc)), float(np.std(fc)),
+                     float(np.std(zc)), len({p["order"] for p in c})))
+    reps.sort()
+    f_meas = np.array([r[0] for r in reps])
+    z_meas = np.array([r[1] for r in reps])
+    poles = np.array([_pole(fm, zm) for fm, zm in zip(f_meas, z_meas)])
+    residues, _, _, synthesis = lsfd(freq, h, poles, frf_type=frf_type)
+    f_true, z_true = remove_window_damping(f_meas, z_meas, tau)
+
+    # cross-checks on the response with the largest residue, in the band
+    # between the neighbouring modes
+    edges = np.r_[lo, 0.5 * (f_meas[1:] + f_meas[:-1]), hi]
+    hp_list, cf_list = [], []
+    for m in range(f_meas.size):
+        k = int(np.argmax(np.abs(residues[:, m])))
+        bw = max(2 * z_meas[m] * f_meas[m], 2 * (freq[1] - freq[0]) if freq.size > 1 else 0)
+        a, b = max(edges[m], f_meas[m] - 6 * bw), min(edges[m + 1], f_meas[m] + 6 * bw)
+        try:
+            hp = half_power_bandwidth(freq, h[k], a, b)
+            hf, hz = remove_window_damping(hp["freq_hz"], hp["zeta"], tau)
+            hp.update(freq_hz=float(hf), zeta=float(hz), zeta_measured=hp["zeta"], output=outs[k])
+        except EstimationError:
+            hp = {}
+        try:
+            a2, b2 = max(edges[m], f_meas[m] - 2 * bw), min(edges[m + 1], f_meas[m] + 2 * bw)
+            cf = circle_fit(freq, h[k], a2, b2, frf_type=frf_type)
+            cfz, czz = remove_window_damping(cf["freq_hz"], cf["zeta"], tau)
+            cf.update(freq_hz=float(cfz), zeta=float(czz), zeta_measured=cf["zeta"], output=outs[k])
+        except EstimationError:
+            cf = {}
+        hp_list.append(hp)
+        cf_list.append(cf)
+
+    nan = np.full(f_meas.size, np.nan)
+    return ModalResult(
+        freq_hz=np.asarray(f_true), zeta=np.asarray(z_true),
+        zeta_std=nan.copy(), freq_std_hz=nan.copy(),
+        zeta_spread=np.array([r[3] for r in reps]),
+        freq_spread_hz=np.array([r[2] for r in reps]),
+        n_stable=np.array([r[4] for r in reps]),
+        residues=residues, half_power=hp_list, circle=cf_list, stabilization=stab,
+        outputs=outs, inputs=[frf.inputs[i_in]], freq=freq, frf=h, synthesis=synthesis,
+        params={
+            "method": "LSCF", "fmin_hz": lo, "fmax_hz": hi, "min_order": min_order,
+            "max_order": max_order, "freq_tol": freq_tol, "zeta_tol": zeta_tol,
+            "mac_tol": mac_tol, "min_stable": min_stable, "max_zeta": max_zeta,
+            "tau_s": tau, "window_correction": "pole shift 1/tau" if tau else None,
+            "frf_type": frf_type, "dt_s": dt, "n_lines": int(freq.size),
+            "freq_measured_hz": f_meas.tolist(), "zeta_measured": z_meas.tolist(),
+        },
+    )

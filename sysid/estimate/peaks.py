@@ -1,0 +1,419 @@
+"""PSD peaks: the most prominent spectral peaks of a channel, and their
+statistics across a set of runs.
+
+Which frequency a PSD peak is
+-----------------------------
+Under broadband excitation with a flat input spectrum (white noise, a
+linear sweep) the response PSD is ``|H(f)|^2`` times a constant, so its
+peak is the **resonant** frequency of the measured quantity, not the
+natural frequency ``f_n``:
+
+* displacement (receptance): ``f_r = f_n * sqrt(1 - 2 zeta^2)``
+* velocity (mobility): ``f_r = f_n``
+* acceleration (accelerance): ``f_r = f_n / sqrt(1 - 2 zeta^2)``
+
+For light damping these differ by ``zeta^2`` (0.04% at 2% damping);
+:func:`natural_frequency_from_peak` converts once the damping is known
+(e.g. from half-power bandwidth or a modal fit). The damped frequency
+``f_d = f_n sqrt(1 - zeta^2)`` is what a free decay shows, not a PSD.
+
+Sub-bin interpolation
+---------------------
+Each peak's frequency and level come from a parabola through the log-PSD
+at the peak bin and its two neighbours (exact for a Gaussian-shaped main
+lobe, a close match to a Hann-windowed line; for a resonance spanning
+many bins the error is a small fraction of a bin).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..core import Provenance, Record
+from ..errors import EstimationError, ParameterError
+from .spectral import Spectrum, _check_band, psd
+
+__all__ = [
+    "PEAK_KIND",
+    "PeakResult",
+    "PeakStats",
+    "interpolate_peak",
+    "natural_frequency_from_peak",
+    "psd_peaks",
+    "peaks_across",
+]
+
+#: What the reported peak frequency is (see the module docstring).
+PEAK_KIND = "resonant (PSD peak)"
+RESPONSES = ("displacement", "velocity", "acceleration")
+
+
+def interpolate_peak(freq: np.ndarray, values: np.ndarray, k: int) -> tuple[float, float]:
+    """Sub-bin frequency and level of a peak at bin ``k``.
+
+    Parabola through ``log(values[k-1:k+2])``; returns ``(freq, value)``.
+    At the first or last bin the bin itself is returned.
+    """
+    if k <= 0 or k >= values.size - 1:
+        return float(freq[k]), float(values[k])
+    a, b, c = np.log(np.maximum(values[k - 1:k + 2], np.finfo(float).tiny))
+    den = a - 2.0 * b + c
+    if den >= 0:  # not a strict maximum (flat top): keep the bin
+        return float(freq[k]), float(values[k])
+    delta = 0.5 * (a - c) / den
+    df = float(freq[k + 1] - freq[k])
+    return float(freq[k] + delta * df), float(np.exp(b - 0.25 * (a - c) * delta))
+
+
+def natural_frequency_from_peak(freq_hz: Any, zeta: Any, response: str = "displacement"
+                                ) -> np.ndarray | float:
+    """Natural frequency from a PSD (resonant) peak frequency and the damping ratio.
+
+    Parameters
+    ----------
+    freq_hz : float or array_like
+        Peak frequency of the response PSD under flat broadband excitation.
+    zeta : float or array_like
+        Damping ratio (not percent), below ``1/sqrt(2)``.
+    response : {"displacement", "velocity", "acceleration"}
+        Quantity whose PSD was peaked.
+
+    Examples
+    --------
+    >>> round(natural_frequency_from_peak(9.89949, 0.1, "displacement"), 3)
+    10.0
+    """
+    from ..core import check_option
+
+    check_option("response", response, RESPONSES)
+    f = np.asarray(freq_hz, dtype=float)
+    z = np.asarray(zeta, dtype=float)
+    if np.any(z < 0) or np.any(z >= 1 / np.sqrt(2)):
+        raise ParameterError(f"invalid zeta {zeta!r}: expected a ratio in [0, 0.707) (no resonant peak above)")
+    s = np.sqrt(1.0 - 2.0 * z * z)
+    fn = f / s if response == "displacement" else (f * s if response == "acceleration" else f)
+    return float(fn) if fn.ndim == 0 else fn
+
+
+@dataclass(eq=False)
+class PeakResult:
+    """The most prominent PSD peaks of one channel, sorted by frequency.
+
+    Attributes
+    ----------
+    channel : str
+    freq_hz : ndarray
+        Interpolated peak frequencies (resonant frequencies, see ``which``).
+    psd : ndarray
+        Interpolated PSD level at each peak (unit^2/Hz).
+    prominence_db : ndarray
+        Prominence of each peak in the log-PSD (dB, 10 log10).
+    bin_hz : ndarray
+        Frequency of the peak bin before interpolation.
+    resolution_hz : float
+        Bin spacing of the PSD.
+    which : str
+        ``"resonant (PSD peak)"``.
+    unit : str
+        Channel unit.
+    params : dict
+        count, fmin, fmax and the PSD parameters.
+    spectrum : Spectrum or None
+        The PSD the peaks were found in (for plotting).
+    run : str
+        Run id, where known.
+    """
+
+    channel: str
+    freq_hz: np.ndarray
+    psd: np.ndarray
+    prominence_db: np.ndarray
+    bin_hz: np.ndarray
+    resolution_hz: float
+    which: str = PEAK_KIND
+    unit: str = ""
+    params: dict = field(default_factory=dict)
+    spectrum: Spectrum | None = None
+    run: str = ""
+    provenance: Provenance = field(default_factory=Provenance)
+
+    def __len__(self) -> int:
+        return int(np.size(self.freq_hz))
+
+    def natural_frequencies(self, zeta: Any, response: str = "displacement") -> np.ndarray:
+        """Peak frequencies converted to natural frequencies; see :func:`natural_frequency_from_peak`."""
+        return np.atleast_1d(natural_frequency_from_peak(self.freq_hz, zeta, response))
+
+    def to_records(self) -> list[dict]:
+        """One dict per peak: ``freq_hz``, ``psd``, ``prominence``, ``which``."""
+        return [
+            {"freq_hz": float(f), "psd": float(p), "prominence": float(pr), "which": self.which}
+            for f, p, pr in zip(self.freq_hz, self.psd, self.prominence_db)
+        ]
+
+    def to_pandas(self):
+        """One row per peak: freq_hz, psd, prominence_db, bin_hz."""
+        import pandas as pd
+
+        df = pd.DataFrame({"freq_hz": self.freq_hz, "psd": self.psd,
+                           "prominence_db": self.prominence_db, "bin_hz": self.bin_hz})
+        df.attrs.update({"channel": self.channel, "which": self.which, "unit": self.unit,
+                         "resolution_hz": self.resolution_hz, "params": self.params})
+        return df
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """PSD with the peaks marked; see :func:`sysid.plot.spectrum.plot_spectrum`."""
+        from ..plot.spectrum import plot_peaks, plot_spectrum
+
+        if self.spectrum is not None:
+            return plot_spectrum(self.spectrum, self.channel, ax=ax, peaks=self, **kwargs)
+        return plot_peaks(self, ax=ax, **kwargs)
+
+    def __repr__(self) -> str:
+        fs = ", ".join(f"{f:.4g}" for f in self.freq_hz)
+        return f"<PeakResult {self.channel}: {len(self)} peaks at [{fs}] Hz ({self.which})>"
+
+
+def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: int = 5,
+              fmin: float | None = None, fmax: float | None = None,
+              min_prominence_db: float = 0.0, **psd_kwargs: Any) -> PeakResult:
+    """The ``count`` most prominent PSD peaks of a channel in a band.
+
+    Peaks are found with ``scipy.signal.find_peaks`` on the log-PSD (so a
+    weak mode 20 dB above its surroundings counts as much as a strong
+    one), the ``count`` largest prominences are kept and returned sorted
+    by frequency, each located to a fraction of a bin by
+    :func:`interpolate_peak`. The frequency is the resonant frequency of
+    the measured quantity (see the module docstring).
+
+    Parameters
+    ----------
+    source : Record or Spectrum
+        A Record is first turned into a PSD by :func:`sysid.estimate.spectral.psd`
+        with ``psd_kwargs`` (nperseg, window, overlap, ...).
+    channel : str, optional
+        Needed when the source has several channels.
+    count : int
+        Number of peaks to return (fewer if fewer exist).
+    fmin, fmax : float, optional
+        Band searched (Hz, within 0..fs/2).
+    min_prominence_db : float
+        Ignore peaks less prominent than this.
+
+    Returns
+    -------
+    PeakResult
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.signal as ss, sysid
+    >>> rng = np.random.default_rng(0)
+    >>> b, a = ss.iirpeak(12.5, Q=30, fs=100.0)
+    >>> y = ss.lfilter(b, a, rng.standard_normal(60000))
+    >>> rec = sysid.Record(y[:, None], fs=100.0, channels=["y"])
+    >>> pk = psd_peaks(rec, "y", count=1, nperseg=2048)
+    >>> bool(abs(pk.freq_hz[0] - 12.5) < 0.05)
+    True
+    """
+    if isinstance(count, bool) or int(count) != count or count < 1:
+        raise ParameterError(f"invalid count {count!r}: expected a positive integer")
+    count = int(count)
+    if isinstance(source, Record):
+        if channel is None:
+            if source.n_channels != 1:
+                raise ParameterError(
+                    f"record has {source.n_channels} channels ({', '.join(source.names)}); name one"
+                )
+            channel = source.names[0]
+        source.index(channel)
+        spec = psd(source, [channel], **psd_kwargs)
+        run = source.id
+    elif isinstance(source, Spectrum):
+        if psd_kwargs:
+            raise ParameterError(
+                f"PSD options {sorted(psd_kwargs)} given with a ready Spectrum; pass a Record instead"
+            )
+        if channel is None:
+            if len(source.channels) != 1:
+                raise ParameterError(
+                    f"spectrum has {len(source.channels)} channels "
+                    f"({', '.join(source.channels)}); name one"
+                )
+            channel = source.channels[0]
+        spec = source
+        run = ""
+    else:
+        raise ParameterError(
+            f"psd_peaks needs a Record or a Spectrum, got {type(source).__name__}"
+        )
+    from scipy.signal import find_peaks
+
+    p = spec.of(channel)
+    f = spec.freq
+    fs = float(spec.params.get("fs", 2 * f[-1]))
+    lo, hi = _check_band(fmin, fmax, fs)
+    inband = np.flatnonzero((f >= lo) & (f <= hi))
+    unit = spec.units[spec.channels.index(channel)]
+    band = f"{lo:g}..{hi:g} Hz"
+    if inband.size < 3:
+        raise ParameterError(
+            f"band {band} holds {inband.size} PSD lines of channel {channel!r} "
+            f"(resolution {f[1] - f[0]:g} Hz); expected at least 3 — widen it"
+        )
+    if not np.any(p[inband] > 0):
+        raise EstimationError(f"channel {channel!r} has no power in {band}; no peak to find")
+    logp = 10.0 * np.log10(np.maximum(p[inband], np.max(p[inband]) * 1e-30))
+    idx, props = find_peaks(logp, prominence=max(float(min_prominence_db), 0.0))
+    if idx.size == 0:
+        raise EstimationError(
+            f"no PSD peak of channel {channel!r} in {band} (the PSD is monotonic there)"
+        )
+    best = np.argsort(props["prominences"])[::-1][:count]
+    order = best[np.argsort(idx[best])]
+    kk = inband[idx[order]]
+    interp = [interpolate_peak(f, p, int(k)) for k in kk]
+    params = {"count": count, "fmin": lo, "fmax": hi, "min_prominence_db": min_prominence_db,
+              "n_found": int(idx.size), "psd": dict(spec.params)}
+    return PeakResult(
+        channel=channel,
+        freq_hz=np.array([v[0] for v in interp]),
+        psd=np.array([v[1] for v in interp]),
+        prominence_db=np.asarray(props["prominences"][order], dtype=float),
+        bin_hz=f[kk].astype(float),
+        resolution_hz=float(f[1] - f[0]),
+        unit=unit, params=params, spectrum=spec, run=run,
+        provenance=spec.provenance,
+    )
+
+
+@dataclass(eq=False)
+class PeakStats:
+    """PSD peaks matched across runs: mean, standard deviation and count.
+
+    Attributes
+    ----------
+    channel : str
+    rows : list of dict
+        One per matched peak, sorted by frequency: ``freq_hz`` (mean),
+        ``freq_std_hz`` (sample std, ddof=1; NaN when seen in one run
+        only), ``count`` (runs showing it), ``runs`` (their ids),
+        ``freq_each`` (per run), ``psd_mean``.
+    n_runs : int
+    which : str
+    params : dict
+    results : list of PeakResult
+    """
+
+    channel: str
+    rows: list[dict]
+    n_runs: int
+    which: str = PEAK_KIND
+    params: dict = field(default_factory=dict)
+    results: list = field(default_factory=list)
+
+    @property
+    def freq_hz(self) -> np.ndarray:
+        return np.array([r["freq_hz"] for r in self.rows])
+
+    @property
+    def freq_std_hz(self) -> np.ndarray:
+        return np.array([r["freq_std_hz"] for r in self.rows])
+
+    @property
+    def count(self) -> np.ndarray:
+        return np.array([r["count"] for r in self.rows], dtype=int)
+
+    def to_pandas(self):
+        """One row per matched peak: freq_hz, freq_std_hz, count, runs, psd_mean."""
+        import pandas as pd
+
+        df = pd.DataFrame([{k: (", ".join(v) if k == "runs" else v)
+                            for k, v in r.items() if k != "freq_each"} for r in self.rows])
+        df.attrs.update({"channel": self.channel, "n_runs": self.n_runs, "which": self.which,
+                         "params": self.params})
+        return df
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Per-run peak frequencies and their mean +- std; see :func:`sysid.plot.spectrum.plot_peak_stats`."""
+        from ..plot.spectrum import plot_peak_stats
+
+        return plot_peak_stats(self, ax=ax, **kwargs)
+
+
+def peaks_across(items: Sequence[Record | Spectrum | PeakResult], channel: str | None = None, *,
+                 count: int = 5, fmin: float | None = None, fmax: float | None = None,
+                 rel_tol: float = 0.05, labels: Sequence[str] | None = None,
+                 **psd_kwargs: Any) -> PeakStats:
+    """Match PSD peaks across runs and give their statistics.
+
+    Every run's peaks come from :func:`psd_peaks` (Records and Spectra) or
+    are taken as given (PeakResult). All peaks are sorted by frequency and
+    split into groups wherever two neighbours are more than ``rel_tol``
+    apart (relative); a run with two peaks in one group keeps its more
+    prominent one.
+
+    Parameters
+    ----------
+    items : sequence of Record, Spectrum or PeakResult
+    channel : str, optional
+    count, fmin, fmax, psd_kwargs
+        As in :func:`psd_peaks`.
+    rel_tol : float
+        Largest relative gap between peaks of one group (0.05 = 5%).
+    labels : sequence of str, optional
+        Run names (default: the Record ids, else ``run0, run1, ...``).
+
+    Returns
+    -------
+    PeakStats
+    """
+    items = list(items)
+    if not items:
+        raise ParameterError("peaks_across needs at least one run; got none")
+    if not (0 < float(rel_tol) < 1):
+        raise ParameterError(f"invalid rel_tol {rel_tol!r}: expected a fraction in (0, 1)")
+    if labels is not None and len(labels) != len(items):
+        raise ParameterError(f"{len(labels)} labels for {len(items)} runs; expected one per run")
+    results: list[PeakResult] = []
+    for item in items:
+        if isinstance(item, PeakResult):
+            results.append(item)
+        else:
+            results.append(psd_peaks(item, channel, count=count, fmin=fmin, fmax=fmax,
+                                     **psd_kwargs))
+    names = list(labels) if labels is not None else [
+        r.run or f"run{k}" for k, r in enumerate(results)]
+    allp = sorted(
+        (float(f), k, float(pr), float(p))
+        for k, r in enumerate(results)
+        for f, pr, p in zip(r.freq_hz, r.prominence_db, r.psd)
+    )
+    groups: list[list[tuple]] = []
+    for pk in allp:
+        if groups and pk[0] <= groups[-1][-1][0] * (1.0 + rel_tol):
+            groups[-1].append(pk)
+        else:
+            groups.append([pk])
+    rows = []
+    for g in groups:
+        per_run: dict[int, tuple] = {}
+        for pk in g:
+            if pk[1] not in per_run or pk[2] > per_run[pk[1]][2]:
+                per_run[pk[1]] = pk
+        runs = sorted(per_run)
+        fr = np.array([per_run[k][0] for k in runs])
+        rows.append({
+            "freq_hz": float(fr.mean()),
+            "freq_std_hz": float(fr.std(ddof=1)) if fr.size > 1 else float("nan"),
+            "count": int(fr.size),
+            "runs": [names[k] for k in runs],
+            "freq_each": [float(v) for v in fr],
+            "psd_mean": float(np.mean([per_run[k][3] for k in runs])),
+        })
+    ch = channel or (results[0].channel if results else "")
+    return PeakStats(channel=ch, rows=rows, n_runs=len(results),
+                     params={"count": count, "fmin": fmin, "fmax": fmax, "rel_tol": rel_tol},
+                     results=results)

@@ -1,0 +1,835 @@
+"""Welch-averaged spectra, cross-spectra and FRFs from one shared engine.
+
+Every public function here goes through one private engine
+(:func:`_welch_engine`, the idea of scipy's ``_spectral_helper``): the
+arguments are validated once, the channels are cut into overlapping
+segments with stride tricks (no copy), each segment of each channel is
+detrended, windowed and transformed with **one** real FFT, and the auto-
+and cross-spectra are accumulated block of segments by block of segments
+(bounded memory) with one matrix product per block. The scaling is
+scipy's ``scaling="density"``: ``1 / (fs * sum(w**2))``, one-sided with
+every bin doubled except DC and (for even ``nperseg``) Nyquist, averaged
+with the mean over segments, so :func:`cross_spectral_matrix` equals
+``scipy.signal.csd`` / ``welch`` for the same parameters.
+
+Conventions
+-----------
+``cross_spectral_matrix`` returns ``G[i, j] = csd(x[i], x[j])``, i.e. the
+average of ``conj(X_i) * X_j`` (scipy's order). The FRF functions use the
+matrix convention of Bendat & Piersol, ``S_yx = E[Y X^H]``, so
+``Gyx[o, i] = csd(x_i, y_o)`` and ``Gxx[i, k] = csd(x_k, x_i)``; in that
+convention ``H1 = Gyx Gxx^-1`` for any number of references.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..core import FRF, Provenance, Record, check_option
+from ..errors import DataError, EstimationError, ParameterError
+
+__all__ = [
+    "ESTIMATORS",
+    "Spectrum",
+    "choose_nperseg",
+    "cross_spectral_matrix",
+    "frf_from_spectra",
+    "multiple_coherence",
+    "frf",
+    "frf_arrays",
+    "psd",
+]
+
+#: FRF estimators: H1 (noise on the output), H2 (noise on the input),
+#: Hv (total least squares, noise on both).
+ESTIMATORS = ("H1", "H2", "Hv")
+DETRENDS = ("constant", "linear", False)
+
+#: Fewest averages the default segment length aims for, per test kind.
+#: Broadband random-type data need averages for a low random error
+#: (Bendat & Piersol: error ~ 1/sqrt(n_d)); a sweep excites each frequency
+#: deterministically, so resolution is worth more than averages there.
+MIN_AVERAGES = {"sweep": 3}
+DEFAULT_MIN_AVERAGES = 8
+#: Shortest default segment, in samples, before a record counts as short.
+MIN_DEFAULT_NPERSEG = 256
+#: Bytes of FFT output per block of segments (bounds the engine's memory).
+_BLOCK_BYTES = 32 * 2**20
+
+
+# --------------------------------------------------------------------------
+# parameter checks shared by every public function
+# --------------------------------------------------------------------------
+
+def _window_array(window: Any, nperseg: int) -> tuple[np.ndarray, str]:
+    """Window samples and a printable name (scipy's DFT-even windows)."""
+    from scipy.signal import get_window
+
+    if isinstance(window, (str, tuple)):
+        try:
+            win = get_window(window, nperseg)
+        except (ValueError, TypeError) as e:
+            raise ParameterError(
+                f"invalid window {window!r}: not a scipy.signal.get_window window ({e})"
+            ) from e
+        name = window if isinstance(window, str) else ",".join(str(w) for w in window)
+        return np.asarray(win, dtype=float), name
+    win = np.asarray(window, dtype=float)
+    if win.ndim != 1 or win.size != nperseg:
+        raise ParameterError(
+            f"window array has shape {win.shape}; expected ({nperseg},) to match nperseg"
+        )
+    if not np.all(np.isfinite(win)) or not np.any(win):
+        raise ParameterError("window array must be finite and not all zero")
+    return win, "custom"
+
+
+def _noverlap(nperseg: int, overlap: float) -> int:
+    overlap = float(overlap)
+    if not (0.0 <= overlap < 1.0):
+        raise ParameterError(f"invalid overlap {overlap!r}: expected a fraction in [0, 1)")
+    nover = int(math.floor(overlap * nperseg))
+    return min(nover, nperseg - 1)
+
+
+def _n_segments(n: int, nperseg: int, noverlap: int) -> int:
+    return (n - nperseg) // (nperseg - noverlap) + 1
+
+
+def _largest_pow2(n: int) -> int:
+    return 1 << (int(n).bit_length() - 1)
+
+
+def choose_nperseg(n_samples: int, fs: float, kind: str = "other",
+                   overlap: float = 0.5, *, resolution: float | None = None
+                   ) -> tuple[int, str]:
+    """Segment length for Welch averaging, and the rule that chose it.
+
+    Rules, in order:
+
+    1. ``resolution`` given: ``nperseg = ceil(fs / resolution)`` (the bin
+       spacing is then at most the requested one).
+    2. Otherwise the largest power of two that still gives at least
+       ``MIN_AVERAGES`` averages at ``overlap``: 3 for a ``"sweep"`` (a
+       sweep excites each frequency deterministically, so resolution wins;
+       a 60 s sweep gets 0.033-0.067 Hz bins, enough to place a 1.4 Hz
+       mode to about 0.01 Hz after sub-bin interpolation), 8 for every
+       other kind (random, gust, ...: averages set the random error).
+    3. Short records, where rule 2 gives fewer than 256 samples: the
+       largest power of two up to 256 that fits in the record (fewer
+       averages; reported as ``"short record"``).
+
+    Parameters
+    ----------
+    n_samples : int
+    fs : float
+        Sample rate in Hz.
+    kind : str
+        Test kind of the record (:data:`sysid.core.KINDS`).
+    overlap : float
+        Segment overlap fraction.
+    resolution : float, optional
+        Target bin spacing in Hz.
+
+    Returns
+    -------
+    nperseg : int
+    rule : str
+        Human-readable statement of the rule applied (recorded in ``params``).
+
+    Examples
+    --------
+    >>> choose_nperseg(6000, 100.0, "sweep")
+    (2048, 'sweep: largest power of two giving >= 3 averages at 50% overlap')
+    """
+    n = int(n_samples)
+    if resolution is not None:
+        resolution = float(resolution)
+        if not (np.isfinite(resolution) and resolution > 0):
+            raise ParameterError(f"invalid resolution {resolution!r}: expected a positive number of Hz")
+        nperseg = int(math.ceil(fs / resolution - 1e-9))
+        return nperseg, f"resolution target {resolution:g} Hz: nperseg = ceil(fs / resolution)"
+    if n < 16:
+        raise DataError(f"record has {n} samples; at least 16 are needed for a spectrum")
+    min_avg = MIN_AVERAGES.get(kind, DEFAULT_MIN_AVERAGES)
+    nperseg = _largest_pow2(n)
+    while nperseg > 2 and _n_segments(n, nperseg, _noverlap(nperseg, overlap)) < min_avg:
+        nperseg //= 2
+    pct = f"{100 * overlap:g}%"
+    if nperseg < MIN_DEFAULT_NPERSEG:
+        nperseg = min(MIN_DEFAULT_NPERSEG, _largest_pow2(n))
+        return nperseg, (f"short record: largest power of two <= {MIN_DEFAULT_NPERSEG} that "
+                         f"fits ({n} samples); fewer than {min_avg} averages")
+    label = kind if kind in MIN_AVERAGES else f"{kind} (broadband)"
+    return nperseg, f"{label}: largest power of two giving >= {min_avg} averages at {pct} overlap"
+
+
+def _check_band(fmin: float | None, fmax: float | None, fs: float) -> tuple[float, float]:
+    nyq = fs / 2.0
+    lo = 0.0 if fmin is None else float(fmin)
+    hi = nyq if fmax is None else float(fmax)
+    if not (np.isfinite(lo) and np.isfinite(hi)) or lo < 0 or hi > nyq * (1 + 1e-12) or lo >= hi:
+        raise ParameterError(
+            f"band {lo:g}..{hi:g} Hz is outside 0..{nyq:g} Hz (fs/2) or empty; "
+            "expected 0 <= fmin < fmax <= fs/2"
+        )
+    return lo, hi
+
+
+def _check_finite(x: np.ndarray, names: Sequence[str], source: str = "") -> None:
+    bad = ~np.isfinite(x)
+    if bad.any():
+        ch, row = np.argwhere(bad)[0]
+        where = f" in {source}" if source else ""
+        raise DataError(
+            f"channel {names[ch]!r}{where} has a non-finite sample (NaN/inf) at row {row}; "
+            "expected finite samples (clean or cut the record first)"
+        )
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """Validated engine parameters."""
+
+    fs: float
+    nperseg: int
+    noverlap: int
+    win: np.ndarray
+    window_name: str
+    detrend: Any
+    n_segments: int
+    rule: str
+
+    def params(self) -> dict:
+        return {
+            "fs": self.fs,
+            "nperseg": self.nperseg,
+            "noverlap": self.noverlap,
+            "overlap": self.noverlap / self.nperseg,
+            "window": self.window_name,
+            "detrend": self.detrend,
+            "n_averages": self.n_segments,
+            "n_averages_effective": _effective_averages(self.win, self.nperseg - self.noverlap,
+                                                        self.n_segments),
+            "resolution_hz": self.fs / self.nperseg,
+            "nperseg_rule": self.rule,
+        }
+
+
+def _setup(n: int, fs: float, *, window: Any, nperseg: int | None, overlap: float,
+           detrend: Any, resolution: float | None, kind: str = "other") -> _Setup:
+    fs = float(fs)
+    if not (np.isfinite(fs) and fs > 0):
+        raise ParameterError(f"invalid sample rate {fs!r}: expected a positive number of Hz")
+    if detrend is None:
+        detrend = False
+    check_option("detrend", detrend, DETRENDS)
+    if nperseg is None:
+        if not isinstance(window, (str, tuple)):
+            nperseg, rule = int(np.asarray(window).size), "length of the window array"
+        else:
+            nperseg, rule = choose_nperseg(n, fs, kind, overlap if overlap is not None else 0.5,
+                                           resolution=resolution)
+    else:
+        if isinstance(nperseg, bool) or int(nperseg) != nperseg:
+            raise ParameterError(f"invalid nperseg {nperseg!r}: expected an integer")
+        nperseg, rule = int(nperseg), "given"
+    if nperseg < 2:
+        raise ParameterError(f"invalid nperseg {nperseg}: expected at least 2 samples")
+    if nperseg > n:
+        raise ParameterError(
+            f"nperseg {nperseg} ({nperseg / fs:g} s) is longer than the record "
+            f"({n} samples, {n / fs:g} s); expected nperseg <= {n}"
+        )
+    noverlap = _noverlap(nperseg, overlap)
+    win, name = _window_array(window, nperseg)
+    return _Setup(fs, nperseg, noverlap, win, name, detrend,
+                  _n_segments(n, nperseg, noverlap), rule)
+
+
+def _effective_averages(win: np.ndarray, step: int, nseg: int) -> float:
+    """Equivalent number of independent averages of overlapped segments.
+
+    Welch (1967): ``n / (1 + 2 sum_k (1 - k/n) rho_k**2)`` with ``rho_k``
+    the window's overlap correlation at a shift of ``k`` steps.
+    """
+    w2 = float(np.dot(win, win))
+    acc = 0.0
+    k = 1
+    while k < nseg and k * step < win.size:
+        rho = float(np.dot(win[k * step:], win[:win.size - k * step])) / w2
+        acc += (1.0 - k / nseg) * rho * rho
+        k += 1
+    return nseg / (1.0 + 2.0 * acc)
+
+
+# --------------------------------------------------------------------------
+# the engine
+# --------------------------------------------------------------------------
+
+def _welch_engine(x: np.ndarray, s: _Setup, cols: Sequence[int] | None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Scaled, averaged auto- and cross-spectra of validated channels.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n_channels, n_samples), float64, finite
+    s : _Setup
+    cols : sequence of int or None
+        Channels to cross with every channel; None for auto-spectra only.
+
+    Returns
+    -------
+    freq : ndarray (F,)
+    auto : ndarray (n_channels, F), real
+    cross : ndarray (n_channels, len(cols), F), complex, ``cross[c, r] =
+        csd(x[c], x[cols[r]])``; None when ``cols`` is None.
+    """
+    from numpy.lib.stride_tricks import sliding_window_view
+    from scipy import fft as sp_fft
+    from scipy.signal import detrend as sp_detrend
+
+    n_ch = x.shape[0]
+    nperseg, step, nseg = s.nperseg, s.nperseg - s.noverlap, s.n_segments
+    nfreq = nperseg // 2 + 1
+    segs = sliding_window_view(x, nperseg, axis=-1)[:, ::step][:, :nseg]
+    auto = np.zeros((n_ch, nfreq))
+    cross = None
+    if cols is not None:
+        cols = list(cols)
+        cross = np.zeros((nfreq, n_ch, len(cols)), dtype=complex)
+    per_block = max(1, _BLOCK_BYTES // (16 * nfreq * n_ch))
+    for b0 in range(0, nseg, per_block):
+        blk = segs[:, b0:b0 + per_block]
+        if s.detrend == "constant":
+            blk = blk - blk.mean(axis=-1, keepdims=True)
+        elif s.detrend == "linear":
+            blk = sp_detrend(blk, type="linear", axis=-1)
+        X = sp_fft.rfft(blk * s.win, axis=-1)  # (n_ch, b, F)
+        auto += np.einsum("csf,csf->cf", X.real, X.real) + np.einsum("csf,csf->cf", X.imag, X.imag)
+        if cross is not None:
+            Xf = np.ascontiguousarray(X.transpose(2, 0, 1))  # (F, n_ch, b)
+            cross += np.matmul(Xf.conj(), Xf[:, cols, :].transpose(0, 2, 1))
+    scale = 1.0 / (s.fs * float(np.dot(s.win, s.win)) * nseg)
+    dbl = np.full(nfreq, 2.0)
+    dbl[0] = 1.0
+    if nperseg % 2 == 0:
+        dbl[-1] = 1.0
+    auto *= scale * dbl
+    freq = np.fft.rfftfreq(nperseg, 1.0 / s.fs)
+    if cross is not None:
+        cross = cross.transpose(1, 2, 0) * (scale * dbl)
+    return freq, auto, cross
+
+
+def _as_channels(x: Any, axis: int) -> np.ndarray:
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    else:
+        arr = np.moveaxis(arr, axis, -1)
+    if arr.ndim != 2:
+        raise DataError(f"expected an array of shape (n_channels, n_samples), got {arr.ndim}-D")
+    return np.ascontiguousarray(arr)
+
+
+def cross_spectral_matrix(x: Any, fs: float, *, window: Any = "hann", nperseg: int | None = None,
+                          overlap: float = 0.5, detrend: Any = "constant",
+                          resolution: float | None = None, axis: int = -1
+                          ) -> tuple[np.ndarray, np.ndarray, int]:
+    """All auto- and cross-spectral densities of a set of channels.
+
+    Parameters
+    ----------
+    x : array_like, shape (n_channels, n_samples)
+        Samples along ``axis``.
+    fs : float
+        Sample rate in Hz.
+    window : str, tuple or array_like
+        Any ``scipy.signal.get_window`` window (DFT-even), or its samples.
+    nperseg : int, optional
+        Segment length; default from :func:`choose_nperseg`.
+    overlap : float
+        Overlap fraction of consecutive segments (``noverlap = floor(overlap * nperseg)``).
+    detrend : {"constant", "linear", False}
+        Detrending of each segment.
+    resolution : float, optional
+        Target bin spacing in Hz (used when ``nperseg`` is not given).
+    axis : int
+        Time axis of ``x``.
+
+    Returns
+    -------
+    freq : ndarray (F,)
+    G : ndarray, complex, shape (n_channels, n_channels, F)
+        One-sided densities, ``G[i, j] == scipy.signal.csd(x[i], x[j])``;
+        the diagonal is ``scipy.signal.welch(x[i])``.
+    n_averages : int
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> x = rng.standard_normal((2, 4096))
+    >>> f, G, n = cross_spectral_matrix(x, 100.0, nperseg=256)
+    >>> G.shape, n
+    ((2, 2, 129), 31)
+    >>> round(float(G[0, 0, 1:-1].real.mean()) * 50, 1)   # white: variance / (fs/2)
+    1.0
+    """
+    arr = _as_channels(x, axis)
+    _check_finite(arr, [f"#{k}" for k in range(arr.shape[0])])
+    s = _setup(arr.shape[1], fs, window=window, nperseg=nperseg, overlap=overlap,
+               detrend=detrend, resolution=resolution)
+    freq, auto, cross = _welch_engine(arr, s, range(arr.shape[0]))
+    idx = np.arange(arr.shape[0])
+    cross[idx, idx] = auto  # exactly real on the diagonal
+    return freq, cross, s.n_segments
+
+
+# --------------------------------------------------------------------------
+# FRF estimators
+# --------------------------------------------------------------------------
+
+def _diag_auto(Gyy: np.ndarray) -> np.ndarray:
+    Gyy = np.asarray(Gyy)
+    if Gyy.ndim == 3:
+        Gyy = np.einsum("ooF->oF", Gyy)
+    return np.real(Gyy)
+
+
+def frf_from_spectra(Gxx: Any, Gyy: Any, Gyx: Any, estimator: str = "H1"
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """FRF and ordinary coherence from averaged spectra.
+
+    Parameters
+    ----------
+    Gxx : array_like, shape (n_in, n_in, F)
+        Input spectral matrix, ``Gxx[i, k] = E[X_i conj(X_k)]`` (Hermitian).
+    Gyy : array_like, shape (n_out, F) or (n_out, n_out, F)
+        Output auto-spectra (only the diagonal is used).
+    Gyx : array_like, shape (n_out, n_in, F)
+        ``Gyx[o, i] = E[Y_o conj(X_i)] = scipy.signal.csd(x_i, y_o)``.
+    estimator : {"H1", "H2", "Hv"}
+        ``H1 = Gyx Gxx^-1`` (unbiased by output noise; for several
+        references the matrix form), ``H2 = Gyy / Gxy`` (unbiased by input
+        noise; one reference only), ``Hv``: the total-least-squares
+        solution per frequency, ``[-H, 1]^H`` the eigenvector of the
+        smallest eigenvalue of ``[[Gxx, Gxy], [Gyx, Gyy]]`` (unbiased
+        when input and output noise have equal spectra; lies between H1
+        and H2).
+
+    Returns
+    -------
+    H : ndarray, complex, shape (n_out, n_in, F)
+    coherence : ndarray, shape (n_out, n_in, F)
+        Ordinary coherence ``|Gyx|^2 / (Gxx Gyy)`` of each pair.
+    """
+    check_option("estimator", estimator, ESTIMATORS)
+    Gxx = np.asarray(Gxx, dtype=complex)
+    Gyx = np.asarray(Gyx, dtype=complex)
+    gyy = _diag_auto(Gyy)
+    if Gxx.ndim == 1:
+        Gxx = Gxx[None, None]
+    if Gyx.ndim == 1:
+        Gyx = Gyx[None, None]
+    if gyy.ndim == 1:
+        gyy = gyy[None]
+    n_out, n_in, nf = Gyx.shape
+    if Gxx.shape != (n_in, n_in, nf) or gyy.shape != (n_out, nf):
+        raise ParameterError(
+            f"spectra shapes do not match: Gxx {Gxx.shape}, Gyy {gyy.shape}, Gyx {Gyx.shape}; "
+            f"expected ({n_in}, {n_in}, {nf}), ({n_out}, {nf}), ({n_out}, {n_in}, {nf})"
+        )
+    gxx = np.real(np.einsum("iiF->iF", Gxx))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coh = np.abs(Gyx) ** 2 / (gxx[None, :, :] * gyy[:, None, :])
+        if estimator == "H1":
+            if n_in == 1:
+                H = Gyx / gxx[None]
+            else:
+                # H Gxx = Gyx  ->  Gxx^T H^T = Gyx^T, solved per frequency
+                A = Gxx.transpose(2, 0, 1)              # (F, i, k)
+                B = Gyx.transpose(2, 1, 0)              # (F, i, o)
+                H = np.linalg.solve(A.transpose(0, 2, 1), B).transpose(2, 1, 0)
+        elif estimator == "H2":
+            if n_in != 1:
+                raise ParameterError(
+                    f"estimator 'H2' needs exactly one reference, got {n_in}; use 'H1' or 'Hv'"
+                )
+            H = gyy[:, None, :] / np.conj(Gyx)
+        else:
+            H = _hv(Gxx, gyy, Gyx)
+    return H, coh
+
+
+def _hv(Gxx: np.ndarray, gyy: np.ndarray, Gyx: np.ndarray) -> np.ndarray:
+    """Total-least-squares FRF, one eigenproblem per output and frequency."""
+    n_out, n_in, nf = Gyx.shape
+    C = np.zeros((n_out, nf, n_in + 1, n_in + 1), dtype=complex)
+    C[:, :, :n_in, :n_in] = Gxx.transpose(2, 0, 1)[None]
+    C[:, :, n_in, :n_in] = Gyx.transpose(0, 2, 1)           # E[Y conj X]
+    C[:, :, :n_in, n_in] = np.conj(Gyx).transpose(0, 2, 1)  # E[X conj Y]
+    C[:, :, n_in, n_in] = gyy
+    # Hv is defined on the unscaled matrix: it assumes equal input and
+    # output noise spectra (scale the channels first if they differ).
+    _, vec = np.linalg.eigh(C)
+    a = vec[..., 0]                                        # smallest eigenvalue
+    h = -np.conj(a[..., :n_in] / a[..., n_in:n_in + 1])    # (n_out, F, n_in)
+    return h.transpose(0, 2, 1)
+
+
+def multiple_coherence(Gxx: Any, Gyy: Any, Gyx: Any) -> np.ndarray:
+    """Multiple coherence of each output with all references together.
+
+    ``gamma^2_{y:x} = Gyx Gxx^-1 Gxy / Gyy``; equals the ordinary coherence
+    for one reference.
+
+    Returns
+    -------
+    ndarray, shape (n_out, F)
+    """
+    Gxx = np.asarray(Gxx, dtype=complex)
+    Gyx = np.asarray(Gyx, dtype=complex)
+    gyy = _diag_auto(Gyy)
+    H1, _ = frf_from_spectra(Gxx, gyy, Gyx, "H1")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        num = np.real(np.einsum("oiF,oiF->oF", H1, np.conj(Gyx)))
+        return num / gyy
+
+
+def _channel_list(names: str | Sequence[str], what: str) -> list[str]:
+    if isinstance(names, str):
+        names = [names]
+    names = list(names)
+    if not names:
+        raise ParameterError(f"no {what} channel given; expected at least one")
+    return names
+
+
+def _band_slice(freq: np.ndarray, lo: float, hi: float, drop_dc: bool) -> np.ndarray:
+    keep = (freq >= lo - 1e-9 * freq[-1]) & (freq <= hi + 1e-9 * freq[-1])
+    if drop_dc:
+        keep &= freq > 0
+    if not keep.any():
+        raise ParameterError(
+            f"band {lo:g}..{hi:g} Hz holds no frequency line (resolution {freq[1]:g} Hz); "
+            "widen the band or use a longer nperseg"
+        )
+    return keep
+
+
+def _check_valid(H: np.ndarray, coh: np.ndarray, freq: np.ndarray,
+                 inputs: Sequence[str], outputs: Sequence[str], estimator: str) -> None:
+    bad = ~(np.isfinite(H) & np.isfinite(coh))
+    if bad.any():
+        o, i, k = np.argwhere(bad)[0]
+        raise EstimationError(
+            f"{estimator} FRF {inputs[i]!r} -> {outputs[o]!r} is undefined at {freq[k]:g} Hz "
+            "(a channel has no power there); expected excitation and response in the band — "
+            "restrict it with fmin/fmax or check the channels"
+        )
+
+
+def _estimate_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[str], *,
+                  estimator: str, nperseg: int | None, window: Any, overlap: float,
+                  detrend: Any, resolution: float | None, fmin: float | None,
+                  fmax: float | None, kind: str, source: str = "",
+                  input_units: Sequence[str] = (), output_units: Sequence[str] = (),
+                  provenance: Provenance | None = None) -> FRF:
+    check_option("estimator", estimator, ESTIMATORS)
+    n_in = len(inputs)
+    _check_finite(x, inputs + outputs, source)
+    lo, hi = _check_band(fmin, fmax, fs)
+    s = _setup(x.shape[1], fs, window=window, nperseg=nperseg, overlap=overlap,
+               detrend=detrend, resolution=resolution, kind=kind)
+    if estimator == "H2" and n_in != 1:
+        raise ParameterError(
+            f"estimator 'H2' needs exactly one input, got {n_in} ({', '.join(inputs)}); use 'H1' or 'Hv'"
+        )
+    freq, auto, cross = _welch_engine(x, s, range(n_in))
+    keep = _band_slice(freq, lo, hi, drop_dc=s.detrend is not False)
+    # cross[c, r] = csd(x_c, x_r) = E[conj(X_c) X_r]
+    Gxx = cross[:n_in, :, :].transpose(1, 0, 2)[..., keep]           # E[X_i conj X_k]
+    Gyx = np.conj(cross[n_in:, :, :])[..., keep]                     # E[Y_o conj X_i]
+    gyy = auto[n_in:][:, keep]
+    Gxx[np.arange(n_in), np.arange(n_in)] = auto[:n_in][:, keep]
+    H, coh = frf_from_spectra(Gxx, gyy, Gyx, estimator)
+    f = freq[keep]
+    _check_valid(H, coh, f, inputs, outputs, estimator)
+    mcoh = None
+    if n_in > 1:
+        mcoh = multiple_coherence(Gxx, gyy, Gyx)
+    params = s.params()
+    params.update({"estimator": estimator, "fmin": float(f[0]), "fmax": float(f[-1]),
+                   "n_samples": int(x.shape[1]), "kind": kind})
+    prov = provenance or Provenance()
+    prov = dataclasses.replace(prov, history=prov.history + (
+        {"step": "frf", "inputs": list(inputs), "outputs": list(outputs), **params},))
+    return FRF(freq=f, data=H, inputs=list(inputs), outputs=list(outputs), coherence=coh,
+               estimator=estimator, input_units=list(input_units),
+               output_units=list(output_units), params=params, provenance=prov,
+               multiple_coherence=mcoh)
+
+
+def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str], *,
+        estimator: str = "H1", nperseg: int | None = None, window: Any = "hann",
+        overlap: float = 0.5, detrend: Any = "constant", resolution: float | None = None,
+        fmin: float | None = None, fmax: float | None = None) -> FRF:
+    """Welch-averaged FRFs from reference (input) to response (output) channels.
+
+    Parameters
+    ----------
+    record : Record
+    inputs, outputs : str or list of str
+        Reference and response channel names.
+    estimator : {"H1", "H2", "Hv"}
+        See :func:`frf_from_spectra`.
+    nperseg : int, optional
+        Segment length; default chosen from the record's duration and kind
+        by :func:`choose_nperseg` (rule recorded in ``params["nperseg_rule"]``).
+    window, overlap, detrend, resolution
+        As in :func:`cross_spectral_matrix`.
+    fmin, fmax : float, optional
+        Band kept in the result (within 0..fs/2). The DC line is dropped
+        when segments are detrended (the FRF is undefined there).
+
+    Returns
+    -------
+    FRF
+        ``data[o, i]``, ordinary ``coherence[o, i]``, ``multiple_coherence``
+        (n_out, F) for several references, ``params`` with nperseg,
+        noverlap, window, n_averages, n_averages_effective, resolution_hz,
+        nperseg_rule. :meth:`FRF.random_error` gives the 1-sigma
+        normalised random error of the magnitude.
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.signal as ss, sysid
+    >>> rng = np.random.default_rng(1)
+    >>> u = rng.standard_normal(20000)
+    >>> y = ss.lfilter([0.5], [1.0], u)               # a pure gain of 0.5
+    >>> rec = sysid.Record(np.c_[u, y], fs=100.0, channels=["u", "y"])
+    >>> h = frf(rec, "u", "y", nperseg=256)
+    >>> bool(np.allclose(h.pair("y").real, 0.5))
+    True
+    """
+    ins = _channel_list(inputs, "input")
+    outs = _channel_list(outputs, "output")
+    idx = [record.index(n) for n in ins + outs]
+    x = np.ascontiguousarray(record.data[:, idx].T)
+    return _estimate_frf(
+        x, record.fs, ins, outs, estimator=estimator, nperseg=nperseg, window=window,
+        overlap=overlap, detrend=detrend, resolution=resolution, fmin=fmin, fmax=fmax,
+        kind=record.kind, source=record.provenance.source,
+        input_units=[record.unit(n) for n in ins], output_units=[record.unit(n) for n in outs],
+        provenance=record.provenance)
+
+
+def frf_arrays(x: Any, y: Any, fs: float, *, fs_output: float | None = None,
+               input_names: Sequence[str] | None = None,
+               output_names: Sequence[str] | None = None, kind: str = "other",
+               estimator: str = "H1", nperseg: int | None = None, window: Any = "hann",
+               overlap: float = 0.5, detrend: Any = "constant",
+               resolution: float | None = None, fmin: float | None = None,
+               fmax: float | None = None) -> FRF:
+    """FRFs from separate reference and response arrays.
+
+    Parameters
+    ----------
+    x : array_like, shape (n_samples,) or (n_in, n_samples)
+        Reference signal(s).
+    y : array_like, shape (n_samples,) or (n_out, n_samples)
+        Response signal(s); same length as ``x``.
+    fs : float
+        Sample rate of ``x`` in Hz.
+    fs_output : float, optional
+        Sample rate of ``y`` if it was logged separately; must equal ``fs``
+        (resample first otherwise).
+    input_names, output_names : list of str, optional
+        Default ``x0, x1, ...`` and ``y0, y1, ...``.
+    Other parameters as in :func:`frf`.
+
+    Returns
+    -------
+    FRF
+    """
+    xa = _as_channels(x, -1)
+    ya = _as_channels(y, -1)
+    ins = list(input_names) if input_names is not None else [f"x{k}" for k in range(xa.shape[0])]
+    outs = list(output_names) if output_names is not None else [f"y{k}" for k in range(ya.shape[0])]
+    if len(ins) != xa.shape[0] or len(outs) != ya.shape[0]:
+        raise ParameterError(
+            f"{len(ins)} input names for {xa.shape[0]} input signals and {len(outs)} output "
+            f"names for {ya.shape[0]} output signals; expected one name per signal"
+        )
+    if fs_output is not None and not math.isclose(float(fs_output), float(fs), rel_tol=1e-9):
+        raise DataError(
+            f"reference {ins[0]!r} is sampled at {float(fs):g} Hz but response {outs[0]!r} at "
+            f"{float(fs_output):g} Hz; expected the same rate (resample one of them first)"
+        )
+    if xa.shape[1] != ya.shape[1]:
+        raise DataError(
+            f"reference {ins[0]!r} has {xa.shape[1]} samples but response {outs[0]!r} has "
+            f"{ya.shape[1]}; expected the same length (cut both to the common time span)"
+        )
+    return _estimate_frf(
+        np.vstack([xa, ya]), fs, ins, outs, estimator=estimator, nperseg=nperseg,
+        window=window, overlap=overlap, detrend=detrend, resolution=resolution,
+        fmin=fmin, fmax=fmax, kind=kind)
+
+
+# --------------------------------------------------------------------------
+# PSD
+# --------------------------------------------------------------------------
+
+@dataclass(eq=False)
+class Spectrum:
+    """One-sided power spectral densities of channels.
+
+    Parameters
+    ----------
+    freq : ndarray (F,)
+        Hz.
+    psd : ndarray (n_channels, F)
+        Density in ``unit**2 / Hz``.
+    channels : list of str
+    units : list of str
+        Unit of each channel (the PSD is in unit^2/Hz).
+    params : dict
+        nperseg, window, n_averages, resolution_hz, nperseg_rule, ...
+    provenance : Provenance
+    """
+
+    freq: np.ndarray
+    psd: np.ndarray
+    channels: list[str]
+    units: list[str] = field(default_factory=list)
+    params: dict = field(default_factory=dict)
+    provenance: Provenance = field(default_factory=Provenance)
+
+    def __post_init__(self) -> None:
+        self.freq = np.asarray(self.freq, dtype=float)
+        self.psd = np.atleast_2d(np.asarray(self.psd, dtype=float))
+        if self.psd.shape != (len(self.channels), self.freq.size):
+            raise DataError(
+                f"PSD shape {self.psd.shape} does not match ({len(self.channels)} channels, "
+                f"{self.freq.size} freqs)"
+            )
+        if not self.units:
+            self.units = [""] * len(self.channels)
+
+    def of(self, channel: str) -> np.ndarray:
+        """PSD of one channel."""
+        if channel not in self.channels:
+            from ..errors import ChannelError
+
+            raise ChannelError(
+                f"no channel {channel!r} in spectrum; available: {', '.join(self.channels)}"
+            )
+        return self.psd[self.channels.index(channel)]
+
+    def rms(self, channel: str, fmin: float | None = None, fmax: float | None = None) -> float:
+        """RMS in a band, from the integral of the PSD (Parseval)."""
+        p = self.of(channel)
+        lo = self.freq[0] if fmin is None else fmin
+        hi = self.freq[-1] if fmax is None else fmax
+        keep = (self.freq >= lo) & (self.freq <= hi)
+        df = self.params.get("resolution_hz", float(self.freq[1] - self.freq[0]))
+        return float(np.sqrt(np.sum(p[keep]) * df))
+
+    def to_pandas(self):
+        """DataFrame indexed by ``freq_hz``, one column per channel (unit^2/Hz)."""
+        import pandas as pd
+
+        df = pd.DataFrame(self.psd.T, columns=self.channels,
+                          index=pd.Index(self.freq, name="freq_hz"))
+        df.attrs.update({"units": dict(zip(self.channels, self.units)), "params": self.params})
+        return df
+
+    def write(self, path: Any) -> None:
+        """Write the table atomically: ``.parquet`` or ``.csv`` by extension."""
+        import json
+        from pathlib import Path
+
+        from ..core import json_default
+        from ..store import atomic_path
+
+        ext = Path(path).suffix.lower()
+        check_option("spectrum file extension", ext, (".parquet", ".csv"))
+        df = self.to_pandas().reset_index()
+        with atomic_path(path) as tmp:
+            if ext == ".csv":
+                df.to_csv(tmp, index=False)
+            else:
+                import pyarrow as pa
+                import pyarrow.parquet as pq
+
+                table = pa.Table.from_pandas(df, preserve_index=False)
+                meta = {"units": dict(zip(self.channels, self.units)), "params": self.params,
+                        "provenance": self.provenance.to_dict()}
+                table = table.replace_schema_metadata(
+                    {b"sysid.spectrum": json.dumps(meta, default=json_default).encode()})
+                pq.write_table(table, tmp)
+
+    def plot(self, **kwargs: Any):
+        """Log-log PSD plot; see :func:`sysid.plot.spectrum.plot_spectrum`."""
+        from ..plot.spectrum import plot_spectrum
+
+        return plot_spectrum(self, **kwargs)
+
+    def __repr__(self) -> str:
+        return (f"<Spectrum {', '.join(self.channels)}: {self.freq.size} lines, "
+                f"{self.freq[0]:g}..{self.freq[-1]:g} Hz>")
+
+
+def psd(record: Record, channels: str | Sequence[str] | None = None, *,
+        nperseg: int | None = None, window: Any = "hann", overlap: float = 0.5,
+        detrend: Any = "constant", resolution: float | None = None,
+        fmin: float | None = None, fmax: float | None = None) -> Spectrum:
+    """Welch power spectral density of channels of a record.
+
+    Equal to ``scipy.signal.welch(..., scaling="density")`` for the same
+    parameters; the default ``nperseg`` follows :func:`choose_nperseg`.
+
+    Parameters
+    ----------
+    record : Record
+    channels : str or list of str, optional
+        Default: every channel.
+    Other parameters as in :func:`frf`.
+
+    Returns
+    -------
+    Spectrum
+
+    Examples
+    --------
+    >>> import numpy as np, sysid
+    >>> rng = np.random.default_rng(0)
+    >>> rec = sysid.Record(rng.standard_normal((40000, 1)), fs=200.0, channels=["a"])
+    >>> sp = psd(rec, nperseg=512)
+    >>> round(sp.rms("a"), 2)
+    1.0
+    """
+    names = record.names if channels is None else _channel_list(channels, "")
+    idx = [record.index(n) for n in names]
+    x = np.ascontiguousarray(record.data[:, idx].T)
+    _check_finite(x, names, record.provenance.source)
+    lo, hi = _check_band(fmin, fmax, record.fs)
+    s = _setup(x.shape[1], record.fs, window=window, nperseg=nperseg, overlap=overlap,
+               detrend=detrend, resolution=resolution, kind=record.kind)
+    freq, auto, _ = _welch_engine(x, s, None)
+    keep = _band_slice(freq, lo, hi, drop_dc=False)
+    params = s.params()
+    params.update({"fmin": float(freq[keep][0]), "fmax": float(freq[keep][-1]),
+                   "n_samples": int(x.shape[1]), "kind": record.kind})
+    prov = record.provenance
+    prov = dataclasses.replace(prov, history=prov.history + (
+        {"step": "psd", "channels": names, **params},))
+    return Spectrum(freq=freq[keep], psd=auto[:, keep], channels=names,
+                    units=[record.unit(n) for n in names], params=params, provenance=prov)

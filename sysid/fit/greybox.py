@@ -1,0 +1,1000 @@
+"""Grey-box adjustment of a structured state-space model to measured sweeps.
+
+A prior linear model (typically from a finite-element model: frequencies a
+few percent off, damping far too low, control effectiveness too high) has its
+free entries moved until it reproduces every measured run, with zeros kept
+zero and the order and structure unchanged.
+
+The fit runs in stages on one stacked residual (every run, every output):
+
+1. ``"logmag"``: log-magnitude error of the FRFs, weighted by coherence.
+   Insensitive to phase wrapping and to the sharp, misplaced peaks of a
+   lightly damped prior, so it pulls modes into place from far away.
+2. ``"log"``: complex log error ``log(H_model / H_measured)`` (log-magnitude
+   and wrapped phase together), weighted by coherence.
+3. ``"time"``: output error on the measured time histories, simulating the
+   model exactly discretised at each run's sample rate (``hold="foh"``: the
+   input varies linearly between samples, right for measured surface
+   deflections; ``"zoh"``: held digital commands). This removes the
+   leakage/bias of the spectral estimate and gives the parameter covariance.
+
+Model FRFs are evaluated for all frequencies at once, as the sampled-data
+response ``C (zI - Phi)^-1 Gamma(z) + D`` with ``z = exp(j w T)``, so they
+compare exactly with FRFs estimated from sampled data; Jacobians are
+analytic (``dH = C R dPhi R Gamma + ...`` with ``dPhi`` the Frechet
+derivative of the matrix exponential from one block exponential per
+parameter), and the time-domain sensitivities are simulated alongside the
+states in modal coordinates.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+import scipy.signal
+
+from ..core import FRF, Record, check_option
+from ..errors import ChannelError, DataError, EstimationError, ParameterError
+from .ssmodel import StateSpaceModel
+
+__all__ = [
+    "GreyboxResult",
+    "InputColumnResult",
+    "fit_greybox",
+    "fit_input_column",
+    "modal_table",
+    "fit_percent",
+    "sampled_frf",
+]
+
+STAGES = ("logmag", "log", "time")
+HOLDS = ("foh", "zoh")
+#: Coherence above which a line's weight stops growing (weight sqrt(g/(1-g))).
+_COHERENCE_CAP = 0.99
+
+
+# ---------------------------------------------------------------------------
+# discretisation and its derivatives
+# ---------------------------------------------------------------------------
+def _discretise(A, B, T, hold, GA=None, GB=None):
+    """Exact discretisation ``x[k+1] = Phi x + G1 u[k] + G2 (u[k+1] - u[k])``.
+
+    With ``GA``/``GB`` (K, n, n)/(K, n, m) also returns the directional
+    derivatives dPhi, dG1, dG2 (K, ...), from the block exponential of the
+    model augmented with its sensitivity (Van Loan's construction).
+    """
+    n, m = B.shape
+    foh = hold == "foh"
+
+    def block(Aa, Ba):
+        na = Aa.shape[-1]
+        size = na + (2 * m if foh else m)
+        M = np.zeros(Aa.shape[:-2] + (size, size))
+        M[..., :na, :na] = Aa * T
+        M[..., :na, na:na + m] = Ba * T
+        if foh:
+            M[..., na:na + m, na + m:] = np.eye(m)
+        E = scipy.linalg.expm(M)
+        Phi = E[..., :na, :na]
+        G1 = E[..., :na, na:na + m]
+        G2 = E[..., :na, na + m:] if foh else np.zeros_like(G1)
+        return Phi, G1 - G2 if foh else G1, G2
+
+    # For FOH, x[k+1] = Phi x + Gm u[k] + Gp u[k+1] in Franklin-Powell form;
+    # block() returns (Phi, G1 - G2, G2) so that Gm + Gp = G1 and Gp = G2, then
+    # x[k+1] = Phi x + (Gm + Gp) u[k] + Gp (u[k+1] - u[k]).
+    Phi, Gm, Gp = block(A, B)
+    G1, G2 = Gm + Gp, Gp
+    if GA is None:
+        return Phi, G1, G2
+    K = GA.shape[0]
+    Aa = np.zeros((K, 2 * n, 2 * n))
+    Aa[:, :n, :n] = A
+    Aa[:, n:, n:] = A
+    Aa[:, n:, :n] = GA
+    Ba = np.zeros((K, 2 * n, m))
+    Ba[:, :n] = B
+    Ba[:, n:] = GB
+    Pa, Gma, Gpa = block(Aa, Ba)
+    dPhi = Pa[:, n:, :n]
+    dG2 = Gpa[:, n:]
+    dG1 = Gma[:, n:] + dG2
+    return Phi, G1, G2, dPhi, dG1, dG2
+
+
+def sampled_frf(A, B, C, D, freq, fs, hold="foh"):
+    """FRF of the sampled-data model, ``H[f, out, in]``, at ``freq`` (Hz).
+
+    This is what an FRF estimated from data sampled at ``fs`` measures for a
+    continuous system whose input holds (``"zoh"``) or varies linearly
+    (``"foh"``) between samples.
+    """
+    check_option("hold", hold, HOLDS)
+    Phi, G1, G2 = _discretise(np.asarray(A, float), np.asarray(B, float), 1.0 / fs, hold)
+    z = np.exp(2j * np.pi * np.asarray(freq, float) / fs)
+    n = Phi.shape[0]
+    R = np.linalg.inv(z[:, None, None] * np.eye(n) - Phi)
+    Gam = G1 + (z[:, None, None] - 1.0) * G2
+    return C @ R @ Gam + D
+
+
+def continuous_frf(A, B, C, D, freq):
+    """FRF ``C (j w I - A)^-1 B + D`` of the continuous model, ``H[f, out, in]``."""
+    s = 2j * np.pi * np.asarray(freq, float)
+    n = A.shape[0]
+    return C @ np.linalg.solve(s[:, None, None] * np.eye(n) - A, np.broadcast_to(B, (s.size,) + B.shape)) + D
+
+
+def fit_percent(H: np.ndarray, H_ref: np.ndarray) -> float:
+    """``100 (1 - ||H_ref - H|| / ||H_ref - mean(H_ref)||)``: normalised fit to ``H_ref``."""
+    H_ref = np.asarray(H_ref)
+    den = np.linalg.norm(H_ref - H_ref.mean())
+    if den == 0:
+        return math.nan
+    return float(100.0 * (1.0 - np.linalg.norm(H_ref - np.asarray(H)) / den))
+
+
+# ---------------------------------------------------------------------------
+# modes
+# ---------------------------------------------------------------------------
+def modal_table(A: np.ndarray, states: Sequence[str], cov: np.ndarray | None = None,
+                GA: np.ndarray | None = None) -> list[dict]:
+    """Modes of ``A``: frequency (Hz), damping ratio and participation per state.
+
+    One entry per complex-conjugate pair (and per real eigenvalue), sorted by
+    frequency. ``participation`` maps each state to the magnitude of its
+    eigenvector component, normalised so the largest is 1. With a parameter
+    covariance ``cov`` and the A-direction of each parameter ``GA`` (K, n, n),
+    ``freq_std`` and ``zeta_std`` are propagated to first order
+    (``d lambda = w^H dA v / w^H v``).
+    """
+    lam, W, V = scipy.linalg.eig(A, left=True, right=True)
+    out = []
+    for k in np.argsort(np.abs(lam)):
+        lk = lam[k]
+        if lk.imag < 0 and np.any(np.isclose(lam, np.conj(lk), rtol=1e-9, atol=1e-12)):
+            continue
+        wn = abs(lk)
+        v = np.abs(V[:, k])
+        v = v / v.max() if v.max() > 0 else v
+        row = {
+            "freq_hz": float(wn / (2 * np.pi)),
+            "zeta": float(-lk.real / wn) if wn > 0 else math.nan,
+            "eigenvalue_re": float(lk.real),
+            "eigenvalue_im": float(abs(lk.imag)),
+            "participation": {s: float(p) for s, p in zip(states, v)},
+        }
+        if cov is not None and GA is not None and wn > 0:
+            w = W[:, k]
+            dlam = np.einsum("i,kij,j->k", w.conj(), GA, V[:, k]) / (w.conj() @ V[:, k])
+            # d|l| = Re(conj(l) dl)/|l|; zeta = -Re(l)/|l|
+            dwn = (np.conj(lk) * dlam).real / wn
+            dzeta = -dlam.real / wn + lk.real * dwn / wn**2
+            row["freq_std"] = float(np.sqrt(max(dwn @ cov @ dwn, 0.0)) / (2 * np.pi))
+            row["zeta_std"] = float(np.sqrt(max(dzeta @ cov @ dzeta, 0.0)))
+        out.append(row)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# the data of one run
+# ---------------------------------------------------------------------------
+@dataclass
+class _Run:
+    id: str
+    fs: float
+    excited: str                 # the model input this run excites
+    in_idx: list[int]            # model inputs present in the run (simulated)
+    U: np.ndarray                # (m, N) all model inputs (absent ones zero)
+    Y: np.ndarray                # (p, N)
+    y_scale: np.ndarray          # (p,) std of each measured output
+    frf: FRF | None = None       # measured FRF of outputs w.r.t. the excited input
+    lines: np.ndarray | None = None   # indices into frf.freq used in the fit
+    weight: np.ndarray | None = None  # (p, n_lines) residual weights
+
+
+def _run_name(rec: Record, k: int) -> str:
+    return rec.id or rec.provenance.source or f"run {k}"
+
+
+def _excited_input(model: StateSpaceModel, rec: Record, name: str) -> tuple[str, list[str]]:
+    present = [u for u in model.inputs if u in rec.names]
+    if not present:
+        raise ChannelError(
+            f"{name}: has none of the model's inputs ({', '.join(model.inputs)}); "
+            f"the run has: {', '.join(rec.names)}")
+    rms = {u: float(np.std(rec[u])) for u in present}
+    if not np.all(np.isfinite(list(rms.values()))):
+        bad = [u for u, v in rms.items() if not np.isfinite(v)]
+        raise DataError(f"{name}: input channel(s) {', '.join(bad)} contain NaN or inf")
+    best = max(rms, key=rms.get)
+    if rms[best] <= 1e-12 * max(1.0, float(np.max(np.abs(rec[best])))):
+        raise DataError(
+            f"{name}: excites none of the model's inputs (channels "
+            f"{', '.join(present)} are constant)")
+    return best, present
+
+
+def _prepare_runs(model: StateSpaceModel, runs: Sequence[Record], excitation) -> list[_Run]:
+    if isinstance(runs, Record):
+        runs = [runs]
+    if not runs:
+        raise ParameterError("no runs given: need at least one sweep per input to fit")
+    out = []
+    for k, rec in enumerate(runs):
+        if not isinstance(rec, Record):
+            raise ParameterError(f"run {k} is a {type(rec).__name__}, expected a sysid.Record")
+        name = _run_name(rec, k)
+        missing = [y for y in model.outputs if y not in rec.names]
+        if missing:
+            raise ChannelError(
+                f"{name}: model output(s) {', '.join(missing)} not in the run; "
+                f"the run has: {', '.join(rec.names)}")
+        excited, present = _excited_input(model, rec, name)
+        if excitation is not None and k < len(excitation) and excitation[k] is not None:
+            excited = excitation[k]
+            if excited not in present:
+                raise ChannelError(
+                    f"{name}: excitation {excited!r} is not a model input in the run; "
+                    f"the run has: {', '.join(rec.names)}")
+        m = len(model.inputs)
+        U = np.zeros((m, rec.n_samples))
+        for u in present:
+            x = rec[u]
+            U[model.inputs.index(u)] = x - x[0]   # trim at the start of the run
+        Y = np.vstack([rec[y] for y in model.outputs])
+        if not np.all(np.isfinite(Y)):
+            bad = [y for y in model.outputs if not np.all(np.isfinite(rec[y]))]
+            raise DataError(f"{name}: output channel(s) {', '.join(bad)} contain NaN or inf")
+        scale = Y.std(axis=1)
+        if np.any(scale == 0):
+            flat = [y for y, s in zip(model.outputs, scale) if s == 0]
+            raise DataError(f"{name}: output channel(s) {', '.join(flat)} are constant")
+        out.append(_Run(name, rec.fs, excited, [model.inputs.index(u) for u in present],
+                        U, Y, scale))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# simulation in modal coordinates
+# ---------------------------------------------------------------------------
+def _modal_filter(mu: np.ndarray, drive: np.ndarray) -> np.ndarray:
+    """z_i[k+1] = mu_i z_i[k] + drive_i[k], z[0] = 0; drive (..., n, N) complex."""
+    z = np.empty_like(drive)
+    for i, m_i in enumerate(mu):
+        z[..., i, :] = scipy.signal.lfilter([0.0, 1.0], [1.0, -m_i], drive[..., i, :], axis=-1)
+    return z
+
+
+class _Simulator:
+    """Exact discrete-time simulation of (A, B, C, D) and its parameter sensitivities."""
+
+    def __init__(self, par, hold: str) -> None:
+        self.par = par
+        self.hold = hold
+
+    def simulate(self, theta, run: _Run, jac: bool):
+        A, B, C, D = self.par.matrices(theta)
+        T = 1.0 / run.fs
+        G = self.par.G
+        if jac:
+            Phi, G1, G2, dPhi, dG1, dG2 = _discretise(A, B, T, self.hold, G["A"], G["B"])
+        else:
+            Phi, G1, G2 = _discretise(A, B, T, self.hold)
+        mu, V = np.linalg.eig(Phi)
+        if np.any(np.abs(mu) >= 1.0) or np.linalg.cond(V) > 1e10:
+            return None
+        Vinv = np.linalg.inv(V)
+        U = run.U
+        dU = np.zeros_like(U)
+        dU[:, :-1] = np.diff(U, axis=1)
+        drive = G1 @ U + G2 @ dU
+        z = _modal_filter(mu, (Vinv @ drive).astype(complex))
+        X = (V @ z).real
+        Yhat = C @ X + D @ U
+        if not jac:
+            return Yhat, None
+        # sensitivity s_k[k+1] = Phi s_k + dPhi_k x + dG1_k u + dG2_k du
+        drv = (np.einsum("kij,jt->kit", dPhi, X) + np.einsum("kij,jt->kit", dG1, U)
+               + np.einsum("kij,jt->kit", dG2, dU))
+        zs = _modal_filter(mu, np.einsum("ij,kjt->kit", Vinv, drv.astype(complex)))
+        CV = C @ V
+        dY = (np.einsum("oi,kit->kot", CV, zs).real
+              + np.einsum("koi,it->kot", G["C"], X) + np.einsum("koi,it->kot", G["D"], U))
+        return Yhat, dY
+
+
+# ---------------------------------------------------------------------------
+# residuals
+# ---------------------------------------------------------------------------
+class _Problem:
+    def __init__(self, model, par, runs, hold, skip_s):
+        self.model, self.par, self.runs, self.hold = model, par, runs, hold
+        self.sim = _Simulator(par, hold)
+        self.skip = [int(round(skip_s * r.fs)) for r in runs]
+
+    # -- frequency domain -------------------------------------------------
+    def _frf_and_jac(self, theta, run: _Run, jac: bool):
+        A, B, C, D = self.par.matrices(theta)
+        T = 1.0 / run.fs
+        G = self.par.G
+        f = run.frf.freq[run.lines]
+        z = np.exp(2j * np.pi * f * T)[:, None, None]
+        i = self.model.inputs.index(run.excited)
+        n = A.shape[0]
+        if jac:
+            Phi, G1, G2, dPhi, dG1, dG2 = _discretise(A, B, T, self.hold, G["A"], G["B"])
+        else:
+            Phi, G1, G2 = _discretise(A, B, T, self.hold)
+        R = np.linalg.inv(z * np.eye(n) - Phi)             # (F, n, n)
+        gam = (G1 + (z - 1.0) * G2)[:, :, i]                # (F, n)
+        RG = np.einsum("fij,fj->fi", R, gam)                # (F, n)
+        H = np.einsum("oi,fi->fo", C, RG) + D[:, i]         # (F, p)
+        if not jac:
+            return H, None
+        CR = np.einsum("oi,fij->foj", C, R)                 # (F, p, n)
+        dgam = dG1[:, :, i][:, None, :] + (z[None, :, 0] - 1.0)[..., None] * dG2[:, :, i][:, None, :]
+        dH = (np.einsum("foi,kij,fj->kfo", CR, dPhi, RG)
+              + np.einsum("foi,kfi->kfo", CR, dgam)
+              + np.einsum("koi,fi->kfo", G["C"], RG)
+              + G["D"][:, None, :, i])
+        return H, dH
+
+    def freq_residual(self, theta, kind: str, jac: bool):
+        res, jacs = [], []
+        for run in self.runs:
+            try:
+                H, dH = self._frf_and_jac(theta, run, jac)
+            except (np.linalg.LinAlgError, ValueError):
+                return None
+            Hm = run.frf.data[:, 0, run.lines].T                # (F, p)
+            w = run.weight.T                                    # (F, p)
+            if not np.all(np.isfinite(H)) or np.any(H == 0):
+                return None
+            ratio = H / Hm
+            if kind == "logmag":
+                r = w * np.log(np.abs(ratio))
+                res.append(r.ravel())
+                if jac:
+                    g = (dH / H[None]).real * w[None]
+                    jacs.append(g.reshape(g.shape[0], -1))
+            else:
+                lr = np.log(ratio)
+                res.append(np.concatenate([(w * lr.real).ravel(), (w * lr.imag).ravel()]))
+                if jac:
+                    g = (dH / H[None]) * w[None]
+                    jacs.append(np.concatenate([g.real.reshape(g.shape[0], -1),
+                                                g.imag.reshape(g.shape[0], -1)], axis=1))
+        r = np.concatenate(res)
+        return (r, np.concatenate(jacs, axis=1).T) if jac else (r, None)
+
+    # -- time domain -----------------------------------------------------
+    def time_residual(self, theta, jac: bool):
+        res, jacs = [], []
+        for run, skip in zip(self.runs, self.skip):
+            out = self.sim.simulate(theta, run, jac)
+            if out is None:
+                return None
+            Yhat, dY = out
+            E = (Yhat - run.Y)[:, skip:]
+            # output offsets are nuisance parameters, eliminated in closed form
+            E = E - E.mean(axis=1, keepdims=True)
+            scale = run.y_scale[:, None] * math.sqrt(E.shape[1])
+            res.append((E / scale).ravel())
+            if jac:
+                d = dY[:, :, skip:]
+                d = d - d.mean(axis=2, keepdims=True)
+                jacs.append((d / scale[None]).reshape(d.shape[0], -1))
+        r = np.concatenate(res)
+        if not np.all(np.isfinite(r)):
+            return None
+        return (r, np.concatenate(jacs, axis=1).T) if jac else (r, None)
+
+
+def _solve_stage(problem: _Problem, stage: str, theta0: np.ndarray, max_nfev: int):
+    par = problem.par
+    s = par.scales
+
+    def evaluate(x, jac):
+        theta = x * s
+        if stage == "time":
+            return problem.time_residual(theta, jac)
+        return problem.freq_residual(theta, stage, jac)
+
+    cache: dict = {}
+
+    def fun(x):
+        out = evaluate(x, True)
+        if out is None:
+            cache["x"], cache["J"] = x.copy(), None
+            return np.full(cache.get("size", 1), np.inf)
+        r, J = out
+        cache["x"], cache["J"], cache["size"] = x.copy(), J * s[None, :], r.size
+        return r
+
+    def jacobian(x):
+        if cache.get("x") is None or not np.array_equal(cache["x"], x) or cache["J"] is None:
+            fun(x)
+        return cache["J"]
+
+    x0 = theta0 / s
+    r0 = evaluate(x0, False)
+    if r0 is None:
+        raise EstimationError(f"stage {stage!r}: the starting model cannot be evaluated "
+                              "(unstable or singular)")
+    cache["size"] = r0[0].size
+    lo, hi = par.lower / s, par.upper / s
+    sol = scipy.optimize.least_squares(
+        fun, x0, jac=jacobian, bounds=(lo, hi), method="trf", x_scale=1.0,
+        max_nfev=max_nfev, xtol=1e-10, ftol=1e-10, gtol=1e-10)
+    return sol.x * s, sol
+
+
+# ---------------------------------------------------------------------------
+# measured FRFs
+# ---------------------------------------------------------------------------
+def _measured_frf(rec: Record, run: _Run, outputs, nperseg, estimator) -> FRF:
+    from ..estimate import spectral
+
+    return spectral.frf(rec, run.excited, list(outputs), estimator=estimator, nperseg=nperseg)
+
+
+def _default_nperseg(rec: Record) -> int:
+    # ~8 averages with 50% overlap, at least 20 s per segment if the run allows
+    n = rec.n_samples
+    target = max(int(rec.fs * 20.0), n // 4)
+    return int(min(n, 2 ** int(round(np.log2(target)))))
+
+
+def _select_lines(frf: FRF, output_idx, fmin, fmax, fs, min_coherence):
+    f = frf.freq
+    keep = (f > 0) & (f < 0.45 * fs)
+    if fmin is not None:
+        keep &= f >= fmin
+    if fmax is not None:
+        keep &= f <= fmax
+    H = frf.data[:, 0]
+    keep &= np.all(np.isfinite(H), axis=0) & np.all(H != 0, axis=0)
+    if frf.coherence is not None:
+        coh = frf.coherence[:, 0]
+        keep &= np.all(coh >= min_coherence, axis=0)
+        g = np.clip(coh[:, keep], 0.0, _COHERENCE_CAP)
+        w = np.sqrt(g / (1.0 - g))
+    else:
+        w = np.ones((H.shape[0], int(keep.sum())))
+    lines = np.nonzero(keep)[0]
+    if lines.size:
+        w = w / np.sqrt(lines.size)
+    return lines, w
+
+
+# ---------------------------------------------------------------------------
+# the result
+# ---------------------------------------------------------------------------
+@dataclass(eq=False)
+class GreyboxResult:
+    """An adjusted grey-box model and everything needed to judge it.
+
+    Attributes
+    ----------
+    model, prior : StateSpaceModel
+        Fitted and prior models (same names, masks, bounds and ties).
+    parameters : list of dict
+        One per free parameter: ``entry``, ``prior``, ``fitted``,
+        ``change_pct``, ``std`` (from the Jacobian of the last stage).
+    covariance : ndarray
+        Parameter covariance (parameter units), in ``parameters`` order.
+    fit_percent, fit_percent_prior : dict
+        ``"output/input"`` -> fit (%) of the sampled-data model FRF to the
+        measured FRF over the lines used.
+    modes, modes_prior : list of dict
+        :func:`modal_table` of fitted and prior models.
+    frf_measured, frf_prior, frf_fitted : list of FRF
+        Per run: measured FRF (outputs w.r.t. the excited input) and the
+        prior and fitted models' FRFs on the same lines.
+    stages : list of dict
+        Per stage: name, cost before/after, function evaluations, seconds.
+    params : dict
+        Settings used (band, nperseg, hold, stages, ...), for traceability.
+    """
+
+    model: StateSpaceModel
+    prior: StateSpaceModel
+    parameters: list[dict]
+    covariance: np.ndarray
+    fit_percent: dict[str, float]
+    fit_percent_prior: dict[str, float]
+    modes: list[dict]
+    modes_prior: list[dict]
+    frf_measured: list[FRF]
+    frf_prior: list[FRF]
+    frf_fitted: list[FRF]
+    stages: list[dict] = field(default_factory=list)
+    params: dict = field(default_factory=dict)
+
+    @property
+    def sys(self):
+        """Fitted model as a python-control ``StateSpace`` (named states, inputs, outputs)."""
+        return self.model.to_control()
+
+    def save(self, path) -> None:
+        """Write the fitted model as a model file (same TOML layout as the prior)."""
+        self.model.save(path)
+
+    def summary(self) -> dict:
+        """JSON-ready summary: ``A``, ``B``, ``C``, ``D``, ``fit_percent``, ``modes``, ..."""
+        return {
+            "states": self.model.states, "inputs": self.model.inputs,
+            "outputs": self.model.outputs,
+            "A": self.model.A.tolist(), "B": self.model.B.tolist(),
+            "C": self.model.C.tolist(), "D": self.model.D.tolist(),
+            "fit_percent": self.fit_percent, "fit_percent_prior": self.fit_percent_prior,
+            "modes": self.modes, "modes_prior": self.modes_prior,
+            "parameters": self.parameters, "stages": self.stages, "params": self.params,
+        }
+
+    def to_pandas(self, table: str = "parameters"):
+        """A table: ``"parameters"`` (default), ``"modes"`` (prior and fitted) or ``"fit"``."""
+        import pandas as pd
+
+        check_option("table", table, ("parameters", "modes", "fit"))
+        if table == "parameters":
+            return pd.DataFrame(self.parameters).set_index("entry")
+        if table == "fit":
+            rows = [{"pair": k, "fit_percent_prior": self.fit_percent_prior.get(k),
+                     "fit_percent": v} for k, v in self.fit_percent.items()]
+            return pd.DataFrame(rows).set_index("pair")
+        rows = []
+        for label, modes in (("prior", self.modes_prior), ("fitted", self.modes)):
+            for k, m in enumerate(modes):
+                row = {"model": label, "mode": k, "freq_hz": m["freq_hz"], "zeta": m["zeta"],
+                       "freq_std": m.get("freq_std", math.nan),
+                       "zeta_std": m.get("zeta_std", math.nan)}
+                row.update({f"participation_{s}": v for s, v in m["participation"].items()})
+                rows.append(row)
+        return pd.DataFrame(rows)
+
+    def plot(self, **kwargs: Any):
+        """FRF overlays of measured, prior and fitted; see :func:`sysid.plot.greybox.plot_greybox`."""
+        from ..plot.greybox import plot_greybox
+
+        return plot_greybox(self, **kwargs)
+
+    def __repr__(self) -> str:
+        worst = min(self.fit_percent.values()) if self.fit_percent else math.nan
+        return (f"<GreyboxResult: {len(self.parameters)} parameters, {len(self.frf_measured)} runs, "
+                f"worst fit {worst:.1f}%>")
+
+
+def _model_frfs(model: StateSpaceModel, runs: Sequence[_Run], hold: str) -> list[FRF]:
+    out = []
+    for run in runs:
+        f = run.frf.freq[run.lines]
+        i = model.inputs.index(run.excited)
+        H = sampled_frf(model.A, model.B[:, [i]], model.C, model.D[:, [i]], f, run.fs, hold)
+        out.append(FRF(f, np.moveaxis(H, 0, -1), [run.excited], list(model.outputs),
+                       estimator="model", params={"run": run.id, "hold": hold}))
+    return out
+
+
+def _fit_table(model_frfs: Sequence[FRF], measured: Sequence[FRF]) -> dict[str, float]:
+    acc: dict[str, list] = {}
+    for mf, me in zip(model_frfs, measured):
+        for o, y in enumerate(mf.outputs):
+            key = f"{y}/{mf.inputs[0]}"
+            a, b = acc.setdefault(key, ([], []))
+            a.append(mf.data[o, 0])
+            b.append(me.data[o, 0])
+    return {k: round(fit_percent(np.concatenate(a), np.concatenate(b)), 3)
+            for k, (a, b) in acc.items()}
+
+
+def _check_stable(model: StateSpaceModel, what: str) -> None:
+    lam = model.eigenvalues()
+    bad = lam[lam.real >= 0]
+    if bad.size:
+        where = f"{model.source}: " if model.source else ""
+        l0 = bad[np.argmax(bad.real)]
+        raise ParameterError(
+            f"{where}{what} model is unstable: eigenvalue {l0.real:.4g}{l0.imag:+.4g}j of A "
+            f"(at {abs(l0) / 2 / np.pi:.4g} Hz) has a non-negative real part; "
+            "a grey-box prior must be stable")
+
+
+def fit_greybox(
+    model: StateSpaceModel,
+    runs: Sequence[Record],
+    *,
+    frfs: Sequence[FRF] | None = None,
+    excitation: Sequence[str | None] | None = None,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    nperseg: int | None = None,
+    estimator: str = "H1",
+    min_coherence: float = 0.6,
+    hold: str = "foh",
+    stages: Sequence[str] = STAGES,
+    skip_s: float = 0.0,
+    max_nfev: int = 100,
+) -> GreyboxResult:
+    """Adjust the free entries of a grey-box model to measured sweeps.
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+        Prior model with its free-entry masks, bounds and ties (see
+        :mod:`sysid.fit.ssmodel`). Must be stable.
+    runs : sequence of Record
+        One or more runs, each exciting one model input; each must carry
+        every model output. Other model inputs present in a run are
+        simulated too (their FRF is not used).
+    frfs : sequence of FRF, optional
+        Measured FRFs (outputs w.r.t. the excited input), one per run; by
+        default estimated with :func:`sysid.estimate.spectral.frf`.
+    excitation : sequence of str, optional
+        The excited input of each run; by default the model input with the
+        largest standard deviation in the run.
+    fmin, fmax : float, optional
+        Band (Hz) of the frequency-domain stages and of the fit percentages.
+    nperseg : int, optional
+        Segment length of the FRF estimate; default about 20 s (at least a
+        quarter of the run), rounded to a power of two.
+    estimator : {"H1", "H2", "Hv"}
+    min_coherence : float
+        Lines where any output's coherence is lower are left out.
+    hold : {"foh", "zoh"}
+        Inter-sample behaviour of the inputs for the exact discretisation.
+    stages : sequence of {"logmag", "log", "time"}
+        Stages to run, in order (see the module docstring).
+    skip_s : float
+        Seconds at the start of each run left out of the time-domain
+        residual (initial transient when the run does not start at rest).
+    max_nfev : int
+        Function evaluations allowed per stage.
+
+    Returns
+    -------
+    GreyboxResult
+
+    Raises
+    ------
+    ParameterError
+        Unstable prior, all parameters fixed, bad options.
+    ChannelError
+        A run lacks a model output or has none of the model's inputs.
+    DataError
+        A run excites none of the model's inputs, or has NaN samples.
+    EstimationError
+        The fit cannot be evaluated or diverges.
+
+    Examples
+    --------
+    >>> from sysid.fit.ssmodel import load_model          # doctest: +SKIP
+    >>> res = fit_greybox(load_model("wing.toml"), [rec_elev, rec_ail])  # doctest: +SKIP
+    >>> res.fit_percent["pitch/elevator"] > 97             # doctest: +SKIP
+    True
+    """
+    check_option("hold", hold, HOLDS)
+    check_option("estimator", estimator, ("H1", "H2", "Hv"))
+    stages = list(stages)
+    for s in stages:
+        check_option("stage", s, STAGES)
+    if not stages:
+        raise ParameterError("stages is empty: expected some of " + ", ".join(STAGES))
+    if not 0.0 <= min_coherence < 1.0:
+        raise ParameterError(f"min_coherence must be in [0, 1), got {min_coherence}")
+    if fmin is not None and fmax is not None and not fmin < fmax:
+        raise ParameterError(f"band: fmin {fmin} must be below fmax {fmax}")
+    if not isinstance(model, StateSpaceModel):
+        raise ParameterError(f"model is a {type(model).__name__}, expected a StateSpaceModel")
+    _check_stable(model, "prior")
+    par = model.parametrisation()
+    if isinstance(runs, Record):
+        runs = [runs]
+    prepared = _prepare_runs(model, runs, excitation)
+    if frfs is not None and len(frfs) != len(prepared):
+        raise ParameterError(f"got {len(frfs)} FRFs for {len(prepared)} runs; give one per run")
+    nps = []
+    for k, (rec, run) in enumerate(zip(runs, prepared)):
+        if frfs is not None:
+            fr = frfs[k]
+            try:
+                sel = [fr._out(y) for y in model.outputs]
+                i = fr._in(run.excited)
+            except (ChannelError, ParameterError) as e:
+                raise ChannelError(f"{run.id}: FRF given does not fit the run: {e}") from e
+            coh = None if fr.coherence is None else fr.coherence[sel][:, [i]]
+            fr = FRF(fr.freq, fr.data[sel][:, [i]], [run.excited], list(model.outputs),
+                     coherence=coh, estimator=fr.estimator, params=fr.params)
+            nps.append(fr.params.get("nperseg"))
+        else:
+            n_seg = nperseg or _default_nperseg(rec)
+            fr = _measured_frf(rec, run, model.outputs, n_seg, estimator)
+            nps.append(n_seg)
+        run.frf = fr
+        run.lines, run.weight = _select_lines(fr, None, fmin, fmax, run.fs, min_coherence)
+        if run.lines.size < 3 and any(s != "time" for s in stages):
+            raise EstimationError(
+                f"{run.id}: only {run.lines.size} FRF lines in the band with coherence >= "
+                f"{min_coherence}; widen the band or lower min_coherence")
+    problem = _Problem(model, par, prepared, hold, skip_s)
+    theta = par.prior.copy()
+    history = []
+    last = None
+    for stage in stages:
+        t0 = time.perf_counter()
+        cost0 = None
+        theta_new, sol = _solve_stage(problem, stage, theta, max_nfev)
+        if not np.all(np.isfinite(theta_new)):
+            raise EstimationError(f"stage {stage!r} diverged (non-finite parameters)")
+        history.append({"stage": stage, "cost": float(sol.cost), "nfev": int(sol.nfev),
+                        "status": int(sol.status), "seconds": round(time.perf_counter() - t0, 3)})
+        theta, last = theta_new, (stage, sol)
+        del cost0
+    fitted = par.model(theta)
+    try:
+        _check_stable(fitted, "fitted")
+    except ParameterError as e:
+        raise EstimationError(str(e)) from e
+    cov = _covariance(last[1], par.scales)
+    std = np.sqrt(np.clip(np.diag(cov), 0, None))
+    parameters = []
+    for q, v, sd in zip(par.parameters, theta, std):
+        parameters.append({
+            "entry": q.name, "prior": q.prior, "fitted": float(v),
+            "change_pct": float(100 * (v - q.prior) / abs(q.prior)) if q.prior else math.nan,
+            "std": float(sd) if np.isfinite(sd) else math.nan,
+        })
+    measured = [r.frf.__class__(r.frf.freq[r.lines], r.frf.data[:, :, r.lines], r.frf.inputs,
+                                r.frf.outputs,
+                                coherence=None if r.frf.coherence is None
+                                else r.frf.coherence[:, :, r.lines],
+                                estimator=r.frf.estimator, params=r.frf.params)
+                for r in prepared]
+    frf_prior = _model_frfs(model, prepared, hold)
+    frf_fitted = _model_frfs(fitted, prepared, hold)
+    band = [float(min(m.freq.min() for m in measured if m.freq.size)) if any(m.freq.size for m in measured) else None,
+            float(max(m.freq.max() for m in measured if m.freq.size)) if any(m.freq.size for m in measured) else None]
+    return GreyboxResult(
+        model=fitted, prior=model, parameters=parameters, covariance=cov,
+        fit_percent=_fit_table(frf_fitted, measured),
+        fit_percent_prior=_fit_table(frf_prior, measured),
+        modes=modal_table(fitted.A, fitted.states, cov, par.G["A"]),
+        modes_prior=modal_table(model.A, model.states),
+        frf_measured=measured, frf_prior=frf_prior, frf_fitted=frf_fitted,
+        stages=history,
+        params={"stages": stages, "hold": hold, "fmin": fmin, "fmax": fmax,
+                "band_hz": band, "nperseg": nps, "estimator": estimator,
+                "min_coherence": min_coherence, "skip_s": skip_s, "max_nfev": max_nfev,
+                "runs": [{"id": r.id, "excited": r.excited, "fs": r.fs,
+                          "n_samples": int(r.U.shape[1]), "n_lines": int(r.lines.size)}
+                         for r in prepared],
+                "n_parameters": len(par), "uncertainty_from": last[0]},
+    )
+
+
+def _covariance(sol, scales) -> np.ndarray:
+    """Gauss-Newton covariance ``s^2 (J^T J)^-1`` in parameter units (pseudo-inverse)."""
+    J = sol.jac
+    r = sol.fun
+    dof = max(r.size - J.shape[1], 1)
+    s2 = float(r @ r) / dof
+    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    tol = sv.max() * max(J.shape) * np.finfo(float).eps if sv.size else 0.0
+    inv = np.where(sv > tol, 1.0 / np.where(sv > tol, sv, 1.0) ** 2, np.inf)
+    cov_x = (Vt.T * np.where(np.isfinite(inv), inv, 0.0)) @ Vt * s2
+    # unidentifiable directions: infinite variance on the parameters they touch
+    null = Vt[~np.isfinite(inv)]
+    if null.size:
+        touched = np.any(np.abs(null) > 1e-8, axis=0)
+        cov_x[touched, :] = np.inf
+        cov_x[:, touched] = np.inf
+    return cov_x * np.outer(scales, scales)
+
+
+# ---------------------------------------------------------------------------
+# new input column (gust vane)
+# ---------------------------------------------------------------------------
+@dataclass(eq=False)
+class InputColumnResult:
+    """B column of a new input estimated with A (and the rest) fixed.
+
+    Attributes
+    ----------
+    model : StateSpaceModel
+        The model with the new input appended (its column fixed).
+    input : str
+    column, std : ndarray (n_states,)
+        Estimated column and its standard deviation (NaN for rows not free).
+    fit_percent : dict
+        ``"output/input"`` -> time-domain fit (%) over the gust runs.
+    time, measured, simulated : list of ndarray
+        Per run: time (s), measured and simulated outputs (p, N), offsets removed.
+    params : dict
+    """
+
+    model: StateSpaceModel
+    input: str
+    column: np.ndarray
+    std: np.ndarray
+    fit_percent: dict[str, float]
+    time: list[np.ndarray]
+    measured: list[np.ndarray]
+    simulated: list[np.ndarray]
+    params: dict = field(default_factory=dict)
+
+    def to_pandas(self):
+        """One row per state: ``B[state,input]`` estimate and std."""
+        import pandas as pd
+
+        return pd.DataFrame({"state": self.model.states, "value": self.column,
+                             "std": self.std}).set_index("state")
+
+    def plot(self, **kwargs: Any):
+        """Measured vs simulated outputs of the gust runs; see :func:`sysid.plot.greybox.plot_input_column`."""
+        from ..plot.greybox import plot_input_column
+
+        return plot_input_column(self, **kwargs)
+
+
+def fit_input_column(
+    model: StateSpaceModel,
+    runs: Sequence[Record],
+    input: str,
+    *,
+    rows: Sequence[str] | None = None,
+    hold: str = "foh",
+    skip_s: float = 0.0,
+) -> InputColumnResult:
+    """Estimate the B column of an extra input (e.g. a gust vane) with A fixed.
+
+    The outputs are linear in the column, so this is one linear least
+    squares on the time histories: each free row contributes the simulated
+    response to the input entering that state equation. Known model inputs
+    present in the runs are simulated with the model and subtracted.
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+        Model without ``input``; its A, B, C, D are kept.
+    runs : sequence of Record
+        Gust runs carrying ``input`` and every model output.
+    input : str
+        Channel name of the new input.
+    rows : sequence of str, optional
+        States whose equation the input enters; default: every state that is
+        not a kinematic relation (``d theta/dt = q``).
+    hold : {"foh", "zoh"}
+    skip_s : float
+        Seconds at the start of each run left out of the residual.
+
+    Returns
+    -------
+    InputColumnResult
+    """
+    from .ssmodel import _kinematic_rows
+
+    check_option("hold", hold, HOLDS)
+    if input in model.inputs:
+        raise ParameterError(f"input {input!r} is already in the model; inputs: "
+                             f"{', '.join(model.inputs)}")
+    _check_stable(model, "given")
+    if isinstance(runs, Record):
+        runs = [runs]
+    if not runs:
+        raise ParameterError(f"no gust runs given to estimate the B column of {input!r}")
+    if rows is None:
+        free_rows = [k for k, kin in enumerate(_kinematic_rows(model.A)) if not kin]
+    else:
+        bad = [r for r in rows if r not in model.states]
+        if bad:
+            raise ParameterError(f"rows {', '.join(bad)} are not states; states: "
+                                 f"{', '.join(model.states)}")
+        free_rows = [model.states.index(r) for r in rows]
+    if not free_rows:
+        raise ParameterError("no free rows for the new B column")
+    n, p = model.n_states, len(model.outputs)
+    ext = model.replace(inputs=model.inputs + [input], B=np.c_[model.B, np.zeros(n)],
+                        D=np.c_[model.D, np.zeros(p)],
+                        free={"A": np.zeros((n, n), bool),
+                              "B": np.c_[np.zeros_like(model.B, bool), np.zeros(n, bool)],
+                              "C": np.zeros_like(model.C, bool),
+                              "D": np.zeros((p, len(model.inputs) + 1), bool)},
+                        free_spec={}, bounds={}, ties={})
+    for row in free_rows:
+        ext.free["B"][row, -1] = True
+    par = ext.parametrisation()
+    sim = _Simulator(par, hold)
+    theta0 = np.zeros(len(par))
+    rows_all, rhs_all = [], []
+    times, meas = [], []
+    runs_info = []
+    for k, rec in enumerate(runs):
+        name = _run_name(rec, k)
+        missing = [c for c in [input] + list(model.outputs) if c not in rec.names]
+        if missing:
+            raise ChannelError(f"{name}: channel(s) {', '.join(missing)} not in the run; "
+                               f"the run has: {', '.join(rec.names)}")
+        prepared = _prepare_runs(ext, [rec], [input])[0]
+        skip = int(round(skip_s * rec.fs))
+        # With theta = 0 the new input contributes nothing: Yhat is the known
+        # inputs' response; the sensitivities are the regressors (linear model).
+        Y0, dY = sim.simulate(theta0, prepared, True)
+        E = (prepared.Y - Y0)[:, skip:]
+        E = E - E.mean(axis=1, keepdims=True)
+        R = dY[:, :, skip:]
+        R = R - R.mean(axis=2, keepdims=True)
+        w = 1.0 / (prepared.y_scale[:, None] * math.sqrt(E.shape[1]))
+        rows_all.append((R * w[None]).reshape(len(par), -1).T)
+        rhs_all.append((E * w).ravel())
+        times.append(rec.time[skip:])
+        meas.append(E)
+        runs_info.append({"id": name, "n_samples": rec.n_samples, "fs": rec.fs})
+    M = np.vstack(rows_all)
+    y = np.concatenate(rhs_all)
+    b, *_ = np.linalg.lstsq(M, y, rcond=None)
+    resid = y - M @ b
+    dof = max(y.size - b.size, 1)
+    s2 = float(resid @ resid) / dof
+    try:
+        cov = s2 * np.linalg.inv(M.T @ M)
+    except np.linalg.LinAlgError as e:
+        raise EstimationError(
+            f"B column of {input!r} is not identifiable from these runs (singular normal matrix)") from e
+    col = np.zeros(n)
+    std = np.full(n, np.nan)
+    for k, q in enumerate(par.parameters):
+        row = q.entries[0][1]
+        col[row] = b[k]
+        std[row] = math.sqrt(max(cov[k, k], 0.0))
+    fitted = model.with_input(input, col)
+    fit_par = fitted.replace(free={k: np.zeros_like(v) for k, v in fitted.free.items()})
+    sims, fits = [], {}
+    acc: dict[int, tuple[list, list]] = {}
+    for k, rec in enumerate(runs):
+        prepared = _prepare_runs(fitted, [rec], [input])[0]
+        skip = int(round(skip_s * rec.fs))
+        Yhat = _simulate_model(fit_par, prepared, hold)[:, skip:]
+        Yhat = Yhat - Yhat.mean(axis=1, keepdims=True)
+        Ym = prepared.Y[:, skip:] - prepared.Y[:, skip:].mean(axis=1, keepdims=True)
+        meas[k] = Ym
+        sims.append(Yhat)
+        for o in range(p):
+            a, c = acc.setdefault(o, ([], []))
+            a.append(Yhat[o])
+            c.append(Ym[o])
+    for o, (a, c) in acc.items():
+        fits[f"{model.outputs[o]}/{input}"] = round(
+            fit_percent(np.concatenate(a), np.concatenate(c)), 3)
+    return InputColumnResult(
+        model=fitted, input=input, column=col, std=std, fit_percent=fits, time=times,
+        measured=meas, simulated=sims,
+        params={"hold": hold, "skip_s": skip_s, "rows": [model.states[r] for r in free_rows],
+                "runs": runs_info, "residual_std": math.sqrt(s2)},
+    )
+
+
+def _simulate_model(model: StateSpaceModel, run: _Run, hold: str) -> np.ndarray:
+    """Outputs of ``model`` for one prepared run (no parameters free needed)."""
+    A, B, C, D = model.matrices()
+    Phi, G1, G2 = _discretise(A, B, 1.0 / run.fs, hold)
+    x = np.zeros(A.shape[0])
+    dU = np.zeros_like(run.U)
+    dU[:, :-1] = np.diff(run.U, axis=1)
+    W = G1 @ run.U + G2 @ dU
+    mu, V = np.linalg.eig(Phi)
+    if np.linalg.cond(V) < 1e10:
+        z = _modal_filter(mu, (np.linalg.inv(V) @ W).astype(complex))
+        X = (V @ z).real
+    else:  # defective: plain recursion
+        X = np.empty((A.shape[0], run.U.shape[1]))
+        for k in range(run.U.shape[1]):
+            X[:, k] = x
+            x = Phi @ x + W[:, k]
+    return C @ X + D @ run.U

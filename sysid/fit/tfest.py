@@ -1,0 +1,970 @@
+"""Continuous-time transfer-function estimation from a measured FRF (``tfest``).
+
+The model is
+
+    G(s) = (b_m s^m + ... + b_0) / (s^n + a_{n-1} s^{n-1} + ... + a_0) * exp(-s tau)
+
+with a monic denominator (``den[0] == 1``) and coefficients in descending
+powers of ``s``, as in MATLAB and python-control.
+
+Algorithm (what a specialist would do, with the usual pitfalls handled):
+
+1. **Frequency scaling.** ``s`` is replaced by ``sigma = s / w0`` with ``w0``
+   the geometric mean of the band edges, so the Vandermonde columns
+   ``sigma^k`` are of order one and the normal equations stay well
+   conditioned for any order and any band.
+2. **Levy, then Sanathanan-Koerner iterations.** The linearised equation
+   error ``N(sigma) - G D(sigma)`` is minimised by linear least squares;
+   SK divides each line by the previous ``|D(sigma)|`` so the iterations
+   converge to (nearly) the output-error fit and Levy's high-frequency bias
+   goes away.
+3. **Output-error refinement** by Levenberg-Marquardt
+   (:func:`scipy.optimize.least_squares`, analytic Jacobian) on the complex
+   error ``sqrt(w) (G - G_hat)``, real and imaginary parts stacked. With a
+   free delay (``delay="auto"``) the delay is an extra parameter, started
+   from the phase slope of ``G / G_hat`` left by the rational fit.
+4. **Stability** (``stable=True``): unstable initial poles are reflected into
+   the left half plane; if the unconstrained optimum is still unstable the
+   fit is redone with the denominator parametrised as a product of factors
+   ``s^2 + e^u1 s + e^u0`` (and ``s + e^u`` for odd orders), which is
+   Hurwitz for every parameter value, so an unstable result is impossible.
+5. **Weights.** ``weight="coherence"`` uses the inverse variance of the H1
+   estimate, ``var(G_k) = |G_k|^2 (1 - coh_k) / (n_avg coh_k)`` (Bendat &
+   Piersol), i.e. ``w = coh / ((1 - coh) |G|^2)``. Plain ``coh/(1-coh)``
+   would over-weight the low-frequency lines of a servo by ``|G|^2`` even
+   though the noise there is no smaller. The variance estimate is smoothed
+   over neighbouring lines because a coherence estimate from a few
+   averages is itself noisy.
+6. **Uncertainty.** The coefficient covariance is the sandwich (Newey-West)
+   estimate ``(J'J)^-1 Omega (J'J)^-1`` from the Jacobian and the residuals
+   at the optimum. Unlike ``s^2 (J'J)^-1`` it stays honest when the weights
+   are only approximately the inverse variances and when neighbouring
+   Welch lines are correlated (window and overlap); ``covariance="classic"``
+   gives the textbook formula.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..core import FRF, Provenance, Record, check_option
+from ..errors import ChannelError, EstimationError, ParameterError
+
+__all__ = ["TFEstimate", "tfest"]
+
+#: Lines whose coherence is below this are "not coherent" for the band check.
+DEFAULT_MIN_COHERENCE = 0.5
+_COH_CEIL = 1.0 - 1e-9
+_SK_MAX_ITER = 30
+_SK_TOL = 1e-10
+# Smallest |Re(p)|/|p| a reflected pole keeps, so it is strictly stable.
+_MIN_REFLECT_DAMPING = 1e-4
+# Lower bound of the log-coefficients in the stable parametrisation (scaled units).
+_U_MIN = -30.0
+
+
+# ---------------------------------------------------------------------------
+# result object
+# ---------------------------------------------------------------------------
+@dataclass(eq=False)
+class TFEstimate:
+    """A continuous-time transfer function identified from a measured FRF.
+
+    Attributes
+    ----------
+    num, den : ndarray
+        Numerator and monic denominator in descending powers of s.
+    num_std, den_std : ndarray
+        One-sigma standard deviations (0 for fixed coefficients and den[0]).
+    delay : float
+        Input delay in seconds (0 without delay).
+    delay_std : float
+        Its standard deviation (0 if fixed or absent).
+    cov : ndarray
+        Covariance of ``[num..., den[1:]..., delay]`` (descending powers).
+    fit_percent : float
+        MATLAB's fit, ``100 (1 - ||G - G_hat|| / ||G - mean(G)||)`` over the band.
+    band : tuple of float
+        Frequencies (Hz) of the first and last line used.
+    converged : bool
+        True when the optimiser met its tolerances.
+    iterations : int
+        Jacobian evaluations of the output-error refinement.
+    message : str
+        How the optimiser stopped (and any stability action taken).
+    freq, measured, coherence, model_response : ndarray
+        The band lines: frequency (Hz), measured FRF, coherence (or None)
+        and the model's response at the same lines.
+    input, output : str
+        Channel names; ``input_unit``/``output_unit`` their units.
+    params : dict
+        Every option used, for traceability.
+    provenance : Provenance
+        Of the FRF (and so of the raw record).
+    """
+
+    num: np.ndarray
+    den: np.ndarray
+    num_std: np.ndarray
+    den_std: np.ndarray
+    delay: float
+    delay_std: float
+    cov: np.ndarray
+    fit_percent: float
+    band: tuple
+    converged: bool
+    iterations: int
+    message: str
+    freq: np.ndarray
+    measured: np.ndarray
+    coherence: np.ndarray | None
+    model_response: np.ndarray
+    input: str = ""
+    output: str = ""
+    input_unit: str = ""
+    output_unit: str = ""
+    params: dict = field(default_factory=dict)
+    provenance: Provenance = field(default_factory=Provenance)
+
+    # -- derived quantities ------------------------------------------------
+    @property
+    def sys(self):
+        """The rational part as a python-control ``TransferFunction``.
+
+        The delay is not part of it (python-control has no delay element);
+        see :attr:`delay` and :func:`sysid.fit.validate.simulate`.
+        """
+        import control
+
+        return control.tf(self.num, self.den)
+
+    @property
+    def n_poles(self) -> int:
+        return len(self.den) - 1
+
+    @property
+    def n_zeros(self) -> int:
+        return len(self.num) - 1
+
+    @property
+    def poles(self) -> np.ndarray:
+        return _sorted_roots(self.den)
+
+    @property
+    def zeros(self) -> np.ndarray:
+        return _sorted_roots(self.num) if len(self.num) > 1 else np.zeros(0, complex)
+
+    @property
+    def dc_gain(self) -> float:
+        """``G(0) = b_0 / a_0`` (inf for a model with an integrator)."""
+        a0 = self.den[-1]
+        return float(self.num[-1] / a0) if a0 != 0 else math.inf
+
+    @property
+    def dc_gain_std(self) -> float:
+        a0, b0 = self.den[-1], self.num[-1]
+        if a0 == 0:
+            return math.nan
+        g = np.zeros(self.cov.shape[0])
+        g[self.n_zeros] = 1.0 / a0
+        g[self.n_zeros + self.n_poles] = -b0 / a0**2
+        return float(np.sqrt(max(g @ self.cov @ g, 0.0)))
+
+    @property
+    def modes(self) -> list[dict]:
+        """Natural frequency and damping of each pole pair (MATLAB ``damp``).
+
+        A complex pair gives one entry; a real pole gives an entry with
+        ``zeta == 1`` and ``real == True``. Standard deviations come from the
+        coefficient covariance through the pole sensitivities
+        ``dp/da_k = -p^k / D'(p)``.
+        """
+        out = []
+        den_asc = self.den[::-1]
+        n = self.n_poles
+        dden = np.polyder(self.den)
+        cov_a = self.cov[self.n_zeros + 1:self.n_zeros + 1 + n, self.n_zeros + 1:self.n_zeros + 1 + n]
+        for p in self.poles:
+            if p.imag < 0:
+                continue
+            wn = abs(p)
+            zeta = -p.real / wn if wn > 0 else 1.0
+            # cov_a is over den[1:], i.e. a_{n-1}..a_0 -> powers n-1..0
+            powers = np.arange(n - 1, -1, -1)
+            dp = -(p ** powers) / np.polyval(dden, p)
+            if wn > 0:
+                dwn = (np.conj(p) / wn * dp).real
+                dzeta = -dp.real / wn + p.real / wn**2 * dwn
+            else:
+                dwn = dzeta = np.zeros(n)
+            var_wn = float(dwn @ cov_a @ dwn)
+            var_z = float(dzeta @ cov_a @ dzeta)
+            is_real = abs(p.imag) <= 1e-12 * max(wn, 1.0)
+            out.append({
+                "freq_hz": wn / (2 * np.pi),
+                "freq_hz_std": math.sqrt(max(var_wn, 0.0)) / (2 * np.pi),
+                "zeta": 1.0 if is_real else zeta,
+                "zeta_std": 0.0 if is_real else math.sqrt(max(var_z, 0.0)),
+                "real": bool(is_real),
+            })
+        del den_asc
+        return sorted(out, key=lambda m: m["freq_hz"])
+
+    def response(self, freq_hz: np.ndarray) -> np.ndarray:
+        """Model frequency response (delay included) at ``freq_hz``."""
+        s = 2j * np.pi * np.asarray(freq_hz, dtype=float)
+        return np.polyval(self.num, s) / np.polyval(self.den, s) * np.exp(-s * self.delay)
+
+    # -- views ---------------------------------------------------------------
+    def to_pandas(self):
+        """Coefficient table: one row per coefficient (and the delay)."""
+        import pandas as pd
+
+        fixed = self.params.get("fixed_mask", {})
+        rows = []
+        for poly, coef, std in (("num", self.num, self.num_std), ("den", self.den, self.den_std)):
+            mask = fixed.get(poly, [False] * len(coef))
+            deg = len(coef) - 1
+            for k, (c, sd) in enumerate(zip(coef, std)):
+                rows.append({
+                    "term": f"{poly}[{k}] (s^{deg - k})", "polynomial": poly,
+                    "power": deg - k, "value": float(c), "std": float(sd),
+                    "rel_std_percent": 100 * float(sd) / abs(c) if c != 0 else math.nan,
+                    "fixed": bool(mask[k]) or (poly == "den" and k == 0),
+                })
+        if self.params.get("delay") is not None:
+            rows.append({
+                "term": "delay (s)", "polynomial": "delay", "power": -1,
+                "value": self.delay, "std": self.delay_std,
+                "rel_std_percent": 100 * self.delay_std / self.delay if self.delay else math.nan,
+                "fixed": self.params.get("delay") != "auto",
+            })
+        df = pd.DataFrame(rows)
+        df.attrs.update({"fit_percent": self.fit_percent, "band_hz": list(self.band),
+                         "converged": self.converged})
+        return df
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (the ``sysid tfest --json`` payload)."""
+        return {
+            "input": self.input,
+            "output": self.output,
+            "num": [float(v) for v in self.num],
+            "den": [float(v) for v in self.den],
+            "num_std": [float(v) for v in self.num_std],
+            "den_std": [float(v) for v in self.den_std],
+            "fit_percent": float(self.fit_percent),
+            "poles": [{"re": float(p.real), "im": float(p.imag)} for p in self.poles],
+            "zeros": [{"re": float(z.real), "im": float(z.imag)} for z in self.zeros],
+            "modes": self.modes,
+            "dc_gain": self.dc_gain,
+            "dc_gain_std": self.dc_gain_std,
+            "delay_s": float(self.delay),
+            "delay_std_s": float(self.delay_std),
+            "band": [float(self.band[0]), float(self.band[1])],
+            "n_lines": int(self.freq.size),
+            "converged": bool(self.converged),
+            "iterations": int(self.iterations),
+            "message": self.message,
+            "params": {k: v for k, v in self.params.items() if k != "fixed_mask"},
+        }
+
+    def plot(self, **kwargs: Any):
+        """Measured vs model Bode plot; see :func:`sysid.plot.tfest.plot_tfest`."""
+        from ..plot.tfest import plot_tfest
+
+        return plot_tfest(self, **kwargs)
+
+    def __repr__(self) -> str:
+        flag = "" if self.converged else ", NOT CONVERGED"
+        return (f"<TFEstimate {self.input}->{self.output}: {self.n_poles} poles, "
+                f"{self.n_zeros} zeros, fit {self.fit_percent:.2f}% over "
+                f"{self.band[0]:g}..{self.band[1]:g} Hz{flag}>")
+
+
+# ---------------------------------------------------------------------------
+# public entry point
+# ---------------------------------------------------------------------------
+def tfest(
+    data: FRF | Record,
+    poles: int,
+    zeros: int,
+    *,
+    input: str | None = None,
+    output: str | None = None,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    weight: str | np.ndarray = "coherence",
+    delay: str | float | None = None,
+    stable: bool = True,
+    fixed: Mapping[str, Any] | None = None,
+    max_iter: int = 200,
+    min_coherence: float = DEFAULT_MIN_COHERENCE,
+    covariance: str = "hac",
+    frf_options: Mapping[str, Any] | None = None,
+) -> TFEstimate:
+    """Fit a continuous-time transfer function to a measured FRF.
+
+    Parameters
+    ----------
+    data : FRF or Record
+        A measured FRF, or a Record from which the H1 FRF ``input -> output``
+        is computed with :func:`sysid.estimate.spectral.frf`.
+    poles, zeros : int
+        Denominator and numerator degree (``zeros <= poles``).
+    input, output : str, optional
+        Channel names (needed when the FRF/Record has more than one).
+    fmin, fmax : float, optional
+        Band to fit in Hz (default: every line above 0 Hz).
+    weight : {"coherence", "uniform"} or array_like
+        Per-line weights: the H1 inverse variance from the coherence (see
+        the module notes), equal weights, or user weights, one per FRF line.
+    delay : None, "auto" or float
+        No delay, estimate it, or a fixed delay in seconds.
+    stable : bool
+        Guarantee a stable (Hurwitz) denominator.
+    fixed : mapping, optional
+        ``{"num": [...], "den": [...]}`` in descending powers, ``None`` for a
+        free coefficient (or ``{index: value}``); ``den[0]`` is always 1.
+    max_iter : int
+        Maximum model evaluations of the output-error refinement.
+    min_coherence : float
+        A band in which no line reaches this coherence is refused.
+    covariance : {"hac", "classic"}
+        Sandwich (Newey-West) or ``s^2 (J'J)^-1`` coefficient covariance.
+    frf_options : mapping, optional
+        Passed to :func:`sysid.estimate.spectral.frf` for Record input.
+
+    Returns
+    -------
+    TFEstimate
+
+    Examples
+    --------
+    >>> import numpy as np, sysid
+    >>> from sysid.fit.tfest import tfest
+    >>> f = np.linspace(0.1, 10, 500); s = 2j * np.pi * f
+    >>> G = 1394 / (s**2 + 62.2 * s + 1461)
+    >>> est = tfest(sysid.FRF(f, G, ["cmd"], ["pos"]), poles=2, zeros=0)
+    >>> np.round(est.den, 3).tolist(), round(est.num[0], 3)
+    ([1.0, 62.2, 1461.0], 1394.0)
+    """
+    poles, zeros = _check_orders(poles, zeros)
+    covariance = check_option("covariance", covariance, ("hac", "classic"))
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise ParameterError(f"max_iter must be a positive integer, got {max_iter!r}")
+    delay_mode, delay_fixed = _check_delay(delay)
+
+    frf, inp, out = _as_frf(data, input, output, fmin, fmax, frf_options)
+    G_all = frf.pair(out, inp)
+    coh_all = frf.coherence_of(out, inp)
+    freq_all = frf.freq
+    sel = _band_mask(freq_all, fmin, fmax, frf)
+    freq, G = freq_all[sel], G_all[sel]
+    coh = coh_all[sel] if coh_all is not None else None
+    where = f"FRF {inp}->{out}" + (f" of {frf.provenance.source}" if frf.provenance.source else "")
+
+    if not np.all(np.isfinite(G)):
+        bad = freq[~np.isfinite(G)][0]
+        raise EstimationError(f"{where}: non-finite FRF value at {bad:g} Hz in the band")
+    w, weight_desc = _weights(weight, G, coh, freq_all, sel, min_coherence, where,
+                              frf.params.get("n_averages"))
+    num_fix, den_fix = _parse_fixed(fixed, poles, zeros)
+    n_free = int(np.isnan(num_fix).sum() + np.isnan(den_fix[1:]).sum()) + (delay_mode == "auto")
+    n_used = int(np.count_nonzero(w > 0))
+    if n_free == 0:
+        raise ParameterError("every coefficient is fixed: nothing to estimate")
+    if 2 * n_used <= n_free:
+        raise EstimationError(
+            f"{where}: {n_used} usable lines in {freq[0]:g}..{freq[-1]:g} Hz cannot determine "
+            f"{n_free} parameters; widen the band or use a finer resolution"
+        )
+
+    omega = 2 * np.pi * freq
+    w0 = float(np.sqrt(omega[0] * omega[-1]))
+    sigma = 1j * omega / w0
+    scale_num = w0 ** (np.arange(zeros + 1) - poles)          # ascending powers
+    scale_den = w0 ** (np.arange(poles + 1) - poles)
+    numf_s = num_fix[::-1] * scale_num                          # ascending, scaled, nan = free
+    denf_s = den_fix[::-1] * scale_den
+    sw = np.sqrt(w)
+
+    # -- 1-2: linear initialisation, delay from the phase slope ----------------
+    tau = delay_fixed
+    num_s, den_s, sk_iter = _sanathanan_koerner(sigma, G * np.exp(1j * omega * tau), w,
+                                                numf_s, denf_s)
+    if delay_mode == "auto":
+        for _ in range(3):
+            resid = G * np.exp(1j * omega * tau) / (_pv(num_s, sigma) / _pv(den_s, sigma))
+            tau = max(tau + _phase_slope_delay(omega, resid, w), 0.0)
+            num_s, den_s, k = _sanathanan_koerner(sigma, G * np.exp(1j * omega * tau), w,
+                                                  numf_s, denf_s)
+            sk_iter += k
+    notes = []
+    den_free = bool(np.isnan(denf_s[:-1]).all())
+    if stable and den_free and _unstable(den_s):
+        den_s = _reflect(den_s)
+        notes.append("unstable initial poles reflected into the left half plane")
+
+    # -- 3-4: output-error refinement -------------------------------------------
+    problem = _OutputError(sigma, G, sw, numf_s, denf_s, delay_mode == "auto", w0)
+    fit = problem.solve_coefficients(num_s, den_s, tau * w0, max_iter)
+    parametrisation = "coefficients"
+    if stable and _unstable(fit.den_s):
+        if not den_free:
+            raise EstimationError(
+                f"{where}: the best fit with the fixed denominator coefficients is unstable "
+                f"(poles {_fmt_roots(fit.den_s / scale_den)}); free them or pass stable=False"
+            )
+        fit = problem.solve_stable(fit.num_s, _reflect(fit.den_s), fit.taub, max_iter)
+        parametrisation = "hurwitz factors"
+        notes.append("unconstrained optimum unstable: refitted with a Hurwitz-parametrised "
+                     "denominator")
+    if stable and _unstable(fit.den_s):  # cannot happen: Hurwitz factors are stable
+        raise EstimationError(f"{where}: stability could not be enforced")  # pragma: no cover
+    if not np.all(np.isfinite(fit.resid)):
+        raise EstimationError(f"{where}: the fit diverged (non-finite model response)")
+
+    # -- 5: uncertainty in physical units --------------------------------------
+    cov_s = _covariance(fit.jac, fit.resid, covariance, freq.size)
+    cov_s = fit.to_coefficient_cov(cov_s)             # over free [num_asc, den_asc, tau]
+    num = (fit.num_s / scale_num)[::-1]
+    den = (fit.den_s / scale_den)[::-1]
+    taux = fit.taub / w0
+    free_scale = np.concatenate([
+        1 / scale_num[np.isnan(numf_s)], 1 / scale_den[:-1][np.isnan(denf_s[:-1])],
+        [1 / w0] if delay_mode == "auto" else [],
+    ])
+    cov_free = cov_s * np.outer(free_scale, free_scale)
+    full_cov = _embed_cov(cov_free, np.isnan(numf_s), np.isnan(denf_s[:-1]),
+                          delay_mode == "auto", zeros, poles)
+    std = np.sqrt(np.clip(np.diag(full_cov), 0, None))
+    num_std = std[:zeros + 1]
+    den_std = np.concatenate([[0.0], std[zeros + 1:zeros + 1 + poles]])
+    delay_std = float(std[-1])
+
+    Ghat = np.polyval(num, 1j * omega) / np.polyval(den, 1j * omega) * np.exp(-1j * omega * taux)
+    fit_pct = _fit_percent(G, Ghat)
+    message = "; ".join([fit.message] + notes)
+    params = {
+        "poles": poles, "zeros": zeros, "fmin": fmin, "fmax": fmax,
+        "weight": weight_desc, "delay": delay if delay is None or delay == "auto" else float(delay),
+        "stable": bool(stable),
+        "fixed": {k: [None if np.isnan(v) else float(v) for v in arr]
+                  for k, arr in (("num", num_fix), ("den", den_fix))},
+        "fixed_mask": {"num": list(~np.isnan(num_fix)), "den": list(~np.isnan(den_fix))},
+        "max_iter": int(max_iter), "min_coherence": float(min_coherence),
+        "covariance": covariance, "scaling_rad_s": w0, "sk_iterations": int(sk_iter),
+        "parametrisation": parametrisation, "n_lines": int(freq.size),
+        "estimator": frf.estimator, "frf_params": dict(frf.params),
+    }
+    return TFEstimate(
+        num=num, den=den, num_std=num_std, den_std=den_std, delay=float(taux),
+        delay_std=delay_std, cov=full_cov, fit_percent=fit_pct,
+        band=(float(freq[0]), float(freq[-1])), converged=bool(fit.converged),
+        iterations=int(fit.iterations), message=message, freq=freq, measured=G,
+        coherence=coh, model_response=Ghat, input=inp, output=out,
+        input_unit=frf.input_units[frf.inputs.index(inp)],
+        output_unit=frf.output_units[frf.outputs.index(out)],
+        params=params, provenance=frf.provenance,
+    )
+
+
+# ---------------------------------------------------------------------------
+# input checks
+# ---------------------------------------------------------------------------
+def _check_orders(poles: Any, zeros: Any) -> tuple[int, int]:
+    for name, v in (("poles", poles), ("zeros", zeros)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise ParameterError(f"{name} must be a non-negative integer, got {v!r}")
+    if poles < 1:
+        raise ParameterError(f"poles must be at least 1, got {poles}")
+    if zeros > poles:
+        raise ParameterError(
+            f"more zeros ({zeros}) than poles ({poles}): the model would be improper; "
+            f"expected zeros <= poles"
+        )
+    return int(poles), int(zeros)
+
+
+def _check_delay(delay: Any) -> tuple[str, float]:
+    if delay is None:
+        return "none", 0.0
+    if isinstance(delay, str):
+        if delay.strip().lower() == "auto":
+            return "auto", 0.0
+        try:
+            delay = float(delay)
+        except ValueError:
+            raise ParameterError(
+                f"invalid delay {delay!r}: expected 'auto', a number of seconds or None"
+            ) from None
+    try:
+        d = float(delay)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"invalid delay {delay!r}: expected 'auto', a number of seconds or None"
+        ) from None
+    if not np.isfinite(d) or d < 0:
+        raise ParameterError(f"delay must be a finite number of seconds >= 0, got {delay!r}")
+    return "fixed", d
+
+
+def _as_frf(data, input, output, fmin, fmax, frf_options) -> tuple[FRF, str, str]:
+    if isinstance(data, Record):
+        inp = input or _only_role(data, "input")
+        out = output or _only_role(data, "output")
+        from ..estimate.spectral import frf as _frf
+
+        frf = _frf(data, inp, out, **dict(frf_options or {}))
+        return frf, inp, out
+    if not isinstance(data, FRF):
+        raise ParameterError(
+            f"tfest needs an FRF or a Record, got {type(data).__name__}"
+        )
+    inp = input if input is not None else (data.inputs[0] if len(data.inputs) == 1 else None)
+    out = output if output is not None else (data.outputs[0] if len(data.outputs) == 1 else None)
+    if inp is None or out is None:
+        which = "input" if inp is None else "output"
+        names = data.inputs if inp is None else data.outputs
+        raise ParameterError(f"FRF has several {which}s ({', '.join(names)}); name one")
+    data._in(inp), data._out(out)   # ChannelError naming the available ones
+    return data, inp, out
+
+
+def _only_role(rec: Record, role: str) -> str:
+    names = rec.by_role(role)
+    if len(names) == 1:
+        return names[0]
+    src = f" in {rec.provenance.source}" if rec.provenance.source else ""
+    raise ChannelError(
+        f"name the {role} channel{src}: {len(names)} channels have role {role!r}; "
+        f"available: {', '.join(rec.names)}"
+    )
+
+
+def _band_mask(freq, fmin, fmax, frf: FRF) -> np.ndarray:
+    pos = freq[freq > 0]
+    if pos.size == 0:
+        raise EstimationError("FRF has no lines above 0 Hz")
+    lo = pos[0] if fmin is None else float(fmin)
+    hi = pos[-1] if fmax is None else float(fmax)
+    if not (np.isfinite(lo) and np.isfinite(hi)) or lo < 0 or hi <= lo:
+        raise ParameterError(f"invalid band fmin={fmin!r}, fmax={fmax!r}: expected 0 <= fmin < fmax")
+    sel = (freq > 0) & (freq >= lo) & (freq <= hi)
+    if not sel.any():
+        raise ParameterError(
+            f"band {lo:g}..{hi:g} Hz contains no FRF line; the FRF {frf.inputs[0]}->"
+            f"{frf.outputs[0]} spans {freq[0]:g}..{freq[-1]:g} Hz"
+        )
+    return sel
+
+
+def _weights(weight, G, coh, freq_all, sel, min_coherence, where, n_avg):
+    """Per-line weights and a description for the params record."""
+    if isinstance(weight, str):
+        check_option("weight", weight, ("coherence", "uniform"))
+        if coh is not None:
+            _check_coherent(coh, min_coherence, where, freq_all[sel])
+        if weight == "uniform" or coh is None:
+            desc = "uniform" if weight == "uniform" else "uniform (FRF carries no coherence)"
+            return np.ones(G.size), desc
+        c = np.clip(coh, 1e-12, _COH_CEIL)
+        var = np.abs(G) ** 2 * (1 - c) / c / max(float(n_avg or 1), 1.0)
+        var = _smooth(var, 4)
+        floor = 1e-12 * np.max(var) if np.max(var) > 0 else 1e-300
+        w = 1.0 / np.maximum(var, floor)
+        return w / np.max(w), "coherence: 1/var(H1), var = |G|^2 (1-coh)/(n_avg coh)"
+    arr = np.asarray(weight, dtype=float)
+    if arr.shape == freq_all.shape:
+        arr = arr[sel]
+    if arr.shape != G.shape:
+        raise ParameterError(
+            f"weight array has {np.asarray(weight).size} values; expected one per FRF line "
+            f"({freq_all.size}) or per band line ({G.size})"
+        )
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0) or not np.any(arr > 0):
+        raise ParameterError("weights must be finite, >= 0 and not all zero")
+    return arr / arr.max(), "user"
+
+
+def _check_coherent(coh, min_coherence, where, freq):
+    if not np.any(coh >= min_coherence):
+        raise EstimationError(
+            f"{where}: no coherent data in {freq[0]:g}..{freq[-1]:g} Hz: coherence below "
+            f"{min_coherence:g} everywhere (max {np.nanmax(coh):.3f}); the output does not "
+            f"respond to the input in this band, refusing to fit noise"
+        )
+
+
+def _smooth(x: np.ndarray, half: int) -> np.ndarray:
+    if x.size <= 2 * half + 1:
+        return np.full_like(x, np.mean(x))
+    k = np.ones(2 * half + 1)
+    num = np.convolve(x, k, mode="same")
+    cnt = np.convolve(np.ones_like(x), k, mode="same")
+    return num / cnt
+
+
+def _parse_fixed(fixed, poles, zeros) -> tuple[np.ndarray, np.ndarray]:
+    """Descending-power arrays with the fixed values, NaN where free."""
+    num = np.full(zeros + 1, np.nan)
+    den = np.full(poles + 1, np.nan)
+    den[0] = 1.0
+    if not fixed:
+        return num, den
+    unknown = set(fixed) - {"num", "den"}
+    if unknown:
+        raise ParameterError(f"invalid fixed key(s) {sorted(unknown)}: expected 'num' and/or 'den'")
+    for key, arr in (("num", num), ("den", den)):
+        spec = fixed.get(key)
+        if spec is None:
+            continue
+        items = spec.items() if isinstance(spec, Mapping) else enumerate(spec)
+        if not isinstance(spec, Mapping) and len(spec) != arr.size:
+            raise ParameterError(
+                f"fixed[{key!r}] has {len(spec)} entries; expected {arr.size} "
+                f"(descending powers, None for free)"
+            )
+        for i, v in items:
+            if v is None:
+                continue
+            i = int(i)
+            if not 0 <= i < arr.size:
+                raise ParameterError(f"fixed[{key!r}] index {i} outside 0..{arr.size - 1}")
+            v = float(v)
+            if not np.isfinite(v):
+                raise ParameterError(f"fixed[{key!r}][{i}] must be finite, got {v!r}")
+            if key == "den" and i == 0 and v != 1.0:
+                raise ParameterError(f"den[0] is always 1 (monic denominator), got {v!r}")
+            arr[i] = v
+    return num, den
+
+
+# ---------------------------------------------------------------------------
+# numerics
+# ---------------------------------------------------------------------------
+def _pv(c_asc: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Evaluate a polynomial given in ascending powers."""
+    return np.polyval(c_asc[::-1], x)
+
+
+def _sorted_roots(c_desc: np.ndarray) -> np.ndarray:
+    r = np.roots(c_desc)
+    return r[np.lexsort((r.imag, np.abs(r)))]
+
+
+def _unstable(den_asc: np.ndarray) -> bool:
+    return bool(np.any(np.roots(den_asc[::-1]).real >= 0))
+
+
+def _reflect(den_asc: np.ndarray) -> np.ndarray:
+    """Mirror right-half-plane poles into the left half plane (monic)."""
+    p = np.roots(den_asc[::-1])
+    mag = np.abs(p)
+    re = -np.maximum(np.abs(p.real), _MIN_REFLECT_DAMPING * np.maximum(mag, 1e-6))
+    return np.real(np.poly(re + 1j * p.imag))[::-1]
+
+
+def _fmt_roots(den_asc: np.ndarray) -> str:
+    return ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" for z in np.roots(den_asc[::-1]))
+
+
+def _phase_slope_delay(omega, ratio, w) -> float:
+    """Delay (s) from the slope of the unwrapped phase of ``ratio`` (LS through 0)."""
+    ph = np.unwrap(np.angle(ratio))
+    ph -= 2 * np.pi * np.round(ph[0] / (2 * np.pi))
+    return float(-np.sum(w * omega * ph) / np.sum(w * omega**2))
+
+
+def _sanathanan_koerner(sigma, G, w, numf, denf):
+    """Levy fit then SK iterations; ascending scaled coefficients."""
+    m, n = numf.size - 1, denf.size - 1
+    free_b = np.isnan(numf)
+    free_a = np.isnan(denf[:-1])
+    Vn = sigma[:, None] ** np.arange(m + 1)
+    Vd = sigma[:, None] ** np.arange(n)
+    # known part moved to the right-hand side
+    den_known = sigma**n + Vd[:, ~free_a] @ denf[:-1][~free_a]
+    num_known = Vn[:, ~free_b] @ numf[~free_b]
+    A_c = np.hstack([Vn[:, free_b], -G[:, None] * Vd[:, free_a]])
+    rhs_c = G * den_known - num_known
+    sw = np.sqrt(w)
+    den = np.where(np.isnan(denf), 0.0, denf)
+    num = np.where(np.isnan(numf), 0.0, numf)
+    prev = None
+    it = 0
+    inv_d = np.ones(sigma.size)
+    for it in range(1, _SK_MAX_ITER + 1):
+        r = sw * inv_d
+        A = A_c * r[:, None]
+        b = rhs_c * r
+        Ar = np.vstack([A.real, A.imag])
+        br = np.concatenate([b.real, b.imag])
+        cn = np.linalg.norm(Ar, axis=0)
+        cn[cn == 0] = 1.0
+        x = np.linalg.lstsq(Ar / cn, br, rcond=None)[0] / cn
+        num[free_b] = x[:free_b.sum()]
+        den[:-1][free_a] = x[free_b.sum():]
+        den[-1] = 1.0
+        D = _pv(den, sigma)
+        if not np.all(np.isfinite(D)) or np.any(D == 0):
+            break
+        inv_d = 1.0 / np.abs(D)
+        if prev is not None and np.max(np.abs(x - prev)) <= _SK_TOL * max(1.0, np.max(np.abs(x))):
+            break
+        prev = x
+    return num.copy(), den.copy(), it
+
+
+def _fit_percent(G, Ghat) -> float:
+    den = np.linalg.norm(G - np.mean(G))
+    if den == 0:
+        return math.nan
+    return float(100.0 * (1.0 - np.linalg.norm(G - Ghat) / den))
+
+
+def _covariance(J, r, kind, n_lines) -> np.ndarray:
+    """Parameter covariance from the Jacobian and residuals at the optimum."""
+    n_obs, p = J.shape
+    dof = max(n_obs - p, 1)
+    JtJ = J.T @ J
+    d = np.sqrt(np.diag(JtJ))
+    d[d == 0] = 1.0
+    Binv = np.linalg.pinv(JtJ / np.outer(d, d)) / np.outer(d, d)
+    if kind == "classic":
+        return Binv * (r @ r) / dof
+    F = n_lines
+    g = J[:F] * r[:F, None] + J[F:] * r[F:, None]     # score of each line (Re and Im together)
+    lags = int(np.floor(4 * (F / 100.0) ** (2 / 9)))
+    omega = g.T @ g
+    for lag in range(1, min(lags, F - 1) + 1):
+        gam = g[lag:].T @ g[:-lag]
+        omega += (1 - lag / (lags + 1)) * (gam + gam.T)
+    return Binv @ omega @ Binv * (n_obs / dof)
+
+
+def _embed_cov(cov_free, free_b_asc, free_a_asc, has_tau, zeros, poles) -> np.ndarray:
+    """Covariance over [num desc (m+1), den[1:] desc (n), delay] from the free part."""
+    size = zeros + 1 + poles + 1
+    full = np.zeros((size, size))
+    # positions in the full (descending) vector
+    pos_b = [zeros - k for k in range(zeros + 1) if free_b_asc[k]]
+    pos_a = [zeros + 1 + (poles - 1 - k) for k in range(poles) if free_a_asc[k]]
+    pos = pos_b + pos_a + ([size - 1] if has_tau else [])
+    idx = np.array(pos, dtype=int)
+    full[np.ix_(idx, idx)] = cov_free
+    return full
+
+
+@dataclass
+class _Fit:
+    num_s: np.ndarray
+    den_s: np.ndarray
+    taub: float
+    resid: np.ndarray
+    jac: np.ndarray
+    converged: bool
+    iterations: int
+    message: str
+    coef_map: np.ndarray | None = None   # d(free coefficients)/d(params), stable path
+
+    def to_coefficient_cov(self, cov: np.ndarray) -> np.ndarray:
+        if self.coef_map is None:
+            return cov
+        return self.coef_map @ cov @ self.coef_map.T
+
+
+class _OutputError:
+    """Weighted complex output error ``sqrt(w) (G - N/D e^{-sigma taub})``."""
+
+    def __init__(self, sigma, G, sw, numf, denf, tau_free, w0):
+        self.sigma, self.G, self.sw = sigma, G, sw
+        self.numf, self.denf = numf, denf
+        self.free_b = np.isnan(numf)
+        self.free_a = np.isnan(denf[:-1])
+        self.tau_free = tau_free
+        self.m, self.n = numf.size - 1, denf.size - 1
+        self.Vn = sigma[:, None] ** np.arange(self.m + 1)
+        self.Vd = sigma[:, None] ** np.arange(self.n + 1)
+
+    # -- plain coefficients -------------------------------------------------
+    def _unpack(self, theta, taub0):
+        nb = self.free_b.sum()
+        na = self.free_a.sum()
+        num = np.where(self.free_b, 0.0, self.numf)
+        num[self.free_b] = theta[:nb]
+        den = np.where(np.isnan(self.denf), 0.0, self.denf)
+        den[:-1][self.free_a] = theta[nb:nb + na]
+        taub = theta[nb + na] if self.tau_free else taub0
+        return num, den, taub
+
+    def _stack(self, z):
+        return np.concatenate([z.real, z.imag])
+
+    def _model(self, num, den, taub):
+        N = self.Vn @ num
+        D = self.Vd @ den
+        E = np.exp(-self.sigma * taub) if taub else 1.0
+        return N, D, E
+
+    def _resid(self, theta, taub0):
+        num, den, taub = self._unpack(theta, taub0)
+        N, D, E = self._model(num, den, taub)
+        return self._stack(self.sw * (self.G - N / D * E))
+
+    def _jac(self, theta, taub0):
+        num, den, taub = self._unpack(theta, taub0)
+        N, D, E = self._model(num, den, taub)
+        Gh = N / D * E
+        cols = [self.Vn[:, self.free_b] * (E / D)[:, None],
+                -self.Vd[:, :-1][:, self.free_a] * (Gh / D)[:, None]]
+        if self.tau_free:
+            cols.append((-self.sigma * Gh)[:, None])
+        dG = np.hstack(cols)
+        return self._stack(-self.sw[:, None] * dG)
+
+    def solve_coefficients(self, num, den, taub, max_iter) -> _Fit:
+        from scipy.optimize import least_squares
+
+        theta0 = np.concatenate([num[self.free_b], den[:-1][self.free_a],
+                                 [taub] if self.tau_free else []])
+        kw = dict(jac=lambda th: self._jac(th, taub), max_nfev=max_iter,
+                  xtol=1e-12, ftol=1e-12, gtol=1e-12, x_scale="jac")
+        if self.tau_free:
+            lb = np.full(theta0.size, -np.inf)
+            lb[-1] = 0.0
+            theta0[-1] = max(theta0[-1], 0.0)
+            res = least_squares(lambda th: self._resid(th, taub), theta0, method="trf",
+                                bounds=(lb, np.inf), **kw)
+        else:
+            res = least_squares(lambda th: self._resid(th, taub), theta0, method="lm", **kw)
+        num_f, den_f, taub_f = self._unpack(res.x, taub)
+        return _Fit(num_f, den_f, float(taub_f), res.fun, res.jac, res.status > 0,
+                    int(res.njev or res.nfev), _status_message(res, max_iter))
+
+    # -- Hurwitz factors ------------------------------------------------------
+    def _factors(self, u):
+        """Ascending coefficient arrays of the stable factors."""
+        e = np.exp(u)
+        facs = [np.array([e[2 * i], e[2 * i + 1], 1.0]) for i in range(self.n // 2)]
+        if self.n % 2:
+            facs.append(np.array([e[-1], 1.0]))
+        return facs
+
+    def _den_from_u(self, u):
+        out = np.array([1.0])
+        for f in self._factors(u):
+            out = np.polynomial.polynomial.polymul(out, f)
+        return out
+
+    def _unpack_u(self, theta, taub0):
+        nb = self.free_b.sum()
+        num = np.where(self.free_b, 0.0, self.numf)
+        num[self.free_b] = theta[:nb]
+        u = theta[nb:nb + self.n]
+        taub = theta[nb + self.n] if self.tau_free else taub0
+        return num, u, taub
+
+    def _resid_u(self, theta, taub0):
+        num, u, taub = self._unpack_u(theta, taub0)
+        N, D, E = self._model(num, self._den_from_u(u), taub)
+        return self._stack(self.sw * (self.G - N / D * E))
+
+    def _jac_u(self, theta, taub0):
+        num, u, taub = self._unpack_u(theta, taub0)
+        den = self._den_from_u(u)
+        N, D, E = self._model(num, den, taub)
+        Gh = N / D * E
+        e = np.exp(u)
+        cols = [self.Vn[:, self.free_b] * (E / D)[:, None]]
+        s = self.sigma
+        for i, f in enumerate(self._factors(u)):
+            Fi = _pv(f, s)
+            if f.size == 3:
+                cols.append((-Gh / Fi * e[2 * i])[:, None])
+                cols.append((-Gh / Fi * e[2 * i + 1] * s)[:, None])
+            else:
+                cols.append((-Gh / Fi * e[-1])[:, None])
+        if self.tau_free:
+            cols.append((-s * Gh)[:, None])
+        return self._stack(-self.sw[:, None] * np.hstack(cols))
+
+    def _coef_map(self, u):
+        """d(den[:-1] ascending)/du by products of the other factors."""
+        facs = self._factors(u)
+        e = np.exp(u)
+        P = polymul = np.polynomial.polynomial.polymul
+        cols = []
+        for i, f in enumerate(facs):
+            other = np.array([1.0])
+            for j, g in enumerate(facs):
+                if j != i:
+                    other = P(other, g)
+            if f.size == 3:
+                cols.append(P(other, [e[2 * i]]))
+                cols.append(P(other, [0.0, e[2 * i + 1]]))
+            else:
+                cols.append(P(other, [e[-1]]))
+        del polymul
+        M = np.zeros((self.n, self.n))
+        for k, c in enumerate(cols):
+            M[:c.size, k] = c[:self.n] if c.size >= self.n else np.pad(c, (0, self.n - c.size))
+        return M
+
+    def solve_stable(self, num, den_stable, taub, max_iter) -> _Fit:
+        from scipy.optimize import least_squares
+
+        u0 = _hurwitz_params(den_stable)
+        nb = self.free_b.sum()
+        theta0 = np.concatenate([num[self.free_b], u0, [max(taub, 0.0)] if self.tau_free else []])
+        lb = np.concatenate([np.full(nb, -np.inf), np.full(self.n, _U_MIN),
+                             [0.0] if self.tau_free else []])
+        theta0 = np.maximum(theta0, lb + 1e-9 * (lb > -np.inf))
+        res = least_squares(lambda th: self._resid_u(th, taub), theta0, method="trf",
+                            jac=lambda th: self._jac_u(th, taub), bounds=(lb, np.inf),
+                            max_nfev=max_iter, xtol=1e-12, ftol=1e-12, gtol=1e-12,
+                            x_scale="jac")
+        num_f, u, taub_f = self._unpack_u(res.x, taub)
+        den_f = self._den_from_u(u)
+        p = res.x.size
+        cmap = np.eye(p)
+        Mu = self._coef_map(u)
+        cmap_full = np.zeros((nb + self.n + self.tau_free, p))
+        cmap_full[:nb, :nb] = np.eye(nb)
+        cmap_full[nb:nb + self.n, nb:nb + self.n] = Mu
+        if self.tau_free:
+            cmap_full[-1, -1] = 1.0
+        del cmap
+        return _Fit(num_f, den_f, float(taub_f), res.fun, res.jac, res.status > 0,
+                    int(res.njev or res.nfev), _status_message(res, max_iter), cmap_full)
+
+
+def _hurwitz_params(den_asc: np.ndarray) -> np.ndarray:
+    """Log-coefficients of quadratic (and one linear) factors of a stable den."""
+    p = np.roots(den_asc[::-1])
+    cplx = sorted([z for z in p if z.imag > 1e-12 * max(abs(z), 1.0)], key=abs)
+    real = sorted([z.real for z in p if abs(z.imag) <= 1e-12 * max(abs(z), 1.0)])
+    quads = [(abs(z) ** 2, -2 * z.real) for z in cplx]
+    while len(real) >= 2:
+        r1, r2 = real.pop(0), real.pop(0)
+        quads.append((r1 * r2, -(r1 + r2)))
+    u = []
+    for c0, c1 in quads:
+        u += [math.log(max(c0, 1e-300)), math.log(max(c1, 1e-300))]
+    if real:
+        u.append(math.log(max(-real[0], 1e-300)))
+    return np.maximum(np.array(u, dtype=float), _U_MIN)
+
+
+def _status_message(res, max_iter) -> str:
+    if res.status > 0:
+        return f"converged ({res.message.rstrip('.')})"
+    if res.status == 0:
+        return (f"did not converge: stopped after {res.nfev} model evaluations "
+                f"(max_iter={max_iter}); the best model found is returned")
+    return f"did not converge: {res.message}"

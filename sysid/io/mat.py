@@ -1,0 +1,549 @@
+"""MATLAB ``.mat`` files: v5/v7 through scipy.io, v7.3 (HDF5) through h5py.
+
+How variables become channels:
+
+- a numeric vector ``x`` is one channel ``x``; a matrix ``A`` is one channel
+  per signal, ``A_1 .. A_k``. The time axis of a matrix is the dimension
+  matching the time base, else the longer one (the F-16 GVT file stores
+  ``Acceleration`` as 3 x N);
+- a scalar ``Fs``/``fs``/``sample_rate`` (any integer or float class) is the
+  sample rate, ``Ts``/``dt`` the sample interval, ``t0`` the start time;
+- a vector ``t``/``time`` is the time base (checked for uniform sampling);
+- a Simulink "structure with time" (``S.time``, ``S.signals(k).values``, with
+  optional ``label`` and ``unit`` fields) gives one channel per signal,
+  named by its label (else ``S_k``);
+- strings, cells, other structs and other scalars are not samples and are
+  skipped; complex or N-D arrays are refused.
+
+Channels keep the order of the variables in the file. v7.3 files store
+arrays transposed (HDF5 is row-major, MATLAB column-major) and mark each
+variable's class in a ``MATLAB_class`` attribute; both are undone here.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core import Channel, Provenance, Record
+from ..errors import ChannelError, DataError, FormatError, SysidError
+from . import file_sha256
+from .timebase import FS_TOL, check_finite, check_fs, fs_from_time
+from .uff import rate_from_increment
+
+FORMAT = "mat"
+EXTENSIONS = (".mat",)
+
+__all__ = ["FORMAT", "EXTENSIONS", "is_format", "read", "write", "mat_version"]
+
+_V5_TEXT = b"MATLAB 5.0 MAT-file"
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+#: MATLAB's v7.3 files carry a 512-byte MAT header before the HDF5 data.
+_V73_USERBLOCK = 512
+
+_FS_NAMES = ("Fs", "fs", "FS", "sample_rate", "SampleRate", "sampling_rate")
+_TS_NAMES = ("Ts", "dt")
+_T0_NAMES = ("t0",)
+_TIME_NAMES = ("t", "time", "Time")
+_MATLAB_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,62}$")
+
+
+def mat_version(path: str | os.PathLike) -> str | None:
+    """``"5"`` (v5/v7), ``"7.3"`` (HDF5) or None when ``path`` is neither; never raises."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(_V73_USERBLOCK + len(_HDF5_SIGNATURE))
+    except OSError:
+        return None
+    if head[:8] == _HDF5_SIGNATURE or head[_V73_USERBLOCK:] == _HDF5_SIGNATURE:
+        return "7.3"
+    if head.startswith(_V5_TEXT) and len(head) >= 128:
+        return "5"
+    return None
+
+
+def is_format(path: str | os.PathLike) -> bool:
+    """True when ``path`` starts like a MAT v5 file or holds HDF5 (v7.3)."""
+    return mat_version(path) is not None
+
+
+# -- loading: both versions into one tree of plain Python values ------------
+#
+# ndarray (numeric, MATLAB-shaped 2-D) | str | dict (scalar struct)
+# | list of dict (struct array) | _Skipped (cells, objects, sparse)
+
+
+class _Skipped:
+    """A variable that cannot hold samples (cell, object, sparse, function)."""
+
+    def __init__(self, what: str) -> None:
+        self.what = what
+
+
+def _from_v5(v: Any) -> Any:
+    from scipy.io.matlab import mat_struct
+
+    if isinstance(v, mat_struct):
+        return {f: _from_v5(getattr(v, f)) for f in v._fieldnames}
+    if isinstance(v, np.ndarray):
+        if v.dtype.kind in "US":
+            return "".join(str(s) for s in v.ravel())
+        if v.dtype == object:
+            items = [_from_v5(x) for x in v.ravel(order="F")]
+            if items and all(isinstance(x, dict) for x in items):
+                return items[0] if len(items) == 1 else items  # 1x1 struct is a scalar struct
+            return _Skipped("cell array")
+        if v.dtype.names is not None:
+            return _Skipped("MATLAB object")
+        return v
+    if isinstance(v, str):
+        return v
+    return _Skipped(type(v).__name__)
+
+
+def _load_v5(path: Path) -> dict[str, Any]:
+    from scipy.io import loadmat
+
+    raw = loadmat(path, squeeze_me=False, struct_as_record=False,
+                  chars_as_strings=True, mat_dtype=False)
+    return {k: _from_v5(v) for k, v in raw.items() if not k.startswith("__")}
+
+
+def _attr_str(obj, name: str) -> str | None:
+    v = obj.attrs.get(name)
+    if v is None:
+        return None
+    if isinstance(v, bytes):
+        return v.decode("ascii", "replace")
+    if isinstance(v, np.ndarray):
+        return b"".join(np.atleast_1d(v).astype(bytes)).decode("ascii", "replace")
+    return str(v)
+
+
+def _from_h5(obj, f, depth: int = 0) -> Any:
+    import h5py
+
+    if depth > 32:
+        raise FormatError("structs nested more than 32 levels deep")
+    cls = _attr_str(obj, "MATLAB_class")
+    if isinstance(obj, h5py.Group):
+        if cls not in (None, "struct"):
+            return _Skipped(f"MATLAB {cls}")
+        fields = {k: obj[k] for k in obj.keys() if not k.startswith("#")}
+        ref_fields = [isinstance(d, h5py.Dataset) and d.dtype == h5py.ref_dtype
+                      and "MATLAB_class" not in d.attrs for d in fields.values()]
+        if fields and all(ref_fields):
+            # struct array: each field is an array of references, one per element
+            cols = {k: [_from_h5(f[r], f, depth + 1) for r in d[()].ravel()]
+                    for k, d in fields.items()}
+            n = {len(c) for c in cols.values()}
+            if len(n) != 1:
+                raise FormatError(f"struct array {obj.name!r} has fields of different lengths")
+            return [{k: c[i] for k, c in cols.items()} for i in range(n.pop())]
+        return {k: _from_h5(d, f, depth + 1) for k, d in fields.items()}
+    if obj.attrs.get("MATLAB_empty", 0):
+        return np.zeros((0, 0)) if cls != "char" else ""
+    if cls in ("cell", "function_handle", "sparse") or obj.dtype == h5py.ref_dtype:
+        return _Skipped(f"MATLAB {cls or 'reference'}")
+    data = obj[()]
+    if cls == "char":
+        codes = np.atleast_2d(data).T
+        return "\n".join("".join(chr(c) for c in row if c) for row in codes)
+    if data.dtype.names and {"real", "imag"} <= set(data.dtype.names):
+        data = data["real"] + 1j * data["imag"]
+    elif data.dtype.names:
+        return _Skipped("compound dataset")
+    data = np.asarray(data)
+    if data.dtype.kind not in "biufc":
+        return _Skipped(f"{data.dtype} dataset")
+    if cls is None:
+        # plain HDF5 written by numpy-minded tools: already in row-major order
+        return np.atleast_2d(data) if data.ndim < 2 else data
+    return np.atleast_2d(data).T if data.ndim <= 2 else data.transpose()
+
+
+def _load_v73(path: Path) -> dict[str, Any]:
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return {k: _from_h5(f[k], f) for k in f.keys() if not k.startswith("#")}
+
+
+# -- interpreting the variables ---------------------------------------------
+
+
+@dataclass
+class _Signal:
+    name: str
+    values: np.ndarray  # 1-D
+    unit: str
+    var: str            # variable it came from, for messages
+
+
+@dataclass
+class _TimeBase:
+    values: np.ndarray
+    var: str
+
+
+def _is_numeric(v: Any) -> bool:
+    return isinstance(v, np.ndarray) and v.dtype.kind in "biuf"
+
+
+def _scalar(v: Any) -> float | None:
+    if _is_numeric(v) and v.size == 1:
+        return float(v.ravel()[0])
+    return None
+
+
+def _vector(v: np.ndarray) -> np.ndarray | None:
+    if v.ndim == 2 and min(v.shape) == 1 and v.size > 1:
+        return v.ravel()
+    return None
+
+
+def _split_matrix(v: np.ndarray, var: str, n_time: int | None, source: str) -> list[np.ndarray]:
+    """Signals of a 2-D array as 1-D arrays; the time axis is found from the shape."""
+    if v.ndim != 2:
+        raise DataError(
+            f"{source}: variable {var!r} is a {v.ndim}-D array {v.shape}; expected a vector "
+            "or a 2-D matrix (samples x signals)"
+        )
+    rows, cols = v.shape
+    if n_time is not None and rows != n_time and cols == n_time:
+        time_axis = 1
+    elif n_time is not None and rows == n_time:
+        time_axis = 0
+    else:
+        time_axis = 0 if rows >= cols else 1
+    m = v if time_axis == 0 else v.T
+    return [m[:, k] for k in range(m.shape[1])]
+
+
+def _text(v: Any) -> str:
+    return v.strip() if isinstance(v, str) else ""
+
+
+def _simulink_signals(var: str, s: dict, n_time: int | None, source: str) -> list[_Signal]:
+    sigs = s["signals"]
+    if isinstance(sigs, dict):
+        sigs = [sigs]
+    if not isinstance(sigs, list):
+        raise DataError(f"{source}: variable {var!r}: field 'signals' is not a struct")
+    out: list[_Signal] = []
+    for k, sig in enumerate(sigs, start=1):
+        vals = sig.get("values")
+        where = f"{var}.signals({k}).values"
+        if not _is_numeric(vals):
+            raise DataError(f"{source}: {where} is missing or not a real numeric array")
+        label = _text(sig.get("label")) or (f"{var}_{k}" if len(sigs) > 1 else var)
+        unit = _text(sig.get("unit")) or _text(sig.get("units"))
+        cols = _split_matrix(vals, where, n_time, source) if _vector(vals) is None else [_vector(vals)]
+        if len(cols) == 1:
+            out.append(_Signal(label, cols[0], unit, where))
+        else:
+            out.extend(_Signal(f"{label}_{j}", c, unit, where) for j, c in enumerate(cols, 1))
+    return out
+
+
+def _interpret(variables: dict[str, Any], source: str):
+    """Signals, time base, sample rate and start time found among the variables."""
+    fs_vars: list[tuple[str, float]] = []
+    t0: float | None = None
+    times: list[_TimeBase] = []
+    candidates: list[tuple[str, Any]] = []
+    for name, v in variables.items():
+        if isinstance(v, np.ndarray) and v.dtype.kind == "c":
+            raise DataError(
+                f"{source}: variable {name!r} is complex; a record holds real time signals"
+            )
+        if isinstance(v, dict) and "signals" in v:
+            t = v.get("time")
+            if _is_numeric(t) and t.size > 1:
+                tv = _vector(t)
+                if tv is None:
+                    raise DataError(f"{source}: {name}.time is not a vector (shape {t.shape})")
+                times.append(_TimeBase(tv, f"{name}.time"))
+            candidates.append((name, v))
+            continue
+        if not _is_numeric(v):
+            continue  # strings, cells, objects, plain structs: not samples
+        sc = _scalar(v)
+        if sc is not None:
+            if name in _FS_NAMES:
+                fs_vars.append((name, sc))
+            elif name in _TS_NAMES:
+                if not sc > 0:
+                    raise DataError(f"{source}: variable {name!r} (sample interval) is {sc}")
+                fs_vars.append((name, rate_from_increment(sc, 1e-12)))
+            elif name in _T0_NAMES:
+                t0 = sc
+            continue
+        if v.size == 0:
+            continue
+        if name in _TIME_NAMES:
+            tv = _vector(v)
+            if tv is None:
+                raise DataError(
+                    f"{source}: variable {name!r} is taken as the time base but is a "
+                    f"{v.shape[0]}x{v.shape[1]} matrix, not a vector"
+                )
+            times.append(_TimeBase(tv, name))
+            continue
+        candidates.append((name, v))
+    return fs_vars, t0, times, candidates
+
+
+def _build(variables: dict[str, Any], source: str, fs_given: float | None,
+           allow_nan: bool) -> tuple[np.ndarray, list[Channel], float, float]:
+    fs_vars, t0, times, candidates = _interpret(variables, source)
+    time = times[0] if times else None
+    n_time = time.values.size if time else None
+
+    signals: list[_Signal] = []
+    for name, v in candidates:
+        if isinstance(v, dict):
+            signals.extend(_simulink_signals(name, v, n_time, source))
+            continue
+        vec = _vector(v)
+        if vec is not None:
+            signals.append(_Signal(name, vec, "", name))
+        else:
+            cols = _split_matrix(v, name, n_time, source)
+            signals.extend(_Signal(f"{name}_{k}", c, "", name) for k, c in enumerate(cols, 1))
+    if not signals:
+        found = ", ".join(variables) or "none"
+        raise FormatError(f"{source}: no numeric signal variables found (variables: {found})")
+
+    # every signal must match the time base (or, without one, the first signal)
+    ref_len, ref_what = (n_time, f"the time base {time.var!r}") if time else (
+        signals[0].values.size, f"variable {signals[0].var!r}")
+    for s in signals:
+        if s.values.size != ref_len:
+            raise DataError(
+                f"{source}: variable {s.var!r} has {s.values.size} samples but "
+                f"{ref_what} has {ref_len}"
+            )
+    for other in times[1:]:
+        if other.values.size != ref_len:
+            raise DataError(
+                f"{source}: time base {other.var!r} has {other.values.size} samples but "
+                f"{time.var!r} has {ref_len}"
+            )
+
+    fs_file: float | None = None
+    fs_origin = ""
+    if time is not None:
+        fs_file, t_start = fs_from_time(time.values, source, row_offset=1, what="sample")
+        fs_origin = f"time base {time.var!r}"
+        for other in times[1:]:
+            fs_o, _ = fs_from_time(other.values, source, row_offset=1, what="sample")
+            if abs(fs_o - fs_file) > FS_TOL * fs_file:
+                raise DataError(
+                    f"{source}: time base {other.var!r} ({fs_o:.6g} Hz) contradicts "
+                    f"{time.var!r} ({fs_file:.6g} Hz)"
+                )
+        t0 = t_start if t0 is None else t0
+    for name, value in fs_vars:
+        if not np.isfinite(value) or value <= 0:
+            raise DataError(f"{source}: variable {name!r} (sample rate) is {value}; expected > 0")
+        if fs_file is None:
+            fs_file, fs_origin = value, f"variable {name!r}"
+        elif abs(value - fs_file) > FS_TOL * fs_file:
+            raise DataError(
+                f"{source}: variable {name!r} = {value:g} Hz contradicts the {fs_origin} "
+                f"({fs_file:.6g} Hz)"
+            )
+        elif time is not None:
+            # the stated rate is exact; a rate from a time vector is rounded
+            fs_file, fs_origin = value, f"variable {name!r}"
+    if fs_file is None:
+        if fs_given is None:
+            raise DataError(
+                f"{source}: no sample rate (no variable {'/'.join(_FS_NAMES[:2])} or "
+                f"sample_rate) and no time vector (t/time); pass --fs (fs=...)"
+            )
+        fs = check_fs(float(fs_given), fs_given, source)
+    else:
+        fs = check_fs(fs_file, fs_given, source)
+
+    names = [s.name for s in signals]
+    seen: dict[str, str] = {}
+    for s in signals:
+        if s.name in seen:
+            raise ChannelError(
+                f"{source}: duplicate channel name {s.name!r} (from {seen[s.name]!r} and {s.var!r})"
+            )
+        seen[s.name] = s.var
+    data = np.empty((ref_len, len(signals)), dtype=np.float64, order="F")
+    for k, s in enumerate(signals):
+        data[:, k] = s.values
+    check_finite(data, names, source, allow_nan=allow_nan, row_offset=1, what="sample")
+    channels = [Channel(s.name, s.unit) for s in signals]
+    return data, channels, fs, float(t0 or 0.0)
+
+
+def read(path: str | os.PathLike, *, fs: float | None = None,
+         allow_nan: bool = False) -> Record:
+    """Read a MATLAB v5/v7 or v7.3 file into a Record.
+
+    Parameters
+    ----------
+    path : path-like
+    fs : float, optional
+        Sample rate when the file has neither a rate variable nor a time
+        vector; checked against them when it has.
+    allow_nan : bool
+        Accept NaN samples (refused by default).
+
+    Returns
+    -------
+    Record
+
+    Raises
+    ------
+    FormatError
+        Not a MAT file, or corrupt/truncated.
+    DataError
+        Signals of different lengths, no time base, NaN samples, time
+        going backwards, a rate that contradicts the time vector.
+    ChannelError
+        Two variables giving the same channel name.
+
+    Examples
+    --------
+    >>> rec = read("../shared/data/f16-gvt/F16Data_SineSw_Level1.mat")  # doctest: +SKIP
+    >>> rec.fs, rec.n_samples                                           # doctest: +SKIP
+    (400.0, 108477)
+    """
+    p = Path(path)
+    source = str(path)
+    version = mat_version(p)
+    if version is None:
+        if p.exists() and p.stat().st_size == 0:
+            raise FormatError(f"{source}: file is empty")
+        raise FormatError(
+            f"{source}: not a MAT file (no 'MATLAB 5.0 MAT-file' header and no HDF5 signature)"
+        )
+    try:
+        variables = _load_v73(p) if version == "7.3" else _load_v5(p)
+    except SysidError as e:
+        raise type(e)(f"{source}: {e}") from e
+    except MemoryError as e:
+        raise FormatError(f"{source}: corrupt MAT v{version} file (a variable claims more "
+                          "memory than is available)") from e
+    except Exception as e:  # scipy/h5py raise many types on corrupt input
+        detail = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise FormatError(f"{source}: corrupt or truncated MAT v{version} file ({detail})") from e
+    data, channels, fs_used, t0 = _build(variables, source, fs, allow_nan)
+    prov = Provenance(source=source, sha256=file_sha256(p), reader=FORMAT)
+    return Record(data, fs_used, channels, provenance=prov, t0=t0, id=p.stem)
+
+
+# -- writing ------------------------------------------------------------------
+
+
+def _struct_name(record: Record) -> str:
+    name = re.sub(r"\W", "_", record.id or "run")
+    if not name or not name[0].isalpha():
+        name = "run_" + name
+    name = name[:63]
+    return "run" if name in _FS_NAMES + _T0_NAMES + _TIME_NAMES else name
+
+
+def write(record: Record, path: str | os.PathLike, *, version: str = "5") -> None:
+    """Write a Record as a MATLAB file, atomically.
+
+    Layout: ``fs`` and ``t0`` scalars and one Simulink-style struct (named
+    after the record id) whose ``signals(k)`` hold ``values`` (N x 1),
+    ``label`` (the channel name, any characters) and ``unit``; ``time`` is
+    left empty so the sample rate stays exact. In MATLAB:
+    ``S = load(file); S.<id>.signals(2).values``.
+
+    Parameters
+    ----------
+    record : Record
+    path : path-like
+    version : {"5", "7.3"}
+        ``"5"`` via scipy.io (files up to 2 GB), ``"7.3"`` HDF5 via h5py.
+    """
+    from ..core import check_option
+    from ..store import atomic_path
+
+    check_option("MAT version", version, ("5", "7.3"))
+    name = _struct_name(record)
+    with atomic_path(path) as tmp:
+        if version == "5":
+            _write_v5(record, tmp, name)
+        else:
+            _write_v73(record, tmp, name)
+
+
+def _write_v5(record: Record, tmp: Path, name: str) -> None:
+    from scipy.io import savemat
+
+    sig = np.zeros((1, record.n_channels),
+                   dtype=[("values", object), ("label", object), ("unit", object)])
+    for k, c in enumerate(record.channels):
+        sig[0, k]["values"] = np.ascontiguousarray(record.data[:, k]).reshape(-1, 1)
+        sig[0, k]["label"] = c.name
+        sig[0, k]["unit"] = c.unit
+    savemat(tmp, {"fs": float(record.fs), "t0": float(record.t0),
+                  name: {"time": np.zeros((0, 0)), "signals": sig}},
+            format="5", do_compression=False, oned_as="column")
+
+
+def _h5_char(parent, key: str, text: str):
+    codes = np.array([ord(c) for c in text], dtype=np.uint16)
+    if codes.size == 0:
+        d = parent.create_dataset(key, data=np.array([0, 0], dtype=np.uint64))
+        d.attrs["MATLAB_empty"] = np.uint8(1)
+    else:
+        d = parent.create_dataset(key, data=codes.reshape(-1, 1))  # MATLAB 1xL
+    d.attrs["MATLAB_class"] = np.bytes_("char")
+    d.attrs["MATLAB_int_decode"] = np.int32(2)
+    return d
+
+
+def _h5_double(parent, key: str, values: np.ndarray):
+    d = parent.create_dataset(key, data=np.asarray(values, dtype=np.float64))
+    d.attrs["MATLAB_class"] = np.bytes_("double")
+    return d
+
+
+def _write_v73(record: Record, tmp: Path, name: str) -> None:
+    import h5py
+
+    with h5py.File(tmp, "w", userblock_size=_V73_USERBLOCK, libver="earliest") as f:
+        _h5_double(f, "fs", np.array([[record.fs]]))
+        _h5_double(f, "t0", np.array([[record.t0]]))
+        g = f.create_group(name)
+        g.attrs["MATLAB_class"] = np.bytes_("struct")
+        empty = g.create_dataset("time", data=np.array([0, 0], dtype=np.uint64))
+        empty.attrs["MATLAB_class"] = np.bytes_("double")
+        empty.attrs["MATLAB_empty"] = np.uint8(1)
+        sig = g.create_group("signals")
+        sig.attrs["MATLAB_class"] = np.bytes_("struct")
+        refs = f.create_group("#refs#")
+        fields = {"values": [], "label": [], "unit": []}
+        for k, c in enumerate(record.channels):
+            # MATLAB N x 1 column is stored as HDF5 shape (1, N)
+            fields["values"].append(_h5_double(refs, f"v{k}", record.data[:, k][None, :]).ref)
+            fields["label"].append(_h5_char(refs, f"l{k}", c.name).ref)
+            fields["unit"].append(_h5_char(refs, f"u{k}", c.unit).ref)
+        for key, rs in fields.items():
+            # 1 x K struct array -> HDF5 shape (K, 1) of references
+            sig.create_dataset(key, data=np.array(rs, dtype=h5py.ref_dtype).reshape(-1, 1))
+    header = (
+        f"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: "
+        f"{_dt.datetime.now(_dt.timezone.utc):%a %b %d %H:%M:%S %Y} HDF5 schema 1.00 ."
+    ).encode("ascii")
+    block = header.ljust(116, b" ") + b"\x00" * 8 + b"\x00\x02" + b"IM"
+    with open(tmp, "r+b") as fh:
+        fh.write(block.ljust(128, b"\x00"))

@@ -1,0 +1,146 @@
+"""Parquet: the store's format, one file per run.
+
+Each channel is a float64 column; everything else (sample rate, start
+time, units, roles, kind, tags, provenance) is JSON under the schema's
+key-value metadata key ``sysid`` (the Parquet footer's key_value_metadata,
+readable from DuckDB's ``parquet_kv_metadata`` too). The time column is not stored: it is
+``t0 + k / fs``. Parquet files from elsewhere (no ``sysid`` key) are read
+like a CSV table: numeric columns are channels and a time column, if any,
+gives the sample rate.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..core import Channel, Provenance, Record, json_default
+from ..errors import DataError, FormatError
+from .columns import find_time_column, split_unit
+from .timebase import check_finite, check_fs, fs_from_time
+
+FORMAT = "parquet"
+EXTENSIONS = (".parquet", ".pq")
+META_KEY = b"sysid"
+MAGIC = b"PAR1"
+
+__all__ = ["FORMAT", "EXTENSIONS", "is_format", "read", "write", "read_metadata",
+           "record_schema", "META_KEY"]
+
+
+def is_format(path) -> bool:
+    """True if the file starts and ends with Parquet's magic bytes."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4)
+            f.seek(-4, 2)
+            tail = f.read(4)
+    except OSError:
+        return False
+    return head == MAGIC and tail == MAGIC
+
+
+def record_schema(channels, meta: dict) -> pa.Schema:
+    """Arrow schema of a run file: one float64 column per channel + metadata."""
+    return pa.schema(
+        [pa.field(c.name, pa.float64()) for c in channels],
+        metadata={META_KEY: json.dumps(meta, default=json_default).encode()},
+    )
+
+
+def write(record: Record, path, *, compression: str = "snappy") -> None:
+    """Write a Record to ``path`` atomically, metadata in the schema."""
+    from ..store import atomic_path
+
+    schema = record_schema(record.channels, record.metadata())
+    table = pa.Table.from_arrays(
+        [pa.array(record.data[:, k]) for k in range(record.n_channels)], schema=schema
+    )
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp, compression=compression)
+
+
+def _open(path) -> pq.ParquetFile:
+    try:
+        return pq.ParquetFile(path)
+    except (pa.ArrowException, OSError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise FormatError(f"{path}: not a readable Parquet file ({msg})") from exc
+
+
+def read_metadata(path) -> dict | None:
+    """The ``sysid`` metadata of a run file without reading its samples (None if foreign)."""
+    md = _open(path).metadata.metadata or {}
+    if META_KEY not in md:
+        return None
+    try:
+        return json.loads(md[META_KEY])
+    except ValueError as exc:
+        raise FormatError(f"{path}: corrupt sysid metadata in Parquet schema") from exc
+
+
+def read(path, *, fs: float | None = None, allow_nan: bool = False) -> Record:
+    """Read a run file written by :func:`write` (or a foreign numeric Parquet table)."""
+    pf = _open(path)
+    try:
+        table = pf.read()
+    except (pa.ArrowException, OSError) as exc:
+        raise FormatError(f"{path}: corrupt Parquet data ({str(exc).splitlines()[0]})") from exc
+    # file-level key-value metadata: written by write_table from the schema,
+    # or added at close by the store's streaming writer
+    md = pf.metadata.metadata or {}
+    if META_KEY in md:
+        return _read_own(path, table, json.loads(md[META_KEY]), fs, allow_nan)
+    return _read_foreign(path, table, fs, allow_nan)
+
+
+def _columns_as_array(path, table: pa.Table, names: list[str]) -> np.ndarray:
+    data = np.empty((table.num_rows, len(names)), order="F")
+    for k, n in enumerate(names):
+        col = table.column(n)
+        if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
+            raise DataError(f"{path}: column {n!r} is {col.type}, not numeric")
+        data[:, k] = col.to_numpy()
+    return data
+
+
+def _read_own(path, table, meta, fs, allow_nan) -> Record:
+    channels = [Channel(c["name"], c.get("unit", ""), c.get("role", "other"))
+                for c in meta["channels"]]
+    data = _columns_as_array(path, table, [c.name for c in channels])
+    check_finite(data, [c.name for c in channels], str(path), allow_nan=allow_nan,
+                 row_offset=0, what="sample")
+    p = meta.get("provenance", {})
+    prov = Provenance(p.get("source", ""), p.get("sha256", ""), p.get("reader", ""),
+                      tuple(p.get("history", ())))
+    rec_fs = check_fs(float(meta["fs"]), fs, str(path))
+    return Record(data, rec_fs, channels, kind=meta.get("kind", "other"),
+                  tags=meta.get("tags", {}), provenance=prov, t0=meta.get("t0", 0.0),
+                  id=meta.get("id") or Path(path).stem)
+
+
+def _read_foreign(path, table, fs, allow_nan) -> Record:
+    split = [split_unit(n) for n in table.column_names]
+    names, units = [n for n, _ in split], [u for _, u in split]
+    t = find_time_column(names, units)
+    keep = [k for k in range(len(names)) if t is None or k != t[0]]
+    data = _columns_as_array(path, table, [table.column_names[k] for k in keep])
+    chans = [Channel(names[k], units[k]) for k in keep]
+    check_finite(data, [c.name for c in chans], str(path), allow_nan=allow_nan,
+                 row_offset=0, what="row")
+    if t is not None:
+        tv = table.column(table.column_names[t[0]]).to_numpy() * t[1]
+        fs_file, t0 = fs_from_time(tv, str(path), what="row")
+        rec_fs = check_fs(fs_file, fs, str(path))
+    elif fs is not None:
+        rec_fs, t0 = float(fs), 0.0
+    else:
+        raise DataError(f"{path}: no time column and no sample rate; pass --fs")
+    from . import file_sha256
+
+    return Record(data, rec_fs, chans, t0=t0, id=Path(path).stem,
+                  provenance=Provenance(str(path), file_sha256(path), FORMAT))

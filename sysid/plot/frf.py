@@ -1,0 +1,101 @@
+"""Bode plots of FRF results: magnitude, phase and coherence underneath."""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..core import check_option
+
+__all__ = ["plot_frf"]
+
+
+def _names(requested: str | Sequence[str] | None, available: Sequence[str]) -> list[str]:
+    if requested is None:
+        return list(available)
+    if isinstance(requested, str):
+        requested = [requested]
+    return list(requested)
+
+
+def plot_frf(frf, outputs: str | Sequence[str] | None = None,
+             inputs: str | Sequence[str] | None = None, ax: Any = None, *,
+             magnitude: str = "dB", coherence: bool = True, xscale: str = "linear",
+             **line_kw: Any) -> dict:
+    """Bode magnitude and phase of FRF pairs, with coherence underneath.
+
+    Parameters
+    ----------
+    frf : sysid.core.FRF
+    outputs, inputs : str or list of str, optional
+        Pairs to draw (default: all).
+    ax : sequence of matplotlib Axes, optional
+        ``(magnitude, phase[, coherence])`` axes to draw into; a new figure
+        is made when None.
+    magnitude : {"dB", "log", "linear"}
+        ``"dB"``: 20 log10 |H|; ``"log"``: |H| on a log axis.
+    coherence : bool
+        Draw the coherence panel (when the FRF carries coherence).
+    xscale : {"linear", "log"}
+    **line_kw
+        Passed to every ``Axes.plot`` call.
+
+    Returns
+    -------
+    dict
+        ``fig``, ``axes`` (list), ``lines``: ``{(output, input): [mag, phase, coh]}``.
+    """
+    import matplotlib.pyplot as plt
+
+    check_option("magnitude", magnitude, ("dB", "log", "linear"))
+    check_option("xscale", xscale, ("linear", "log"))
+    outs = _names(outputs, frf.outputs)
+    ins = _names(inputs, frf.inputs)
+    with_coh = coherence and frf.coherence is not None
+    n_panels = 3 if with_coh else 2
+    if ax is None:
+        fig, axes = plt.subplots(n_panels, 1, sharex=True, figsize=(7, 2.2 * n_panels + 0.6),
+                                 gridspec_kw={"height_ratios": [2, 1.2, 1][:n_panels]})
+        axes = list(np.atleast_1d(axes))
+    else:
+        axes = list(ax)
+        if len(axes) < n_panels:
+            raise ValueError(f"plot_frf needs {n_panels} axes (magnitude, phase"
+                             f"{', coherence' if with_coh else ''}); got {len(axes)}")
+        fig = axes[0].figure
+    f = frf.freq
+    lines: dict = {}
+    for out in outs:
+        for inp in ins:
+            h = frf.pair(out, inp)
+            label = f"{inp} \u2192 {out}"
+            mag = 20 * np.log10(np.abs(h)) if magnitude == "dB" else np.abs(h)
+            drawn = [axes[0].plot(f, mag, label=label, **line_kw)[0],
+                     axes[1].plot(f, np.degrees(np.angle(h)), **line_kw)[0]]
+            if with_coh:
+                drawn.append(axes[2].plot(f, frf.coherence_of(out, inp), **line_kw)[0])
+            lines[(out, inp)] = drawn
+    if magnitude == "log":
+        axes[0].set_yscale("log")
+    unit = ""
+    if len(outs) == 1 and len(ins) == 1:
+        ou = frf.output_units[frf.outputs.index(outs[0])]
+        iu = frf.input_units[frf.inputs.index(ins[0])]
+        if ou or iu:
+            unit = f" [{ou or '-'}/{iu or '-'}]"
+    axes[0].set_ylabel(("|H| dB" if magnitude == "dB" else "|H|") + unit)
+    axes[1].set_ylabel("phase [deg]")
+    axes[1].set_ylim(-185, 185)
+    axes[1].set_yticks([-180, -90, 0, 90, 180])
+    if with_coh:
+        axes[2].set_ylabel("coherence")
+        axes[2].set_ylim(0, 1.05)
+    for a in axes[:n_panels]:
+        a.set_xscale(xscale)
+        a.grid(True, which="both", alpha=0.3)
+    axes[n_panels - 1].set_xlabel("frequency [Hz]")
+    axes[0].set_title(f"FRF ({frf.estimator})")
+    if len(lines) > 1:
+        axes[0].legend(fontsize="small")
+    return {"fig": fig, "axes": axes[:n_panels], "lines": lines}

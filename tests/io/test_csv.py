@@ -1,0 +1,120 @@
+"""CSV reader: header units, time column, streaming, and every bad input refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import sysid
+from sysid.errors import ChannelError, DataError, FormatError
+from sysid.io import csv as csv_io
+
+
+def _write(path, text):
+    path.write_text(text)
+    return path
+
+
+def test_units_and_time_column_variants(tmp_path):
+    p = _write(tmp_path / "log.csv", "# logger v1.2\n# started 12:00\nTime (s),cmd [deg],pos (deg),strain\n"
+               + "".join(f"{k * 0.002:.3f},{k},{-k},{2 * k}\n" for k in range(50)))
+    rec = sysid.read(p)
+    assert rec.fs == pytest.approx(500.0, rel=1e-12)
+    assert rec.names == ["cmd", "pos", "strain"]
+    assert [c.unit for c in rec.channels] == ["deg", "deg", ""]
+    np.testing.assert_array_equal(rec["pos"], -np.arange(50))
+    assert rec.provenance.reader == "csv" and len(rec.provenance.sha256) == 64
+
+
+@pytest.mark.parametrize("header,scale", [("t", 1.0), ("time_s", 1.0), ("time", 1.0),
+                                          ("time_ms", 1e-3), ("Time [ms]", 1e-3)])
+def test_time_column_names(tmp_path, header, scale):
+    dt = 0.01 / scale
+    p = _write(tmp_path / "x.csv", f"{header},y\n" + "".join(f"{5 + k * dt},{k}\n" for k in range(20)))
+    rec = sysid.read(p)
+    assert rec.fs == pytest.approx(100.0, rel=1e-9)
+    assert rec.t0 == pytest.approx(5 * scale)
+    assert rec.names == ["y"]
+
+
+def test_tsv_and_semicolon(tmp_path):
+    for name, d in (("a.tsv", "\t"), ("b.csv", ";")):
+        p = _write(tmp_path / name, d.join(["t", "u", "y"]) + "\n"
+                   + "".join(d.join([str(k / 10), str(k), str(k * k)]) + "\n" for k in range(10)))
+        rec = sysid.read(p)
+        assert rec.names == ["u", "y"] and rec.fs == pytest.approx(10.0)
+
+
+def test_fs_without_time_column(tmp_path):
+    p = _write(tmp_path / "x.csv", "u,y\n" + "1,2\n" * 30)
+    with pytest.raises(DataError, match="no time column.*--fs"):
+        sysid.read(p)
+    rec = sysid.read(p, fs=250)
+    assert rec.fs == 250 and rec.n_samples == 30
+
+
+def test_streaming_in_small_blocks_matches_whole(tmp_path):
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((5000, 3))
+    rec = sysid.Record(x, 1000.0, ["a", "b", "c"])
+    p = tmp_path / "big.csv"
+    csv_io.write(rec, p)
+    whole = csv_io.read(p)
+    s = csv_io.scan(p, block_size=4096)
+    parts = [b.column(0).to_numpy() for b in s]
+    assert len(parts) > 10
+    np.testing.assert_array_equal(np.concatenate(parts), x[:, 0])
+    np.testing.assert_array_equal(whole.data, x)  # float64 written with full precision
+    assert s.fs == pytest.approx(1000.0) and s.sha256 == sysid.io.file_sha256(p)
+
+
+def test_jitter_within_tolerance_is_accepted(tmp_path):
+    rng = np.random.default_rng(1)
+    t = np.arange(200) * 0.01 + rng.uniform(-0.001, 0.001, 200)
+    p = _write(tmp_path / "j.csv", "t,y\n" + "".join(f"{v:.6f},1\n" for v in t))
+    assert sysid.read(p).fs == pytest.approx(100.0, rel=1e-3)
+
+
+BAD = {
+    "empty": ("", FormatError, "empty"),
+    "header_only": ("t,a,b\n", DataError, "header only"),
+    "truncated_last_row": ("t,a,b\n0,1,2\n0.1,3,4\n0.2,5\n", FormatError,
+                           r"row 3 \(line 4\): expected 3 fields, found 2"),
+    "non_numeric": ("t,a,b\n0,1,2\n0.1,3,oops\n", DataError, r"channel 'b', row 2.*'oops'"),
+    "nan": ("t,a,b\n0,1,2\n0.1,nan,4\n0.2,1,1\n", DataError, r"channel 'a', row 2.*--allow-nan"),
+    "empty_cell": ("t,a,b\n0,1,2\n0.1,,4\n0.2,1,1\n", DataError, r"channel 'a', row 2.*empty cell"),
+    "time_backwards": ("t,a\n0,1\n0.2,1\n0.1,1\n", DataError, r"row 3.*time goes backwards"),
+    "time_repeats": ("t,a\n0,1\n0.1,1\n0.1,1\n", DataError, r"row 3.*time repeats"),
+    "duplicate_names": ("t,a [V],a [V]\n0,1,2\n", ChannelError, "duplicate channel name 'a'"),
+    "numbers_no_header": ("0,1,2\n1,2,3\n", FormatError, "expected a header row"),
+    "nonuniform": ("t,a\n0,1\n0.1,1\n0.2,1\n0.9,1\n1.0,1\n", DataError, "not uniformly sampled"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_input_is_refused_with_location(tmp_path, case):
+    text, exc, match = BAD[case]
+    p = _write(tmp_path / f"{case}.csv", text)
+    with pytest.raises(exc, match=match) as info:
+        sysid.read(p)
+    assert str(p) in str(info.value)
+
+
+def test_allow_nan(tmp_path):
+    p = _write(tmp_path / "n.csv", "t,a\n0,1\n0.1,\n0.2,nan\n")
+    rec = sysid.read(p, allow_nan=True)
+    assert np.isnan(rec["a"][1:]).all()
+
+
+def test_fs_contradicting_time_base(tmp_path):
+    p = _write(tmp_path / "x.csv", "t,a\n" + "".join(f"{k / 100},1\n" for k in range(10)))
+    with pytest.raises(DataError, match=r"--fs 50 Hz contradicts the file's time base \(100 Hz\)"):
+        sysid.read(p, fs=50)
+    assert sysid.read(p, fs=100).fs == pytest.approx(100)
+
+
+def test_binary_garbage_named_csv(tmp_path):
+    p = tmp_path / "g.csv"
+    p.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(FormatError, match="g.csv"):
+        sysid.read(p)

@@ -1,0 +1,120 @@
+"""CLI contract for info and ingest: JSON keys, exit codes, one-line errors, no partial files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from sysid.cli import cli
+
+F16 = "f16-gvt/F16Data_SineSw_Level1.mat"
+
+
+def run(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args])
+
+
+def _csv(path, n=100):
+    path.write_text("time,cmd [deg],pos [deg]\n"
+                    + "".join(f"{k / 200:.5f},{k % 7},{np.sin(k):.5f}\n" for k in range(n)))
+    return path
+
+
+def test_info_json_on_real_f16_file(shared_data):
+    r = run("info", shared_data / F16, "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["format"] == "mat" and out["fs"] == 400.0 and out["n_samples"] == 108477
+    assert out["duration_s"] == pytest.approx(108477 / 400)
+    names = [c["name"] for c in out["channels"]]  # in the file's variable order
+    assert sorted(names) == sorted(
+        ["Force", "Voltage", "Acceleration_1", "Acceleration_2", "Acceleration_3"])
+    assert names.index("Acceleration_1") < names.index("Acceleration_2") < names.index(
+        "Acceleration_3")
+    assert all("unit" in c for c in out["channels"])
+
+
+def test_info_text_and_json(tmp_path):
+    p = _csv(tmp_path / "s.csv")
+    r = run("info", p)
+    assert r.exit_code == 0 and "200 Hz" in r.output and "cmd" in r.output
+    out = json.loads(run("info", p, "--json").stdout)
+    assert out["fs"] == pytest.approx(200.0) and out["channels"][0] == {
+        "name": "cmd", "unit": "deg", "role": "other"}
+
+
+def test_ingest_files_json(tmp_path):
+    a, b = _csv(tmp_path / "a.csv"), _csv(tmp_path / "b.csv", 300)
+    r = run("ingest", a, b, "--out", tmp_path / "store", "--kind", "sweep", "--json")
+    assert r.exit_code == 0, r.output
+    runs = json.loads(r.stdout)["runs"]
+    assert [(x["id"], x["n_samples"]) for x in runs] == [("a", 100), ("b", 300)]
+    assert all(set(x) >= {"id", "path", "fs", "n_samples"} for x in runs)
+    again = json.loads(run("ingest", a, b, "--out", tmp_path / "store", "--kind", "sweep",
+                           "--json").stdout)
+    assert all(x["cached"] for x in again["runs"])
+
+
+@pytest.mark.parametrize("content,match", [
+    ("t,a\n0,1\n0.1,x\n", r"^error: .*bad.csv: channel 'a', row 2"),
+    ("", r"^error: .*bad.csv: file is empty"),
+    ("t,a\n0,1\n0.1,2\n0.05,3\n", r"^error: .*bad.csv: row 3 .*time goes backwards"),
+])
+def test_bad_input_exit_2_one_line(tmp_path, content, match):
+    p = tmp_path / "bad.csv"
+    p.write_text(content)
+    for args in (("info", p), ("ingest", p, "--out", tmp_path / "st")):
+        r = run(*args)
+        assert r.exit_code == 2
+        assert r.stdout == ""
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "Traceback" not in r.stderr
+        assert __import__("re").search(match, lines[0]), lines[0]
+    assert not any((tmp_path / "st").glob("*")) if (tmp_path / "st").exists() else True
+
+
+def test_fs_contradiction_and_missing_file(tmp_path):
+    p = _csv(tmp_path / "s.csv")
+    r = run("info", p, "--fs", 1000)
+    assert r.exit_code == 2 and "contradicts" in r.stderr
+    r = run("info", tmp_path / "nope.csv")
+    assert r.exit_code == 2 and "nope.csv" in r.stderr
+
+
+def test_ingest_requires_out_for_files(tmp_path):
+    r = run("ingest", _csv(tmp_path / "s.csv"))
+    assert r.exit_code == 2 and "--out" in r.stderr
+
+
+def test_every_command_is_documented():
+    for name, cmd in cli.commands.items():
+        assert cmd.help and "Example" in cmd.help, f"sysid {name} has no example in its help"
+
+
+_GOOD = "time,a [V],b\n" + "".join(f"{k / 10},{k},{k * 2}\n" for k in range(12))
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(pos=st.integers(0, len(_GOOD) - 1), junk=st.text(max_size=5),
+       cut=st.booleans())
+def test_random_csv_mutations_never_traceback_or_partial(tmp_path, pos, junk, cut):
+    text = _GOOD[:pos] if cut else _GOOD[:pos] + junk + _GOOD[pos + 1:]
+    p = tmp_path / "m.csv"
+    p.write_text(text, encoding="utf-8")
+    out = tmp_path / "mstore"
+    r = run("ingest", p, "--out", out, "--json")
+    assert r.exit_code in (0, 2), r.output
+    if r.exit_code == 2:
+        assert r.stderr.startswith("error: ") and "Traceback" not in r.stderr
+        assert r.stdout == ""
+        assert not (out / "m.parquet").exists()
+        assert not [f for f in out.glob(".*tmp")] if out.exists() else True
+    else:
+        json.loads(r.stdout)
+        assert (out / "m.parquet").exists()
+        (out / "m.parquet").unlink()
