@@ -192,6 +192,176 @@ def demo(root: Path, as_json: bool) -> None:
     click.echo(f"        {result['report']['pdf']}")
 
 # == spectral: frf, psd, peaks ==
+def _spectral_options(f):
+    """Welch options shared by frf, psd and peaks."""
+    for opt in reversed([
+        click.option("--nperseg", type=int, help="Segment length in samples (default: chosen "
+                     "from the record length and kind; the rule is reported)."),
+        click.option("--resolution", type=float, help="Target frequency resolution in Hz "
+                     "(instead of --nperseg)."),
+        click.option("--window", default="hann", show_default=True,
+                     help="Any scipy.signal.get_window name."),
+        click.option("--overlap", type=float, default=0.5, show_default=True,
+                     help="Segment overlap fraction."),
+        click.option("--detrend", type=click.Choice(["constant", "linear", "none"]),
+                     default="constant", show_default=True, help="Per-segment detrending."),
+        click.option("--fmin", type=float, help="Lower band edge in Hz."),
+        click.option("--fmax", type=float, help="Upper band edge in Hz."),
+        click.option("--kind", type=click.Choice(KINDS),
+                     help="Test kind (sets the default segment rule); default: the file's."),
+    ]):
+        f = opt(f)
+    return f
+
+
+def _welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax) -> dict:
+    return {"nperseg": nperseg, "resolution": resolution, "window": window,
+            "overlap": overlap, "detrend": False if detrend == "none" else detrend,
+            "fmin": fmin, "fmax": fmax}
+
+
+def _params_line(p: dict) -> str:
+    return (f"nperseg {p['nperseg']} ({p['nperseg_rule']}), {p['window']} window, "
+            f"overlap {p['overlap']:.2g}, {p['n_averages']} averages, "
+            f"resolution {p['resolution_hz']:.4g} Hz")
+
+
+@cli.command()
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--input", "input_", required=True, help="Reference (input) channel.")
+@click.option("--output", "outputs", required=True, multiple=True,
+              help="Response channel; repeat for several.")
+@click.option("--estimator", type=click.Choice(["H1", "H2", "Hv"]), default="H1",
+              show_default=True, help="H1 (output noise), H2 (input noise), Hv (both).")
+@_spectral_options
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the FRF table (.parquet, .csv, or .uff) atomically.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def frf(file: Path, input_: str, outputs: tuple[str, ...], estimator: str, nperseg, resolution,
+        window, overlap, detrend, fmin, fmax, kind, out: Path | None, as_json: bool) -> None:
+    """Welch-averaged FRF (H1/H2/Hv) and coherence from --input to each --output.
+
+    Example: sysid frf sweep.csv --input force --output acc1 --output acc2 --fmax 50 --json
+    """
+    import numpy as np
+
+    from .estimate.spectral import frf as estimate_frf
+    from .io import read
+
+    rec = read(file, kind=kind)
+    h = estimate_frf(rec, input_, list(outputs), estimator=estimator,
+                     **_welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax))
+    if out is not None:
+        h.write(out)
+    result = {"file": str(file), **h.summary()}
+    if out is not None:
+        result["out"] = str(out)
+    if as_json:
+        emit_json(result)
+        return
+    click.echo(f"{file}: {estimator} FRF from {input_!r}, {h.freq.size} lines "
+               f"{h.freq[0]:g}..{h.freq[-1]:g} Hz")
+    click.echo("  " + _params_line(h.params))
+    click.echo(f"  {'output':<16} {'peak |H|':>11} {'at Hz':>9} {'coh median':>11} {'coh min':>8}")
+    for name in h.outputs:
+        mag = np.abs(h.pair(name, input_))
+        coh = h.coherence_of(name, input_)
+        k = int(np.argmax(mag))
+        click.echo(f"  {name:<16} {mag[k]:>11.4g} {h.freq[k]:>9.4g} "
+                   f"{np.median(coh):>11.3f} {coh.min():>8.3f}")
+    if out is not None:
+        click.echo(f"  table written to {out}")
+
+
+@cli.command()
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--channel", "channels", multiple=True,
+              help="Channel to analyse; repeat for several (default: all).")
+@_spectral_options
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the PSD table (.parquet or .csv) atomically.")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Save a log-log PSD figure (PNG).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def psd(file: Path, channels: tuple[str, ...], nperseg, resolution, window, overlap, detrend,
+        fmin, fmax, kind, out: Path | None, plot_path: Path | None, as_json: bool) -> None:
+    """Welch power spectral density (unit^2/Hz) of channels of FILE.
+
+    Example: sysid psd gust.parquet --channel acc_tip --fmax 40 --out psd.csv --plot psd.png
+    """
+    import numpy as np
+
+    from .estimate.spectral import psd as estimate_psd
+    from .io import read
+    from .store import atomic_path
+
+    rec = read(file, kind=kind)
+    sp = estimate_psd(rec, list(channels) or None,
+                      **_welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax))
+    if plot_path is not None and plot_path.suffix.lower() != ".png":
+        raise click.UsageError(f"--plot {plot_path}: expected a .png file name")
+    if out is not None:
+        sp.write(out)
+    if plot_path is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        drawn = sp.plot()
+        with atomic_path(plot_path) as tmp:
+            drawn["fig"].savefig(tmp, format="png", dpi=120)
+    result = {"file": str(file), **sp.summary()}
+    if out is not None:
+        result["out"] = str(out)
+    if plot_path is not None:
+        result["plot"] = str(plot_path)
+    if as_json:
+        emit_json(result)
+        return
+    click.echo(f"{file}: PSD, {sp.freq.size} lines {sp.freq[0]:g}..{sp.freq[-1]:g} Hz")
+    click.echo("  " + _params_line(sp.params))
+    click.echo(f"  {'channel':<16} {'rms':>11} {'peak PSD':>11} {'at Hz':>9}")
+    for name, unit in zip(sp.channels, sp.units):
+        p = sp.of(name)
+        k = int(np.argmax(p))
+        click.echo(f"  {name:<16} {sp.rms(name):>11.4g} {p[k]:>11.4g} {sp.freq[k]:>9.4g}"
+                   f"  {unit + '^2/Hz' if unit else ''}")
+    for label, path in (("table", out), ("figure", plot_path)):
+        if path is not None:
+            click.echo(f"  {label} written to {path}")
+
+
+@cli.command()
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--channel", required=True, help="Channel whose PSD is searched.")
+@click.option("--count", type=int, default=5, show_default=True,
+              help="Number of most prominent peaks.")
+@_spectral_options
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def peaks(file: Path, channel: str, count: int, nperseg, resolution, window, overlap, detrend,
+          fmin, fmax, kind, as_json: bool) -> None:
+    """The COUNT most prominent PSD peaks of a channel, sorted by frequency.
+
+    Frequencies are resonant (PSD-peak) frequencies, interpolated between bins.
+
+    Example: sysid peaks sweep.csv --channel acc_tip --count 3 --fmin 2 --fmax 15 --json
+    """
+    from .estimate.peaks import psd_peaks
+    from .io import read
+
+    rec = read(file, kind=kind)
+    kw = _welch_kwargs(nperseg, resolution, window, overlap, detrend, None, None)
+    del kw["fmin"], kw["fmax"]  # the band limits the peak search, not the PSD
+    pk = psd_peaks(rec, channel, count=count, fmin=fmin, fmax=fmax, **kw)
+    if as_json:
+        emit_json({"file": str(file), **pk.summary()})
+        return
+    click.echo(f"{file}: {len(pk)} PSD peaks of {channel!r} ({pk.which})")
+    click.echo("  " + _params_line(pk.params["psd"]))
+    unit = f" [{pk.unit}^2/Hz]" if pk.unit else ""
+    click.echo(f"  {'freq Hz':>10} {'PSD' + unit:>16} {'prominence dB':>14}")
+    for row in pk.to_records():
+        click.echo(f"  {row['freq_hz']:>10.4f} {row['psd']:>16.4g} {row['prominence']:>14.1f}")
+
 
 # == hammer ==
 

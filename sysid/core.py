@@ -505,6 +505,34 @@ class FRF:
         g2 = np.clip(self.coherence, 1e-300, 1.0)
         return np.sqrt(1.0 - g2) / (np.sqrt(g2) * np.sqrt(2.0 * float(n_d)))
 
+    def summary(self, input: str | None = None) -> dict:
+        """The JSON summary ``sysid frf --json`` prints (and ``sysid run`` stores).
+
+        Keys: ``estimator``, ``input``, ``freq``, ``outputs`` ({name: {re, im,
+        coherence, mag_std}}; ``coherence`` and ``mag_std`` are None when
+        unknown), ``units``, ``params``.
+        """
+        i = self._in(input)
+        err = None
+        if self.coherence is not None and (
+                self.params.get("n_averages_effective") or self.params.get("n_averages")):
+            err = self.random_error()
+        outs = {}
+        for o, name in enumerate(self.outputs):
+            h = self.data[o, i]
+            outs[name] = {
+                "re": h.real.tolist(), "im": h.imag.tolist(),
+                "coherence": None if self.coherence is None else self.coherence[o, i].tolist(),
+                "mag_std": None if err is None else (err[o, i] * np.abs(h)).tolist(),
+            }
+        return {
+            "estimator": self.estimator, "input": self.inputs[i],
+            "freq": self.freq.tolist(), "outputs": outs,
+            "units": {"input": self.input_units[i],
+                      "outputs": dict(zip(self.outputs, self.output_units))},
+            "params": self.params,
+        }
+
     _PARQUET_KEY = b"sysid.frf"
 
     def to_parquet(self, path: Any) -> None:

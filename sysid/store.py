@@ -55,6 +55,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 # runs
 # --------------------------------------------------------------------------
 CATALOG = "catalog.parquet"
+#: Rows per Parquet row group when streaming a CSV into the store.
+ROW_GROUP_ROWS = 131_072
 
 
 @_dc.dataclass(frozen=True)
@@ -186,8 +188,16 @@ def _stream_csv(src: Path, target: Path, rid: str, step: dict, *, fs, kind, tags
     schema = pa.schema([pa.field(c.name, pa.float64()) for c in chans])
     with atomic_path(target) as tmp:
         with pq.ParquetWriter(tmp, schema, compression="snappy") as writer:
+            pending: list[pa.RecordBatch] = []
+            rows = 0
             for batch in scan:
-                writer.write_batch(pa.RecordBatch.from_arrays(batch.columns, schema=schema))
+                pending.append(pa.RecordBatch.from_arrays(batch.columns, schema=schema))
+                rows += batch.num_rows
+                if rows >= ROW_GROUP_ROWS:  # CSV blocks are small; row groups should not be
+                    writer.write_table(pa.Table.from_batches(pending, schema=schema))
+                    pending, rows = [], 0
+            if pending:
+                writer.write_table(pa.Table.from_batches(pending, schema=schema))
             meta = record_metadata(
                 id=rid, fs=scan.fs, t0=scan.t0, n_samples=scan.n_samples,
                 kind=kind or "other", tags=tags or {}, channels=chans,

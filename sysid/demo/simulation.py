@@ -26,6 +26,7 @@ __all__ = [
     "sampled",
     "backlash",
     "hammer_force",
+    "taper",
 ]
 
 Signal = Callable[[np.ndarray], np.ndarray]
@@ -87,7 +88,7 @@ def simulate(sys, u: np.ndarray, fs: float) -> np.ndarray:
     return y
 
 
-def _taper(t: np.ndarray, t0: float, t1: float, ramp: float) -> np.ndarray:
+def taper(t: np.ndarray, t0: float, t1: float, ramp: float) -> np.ndarray:
     """Cosine fade-in/out window, 1 on [t0+ramp, t1-ramp], 0 outside [t0, t1]."""
     w = np.zeros_like(t)
     inside = (t >= t0) & (t <= t1)
@@ -113,7 +114,7 @@ def log_sweep(f0: float, f1: float, t0: float, t1: float, amplitude: float,
         t = np.asarray(t, dtype=float)
         tau = np.clip(t - t0, 0.0, T)
         phase = 2 * np.pi * f0 * (np.expm1(k * tau)) / k
-        return amplitude * _taper(t, t0, t1, ramp) * np.sin(phase)
+        return amplitude * taper(t, t0, t1, ramp) * np.sin(phase)
 
     return cmd
 

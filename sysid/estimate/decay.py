@@ -859,6 +859,15 @@ def log_decrement(
     offset = fit.offset if fit is not None else seg.offset
     if filter and seg.band is not None and seg.band[0] is None:
         yfs = seg.filtered(y, offset)[sel]
+    if filter:
+        # a second mode ringing in the raw segment biases a one-mode fit;
+        # fit the filtered segment (its offset term stays, near zero)
+        try:
+            fit = damped_sine_fit(ts, yfs, freq_hz=f0, zeta=fit.zeta if fit else 0.02)
+            if not (np.isfinite(fit.zeta) and abs(fit.freq_hz - f0) < 0.5 * f0):
+                fit = None
+        except EstimationError:
+            fit = None
 
     def peaks_of(x):
         pt, pa = _find_peaks(x, fs, f0)

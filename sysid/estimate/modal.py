@@ -113,12 +113,30 @@ def _pole_params(poles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------------------
 # half-power bandwidth
 # ---------------------------------------------------------------------------
+def _crossing(f, q, level, i, idx):
+    """Where ``q`` crosses ``level`` between lines ``i`` and ``i+1``.
+
+    A parabola through the three lines ``idx`` (``1/|H|**2`` is nearly
+    quadratic near a resonance); linear interpolation as a fallback.
+    """
+    lin = f[i] + (level - q[i]) / (q[i + 1] - q[i]) * (f[i + 1] - f[i])
+    if min(idx) < 0 or max(idx) >= f.size:
+        return float(lin)
+    x0 = f[i]
+    c = np.polyfit(f[list(idx)] - x0, q[list(idx)], 2)
+    roots = np.roots(c - np.r_[0.0, 0.0, level])
+    roots = roots[np.isreal(roots)].real
+    roots = roots[(roots >= -1e-12) & (roots <= f[i + 1] - x0 + 1e-12)]
+    return float(x0 + roots[0]) if roots.size == 1 else float(lin)
+
+
 def half_power_bandwidth(freq, H, fmin=None, fmax=None, power=False) -> dict:
     """Peak frequency and damping from the half-power (-3 dB) points.
 
     The peak is refined by a parabola through the three lines around the
-    maximum of ``|H|**2``; each half-power frequency is interpolated linearly
-    in ``|H|**2`` between the lines that bracket half the peak power. Then
+    maximum, and each half-power frequency is interpolated between the lines
+    that bracket half the peak power, both on ``1/|H|**2`` (nearly a
+    parabola in frequency near a resonance). Then
     ``zeta = (f_upper - f_lower) / (2 * freq_hz)`` (exact for a mobility,
     within ``O(zeta**2)`` for receptance or accelerance).
 
@@ -179,14 +197,16 @@ def half_power_bandwidth(freq, H, fmin=None, fmax=None, power=False) -> dict:
             f"half-power bandwidth: the maximum in {fb[0]:g}..{fb[-1]:g} Hz is at the band edge "
             f"({fb[k]:g} Hz), not a resonance peak"
         )
-    # parabolic refinement of the peak
-    y0, y1, y2 = pb[k - 1], pb[k], pb[k + 1]
-    den = y0 - 2 * y1 + y2
-    d = 0.5 * (y0 - y2) / den if den < 0 else 0.0
-    d = float(np.clip(d, -0.5, 0.5))
+    # Near a resonance 1/|H|^2 is close to a parabola in frequency, so the
+    # peak and the half-power crossings are interpolated on 1/|H|^2, which
+    # is far less resolution-limited than interpolating |H|^2 itself.
+    q = 1.0 / np.maximum(pb, np.finfo(float).tiny)
+    q0, q1, q2 = q[k - 1], q[k], q[k + 1]
+    den = q0 - 2 * q1 + q2
+    d = float(np.clip(0.5 * (q0 - q2) / den, -0.5, 0.5)) if den > 0 else 0.0
     df_line = 0.5 * (fb[k + 1] - fb[k - 1])
     f_peak = fb[k] + d * df_line
-    p_peak = y1 - 0.25 * (y0 - y2) * d
+    p_peak = max(1.0 / (q1 - 0.25 * (q0 - q2) * d), pb[k])
     half = 0.5 * p_peak
     below = np.flatnonzero(pb[:k] < half)
     above = np.flatnonzero(pb[k + 1:] < half)
@@ -195,10 +215,11 @@ def half_power_bandwidth(freq, H, fmin=None, fmax=None, power=False) -> dict:
             f"half-power bandwidth: the -3 dB points of the peak at {f_peak:.6g} Hz are not "
             f"inside {fb[0]:g}..{fb[-1]:g} Hz"
         )
-    i = below[-1]  # pb[i] < half <= pb[i+1]
-    f1 = fb[i] + (half - pb[i]) / (pb[i + 1] - pb[i]) * (fb[i + 1] - fb[i])
-    j = k + 1 + above[0]  # pb[j-1] >= half > pb[j]
-    f2 = fb[j - 1] + (pb[j - 1] - half) / (pb[j - 1] - pb[j]) * (fb[j] - fb[j - 1])
+    qh = 1.0 / half
+    i = int(below[-1])  # pb[i] < half <= pb[i+1]
+    j = int(k + 1 + above[0])  # pb[j-1] >= half > pb[j]
+    f1 = _crossing(fb, q, qh, i, (i, i + 1, i + 2))
+    f2 = _crossing(fb, q, qh, j - 1, (j - 2, j - 1, j))
     n_lines = int(j - i - 1)
     return {
         "freq_hz": float(f_peak),
@@ -311,6 +332,12 @@ def circle_fit(freq, H, fmin, fmax, *, frf_type="accelerance") -> dict:
 # ---------------------------------------------------------------------------
 # LSFD: residues for given poles
 # ---------------------------------------------------------------------------
+def _lstsq(A, B):
+    from scipy.linalg import lstsq
+
+    return lstsq(A, B, lapack_driver="gelsy", check_finite=False)[0]
+
+
 def lsfd(freq, H, poles, *, frf_type="accelerance", residuals=True):
     """Residues of known poles for every response (least squares, frequency domain).
 
@@ -367,7 +394,7 @@ def lsfd(freq, H, poles, *, frf_type="accelerance", residuals=True):
     # column scaling keeps the least-squares problem well conditioned
     scale = np.linalg.norm(A, axis=0)
     scale[scale == 0] = 1.0
-    coef, *_ = np.linalg.lstsq(A / scale, B, rcond=None)
+    coef = _lstsq(A / scale, B)
     coef = coef / scale[:, None]  # (K, n_out)
     res = (coef[0:n_modal:2] + 1j * coef[1:n_modal:2]).T
     if residuals:
@@ -388,17 +415,19 @@ def _lscf_normal_equations(omega, h, dt, max_order):
     Returns ``R, S, T`` summed the way the reduction needs them: a list of
     per-output ``(R_o, S_o, T_o)``; leading sub-blocks give lower orders.
     """
+    # Every block is Toeplitz: X^H diag(c) X [a, b] = sum_k c_k z_k^(b - a),
+    # so only the 2n+1 power sums are needed (O(F n) instead of O(F n^2)).
     z = np.exp(1j * omega * dt)
-    X = z[:, None] ** np.arange(max_order + 1)[None, :]  # (F, n+1)
+    n = max_order
+    Zd = z[:, None] ** np.arange(-n, n + 1)[None, :]  # (F, 2n+1)
+    lag = np.arange(n + 1)[None, :] - np.arange(n + 1)[:, None] + n  # b - a + n
     blocks = []
     for ho in h:
-        w = 1.0 / max(np.sqrt(np.mean(np.abs(ho) ** 2)), 1e-300)  # equal weight per output
-        Xw = X * w
-        Yw = -(ho * w)[:, None] * X
-        R = (Xw.conj().T @ Xw).real
-        S = (Xw.conj().T @ Yw).real
-        T = (Yw.conj().T @ Yw).real
-        blocks.append((R, S, T))
+        w2 = 1.0 / max(np.mean(np.abs(ho) ** 2), 1e-300)  # equal weight per output
+        pR = (w2 * np.ones_like(ho)) @ Zd
+        pS = -(w2 * ho) @ Zd
+        pT = (w2 * np.abs(ho) ** 2) @ Zd
+        blocks.append((pR.real[lag], pS.real[lag], pT.real[lag]))
     return blocks
 
 
@@ -667,8 +696,10 @@ def lscf(
     stable_pts: list[dict] = []
     for n in orders:
         poles = _physical_poles(_lscf_poles(blocks, n, dt), lo, hi, max_zeta)
-        if poles.size:
+        if poles.size and h.shape[0] > 1:
             res, *_ = lsfd(freq, h, poles, frf_type=frf_type)
+        else:  # one response: the vector criterion is void
+            res = np.ones((h.shape[0], poles.size), dtype=complex)
         cur = []
         fz = _pole_params(poles)
         for m, p in enumerate(poles):

@@ -154,6 +154,15 @@ class PeakResult:
             for f, p, pr in zip(self.freq_hz, self.psd, self.prominence_db)
         ]
 
+    def summary(self) -> dict:
+        """The JSON summary ``sysid peaks --json`` prints: ``channel``, ``peaks``
+        (sorted by frequency, each ``{freq_hz, psd, prominence, which}``),
+        ``which``, ``unit``, ``resolution_hz``, ``params``."""
+        return {
+            "channel": self.channel, "peaks": self.to_records(), "which": self.which,
+            "unit": self.unit, "resolution_hz": self.resolution_hz, "params": self.params,
+        }
+
     def to_pandas(self):
         """One row per peak: freq_hz, psd, prominence_db, bin_hz."""
         import pandas as pd
@@ -256,6 +265,11 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
     fs = float(spec.params.get("fs", 2 * f[-1]))
     lo, hi = _check_band(fmin, fmax, fs)
     inband = np.flatnonzero((f >= lo) & (f <= hi))
+    if spec.params.get("detrend", "constant") is not False:
+        # Detrending empties the DC line, so the first lines would rise to
+        # a spurious "peak": search from the second line up (the first
+        # searched line is an edge and cannot itself be a peak).
+        inband = inband[inband >= 2]
     unit = spec.units[spec.channels.index(channel)]
     band = f"{lo:g}..{hi:g} Hz"
     if inband.size < 3:

@@ -742,6 +742,16 @@ class Spectrum:
         df = self.params.get("resolution_hz", float(self.freq[1] - self.freq[0]))
         return float(np.sqrt(np.sum(p[keep]) * df))
 
+    def summary(self) -> dict:
+        """The JSON summary ``sysid psd --json`` prints: ``channels``, ``freq``,
+        ``psd`` ({channel: list}), ``units`` ({channel: unit^2/Hz}), ``params``."""
+        return {
+            "channels": list(self.channels), "freq": self.freq.tolist(),
+            "psd": {c: self.psd[k].tolist() for k, c in enumerate(self.channels)},
+            "units": {c: (f"{u}^2/Hz" if u else "1/Hz") for c, u in zip(self.channels, self.units)},
+            "params": self.params,
+        }
+
     def to_pandas(self):
         """DataFrame indexed by ``freq_hz``, one column per channel (unit^2/Hz)."""
         import pandas as pd

@@ -84,13 +84,9 @@ def _discretise(A, B, T, hold, GA=None, GB=None):
         Phi = E[..., :na, :na]
         G1 = E[..., :na, na:na + m]
         G2 = E[..., :na, na + m:] if foh else np.zeros_like(G1)
-        return Phi, G1 - G2 if foh else G1, G2
+        return Phi, G1, G2
 
-    # For FOH, x[k+1] = Phi x + Gm u[k] + Gp u[k+1] in Franklin-Powell form;
-    # block() returns (Phi, G1 - G2, G2) so that Gm + Gp = G1 and Gp = G2, then
-    # x[k+1] = Phi x + (Gm + Gp) u[k] + Gp (u[k+1] - u[k]).
-    Phi, Gm, Gp = block(A, B)
-    G1, G2 = Gm + Gp, Gp
+    Phi, G1, G2 = block(A, B)
     if GA is None:
         return Phi, G1, G2
     K = GA.shape[0]
@@ -101,10 +97,10 @@ def _discretise(A, B, T, hold, GA=None, GB=None):
     Ba = np.zeros((K, 2 * n, m))
     Ba[:, :n] = B
     Ba[:, n:] = GB
-    Pa, Gma, Gpa = block(Aa, Ba)
+    Pa, G1a, G2a = block(Aa, Ba)
     dPhi = Pa[:, n:, :n]
-    dG2 = Gpa[:, n:]
-    dG1 = Gma[:, n:] + dG2
+    dG1 = G1a[:, n:]
+    dG2 = G2a[:, n:]
     return Phi, G1, G2, dPhi, dG1, dG2
 
 
@@ -339,7 +335,8 @@ class _Problem:
         if not jac:
             return H, None
         CR = np.einsum("oi,fij->foj", C, R)                 # (F, p, n)
-        dgam = dG1[:, :, i][:, None, :] + (z[None, :, 0] - 1.0)[..., None] * dG2[:, :, i][:, None, :]
+        zf = z[:, 0, 0]
+        dgam = dG1[:, None, :, i] + (zf - 1.0)[None, :, None] * dG2[:, None, :, i]
         dH = (np.einsum("foi,kij,fj->kfo", CR, dPhi, RG)
               + np.einsum("foi,kfi->kfo", CR, dgam)
               + np.einsum("koi,fi->kfo", G["C"], RG)
@@ -351,7 +348,7 @@ class _Problem:
         for run in self.runs:
             try:
                 H, dH = self._frf_and_jac(theta, run, jac)
-            except (np.linalg.LinAlgError, ValueError):
+            except np.linalg.LinAlgError:
                 return None
             Hm = run.frf.data[:, 0, run.lines].T                # (F, p)
             w = run.weight.T                                    # (F, p)
@@ -449,7 +446,7 @@ def _default_nperseg(rec: Record) -> int:
     # ~8 averages with 50% overlap, at least 20 s per segment if the run allows
     n = rec.n_samples
     target = max(int(rec.fs * 20.0), n // 4)
-    return int(min(n, 2 ** int(round(np.log2(target)))))
+    return int(min(n, 2 ** int(np.floor(np.log2(target)))))
 
 
 def _select_lines(frf: FRF, output_idx, fmin, fmax, fs, min_coherence):

@@ -64,7 +64,7 @@ _SK_TOL = 1e-10
 # Smallest |Re(p)|/|p| a reflected pole keeps, so it is strictly stable.
 _MIN_REFLECT_DAMPING = 1e-4
 # Lower bound of the log-coefficients in the stable parametrisation (scaled units).
-_U_MIN = -30.0
+_U_MIN, _U_MAX = -30.0, 30.0
 
 
 # ---------------------------------------------------------------------------
@@ -898,7 +898,7 @@ class _OutputError:
         """d(den[:-1] ascending)/du by products of the other factors."""
         facs = self._factors(u)
         e = np.exp(u)
-        P = polymul = np.polynomial.polynomial.polymul
+        P = np.polynomial.polynomial.polymul
         cols = []
         for i, f in enumerate(facs):
             other = np.array([1.0])
@@ -910,10 +910,10 @@ class _OutputError:
                 cols.append(P(other, [0.0, e[2 * i + 1]]))
             else:
                 cols.append(P(other, [e[-1]]))
-        del polymul
         M = np.zeros((self.n, self.n))
         for k, c in enumerate(cols):
-            M[:c.size, k] = c[:self.n] if c.size >= self.n else np.pad(c, (0, self.n - c.size))
+            c = np.asarray(c)[:self.n]
+            M[:c.size, k] = c
         return M
 
     def solve_stable(self, num, den_stable, taub, max_iter) -> _Fit:
@@ -924,22 +924,22 @@ class _OutputError:
         theta0 = np.concatenate([num[self.free_b], u0, [max(taub, 0.0)] if self.tau_free else []])
         lb = np.concatenate([np.full(nb, -np.inf), np.full(self.n, _U_MIN),
                              [0.0] if self.tau_free else []])
-        theta0 = np.maximum(theta0, lb + 1e-9 * (lb > -np.inf))
+        ub = np.concatenate([np.full(nb, np.inf), np.full(self.n, _U_MAX),
+                             [np.inf] if self.tau_free else []])
+        theta0 = np.clip(theta0, lb + 1e-9 * (lb > -np.inf), ub - 1e-9 * (ub < np.inf))
         res = least_squares(lambda th: self._resid_u(th, taub), theta0, method="trf",
-                            jac=lambda th: self._jac_u(th, taub), bounds=(lb, np.inf),
+                            jac=lambda th: self._jac_u(th, taub), bounds=(lb, ub),
                             max_nfev=max_iter, xtol=1e-12, ftol=1e-12, gtol=1e-12,
                             x_scale="jac")
         num_f, u, taub_f = self._unpack_u(res.x, taub)
         den_f = self._den_from_u(u)
         p = res.x.size
-        cmap = np.eye(p)
         Mu = self._coef_map(u)
         cmap_full = np.zeros((nb + self.n + self.tau_free, p))
         cmap_full[:nb, :nb] = np.eye(nb)
         cmap_full[nb:nb + self.n, nb:nb + self.n] = Mu
         if self.tau_free:
             cmap_full[-1, -1] = 1.0
-        del cmap
         return _Fit(num_f, den_f, float(taub_f), res.fun, res.jac, res.status > 0,
                     int(res.njev or res.nfev), _status_message(res, max_iter), cmap_full)
 
@@ -958,7 +958,7 @@ def _hurwitz_params(den_asc: np.ndarray) -> np.ndarray:
         u += [math.log(max(c0, 1e-300)), math.log(max(c1, 1e-300))]
     if real:
         u.append(math.log(max(-real[0], 1e-300)))
-    return np.maximum(np.array(u, dtype=float), _U_MIN)
+    return np.clip(np.array(u, dtype=float), _U_MIN, _U_MAX)
 
 
 def _status_message(res, max_iter) -> str:

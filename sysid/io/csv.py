@@ -37,7 +37,10 @@ EXTENSIONS = (".csv", ".tsv", ".txt", ".dat")
 __all__ = ["FORMAT", "EXTENSIONS", "is_format", "read", "write", "scan", "CsvScan"]
 
 _PROBE_BYTES = 1 << 16
-BLOCK_SIZE = 1 << 24  # bytes per pyarrow block: bounded memory, few Python round trips
+# Bytes per pyarrow block. pyarrow's streaming reader parses many blocks ahead of
+# the consumer, so peak memory grows with the block size (about 120 MiB at 1 MiB,
+# 450 MiB at 8 MiB on a 16-channel log) while throughput stays flat above ~1 MiB.
+BLOCK_SIZE = 2 << 20
 
 
 @dataclass
@@ -176,12 +179,12 @@ class CsvScan:
     """
 
     def __init__(self, path, *, fs: float | None = None, allow_nan: bool = False,
-                 block_size: int = BLOCK_SIZE):
+                 block_size: int | None = None):
         self.path = str(path)
         self.layout = _sniff(path)
         self.fs_given = fs
         self.allow_nan = allow_nan
-        self.block_size = block_size
+        self.block_size = block_size or BLOCK_SIZE
         self.fs: float | None = None
         self.t0 = 0.0
         self.n_samples = 0
@@ -344,7 +347,7 @@ class CsvScan:
 
 
 def scan(path, *, fs: float | None = None, allow_nan: bool = False,
-         block_size: int = BLOCK_SIZE) -> CsvScan:
+         block_size: int | None = None) -> CsvScan:
     """Prepare a streaming pass over ``path``; see :class:`CsvScan`."""
     return CsvScan(path, fs=fs, allow_nan=allow_nan, block_size=block_size)
 

@@ -110,6 +110,12 @@ def _text(v: Any) -> str:
     return "" if s.upper() == "NONE" else s
 
 
+def _label(k: int, d: dict) -> str:
+    """``record 3 ('acc')`` for messages."""
+    name = _text(d.get("id1"))
+    return f"record {k} ({name!r})" if name else f"record {k}"
+
+
 def _load_58(path: Path, source: str) -> list[tuple[int, dict]]:
     """All dataset-58 records as ``(1-based record number, pyuff dict)``."""
     import pyuff
@@ -148,7 +154,7 @@ def _load_58(path: Path, source: str) -> list[tuple[int, dict]]:
         n_got = len(d["data"]) if d.get("data") is not None else 0
         if n_got != n_decl:
             raise FormatError(
-                f"{source}: record {k} ({_text(d.get('id1')) or 'no id'}): declares "
+                f"{source}: {_label(k, d)}: declares "
                 f"{n_decl} values but holds {n_got} (truncated or corrupt data)"
             )
     return records
@@ -188,7 +194,7 @@ def _abscissa(d: dict, k: int, source: str) -> tuple[int, float, float]:
         inc = float(d.get("abscissa_inc", 0.0))
         if not np.isfinite(inc) or inc <= 0:
             raise DataError(
-                f"{source}: record {k} ({_text(d.get('id1')) or 'no id'}): abscissa increment "
+                f"{source}: {_label(k, d)}: abscissa increment "
                 f"is {inc}; expected a positive sample interval"
             )
         return n, rate_from_increment(inc, E13_RTOL), float(d.get("abscissa_min", 0.0))
@@ -241,8 +247,7 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
     axes = []
     for k, d in times:
         if np.iscomplexobj(d["data"]):
-            raise DataError(f"{source}: record {k} ({_text(d.get('id1')) or 'no id'}): time "
-                            "record holds complex values")
+            raise DataError(f"{source}: {_label(k, d)}: time record holds complex values")
         axes.append(_abscissa(d, k, source))
     n0, fs0, t00 = axes[0]
     for (k, d), (n, fs_k, t0k) in zip(times[1:], axes[1:]):
@@ -400,6 +405,18 @@ def _check_name(name: str, width: int, what: str) -> None:
         raise ParameterError(f"{what} {name!r} does not fit the UFF field ({width} characters)")
 
 
+def _check_writable(values: np.ndarray, names: list[str]) -> None:
+    # pyuff's writer replaces NaN/inf by 0.0 (np.nan_to_num): refuse instead
+    values = np.asarray(values)
+    bad = ~np.isfinite(values.reshape(values.shape[0], -1) if values.ndim > 1 else values)
+    if bad.any():
+        col = int(np.argmax(bad.any(axis=0))) if bad.ndim > 1 else 0
+        raise DataError(
+            f"channel {names[col]!r} has {int(bad.sum())} non-finite samples; UFF 58 "
+            "writers (pyuff) would store them as 0.0, so they are refused"
+        )
+
+
 def write(record: Record, path: str | os.PathLike, *, binary: bool = False) -> None:
     """Write a Record as UFF 58 time records (one per channel), atomically.
 
@@ -427,6 +444,7 @@ def write(record: Record, path: str | os.PathLike, *, binary: bool = False) -> N
         )
     if record.n_samples < 2:
         raise ParameterError("a UFF time record needs at least 2 samples")
+    _check_writable(record.data, record.names)
     dsets = []
     for k, c in enumerate(record.channels):
         _check_name(c.name, 80, "channel name")
@@ -465,6 +483,9 @@ def write_frf(frf: FRF, path: str | os.PathLike, *, binary: bool = False) -> Non
         and _e13(freq[0]) == freq[0]
     for n in list(frf.outputs) + list(frf.inputs):
         _check_name(n, 10, "FRF channel name")
+    if not np.isfinite(frf.data).all():
+        raise DataError("FRF holds non-finite values; UFF 58 writers (pyuff) would store "
+                        "them as 0.0, so they are refused")
     dsets = []
 
     def record(o: int, i: int, func: int, values: np.ndarray) -> dict:

@@ -1,0 +1,843 @@
+"""Impact-hammer processing: hits, windows, averaged FRF and modal parameters.
+
+The pipeline a modal-test engineer expects, in one call
+(:func:`hammer_test` for one continuous record with several hits,
+:func:`hammer_test_from_hits` for one record per hit):
+
+1. **Hit detection** on the force channel. The noise level is the median
+   absolute deviation of the force (the signal is quiet almost everywhere);
+   a pulse is a local maximum of the force (polarity taken from its largest
+   excursion) standing ``trigger_sigma`` noise levels above the baseline.
+   Pulses closer together than the double-hit window belong to the same
+   *impact event*; each event is one hit, in time order.
+2. **Double hits**: an event with a second pulse of at least
+   ``double_hit_level`` of its main pulse (height and prominence, so a
+   bounce riding on the tail of the first pulse counts too) is rejected.
+   The verdict depends on the events only, never on the record length;
+   a clean single pulse of any width has no second local maximum.
+3. **Overloads**: a channel whose largest absolute value is a flat top
+   (several samples at exactly the same extreme) is rejected.
+4. **Records**: the same length for all hits, from the spacing of the hits
+   (never reaching into the next one) and the decay of the response, with
+   a pre-trigger before the pulse.
+5. **Windows**: a force window (1 over the pre-trigger and the pulse, a
+   short cosine taper, 0 after) removes the noise of the rest of the force
+   record; an exponential window ``exp(-t/tau)`` from the record start is
+   applied to *both* channels when the response has not decayed to
+   ``end_level`` by the record end, so the windowed FRF is exactly the FRF
+   with every pole moved left by ``1/tau`` and unchanged residues. No
+   ``N / sum(w)`` amplitude factor is applied (it would scale the FRF).
+   ``tau`` is removed from every damping estimate.
+6. **Averaging** of the accepted hits into H1 (or H2/Hv) with coherence,
+   and modal parameters by :func:`sysid.estimate.modal.lscf`, with the
+   spread of the per-hit estimates as their standard deviation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..core import FRF, Provenance, Record, check_option
+from ..errors import DataError, EstimationError, ParameterError
+from .modal import FRF_TYPES, ModalResult, lscf
+
+__all__ = ["Hit", "HammerResult", "hammer_test", "hammer_test_from_hits", "detect_hits"]
+
+#: Relative height of the pulse edges (start and end of contact).
+_EDGE_LEVEL = 0.02
+
+
+@dataclass
+class Hit:
+    """One impact event.
+
+    Attributes
+    ----------
+    hit : int
+        0-based index in time order.
+    time_s : float
+        Time of the force peak (seconds, on the record's time axis).
+    peak_force : float
+        Peak of the main pulse above the force baseline.
+    pulse_width_s : float
+        Full width at half maximum of the main pulse (2/3 of the contact
+        time for a half-sine).
+    contact_s : float
+        Time the force stays above 2 % of its peak.
+    n_pulses : int
+        Pulses in the event (1 for a clean hit).
+    accepted : bool
+    reason : str
+        Why it was rejected ("" if accepted).
+    """
+
+    hit: int
+    time_s: float
+    peak_force: float
+    pulse_width_s: float
+    contact_s: float
+    n_pulses: int = 1
+    accepted: bool = True
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        return {
+            "hit": self.hit, "time_s": self.time_s, "peak_force": self.peak_force,
+            "pulse_width_s": self.pulse_width_s, "contact_s": self.contact_s,
+            "n_pulses": self.n_pulses, "accepted": self.accepted, "reason": self.reason,
+        }
+
+
+@dataclass(eq=False)
+class HammerResult:
+    """Result of an impact-hammer test.
+
+    Attributes
+    ----------
+    hits : list of Hit
+        Every detected impact event, in time order, with accept/reject.
+    frf : FRF
+        Average of the accepted hits (H1 by default) with coherence; the
+        windows are applied (poles moved by ``1/tau``, amplitudes exact).
+    modes : ModalResult or None
+        Modal parameters with the window damping removed; ``zeta_std`` and
+        ``freq_std_hz`` are the standard deviations over the accepted hits.
+    window : dict
+        ``force_window_s`` (end of the force window after the record start),
+        ``taper_s``, ``exponential`` (bool), ``tau_s`` (None if not applied),
+        ``end_level`` (response envelope at the record end relative to its
+        peak, before and after the window), ``damping_correction``.
+    record_length_s, pretrigger_s : float
+    per_hit : list of dict
+        Modal estimates of each accepted hit (``hit``, ``mode``,
+        ``freq_hz``, ``zeta``), from which the standard deviations come.
+    pulses : ndarray, shape (n_hits, n)
+        The force around each main pulse (baseline removed) for plotting.
+    pulse_time_s : ndarray, shape (n,)
+        Time axis of ``pulses``, 0 at the force peak.
+    params : dict
+        Every parameter used, for traceability.
+    """
+
+    hits: list
+    frf: FRF
+    modes: ModalResult | None
+    window: dict
+    record_length_s: float
+    pretrigger_s: float
+    per_hit: list = field(default_factory=list)
+    pulses: np.ndarray | None = None
+    pulse_time_s: np.ndarray | None = None
+    params: dict = field(default_factory=dict)
+
+    @property
+    def hits_detected(self) -> int:
+        return len(self.hits)
+
+    @property
+    def hits_used(self) -> int:
+        return sum(h.accepted for h in self.hits)
+
+    @property
+    def rejected(self) -> list[dict]:
+        return [{"hit": h.hit, "reason": h.reason} for h in self.hits if not h.accepted]
+
+    def summary(self) -> dict:
+        """JSON-ready summary (the ``sysid hammer --json`` object)."""
+        modes = self.modes.modes() if self.modes is not None else []
+        return {
+            "hits_detected": self.hits_detected,
+            "hits_used": self.hits_used,
+            "rejected": self.rejected,
+            "modes": modes,
+            "hits": [h.to_dict() for h in self.hits],
+            "window": dict(self.window),
+            "record_length_s": self.record_length_s,
+            "pretrigger_s": self.pretrigger_s,
+            "estimator": self.frf.estimator,
+            "fmin_hz": self.params.get("fmin_hz"),
+            "fmax_hz": self.params.get("fmax_hz"),
+            "force": self.frf.inputs[0],
+            "responses": list(self.frf.outputs),
+        }
+
+    def to_pandas(self, table: str = "hits"):
+        """``"hits"``: one row per hit; ``"modes"``: the modes table;
+        ``"per_hit"``: the per-hit modal estimates; ``"frf"``: the FRF."""
+        import pandas as pd
+
+        check_option("table", table, ("hits", "modes", "per_hit", "frf"))
+        if table == "hits":
+            return pd.DataFrame([h.to_dict() for h in self.hits]).set_index("hit")
+        if table == "modes":
+            if self.modes is None:
+                raise EstimationError("no modal parameters were estimated for this hammer test")
+            return self.modes.to_pandas()
+        if table == "per_hit":
+            return pd.DataFrame(self.per_hit, columns=["hit", "mode", "freq_hz", "zeta"])
+        return self.frf.to_pandas()
+
+    def plot(self, **kwargs: Any):
+        """Hits overview; see :func:`sysid.plot.modal.plot_hammer`."""
+        from ..plot.modal import plot_hammer
+
+        return plot_hammer(self, **kwargs)
+
+    def __repr__(self) -> str:
+        return (
+            f"<HammerResult {self.hits_used}/{self.hits_detected} hits used, "
+            f"{0 if self.modes is None else self.modes.n_modes} modes, tau="
+            f"{self.window.get('tau_s')}>"
+        )
+
+
+# ---------------------------------------------------------------------------
+# pulses and events
+# ---------------------------------------------------------------------------
+def _noise_level(x: np.ndarray) -> float:
+    """Robust standard deviation of the quiet parts (1.4826 x MAD)."""
+    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
+@dataclass
+class _Pulse:
+    peak: int
+    height: float
+    prominence: float
+
+
+@dataclass
+class _Event:
+    pulses: list  # of _Pulse, time order
+    main: _Pulse
+    start: int = 0  # first sample above the edge level
+    end: int = 0  # last sample above the edge level
+    fwhm: float = 0.0  # samples
+
+
+def _find_pulses(f: np.ndarray, threshold: float) -> list[_Pulse]:
+    from scipy.signal import find_peaks
+
+    idx, props = find_peaks(f, height=threshold, prominence=threshold)
+    return [_Pulse(int(i), float(h), float(p))
+            for i, h, p in zip(idx, props["peak_heights"], props["prominences"])]
+
+
+def _pulse_shape(f: np.ndarray, p: _Pulse, noise: float) -> tuple[int, int, float]:
+    """Contact start/end (samples above the edge level) and FWHM (samples)."""
+    edge = max(_EDGE_LEVEL * p.height, 3 * noise)
+    below = np.flatnonzero(f[: p.peak] < edge)
+    start = int(below[-1] + 1) if below.size else 0
+    after = np.flatnonzero(f[p.peak:] < edge)
+    end = int(p.peak + after[0] - 1) if after.size else f.size - 1
+    half = 0.5 * p.height
+    lo = np.flatnonzero(f[: p.peak] < half)
+    hi = np.flatnonzero(f[p.peak:] < half)
+    if lo.size:
+        i = lo[-1]
+        t1 = i + (half - f[i]) / (f[i + 1] - f[i])
+    else:
+        t1 = 0.0
+    if hi.size:
+        j = p.peak + hi[0]
+        t2 = j - 1 + (f[j - 1] - half) / (f[j - 1] - f[j])
+    else:
+        t2 = float(f.size - 1)
+    return start, end, float(t2 - t1)
+
+
+def _secondary(ev: _Event, level: float) -> list[_Pulse]:
+    """Pulses of an event that count as a second impact."""
+    m = ev.main
+    return [p for p in ev.pulses if p is not m and p.height >= level * m.height
+            and p.prominence >= 0.5 * level * m.height]
+
+
+def _flat_top(x: np.ndarray, min_run: int) -> tuple[float, int] | None:
+    """(value, samples) if the largest |x| is a flat top (clipping), else None."""
+    a = np.abs(x)
+    ext = float(a.max()) if a.size else 0.0
+    if ext <= 0:
+        return None
+    at = a >= ext * (1 - 1e-9)
+    n_at = int(at.sum())
+    if n_at < min_run:
+        return None
+    d = np.diff(np.r_[0, at.astype(np.int8), 0])
+    starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    runs = stops - starts
+    k = int(np.argmax(runs))
+    # width of the lobe above 90 % of the extreme around the longest run: a
+    # smooth (quantised) top is a small part of it, a clipped one is not
+    hi = a >= 0.9 * ext
+    lo_i, hi_i = starts[k], stops[k]
+    while lo_i > 0 and hi[lo_i - 1]:
+        lo_i -= 1
+    while hi_i < a.size and hi[hi_i]:
+        hi_i += 1
+    if runs[k] >= max(min_run, 0.2 * (hi_i - lo_i)) or runs.size >= 2:
+        return float(x[starts[k]]), n_at
+    return None
+
+
+# ---------------------------------------------------------------------------
+# detection
+# ---------------------------------------------------------------------------
+def _prepare_force(force: np.ndarray, name: str, where: str, trigger_sigma: float):
+    x = np.asarray(force, dtype=float)
+    if x.size < 8:
+        raise DataError(f"force channel {name!r}{where}: {x.size} samples, need at least 8")
+    if not np.all(np.isfinite(x)):
+        k = int(np.flatnonzero(~np.isfinite(x))[0])
+        raise DataError(f"force channel {name!r}{where}: non-finite sample at row {k}")
+    base = float(np.median(x))
+    f = x - base
+    k = int(np.argmax(np.abs(f)))
+    polarity = 1.0 if f[k] >= 0 else -1.0
+    f = polarity * f
+    noise = _noise_level(f)
+    peak = float(f.max())
+    threshold = max(trigger_sigma * noise, 1e-6 * peak)
+    if peak <= 0 or peak < threshold or noise == 0 and peak == 0:
+        raise EstimationError(
+            f"force channel {name!r}{where}: no hit above the noise (largest excursion "
+            f"{peak:.3g} is {peak / noise if noise else 0:.1f} x the noise level {noise:.3g}; "
+            f"a hit needs {trigger_sigma:g} x)"
+        )
+    return f, base, polarity, noise, threshold
+
+
+def _group_events(pulses: list[_Pulse], fs: float, min_hit_fraction: float,
+                  window_s: float | None) -> tuple[list[_Event], float]:
+    top = max(p.height for p in pulses)
+    strong = [p for p in pulses if p.height >= min_hit_fraction * top]
+    if window_s is None:
+        gaps = np.diff([p.peak for p in strong]) / fs
+        window_s = float(np.clip(0.2 * np.median(gaps), 0.05, 0.5)) if gaps.size else 0.5
+    win = window_s * fs
+    events: list[_Event] = []
+    for p in pulses:
+        if events and p.peak - events[-1].pulses[0].peak < win:
+            events[-1].pulses.append(p)
+        elif p.height >= min_hit_fraction * top:
+            events.append(_Event(pulses=[p], main=p))
+        # else: a small isolated pulse (noise spike, light touch): not a hit
+    for ev in events:
+        ev.main = max(ev.pulses, key=lambda q: q.height)
+    return events, window_s
+
+
+def detect_hits(
+    record: Record,
+    force: str,
+    *,
+    trigger_sigma: float = 20.0,
+    min_hit_fraction: float = 0.1,
+    double_hit_level: float = 0.1,
+    double_hit_window: float | None = None,
+) -> list[Hit]:
+    """Impact events on the force channel of a continuous record.
+
+    Parameters
+    ----------
+    record : Record
+    force : str
+        Force channel name.
+    trigger_sigma : float
+        A pulse must stand this many noise levels (1.4826 x MAD) above the
+        force baseline.
+    min_hit_fraction : float
+        Pulses smaller than this fraction of the largest are not hits of
+        their own (they can still make a hit a double hit).
+    double_hit_level : float
+        A second pulse at least this fraction of the main pulse (height,
+        and half of it in prominence) makes the event a double hit.
+    double_hit_window : float, optional
+        Pulses within this many seconds of an event's first pulse belong to
+        it. Default: 0.2 x the median spacing of the hits, within 0.05..0.5 s.
+
+    Returns
+    -------
+    list of Hit
+        In time order; double hits have ``accepted=False`` and a reason
+        (overloads are checked by :func:`hammer_test`, on the cut records).
+    """
+    where = f" in {record.provenance.source}" if record.provenance.source else ""
+    f, _, _, noise, thr = _prepare_force(record[force], force, where, trigger_sigma)
+    events, _ = _group_events(_find_pulses(f, thr), record.fs, min_hit_fraction,
+                              double_hit_window)
+    return [_hit_of(ev, f, noise, k, record.fs, record.t0, double_hit_level)
+            for k, ev in enumerate(events)]
+
+
+def _hit_of(ev: _Event, f: np.ndarray, noise: float, k: int, fs: float, t0: float,
+            level: float) -> Hit:
+    ev.start, ev.end, ev.fwhm = _pulse_shape(f, ev.main, noise)
+    hit = Hit(hit=k, time_s=t0 + ev.main.peak / fs, peak_force=ev.main.height,
+              pulse_width_s=ev.fwhm / fs, contact_s=(ev.end - ev.start + 1) / fs,
+              n_pulses=len(ev.pulses))
+    sec = _secondary(ev, level)
+    if sec:
+        p = sec[0]
+        dt_ms = (p.peak - ev.main.peak) / fs * 1e3
+        rel = "after" if dt_ms > 0 else "before"
+        hit.accepted = False
+        hit.reason = (
+            f"double hit: a second pulse {abs(dt_ms):.1f} ms {rel} the main one "
+            f"({p.height / ev.main.height:.0%} of its peak)"
+        )
+    return hit
+
+
+# ---------------------------------------------------------------------------
+# processing
+# ---------------------------------------------------------------------------
+def _channels(record: Record, force: str, responses: str | Sequence[str]) -> list[str]:
+    resp = [responses] if isinstance(responses, str) else list(responses)
+    if not resp:
+        raise ParameterError("hammer test needs at least one response channel")
+    for n in [force, *resp]:
+        record.index(n)  # ChannelError lists the available channels
+    if force in resp:
+        raise ParameterError(f"channel {force!r} is both the force and a response")
+    return resp
+
+
+def _check_responses(y: np.ndarray, names: Sequence[str], where: str) -> None:
+    bad = ~np.isfinite(y)
+    if bad.any():
+        c, r = np.argwhere(bad)[0]
+        raise DataError(f"response channel {names[c]!r}{where}: non-finite sample at row {r}")
+
+
+def _exp_tau(y_cut: np.ndarray, t_peak: float, length: float, end_level: float):
+    """Worst end-of-record envelope ratio and the tau that brings it to end_level."""
+    n = y_cut.shape[-1]
+    tail = max(int(0.05 * n), 1)
+    peak = np.max(np.abs(y_cut), axis=-1)
+    end = np.max(np.abs(y_cut[..., -tail:]), axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = float(np.nanmax(np.where(peak > 0, end / peak, 0.0)))
+    t_end = length * (1 - 0.025)
+    if ratio <= end_level:
+        return ratio, None
+    return ratio, (t_end - t_peak) / math.log(ratio / end_level)
+
+
+def _force_window(n: int, fs: float, end: int, contact: int) -> tuple[np.ndarray, int, int]:
+    margin = max(contact, 4)
+    stop = min(end + margin, n)
+    taper = min(margin, n - stop)
+    w = np.zeros(n)
+    w[:stop] = 1.0
+    if taper > 0:
+        w[stop: stop + taper] = 0.5 * (1 + np.cos(np.pi * (np.arange(taper) + 1) / (taper + 1)))
+    return w, stop, taper
+
+
+def _process(
+    force_cuts: np.ndarray,
+    resp_cuts: np.ndarray,
+    events: list[_Event],
+    hits: list[Hit],
+    *,
+    fs: float,
+    force: str,
+    responses: list[str],
+    units: tuple[str, list[str]],
+    pretrigger: int,
+    exp_window: Any,
+    end_level: float,
+    estimator: str,
+    fmin: float | None,
+    fmax: float | None,
+    n_modes: int | None,
+    max_order: int,
+    frf_type: str,
+    modal: bool,
+    clip_samples: int,
+    provenance: Provenance,
+    params: dict,
+) -> HammerResult:
+    from .spectral import frf_from_spectra
+
+    n_hits, n = force_cuts.shape
+    # overloads on the cut records
+    for k, hit in enumerate(hits):
+        if not hit.accepted:
+            continue
+        for name, x in [(force, force_cuts[k]), *zip(responses, resp_cuts[k])]:
+            ft = _flat_top(x, clip_samples)
+            if ft is not None:
+                hit.accepted = False
+                hit.reason = (
+                    f"overload: channel {name!r} is clipped ({ft[1]} samples at its extreme "
+                    f"{ft[0]:.6g})"
+                )
+                break
+    used = [k for k, h in enumerate(hits) if h.accepted]
+    if not used:
+        why = "; ".join(f"hit {h.hit}: {h.reason}" for h in hits)
+        raise EstimationError(f"all {len(hits)} hits rejected ({why})")
+
+    length = n / fs
+    t = np.arange(n) / fs
+    # exponential window: one tau for all hits, from the worst decaying one
+    t_peak = float(np.median([events[k].main.peak for k in used])) / fs
+    ratio, tau_auto = _exp_tau(resp_cuts[used], t_peak, length, end_level)
+    if isinstance(exp_window, str):
+        check_option("exp_window", exp_window, ("auto", "none"))
+        tau = tau_auto if exp_window == "auto" else None
+    elif exp_window is None:
+        tau = None
+    else:
+        tau = float(exp_window)
+        if not tau > 0:
+            raise ParameterError(f"exponential window time constant must be > 0 s, got {exp_window!r}")
+    w_exp = np.exp(-t / tau) if tau else np.ones(n)
+
+    X, Y = [], []
+    f_end = 0
+    taper = 0
+    for k in used:
+        ev = events[k]
+        wf, stop, taper = _force_window(n, fs, ev.end, ev.end - ev.start + 1)
+        f_end = max(f_end, stop)
+        y = resp_cuts[k]
+        if pretrigger >= 4:
+            y = y - np.mean(y[:, :pretrigger], axis=1, keepdims=True)
+        X.append(np.fft.rfft(force_cuts[k] * wf * w_exp))
+        Y.append(np.fft.rfft(y * w_exp, axis=-1))
+    X = np.array(X)  # (h, F)
+    Y = np.array(Y)  # (h, o, F)
+    freq = np.fft.rfftfreq(n, 1 / fs)
+    Gxx = np.mean(np.abs(X) ** 2, axis=0)[None, None]
+    Gyy = np.mean(np.abs(Y) ** 2, axis=0)
+    Gyx = np.mean(Y * np.conj(X)[:, None, :], axis=0)[:, None, :]
+    H, coh = frf_from_spectra(Gxx, Gyy, Gyx, estimator)
+
+    # band: where the hammer puts energy (force spectrum within 20 dB)
+    gxx = Gxx[0, 0]
+    if fmax is None:
+        ref = gxx[1] if gxx.size > 1 else gxx[0]
+        low = np.flatnonzero((gxx < ref * 10 ** (-20 / 10)) & (freq > 0))
+        fmax = float(freq[low[0]]) if low.size else float(freq[-1])
+        fmax = min(fmax, 0.4 * fs)
+        params["fmax_rule"] = "force autospectrum 20 dB below its low-frequency level (max 0.4 fs)"
+    if fmin is None:
+        fmin = float(freq[1]) if freq.size > 1 else 0.0
+    if not (0 <= fmin < fmax <= fs / 2):
+        raise ParameterError(f"band {fmin:g}..{fmax:g} Hz must lie inside 0..{fs / 2:g} Hz (fs/2)")
+    params.update(fmin_hz=fmin, fmax_hz=fmax)
+
+    frf = FRF(
+        freq=freq, data=H, inputs=[force], outputs=list(responses), coherence=coh,
+        estimator=estimator, input_units=[units[0]], output_units=list(units[1]),
+        params={
+            "method": "impact hammer", "n_averages": len(used), "hits_used": used,
+            "record_length_s": length, "resolution_hz": fs / n, "tau_s": tau,
+            "force_window_s": f_end / fs, "amplitude_scaling": "none (H = Y/X of windowed records)",
+            **params,
+        },
+        provenance=provenance,
+    )
+    env_after = ratio * math.exp(-(length * 0.975 - t_peak) / tau) if tau else ratio
+    window = {
+        "force_window_s": f_end / fs,
+        "taper_s": taper / fs,
+        "exponential": tau is not None,
+        "tau_s": tau,
+        "end_level_before": ratio,
+        "end_level_after": env_after,
+        "target_end_level": end_level,
+        "damping_correction": (
+            "pole shift by 1/tau: sigma_true = sigma_measured - 1/tau "
+            "(zeta_true ~ zeta_measured - 1/(tau*omega))" if tau else None
+        ),
+        "added_damping_at_fmax": (1.0 / (tau * 2 * np.pi * fmax)) if tau else 0.0,
+    }
+
+    modes = None
+    per_hit: list[dict] = []
+    if modal:
+        modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=max_order, tau=tau,
+                     frf_type=frf_type)
+        per_hit = _per_hit_modes(freq, X, Y, used, force, responses, modes, fmin, fmax,
+                                 max_order, tau, frf_type)
+        _fill_std(modes, per_hit)
+
+    # pulses for the overview plot: +-3 contact times around each main peak
+    half = int(max(3 * max(events[k].end - events[k].start + 1 for k in range(n_hits)), 8))
+    pt = np.arange(-half, half + 1)
+    pulses = np.zeros((n_hits, pt.size))
+    for k, ev in enumerate(events):
+        idx = ev.main.peak + pt
+        ok = (idx >= 0) & (idx < n)
+        pulses[k, ok] = force_cuts[k, idx[ok]]
+    return HammerResult(
+        hits=hits, frf=frf, modes=modes, window=window, record_length_s=length,
+        pretrigger_s=pretrigger / fs, per_hit=per_hit, pulses=pulses, pulse_time_s=pt / fs,
+        params={**params, "estimator": estimator, "exp_window": exp_window,
+                "end_level": end_level, "n_modes": n_modes, "max_order": max_order,
+                "frf_type": frf_type, "clip_samples": clip_samples},
+    )
+
+
+def _per_hit_modes(freq, X, Y, used, force, responses, modes, fmin, fmax, max_order, tau,
+                   frf_type) -> list[dict]:
+    """Modal estimates of each accepted hit, matched to the averaged modes."""
+    if len(used) < 2:
+        return []
+    out = []
+    for j, k in enumerate(used):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h = Y[j] / X[j][None, :]
+        frf_k = FRF(freq, h[:, None, :], [force], list(responses))
+        try:
+            mk = lscf(frf_k, fmin, fmax, max_order=max_order, tau=tau, frf_type=frf_type)
+        except EstimationError:
+            continue
+        for m, fm in enumerate(modes.freq_hz):
+            d = np.abs(mk.freq_hz - fm)
+            if d.size and d.min() <= 0.02 * fm:
+                i = int(np.argmin(d))
+                out.append({"hit": int(k), "mode": m, "freq_hz": float(mk.freq_hz[i]),
+                            "zeta": float(mk.zeta[i])})
+    return out
+
+
+def _fill_std(modes: ModalResult, per_hit: list[dict]) -> None:
+    for m in range(modes.n_modes):
+        fz = np.array([(d["freq_hz"], d["zeta"]) for d in per_hit if d["mode"] == m])
+        if fz.shape[0] >= 2:
+            modes.freq_std_hz[m] = float(np.std(fz[:, 0], ddof=1))
+            modes.zeta_std[m] = float(np.std(fz[:, 1], ddof=1))
+    modes.params["std_source"] = "standard deviation of per-hit LSCF estimates"
+
+
+def _defaults(fs, n, pretrigger):
+    if pretrigger is None:
+        return max(int(round(0.005 * fs)), 8)
+    p = int(round(float(pretrigger) * fs))
+    if p < 0:
+        raise ParameterError(f"pretrigger must be >= 0 s, got {pretrigger!r}")
+    return p
+
+
+def hammer_test(
+    record: Record,
+    force: str,
+    responses: str | Sequence[str],
+    *,
+    record_length: float | None = None,
+    pretrigger: float | None = None,
+    exp_window: Any = "auto",
+    end_level: float = 0.01,
+    estimator: str = "H1",
+    fmin: float | None = None,
+    fmax: float | None = None,
+    n_modes: int | None = None,
+    max_order: int = 40,
+    frf_type: str = "accelerance",
+    modal: bool = True,
+    trigger_sigma: float = 20.0,
+    min_hit_fraction: float = 0.1,
+    double_hit_level: float = 0.1,
+    double_hit_window: float | None = None,
+    clip_samples: int = 3,
+) -> HammerResult:
+    """Impact-hammer test from one continuous record holding several hits.
+
+    Parameters
+    ----------
+    record : Record
+    force : str
+        Force (hammer) channel.
+    responses : str or sequence of str
+        Response channels (accelerometers by default, see ``frf_type``).
+    record_length : float, optional
+        Seconds per hit record (default: the shortest spacing of the hits
+        minus the pre-trigger, shortened to 1.5 x the time the responses
+        need to decay to 1 %).
+    pretrigger : float, optional
+        Seconds kept before the pulse (default 5 ms, at least 8 samples).
+    exp_window : "auto", "none", None or float
+        Exponential window on force and response: ``"auto"`` picks ``tau``
+        so the response envelope is ``end_level`` of its peak at the record
+        end (no window if it already is); a number is ``tau`` in seconds.
+    end_level : float
+        Target response envelope at the record end for ``"auto"``.
+    estimator : {"H1", "H2", "Hv"}
+    fmin, fmax : float, optional
+        Modal band (default: from the first line to where the force
+        autospectrum is 20 dB below its low-frequency level).
+    n_modes : int, optional
+        Number of modes to keep (default: every stable cluster).
+    max_order : int
+        Highest LSCF model order.
+    frf_type : {"accelerance", "mobility", "receptance"}
+        What the responses measure (acceleration, velocity, displacement).
+    modal : bool
+        Estimate modal parameters (LSCF) as well as the FRF.
+    trigger_sigma, min_hit_fraction, double_hit_level, double_hit_window
+        See :func:`detect_hits`.
+    clip_samples : int
+        A channel with at least this many samples at exactly its extreme
+        value (a flat top) is overloaded.
+
+    Returns
+    -------
+    HammerResult
+
+    Raises
+    ------
+    EstimationError
+        No hit above the noise, or all hits rejected (the reasons listed).
+    ParameterError
+        A record length longer than the spacing of the hits, a bad band.
+    """
+    check_option("estimator", estimator, ("H1", "H2", "Hv"))
+    check_option("frf_type", frf_type, FRF_TYPES)
+    resp = _channels(record, force, responses)
+    where = f" in {record.provenance.source}" if record.provenance.source else ""
+    fs = record.fs
+    f, base, polarity, noise, thr = _prepare_force(record[force], force, where, trigger_sigma)
+    y_all = record.data[:, [record.index(r) for r in resp]].T
+    _check_responses(y_all, resp, where)
+    events, win_s = _group_events(_find_pulses(f, thr), fs, min_hit_fraction, double_hit_window)
+    hits = [_hit_of(ev, f, noise, k, fs, record.t0, double_hit_level)
+            for k, ev in enumerate(events)]
+    pre = _defaults(fs, record.n_samples, pretrigger)
+    pre = min(pre, events[0].start)
+    starts = np.array([ev.start - pre for ev in events])
+    n_total = record.n_samples
+    limit = int(np.min(np.r_[np.diff(starts), n_total - starts[-1]]))
+    rule = "spacing of the hits"
+    if record_length is None:
+        n = limit
+        # responses that die out well before the next hit: stop at 1.5 x decay
+        decay = 0
+        for ev, s in zip(events, starts):
+            seg = np.abs(y_all[:, s: s + limit])
+            if seg.shape[1] == 0:
+                continue
+            lvl = 0.01 * seg.max(axis=1, keepdims=True)
+            above = np.flatnonzero(np.any(seg > lvl, axis=0))
+            decay = max(decay, int(above[-1]) if above.size else 0)
+        if 1.5 * decay < limit:
+            n = int(1.5 * decay)
+            rule = "1.5 x the decay of the response to 1 %"
+    else:
+        n = int(round(float(record_length) * fs))
+        if n < 16:
+            raise ParameterError(f"record_length {record_length!r} s is shorter than 16 samples")
+        if n > limit:
+            raise ParameterError(
+                f"record_length {record_length:g} s{where} is longer than the hits allow "
+                f"({limit / fs:g} s: spacing of the hits, or the end of the record after the last)"
+            )
+        rule = "given"
+    # shift the pulse indices into each cut record
+    force_cuts = np.array([f[s: s + n] for s in starts])
+    resp_cuts = np.array([y_all[:, s: s + n] for s in starts])
+    for ev, s in zip(events, starts):
+        for p in ev.pulses:
+            p.peak -= s
+        ev.start -= s
+        ev.end -= s
+    return _process(
+        force_cuts, resp_cuts, events, hits, fs=fs, force=force, responses=resp,
+        units=(record.unit(force), [record.unit(r) for r in resp]), pretrigger=pre,
+        exp_window=exp_window, end_level=end_level, estimator=estimator, fmin=fmin, fmax=fmax,
+        n_modes=n_modes, max_order=max_order, frf_type=frf_type, modal=modal,
+        clip_samples=clip_samples, provenance=record.provenance,
+        params={"mode": "continuous", "record_length_rule": rule,
+                "double_hit_window_s": win_s, "trigger_sigma": trigger_sigma,
+                "noise_level": noise, "trigger_level": thr, "force_polarity": polarity,
+                "force_baseline": base, "min_hit_fraction": min_hit_fraction,
+                "double_hit_level": double_hit_level, "source": record.provenance.source,
+                "sha256": record.provenance.sha256},
+    )
+
+
+def hammer_test_from_hits(
+    records: Sequence[Record],
+    force: str,
+    responses: str | Sequence[str],
+    *,
+    record_length: float | None = None,
+    exp_window: Any = "auto",
+    end_level: float = 0.01,
+    estimator: str = "H1",
+    fmin: float | None = None,
+    fmax: float | None = None,
+    n_modes: int | None = None,
+    max_order: int = 40,
+    frf_type: str = "accelerance",
+    modal: bool = True,
+    trigger_sigma: float = 20.0,
+    double_hit_level: float = 0.1,
+    clip_samples: int = 3,
+) -> HammerResult:
+    """Impact-hammer test from one triggered record per hit.
+
+    Each record is one impact event, used from its first sample (the
+    acquisition's own pre-trigger); every pulse in it besides the main one
+    that reaches ``double_hit_level`` of it makes it a double hit. All
+    records are cut to the same length (the shortest, or ``record_length``).
+    Other parameters as in :func:`hammer_test`.
+    """
+    check_option("estimator", estimator, ("H1", "H2", "Hv"))
+    check_option("frf_type", frf_type, FRF_TYPES)
+    if not records:
+        raise ParameterError("hammer_test_from_hits needs at least one hit record")
+    fs = records[0].fs
+    resp = _channels(records[0], force, responses)
+    n_min = min(r.n_samples for r in records)
+    for k, r in enumerate(records):
+        _channels(r, force, resp)
+        if r.fs != fs:
+            raise DataError(
+                f"hit record {k} ({r.provenance.source or r.id or 'no source'}) is sampled at "
+                f"{r.fs:g} Hz, the first at {fs:g} Hz"
+            )
+    if record_length is None:
+        n = n_min
+    else:
+        n = int(round(float(record_length) * fs))
+        if n < 16 or n > n_min:
+            raise ParameterError(
+                f"record_length {record_length!r} s must be 16 samples..{n_min / fs:g} s "
+                f"(the shortest hit record)"
+            )
+    events, hits, fcuts, ycuts, noises = [], [], [], [], []
+    for k, r in enumerate(records):
+        where = f" in {r.provenance.source}" if r.provenance.source else f" of hit record {k}"
+        f, _, _, noise, thr = _prepare_force(r[force][:n], force, where, trigger_sigma)
+        y = r.data[:n, [r.index(c) for c in resp]].T
+        _check_responses(y, resp, where)
+        pulses = _find_pulses(f, thr)
+        ev = _Event(pulses=pulses, main=max(pulses, key=lambda q: q.height))
+        events.append(ev)
+        hits.append(_hit_of(ev, f, noise, k, fs, r.t0, double_hit_level))
+        fcuts.append(f)
+        ycuts.append(y)
+        noises.append(noise)
+    pre = min(ev.start for ev in events)
+    r0 = records[0]
+    return _process(
+        np.array(fcuts), np.array(ycuts), events, hits, fs=fs, force=force, responses=resp,
+        units=(r0.unit(force), [r0.unit(c) for c in resp]), pretrigger=pre,
+        exp_window=exp_window, end_level=end_level, estimator=estimator, fmin=fmin, fmax=fmax,
+        n_modes=n_modes, max_order=max_order, frf_type=frf_type, modal=modal,
+        clip_samples=clip_samples, provenance=r0.provenance,
+        params={"mode": "separate records", "record_length_rule":
+                "given" if record_length else "shortest hit record",
+                "trigger_sigma": trigger_sigma, "noise_level": float(np.median(noises)),
+                "double_hit_level": double_hit_level,
+                "sources": [r.provenance.source for r in records]},
+    )

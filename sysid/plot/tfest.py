@@ -1,0 +1,101 @@
+"""Figures for transfer-function estimates and model comparisons (no computation).
+
+Everything drawn is already in the result: the measured FRF and the model
+response at the band lines (:class:`~sysid.fit.tfest.TFEstimate`), the
+simulated and measured time histories (:class:`~sysid.fit.validate.TimeFit`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["plot_tfest", "plot_time_fit"]
+
+
+def plot_tfest(est, *, axes=None, label: str | None = None, show_coherence: bool = True) -> dict:
+    """Bode plot of the measured FRF against the identified model.
+
+    Parameters
+    ----------
+    est : TFEstimate
+    axes : sequence of 2 or 3 matplotlib Axes, optional
+        Magnitude, phase (and coherence) axes; created when omitted.
+    label : str, optional
+        Legend label of the model line (default: its structure and fit).
+    show_coherence : bool
+        Add a coherence panel when the estimate carries coherence.
+
+    Returns
+    -------
+    dict
+        ``{"figure", "axes", "lines"}`` so callers can restyle.
+    """
+    import matplotlib.pyplot as plt
+
+    with_coh = show_coherence and est.coherence is not None
+    if axes is None:
+        n = 3 if with_coh else 2
+        fig, axes = plt.subplots(n, 1, sharex=True, figsize=(7, 2.2 * n + 1),
+                                 gridspec_kw={"height_ratios": [2, 2, 1][:n]})
+    else:
+        fig = axes[0].figure
+    label = label or (f"model {est.n_poles}p/{est.n_zeros}z, fit {est.fit_percent:.1f}%")
+    unit = f" [{est.output_unit}/{est.input_unit}]" if est.output_unit or est.input_unit else ""
+    lines = {}
+    lines["measured_mag"], = axes[0].loglog(est.freq, np.abs(est.measured), ".", ms=3,
+                                            color="0.5", label="measured")
+    lines["model_mag"], = axes[0].loglog(est.freq, np.abs(est.model_response), "-", lw=1.5,
+                                         label=label)
+    axes[0].set_ylabel(f"|{est.output}/{est.input}|{unit}")
+    axes[0].legend(loc="best", fontsize="small")
+    lines["measured_phase"], = axes[1].semilogx(
+        est.freq, np.degrees(np.unwrap(np.angle(est.measured))), ".", ms=3, color="0.5")
+    lines["model_phase"], = axes[1].semilogx(
+        est.freq, np.degrees(np.unwrap(np.angle(est.model_response))), "-", lw=1.5)
+    axes[1].set_ylabel("phase [deg]")
+    if with_coh and len(axes) > 2:
+        lines["coherence"], = axes[2].semilogx(est.freq, est.coherence, "-", color="0.3")
+        axes[2].set_ylim(0, 1.05)
+        axes[2].set_ylabel("coherence")
+    axes[-1].set_xlabel("frequency [Hz]")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+    return {"figure": fig, "axes": list(axes), "lines": lines}
+
+
+def plot_time_fit(fit, *, axes=None, label: str | None = None) -> dict:
+    """Measured vs simulated output and the residual of a time-domain fit.
+
+    Parameters
+    ----------
+    fit : TimeFit
+    axes : sequence of 2 Axes, optional
+
+    Returns
+    -------
+    dict
+        ``{"figure", "axes", "lines"}``.
+    """
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5),
+                                 gridspec_kw={"height_ratios": [3, 1]})
+    else:
+        fig = axes[0].figure
+    unit = f" [{fit.output_unit}]" if fit.output_unit else ""
+    lines: dict[str, Any] = {}
+    lines["measured"], = axes[0].plot(fit.time, fit.measured, "-", color="0.5", lw=1,
+                                      label="measured")
+    lines["simulated"], = axes[0].plot(fit.time, fit.simulated, "-", lw=1,
+                                       label=label or f"model, fit {fit.fit_percent:.1f}%")
+    axes[0].set_ylabel(f"{fit.output}{unit}")
+    axes[0].legend(loc="best", fontsize="small")
+    lines["residual"], = axes[1].plot(fit.time, fit.residual, "-", lw=0.8, color="C3")
+    axes[1].set_ylabel(f"residual{unit}")
+    axes[1].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    return {"figure": fig, "axes": list(axes), "lines": lines}

@@ -1,0 +1,105 @@
+"""Figures across runs and modes: trends, configuration comparisons, test-vs-model.
+
+No computation here: every plotted number is an attribute of the result.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["plot_trend", "plot_welch", "plot_correlation"]
+
+
+def _ax(ax, figsize=(6, 4)):
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=figsize, constrained_layout=True)
+        return fig, ax
+    return ax.figure, ax
+
+
+def plot_trend(result: Any, *, ax=None):
+    """Points with 1-sigma error bars, the fitted line and its confidence band.
+
+    Parameters
+    ----------
+    result : sysid.estimate.trends.TrendResult
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    fig, ax, artists : Figure, Axes, dict
+    """
+    fig, ax = _ax(ax)
+    yerr = np.where(np.isfinite(result.sigma), result.sigma, 0.0)
+    art = {
+        "points": ax.errorbar(result.x, result.y, yerr=yerr, fmt="o", capsize=3, label="runs"),
+        "line": ax.plot(result.line_x, result.line_y,
+                        label=f"slope {result.slope:.3g} (p = {result.p_value:.2g})")[0],
+        "band": ax.fill_between(result.line_x, result.band_lower, result.band_upper, alpha=0.2,
+                                label=f"{100 * result.confidence:g}% confidence"),
+    }
+    ax.set_xlabel(result.x_name)
+    ax.set_ylabel(result.y_name)
+    ax.legend(fontsize="small")
+    return fig, ax, art
+
+
+def plot_welch(result: Any, *, ax=None):
+    """Both groups' values, their means and the confidence half-width of each mean.
+
+    Parameters
+    ----------
+    result : sysid.estimate.trends.WelchResult
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    fig, ax, artists : Figure, Axes, dict
+    """
+    fig, ax = _ax(ax, (5, 4))
+    art = {}
+    for k, (lab, vals, mean, std) in enumerate(zip(
+            result.labels, (result.a, result.b), (result.mean_a, result.mean_b),
+            (result.std_a, result.std_b))):
+        art[f"values_{k}"] = ax.plot(np.full(vals.size, k), vals, "o", alpha=0.5, ms=4)[0]
+        art[f"mean_{k}"] = ax.errorbar([k + 0.15], [mean], yerr=[std / np.sqrt(vals.size)],
+                                       fmt="s", capsize=4, color="k")
+    ax.set_xticks([0, 1], list(result.labels))
+    ax.set_ylabel(result.quantity)
+    ax.set_title(f"Welch t-test: p = {result.p_value:.3g} "
+                 f"({'significant' if result.significant else 'not significant'} at "
+                 f"{100 * result.alpha:g}%)", fontsize="medium")
+    return fig, ax, art
+
+
+def plot_correlation(result: Any, *, ax=None):
+    """Measured against reference frequency per matched mode, with the 1:1 line.
+
+    Parameters
+    ----------
+    result : sysid.estimate.correlate.CorrelationResult
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    fig, ax, artists : Figure, Axes, dict
+    """
+    fig, ax = _ax(ax, (5, 5))
+    rows = [r for r in result.rows if r["freq_reference_hz"] is not None]
+    fr = np.array([r["freq_reference_hz"] for r in rows], dtype=float)
+    fm = np.array([r["freq_measured_hz"] for r in rows], dtype=float)
+    lim = [0.0, 1.1 * max(fr.max(initial=0.0), fm.max(initial=0.0), 1e-9)]
+    art = {"diagonal": ax.plot(lim, lim, "--", color="0.6", lw=1)[0],
+           "modes": ax.plot(fr, fm, "o")[0]}
+    for r, x, y in zip(rows, fr, fm):
+        ax.annotate(f"{r['mode']} ({r['diff_percent']:+.1f}%)", (x, y), fontsize="small",
+                    xytext=(4, -10), textcoords="offset points")
+    ax.set_xlabel("reference frequency [Hz]")
+    ax.set_ylabel("measured frequency [Hz]")
+    ax.set_xlim(lim)
+    ax.set_ylim(lim)
+    return fig, ax, art

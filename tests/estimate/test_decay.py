@@ -1,0 +1,244 @@
+"""Free-decay damping against analytic 2-mode dwell-then-stop records."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import sysid
+from sysid.errors import EstimationError, ParameterError
+from sysid.estimate.decay import (
+    compare_damping,
+    damped_sine_fit,
+    decay_segment,
+    log_decrement,
+    zeta_from_decrement,
+)
+
+FS = 100.0
+T_STOP = 8.0
+
+
+def dwell_record(f1=1.5, z1=0.03, *, f2=10.3, z2=0.003, a2=0.1, offset=2.5, noise=0.003,
+                 seed=0, with_input=True, t_total=None):
+    """Dwell at the first mode's damped frequency until T_STOP, then the exact
+    free response of a 2-mode system: mode 1 from unit amplitude, mode 2
+    (lightly damped, near 10 Hz) ringing from amplitude ``a2``; plus a DC
+    offset and white noise (std ``noise``) on the response."""
+    rng = np.random.default_rng(seed)
+    if t_total is None:  # long enough to reach the noise floor, plus a tail
+        t_total = T_STOP + 1.3 * math.log(1 / noise) / (z1 * 2 * math.pi * f1) + 5.0
+    n = int(t_total * FS)
+    t = np.arange(n) / FS
+    wd1 = 2 * math.pi * f1 * math.sqrt(1 - z1**2)
+    wd2 = 2 * math.pi * f2 * math.sqrt(1 - z2**2)
+    tau = t - T_STOP
+    free = tau >= 0
+    y = np.where(free, np.exp(-z1 * 2 * math.pi * f1 * tau), 1.0) * np.cos(wd1 * tau)
+    y += np.where(free, a2 * np.exp(-z2 * 2 * math.pi * f2 * tau) * np.sin(wd2 * tau), 0.0)
+    y += offset + noise * rng.standard_normal(n)
+    u = np.where(free, 0.0, np.sin(wd1 * tau)) + 1e-3 * rng.standard_normal(n)
+    strain = sysid.Channel("strain", "ue", "output")
+    if with_input:
+        return sysid.Record(np.c_[u, y], FS, [sysid.Channel("cmd", "V", "input"), strain],
+                            kind="dwell", id="dwell", tags={"q_frac": 0.5})
+    return sysid.Record(y, FS, [strain], kind="dwell")
+
+
+def free_decay(z, f=1.5, *, fs=FS, duration=20.0, amp=1.0, offset=0.0):
+    t = np.arange(int(duration * fs)) / fs
+    wd = 2 * math.pi * f * math.sqrt(1 - z**2)
+    return t, amp * np.exp(-z * 2 * math.pi * f * t) * np.cos(wd * t) + offset
+
+
+# -- accuracy --------------------------------------------------------------
+
+CASES = [(1.2, 0.015), (1.35, 0.03), (1.5, 0.05), (1.7, 0.08), (1.6, 0.02), (1.25, 0.065)]
+
+
+@pytest.mark.parametrize("f1, z1", CASES)
+def test_two_mode_dwell_zeta_within_1pct(f1, z1):
+    res = [log_decrement(dwell_record(f1, z1, seed=s), "strain") for s in range(4)]
+    zeta = np.array([r.zeta for r in res])
+    fn = np.array([r.freq_natural_hz for r in res])
+    assert abs(zeta.mean() / z1 - 1) < 0.01
+    assert np.all(np.abs(zeta / z1 - 1) < 0.02)
+    assert np.all(np.abs(fn / f1 - 1) < 0.005)
+    r = res[0]
+    assert abs(r.t_stop - T_STOP) < 0.05                    # from the input channel
+    assert r.t_start > r.t_stop and r.n_peaks >= 6
+    assert r.stable and 0 < r.zeta_std < 0.05 * z1
+    assert r.band[0] is None and r.band[1] == pytest.approx(2.5 * f1, rel=0.01)
+    # damped-sine fit of the same segment agrees
+    assert abs(r.fit.zeta / z1 - 1) < 0.01
+    assert abs(r.fit.freq_natural_hz / f1 - 1) < 0.005
+    # the successive estimates scatter around the truth
+    assert abs(r.zeta_each_mean / z1 - 1) < 0.03
+    assert r.zeta_each.size >= r.n_peaks - 3
+
+
+def test_unfiltered_log_decrement_reads_low():
+    z1 = 0.03
+    res = [log_decrement(dwell_record(1.5, z1, seed=s), "strain") for s in range(3)]
+    unf = np.mean([r.zeta_unfiltered for r in res])
+    filt = np.mean([r.zeta for r in res])
+    # second-mode ringing and noise lift the late peaks of the raw signal
+    assert unf < 0.97 * z1
+    assert abs(filt / z1 - 1) < 0.01
+    assert abs(filt - z1) < 0.2 * abs(unf - z1)
+
+
+def test_stop_from_response_envelope_without_input():
+    z1 = 0.04
+    r = log_decrement(dwell_record(1.4, z1, with_input=False, seed=3), "strain")
+    assert r.params["stop_from"] == "envelope"
+    assert abs(r.t_stop - T_STOP) < 1.0 / 1.4
+    assert abs(r.zeta / z1 - 1) < 0.015
+    assert abs(r.freq_natural_hz / 1.4 - 1) < 0.005
+
+
+def test_offset_is_removed():
+    r = log_decrement(dwell_record(1.5, 0.03, offset=-40.0), "strain")
+    assert r.offset == pytest.approx(-40.0, abs=0.01)
+    assert abs(r.zeta / 0.03 - 1) < 0.01
+
+
+def test_noiseless_sdof_every_estimate_exact():
+    z = 0.02
+    t, y = free_decay(z, offset=0.3)
+    rec = sysid.Record(y, FS, ["y"])
+    r = log_decrement(rec, "y", start=0.0)
+    assert r.zeta == pytest.approx(z, rel=2e-4)
+    np.testing.assert_allclose(r.zeta_each, z, rtol=2e-3)
+    assert zeta_from_decrement(r.delta_n_cycles) == pytest.approx(z, rel=1e-3)
+    assert r.freq_hz == pytest.approx(1.5 * math.sqrt(1 - z**2), rel=1e-5)
+    assert r.freq_natural_hz == pytest.approx(1.5, rel=1e-5)
+    # peaks lie on the analytic envelope
+    env = np.exp(-z * 2 * math.pi * 1.5 * r.peak_times)
+    np.testing.assert_allclose(np.abs(r.peak_amplitudes), env, rtol=2e-3)
+
+
+def test_zeta_from_decrement_formula():
+    for z in (0.001, 0.05, 0.3):
+        delta = 2 * math.pi * z / math.sqrt(1 - z**2)
+        assert zeta_from_decrement(delta) == pytest.approx(z, rel=1e-12)
+    assert zeta_from_decrement(-0.1) < 0
+
+
+def test_damped_sine_fit_recovers_parameters():
+    t, y = free_decay(0.045, f=2.0, amp=3.0, offset=1.2)
+    y = y + 0.01 * np.random.default_rng(1).standard_normal(y.size)
+    fit = damped_sine_fit(t, y, freq_hz=2.1)
+    assert fit.zeta == pytest.approx(0.045, rel=5e-3)
+    assert fit.freq_natural_hz == pytest.approx(2.0, rel=1e-3)
+    assert fit.offset == pytest.approx(1.2, abs=1e-3)
+    assert fit.amplitude == pytest.approx(3.0, rel=5e-3)
+    assert abs(fit.zeta - 0.045) < 5 * fit.zeta_std + 1e-4
+
+
+def test_zeta_std_matches_scatter_over_noise_draws():
+    z = 0.03
+    t, y0 = free_decay(z, duration=25.0)
+    rng = np.random.default_rng(7)
+    res = [log_decrement(sysid.Record(y0 + 0.01 * rng.standard_normal(y0.size), FS, ["y"]),
+                         "y", start=0.0) for _ in range(40)]
+    spread = np.std([r.zeta for r in res], ddof=1)
+    claimed = np.mean([r.zeta_std for r in res])
+    assert 0.4 < claimed / spread < 2.5
+    assert abs(np.mean([r.zeta for r in res]) / z - 1) < 0.01
+
+
+def test_growing_oscillation_reports_negative_damping():
+    z = -0.01
+    t, y = free_decay(z, duration=15.0)
+    rec = sysid.Record(y + 0.001 * np.random.default_rng(2).standard_normal(y.size), FS, ["y"])
+    r = log_decrement(rec, "y", start=0.0)
+    assert r.zeta == pytest.approx(z, rel=0.02)
+    assert not r.stable
+    assert r.to_dict()["zeta"] < 0
+
+
+def test_user_band_pass():
+    z1 = 0.03
+    r = log_decrement(dwell_record(1.5, z1, seed=1), "strain", fmin=0.5, fmax=4.0)
+    assert r.band == (0.5, 4.0)
+    assert abs(r.zeta / z1 - 1) < 0.015
+
+
+# -- results ----------------------------------------------------------------
+
+def test_result_views(tmp_path):
+    r = log_decrement(dwell_record(1.5, 0.03), "strain")
+    df = r.to_pandas()
+    assert len(df) == r.n_peaks
+    assert list(df.columns) == ["time_s", "amplitude", "cycle", "ln_amplitude"]
+    d = r.to_dict()
+    for key in ("zeta", "zeta_std", "zeta_each", "freq_hz", "n_peaks", "t_start",
+                "freq_natural_hz", "zeta_fit", "zeta_unfiltered", "band"):
+        assert key in d
+    assert r.tags == {"q_frac": 0.5} and r.run_id == "dwell"
+    fig, axes, lines = r.plot()
+    assert len(axes) == 2 and "peaks" in lines
+    assert lines["peaks"].get_xdata().size == r.n_peaks
+
+
+def test_compare_damping_with_half_power_bandwidth():
+    pytest.importorskip("sysid.estimate.modal")
+    z1, f1 = 0.03, 1.5
+    r = log_decrement(dwell_record(f1, z1), "strain")
+    f = np.linspace(0.5, 3.0, 5001)
+    w, wn = 2 * np.pi * f, 2 * np.pi * f1
+    h = 1.0 / (wn**2 - w**2 + 2j * z1 * wn * w)
+    frf = sysid.FRF(f, h, ["cmd"], ["strain"], estimator="H1")
+    cmp = compare_damping(r, frf)
+    df = cmp.to_pandas()
+    assert list(df["method"]) == ["log decrement (band-passed)", "log decrement (unfiltered)",
+                                  "damped-sine fit", "half-power bandwidth"]
+    hp = df.set_index("method").loc["half-power bandwidth"]
+    assert hp["zeta"] == pytest.approx(z1, rel=0.03)
+    assert hp["freq_hz"] == pytest.approx(f1, rel=0.005)
+    fig, ax, _ = cmp.plot()
+    assert len(ax.get_yticklabels()) == 4
+
+
+# -- bad input --------------------------------------------------------------
+
+def test_input_never_stops():
+    t = np.arange(3000) / FS
+    u = np.sin(2 * np.pi * 1.5 * t)
+    rec = sysid.Record(np.c_[u, 2 * u + 1], FS,
+                       [sysid.Channel("cmd", "V", "input"), sysid.Channel("y", "mm", "output")])
+    with pytest.raises(EstimationError, match="input channel 'cmd' is still active"):
+        log_decrement(rec, "y")
+
+
+def test_response_never_falls():
+    t = np.arange(3000) / FS
+    rec = sysid.Record(np.sin(2 * np.pi * 1.5 * t) + 3.0, FS, ["y"])
+    with pytest.raises(EstimationError, match="response channel 'y' never falls"):
+        log_decrement(rec, "y")
+
+
+def test_fewer_than_three_peaks():
+    t, y = free_decay(0.03, duration=20.0)
+    rec = sysid.Record(y, FS, ["y"])
+    with pytest.raises(EstimationError, match=r"only \d usable peaks in channel 'y'"):
+        log_decrement(rec, "y", start=19.2)
+
+
+def test_band_outside_nyquist():
+    rec = dwell_record(1.5, 0.03)
+    with pytest.raises(ParameterError, match=r"fmax = 60 Hz .* Nyquist = 50 Hz"):
+        log_decrement(rec, "strain", fmax=60.0)
+    with pytest.raises(ParameterError, match=r"band \[3, 2\] Hz .*0 < fmin < fmax"):
+        decay_segment(rec, "strain", fmin=3.0, fmax=2.0)
+    with pytest.raises(ParameterError, match="fmin = -1 Hz"):
+        log_decrement(rec, "strain", fmin=-1.0, fmax=3.0)
+
+
+def test_start_outside_record():
+    rec = dwell_record(1.5, 0.03)
+    with pytest.raises(ParameterError, match="start 1000 s is outside the record"):
+        log_decrement(rec, "strain", start=1000.0)

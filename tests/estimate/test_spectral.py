@@ -1,0 +1,447 @@
+"""Spectral engine: equality with scipy, FRF accuracy against analytic
+systems, H1/H2/Hv noise bias as theory predicts, default segment rule,
+export round trips, plots and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal as ss
+
+import sysid
+from sysid.errors import ChannelError, DataError, EstimationError, ParameterError
+from sysid.estimate.spectral import (
+    Spectrum, choose_nperseg, cross_spectral_matrix, frf, frf_arrays, frf_from_spectra,
+    multiple_coherence, psd,
+)
+
+# -- analytic systems ---------------------------------------------------------
+# Modal model: x_o = sum_r g_r(o, i) / (w_r^2 - w^2 + 2j zeta_r w_r w) f_i.
+# Simulated exactly mode by mode with a first-order (triangle) hold, whose
+# sampled response is H(f) * sinc^2(f / fs): that known hold factor is part
+# of the truth below, so the comparison tests the estimator, not the simulation.
+
+
+def _mode_filter(fn: float, zeta: float, fs: float):
+    w = 2 * np.pi * fn
+    b, a, _ = ss.cont2discrete(([1.0], [1.0, 2 * zeta * w, w * w]), 1 / fs, method="foh")
+    return np.ravel(b), a
+
+
+def simulate(u: np.ndarray, fs: float, modes, gains) -> np.ndarray:
+    """Response of sum_r gains[r] / (s^2 + 2 zeta_r w_r s + w_r^2) to ``u``."""
+    y = np.zeros_like(u)
+    for (fn, z), g in zip(modes, gains):
+        b, a = _mode_filter(fn, z, fs)
+        y += g * ss.lfilter(b, a, u)
+    return y
+
+
+def truth(f: np.ndarray, fs: float, modes, gains) -> np.ndarray:
+    om = 2 * np.pi * f
+    h = sum(g / ((2 * np.pi * fn) ** 2 - om ** 2 + 2j * z * 2 * np.pi * fn * om)
+            for (fn, z), g in zip(modes, gains))
+    return h * np.sinc(f / fs) ** 2
+
+
+FS = 200.0
+TWO_DOF = [(3.0, 0.02), (8.0, 0.03)]
+GAINS_11 = [1.0, 0.6]      # mode shapes phi_1 = [1, 1], phi_2 = [1, -0.6] (unit masses)
+GAINS_21 = [1.0, -0.6]
+GAINS_22 = [1.0, 0.36]
+
+
+@pytest.fixture(scope="module")
+def two_dof_run():
+    rng = np.random.default_rng(42)
+    n = 120_000                                  # 600 s at 200 Hz
+    u = rng.standard_normal(n)
+    y1 = simulate(u, FS, TWO_DOF, GAINS_11)
+    y2 = simulate(u, FS, TWO_DOF, GAINS_21)
+    return u, y1, y2
+
+
+# -- equality with scipy -------------------------------------------------------
+
+@pytest.mark.parametrize("window", ["hann", "hamming", "boxcar"])
+@pytest.mark.parametrize("nperseg", [256, 255])
+@pytest.mark.parametrize("overlap", [0.0, 0.5, 0.75])
+@pytest.mark.parametrize("detrend", ["constant", "linear", False])
+def test_cross_spectral_matrix_equals_scipy(window, nperseg, overlap, detrend):
+    rng = np.random.default_rng(7)
+    x = rng.standard_normal((3, 4000)) + np.linspace(0, 3, 4000)  # a trend to remove
+    x[1] += 0.7 * x[0]
+    f, G, n = cross_spectral_matrix(x, 50.0, window=window, nperseg=nperseg,
+                                    overlap=overlap, detrend=detrend)
+    nov = int(np.floor(overlap * nperseg))
+    assert n == (4000 - nperseg) // (nperseg - nov) + 1
+    for i in range(3):
+        fw, pw = ss.welch(x[i], 50.0, window=window, nperseg=nperseg, noverlap=nov,
+                          detrend=detrend)
+        np.testing.assert_allclose(f, fw, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(G[i, i].real, pw, rtol=1e-10, atol=1e-10 * pw.max())
+        for j in range(3):
+            _, pc = ss.csd(x[i], x[j], 50.0, window=window, nperseg=nperseg,
+                           noverlap=nov, detrend=detrend)
+            assert np.max(np.abs(G[i, j] - pc)) <= 1e-10 * np.max(np.abs(pc))
+
+
+def test_frf_and_coherence_equal_scipy():
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal(30_000)
+    y = ss.lfilter([0.2, 0.1], [1.0, -0.8], u) + 0.3 * rng.standard_normal(u.size)
+    rec = sysid.Record(np.c_[u, y], fs=100.0, channels=["u", "y"])
+    for window, nperseg in [("hann", 1024), ("hamming", 999)]:
+        h = frf(rec, "u", "y", nperseg=nperseg, window=window)
+        nov = int(np.floor(0.5 * nperseg))
+        _, pxy = ss.csd(u, y, 100.0, window=window, nperseg=nperseg, noverlap=nov)
+        _, pxx = ss.welch(u, 100.0, window=window, nperseg=nperseg, noverlap=nov)
+        _, coh = ss.coherence(u, y, 100.0, window=window, nperseg=nperseg, noverlap=nov)
+        ref = (pxy / pxx)[1:]                                   # DC dropped after detrend
+        assert np.max(np.abs(h.pair("y") - ref) / np.abs(ref)) < 1e-10
+        np.testing.assert_allclose(h.coherence_of("y"), coh[1:], rtol=1e-10)
+        # H2 = Gyy / Gxy with scipy's spectra
+        h2 = frf(rec, "u", "y", nperseg=nperseg, window=window, estimator="H2")
+        _, pyy = ss.welch(y, 100.0, window=window, nperseg=nperseg, noverlap=nov)
+        ref2 = (pyy / np.conj(pxy))[1:]
+        assert np.max(np.abs(h2.pair("y") - ref2) / np.abs(ref2)) < 1e-10
+
+
+def test_psd_equals_welch_and_parseval():
+    rng = np.random.default_rng(0)
+    x = 2.0 * rng.standard_normal((50_000, 2))
+    rec = sysid.Record(x, fs=500.0, channels=[sysid.Channel("a", "m/s^2"), "b"])
+    sp = psd(rec, nperseg=1000, window="hamming", overlap=0.6)
+    _, pw = ss.welch(x[:, 0], 500.0, window="hamming", nperseg=1000, noverlap=600)
+    np.testing.assert_allclose(sp.of("a"), pw, rtol=1e-10)
+    assert sp.units == ["m/s^2", ""]
+    assert sp.rms("b") == pytest.approx(2.0, rel=0.02)           # white noise std 2
+    df = sp.to_pandas()
+    assert list(df.columns) == ["a", "b"] and df.index.name == "freq_hz"
+
+
+# -- FRF accuracy against analytic systems -------------------------------------
+
+def test_h1_sdof_matches_analytic_frf():
+    rng = np.random.default_rng(1)
+    modes, gains = [(5.0, 0.05)], [1.0]
+    u = rng.standard_normal(80_000)                             # 400 s
+    y = simulate(u, FS, modes, gains)
+    rec = sysid.Record(np.c_[u, y], FS, ["f", "x"])
+    h = frf(rec, "f", "x", nperseg=4096, fmin=0.5, fmax=40.0)   # df 0.049 Hz << 2 zeta fn = 0.5 Hz
+    ht = truth(h.freq, FS, modes, gains)
+    ok = h.coherence_of("x") > 0.95
+    assert ok.mean() > 0.9
+    mag_err = np.abs(np.abs(h.pair("x")[ok]) / np.abs(ht[ok]) - 1)
+    ph_err = np.degrees(np.abs(np.angle(h.pair("x")[ok] / ht[ok])))
+    assert mag_err.max() < 0.02
+    assert ph_err.max() < 2.0
+    # At resonance H1 is biased low by leakage (the response decays over
+    # tau = 1/(zeta w_n) = 0.64 s, spilling out of each segment): the bias
+    # shrinks with the segment length, below 1% with 41 s segments.
+    bias = {}
+    for nperseg in (2048, 8192):
+        hn = frf(rec, "f", "x", nperseg=nperseg, fmin=4.0, fmax=6.0)
+        k = np.argmin(np.abs(hn.freq - 5.0))
+        bias[nperseg] = abs(hn.pair("x")[k]) / abs(truth(hn.freq, FS, modes, gains)[k]) - 1
+    assert bias[2048] < -0.02
+    assert abs(bias[8192]) < 0.01
+
+
+def test_h1_two_dof_matches_analytic_frf(two_dof_run):
+    u, y1, y2 = two_dof_run
+    rec = sysid.Record(np.c_[u, y1, y2], FS, ["f", "x1", "x2"], kind="random")
+    h = frf(rec, "f", ["x1", "x2"], nperseg=8192, fmax=20.0)
+    for name, gains in [("x1", GAINS_11), ("x2", GAINS_21)]:
+        ht = truth(h.freq, FS, TWO_DOF, gains)
+        hm = h.pair(name)
+        coh = h.coherence_of(name)
+        # resonance-bias regions: within one half-power bandwidth of a mode
+        near = np.zeros(h.freq.size, bool)
+        for fn, z in TWO_DOF:
+            near |= np.abs(h.freq - fn) < 2 * z * fn
+        ok = (coh > 0.95) & ~near
+        assert ok.mean() > 0.8, name
+        assert np.max(np.abs(np.abs(hm[ok]) / np.abs(ht[ok]) - 1)) < 0.03, name
+        assert np.max(np.degrees(np.abs(np.angle(hm[ok] / ht[ok])))) < 3.0, name
+        # inside them: unbiased on average, scatter as the random error says
+        rel = np.abs(hm[near]) / np.abs(ht[near]) - 1
+        assert abs(np.median(rel)) < 0.02, name
+        assert np.all(np.abs(rel) < 0.02 + 4 * h.random_error()[h.outputs.index(name), 0, near])
+    # the random error the FRF reports is small where coherence is high
+    err = h.random_error()
+    assert err.shape == h.data.shape
+    assert np.median(err[h.coherence > 0.99]) < 0.01
+
+
+def test_random_error_predicts_scatter():
+    """Bendat & Piersol's sqrt(1-g2)/(|g| sqrt(2 n_d)) against Monte Carlo scatter."""
+    modes, gains = [(5.0, 0.05)], [1.0]
+    mags, preds = [], []
+    for seed in range(24):
+        rng = np.random.default_rng(100 + seed)
+        u = rng.standard_normal(16_384)
+        y = simulate(u, FS, modes, gains)
+        y += 0.7 * np.std(y) * rng.standard_normal(u.size)
+        h = frf_arrays(u, y, FS, nperseg=1024, fmin=2.0, fmax=12.0)
+        mags.append(np.abs(h.data[0, 0]))
+        preds.append(h.random_error()[0, 0])
+    mags = np.array(mags)
+    observed = np.std(mags, axis=0, ddof=1) / np.mean(mags, axis=0)
+    predicted = np.mean(preds, axis=0)
+    ratio = np.median(observed / predicted)
+    assert 0.8 < ratio < 1.25
+
+
+def test_multiple_references_matrix_h1_and_multiple_coherence():
+    rng = np.random.default_rng(5)
+    n = 60_000
+    f1 = rng.standard_normal(n)
+    f2 = 0.5 * f1 + rng.standard_normal(n)                     # correlated references
+    x1 = simulate(f1, FS, TWO_DOF, GAINS_11) + simulate(f2, FS, TWO_DOF, GAINS_21)
+    rec = sysid.Record(np.c_[f1, f2, x1], FS, ["f1", "f2", "x1"])
+    h = frf(rec, ["f1", "f2"], "x1", nperseg=8192, fmax=20.0)
+    assert h.data.shape[:2] == (1, 2)
+    for inp, gains in [("f1", GAINS_11), ("f2", GAINS_21)]:
+        ht = truth(h.freq, FS, TWO_DOF, gains)
+        ok = h.multiple_coherence[0] > 0.95
+        hm = h.pair("x1", inp)
+        rel = np.abs(hm[ok] - ht[ok]) / np.abs(ht[ok])
+        assert np.median(rel) < 0.01 and np.percentile(rel, 95) < 0.05, inp
+    # both references explain the output: multiple coherence ~1, ordinary ones not
+    good = (h.freq > 1) & (h.freq < 15)
+    assert np.median(h.multiple_coherence[0, good]) > 0.99
+    assert np.median(h.coherence_of("x1", "f2")[good]) < 0.9
+    # matches the closed form for one reference
+    one = frf(rec, "f1", "x1", nperseg=8192, fmax=20.0)
+    f, G, _ = cross_spectral_matrix(np.vstack([f1, x1]), FS, nperseg=8192)
+    S = G.transpose(1, 0, 2)
+    mc = multiple_coherence(S[:1, :1], S[1:, 1:], S[1:, :1])
+    np.testing.assert_allclose(mc[0, 1:one.freq.size + 1], one.coherence_of("x1"), rtol=1e-9)
+
+
+def _noisy_run(input_noise: float, output_noise: float, seed: int = 11):
+    rng = np.random.default_rng(seed)
+    n = 200_000
+    u = rng.standard_normal(n)
+    y = simulate(u, FS, TWO_DOF, GAINS_11)
+    um = u + input_noise * rng.standard_normal(n)
+    ym = y + output_noise * rng.standard_normal(n)
+    rec = sysid.Record(np.c_[um, ym], FS, ["u", "y"])
+    return rec, y
+
+
+def test_output_noise_h1_unbiased_h2_biased_high():
+    rec, y = _noisy_run(0.0, 0.0)
+    sigma_n = 0.5 * np.std(y)
+    rec, _ = _noisy_run(0.0, sigma_n)
+    kw = dict(nperseg=4096, fmin=0.5, fmax=12.0)
+    h1 = frf(rec, "u", "y", **kw)
+    h2 = frf(rec, "u", "y", estimator="H2", **kw)
+    ht = truth(h1.freq, FS, TWO_DOF, GAINS_11)
+    r2 = np.abs(h2.pair("y")) / np.abs(ht)
+    # H1: unbiased as a complex estimate (|H1| alone is inflated by its random error)
+    assert np.median((h1.pair("y") / ht).real) == pytest.approx(1.0, abs=0.01)
+    # H2: biased by 1 + Gnn/Gyy; Gxx = 2/fs (unit white), Gnn = 2 sigma_n^2 / fs
+    expected = 1.0 + sigma_n ** 2 / np.abs(ht) ** 2
+    assert np.median(r2 / expected) == pytest.approx(1.0, abs=0.02)
+    assert np.median(r2) > 1.2
+
+
+def test_input_noise_h1_biased_low_h2_unbiased():
+    rec, _ = _noisy_run(0.5, 0.0)                                 # Nxx/Gxx = 0.25
+    kw = dict(nperseg=4096, fmin=0.5, fmax=20.0)
+    h1 = frf(rec, "u", "y", **kw)
+    h2 = frf(rec, "u", "y", estimator="H2", **kw)
+    ht = truth(h1.freq, FS, TWO_DOF, GAINS_11)
+    r1 = np.abs(h1.pair("y")) / np.abs(ht)
+    r2 = np.abs(h2.pair("y")) / np.abs(ht)
+    assert np.median(r1) == pytest.approx(1 / (1 + 0.25), abs=0.01)
+    assert np.median(r2) == pytest.approx(1.0, abs=0.01)
+
+
+def test_hv_between_h1_and_h2_and_unbiased_with_equal_noise():
+    rng = np.random.default_rng(2)
+    n = 200_000
+    u = rng.standard_normal(n)
+    modes, gains = [(5.0, 0.05)], [(2 * np.pi * 5.0) ** 2]      # unit static gain
+    y = simulate(u, FS, modes, gains)
+    um = u + 0.4 * rng.standard_normal(n)
+    ym = y + 0.4 * rng.standard_normal(n)                       # equal noise spectra
+    rec = sysid.Record(np.c_[um, ym], FS, ["u", "y"])
+    kw = dict(nperseg=4096, fmin=0.5, fmax=8.0)
+    h1, h2, hv = (frf(rec, "u", "y", estimator=e, **kw).pair("y") for e in ("H1", "H2", "Hv"))
+    ht = truth(np.asarray(frf(rec, "u", "y", **kw).freq), FS, modes, gains)
+    assert np.all(np.abs(h1) <= np.abs(hv) * (1 + 1e-9))
+    assert np.all(np.abs(hv) <= np.abs(h2) * (1 + 1e-9))
+    r1, r2, rv = (np.median(np.abs(h) / np.abs(ht)) for h in (h1, h2, hv))
+    assert r1 < 0.93 and r2 > 1.07                               # both biased ...
+    assert rv == pytest.approx(1.0, abs=0.015)                  # ... Hv is not
+    phase = np.degrees(np.angle(hv / ht))
+    assert abs(np.mean(phase)) < 0.5 and np.median(np.abs(phase)) < 3.0
+
+
+def test_frf_from_spectra_shapes_and_h2_needs_one_reference():
+    G = np.ones((2, 2, 5), complex) + np.eye(2)[:, :, None]
+    with pytest.raises(ParameterError, match="H2.*one reference"):
+        frf_from_spectra(G, np.ones((1, 5)), np.ones((1, 2, 5)), "H2")
+    with pytest.raises(ParameterError, match="shapes do not match"):
+        frf_from_spectra(G, np.ones((1, 4)), np.ones((1, 2, 5)))
+    with pytest.raises(ParameterError, match="invalid estimator 'H3'"):
+        frf_from_spectra(G, np.ones((1, 5)), np.ones((1, 2, 5)), "H3")
+
+
+# -- default segment length ----------------------------------------------------
+
+def test_default_nperseg_rule_and_report():
+    assert choose_nperseg(6000, 100.0, "sweep")[0] == 2048           # 60 s sweep
+    n, rule = choose_nperseg(120_000, 200.0, "random")
+    assert n == 16384 and ">= 8 averages" in rule
+    assert (120_000 - n) // (n // 2) + 1 >= 8
+    assert (120_000 - 2 * n) // n + 1 < 8                            # the next power fails
+    n, rule = choose_nperseg(900, 100.0, "random")
+    assert n == 256 and rule.startswith("short record")
+    assert choose_nperseg(10_000, 100.0, resolution=0.03)[0] == 3334
+    with pytest.raises(DataError, match="at least 16"):
+        choose_nperseg(10, 100.0)
+
+
+def test_sixty_second_sweep_resolves_a_1p4_hz_mode():
+    fs, T = 100.0, 60.0
+    t = np.arange(int(fs * T)) / fs
+    u = ss.chirp(t, 0.2, T, 5.0)
+    modes = [(1.4, 0.02)]
+    y = simulate(u, fs, modes, [1.0])
+    rec = sysid.Record(np.c_[u, y], fs, ["u", "y"], kind="sweep")
+    h = frf(rec, "u", "y", fmax=5.0)
+    p = h.params
+    assert p["nperseg"] == 2048 and p["n_averages"] == 4
+    assert p["resolution_hz"] == pytest.approx(fs / 2048)
+    assert "sweep" in p["nperseg_rule"]
+    from sysid.estimate.peaks import interpolate_peak
+
+    mag = np.abs(h.pair("y"))
+    k = int(np.argmax(mag))
+    f_peak, _ = interpolate_peak(h.freq, mag, k)
+    f_res = 1.4 * np.sqrt(1 - 2 * 0.02 ** 2)                      # |H| (displacement) peak
+    assert abs(f_peak - f_res) < 0.02
+
+
+# -- results, export, provenance -----------------------------------------------
+
+def test_frf_params_provenance_and_parquet_round_trip(tmp_path, two_dof_run):
+    u, y1, y2 = two_dof_run
+    rec = sysid.Record(np.c_[u[:20000], y1[:20000]], FS,
+                       [sysid.Channel("f", "N", "input"), sysid.Channel("x", "m", "output")],
+                       provenance=sysid.Provenance("run.csv", "ab" * 32, "csv"))
+    h = frf(rec, "f", "x", nperseg=2048, fmin=1.0, fmax=15.0)
+    assert h.input_units == ["N"] and h.output_units == ["m"]
+    assert h.freq[0] >= 1.0 and h.freq[-1] <= 15.0
+    for key in ("nperseg", "noverlap", "window", "n_averages", "resolution_hz", "nperseg_rule"):
+        assert key in h.params
+    assert h.params["n_averages"] == (20000 - 2048) // 1024 + 1
+    assert h.provenance.source == "run.csv" and h.provenance.history[-1]["step"] == "frf"
+    path = tmp_path / "h.parquet"
+    h.to_parquet(path)
+    back = sysid.FRF.from_parquet(path)
+    np.testing.assert_array_equal(back.data, h.data)
+    np.testing.assert_array_equal(back.coherence, h.coherence)
+    np.testing.assert_array_equal(back.freq, h.freq)
+    assert back.params["nperseg"] == 2048 and back.output_units == ["m"]
+    assert back.provenance.sha256 == "ab" * 32
+    h.write(tmp_path / "h.csv")
+    import pandas as pd
+
+    df = pd.read_csv(tmp_path / "h.csv")
+    np.testing.assert_allclose(df["re"], h.data[0, 0].real, rtol=1e-12)
+    with pytest.raises(ParameterError, match="FRF file extension"):
+        h.write(tmp_path / "h.xlsx")
+
+
+def test_plots_return_artists(two_dof_run):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    u, y1, y2 = two_dof_run
+    rec = sysid.Record(np.c_[u[:20000], y1[:20000], y2[:20000]], FS, ["f", "x1", "x2"])
+    h = frf(rec, "f", ["x1", "x2"], nperseg=1024)
+    out = h.plot()
+    assert len(out["axes"]) == 3 and set(out["lines"]) == {("x1", "f"), ("x2", "f")}
+    np.testing.assert_allclose(out["lines"][("x1", "f")][0].get_ydata(),
+                               20 * np.log10(np.abs(h.pair("x1"))))
+    np.testing.assert_allclose(out["lines"][("x2", "f")][2].get_ydata(), h.coherence_of("x2"))
+    out = h.plot(outputs="x2", magnitude="log", coherence=False)
+    assert len(out["axes"]) == 2
+    sp = psd(rec, ["x1"], nperseg=1024)
+    res = sp.plot()
+    np.testing.assert_allclose(res["lines"]["x1"].get_ydata(), sp.of("x1")[sp.freq > 0])
+    plt.close("all")
+
+
+# -- bad input -------------------------------------------------------------------
+
+@pytest.fixture
+def small_rec():
+    rng = np.random.default_rng(0)
+    return sysid.Record(rng.standard_normal((4000, 2)), 100.0, ["u", "y"],
+                        provenance=sysid.Provenance(source="run7.csv"))
+
+
+def test_missing_channel_lists_available(small_rec):
+    with pytest.raises(ChannelError, match=r"no channel 'z' in run7.csv; available: u, y"):
+        frf(small_rec, "u", "z")
+
+
+def test_nperseg_longer_than_record(small_rec):
+    with pytest.raises(ParameterError, match=r"nperseg 8192 .* longer than the record \(4000 samples"):
+        frf(small_rec, "u", "y", nperseg=8192)
+
+
+@pytest.mark.parametrize("band", [(-1.0, 10.0), (10.0, 60.0), (20.0, 10.0)])
+def test_band_outside_nyquist(small_rec, band):
+    with pytest.raises(ParameterError, match=r"outside 0\.\.50 Hz \(fs/2\)"):
+        frf(small_rec, "u", "y", fmin=band[0], fmax=band[1])
+
+
+def test_nan_in_data_names_channel_and_row():
+    x = np.random.default_rng(0).standard_normal((3000, 2))
+    x[1234, 1] = np.nan
+    rec = sysid.Record(x, 100.0, ["u", "y"], provenance=sysid.Provenance(source="a.csv"))
+    with pytest.raises(DataError, match=r"channel 'y' in a.csv .*NaN/inf.* row 1234"):
+        frf(rec, "u", "y")
+    with pytest.raises(DataError, match=r"channel 'y'.* row 1234"):
+        psd(rec, "y")
+
+
+def test_separate_arrays_of_different_length_or_rate():
+    rng = np.random.default_rng(0)
+    with pytest.raises(DataError, match=r"reference 'force' has 3000 samples but response 'acc' has 2999"):
+        frf_arrays(rng.standard_normal(3000), rng.standard_normal(2999), 100.0,
+                   input_names=["force"], output_names=["acc"])
+    with pytest.raises(DataError, match=r"sampled at 100 Hz but response 'y0' at 200 Hz"):
+        frf_arrays(rng.standard_normal(3000), rng.standard_normal(3000), 100.0, fs_output=200.0)
+
+
+def test_bad_options(small_rec):
+    with pytest.raises(ParameterError, match="invalid estimator 'H5'"):
+        frf(small_rec, "u", "y", estimator="H5")
+    with pytest.raises(ParameterError, match="invalid window 'nosuch'"):
+        frf(small_rec, "u", "y", window="nosuch")
+    with pytest.raises(ParameterError, match=r"invalid overlap 1.0"):
+        frf(small_rec, "u", "y", overlap=1.0)
+    with pytest.raises(ParameterError, match="H2.*one input"):
+        frf(small_rec, ["u", "y"], "y", estimator="H2")
+
+
+def test_dead_input_is_an_error_not_a_nan_result():
+    y = np.random.default_rng(0).standard_normal(4000)
+    rec = sysid.Record(np.c_[np.zeros(4000), y], 100.0, ["u", "y"])
+    with pytest.raises(EstimationError, match=r"'u' -> 'y' is undefined at .* Hz"):
+        frf(rec, "u", "y", nperseg=256)
+
+
+def test_spectrum_shape_checked():
+    with pytest.raises(DataError, match="does not match"):
+        Spectrum(np.arange(5.0), np.ones((2, 4)), ["a", "b"])

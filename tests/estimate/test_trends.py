@@ -1,0 +1,148 @@
+"""Trends across runs and Welch's t-test: power and false-positive rate."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import sysid
+from sysid.errors import DataError, ParameterError
+from sysid.estimate.decay import log_decrement
+from sysid.estimate.trends import (
+    compare_configurations,
+    linear_trend,
+    runs_table,
+    trend,
+    welch_test,
+)
+
+Q = np.array([0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7])
+
+
+def test_exact_line_and_interval():
+    x = np.arange(6.0)
+    y = 0.02 + 0.005 * x
+    r = linear_trend(x, y + np.array([1, -1, 1, -1, 1, -1]) * 1e-4)
+    assert r.slope == pytest.approx(0.005, rel=0.02)
+    assert r.intercept == pytest.approx(0.02, rel=0.01)
+    assert r.slope_ci[0] < r.slope < r.slope_ci[1]
+    assert r.significant and r.p_value < 1e-6
+    # textbook OLS standard error, t interval with n-2 dof
+    res = stats.linregress(x, r.y)
+    assert r.slope_std == pytest.approx(res.stderr, rel=1e-9)
+    assert r.p_value == pytest.approx(res.pvalue, rel=1e-6)
+    half = stats.t.ppf(0.975, 4) * res.stderr
+    assert r.slope_ci[1] - r.slope == pytest.approx(half, rel=1e-9)
+
+
+def test_weighted_by_inverse_variance():
+    x = np.array([0.0, 1.0, 2.0, 3.0])
+    y = np.array([1.0, 2.0, 3.0, 10.0])
+    sig = np.array([0.1, 0.1, 0.1, 100.0])     # the outlier barely counts
+    r = linear_trend(x, y, sig)
+    assert r.weighted
+    assert r.slope == pytest.approx(1.0, abs=1e-3)
+    u = linear_trend(x, y)
+    assert not u.weighted and u.slope > 2.5
+
+
+def test_finds_real_damping_increase_with_dynamic_pressure():
+    rng = np.random.default_rng(3)
+    found = 0
+    for _ in range(50):
+        sig = np.full(Q.size, 0.0015)
+        zeta = 0.02 + 0.01 * Q + sig * rng.standard_normal(Q.size)
+        r = linear_trend(Q, zeta, sig, x_name="q_frac", y_name="zeta")
+        found += r.significant and r.slope > 0
+        assert r.slope_ci[0] - 0.03 < 0.01 < r.slope_ci[1] + 0.03
+    assert found >= 45     # power of this design is ~0.99
+
+
+def test_false_positive_rate_is_about_5_percent():
+    rng = np.random.default_rng(11)
+    n_draws = 200
+    hits, covered = 0, 0
+    for _ in range(n_draws):
+        sig = rng.uniform(0.001, 0.003, Q.size)
+        zeta = 0.03 + sig * rng.standard_normal(Q.size)
+        r = linear_trend(Q, zeta, sig)
+        hits += r.significant
+        covered += r.slope_ci[0] <= 0.0 <= r.slope_ci[1]
+    assert 0.01 <= hits / n_draws <= 0.12
+    assert covered == n_draws - hits    # CI excludes 0 exactly when significant
+
+
+def test_trend_from_decay_results():
+    fs = 100.0
+    t = np.arange(int(25 * fs)) / fs
+    results = []
+    for q in (0.2, 0.4, 0.6, 0.8):
+        z = 0.02 + 0.02 * q
+        y = np.exp(-z * 2 * np.pi * 1.5 * t) * np.cos(2 * np.pi * 1.5 * np.sqrt(1 - z**2) * t)
+        rec = sysid.Record(y, fs, ["y"], tags={"q_frac": q, "config": "+Foam"}, id=f"q{q}")
+        results.append(log_decrement(rec, "y", start=0.0))
+    df = runs_table(results)
+    assert list(df["run"]) == ["q0.2", "q0.4", "q0.6", "q0.8"]
+    assert {"q_frac", "config", "zeta", "zeta_std", "freq_hz"} <= set(df.columns)
+    r = trend(results, "q_frac")
+    assert r.slope == pytest.approx(0.02, rel=0.01)
+    assert r.intercept == pytest.approx(0.02, rel=0.01)
+    assert r.to_pandas()["run"].tolist() == list(df["run"])
+    fig, ax, art = r.plot()
+    assert art["line"].get_xdata().size == r.line_x.size
+    f = trend(df, "q_frac", "freq_natural_hz")
+    assert abs(f.slope) < 1e-4 and f.intercept == pytest.approx(1.5, rel=1e-4)
+
+
+def test_welch_detects_foam_effect_and_matches_scipy():
+    rng = np.random.default_rng(5)
+    a = 0.020 + 0.001 * rng.standard_normal(6)
+    b = 0.026 + 0.003 * rng.standard_normal(5)
+    r = welch_test(a, b, labels=("-Foam", "+Foam"))
+    ref = stats.ttest_ind(b, a, equal_var=False)
+    assert r.p_value == pytest.approx(ref.pvalue, rel=1e-12)
+    assert r.t == pytest.approx(ref.statistic, rel=1e-12)
+    assert r.significant
+    assert r.difference_ci[0] < r.difference < r.difference_ci[1]
+    assert r.difference_ci[0] < 0.006 < r.difference_ci[1]
+    fig, ax, art = r.plot()
+    assert "mean_1" in art
+
+
+def test_welch_false_positive_rate():
+    rng = np.random.default_rng(8)
+    hits = sum(
+        welch_test(0.03 + 0.002 * rng.standard_normal(5),
+                   0.03 + 0.004 * rng.standard_normal(7)).significant
+        for _ in range(200)
+    )
+    assert 0.01 <= hits / 200 <= 0.12
+
+
+def test_compare_configurations_table():
+    import pandas as pd
+
+    df = pd.DataFrame({"config": ["-Foam"] * 3 + ["+Foam"] * 3,
+                       "zeta": [0.020, 0.021, 0.019, 0.030, 0.029, 0.031]})
+    r = compare_configurations(df, "config", "-Foam", "+Foam")
+    assert r.significant and r.difference == pytest.approx(0.01, rel=1e-9)
+    assert r.labels == ("config=-Foam", "config=+Foam")
+    assert list(r.to_pandas()["n"]) == [3, 3]
+
+
+def test_bad_inputs():
+    with pytest.raises(DataError, match="at least 3 runs"):
+        linear_trend([1, 2], [0.1, 0.2])
+    with pytest.raises(DataError, match="same q_frac"):
+        linear_trend([0.5, 0.5, 0.5], [0.1, 0.2, 0.3], x_name="q_frac")
+    with pytest.raises(DataError, match="group '\\+Foam' has 1 finite zeta"):
+        welch_test([0.1, 0.2], [0.3], labels=("-Foam", "+Foam"))
+    with pytest.raises(ParameterError, match="confidence"):
+        linear_trend([1, 2, 3], [1, 2, 3], confidence=95)
+    import pandas as pd
+
+    with pytest.raises(DataError, match="no column 'mach'"):
+        trend(pd.DataFrame({"zeta": [1, 2, 3]}), "mach")
+    with pytest.raises(DataError, match="tag 'config' is not numeric"):
+        trend(pd.DataFrame({"config": ["a", "b", "c"], "zeta": [1, 2, 3]}), "config")

@@ -1,0 +1,44 @@
+"""Campaign report: self-contained HTML and a PDF, from the store, written atomically."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from sysid import campaign
+from sysid.report import Section, build_report
+
+
+def _campaign(tmp_path):
+    root = tmp_path / "exp"
+    (root / "raw").mkdir(parents=True)
+    for name, f in (("a", 1.0), ("b", 2.5)):
+        t = np.arange(500) / 50
+        rows = "".join(f"{tt:.4f},{np.sin(2 * np.pi * f * tt):.6f}\n" for tt in t)
+        (root / "raw" / f"{name}.csv").write_text("time,strain [ue]\n" + rows)
+    (root / "campaign.toml").write_text(
+        'name = "tiny"\ndescription = "two dwells"\n'
+        '[[runs]]\nid = "dwell-a"\nfile = "raw/a.csv"\nkind = "dwell"\n[runs.tags]\nq_frac = 0.2\n'
+        '[[runs]]\nid = "dwell-b"\nfile = "raw/b.csv"\nkind = "dwell"\n[runs.tags]\nq_frac = 0.4\n'
+    )
+    campaign.ingest(root)
+    return campaign.load(root)
+
+
+def test_report_html_and_pdf(tmp_path):
+    import pandas as pd
+
+    camp = _campaign(tmp_path)
+    extra = Section("Damping", "from a result table", [pd.DataFrame({"zeta": [0.0123]})])
+    out = build_report(camp, tmp_path / "reports" / "tiny", sections=[extra])
+    html = out["html"].read_text()
+    assert "Test campaign: tiny" in html and "dwell-a" in html and "dwell-b" in html
+    assert "0.0123" in html  # numbers come from the tables handed in, unchanged
+    assert len(re.findall(r'src="data:image/png;base64,', html)) == 2  # one figure per run
+    assert "http" not in html.split("<body>")[1]  # self-contained: no external resources
+    pdf = out["pdf"].read_bytes()
+    assert pdf.startswith(b"%PDF")
+    # cover + catalog table + extra table + 2 run figures
+    assert len(re.findall(rb"/Type\s*/Page[^s]", pdf)) == 5
+    assert not list((tmp_path / "reports" / "tiny").glob(".*tmp"))
