@@ -299,14 +299,18 @@ def psd(file: Path, channels: tuple[str, ...], nperseg, resolution, window, over
     sp = estimate_psd(rec, list(channels) or None,
                       **_welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax))
     if plot_path is not None and plot_path.suffix.lower() != ".png":
-        raise click.UsageError(f"--plot {plot_path}: expected a .png file name")
-    if out is not None:
-        sp.write(out)
+        from .errors import ParameterError
+
+        raise ParameterError(f"--plot {plot_path}: expected a .png file name")
+    drawn = None
     if plot_path is not None:
         import matplotlib
 
         matplotlib.use("Agg")
         drawn = sp.plot()
+    if out is not None:
+        sp.write(out)
+    if drawn is not None:
         with atomic_path(plot_path) as tmp:
             drawn["fig"].savefig(tmp, format="png", dpi=120)
     result = {"file": str(file), **sp.summary()}
@@ -366,7 +370,136 @@ def peaks(file: Path, channel: str, count: int, nperseg, resolution, window, ove
 # == hammer ==
 
 # == logdec ==
+@cli.command()
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--channel", required=True, help="Response channel that rings down.")
+@click.option("--start", type=float, help="Time (s) the free decay starts (default: detected).")
+@click.option("--fmin", type=float, help="Band-pass lower edge in Hz (default: none, offset removed).")
+@click.option("--fmax", type=float, help="Band-pass upper edge in Hz (default: 2.5 x the decay frequency).")
+@click.option("--input", "input_", help="Excitation channel whose stop starts the decay "
+              "(default: the file's input-role channel, else the response envelope).")
+@click.option("--no-filter", "no_filter", is_flag=True, help="Use the raw signal (no band-pass).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
+           as_json: bool) -> None:
+    """Damping of a free decay by logarithmic decrement.
+
+    Finds where the dwell stops, band-passes around the mode, and regresses
+    ln|peak| on cycle index; a damped-sine fit and the unfiltered decrement
+    are given alongside.
+
+    Example: sysid logdec dwell.csv --channel strain --input cmd --json
+    """
+    from . import read
+    from .estimate.decay import log_decrement
+
+    res = log_decrement(read(file), channel, input=input_, start=start, fmin=fmin,
+                        fmax=fmax, filter=not no_filter)
+    if as_json:
+        emit_json({"file": str(file), **res.to_dict()})
+        return
+    band = ("none" if res.band is None else
+            f"{res.band[0]:.4g}..{res.band[1]:.4g} Hz" if res.band[0] is not None
+            else f"low-pass {res.band[1]:.4g} Hz")
+    fit = res.fit
+    rows = [
+        ("zeta (log decrement)", f"{res.zeta:.5g} ± {res.zeta_std:.2g}"),
+        ("zeta each (mean ± std)", f"{res.zeta_each_mean:.5g} ± {res.zeta_each_std:.2g} "
+                                   f"({res.zeta_each.size} cycles)"
+         if math.isfinite(res.zeta_each_std) else "n/a (fewer than 2 cycles)"),
+        ("zeta damped-sine fit", f"{fit.zeta:.5g} ± {fit.zeta_std:.2g}" if fit else "n/a"),
+        ("zeta unfiltered", f"{res.zeta_unfiltered:.5g}" if math.isfinite(res.zeta_unfiltered)
+         else "n/a"),
+        ("damped frequency", f"{res.freq_hz:.5g} Hz"),
+        ("natural frequency", f"{res.freq_natural_hz:.5g} Hz"),
+        ("peaks used", f"{res.n_peaks}"),
+        ("segment", f"{res.t_start:.4g}..{res.t_end:.4g} s (stop at {res.t_stop:.4g} s, "
+                    f"from {res.params['stop_from']})"),
+        ("filter", band),
+    ]
+    click.echo(f"{file}  channel {channel}" + ("" if res.stable else
+                                                "  GROWING OSCILLATION (negative damping)"))
+    for k, v in rows:
+        click.echo(f"  {k:<24} {v}")
+
 
 # == tfest ==
+@cli.command()
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--input", "input_", required=True, help="Input (command) channel.")
+@click.option("--output", "output", required=True, help="Output (response) channel.")
+@click.option("--poles", type=int, required=True, help="Number of poles (denominator degree).")
+@click.option("--zeros", type=int, required=True, help="Number of zeros (numerator degree).")
+@click.option("--fmin", type=float, help="Lower edge of the fitting band in Hz.")
+@click.option("--fmax", type=float, help="Upper edge of the fitting band in Hz.")
+@click.option("--delay", default=None, metavar="auto|SECONDS",
+              help="Input delay: 'auto' to estimate it, or a fixed value in seconds.")
+@click.option("--spectrum", type=click.Choice(["auto", "full", "welch"]), default="auto",
+              show_default=True, help="FRF estimate: full-record (sweeps, steps) or Welch H1 "
+              "(random excitation); auto chooses by the run's kind.")
+@click.option("--validate", "validate", type=click.Path(dir_okay=False, path_type=Path),
+              help="A second run (e.g. a step) to check the model on: time fit and step metrics.")
+@click.option("--save", "save", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the model to MODEL.toml or MODEL.json (atomically).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: float | None,
+          fmax: float | None, delay: str | None, spectrum: str, validate: Path | None,
+          save: Path | None, as_json: bool) -> None:
+    """Fit a continuous-time transfer function from INPUT to OUTPUT of a log FILE.
+
+    The model is num(s)/den(s) exp(-s delay) with a monic denominator; the
+    coefficients are printed in descending powers of s with their standard
+    deviations, and the fit in MATLAB's sense over the band.
+
+    Example: sysid tfest sweep.csv --input cmd --output pos --poles 2 --zeros 0
+    --fmin 0.5 --fmax 8 --validate step.csv --save servo.toml --json
+    """
+    from .fit.tfest import tfest as _tfest
+    from .fit.tfmodel import save_model
+    from .fit.validate import validate_model
+    from .io import read
+
+    rec = read(file)
+    val_rec = read(validate) if validate else None
+    est = _tfest(rec, poles, zeros, input=input_, output=output, fmin=fmin, fmax=fmax,
+                 delay=delay, spectrum=spectrum)
+    val = validate_model(est, val_rec, input_, output) if val_rec is not None else None
+    if save:
+        save_model(est, save)
+    if not est.converged:
+        click.echo(f"warning: {file}: {est.message}", err=True)
+    out = est.to_dict()
+    out["file"] = str(file)
+    out["validation"] = val.to_dict() if val is not None else None
+    out["model_file"] = str(save) if save else None
+    if as_json:
+        emit_json(out)
+        return
+    click.echo(f"{file}: {input_} -> {output}, {poles} poles / {zeros} zeros, "
+               f"band {est.band[0]:.4g}..{est.band[1]:.4g} Hz ({est.freq.size} lines)")
+    for name, coef, std in (("num", est.num, est.num_std), ("den", est.den, est.den_std)):
+        deg = len(coef) - 1
+        for k, (c, s) in enumerate(zip(coef, std)):
+            click.echo(f"  {name} s^{deg - k}: {c:14.6g} +- {s:.3g}")
+    if delay is not None:
+        click.echo(f"  delay: {est.delay:.6g} s +- {est.delay_std:.3g}")
+    for m in est.modes:
+        click.echo(f"  mode: {m['freq_hz']:.4g} Hz +- {m['freq_hz_std']:.2g}, "
+                   f"zeta {m['zeta']:.4g} +- {m['zeta_std']:.2g}")
+    click.echo(f"  DC gain: {est.dc_gain:.6g}")
+    click.echo(f"  fit: {est.fit_percent:.2f} %  ({'converged' if est.converged else 'NOT CONVERGED'})")
+    if val is not None:
+        click.echo(f"validation on {validate}: time fit {val.time_fit.fit_percent:.2f} %")
+        if val.measured_step is not None:
+            for label, m in (("measured", val.measured_step), ("model", val.model_step)):
+                rise = "-" if m.rise_time_s is None else f"{m.rise_time_s:.4g} s"
+                sett = "-" if m.settling_time_s is None else f"{m.settling_time_s:.4g} s"
+                click.echo(f"  step {label:8}: overshoot {m.overshoot_percent:.2f} %, "
+                           f"rise {rise}, settling {sett}")
+        elif val.step_note:
+            click.echo(f"  {val.step_note}")
+    if save:
+        click.echo(f"model written to {save}")
+
 
 # == greybox ==

@@ -542,7 +542,6 @@ class FRF:
 
         from .store import atomic_path
 
-        df = self.to_pandas()
         meta = {
             "version": METADATA_VERSION, "estimator": self.estimator,
             "inputs": self.inputs, "outputs": self.outputs,
@@ -551,8 +550,19 @@ class FRF:
         }
         if self.multiple_coherence is not None:
             meta["multiple_coherence"] = self.multiple_coherence
-        table = pa.Table.from_pandas(df, preserve_index=False)
-        table = table.replace_schema_metadata(
+        # the same long table as to_pandas(), built without importing pandas
+        n_o, n_i, n_f = self.data.shape
+        h = self.data.reshape(-1)
+        cols = {
+            "output": pa.array(np.repeat(self.outputs, n_i * n_f).tolist()),
+            "input": pa.array(np.tile(np.repeat(self.inputs, n_f), n_o).tolist()),
+            "freq_hz": np.tile(self.freq, n_o * n_i),
+            "re": h.real.copy(), "im": h.imag.copy(), "mag": np.abs(h),
+            "phase_deg": np.degrees(np.angle(h)),
+        }
+        if self.coherence is not None:
+            cols["coherence"] = self.coherence.reshape(-1)
+        table = pa.table(cols).replace_schema_metadata(
             {self._PARQUET_KEY: json.dumps(meta, default=json_default).encode()})
         with atomic_path(path) as tmp:
             pq.write_table(table, tmp)

@@ -19,7 +19,7 @@ import contextlib
 import io
 import json
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
@@ -67,7 +67,7 @@ class _Run:
     tags: dict
     truth: dict
     manifest_fs: float | None = None
-    extra: dict = field(default_factory=dict)
+    description: str = ""
 
 
 @contextlib.contextmanager
@@ -169,15 +169,19 @@ def _bench_runs(seed: int) -> list[_Run]:
                    "delay_s": servo.delay_s, "modes": [servo.mode.to_dict()],
                    "excitation": excitation},
             manifest_fs=None if kind == "sweep" else BENCH_FS,
+            description=("Servo bench: exponential sweep 0.1-10 Hz at 15 deg, command and "
+                         "potentiometer" if kind == "sweep" else
+                         "Servo bench: steps 0/+10/-10/0 deg; logger writes no time column"),
         ))
     return runs
 
 
 def _sweep_run(article, seed, run_id, file, fmt, surface, amplitude, q_frac,
-               acc_matrix=False, tags_extra=None) -> _Run:
+               acc_matrix=False, tags_extra=None, purpose="") -> _Run:
     rng = _rng(seed, run_id)
     cmd = sim.log_sweep(0.2, 12.0, 0.5, 59.5, amplitude)
     ch, units, roles = _tunnel_run(article, q_frac, 60.0, {surface: cmd}, rng, acc_matrix)
+    extra = {"channel_map": {"acc_1": "acc_fwd", "acc_2": "acc_aft"}} if acc_matrix else {}
     return _Run(
         id=run_id, file=file, kind="sweep", fmt=fmt, fs=TUNNEL_FS, channels=ch,
         units=units, roles=roles,
@@ -186,7 +190,10 @@ def _sweep_run(article, seed, run_id, file, fmt, surface, amplitude, q_frac,
         truth={**_plant_truth(article, q_frac), "input": surface,
                "delay_s": SERVOS[surface].delay_s,
                "excitation": {"type": "exponential sine sweep", "f0_hz": 0.2, "f1_hz": 12.0,
-                              "t0_s": 0.5, "t1_s": 59.5, "amplitude_deg": amplitude}},
+                              "t0_s": 0.5, "t1_s": 59.5, "amplitude_deg": amplitude},
+               **extra},
+        description=f"{surface} sweep 0.2-12 Hz at {amplitude:g} deg, q_frac {q_frac:g}"
+                    + (f" ({purpose})" if purpose else ""),
     )
 
 
@@ -195,7 +202,8 @@ def _tunnel_runs(article: AeroelasticArticle, seed: int) -> list[_Run]:
     for amp in (2.0, 5.0, 10.0):
         runs.append(_sweep_run(article, seed, f"ail-sweep-a{int(amp):02d}",
                                f"raw/aileron_sweep_{int(amp):02d}deg.mat", "mat-fs",
-                               "aileron_out", amp, 0.6, acc_matrix=True))
+                               "aileron_out", amp, 0.6, acc_matrix=True,
+                               purpose="amplitude series; tip accelerometers as matrix acc"))
     for k in range(5):
         q = round(0.2 * k, 1)
         run_id = f"dwell-q{int(round(q * 10)):02d}"
@@ -218,6 +226,8 @@ def _tunnel_runs(article: AeroelasticArticle, seed: int) -> list[_Run]:
                    "free_decay": {"mode": "bending1", "from_s": t_stop,
                                   "duration_s": 35.0 - t_stop,
                                   "also_ringing": "bending2"}},
+            description=f"aileron_out dwell at {freq:g} Hz (first bending), 4 deg, stopped at "
+                        f"{t_stop:.2f} s, free decay; q_frac {q:g}",
         ))
     for k in range(6):
         q = round(0.2 * k, 1)
@@ -229,7 +239,8 @@ def _tunnel_runs(article: AeroelasticArticle, seed: int) -> list[_Run]:
                                    ("aileron_out", "mat-fs", "mat", 5.0)):
         runs.append(_sweep_run(article, seed, f"adjust-{surface.replace('_', '-')}",
                                f"raw/adjust_{surface}.{ext}", fmt, surface, amp, 0.6,
-                               tags_extra={"purpose": "model adjustment"}))
+                               tags_extra={"purpose": "model adjustment"},
+                               purpose="model adjustment"))
     for q in (0.4, 0.8):
         run_id = f"gust-q{int(round(q * 10)):02d}"
         rng = _rng(seed, run_id)
@@ -246,6 +257,7 @@ def _tunnel_runs(article: AeroelasticArticle, seed: int) -> list[_Run]:
                    "delay_s": SERVOS["gust_vane"].delay_s,
                    "excitation": {"type": "Dryden-filtered random vane command",
                                   "dryden_tau_s": 0.15, "rms_deg": 3.0}},
+            description=f"gust vane driven by Dryden-filtered noise (3 deg rms), q_frac {q:g}",
         ))
     return runs
 
@@ -286,8 +298,12 @@ def _hammer_runs(structure: WingStructure, seed: int) -> tuple[list[_Run], dict]
             tags={"config": config, "q_frac": 0.0},
             truth={"config": config, "modes": [m.to_dict() for m in structure.modes(config)],
                    "hits": hits, "n_hits": len(hits),
-                   "note": "pitch pivot locked; hits are impact events, a double hit is one "
-                           "event with a second pulse"},
+                   "delay_s": 0.0,
+                   "note": "pitch pivot locked; force and response sampled simultaneously; "
+                           "hits are impact events, a double hit is one event with a "
+                           "second pulse"},
+            description=f"impact hammer at mid-span, tip accelerometer, 3 hits, {config}"
+                        + (" (one double hit)" if run_id == double["run"] else ""),
         ))
     return runs, double
 
@@ -455,11 +471,13 @@ def _manifest(runs: list[_Run]) -> str:
         "# Demo campaign: simulated aeroelastic wind-tunnel model (see truth.json).",
         "# Written by sysid.demo.write_demo; raw files are never modified.",
         f'name = "{CAMPAIGN_NAME}"',
+        'description = "Simulated low-cost aeroelastic wind-tunnel model: servo bench, GVT '
+        'with an impact hammer, sweeps, dwells and gust runs at several dynamic pressures"',
         "",
     ]
     for r in runs:
         out += ["[[runs]]", f"id = {_toml_value(r.id)}", f"file = {_toml_value(r.file)}",
-                f"kind = {_toml_value(r.kind)}"]
+                f"kind = {_toml_value(r.kind)}", f"description = {_toml_value(r.description)}"]
         if r.manifest_fs is not None:
             out.append(f"fs = {_toml_value(float(r.manifest_fs))}")
         for name in r.channels:

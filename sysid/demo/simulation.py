@@ -35,6 +35,9 @@ Signal = Callable[[np.ndarray], np.ndarray]
 def simulate(sys, u: np.ndarray, fs: float) -> np.ndarray:
     """Response of a continuous state-space system from rest, first-order hold.
 
+    Same convention as :func:`control.forced_response`: the state is zero at
+    the first sample and the input is linear between samples.
+
     Parameters
     ----------
     sys : control.StateSpace
@@ -83,7 +86,8 @@ def simulate(sys, u: np.ndarray, fs: float) -> np.ndarray:
             i0 = (e - 1) / li
             g1 = i0 - (e * (li * h - 1) + 1) / (li * li * h)
         g0 = i0 - g1
-        z = signal.lfilter([g1, g0], [1.0, -e], drive[i])
+        # zi makes z[0] = 0: the system is at rest at the first sample
+        z, _ = signal.lfilter([g1, g0], [1.0, -e], drive[i], zi=[-g1 * drive[i, 0]])
         y = y + np.real(np.outer(Cm[:, i], z))
     return y
 

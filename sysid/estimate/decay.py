@@ -5,7 +5,7 @@ excitation; the response rings down. This module finds that ring-down in a
 :class:`~sysid.core.Record`, and estimates the damping ratio three ways:
 
 * :func:`log_decrement` -- the logarithmic decrement of the peaks of the
-  (by default band-passed) decay, with every successive estimate, a
+  (by default filtered) decay, with every successive estimate, a
   regression of ln(amplitude) against cycle index and the same estimate on
   the unfiltered signal for comparison;
 * :func:`damped_sine_fit` -- a least-squares fit of one exponentially
@@ -15,16 +15,20 @@ excitation; the response rings down. This module finds that ring-down in a
 
 Pitfalls handled
 ----------------
-* Offsets (laser, strain): the band-pass removes them; the unfiltered
-  estimate subtracts the offset of the damped-sine fit, and its regression
-  carries a sign term so a residual offset does not bias the slope.
-* A second mode ringing in the decay: a zero-phase Butterworth band-pass
-  (``sosfiltfilt``) around the decay's dominant frequency. A linear filter
+* Offsets (laser, strain): subtracted before filtering -- the offset term of
+  a damped-sine fit of the raw segment, robust to where the decay stops --
+  and the peak regression carries a sign term, so what is left of an offset
+  (lifting one sign of peaks, lowering the other) does not bias the slope.
+* A second mode ringing in the decay: a zero-phase Butterworth filter
+  (``sosfiltfilt``) around the decay's dominant frequency ``f0`` -- by default a
+  low-pass at 2.5 f0, with an edge moved half-way towards any neighbouring
+  mode seen in the decay's spectrum (a high-pass edge far below f0 would ring
+  longer than a well-damped decay lasts). A linear filter
   maps a decaying exponential onto itself, so the decrement is preserved
   exactly once the filter's own transients have died out; those transients
   (at the stop of the input and at the end of the record) are trimmed by the
   measured settling time of the filter's impulse response.
-* Noise lifting late peaks: the segment ends where the band-passed envelope
+* Noise lifting late peaks: the segment ends where the filtered envelope
   falls to ``noise_factor`` (20) times the in-band noise level.
 """
 
@@ -32,7 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -99,6 +103,27 @@ def _dominant_frequency(x: np.ndarray, fs: float, fmin: float, fmax: float) -> f
         p = 0.5 * (y0 - y2) / den if den != 0 else 0.0
         return float((k + np.clip(p, -0.5, 0.5)) * fs / nfft)
     return float(freq[k])
+
+
+def _neighbour_modes(x: np.ndarray, fs: float, f0: float, f_floor: float):
+    """Nearest spectral peaks below ``f0 / 1.25`` and within ``1.25 f0 .. 2.5 f0``
+    whose prominence exceeds 10% of the peak at ``f0`` (None where there is none)."""
+    from scipy import signal
+
+    n = x.size
+    nfft = 1 << int(math.ceil(math.log2(max(4 * n, 256))))
+    # Hann window: rectangular side lobes (21%) would pass for modes
+    spec = np.abs(np.fft.rfft((x - np.mean(x)) * np.hanning(n), nfft))
+    freq = np.fft.rfftfreq(nfft, 1.0 / fs)
+    k0 = int(np.argmin(np.abs(freq - f0)))
+    ref = spec[max(k0 - 2, 0): k0 + 3].max()
+    pk, _ = signal.find_peaks(spec, prominence=0.1 * ref)
+    fp = freq[pk]
+    fp = fp[np.abs(fp - f0) > 4.0 * fs / n]    # resolved from the main lobe
+    below = fp[(fp > f_floor) & (fp < f0 / 1.25)]
+    above = fp[(fp > 1.25 * f0) & (fp < 2.5 * f0)]
+    return (float(below.max()) if below.size else None,
+            float(above.min()) if above.size else None)
 
 
 def _filter_sos(band: tuple, fs: float, order: int):
@@ -215,12 +240,12 @@ class _PeakFit:
 
 def _peak_decrement(t: np.ndarray, a: np.ndarray, f0: float) -> _PeakFit:
     """Decrement statistics from alternating peaks (times t, signed amplitudes a)."""
-    # cycle index from time, robust to an occasional missed peak
-    half = np.round((t - t[0]) * 2.0 * f0)
-    # refine the period from the peak times, then re-index
-    if half[-1] > 0:
-        slope = np.polyfit(half, t, 1)[0]
-        half = np.round((t - t[0]) / slope)
+    # half-cycle index from the gaps between peaks (local, so a slightly
+    # wrong f0 cannot accumulate over a long decay); a missed peak shows as
+    # a gap of about two half periods
+    gaps = np.diff(t)
+    step = float(np.median(gaps)) if gaps.size else 0.5 / f0
+    half = np.concatenate([[0.0], np.cumsum(np.maximum(np.round(gaps / step), 1.0))])
     cycles = half / 2.0
     la = np.log(np.abs(a))
     # regression ln|a| = c0 + c1*parity - delta*cycles; parity absorbs a
@@ -287,12 +312,13 @@ class DecaySegment:
         the filter's settling, up to the noise floor.
     f0 : float
         Dominant frequency of the decay (Hz), used to centre the band.
-    band : tuple of float or None
-        Band-pass edges (Hz), None when unfiltered.
+    band : tuple or None
+        ``(fmin, fmax)`` of the zero-phase filter in Hz (``fmin`` None for a
+        low-pass), None when unfiltered.
     offset : float
         Offset of the response (its unit), from the tail of the record.
     noise_level : float
-        RMS of the band-passed response once the decay has died out (nan when
+        RMS of the filtered response once the decay has died out (nan when
         the record ends before the decay reaches its noise floor).
     stop_from : str
         ``"input:<name>"``, ``"envelope"`` or ``"start"``.
@@ -336,17 +362,20 @@ def _stop_from_input(record: Record, name: str, where_y: str) -> float:
     n = u.size
     ref = float(np.median(u[-max(n // 10, 1):]))
     dev = np.abs(u - ref)
-    amp = float(np.percentile(dev, 99.0))
+    # third-largest deviation: a single spike does not set the scale, and a
+    # short pulse (hammer) still does
+    amp = float(np.partition(dev, -3)[-3]) if dev.size >= 3 else float(dev.max())
+    where_u = _where(record, name)
     if not np.isfinite(amp) or amp <= 0:
         raise EstimationError(
-            f"input channel {name!r} never moves (constant {ref:g}); no dwell to stop, "
+            f"input {where_u} never moves (constant {ref:g}); no dwell to stop, "
             f"so no free decay of {where_y}"
         )
     active = np.flatnonzero(dev > 0.1 * amp)
     last = int(active[-1])
     if last >= n - max(n // 20, 3):
         raise EstimationError(
-            f"no decay in the record: input channel {name!r} is still active at the end "
+            f"no decay in the record: input {where_u} is still active at the end "
             f"(above 10% of its amplitude until t={t[last]:.4g} s of {t[-1]:.4g} s)"
         )
     return float(t[min(last + 1, n - 1)])
@@ -379,8 +408,12 @@ def decay_segment(
         Time (s) the free decay starts; overrides the detection. No extra
         transient is skipped then.
     fmin, fmax : float, optional
-        Band-pass edges (Hz). Default: an octave either side of the decay's
-        dominant frequency ``[f0/2, 2 f0]``.
+        Band-pass edges (Hz). Default: a low-pass at ``2.5 f0`` (``f0`` the
+        decay's dominant frequency) and no high-pass, the offset being
+        subtracted instead; where another mode shows in the decay's spectrum
+        below ``f0/1.25`` or in ``1.25 f0 .. 2.5 f0``, the edge on that side
+        goes to the geometric mean of the two frequencies. Give both for a
+        narrow band when two modes are closer than that.
     filter : bool
         Band-pass the response (default True).
     order : int
@@ -439,13 +472,18 @@ def decay_segment(
     f0 = _dominant_frequency(seg0, fs, lo, hi)
     if not np.isfinite(f0):
         raise EstimationError(f"{where}: no spectral peak between {lo:g} and {hi:g} Hz")
-    # zero-phase Butterworth filter around the mode. Without a given fmin
-    # there is no high-pass: its poles near fmin would ring longer than the
-    # decay itself; the offset is subtracted instead (the parity term of the
-    # peak regression absorbs what is left of it).
+    # zero-phase Butterworth filter around the mode. The default is a
+    # low-pass at 2.5 f0 only: a high-pass edge below f0 has poles that ring
+    # longer than a well-damped decay, so the offset is subtracted instead
+    # (the parity term of the peak regression absorbs what is left of it).
+    # Where another mode rings nearby, an edge goes half-way (geometric) to it.
     offset = float(np.median(y[-max(y.size // 10, 1):]))
     if filter:
-        band = (fmin, fmax if fmax is not None else min(2.5 * f0, 0.9 * nyq))
+        f_lo, f_hi = _neighbour_modes(seg0, fs, f0, lo_search)
+        auto_lo = math.sqrt(f_lo * f0) if f_lo is not None else None
+        auto_hi = math.sqrt(f_hi * f0) if f_hi is not None else 2.5 * f0
+        band = (fmin if fmin is not None else auto_lo,
+                fmax if fmax is not None else min(auto_hi, 0.9 * nyq))
         if band[0] is not None:
             _check_band(band[0], band[1], fs, where)
         sos = _filter_sos(band, fs, order)
@@ -486,6 +524,11 @@ def decay_segment(
         below = np.flatnonzero(usable & (env < noise_factor * noise))
         if below.size:
             t_end = float(t[below[0]])
+        if t_end < t_start + 1.0 / f0:
+            raise EstimationError(
+                f"no decay above the noise floor in {where} after t={t_start:.4g} s: the "
+                f"envelope is already under {noise_factor:g} x the noise level ({noise:.3g})"
+            )
     return DecaySegment(
         channel=channel, t_stop=float(t_stop), t_start=float(t_start), t_end=float(t_end),
         f0=float(f0), band=band, offset=offset, noise_level=noise, stop_from=stop_from,
@@ -585,7 +628,9 @@ def damped_sine_fit(
     p0 = np.array([sigma0, wd0, *lin])
 
     def resid(p):
-        return basis(p[0], p[1]) @ p[2:] - yn
+        with np.errstate(over="ignore", invalid="ignore"):
+            r = basis(p[0], p[1]) @ p[2:] - yn
+        return np.where(np.isfinite(r), r, 1e150)
 
     sol = least_squares(resid, p0, method="lm", x_scale="jac")
     if not sol.success or not np.all(np.isfinite(sol.x)):
@@ -659,9 +704,12 @@ class DecayResult:
         it finds fewer than three peaks).
     unfiltered_peak_times, unfiltered_peak_amplitudes : ndarray
     fit : DampedSineFit or None
-        Damped-sinusoid least-squares fit of the same segment (cross-check).
+        Damped-sinusoid least-squares fit (with offset) of the same segment,
+        after the same filter when filtering (a second mode in the raw
+        signal biases a one-mode fit); a cross-check of the peak method.
     band : tuple or None
-        Band-pass edges (Hz) when filtered.
+        ``(fmin, fmax)`` of the filter in Hz (``fmin`` None: low-pass only);
+        None when unfiltered.
     channel, unit, run_id : str
     tags : dict
         The record's tags (configuration, dynamic pressure...), for trends.
@@ -748,7 +796,7 @@ class DecayResult:
             "noise_level": self.noise_level,
             "peaks": [{"t": float(a), "amplitude": float(b)}
                       for a, b in zip(self.peak_times, self.peak_amplitudes)],
-            "params": self.params,
+            "params": {k: v for k, v in self.params.items() if k != "cycles"},
         }
 
     def to_pandas(self):
@@ -880,6 +928,25 @@ def log_decrement(
             f"{seg.t_end:.4g} s; need at least {min_peaks} (record too short, decay too "
             f"fast for the band-pass settling of {seg.settle_s:.3g} s, or no oscillation)"
         )
+    # without a noise floor in the record, the fit residual measures the noise
+    noise, noise_from = seg.noise_level, "noise level"
+    if not np.isfinite(noise) and filter and fit is not None:
+        # (two modes in the band also raise this residual)
+        noise, noise_from = fit.rms_residual, "rms residual of a one-mode fit"
+        big = np.flatnonzero(np.abs(pa) >= noise_factor * noise)
+        if big.size:
+            pt, pa = pt[: big[-1] + 1], pa[: big[-1] + 1]
+    if np.isfinite(noise) and np.max(np.abs(pa[:3])) < noise_factor * noise:
+        raise EstimationError(
+            f"no decay above the noise floor in {where} after t={seg.t_start:.4g} s: "
+            f"the largest of the first peaks ({np.max(np.abs(pa[:3])):.3g}) is under "
+            f"{noise_factor:g} x the {noise_from} ({noise:.3g})"
+        )
+    if pt.size < min_peaks:
+        raise EstimationError(
+            f"only {pt.size} usable peaks in {where} above {noise_factor:g} x the "
+            f"{noise_from} ({noise:.3g}) after t={seg.t_start:.4g} s; need at least {min_peaks}"
+        )
     pk = _peak_decrement(pt, pa, f0)
     # unfiltered comparison on the same segment
     ut, ua = peaks_of(ys - offset)
@@ -915,7 +982,7 @@ def log_decrement(
         unfiltered_peak_times=ut, unfiltered_peak_amplitudes=ua, fit=fit, band=seg.band,
         channel=channel, unit=ch.unit, run_id=record.id, tags=dict(record.tags),
         stable=bool(zeta >= 0), segment_time=ts, segment_signal=ys - offset,
-        segment_filtered=yfs, offset=float(offset), noise_level=seg.noise_level,
+        segment_filtered=yfs, offset=float(offset), noise_level=float(noise),
         params=params, provenance=record.provenance,
     )
 
@@ -988,7 +1055,7 @@ def compare_damping(
     """
     src = decay.run_id or decay.provenance.source or decay.channel
     rows = [
-        {"method": "log decrement (band-passed)" if decay.band else "log decrement",
+        {"method": "log decrement (filtered)" if decay.band else "log decrement",
          "zeta": decay.zeta, "zeta_std": decay.zeta_std, "freq_hz": decay.freq_natural_hz,
          "source": src},
     ]

@@ -520,14 +520,11 @@ def _process(
     Gyx = np.mean(Y * np.conj(X)[:, None, :], axis=0)[:, None, :]
     H, coh = frf_from_spectra(Gxx, Gyy, Gyx, estimator)
 
-    # band: where the hammer puts energy (force spectrum within 20 dB)
-    gxx = Gxx[0, 0]
+    # band: where the hammer puts energy (force spectrum within 20 dB), and
+    # no wider than the resonances need
     if fmax is None:
-        ref = gxx[1] if gxx.size > 1 else gxx[0]
-        low = np.flatnonzero((gxx < ref * 10 ** (-20 / 10)) & (freq > 0))
-        fmax = float(freq[low[0]]) if low.size else float(freq[-1])
-        fmax = min(fmax, 0.4 * fs)
-        params["fmax_rule"] = "force autospectrum 20 dB below its low-frequency level (max 0.4 fs)"
+        fmax, rule = _default_fmax(freq, Gxx[0, 0], H[:, 0], coh[:, 0], fs)
+        params["fmax_rule"] = rule
     if fmin is None:
         fmin = float(freq[1]) if freq.size > 1 else 0.0
     if not (0 <= fmin < fmax <= fs / 2):
@@ -564,10 +561,17 @@ def _process(
     modes = None
     per_hit: list[dict] = []
     if modal:
-        modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=max_order, tau=tau,
+        n_lines = int(np.sum((freq >= fmin) & (freq <= fmax) & (freq > 0)))
+        if n_lines < 8:
+            raise EstimationError(
+                f"band {fmin:g}..{fmax:g} Hz holds {n_lines} lines at {fs / n:g} Hz resolution; "
+                "need at least 8 for modal parameters"
+            )
+        order = min(max_order, n_lines - 2)
+        params["lscf_max_order"] = order
+        modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=order, tau=tau,
                      frf_type=frf_type)
-        per_hit = _per_hit_modes(freq, X, Y, used, force, responses, modes, fmin, fmax,
-                                 max_order, tau, frf_type)
+        per_hit = _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type)
         _fill_std(modes, per_hit)
 
     # pulses for the overview plot: +-3 contact times around each main peak
@@ -587,26 +591,56 @@ def _process(
     )
 
 
-def _per_hit_modes(freq, X, Y, used, force, responses, modes, fmin, fmax, max_order, tau,
-                   frf_type) -> list[dict]:
-    """Modal estimates of each accepted hit, matched to the averaged modes."""
+def _default_fmax(freq, gxx, H, coh, fs) -> tuple[float, str]:
+    """Top of the modal band when none is given.
+
+    The hammer excites up to where its force autospectrum has fallen 20 dB
+    below the low-frequency level (and at most 0.4 fs); within that, the
+    band ends 25 % above the highest resonance peak (a local maximum of
+    ``|H|`` standing 10 dB above its surroundings, with coherence > 0.95), so
+    a few low modes are not fitted over a wide empty band.
+    """
+    from scipy.signal import find_peaks
+
+    ref = gxx[1] if gxx.size > 1 else gxx[0]
+    low = np.flatnonzero((gxx < ref * 10 ** (-20 / 10)) & (freq > 0))
+    f_force = min(float(freq[low[0]]) if low.size else float(freq[-1]), 0.4 * fs)
+    k = freq <= f_force
+    mag = np.sqrt(np.sum(np.abs(H[:, k]) ** 2, axis=0))
+    with np.errstate(divide="ignore"):
+        logm = np.log(np.where(mag > 0, mag, np.nan))
+    logm = np.nan_to_num(logm, nan=np.nanmin(logm) if np.any(np.isfinite(logm)) else 0.0)
+    pk, _ = find_peaks(logm, prominence=math.log(10 ** 0.5))
+    pk = pk[np.max(coh[:, k][:, pk], axis=0) > 0.95] if pk.size else pk
+    if pk.size == 0:
+        return f_force, "force autospectrum 20 dB below its low-frequency level (max 0.4 fs)"
+    top = 1.25 * float(freq[k][pk[-1]])
+    if top >= f_force:
+        return f_force, "force autospectrum 20 dB below its low-frequency level (max 0.4 fs)"
+    return top, (f"1.25 x the highest resonance peak ({freq[k][pk[-1]]:g} Hz), inside the "
+                 f"force band (20 dB, {f_force:g} Hz)")
+
+
+def _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type) -> list[dict]:
+    """Modal estimates of each accepted hit: the averaged poles refined on
+    each hit's own FRF (same local output-error fit), window removed."""
+    from .modal import _pole, _pole_params, refine_poles, remove_window_damping
+
     if len(used) < 2:
         return []
+    sel = (freq >= fmin) & (freq <= fmax) & (freq > 0)
+    start = np.array([_pole(f, z) for f, z in zip(modes.params["freq_measured_hz"],
+                                                   modes.params["zeta_measured"])])
     out = []
     for j, k in enumerate(used):
         with np.errstate(divide="ignore", invalid="ignore"):
-            h = Y[j] / X[j][None, :]
-        frf_k = FRF(freq, h[:, None, :], [force], list(responses))
-        try:
-            mk = lscf(frf_k, fmin, fmax, max_order=max_order, tau=tau, frf_type=frf_type)
-        except EstimationError:
+            h = Y[j][:, sel] / X[j][None, sel]
+        if not np.all(np.isfinite(h)):
             continue
-        for m, fm in enumerate(modes.freq_hz):
-            d = np.abs(mk.freq_hz - fm)
-            if d.size and d.min() <= 0.02 * fm:
-                i = int(np.argmin(d))
-                out.append({"hit": int(k), "mode": m, "freq_hz": float(mk.freq_hz[i]),
-                            "zeta": float(mk.zeta[i])})
+        fk, zk = _pole_params(refine_poles(freq[sel], h, start, frf_type=frf_type))
+        fk, zk = remove_window_damping(fk, zk, tau)
+        out += [{"hit": int(k), "mode": m, "freq_hz": float(fk[m]), "zeta": float(zk[m])}
+                for m in range(fk.size)]
     return out
 
 
@@ -616,7 +650,10 @@ def _fill_std(modes: ModalResult, per_hit: list[dict]) -> None:
         if fz.shape[0] >= 2:
             modes.freq_std_hz[m] = float(np.std(fz[:, 0], ddof=1))
             modes.zeta_std[m] = float(np.std(fz[:, 1], ddof=1))
-    modes.params["std_source"] = "standard deviation of per-hit LSCF estimates"
+    modes.params["std_source"] = (
+        "sample standard deviation over the accepted hits of each hit's own estimate "
+        "(the averaged poles refined on that hit's FRF)"
+    )
 
 
 def _defaults(fs, n, pretrigger):
@@ -641,7 +678,7 @@ def hammer_test(
     fmin: float | None = None,
     fmax: float | None = None,
     n_modes: int | None = None,
-    max_order: int = 40,
+    max_order: int = 80,
     frf_type: str = "accelerance",
     modal: bool = True,
     trigger_sigma: float = 20.0,
@@ -678,7 +715,7 @@ def hammer_test(
     n_modes : int, optional
         Number of modes to keep (default: every stable cluster).
     max_order : int
-        Highest LSCF model order.
+        Highest LSCF model order (lowered to the lines in the band - 2).
     frf_type : {"accelerance", "mobility", "receptance"}
         What the responses measure (acceleration, velocity, displacement).
     modal : bool
@@ -776,7 +813,7 @@ def hammer_test_from_hits(
     fmin: float | None = None,
     fmax: float | None = None,
     n_modes: int | None = None,
-    max_order: int = 40,
+    max_order: int = 80,
     frf_type: str = "accelerance",
     modal: bool = True,
     trigger_sigma: float = 20.0,

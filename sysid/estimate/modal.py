@@ -46,6 +46,7 @@ __all__ = [
     "ModalResult",
     "lscf",
     "lsfd",
+    "refine_poles",
     "half_power_bandwidth",
     "circle_fit",
     "remove_window_damping",
@@ -338,7 +339,7 @@ def _lstsq(A, B):
     return lstsq(A, B, lapack_driver="gelsy", check_finite=False)[0]
 
 
-def lsfd(freq, H, poles, *, frf_type="accelerance", residuals=True):
+def lsfd(freq, H, poles, *, frf_type="accelerance", residuals=True, _fast=False):
     """Residues of known poles for every response (least squares, frequency domain).
 
     Model, per response, with ``s = j omega`` and ``p`` the power of ``s`` of
@@ -394,7 +395,16 @@ def lsfd(freq, H, poles, *, frf_type="accelerance", residuals=True):
     # column scaling keeps the least-squares problem well conditioned
     scale = np.linalg.norm(A, axis=0)
     scale[scale == 0] = 1.0
-    coef = _lstsq(A / scale, B)
+    if _fast:  # normal equations: enough for the stabilization's shape check
+        As = A / scale
+        G = As.T @ As
+        G[np.diag_indices_from(G)] *= 1 + 1e-10
+        try:
+            coef = np.linalg.solve(G, As.T @ B)
+        except np.linalg.LinAlgError:
+            coef = _lstsq(As, B)
+    else:
+        coef = _lstsq(A / scale, B)
     coef = coef / scale[:, None]  # (K, n_out)
     res = (coef[0:n_modal:2] + 1j * coef[1:n_modal:2]).T
     if residuals:
@@ -406,10 +416,92 @@ def lsfd(freq, H, poles, *, frf_type="accelerance", residuals=True):
     return res, lower, upper, synthesis
 
 
+def refine_poles(freq, H, poles, *, frf_type="accelerance", lines=5.0, max_shift=0.02):
+    """Refine each pole by a local nonlinear least-squares fit (output error).
+
+    LSCF linearises the fit (it minimises ``|N - H D|``, not ``|H - N/D|``),
+    which biases damping when the FRF is noisy. Each pole is refitted on the
+    lines within ``lines`` half-power bandwidths of it (never past half-way
+    to a neighbouring mode) by minimising the true output error of the
+    local model ``s**p (R/(s - l) + conj(R)/(s - conj(l))) + c0 + c1 s``
+    (complex ``c0, c1`` stand for what a global LSFD fit of the other modes,
+    subtracted first, leaves of them), the residues and
+    ``c0, c1`` eliminated by linear least squares at each step (variable
+    projection). All responses share the pole; each is scaled to unit RMS.
+
+    Parameters
+    ----------
+    freq, H, poles, frf_type
+        As in :func:`lsfd`; poles sorted by frequency.
+    lines : float
+        Half-width of the local band in half-power bandwidths.
+    max_shift : float
+        Bound on the relative change of a natural frequency; damping may
+        move within 0.2x..5x of its start value.
+
+    Returns
+    -------
+    ndarray of complex
+        Refined poles; a pole keeps its start value where its local band
+        holds fewer than 8 lines or the optimiser fails.
+    """
+    from scipy.optimize import least_squares
+
+    f = np.asarray(freq, dtype=float)
+    h = np.atleast_2d(np.asarray(H, dtype=complex))
+    lam0 = np.asarray(poles, dtype=complex).ravel()
+    out = lam0.copy()
+    if lam0.size == 0:
+        return out
+    fn0, z0 = _pole_params(lam0)
+    mids = np.r_[-np.inf, 0.5 * (fn0[1:] + fn0[:-1]), np.inf]
+    p = FRF_TYPES[frf_type]
+    df = float(np.median(np.diff(f))) if f.size > 1 else 0.0
+    # the other modes' terms (from a global LSFD) are subtracted before each
+    # local fit, so c0 + c1 s only has to absorb what is left of them
+    s_all = 2j * np.pi * f
+    res_all, *_ = lsfd(f, h, lam0, frf_type=frf_type)
+    terms = np.array([(res_all[:, [m]] / (s_all - l) + np.conj(res_all[:, [m]]) / (s_all - np.conj(l)))
+                      * s_all**p for m, l in enumerate(lam0)])  # (M, n_out, F)
+    total = terms.sum(axis=0)
+    for m in range(lam0.size):
+        bw = max(2 * z0[m] * fn0[m], 2 * df)
+        sel = (f >= max(mids[m], fn0[m] - lines * bw)) & (f <= min(mids[m + 1], fn0[m] + lines * bw))
+        if sel.sum() < 8:
+            continue
+        fb = f[sel]
+        s = 2j * np.pi * fb
+        hb = (h - (total - terms[m]))[:, sel]
+        hb = hb / np.sqrt(np.mean(np.abs(hb) ** 2, axis=1, keepdims=True))
+        B = np.r_[hb.real.T, hb.imag.T]
+
+        def resid(x):
+            lam = _pole(math.exp(x[0]), math.exp(x[1]))
+            a, b = 1 / (s - lam), 1 / (s - np.conj(lam))
+            cols = np.array([(a + b) * s**p, 1j * (a - b) * s**p, np.ones_like(s), 1j * np.ones_like(s),
+                             s, 1j * s]).T
+            A = np.r_[cols.real, cols.imag]
+            nrm = np.linalg.norm(A, axis=0)
+            coef = np.linalg.lstsq(A / nrm, B, rcond=None)[0]
+            return (B - (A / nrm) @ coef).ravel()
+
+        x0 = np.array([math.log(fn0[m]), math.log(z0[m])])
+        lo = np.array([math.log(fn0[m] * (1 - max_shift)), math.log(z0[m] * 0.2)])
+        hi = np.array([math.log(fn0[m] * (1 + max_shift)), math.log(min(z0[m] * 5, 0.9))])
+        try:
+            sol = least_squares(resid, x0, bounds=(lo, hi), x_scale=[1e-3, 0.05],
+                                xtol=1e-12, ftol=1e-12, max_nfev=100)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        if sol.success and np.all(np.isfinite(sol.x)):
+            out[m] = _pole(math.exp(sol.x[0]), math.exp(sol.x[1]))
+    return out
+
+
 # ---------------------------------------------------------------------------
 # LSCF
 # ---------------------------------------------------------------------------
-def _lscf_normal_equations(omega, h, dt, max_order):
+def _lscf_normal_equations(omega, h, dt, max_order, weights=None):
     """Reduced normal matrix blocks for the highest order.
 
     Returns ``R, S, T`` summed the way the reduction needs them: a list of
@@ -417,14 +509,16 @@ def _lscf_normal_equations(omega, h, dt, max_order):
     """
     # Every block is Toeplitz: X^H diag(c) X [a, b] = sum_k c_k z_k^(b - a),
     # so only the 2n+1 power sums are needed (O(F n) instead of O(F n^2)).
-    z = np.exp(1j * omega * dt)
     n = max_order
-    Zd = z[:, None] ** np.arange(-n, n + 1)[None, :]  # (F, 2n+1)
+    Zd = np.exp(1j * np.outer(omega * dt, np.arange(-n, n + 1)))  # z_k^d, (F, 2n+1)
     lag = np.arange(n + 1)[None, :] - np.arange(n + 1)[:, None] + n  # b - a + n
     blocks = []
-    for ho in h:
-        w2 = 1.0 / max(np.mean(np.abs(ho) ** 2), 1e-300)  # equal weight per output
-        pR = (w2 * np.ones_like(ho)) @ Zd
+    for o, ho in enumerate(h):
+        if weights is None:
+            w2 = np.full(ho.shape, 1.0 / max(np.mean(np.abs(ho) ** 2), 1e-300))
+        else:
+            w2 = weights[o] ** 2
+        pR = w2.astype(complex) @ Zd
         pS = -(w2 * ho) @ Zd
         pT = (w2 * np.abs(ho) ** 2) @ Zd
         blocks.append((pR.real[lag], pS.real[lag], pT.real[lag]))
@@ -445,7 +539,7 @@ def _lscf_poles(blocks, order, dt):
     coeffs = np.r_[alpha, 1.0]  # ascending powers of z
     zr = np.roots(coeffs[::-1])
     zr = zr[np.abs(zr) > 0]
-    return np.log(zr) / dt
+    return np.log(zr.astype(complex)) / dt
 
 
 def _physical_poles(poles, fmin, fmax, max_zeta):
@@ -577,6 +671,22 @@ class ModalResult:
         return f"<ModalResult {self.n_modes} modes: {modes}>"
 
 
+def _contribution(freq, h, poles, residues, frf_type) -> np.ndarray:
+    """Largest share, over the responses, of ``|H|`` that each mode explains
+    at the line nearest its natural frequency."""
+    s = 2j * np.pi * freq
+    sp = s ** FRF_TYPES[frf_type]
+    fn, _ = _pole_params(poles)
+    out = np.zeros(poles.size)
+    for m, lam in enumerate(poles):
+        i = int(np.argmin(np.abs(freq - fn[m])))
+        term = (residues[:, m] / (s[i] - lam) + np.conj(residues[:, m]) / (s[i] - np.conj(lam))) * sp[i]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            share = np.abs(term) / np.abs(h[:, i])
+        out[m] = float(np.nanmax(share)) if np.any(np.isfinite(share)) else 0.0
+    return out
+
+
 def _cluster(stable: list[dict], freq_tol: float) -> list[list[dict]]:
     stable = sorted(stable, key=lambda p: p["freq_hz"])
     clusters: list[list[dict]] = []
@@ -608,6 +718,9 @@ def lscf(
     frf_type: str = "accelerance",
     input: str | None = None,
     outputs: Sequence[str] | None = None,
+    weights: Any = None,
+    refine: bool = True,
+    min_contribution: float = 0.1,
 ) -> ModalResult:
     """Modal parameters by LSCF (PolyMAX-style poles) with a stabilization diagram.
 
@@ -637,6 +750,18 @@ def lscf(
         Used by the residual terms and the circle fit.
     input : str, optional
     outputs : sequence of str, optional
+    weights : array_like, shape (n_freq,) or (n_outputs, n_freq), optional
+        Per-line weights on the FRF's lines, ideally ``1 / std(H)`` (the
+        maximum-likelihood weighting); default: each response scaled to
+        unit RMS over the band.
+    refine : bool
+        Refine the selected poles by nonlinear least squares on the modal
+        model (:func:`refine_poles`), which removes the noise bias of the
+        linearised LSCF fit.
+    min_contribution : float
+        A stable pole is kept as a mode only if its modal term explains at
+        least this share of ``|H|`` at its natural frequency on some
+        response (noise and computational poles explain almost nothing).
 
     Returns
     -------
@@ -684,9 +809,15 @@ def lscf(
         raise EstimationError(
             f"LSCF: {freq.size} lines in {lo:g}..{hi:g} Hz are too few for model order {max_order}"
         )
+    wts = None
+    if weights is not None:
+        wts = np.broadcast_to(np.asarray(weights, dtype=float), (frf.outputs.__len__(), f_all.size))
+        wts = wts[o_idx][:, sel]
+        if not np.all(np.isfinite(wts)) or np.any(wts < 0) or not np.any(wts > 0):
+            raise ParameterError("LSCF weights must be finite, >= 0 and not all zero")
     omega = 2 * np.pi * freq
     dt = 1.0 / (2.0 * hi)  # the band's top maps to the Nyquist point z = -1
-    blocks = _lscf_normal_equations(omega, h, dt, max_order)
+    blocks = _lscf_normal_equations(omega, h, dt, max_order, wts)
 
     orders = list(range(min_order, max_order + 1))
     if min_stable is None:
@@ -697,7 +828,7 @@ def lscf(
     for n in orders:
         poles = _physical_poles(_lscf_poles(blocks, n, dt), lo, hi, max_zeta)
         if poles.size and h.shape[0] > 1:
-            res, *_ = lsfd(freq, h, poles, frf_type=frf_type)
+            res, *_ = lsfd(freq, h, poles, frf_type=frf_type, _fast=True)
         else:  # one response: the vector criterion is void
             res = np.ones((h.shape[0], poles.size), dtype=complex)
         cur = []
@@ -721,8 +852,6 @@ def lscf(
         prev = cur
 
     clusters = [c for c in _cluster(stable_pts, freq_tol) if len({p["order"] for p in c}) >= min_stable]
-    if n_modes is not None:
-        clusters = sorted(clusters, key=lambda c: -len({p["order"] for p in c}))[:n_modes]
     if not clusters:
         raise EstimationError(
             f"LSCF: no pole stable in at least {min_stable} of orders {min_order}..{max_order} "
@@ -735,9 +864,28 @@ def lscf(
         reps.append((float(np.median(fc)), float(np.median(zc)), float(np.std(fc)),
                      float(np.std(zc)), len({p["order"] for p in c})))
     reps.sort()
-    f_meas = np.array([r[0] for r in reps])
-    z_meas = np.array([r[1] for r in reps])
-    poles = np.array([_pole(fm, zm) for fm, zm in zip(f_meas, z_meas)])
+    poles = np.array([_pole(r[0], r[1]) for r in reps])
+    if refine:
+        poles = refine_poles(freq, h, poles, frf_type=frf_type)
+    # A stable pole whose mode explains less than min_contribution of the
+    # measured FRF at its own frequency, on every response, is not a
+    # resonance of this data (a noise or computational pole)
+    residues, _, _, _ = lsfd(freq, h, poles, frf_type=frf_type)
+    contrib = _contribution(freq, h, poles, residues, frf_type)
+    keep = np.flatnonzero(contrib >= min_contribution)
+    dropped = [{"freq_hz": float(_pole_params(poles[m:m + 1])[0][0]),
+                "contribution": float(contrib[m])} for m in range(poles.size) if m not in keep]
+    if n_modes is not None:
+        keep = np.array(sorted(sorted(keep, key=lambda m: -reps[m][4])[:n_modes]), dtype=int)
+    if keep.size == 0:
+        raise EstimationError(
+            f"LSCF: the stable poles in {lo:g}..{hi:g} Hz explain less than "
+            f"{min_contribution:.0%} of the FRF at their frequencies (no resonance found)"
+        )
+    reps = [reps[m] for m in keep]
+    poles = poles[keep]
+    contrib = contrib[keep]
+    f_meas, z_meas = _pole_params(poles)
     residues, _, _, synthesis = lsfd(freq, h, poles, frf_type=frf_type)
     f_true, z_true = remove_window_damping(f_meas, z_meas, tau)
 
@@ -779,7 +927,11 @@ def lscf(
             "max_order": max_order, "freq_tol": freq_tol, "zeta_tol": zeta_tol,
             "mac_tol": mac_tol, "min_stable": min_stable, "max_zeta": max_zeta,
             "tau_s": tau, "window_correction": "pole shift 1/tau" if tau else None,
-            "frf_type": frf_type, "dt_s": dt, "n_lines": int(freq.size),
+            "frf_type": frf_type, "dt_s": dt,
+            "refined": bool(refine), "min_contribution": min_contribution,
+            "contribution": contrib.tolist(), "dropped_poles": dropped,
+            "freq_lscf_hz": [r[0] for r in reps], "zeta_lscf": [r[1] for r in reps],
+            "weighting": "given per line" if wts is not None else "unit RMS per response", "n_lines": int(freq.size),
             "freq_measured_hz": f_meas.tolist(), "zeta_measured": z_meas.tolist(),
         },
     )

@@ -44,6 +44,7 @@ __all__ = [
     "natural_frequency_from_peak",
     "psd_peaks",
     "peaks_across",
+    "spectral_peaks",
 ]
 
 #: What the reported peak frequency is (see the module docstring).
@@ -113,6 +114,9 @@ class PeakResult:
         Prominence of each peak in the log-PSD (dB, 10 log10).
     bin_hz : ndarray
         Frequency of the peak bin before interpolation.
+    freq_std_hz : ndarray
+        1-sigma uncertainty of each frequency from the PSD's random error
+        (NaN where the PSD carries no averaging, e.g. an analytic spectrum).
     resolution_hz : float
         Bin spacing of the PSD.
     which : str
@@ -133,12 +137,18 @@ class PeakResult:
     prominence_db: np.ndarray
     bin_hz: np.ndarray
     resolution_hz: float
+    freq_std_hz: np.ndarray | None = None
     which: str = PEAK_KIND
     unit: str = ""
     params: dict = field(default_factory=dict)
     spectrum: Spectrum | None = None
     run: str = ""
     provenance: Provenance = field(default_factory=Provenance)
+
+    def __post_init__(self) -> None:
+        self.freq_hz = np.asarray(self.freq_hz, dtype=float)
+        if self.freq_std_hz is None:
+            self.freq_std_hz = np.full(self.freq_hz.shape, np.nan)
 
     def __len__(self) -> int:
         return int(np.size(self.freq_hz))
@@ -148,10 +158,12 @@ class PeakResult:
         return np.atleast_1d(natural_frequency_from_peak(self.freq_hz, zeta, response))
 
     def to_records(self) -> list[dict]:
-        """One dict per peak: ``freq_hz``, ``psd``, ``prominence``, ``which``."""
+        """One dict per peak: ``freq_hz``, ``psd``, ``prominence`` (dB),
+        ``freq_std_hz`` (None where unknown), ``which``."""
         return [
-            {"freq_hz": float(f), "psd": float(p), "prominence": float(pr), "which": self.which}
-            for f, p, pr in zip(self.freq_hz, self.psd, self.prominence_db)
+            {"freq_hz": float(f), "psd": float(p), "prominence": float(pr),
+             "freq_std_hz": float(sd) if np.isfinite(sd) else None, "which": self.which}
+            for f, p, pr, sd in zip(self.freq_hz, self.psd, self.prominence_db, self.freq_std_hz)
         ]
 
     def summary(self) -> dict:
@@ -167,7 +179,8 @@ class PeakResult:
         """One row per peak: freq_hz, psd, prominence_db, bin_hz."""
         import pandas as pd
 
-        df = pd.DataFrame({"freq_hz": self.freq_hz, "psd": self.psd,
+        df = pd.DataFrame({"freq_hz": self.freq_hz, "freq_std_hz": self.freq_std_hz,
+                           "psd": self.psd,
                            "prominence_db": self.prominence_db, "bin_hz": self.bin_hz})
         df.attrs.update({"channel": self.channel, "which": self.which, "unit": self.unit,
                          "resolution_hz": self.resolution_hz, "params": self.params})
@@ -195,7 +208,11 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
     weak mode 20 dB above its surroundings counts as much as a strong
     one), the ``count`` largest prominences are kept and returned sorted
     by frequency, each located to a fraction of a bin by
-    :func:`interpolate_peak`. The frequency is the resonant frequency of
+    :func:`interpolate_peak` (3-line parabola on the log-PSD) for sweeps
+    and clean spectra, or by a least-squares parabola over the half-power
+    top for random-type PSDs, whose 1/sqrt(n_d) line noise also gives
+    each frequency's standard deviation (``freq_std_hz``); see
+    :func:`spectral_peaks`. The frequency is the resonant frequency of
     the measured quantity (see the module docstring).
 
     Parameters
@@ -258,8 +275,6 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
         raise ParameterError(
             f"psd_peaks needs a Record or a Spectrum, got {type(source).__name__}"
         )
-    from scipy.signal import find_peaks
-
     p = spec.of(channel)
     f = spec.freq
     fs = float(spec.params.get("fs", 2 * f[-1]))
@@ -279,28 +294,133 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
         )
     if not np.any(p[inband] > 0):
         raise EstimationError(f"channel {channel!r} has no power in {band}; no peak to find")
-    logp = 10.0 * np.log10(np.maximum(p[inband], np.max(p[inband]) * 1e-30))
-    idx, props = find_peaks(logp, prominence=max(float(min_prominence_db), 0.0))
-    if idx.size == 0:
+    # Random error of a Welch PSD line: 1/sqrt(n_d), 4.34/sqrt(n_d) dB. A
+    # sweep's PSD is deterministic (its ripple is not that random error),
+    # so sweeps keep the 3-line parabola.
+    n_d = spec.params.get("n_averages_effective") or spec.params.get("n_averages")
+    random_psd = n_d and spec.params.get("kind") != "sweep"
+    noise_db = 10.0 * np.log10(np.e) / np.sqrt(float(n_d)) if random_psd else 0.0
+    found = spectral_peaks(f, p, inband, count=count, min_prominence_db=min_prominence_db,
+                           noise_db=noise_db)
+    if found["freq_hz"].size == 0:
         raise EstimationError(
             f"no PSD peak of channel {channel!r} in {band} (the PSD is monotonic there)"
         )
-    best = np.argsort(props["prominences"])[::-1][:count]
-    order = best[np.argsort(idx[best])]
-    kk = inband[idx[order]]
-    interp = [interpolate_peak(f, p, int(k)) for k in kk]
     params = {"count": count, "fmin": lo, "fmax": hi, "min_prominence_db": min_prominence_db,
-              "n_found": int(idx.size), "psd": dict(spec.params)}
+              "n_found": found["n_found"], "psd": dict(spec.params)}
     return PeakResult(
-        channel=channel,
-        freq_hz=np.array([v[0] for v in interp]),
-        psd=np.array([v[1] for v in interp]),
-        prominence_db=np.asarray(props["prominences"][order], dtype=float),
-        bin_hz=f[kk].astype(float),
+        channel=channel, freq_hz=found["freq_hz"], psd=found["value"],
+        prominence_db=found["prominence_db"], bin_hz=found["bin_hz"],
+        freq_std_hz=found["freq_std_hz"],
         resolution_hz=float(f[1] - f[0]),
         unit=unit, params=params, spectrum=spec, run=run,
         provenance=spec.provenance,
     )
+
+
+def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None = None, *,
+                   count: int = 5, min_prominence_db: float = 0.0,
+                   noise_db: float = 0.0) -> dict:
+    """The ``count`` most prominent peaks of a power-like spectrum (PSD, ``|H|**2``).
+
+    Parameters
+    ----------
+    freq : ndarray (F,)
+    power : ndarray (F,)
+        Non-negative spectrum; prominence is measured on ``10 log10(power)``.
+    lines : ndarray of int, optional
+        Indices of the contiguous lines to search (default: all).
+    count : int
+    min_prominence_db : float
+    noise_db : float
+        Standard deviation of one line's level in dB (random error of a
+        Welch PSD: ``4.34 / sqrt(n_d)``). Zero (a clean spectrum): the
+        3-line parabola of :func:`interpolate_peak`. Otherwise the parabola
+        is a least-squares fit over the peak's half-power (-3 dB) top
+        (located on a smoothed log-PSD, at least 4 lines), so the random
+        ripple of a finely resolved peak does not pull it off, and the
+        fit's covariance gives the frequency's standard deviation.
+
+    Returns
+    -------
+    dict
+        ``freq_hz``, ``value`` (interpolated), ``freq_std_hz`` (1-sigma from
+        the line noise; NaN for the 3-line parabola), ``prominence_db``, ``bin_hz``
+        (arrays sorted by frequency) and ``n_found`` (peaks before the cut).
+    """
+    from scipy.signal import find_peaks
+
+    freq = np.asarray(freq, dtype=float)
+    power = np.asarray(power, dtype=float)
+    lines = np.arange(freq.size) if lines is None else np.asarray(lines)
+    seg = power[lines]
+    logp = 10.0 * np.log10(np.maximum(seg, max(float(np.max(seg)), 1e-300) * 1e-30))
+    idx, props = find_peaks(logp, prominence=max(float(min_prominence_db), 0.0))
+    best = np.argsort(props["prominences"])[::-1][:count]
+    order = best[np.argsort(idx[best])]
+    kk = lines[idx[order]]
+    interp = []
+    for n, j, k in zip(order, idx[order], kk):
+        bases = (int(props["left_bases"][n]), int(props["right_bases"][n]))
+        fit = (_fit_peak_top(freq, logp, lines, int(j), float(noise_db), bases)
+               if noise_db > 0 else None)
+        if fit is None:
+            fit = (*interpolate_peak(freq, power, int(k)), float("nan"))
+        interp.append(fit)
+    return {
+        "freq_hz": np.array([v[0] for v in interp], dtype=float),
+        "value": np.array([v[1] for v in interp], dtype=float),
+        "freq_std_hz": np.array([v[2] for v in interp], dtype=float),
+        "prominence_db": np.asarray(props["prominences"][order], dtype=float),
+        "bin_hz": freq[kk].astype(float),
+        "n_found": int(idx.size),
+    }
+
+
+def _fit_peak_top(freq: np.ndarray, logp: np.ndarray, lines: np.ndarray, j: int,
+                  noise_db: float, bases: tuple[int, int]) -> tuple[float, float, float] | None:
+    """Least-squares parabola over the half-power top of a noisy peak.
+
+    The top is found on a moving average of the log-PSD (enough lines to
+    bring the ripple below 0.5 dB) so one noisy line cannot narrow it; the
+    parabola is fitted to the raw lines in it. Returns ``(freq, level,
+    freq_std)`` with ``freq_std`` from the fit's covariance, ``noise_db``
+    per line; None when the top has fewer than 4 lines.
+    """
+    from scipy.ndimage import uniform_filter1d
+
+    m = int(np.ceil((noise_db / 0.5) ** 2)) | 1
+    smooth = uniform_filter1d(logp, m, mode="nearest") if m > 1 else logp
+    js = j
+    while 0 < js < smooth.size - 1 and max(smooth[js - 1], smooth[js + 1]) > smooth[js]:
+        js = js - 1 if smooth[js - 1] > smooth[js + 1] else js + 1
+        if not (bases[0] <= js <= bases[1]):
+            return None  # a ripple on a skirt, not the top of a peak
+    floor = smooth[js] - 3.0
+    lo = js
+    while lo > 0 and smooth[lo - 1] >= floor:
+        lo -= 1
+    hi = js
+    while hi < smooth.size - 1 and smooth[hi + 1] >= floor:
+        hi += 1
+    if hi - lo + 1 < 4:
+        return None
+    top = np.arange(lo, hi + 1)
+    f0 = freq[lines[js]]
+    x = freq[lines[top]] - f0
+    X = np.vander(x, 3)                                   # columns x^2, x, 1
+    coef, *_ = np.linalg.lstsq(X, logp[top], rcond=None)
+    c2, c1, c0 = coef
+    if c2 >= 0:
+        return None
+    xv = -c1 / (2.0 * c2)
+    if not (x[0] <= xv <= x[-1]) or not (freq[lines[bases[0]]] < f0 + xv < freq[lines[bases[1]]]):
+        return None
+    cov = noise_db ** 2 * np.linalg.inv(X.T @ X)
+    g = np.array([c1 / (2.0 * c2 * c2), -1.0 / (2.0 * c2), 0.0])
+    std = float(np.sqrt(max(g @ cov @ g, 0.0)))
+    level_db = c0 - c1 * c1 / (4.0 * c2)
+    return float(f0 + xv), float(10.0 ** (level_db / 10.0)), std
 
 
 @dataclass(eq=False)

@@ -66,8 +66,29 @@ _BLOCK_BYTES = 32 * 2**20
 # parameter checks shared by every public function
 # --------------------------------------------------------------------------
 
+#: Cosine-sum coefficients of the common windows, computed here (DFT-even,
+#: identical to ``scipy.signal.get_window``) so the engine does not pay for
+#: importing scipy.signal; any other window goes through get_window.
+_COSINE_WINDOWS = {
+    "hann": (0.5, 0.5), "hanning": (0.5, 0.5),
+    "hamming": (0.54, 0.46),
+    "blackman": (0.42, 0.5, 0.08),
+    "boxcar": (1.0,), "rect": (1.0,), "rectangular": (1.0,), "ones": (1.0,),
+}
+
+
+def _cosine_window(coefs: tuple, n: int) -> np.ndarray:
+    fac = np.linspace(-np.pi, np.pi, n + 1)[:-1]
+    w = np.zeros(n)
+    for k, a in enumerate(coefs):
+        w += a * np.cos(k * fac)
+    return w
+
+
 def _window_array(window: Any, nperseg: int) -> tuple[np.ndarray, str]:
     """Window samples and a printable name (scipy's DFT-even windows)."""
+    if isinstance(window, str) and window.lower() in _COSINE_WINDOWS:
+        return _cosine_window(_COSINE_WINDOWS[window.lower()], nperseg), window.lower()
     from scipy.signal import get_window
 
     if isinstance(window, (str, tuple)):
@@ -181,7 +202,20 @@ def _check_band(fmin: float | None, fmax: float | None, fs: float) -> tuple[floa
     return lo, hi
 
 
+def _channel_rows(record: Record, idx: Sequence[int]) -> np.ndarray:
+    """Channels ``idx`` as rows of a C-contiguous array, copying at most once."""
+    if list(idx) == list(range(record.n_channels)) and record.data.flags.f_contiguous:
+        return record.data.T  # Record stores channels column-major: a free view
+    x = np.empty((len(idx), record.n_samples))
+    for r, k in enumerate(idx):
+        x[r] = record.data[:, k]
+    return x
+
+
 def _check_finite(x: np.ndarray, names: Sequence[str], source: str = "") -> None:
+    with np.errstate(over="ignore", invalid="ignore"):
+        if np.all(np.isfinite(np.add.reduce(x, axis=-1))):
+            return  # cheap pass; an overflow falls through to the exact check
     bad = ~np.isfinite(x)
     if bad.any():
         ch, row = np.argwhere(bad)[0]
@@ -291,8 +325,6 @@ def _welch_engine(x: np.ndarray, s: _Setup, cols: Sequence[int] | None
         csd(x[c], x[cols[r]])``; None when ``cols`` is None.
     """
     from numpy.lib.stride_tricks import sliding_window_view
-    from scipy import fft as sp_fft
-    from scipy.signal import detrend as sp_detrend
 
     n_ch = x.shape[0]
     nperseg, step, nseg = s.nperseg, s.nperseg - s.noverlap, s.n_segments
@@ -307,14 +339,23 @@ def _welch_engine(x: np.ndarray, s: _Setup, cols: Sequence[int] | None
     for b0 in range(0, nseg, per_block):
         blk = segs[:, b0:b0 + per_block]
         if s.detrend == "constant":
-            blk = blk - blk.mean(axis=-1, keepdims=True)
+            blk = (blk - blk.mean(axis=-1, keepdims=True)) * s.win
         elif s.detrend == "linear":
-            blk = sp_detrend(blk, type="linear", axis=-1)
-        X = sp_fft.rfft(blk * s.win, axis=-1)  # (n_ch, b, F)
-        auto += np.einsum("csf,csf->cf", X.real, X.real) + np.einsum("csf,csf->cf", X.imag, X.imag)
+            blk = _detrend_linear(blk) * s.win
+        else:
+            blk = blk * s.win
+        X = np.fft.rfft(blk, axis=-1)  # (n_ch, b, F): one FFT per channel per segment
+        Xr, Xi = X.real, X.imag
+        auto += np.einsum("csf,csf->cf", Xr, Xr) + np.einsum("csf,csf->cf", Xi, Xi)
         if cross is not None:
-            Xf = np.ascontiguousarray(X.transpose(2, 0, 1))  # (F, n_ch, b)
-            cross += np.matmul(Xf.conj(), Xf[:, cols, :].transpose(0, 2, 1))
+            if len(cols) <= 4:
+                # few references: sum over segments per reference (no transposed copy)
+                Xc = X.conj()
+                for r, c in enumerate(cols):
+                    cross[:, :, r] += np.einsum("csf,sf->fc", Xc, X[c])
+            else:
+                Xf = np.ascontiguousarray(X.transpose(2, 0, 1))  # (F, n_ch, b)
+                cross += np.matmul(Xf.conj(), Xf[:, cols, :].transpose(0, 2, 1))
     scale = 1.0 / (s.fs * float(np.dot(s.win, s.win)) * nseg)
     dbl = np.full(nfreq, 2.0)
     dbl[0] = 1.0
@@ -325,6 +366,15 @@ def _welch_engine(x: np.ndarray, s: _Setup, cols: Sequence[int] | None
     if cross is not None:
         cross = cross.transpose(1, 2, 0) * (scale * dbl)
     return freq, auto, cross
+
+
+def _detrend_linear(seg: np.ndarray) -> np.ndarray:
+    """Remove the least-squares line from each segment (last axis)."""
+    n = seg.shape[-1]
+    t = np.arange(n, dtype=float) - (n - 1) / 2.0
+    tt = float(np.dot(t, t))
+    slope = (seg @ t) / tt if tt > 0 else np.zeros(seg.shape[:-1])
+    return seg - seg.mean(axis=-1, keepdims=True) - slope[..., None] * t
 
 
 def _as_channels(x: Any, axis: int) -> np.ndarray:
@@ -620,8 +670,7 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
     """
     ins = _channel_list(inputs, "input")
     outs = _channel_list(outputs, "output")
-    idx = [record.index(n) for n in ins + outs]
-    x = np.ascontiguousarray(record.data[:, idx].T)
+    x = _channel_rows(record, [record.index(n) for n in ins + outs])
     return _estimate_frf(
         x, record.fs, ins, outs, estimator=estimator, nperseg=nperseg, window=window,
         overlap=overlap, detrend=detrend, resolution=resolution, fmin=fmin, fmax=fmax,
@@ -827,8 +876,7 @@ def psd(record: Record, channels: str | Sequence[str] | None = None, *,
     1.0
     """
     names = record.names if channels is None else _channel_list(channels, "")
-    idx = [record.index(n) for n in names]
-    x = np.ascontiguousarray(record.data[:, idx].T)
+    x = _channel_rows(record, [record.index(n) for n in names])
     _check_finite(x, names, record.provenance.source)
     lo, hi = _check_band(fmin, fmax, record.fs)
     s = _setup(x.shape[1], record.fs, window=window, nperseg=nperseg, overlap=overlap,

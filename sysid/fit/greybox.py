@@ -734,7 +734,7 @@ def fit_greybox(
                         "status": int(sol.status), "seconds": round(time.perf_counter() - t0, 3)})
         theta, last = theta_new, (stage, sol)
         del cost0
-    fitted = par.model(theta)
+    fitted = par.to_model(theta)
     try:
         _check_stable(fitted, "fitted")
     except ParameterError as e:

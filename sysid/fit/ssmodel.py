@@ -326,7 +326,7 @@ class Parametrisation:
         theta = np.asarray(theta, dtype=float)
         return tuple(self.fixed[k] + np.tensordot(theta, self.G[k], axes=1) for k in MATRICES)
 
-    def model(self, theta: np.ndarray) -> StateSpaceModel:
+    def to_model(self, theta: np.ndarray) -> StateSpaceModel:
         """The model with the fitted parameters in place (masks, bounds, ties kept)."""
         A, B, C, D = self.matrices(theta)
         return self.model.replace(A=A, B=B, C=C, D=D)

@@ -184,7 +184,6 @@ class TFEstimate:
         ``dp/da_k = -p^k / D'(p)``.
         """
         out = []
-        den_asc = self.den[::-1]
         n = self.n_poles
         dden = np.polyder(self.den)
         cov_a = self.cov[self.n_zeros + 1:self.n_zeros + 1 + n, self.n_zeros + 1:self.n_zeros + 1 + n]
@@ -211,7 +210,6 @@ class TFEstimate:
                 "zeta_std": 0.0 if is_real else math.sqrt(max(var_z, 0.0)),
                 "real": bool(is_real),
             })
-        del den_asc
         return sorted(out, key=lambda m: m["freq_hz"])
 
     def response(self, freq_hz: np.ndarray) -> np.ndarray:
@@ -305,6 +303,7 @@ def tfest(
     max_iter: int = 200,
     min_coherence: float = DEFAULT_MIN_COHERENCE,
     covariance: str = "hac",
+    spectrum: str = "auto",
     frf_options: Mapping[str, Any] | None = None,
 ) -> TFEstimate:
     """Fit a continuous-time transfer function to a measured FRF.
@@ -336,6 +335,19 @@ def tfest(
         A band in which no line reaches this coherence is refused.
     covariance : {"hac", "classic"}
         Sandwich (Newey-West) or ``s^2 (J'J)^-1`` coefficient covariance.
+    spectrum : {"auto", "full", "welch"}
+        How the FRF of a Record is estimated. ``"full"``: ratio of the
+        full-record spectra (one rectangular segment), weighted by the input
+        auto-spectrum (the inverse variance of ``Y/U`` for white output
+        noise); the right estimate for a sweep or any run that starts and
+        ends near rest, because Welch segments of a sweep each see a
+        transient and the window edges bias the FRF by about the group
+        delay over the segment length (1-3 % in the coefficients of a servo
+        fitted from a 60 s sweep). ``"welch"``: the H1 estimate of
+        :func:`sysid.estimate.spectral.frf`, weighted by its coherence;
+        right for stationary random excitation. ``"auto"``: ``"welch"``
+        for runs of kind ``random`` or ``gust``, else ``"full"``. In both
+        cases the Welch coherence is kept for the coherent-band check.
     frf_options : mapping, optional
         Passed to :func:`sysid.estimate.spectral.frf` for Record input.
 
@@ -350,7 +362,7 @@ def tfest(
     >>> f = np.linspace(0.1, 10, 500); s = 2j * np.pi * f
     >>> G = 1394 / (s**2 + 62.2 * s + 1461)
     >>> est = tfest(sysid.FRF(f, G, ["cmd"], ["pos"]), poles=2, zeros=0)
-    >>> np.round(est.den, 3).tolist(), round(est.num[0], 3)
+    >>> np.round(est.den, 3).tolist(), round(float(est.num[0]), 3)
     ([1.0, 62.2, 1461.0], 1394.0)
     """
     poles, zeros = _check_orders(poles, zeros)
@@ -359,7 +371,8 @@ def tfest(
         raise ParameterError(f"max_iter must be a positive integer, got {max_iter!r}")
     delay_mode, delay_fixed = _check_delay(delay)
 
-    frf, inp, out = _as_frf(data, input, output, fmin, fmax, frf_options)
+    spectrum = check_option("spectrum", spectrum, ("auto", "full", "welch"))
+    frf, inp, out, input_psd = _as_frf(data, input, output, spectrum, frf_options)
     G_all = frf.pair(out, inp)
     coh_all = frf.coherence_of(out, inp)
     freq_all = frf.freq
@@ -372,7 +385,8 @@ def tfest(
         bad = freq[~np.isfinite(G)][0]
         raise EstimationError(f"{where}: non-finite FRF value at {bad:g} Hz in the band")
     w, weight_desc = _weights(weight, G, coh, freq_all, sel, min_coherence, where,
-                              frf.params.get("n_averages"))
+                              frf.params.get("n_averages"),
+                              None if input_psd is None else input_psd[sel])
     num_fix, den_fix = _parse_fixed(fixed, poles, zeros)
     n_free = int(np.isnan(num_fix).sum() + np.isnan(den_fix[1:]).sum()) + (delay_mode == "auto")
     n_used = int(np.count_nonzero(w > 0))
@@ -458,7 +472,7 @@ def tfest(
                   for k, arr in (("num", num_fix), ("den", den_fix))},
         "fixed_mask": {"num": list(~np.isnan(num_fix)), "den": list(~np.isnan(den_fix))},
         "max_iter": int(max_iter), "min_coherence": float(min_coherence),
-        "covariance": covariance, "scaling_rad_s": w0, "sk_iterations": int(sk_iter),
+        "covariance": covariance, "spectrum": spectrum, "scaling_rad_s": w0, "sk_iterations": int(sk_iter),
         "parametrisation": parametrisation, "n_lines": int(freq.size),
         "estimator": frf.estimator, "frf_params": dict(frf.params),
     }
@@ -514,14 +528,38 @@ def _check_delay(delay: Any) -> tuple[str, float]:
     return "fixed", d
 
 
-def _as_frf(data, input, output, fmin, fmax, frf_options) -> tuple[FRF, str, str]:
+def _as_frf(data, input, output, spectrum, frf_options):
+    """The FRF to fit, the channel names, and the input auto-spectrum of a
+    full-record FRF (None for Welch FRFs and FRFs given directly)."""
     if isinstance(data, Record):
         inp = input or _only_role(data, "input")
         out = output or _only_role(data, "output")
+        from ..estimate.spectral import cross_spectral_matrix
         from ..estimate.spectral import frf as _frf
 
-        frf = _frf(data, inp, out, **dict(frf_options or {}))
-        return frf, inp, out
+        opts = dict(frf_options or {})
+        welch = _frf(data, inp, out, **opts)
+        mode = spectrum
+        if mode == "auto":
+            mode = "welch" if data.kind in ("random", "gust") else "full"
+        if mode == "welch":
+            return welch, inp, out, None
+        x = np.vstack([data[inp], data[out]])
+        detrend = opts.get("detrend", "constant")
+        f, S, _ = cross_spectral_matrix(x, data.fs, window="boxcar", nperseg=data.n_samples,
+                                        overlap=0.0, detrend=detrend)
+        gxx = S[0, 0].real
+        ok = gxx > 0
+        H = np.where(ok, S[0, 1] / np.where(ok, gxx, 1.0), np.nan)
+        coh = np.interp(f, welch.freq, welch.coherence_of(out, inp))
+        params = {"spectrum": "full record", "window": "boxcar", "nperseg": data.n_samples,
+                  "n_averages": 1, "detrend": detrend, "resolution_hz": data.fs / data.n_samples,
+                  "coherence_from": {k: welch.params.get(k) for k in
+                                     ("nperseg", "window", "overlap", "n_averages")}}
+        frf = FRF(f, H, [inp], [out], coherence=coh, estimator="H1",
+                  input_units=[data.unit(inp)], output_units=[data.unit(out)],
+                  params=params, provenance=welch.provenance)
+        return frf, inp, out, gxx
     if not isinstance(data, FRF):
         raise ParameterError(
             f"tfest needs an FRF or a Record, got {type(data).__name__}"
@@ -533,7 +571,7 @@ def _as_frf(data, input, output, fmin, fmax, frf_options) -> tuple[FRF, str, str
         names = data.inputs if inp is None else data.outputs
         raise ParameterError(f"FRF has several {which}s ({', '.join(names)}); name one")
     data._in(inp), data._out(out)   # ChannelError naming the available ones
-    return data, inp, out
+    return data, inp, out, None
 
 
 def _only_role(rec: Record, role: str) -> str:
@@ -564,12 +602,17 @@ def _band_mask(freq, fmin, fmax, frf: FRF) -> np.ndarray:
     return sel
 
 
-def _weights(weight, G, coh, freq_all, sel, min_coherence, where, n_avg):
+def _weights(weight, G, coh, freq_all, sel, min_coherence, where, n_avg, input_psd=None):
     """Per-line weights and a description for the params record."""
     if isinstance(weight, str):
         check_option("weight", weight, ("coherence", "uniform"))
         if coh is not None:
             _check_coherent(coh, min_coherence, where, freq_all[sel])
+        if weight == "coherence" and input_psd is not None:
+            if not np.any(input_psd > 0):
+                raise EstimationError(f"{where}: the input has no power in the band")
+            return input_psd / np.max(input_psd), (
+                "input auto-spectrum (full-record FRF: var(Y/U) = Gnn/Gxx, white noise)")
         if weight == "uniform" or coh is None:
             desc = "uniform" if weight == "uniform" else "uniform (FRF carries no coherence)"
             return np.ones(G.size), desc
@@ -649,8 +692,12 @@ def _parse_fixed(fixed, poles, zeros) -> tuple[np.ndarray, np.ndarray]:
 # numerics
 # ---------------------------------------------------------------------------
 def _pv(c_asc: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Evaluate a polynomial given in ascending powers."""
-    return np.polyval(c_asc[::-1], x)
+    """Evaluate a polynomial given in ascending powers (Horner, elementwise:
+    no BLAS call, which would start threads for a 3-term product)."""
+    out = np.full(x.shape, c_asc[-1], dtype=complex)
+    for c in c_asc[-2::-1]:
+        out = out * x + c
+    return out
 
 
 def _sorted_roots(c_desc: np.ndarray) -> np.ndarray:
@@ -689,8 +736,8 @@ def _sanathanan_koerner(sigma, G, w, numf, denf):
     Vn = sigma[:, None] ** np.arange(m + 1)
     Vd = sigma[:, None] ** np.arange(n)
     # known part moved to the right-hand side
-    den_known = sigma**n + Vd[:, ~free_a] @ denf[:-1][~free_a]
-    num_known = Vn[:, ~free_b] @ numf[~free_b]
+    den_known = sigma**n + _pv(np.where(free_a, 0.0, denf[:-1]), sigma)
+    num_known = _pv(np.where(free_b, 0.0, numf), sigma)
     A_c = np.hstack([Vn[:, free_b], -G[:, None] * Vd[:, free_a]])
     rhs_c = G * den_known - num_known
     sw = np.sqrt(w)
@@ -807,8 +854,8 @@ class _OutputError:
         return np.concatenate([z.real, z.imag])
 
     def _model(self, num, den, taub):
-        N = self.Vn @ num
-        D = self.Vd @ den
+        N = _pv(num, self.sigma)
+        D = _pv(den, self.sigma)
         E = np.exp(-self.sigma * taub) if taub else 1.0
         return N, D, E
 

@@ -29,7 +29,7 @@ import pyarrow.csv as pacsv
 from ..core import Channel, Provenance, Record
 from ..errors import ChannelError, DataError, FormatError
 from .columns import find_time_column, split_unit
-from .timebase import JITTER_TOL, check_fs
+from .timebase import JITTER_TOL, check_fs, tidy_rate
 
 FORMAT = "csv"
 EXTENSIONS = (".csv", ".tsv", ".txt", ".dat")
@@ -72,7 +72,8 @@ def _decode_probe(raw: bytes, path) -> tuple[str, str]:
         bad = sum(1 for ch in text[:4096] if ord(ch) < 32 and ch not in "\t\r\n")
         if bad:
             raise FormatError(f"{path}: not a text file (binary content)")
-        return text, ("utf-8" if enc == "utf-8-sig" else enc)
+        # pyarrow transcodes through Python codecs unless the name is exactly "utf8"
+        return text, ("utf8" if enc == "utf-8-sig" else enc)
     raise FormatError(f"{path}: not a text file (undecodable bytes)")
 
 
@@ -312,7 +313,7 @@ class CsvScan:
                     f"nominal {nominal:.6g} s by more than {JITTER_TOL:.0%}; the record is not "
                     "uniformly sampled"
                 )
-        self.fs = check_fs(1.0 / nominal, self.fs_given, self.path)
+        self.fs = check_fs(tidy_rate(1.0 / nominal), self.fs_given, self.path)
         self.t0 = t_first
 
     def _raise_located(self, exc: Exception):

@@ -15,7 +15,10 @@ How variables become channels:
 - strings, cells, other structs and other scalars are not samples and are
   skipped; complex or N-D arrays are refused.
 
-Channels keep the order of the variables in the file. v7.3 files store
+Channels keep the order of the variables in the file (v7.3: HDF5's name
+order); sample numbers in messages are 1-based, as in MATLAB. Damaged v5
+files are checked tag by tag before scipy parses them (scipy trusts the
+tags and can crash the interpreter on a damaged one). v7.3 files store
 arrays transposed (HDF5 is row-major, MATLAB column-major) and mark each
 variable's class in a ``MATLAB_class`` attribute; both are undone here.
 """
@@ -23,6 +26,7 @@ variable's class in a ``MATLAB_class`` attribute; both are undone here.
 from __future__ import annotations
 
 import datetime as _dt
+import io
 import os
 import re
 from dataclasses import dataclass
@@ -51,7 +55,6 @@ _FS_NAMES = ("Fs", "fs", "FS", "sample_rate", "SampleRate", "sampling_rate")
 _TS_NAMES = ("Ts", "dt")
 _T0_NAMES = ("t0",)
 _TIME_NAMES = ("t", "time", "Time")
-_MATLAB_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,62}$")
 
 
 def mat_version(path: str | os.PathLike) -> str | None:
@@ -107,10 +110,161 @@ def _from_v5(v: Any) -> Any:
     return _Skipped(type(v).__name__)
 
 
+_MI_TYPES = set(range(1, 19)) - {8, 10, 11}   # miINT8 .. miUTF32 (8, 10, 11 are reserved)
+_MI_MATRIX, _MI_COMPRESSED = 14, 15
+_MI_ITEMSIZE = {1: 1, 2: 1, 3: 2, 4: 2, 5: 4, 6: 4, 7: 4, 9: 8, 12: 8, 13: 8, 16: 1, 17: 2, 18: 4}
+#: Largest decompressed size accepted for one compressed variable (bytes).
+MAX_VARIABLE_BYTES = 1 << 34
+
+
+class _V5Walk:
+    """Walk the element tree of a MAT v5 file and check every tag.
+
+    scipy's reader trusts the tags: a damaged data type or length crashes
+    the interpreter (segmentation fault) or reads past a truncated end.
+    This walk checks types, lengths, array flags and dimensions first, so
+    damage becomes a FormatError that names the byte offset.
+    """
+
+    def __init__(self, source: str, little: bool) -> None:
+        self.source = source
+        self.e = "<" if little else ">"
+        self.within = ""  # where offsets count from, when inside a compressed variable
+
+    def fail(self, pos: int, what: str) -> None:
+        raise FormatError(
+            f"{self.source}: corrupt or truncated MAT v5 file: {what} at byte {pos}{self.within}"
+        )
+
+    def tag(self, buf: bytes, pos: int, end: int) -> tuple[int, int, int, int]:
+        """(type, nbytes, data start, next element) of the element at ``pos``."""
+        import struct
+
+        if pos + 8 > end:
+            self.fail(pos, "element tag cut short")
+        first, second = struct.unpack(self.e + "II", buf[pos:pos + 8])
+        if first >> 16:  # small data element: type and length packed in 4 bytes
+            mtype, n = first & 0xFFFF, first >> 16
+            if n > 4:
+                self.fail(pos, f"small data element of {n} bytes")
+            return mtype, n, pos + 4, pos + 8
+        mtype, n = first, second
+        data_end = pos + 8 + n
+        if data_end > end:
+            self.fail(pos, f"element of {n} bytes runs past the end ({end - pos - 8} left)")
+        nxt = data_end if mtype == _MI_COMPRESSED else pos + 8 + ((n + 7) // 8) * 8
+        return mtype, n, pos + 8, min(nxt, end)
+
+    def variables(self, buf: bytes, pos: int, end: int, out: list, top: bool = True) -> None:
+        """Check the variables in ``buf[pos:end]``; append them, uncompressed, to ``out``."""
+        while pos < end:
+            if end - pos < 8 and not buf[pos:end].strip(b"\x00"):
+                return  # padding
+            mtype, n, start, nxt = self.tag(buf, pos, end)
+            if mtype == _MI_COMPRESSED and top:
+                inner = self.decompress(buf[start:start + n], start)
+                self.within = f" of the compressed variable at byte {pos}"
+                self.variables(inner, 0, len(inner), out, top=False)
+                self.within = ""
+            elif mtype == _MI_MATRIX:
+                self.matrix(buf, start, start + n, 1)
+                out.append(buf[pos:nxt] if top else buf[pos:start + n])
+            else:
+                self.fail(pos, f"data type {mtype} where a variable should start")
+            pos = nxt
+
+    def decompress(self, blob: bytes, pos: int) -> bytes:
+        import zlib
+
+        try:
+            d = zlib.decompressobj()
+            inner = d.decompress(blob, MAX_VARIABLE_BYTES)
+        except zlib.error as e:
+            self.fail(pos, f"compressed variable does not decompress ({e})")
+        if d.unconsumed_tail:
+            self.fail(pos, "compressed variable larger than MAX_VARIABLE_BYTES")
+        return inner
+
+    def matrix(self, buf: bytes, pos: int, end: int, depth: int) -> None:
+        import struct
+
+        if depth > 64:
+            self.fail(pos, "arrays nested more than 64 levels deep")
+        if pos == end:
+            return  # empty cell element
+        mtype, n, start, nxt = self.tag(buf, pos, end)
+        if mtype != 6 or n != 8:  # array flags: two miUINT32
+            self.fail(pos, "array flags missing")
+        flags = struct.unpack(self.e + "I", buf[start:start + 4])[0]
+        klass, is_complex = flags & 0xFF, bool(flags & 0x0800)
+        if not 1 <= klass <= 17:
+            self.fail(pos, f"unknown array class {klass}")
+        mtype, n, start, nxt = self.tag(buf, nxt, end)
+        if mtype != 5 or n % 4 or n == 0:  # dimensions: miINT32
+            self.fail(nxt, "array dimensions missing")
+        dims = struct.unpack(self.e + f"{n // 4}i", buf[start:start + n])
+        if min(dims) < 0:
+            self.fail(start, f"negative array dimension {dims}")
+        count = int(np.prod(dims, dtype=object))
+        elems = []  # (type, nbytes, start, pos) of the remaining subelements
+        pos = nxt
+        while pos < end:
+            mtype, n, start, nxt = self.tag(buf, pos, end)
+            if mtype != _MI_MATRIX and mtype not in _MI_TYPES:
+                self.fail(pos, f"unknown data type {mtype}")
+            elems.append((mtype, n, start, pos))
+            pos = nxt
+        if not elems or elems[0][0] != 1:
+            self.fail(pos, "array name missing")
+        body = elems[1:]
+        if klass in (1, 2, 3, 16, 17):  # cell, struct, object, function, opaque: nested arrays
+            if klass == 2:
+                if len(body) < 2 or body[0][0] != 5 or body[1][0] != 1:
+                    self.fail(elems[0][3], "struct field names missing")
+                width = struct.unpack(self.e + "i", buf[body[0][2]:body[0][2] + 4])[0]
+                if width <= 0 or body[1][1] % width:
+                    self.fail(body[0][3], f"struct field name length {width}")
+                expected = count * (body[1][1] // width)
+                body = body[2:]
+            elif klass == 1:
+                expected = count
+            else:
+                expected = None
+            nested = [e for e in body if e[0] == _MI_MATRIX]
+            if expected is not None and (len(nested) != expected or len(body) != expected):
+                self.fail(elems[0][3], f"{'struct' if klass == 2 else 'cell'} array with "
+                          f"{expected} elements holds {len(nested)}")
+            for mtype, n, start, _ in nested:
+                self.matrix(buf, start, start + n, depth + 1)
+            return
+        parts = (3, 4) if klass == 5 else ((2,) if is_complex else (1,))
+        if len(body) not in parts:
+            self.fail(elems[0][3], f"array with {len(body)} data parts (expected "
+                      f"{' or '.join(map(str, parts))})")
+        for mtype, n, start, at in body:
+            if mtype == _MI_MATRIX:
+                self.fail(at, "nested array inside a numeric or char array")
+            size = _MI_ITEMSIZE.get(mtype)
+            if klass != 5 and mtype != 16 and size and n != count * size:
+                self.fail(at, f"array data of {n} bytes for {count} values of {size} bytes")
+
+
+def _checked_v5(path: Path, source: str) -> io.BytesIO:
+    """The file, checked and with its variables decompressed, ready for scipy."""
+    raw = path.read_bytes()
+    if len(raw) < 128:
+        raise FormatError(f"{source}: truncated MAT v5 file: header cut short")
+    if raw[126:128] not in (b"IM", b"MI"):
+        raise FormatError(f"{source}: corrupt MAT v5 file: no endian indicator in the header")
+    parts: list[bytes] = [raw[:128]]
+    _V5Walk(source, little=raw[126:128] == b"IM").variables(raw, 128, len(raw), parts)
+    return io.BytesIO(b"".join(parts))
+
+
 def _load_v5(path: Path) -> dict[str, Any]:
     from scipy.io import loadmat
 
-    raw = loadmat(path, squeeze_me=False, struct_as_record=False,
+    raw = loadmat(_checked_v5(path, str(path)), squeeze_me=False, struct_as_record=False,
                   chars_as_strings=True, mat_dtype=False)
     return {k: _from_v5(v) for k, v in raw.items() if not k.startswith("__")}
 
@@ -126,6 +280,28 @@ def _attr_str(obj, name: str) -> str | None:
     return str(v)
 
 
+def _field_order(group) -> list[str]:
+    """Field names in MATLAB's order (the ``MATLAB_fields`` attribute), if recorded."""
+    raw = group.attrs.get("MATLAB_fields")
+    if raw is None:
+        return []
+    try:
+        return [b"".join(np.asarray(f).astype(bytes).ravel()).decode("ascii", "replace")
+                for f in raw]
+    except (TypeError, ValueError):
+        return []
+
+
+def _set_field_order(group, names: list[str]) -> None:
+    import h5py
+
+    vlen = h5py.vlen_dtype(np.dtype("S1"))
+    value = np.empty(len(names), dtype=object)
+    for k, n in enumerate(names):
+        value[k] = np.array([c.encode("ascii", "replace") for c in n], dtype="S1")
+    group.attrs.create("MATLAB_fields", value, dtype=vlen)
+
+
 def _from_h5(obj, f, depth: int = 0) -> Any:
     import h5py
 
@@ -135,7 +311,10 @@ def _from_h5(obj, f, depth: int = 0) -> Any:
     if isinstance(obj, h5py.Group):
         if cls not in (None, "struct"):
             return _Skipped(f"MATLAB {cls}")
-        fields = {k: obj[k] for k in obj.keys() if not k.startswith("#")}
+        keys = [k for k in obj.keys() if not k.startswith("#")]
+        order = _field_order(obj)
+        keys = [k for k in order if k in keys] + [k for k in keys if k not in order]
+        fields = {k: obj[k] for k in keys}
         ref_fields = [isinstance(d, h5py.Dataset) and d.dtype == h5py.ref_dtype
                       and "MATLAB_class" not in d.attrs for d in fields.values()]
         if fields and all(ref_fields):
@@ -434,6 +613,8 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
     try:
         variables = _load_v73(p) if version == "7.3" else _load_v5(p)
     except SysidError as e:
+        if str(e).startswith(source):
+            raise
         raise type(e)(f"{source}: {e}") from e
     except MemoryError as e:
         raise FormatError(f"{source}: corrupt MAT v{version} file (a variable claims more "
@@ -525,11 +706,13 @@ def _write_v73(record: Record, tmp: Path, name: str) -> None:
         _h5_double(f, "t0", np.array([[record.t0]]))
         g = f.create_group(name)
         g.attrs["MATLAB_class"] = np.bytes_("struct")
+        _set_field_order(g, ["time", "signals"])
         empty = g.create_dataset("time", data=np.array([0, 0], dtype=np.uint64))
         empty.attrs["MATLAB_class"] = np.bytes_("double")
         empty.attrs["MATLAB_empty"] = np.uint8(1)
         sig = g.create_group("signals")
         sig.attrs["MATLAB_class"] = np.bytes_("struct")
+        _set_field_order(sig, ["values", "label", "unit"])
         refs = f.create_group("#refs#")
         fields = {"values": [], "label": [], "unit": []}
         for k, c in enumerate(record.channels):

@@ -16,6 +16,7 @@ the record.
 
 from __future__ import annotations
 
+import logging
 import os
 import struct
 from pathlib import Path
@@ -75,7 +76,12 @@ def _check_segments(path: Path, source: str) -> None:
                     "closed (the logger stopped while writing)"
                 )
             end = pos + _LEAD_IN_SIZE + next_offset
-            if raw_offset > next_offset or end > size:
+            if raw_offset > next_offset or end > 2 * size:
+                raise FormatError(
+                    f"{source}: corrupt TDMS file: the segment at byte {pos} claims "
+                    f"{next_offset} bytes of data, far more than the file's {size}"
+                )
+            if end > size:
                 raise FormatError(
                     f"{source}: truncated TDMS file: the segment at byte {pos} needs "
                     f"{end - size} more bytes than the file has"
@@ -120,6 +126,12 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
             raise FormatError(f"{source}: file is empty")
         raise FormatError(f"{source}: not a TDMS file (no 'TDSm' lead-in)")
     _check_segments(p, source)
+    from nptdms.log import log_manager
+
+    level = log_manager.log_level
+    # npTDMS logs damage (bad strings, unknown versions) as warnings on its own
+    # stderr handler; the error raised here is the one line the user should see
+    log_manager.set_level(logging.ERROR)
     try:
         tdms = TdmsFile.read(p)
         found = []
@@ -133,13 +145,14 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
     except Exception as e:  # npTDMS raises ValueError, KeyError, struct.error ...
         detail = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise FormatError(f"{source}: corrupt TDMS file ({detail})") from e
+    finally:
+        log_manager.set_level(level)
     if not found:
         raise FormatError(f"{source}: no numeric channels with data")
 
-    time_idx = None
-    if not any("wf_increment" in props for *_, props in found):
-        time_idx = next((k for k, (_, name, _, _) in enumerate(found)
-                         if name in _TIME_NAMES), None)
+    # a time channel is one named like time that is not itself a waveform
+    time_idx = next((k for k, (_, name, _, props) in enumerate(found)
+                     if name in _TIME_NAMES and "wf_increment" not in props), None)
     names_all = [n for _, n, _, _ in found]
     paths = [f"{g}/{n}" for g, n, _, _ in found]
     signals = [k for k in range(len(found)) if k != time_idx]
@@ -157,30 +170,37 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
     fs_file, t0 = None, 0.0
     if time_idx is not None:
         fs_file, t0 = fs_from_time(found[time_idx][2], source, what="sample")
-    else:
-        incs = [(k, found[k][3].get("wf_increment")) for k in signals]
-        with_inc = [(k, float(v)) for k, v in incs if v is not None]
-        if with_inc:
-            if len(with_inc) != len(signals):
-                k = next(k for k, v in incs if v is None)
-                raise DataError(f"{source}: channel {paths[k]!r} has no wf_increment but "
-                                f"{paths[with_inc[0][0]]!r} has one")
-            k0, inc0 = with_inc[0]
-            for k, inc in with_inc[1:]:
-                if abs(inc - inc0) > FS_TOL * abs(inc0):
-                    raise DataError(
-                        f"{source}: channel {paths[k]!r} has wf_increment {inc:g} s but "
-                        f"{paths[k0]!r} has {inc0:g} s; all channels must share the sample rate"
-                    )
-            if not np.isfinite(inc0) or inc0 <= 0:
-                raise DataError(f"{source}: channel {paths[k0]!r}: wf_increment is {inc0}; "
-                                "expected a positive sample interval")
-            fs_file = rate_from_increment(inc0, _INCREMENT_RTOL)
-            offsets = {float(found[k][3].get("wf_start_offset", 0.0)) for k in signals}
-            if max(offsets) - min(offsets) > 0.5 / fs_file:
-                raise DataError(f"{source}: channels have different wf_start_offset values "
-                                f"({min(offsets):g} .. {max(offsets):g} s)")
-            t0 = min(offsets)
+    incs = [(k, found[k][3].get("wf_increment")) for k in signals]
+    with_inc = [(k, float(v)) for k, v in incs if v is not None]
+    if with_inc:
+        fs_time, t0_time = fs_file, t0
+        if len(with_inc) != len(signals):
+            k = next(k for k, v in incs if v is None)
+            raise DataError(f"{source}: channel {paths[k]!r} has no wf_increment but "
+                            f"{paths[with_inc[0][0]]!r} has one")
+        k0, inc0 = with_inc[0]
+        for k, inc in with_inc[1:]:
+            if abs(inc - inc0) > FS_TOL * abs(inc0):
+                raise DataError(
+                    f"{source}: channel {paths[k]!r} has wf_increment {inc:g} s but "
+                    f"{paths[k0]!r} has {inc0:g} s; all channels must share the sample rate"
+                )
+        if not np.isfinite(inc0) or inc0 <= 0:
+            raise DataError(f"{source}: channel {paths[k0]!r}: wf_increment is {inc0}; "
+                            "expected a positive sample interval")
+        fs_file = rate_from_increment(inc0, _INCREMENT_RTOL)
+        offsets = {float(found[k][3].get("wf_start_offset", 0.0)) for k in signals}
+        if max(offsets) - min(offsets) > 0.5 / fs_file:
+            raise DataError(f"{source}: channels have different wf_start_offset values "
+                            f"({min(offsets):g} .. {max(offsets):g} s)")
+        t0 = min(offsets)
+        if fs_time is not None and (abs(fs_time - fs_file) > FS_TOL * fs_file
+                                    or abs(t0_time - t0) > 0.5 / fs_file):
+            raise DataError(
+                f"{source}: time channel {paths[time_idx]!r} ({fs_time:.6g} Hz from "
+                f"{t0_time:g} s) contradicts the wf_increment/wf_start_offset of the "
+                f"channels ({fs_file:.6g} Hz from {t0:g} s)"
+            )
     if fs_file is None:
         if fs is None:
             raise DataError(

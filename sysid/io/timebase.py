@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import DataError
 
-__all__ = ["fs_from_time", "check_fs", "check_finite", "JITTER_TOL", "FS_TOL"]
+__all__ = ["tidy_rate", "fs_from_time", "check_fs", "check_finite", "JITTER_TOL", "FS_TOL"]
 
 #: Largest allowed deviation of one sample interval from the nominal one,
 #: as a fraction of the nominal interval. Loggers jitter; a record whose
@@ -20,6 +20,11 @@ __all__ = ["fs_from_time", "check_fs", "check_finite", "JITTER_TOL", "FS_TOL"]
 JITTER_TOL = 0.25
 #: Relative tolerance between a given ``fs`` and the file's own time base.
 FS_TOL = 1e-3
+
+
+def tidy_rate(fs: float) -> float:
+    """``fs`` rounded to 10 significant digits (1/mean(dt) gives 200.00000000000003)."""
+    return float(f"{fs:.10g}")
 
 
 def fs_from_time(t: np.ndarray, source: str, *, row_offset: int = 0,
@@ -72,7 +77,7 @@ def fs_from_time(t: np.ndarray, source: str, *, row_offset: int = 0,
             f"the nominal {nominal:.6g} s by more than {JITTER_TOL:.0%}; the record is not "
             "uniformly sampled"
         )
-    return 1.0 / nominal, float(t[0])
+    return tidy_rate(1.0 / nominal), float(t[0])
 
 
 def check_fs(fs_file: float, fs_given: float | None, source: str) -> float:

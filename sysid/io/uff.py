@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from ..core import FRF, Channel, Provenance, Record
-from ..errors import ChannelError, DataError, FormatError, ParameterError, SysidError
+from ..errors import ChannelError, DataError, FormatError, ParameterError
 from . import file_sha256
 from .timebase import check_finite, check_fs, fs_from_time
 
@@ -99,8 +99,7 @@ def _delimiters(data: bytes) -> list[int]:
     out, i, n = [], -1, len(data)
     while (i := data.find(_DELIM, i + 1)) != -1:
         end = i + 6
-        if end == n or data[end] in (10, 13) or data[end:i + 80] == b" " * (80 - 6) \
-                and i + 80 < n:
+        if end == n or data[end] in (10, 13) or (i + 80 < n and data[end:i + 80] == b" " * 74):
             out.append(i)
     return out
 
@@ -167,8 +166,8 @@ def _dof(d: dict, side: str) -> tuple[str, str]:
     return _text(d.get(f"{side}_ent_name")), f"{node}{_DIRECTIONS.get(direction, f'{direction:+d}')}"
 
 
-def _unique_names(preferred: list[str], keys: list[tuple], fallback: list[str],
-                  source: str, what: list[str]) -> list[str]:
+def _unique_names(preferred: list[str], fallback: list[str], source: str,
+                  what: list[str]) -> list[str]:
     """Preferred names, replaced by the fallback where preferred names collide."""
     names = list(preferred)
     for name in set(preferred):
@@ -264,7 +263,7 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
         full = f"{ent}:{dof}" if ent else dof
         preferred.append(_text(d.get("id1")) or ent or dof)
         fallback.append(full)
-    names = _unique_names(preferred, [], fallback, source, what)
+    names = _unique_names(preferred, fallback, source, what)
     data = np.empty((n0, len(times)), dtype=np.float64, order="F")
     channels = []
     for j, ((_, d), name) in enumerate(zip(times, names)):
@@ -313,8 +312,7 @@ def read_frf(path: str | os.PathLike) -> FRF:
                 keys.append(key)
         preferred = [ent or dof for ent, dof in keys]
         fallback = [f"{ent}:{dof}" if ent else dof for ent, dof in keys]
-        names = _unique_names(preferred, keys, fallback, source,
-                              [f"DOF {f}" for f in fallback])
+        names = _unique_names(preferred, fallback, source, [f"DOF {f}" for f in fallback])
         return dict(zip(keys, names))
 
     out_names = names_of("rsp", frfs)

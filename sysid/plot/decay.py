@@ -37,7 +37,7 @@ def plot_decay(result: Any, *, axes=None, show_unfiltered: bool = True):
         (lines["unfiltered"],) = ax_t.plot(result.segment_time, result.segment_signal,
                                            lw=0.6, color="0.6", label="unfiltered")
     (lines["signal"],) = ax_t.plot(result.segment_time, result.segment_filtered, lw=0.9,
-                                   label="band-passed" if result.band is not None else "signal")
+                                   label="filtered" if result.band is not None else "signal")
     (lines["peaks"],) = ax_t.plot(result.peak_times, result.peak_amplitudes, "o", ms=3,
                                   label=f"peaks used ({result.n_peaks})")
     ax_t.set_xlabel("time [s]")

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["plot_tfest", "plot_time_fit"]
+__all__ = ["plot_tfest", "plot_time_fit", "plot_comparison"]
 
 
 def plot_tfest(est, *, axes=None, label: str | None = None, show_coherence: bool = True) -> dict:
@@ -98,4 +98,53 @@ def plot_time_fit(fit, *, axes=None, label: str | None = None) -> dict:
     axes[1].set_xlabel("time [s]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
+    return {"figure": fig, "axes": list(axes), "lines": lines}
+
+
+def plot_comparison(comparison, *, axes=None) -> dict:
+    """Bode overlay of every fitted candidate of a ModelComparison, and,
+    when there is a validation run, its measured vs simulated outputs.
+
+    Returns
+    -------
+    dict
+        ``{"figure", "axes", "lines"}``; ``lines`` maps candidate names to
+        their magnitude lines.
+    """
+    import matplotlib.pyplot as plt
+
+    fitted = [c for c in comparison.candidates if c["estimate"] is not None]
+    val = [c for c in fitted if c["validation"] is not None]
+    n = 3 if val else 2
+    if axes is None:
+        fig, axes = plt.subplots(n, 1, figsize=(7, 2.6 * n + 1))
+    else:
+        fig = axes[0].figure
+    lines: dict[str, Any] = {}
+    first = fitted[0]["estimate"]
+    axes[0].loglog(first.freq, np.abs(first.measured), ".", ms=3, color="0.5", label="measured")
+    axes[1].semilogx(first.freq, np.degrees(np.unwrap(np.angle(first.measured))), ".", ms=3,
+                     color="0.5")
+    for c in fitted:
+        est = c["estimate"]
+        tag = " (preferred)" if c["name"] == comparison.preferred else ""
+        lines[c["name"]], = axes[0].loglog(est.freq, np.abs(est.model_response), "-",
+                                           label=f"{c['name']}{tag}, fit {est.fit_percent:.1f}%")
+        axes[1].semilogx(est.freq, np.degrees(np.unwrap(np.angle(est.model_response))), "-")
+    axes[0].set_ylabel("magnitude")
+    axes[1].set_ylabel("phase [deg]")
+    axes[1].set_xlabel("frequency [Hz]")
+    axes[0].legend(loc="best", fontsize="small")
+    if val:
+        tf0 = val[0]["validation"].time_fit
+        axes[2].plot(tf0.time, tf0.measured, "-", color="0.5", lw=1, label="measured")
+        for c in val:
+            tf = c["validation"].time_fit
+            axes[2].plot(tf.time, tf.simulated, "-", lw=1,
+                         label=f"{c['name']}, fit {tf.fit_percent:.1f}%")
+        axes[2].set_xlabel("time [s]")
+        axes[2].set_ylabel(tf0.output)
+        axes[2].legend(loc="best", fontsize="small")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
     return {"figure": fig, "axes": list(axes), "lines": lines}

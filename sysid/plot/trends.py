@@ -89,7 +89,7 @@ def plot_correlation(result: Any, *, ax=None):
     fig, ax, artists : Figure, Axes, dict
     """
     fig, ax = _ax(ax, (5, 5))
-    rows = [r for r in result.rows if r["freq_reference_hz"] is not None]
+    rows = [r for r in result.rows if r["freq_measured_hz"] is not None]
     fr = np.array([r["freq_reference_hz"] for r in rows], dtype=float)
     fm = np.array([r["freq_measured_hz"] for r in rows], dtype=float)
     lim = [0.0, 1.1 * max(fr.max(initial=0.0), fm.max(initial=0.0), 1e-9)]

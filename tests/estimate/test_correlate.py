@@ -122,7 +122,14 @@ def test_inch_pound_tip_weight_example():
     k = 3 * E_psi * I / 20.0**3                   # lbf/in
     m_eff = (0.5 + 0.236 * w * 20.0) / G_IN_PER_S2
     assert f == pytest.approx(math.sqrt(k / m_eff) / (2 * math.pi), rel=1e-12)
-    assert f == pytest.approx(4.11, abs=0.01)
+    # by hand: k = 1.770 lbf/in, W + 0.236 w L = 0.6670 lbf -> 5.09 Hz
+    assert f == pytest.approx(5.09, abs=0.01)
+    # the same beam in SI through the mass form
+    inch, lbm = 0.0254, 0.45359237
+    f_si = cantilever_tip_mass_frequency(
+        E_psi * 4.4482216 / inch**2, 1.0 * 0.125**3 / 12 * inch**4, 20.0 * inch,
+        0.283 * 0.125 * lbm / inch, 0.5 * lbm)
+    assert f_si == pytest.approx(f, rel=1e-5)
     f_bare = cantilever_f1_weight_form(E_psi, I, 20.0, w)
     assert f_bare > f
 

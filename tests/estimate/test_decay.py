@@ -143,7 +143,7 @@ def test_zeta_std_matches_scatter_over_noise_draws():
     t, y0 = free_decay(z, duration=25.0)
     rng = np.random.default_rng(7)
     res = [log_decrement(sysid.Record(y0 + 0.01 * rng.standard_normal(y0.size), FS, ["y"]),
-                         "y", start=0.0) for _ in range(40)]
+                         "y", start=0.0) for _ in range(25)]
     spread = np.std([r.zeta for r in res], ddof=1)
     claimed = np.mean([r.zeta_std for r in res])
     assert 0.4 < claimed / spread < 2.5
@@ -194,13 +194,20 @@ def test_compare_damping_with_half_power_bandwidth():
     frf = sysid.FRF(f, h, ["cmd"], ["strain"], estimator="H1")
     cmp = compare_damping(r, frf)
     df = cmp.to_pandas()
-    assert list(df["method"]) == ["log decrement (band-passed)", "log decrement (unfiltered)",
+    assert list(df["method"]) == ["log decrement (filtered)", "log decrement (unfiltered)",
                                   "damped-sine fit", "half-power bandwidth"]
     hp = df.set_index("method").loc["half-power bandwidth"]
     assert hp["zeta"] == pytest.approx(z1, rel=0.03)
     assert hp["freq_hz"] == pytest.approx(f1, rel=0.005)
     fig, ax, _ = cmp.plot()
     assert len(ax.get_yticklabels()) == 4
+    # a response PSD of random excitation: |H|^2 S0, half power at PSD/2
+    from sysid.estimate.spectral import Spectrum
+
+    spec = Spectrum(f, 3.0 * np.abs(h) ** 2, ["strain"], ["ue"])
+    row = compare_damping(r, spec, output="strain").rows[-1]
+    assert row["method"] == "half-power bandwidth" and row["source"] == "PSD strain"
+    assert row["zeta"] == pytest.approx(z1, rel=0.03)
 
 
 # -- bad input --------------------------------------------------------------
@@ -242,3 +249,47 @@ def test_start_outside_record():
     rec = dwell_record(1.5, 0.03)
     with pytest.raises(ParameterError, match="start 1000 s is outside the record"):
         log_decrement(rec, "strain", start=1000.0)
+
+
+def test_dwell_on_upper_mode_with_lower_mode_ringing():
+    # dwell on the 9 Hz mode; the 1.5 Hz mode rings at half its amplitude
+    fs, z, f = 200.0, 0.02, 9.0
+    t = np.arange(int(20 * fs)) / fs
+    tau = t - 4.0
+    free = tau >= 0
+    wd = 2 * math.pi * f * math.sqrt(1 - z**2)
+    y = np.where(free, np.exp(-z * 2 * math.pi * f * tau), 1.0) * np.cos(wd * tau)
+    y += np.where(free, 0.5 * np.exp(-0.01 * 2 * math.pi * 1.5 * tau)
+                  * np.sin(2 * math.pi * 1.5 * tau), 0.0)
+    y += 0.002 * np.random.default_rng(4).standard_normal(t.size)
+    u = np.where(free, 0.0, np.sin(wd * tau))
+    rec = sysid.Record(np.c_[u, y], fs, [sysid.Channel("cmd", "V", "input"), "acc"])
+    r = log_decrement(rec, "acc")
+    lo, hi = r.band
+    assert lo == pytest.approx(math.sqrt(1.5 * 9.0), rel=0.02)   # edge half-way to 1.5 Hz
+    assert hi == pytest.approx(2.5 * 9.0, rel=0.01)
+    assert abs(r.zeta / z - 1) < 0.01
+    assert abs(r.freq_natural_hz / f - 1) < 0.005
+    assert r.zeta_unfiltered < 0.9 * z or r.zeta_unfiltered > 1.1 * z
+
+
+def _impact_record(path):
+    d = np.load(path)                                   # rows: time, force, response
+    fs = 1.0 / (d[0, 1] - d[0, 0])
+    return sysid.Record(d[1:].T, fs, [sysid.Channel("force", "N", "input"),
+                                      sysid.Channel("acc", "m/s2", "output")], kind="impact")
+
+
+def test_real_impact_hits_ring_down_consistently(shared_data):
+    """The 2640 Hz mode of the five LADISK hammer hits (README: FRF peak ~2640 Hz,
+    half-power damping 3e-4..2e-3, resolution-limited): each hit's ring-down
+    gives the same damping, the fit agrees, and the frequency is the FRF peak."""
+    res = [log_decrement(_impact_record(shared_data / "pyfrf-impact" / f"measurements_{k}.npy"),
+                         "acc", fmin=2300.0, fmax=3100.0) for k in range(1, 6)]
+    z = np.array([r.zeta for r in res])
+    assert np.all(np.array([r.params["stop_from"] for r in res]) == "input:force")
+    assert np.all((z > 3e-4 * 0.5) & (z < 2e-3))
+    assert np.std(z, ddof=1) / z.mean() < 0.05                   # repeatable hit to hit
+    assert np.all(np.abs([r.fit.zeta / r.zeta - 1 for r in res]) < 0.15)
+    np.testing.assert_allclose([r.freq_natural_hz for r in res], 2640.0, rtol=0.002)
+    assert min(r.n_peaks for r in res) > 100

@@ -445,3 +445,18 @@ def test_dead_input_is_an_error_not_a_nan_result():
 def test_spectrum_shape_checked():
     with pytest.raises(DataError, match="does not match"):
         Spectrum(np.arange(5.0), np.ones((2, 4)), ["a", "b"])
+
+
+# -- real data ---------------------------------------------------------------------
+
+def test_f16_gvt_sweep_frf_peaks_at_published_modes(shared_data):
+    from sysid.estimate.peaks import spectral_peaks
+
+    rec = sysid.read(shared_data / "f16-gvt" / "F16Data_SineSw_Level1.mat", kind="sweep")
+    h = frf(rec, "Force", "Acceleration_2", fmin=2.0, fmax=15.0)
+    assert h.params["nperseg"] == 32768 and h.params["n_averages"] == 5
+    pk = spectral_peaks(h.freq, np.abs(h.pair("Acceleration_2")) ** 2, count=2)
+    # the two most prominent resonances in 2-15 Hz: wing bending and wing torsion
+    np.testing.assert_allclose(pk["freq_hz"], [5.2, 7.3], atol=0.05)
+    coh = h.coherence_of("Acceleration_2")[np.searchsorted(h.freq, pk["freq_hz"])]
+    assert np.all(coh > 0.99)

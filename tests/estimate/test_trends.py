@@ -76,23 +76,27 @@ def test_false_positive_rate_is_about_5_percent():
 def test_trend_from_decay_results():
     fs = 100.0
     t = np.arange(int(25 * fs)) / fs
+    rng = np.random.default_rng(2)
     results = []
     for q in (0.2, 0.4, 0.6, 0.8):
         z = 0.02 + 0.02 * q
         y = np.exp(-z * 2 * np.pi * 1.5 * t) * np.cos(2 * np.pi * 1.5 * np.sqrt(1 - z**2) * t)
+        y += 0.003 * rng.standard_normal(t.size)
         rec = sysid.Record(y, fs, ["y"], tags={"q_frac": q, "config": "+Foam"}, id=f"q{q}")
         results.append(log_decrement(rec, "y", start=0.0))
     df = runs_table(results)
     assert list(df["run"]) == ["q0.2", "q0.4", "q0.6", "q0.8"]
     assert {"q_frac", "config", "zeta", "zeta_std", "freq_hz"} <= set(df.columns)
     r = trend(results, "q_frac")
-    assert r.slope == pytest.approx(0.02, rel=0.01)
-    assert r.intercept == pytest.approx(0.02, rel=0.01)
+    assert r.weighted and r.significant
+    assert r.slope == pytest.approx(0.02, rel=0.03)
+    assert r.intercept == pytest.approx(0.02, rel=0.03)
+    assert r.slope_ci[0] < 0.02 < r.slope_ci[1]
     assert r.to_pandas()["run"].tolist() == list(df["run"])
     fig, ax, art = r.plot()
     assert art["line"].get_xdata().size == r.line_x.size
     f = trend(df, "q_frac", "freq_natural_hz")
-    assert abs(f.slope) < 1e-4 and f.intercept == pytest.approx(1.5, rel=1e-4)
+    assert abs(f.slope) < 2e-3 and f.intercept == pytest.approx(1.5, rel=1e-3)
 
 
 def test_welch_detects_foam_effect_and_matches_scipy():

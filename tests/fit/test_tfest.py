@@ -156,6 +156,23 @@ def test_servo_sweep_welch_h1_coherence_weighted_within_1_percent(name):
     assert len(est.num) == len(num)
 
 
+@pytest.mark.parametrize("name", list(SERVOS))
+def test_servo_sweep_record_within_0p3_percent(name):
+    """From the Record: tfest picks the full-record spectrum for a sweep."""
+    num, den = SERVOS[name]
+    u, y = sweep_response(num, den)
+    um, ym = measure(u, y, np.random.default_rng(21))
+    rec = sysid.Record(np.c_[um, ym], FS, [sysid.Channel("cmd", "deg", "input"),
+                                          sysid.Channel("pos", "deg", "output")], kind="sweep")
+    est = tfest(rec, 2, len(num) - 1, fmin=0.5, fmax=8.0)
+    rel = np.abs(coefficients(est) / np.r_[num, den[1:]] - 1)
+    assert np.all(rel < 0.003), rel            # measured: <= 0.1 %
+    assert est.fit_percent >= 95.0
+    assert est.params["frf_params"]["spectrum"] == "full record"
+    assert est.coherence is not None and np.median(est.coherence) > 0.95
+    assert (est.input, est.output, est.output_unit) == ("cmd", "pos", "deg")
+
+
 def test_no_zero_structure_is_exact_even_when_data_has_one():
     """Requested structure is obeyed: 2 poles / 0 zeros gives a constant numerator."""
     num, den = servo(6.0, 0.7, 30.0)
@@ -361,3 +378,55 @@ def test_to_pandas_to_dict_and_plot():
     assert len(out["axes"]) == 3
     np.testing.assert_allclose(out["lines"]["model_mag"].get_ydata(), np.abs(est.model_response))
     matplotlib.pyplot.close(out["figure"])
+
+
+# --------------------------------------------------------------------------
+# serialisation
+# --------------------------------------------------------------------------
+@pytest.mark.parametrize("ext", ["toml", "json"])
+def test_save_load_round_trip_is_exact(tmp_path, ext):
+    from sysid.fit.tfmodel import load_model, save_model
+    from sysid.fit.validate import simulate
+
+    num, den = SERVOS["6Hz-0.7-zero40"]
+    u, y = sweep_response(num, den)
+    um, ym = measure(u, y, np.random.default_rng(9))
+    rec = sysid.Record(np.c_[um, ym], FS, [sysid.Channel("cmd", "deg", "input"),
+                                          sysid.Channel("pos", "deg", "output")],
+                       kind="sweep", provenance=sysid.Provenance("raw/sweep.csv", "ab" * 32,
+                                                                 "csv"))
+    est = tfest(rec, 2, 1, fmin=0.5, fmax=8.0, delay="auto")
+    path = save_model(est, tmp_path / f"servo.{ext}")
+    m = load_model(path)
+    for a in ("num", "den", "num_std", "den_std"):
+        assert np.array_equal(getattr(m, a), getattr(est, a)), a
+    assert m.delay == est.delay and m.delay_std == est.delay_std
+    assert m.band == est.band and m.fit_percent == est.fit_percent
+    assert np.array_equal(m.cov, est.cov)
+    assert m.source["path"] == "raw/sweep.csv" and m.source["sha256"] == "ab" * 32
+    assert (m.input, m.output, m.input_unit) == ("cmd", "pos", "deg")
+    assert m.params["spectrum"] == "auto" and m.params["delay"] == "auto"
+    np.testing.assert_array_equal(simulate(m, rec), simulate(est, rec))
+    assert not list(tmp_path.glob(".*tmp"))          # no temporary file left behind
+
+
+def test_load_model_bad_files(tmp_path):
+    from sysid.errors import FormatError
+    from sysid.fit.tfmodel import load_model, save_model
+
+    with pytest.raises(FormatError, match="absent.toml: no such model file"):
+        load_model(tmp_path / "absent.toml")
+    p = tmp_path / "bad.toml"
+    p.write_text('kind = "transfer_function"\nnum = [1.0]\n')
+    with pytest.raises(FormatError, match="bad.toml: missing key 'den'"):
+        load_model(p)
+    p.write_text('kind = "transfer_function"\nnum = [1.0]\nden = [2.0, 1.0]\n')
+    with pytest.raises(FormatError, match=r"bad.toml: 'den' must be monic"):
+        load_model(p)
+    p.write_text("num = [1.0\n")
+    with pytest.raises(FormatError, match="bad.toml: not a valid model file"):
+        load_model(p)
+    est = tfest(exact_frf(*DEMO, np.linspace(0.1, 10, 100)), 2, 0)
+    with pytest.raises(ParameterError, match="end in .toml or .json"):
+        save_model(est, tmp_path / "servo.yaml")
+    assert not (tmp_path / "servo.yaml").exists()

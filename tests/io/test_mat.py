@@ -183,3 +183,51 @@ def test_is_format_never_raises(tmp_path, data_dir):
     assert not mat.is_format(data_dir / "mat" / "garbage.mat")
     assert not mat.is_format(tmp_path)                 # a directory
     assert not mat.is_format(tmp_path / "missing.mat")
+
+
+def test_damaged_tags_are_refused_before_scipy_sees_them(data_dir, tmp_path):
+    """Damaged tags that crash scipy's reader (segfault) must become FormatErrors.
+
+    Run in a child process so a regression shows as a failed test, not a
+    crashed test run.
+    """
+    import subprocess
+    import sys
+
+    script = f"""
+import sys
+from pathlib import Path
+import sysid
+from sysid.errors import FormatError
+raw = Path({str(data_dir / "mat" / "simulink.mat")!r}).read_bytes()
+empty_name = bytes([1, 0, 0, 0, 0, 0, 0, 0])      # miINT8, 0 bytes: a struct field's name
+spots = [i for i in range(128, len(raw), 8) if raw[i:i + 8] == empty_name]
+assert len(spots) >= 4, spots
+for i in spots:
+    bad = bytearray(raw)
+    bad[i + 4] = 2                                    # the name now swallows the data tag
+    p = Path({str(tmp_path)!r}) / "bad.mat"
+    p.write_bytes(bytes(bad))
+    try:
+        sysid.read(p)
+    except FormatError as e:
+        assert "corrupt or truncated MAT v5 file" in str(e), e
+    else:
+        sys.exit(f"no error for a damaged name at byte {{i}}")
+print("ok", len(spots))
+"""
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
+    assert r.stdout.startswith("ok")
+
+
+def test_damaged_compressed_variable(tmp_path, truth):
+    t = truth.time_vector()
+    savemat(tmp_path / "z.mat", {"u": truth.signal_u(t), "fs": 200.0}, do_compression=True)
+    raw = bytearray((tmp_path / "z.mat").read_bytes())
+    assert mat.read(tmp_path / "z.mat").fs == 200.0
+    raw[140:148] = b"\x00" * 8                         # inside the first zlib stream
+    (tmp_path / "z.mat").write_bytes(bytes(raw))
+    with pytest.raises(FormatError, match=r"z\.mat: corrupt or truncated MAT v5 file: "
+                                          r"compressed variable does not decompress"):
+        mat.read(tmp_path / "z.mat")

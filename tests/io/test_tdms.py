@@ -107,7 +107,6 @@ def test_truncated_file_is_refused_not_shortened(data_dir):
 
 def test_segment_never_closed(data_dir, tmp_path):
     raw = bytearray((data_dir / "tdms" / "waveform.tdms").read_bytes())
-    (toc,) = struct.unpack("<I", raw[4:8])
     second = 28 + struct.unpack("<Q", raw[12:20])[0]
     raw[second + 12:second + 20] = b"\xff" * 8   # what LabVIEW leaves when it crashes
     (tmp_path / "open.tdms").write_bytes(bytes(raw))
@@ -131,3 +130,21 @@ def test_is_format(data_dir, tmp_path):
     assert tdms.is_format(data_dir / "tdms" / "waveform.tdms")
     assert not tdms.is_format(data_dir / "mat" / "gvt_like.mat")
     assert not tdms.is_format(tmp_path)
+
+
+@pytest.mark.parametrize("rate, ok", [(200.0, True), (250.0, False)])
+def test_time_channel_beside_waveforms_must_agree(tmp_path, truth, rate, ok):
+    from nptdms import ChannelObject, TdmsWriter
+
+    t = np.arange(truth.N) / rate
+    u = truth.signal_u(truth.time_vector())
+    with TdmsWriter(str(tmp_path / "mix.tdms")) as w:
+        w.write_segment([ChannelObject("Log", "time", t),
+                         ChannelObject("Log", "u", u, properties={"wf_increment": 1 / 200})])
+    if ok:
+        rec = tdms.read(tmp_path / "mix.tdms")
+        assert rec.names == ["u"] and rec.fs == 200.0
+    else:
+        with pytest.raises(DataError, match=r"time channel 'Log/time' \(250 Hz from 0 s\) "
+                                            r"contradicts the wf_increment"):
+            tdms.read(tmp_path / "mix.tdms")

@@ -1,0 +1,149 @@
+"""Figures of modal and impact-hammer results: stabilization diagram, hits overview.
+
+Everything drawn is already in the result objects; nothing is computed here
+except unit conversions for display (dB).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["plot_stabilization", "plot_hammer"]
+
+#: Marker per stability status: new, frequency, + damping, + vector, all stable.
+_STATUS_STYLE = {
+    "o": dict(marker=".", color="0.7", label="new"),
+    "f": dict(marker="x", color="tab:blue", label="f stable"),
+    "d": dict(marker="d", color="tab:orange", label="f + damping"),
+    "v": dict(marker="^", color="tab:purple", label="f + vector"),
+    "s": dict(marker="o", color="tab:green", label="all stable"),
+}
+
+
+def plot_stabilization(result, ax: Any = None, *, frf: bool = True, modes: bool = True) -> dict:
+    """Stabilization diagram: pole frequency vs model order over the FRF.
+
+    Parameters
+    ----------
+    result : sysid.estimate.modal.ModalResult
+    ax : matplotlib Axes, optional
+        Axes for the poles; a new figure is made when None.
+    frf : bool
+        Draw ``sum |H|`` (dB, on a twin y-axis) of the fitted FRFs and the
+        LSFD synthesis.
+    modes : bool
+        Vertical lines at the selected modes (the measured, windowed pole
+        frequencies; the table reports the window-corrected ones).
+
+    Returns
+    -------
+    dict
+        ``fig``, ``ax``, ``ax_frf`` (or None), ``points`` (status -> artist),
+        ``frf_lines``, ``mode_lines``.
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+    else:
+        fig = ax.figure
+    points = {}
+    stab = result.stabilization
+    for status, style in _STATUS_STYLE.items():
+        pts = [(p["freq_hz"], p["order"]) for p in stab if p["status"] == status]
+        if pts:
+            x, y = np.array(pts).T
+            points[status] = ax.scatter(x, y, s=14, marker=style["marker"],
+                                        color=style["color"], label=style["label"],
+                                        linewidths=0.8)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("model order")
+    ax.set_title(f"Stabilization diagram ({result.params.get('method', 'LSCF')})")
+    ax.grid(True, alpha=0.3)
+    ax_frf, frf_lines, mode_lines = None, [], []
+    if frf and result.frf is not None and result.freq is not None:
+        ax_frf = ax.twinx()
+        with np.errstate(divide="ignore"):
+            mag = 20 * np.log10(np.sqrt(np.sum(np.abs(result.frf) ** 2, axis=0)))
+            frf_lines.append(ax_frf.plot(result.freq, mag, color="k", lw=0.8,
+                                         label="measured")[0])
+            if result.synthesis is not None:
+                syn = 20 * np.log10(np.sqrt(np.sum(np.abs(result.synthesis) ** 2, axis=0)))
+                frf_lines.append(ax_frf.plot(result.freq, syn, color="tab:red", lw=0.8,
+                                             ls="--", label="LSFD synthesis")[0])
+        ax_frf.set_ylabel("|H| [dB]")
+    if modes:
+        for f in result.params.get("freq_measured_hz", []):
+            mode_lines.append(ax.axvline(f, color="tab:green", alpha=0.4, lw=1))
+    if points:
+        ax.legend(loc="upper left", fontsize="small", ncol=len(points))
+    return {"fig": fig, "ax": ax, "ax_frf": ax_frf, "points": points,
+            "frf_lines": frf_lines, "mode_lines": mode_lines}
+
+
+def plot_hammer(result, ax: Any = None) -> dict:
+    """Hits overview: the force pulses, the averaged FRF with coherence.
+
+    Parameters
+    ----------
+    result : sysid.estimate.hammer.HammerResult
+    ax : sequence of 3 matplotlib Axes, optional
+        ``(pulses, magnitude, coherence)``; a new figure is made when None.
+
+    Returns
+    -------
+    dict
+        ``fig``, ``axes``, ``pulse_lines`` (one per hit), ``frf_lines``,
+        ``coherence_lines``, ``mode_lines``.
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, axes = plt.subplots(3, 1, figsize=(7, 8),
+                                 gridspec_kw={"height_ratios": [1.3, 2, 1]})
+        axes = list(axes)
+    else:
+        axes = list(ax)
+        if len(axes) < 3:
+            raise ValueError(f"plot_hammer needs 3 axes (pulses, magnitude, coherence); got {len(axes)}")
+        fig = axes[0].figure
+    pulse_lines = []
+    t_ms = result.pulse_time_s * 1e3
+    for h, pulse in zip(result.hits, result.pulses):
+        style = dict(lw=1) if h.accepted else dict(lw=1, ls="--", color="tab:red")
+        label = f"hit {h.hit}" + ("" if h.accepted else " (rejected)")
+        pulse_lines.append(axes[0].plot(t_ms, pulse, label=label, **style)[0])
+    axes[0].set_xlabel("time from peak [ms]")
+    axes[0].set_ylabel(f"force [{result.frf.input_units[0] or '-'}]")
+    axes[0].set_title(f"{result.hits_used} of {result.hits_detected} hits used")
+    axes[0].legend(fontsize="x-small", ncol=2)
+    axes[0].grid(True, alpha=0.3)
+    frf = result.frf
+    lo, hi = result.params.get("fmin_hz", frf.freq[0]), result.params.get("fmax_hz", frf.freq[-1])
+    sel = (frf.freq >= lo) & (frf.freq <= hi)
+    frf_lines, coh_lines = [], []
+    for k, out in enumerate(frf.outputs):
+        with np.errstate(divide="ignore"):
+            mag = 20 * np.log10(np.abs(frf.data[k, 0, sel]))
+        frf_lines.append(axes[1].plot(frf.freq[sel], mag, lw=0.8, label=out)[0])
+        if frf.coherence is not None:
+            coh_lines.append(axes[2].plot(frf.freq[sel], frf.coherence[k, 0, sel], lw=0.8)[0])
+    mode_lines = []
+    if result.modes is not None:
+        for f in result.modes.params.get("freq_measured_hz", []):
+            mode_lines.append(axes[1].axvline(f, color="tab:green", alpha=0.4, lw=1))
+    tau = result.window.get("tau_s")
+    axes[1].set_title(f"FRF {frf.estimator}, " + (f"exponential window tau = {tau:.3g} s"
+                                                   if tau else "no exponential window"))
+    axes[1].set_ylabel("|H| [dB]")
+    axes[1].grid(True, alpha=0.3)
+    if len(frf.outputs) > 1:
+        axes[1].legend(fontsize="small")
+    axes[2].set_ylabel("coherence")
+    axes[2].set_ylim(0, 1.05)
+    axes[2].set_xlabel("frequency [Hz]")
+    axes[2].grid(True, alpha=0.3)
+    return {"fig": fig, "axes": axes[:3], "pulse_lines": pulse_lines, "frf_lines": frf_lines,
+            "coherence_lines": coh_lines, "mode_lines": mode_lines}

@@ -1,0 +1,80 @@
+"""Benchmark: 2-pole tfest on 2000 frequency lines vs a plain scipy fit.
+
+Run on demand: ``python tests/benchmarks/bench_tfest.py``. Prints the
+library time (median of repeated runs) beside a plain
+:func:`scipy.optimize.least_squares` fit of the same complex output error
+with a finite-difference Jacobian, measured in the same run, and the
+coefficient error of both against the truth.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.optimize import least_squares
+
+import sysid
+from sysid.fit.tfest import tfest
+
+TRUTH = np.array([1394.0, 62.2, 1461.0])       # k, a1, a0 of k/(s^2 + a1 s + a0)
+N_LINES = 2000
+REPEAT = 30
+
+
+def make_frf(seed=0):
+    rng = np.random.default_rng(seed)
+    f = np.linspace(0.05, 10.0, N_LINES)
+    s = 2j * np.pi * f
+    G = TRUTH[0] / (s**2 + TRUTH[1] * s + TRUTH[2])
+    noise = 0.003 * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size))
+    coh = np.full(f.size, 0.999)
+    return sysid.FRF(f, G + noise, ["cmd"], ["pos"], coherence=coh), f, G + noise
+
+
+def scipy_plain(f, G):
+    """What a user writes with scipy alone: complex error, FD Jacobian, rough start."""
+    s = 2j * np.pi * f
+
+    def resid(x):
+        e = G - x[0] / (s**2 + x[1] * s + x[2])
+        return np.concatenate([e.real, e.imag])
+
+    res = least_squares(resid, x0=[1000.0, 50.0, 1000.0])
+    return res.x, res
+
+
+def timed(fn, repeat=REPEAT):
+    times = []
+    out = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), out
+
+
+def main() -> None:
+    frf, f, G = make_frf()
+    tfest(frf, 2, 0)                                  # warm imports
+    t_lib, est = timed(lambda: tfest(frf, 2, 0))
+    t_lib_u, est_u = timed(lambda: tfest(frf, 2, 0, weight="uniform"))
+    t_sp, (x_sp, res_sp) = timed(lambda: scipy_plain(f, G))
+    lib = np.r_[est.num, est.den[1:]]
+    err_lib = 100 * np.abs(lib / TRUTH - 1)
+    err_sp = 100 * np.abs(x_sp / TRUTH - 1)
+    print(f"2-pole fit, {N_LINES} lines, median of {REPEAT} runs")
+    print(f"  sysid tfest (coherence weights) : {1e3 * t_lib:7.2f} ms  "
+          f"max coef error {err_lib.max():.4f} %  iterations {est.iterations}  "
+          f"std {np.round(100 * np.r_[est.num_std, est.den_std[1:]] / TRUTH, 4)} %")
+    print(f"  sysid tfest (uniform weights)   : {1e3 * t_lib_u:7.2f} ms  "
+          f"max coef error {100 * np.abs(np.r_[est_u.num, est_u.den[1:]] / TRUTH - 1).max():.4f} %")
+    print(f"  scipy least_squares, FD jac     : {1e3 * t_sp:7.2f} ms  "
+          f"max coef error {err_sp.max():.4f} %  nfev {res_sp.nfev}  (no std, no band, "
+          f"no stability)")
+    print(f"  ratio library / scipy           : {t_lib / t_sp:7.2f}")
+    print(f"  target < 50 ms: {'met' if t_lib < 0.05 else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()
