@@ -460,7 +460,7 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
     from .io import read
 
     rec = read(file)
-    val_rec = read(validate) if validate else None
+    val_rec = read(validate, fs=rec.fs) if validate else None   # same logger: same rate
     est = _tfest(rec, poles, zeros, input=input_, output=output, fmin=fmin, fmax=fmax,
                  delay=delay, spectrum=spectrum)
     val = validate_model(est, val_rec, input_, output) if val_rec is not None else None

@@ -127,3 +127,15 @@ def test_logdec_missing_file(tmp_path):
 def test_logdec_help_has_example():
     r = run("logdec", "--help")
     assert r.exit_code == 0 and "Example: sysid logdec" in r.stdout
+
+
+def test_logdec_no_filter_is_the_plain_decrement(tmp_path):
+    p = write_dwell_csv(tmp_path / "dwell.csv")
+    r = run("logdec", p, "--channel", "strain", "--input", "cmd", "--no-filter", "--json")
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["band"] is None and out["zeta_unfiltered"] == out["zeta"]
+    filtered = json.loads(run("logdec", p, "--channel", "strain", "--input", "cmd",
+                              "--json").stdout)
+    assert out["zeta"] == pytest.approx(filtered["zeta_unfiltered"], rel=0.05)
+    assert abs(out["zeta"] / 0.04 - 1) > abs(filtered["zeta"] / 0.04 - 1)

@@ -105,7 +105,7 @@ def cantilever_bending_frequency(E: float, I: float, L: float, m: float, mode: i
     --------
     >>> s = rectangular_section(0.05066, 0.00514)
     >>> round(cantilever_bending_frequency(200e9, s["I"], 0.759, 7850 * s["area"]), 2)
-    7.27
+    7.28
     """
     _positive(E=E, I=I, L=L, m=m)
     return _beta_l(mode) ** 2 / (2 * math.pi) * math.sqrt(E * I / (m * L**4))

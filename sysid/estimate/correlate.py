@@ -55,11 +55,19 @@ def modes_table(modes: Any, what: str = "modes"):
 
     Accepts a DataFrame (columns ``freq_hz`` and optionally ``zeta``,
     ``mode``/``name``), a dict ``{name: freq_hz}`` or
-    ``{name: {"freq_hz": ..., "zeta": ...}}``, a sequence of frequencies, or
-    any result with ``to_pandas()`` giving such a frame.
+    ``{name: {"freq_hz": ..., "zeta": ...}}``, a sequence of frequencies, a
+    list of :class:`~sysid.estimate.decay.DecayResult` (natural frequency and
+    damping of each), or any result with ``to_pandas()`` giving such a frame.
     """
     import pandas as pd
 
+    if isinstance(modes, (list, tuple)) and modes and all(
+            hasattr(m, "freq_natural_hz") and hasattr(m, "zeta") for m in modes):
+        # decay results: one mode each, named by run and channel
+        modes = pd.DataFrame({
+            "mode": [f"{getattr(m, 'run_id', '') or k + 1}:{getattr(m, 'channel', '')}"
+                     for k, m in enumerate(modes)],
+            "freq_hz": [m.freq_natural_hz for m in modes], "zeta": [m.zeta for m in modes]})
     if hasattr(modes, "to_pandas") and not isinstance(modes, pd.DataFrame):
         modes = modes.to_pandas()
     if isinstance(modes, pd.DataFrame):

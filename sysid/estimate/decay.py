@@ -236,6 +236,7 @@ class _PeakFit:
     cycles: np.ndarray
     delta_n: float
     n_cycles: float
+    ln_fit: np.ndarray
 
 
 def _peak_decrement(t: np.ndarray, a: np.ndarray, f0: float) -> _PeakFit:
@@ -289,7 +290,7 @@ def _peak_decrement(t: np.ndarray, a: np.ndarray, f0: float) -> _PeakFit:
         delta=delta, delta_std=delta_std, zeta=zeta_from_decrement(delta),
         zeta_std=_dzeta_ddelta(delta) * delta_std, zeta_each=zeta_each,
         freq_hz=float(freq), freq_std_hz=float(freq_std), cycles=cycles,
-        delta_n=float(delta_n), n_cycles=n_cyc,
+        delta_n=float(delta_n), n_cycles=n_cyc, ln_fit=X @ coef,
     )
 
 
@@ -373,7 +374,7 @@ def _stop_from_input(record: Record, name: str, where_y: str) -> float:
         )
     active = np.flatnonzero(dev > 0.1 * amp)
     last = int(active[-1])
-    if last >= n - max(n // 20, 3):
+    if last >= n - max(n // 100, 3):
         raise EstimationError(
             f"no decay in the record: input {where_u} is still active at the end "
             f"(above 10% of its amplitude until t={t[last]:.4g} s of {t[-1]:.4g} s)"
@@ -717,6 +718,12 @@ class DecayResult:
         False when the oscillation grows (``zeta < 0``).
     segment_time, segment_signal, segment_filtered : ndarray
         The analysed segment (for plotting).
+    offset : float
+        Offset removed from the response (its unit).
+    noise_level : float
+        In-band noise RMS (nan if unknown).
+    peak_ln_fit : ndarray
+        The regression's fitted ln|peak| at each peak used.
     params : dict
         Everything that determines the result.
     provenance : Provenance
@@ -756,6 +763,7 @@ class DecayResult:
     segment_filtered: np.ndarray = field(repr=False)
     offset: float = 0.0
     noise_level: float = float("nan")
+    peak_ln_fit: np.ndarray = field(repr=False, default_factory=lambda: np.empty(0))
     params: dict = field(default_factory=dict)
     provenance: Provenance = field(default_factory=Provenance)
 
@@ -983,6 +991,7 @@ def log_decrement(
         channel=channel, unit=ch.unit, run_id=record.id, tags=dict(record.tags),
         stable=bool(zeta >= 0), segment_time=ts, segment_signal=ys - offset,
         segment_filtered=yfs, offset=float(offset), noise_level=float(noise),
+        peak_ln_fit=pk.ln_fit,
         params=params, provenance=record.provenance,
     )
 

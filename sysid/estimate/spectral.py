@@ -59,7 +59,7 @@ DEFAULT_MIN_AVERAGES = 8
 #: Shortest default segment, in samples, before a record counts as short.
 MIN_DEFAULT_NPERSEG = 256
 #: Bytes of FFT output per block of segments (bounds the engine's memory).
-_BLOCK_BYTES = 32 * 2**20
+_BLOCK_BYTES = 4 * 2**20  # small blocks stay in cache: faster than large ones
 
 
 # --------------------------------------------------------------------------
@@ -349,10 +349,14 @@ def _welch_engine(x: np.ndarray, s: _Setup, cols: Sequence[int] | None
         auto += np.einsum("csf,csf->cf", Xr, Xr) + np.einsum("csf,csf->cf", Xi, Xi)
         if cross is not None:
             if len(cols) <= 4:
-                # few references: sum over segments per reference (no transposed copy)
-                Xc = X.conj()
+                # few references: real sums over segments per reference, no
+                # conjugated or transposed copy of the block
                 for r, c in enumerate(cols):
-                    cross[:, :, r] += np.einsum("csf,sf->fc", Xc, X[c])
+                    xr, xi = Xr[c], Xi[c]
+                    cross[:, :, r] += (np.einsum("csf,sf->fc", Xr, xr)
+                                       + np.einsum("csf,sf->fc", Xi, xi)
+                                       + 1j * (np.einsum("csf,sf->fc", Xr, xi)
+                                               - np.einsum("csf,sf->fc", Xi, xr)))
             else:
                 Xf = np.ascontiguousarray(X.transpose(2, 0, 1))  # (F, n_ch, b)
                 cross += np.matmul(Xf.conj(), Xf[:, cols, :].transpose(0, 2, 1))

@@ -318,7 +318,9 @@ def tfest(
     input, output : str, optional
         Channel names (needed when the FRF/Record has more than one).
     fmin, fmax : float, optional
-        Band to fit in Hz (default: every line above 0 Hz).
+        Band to fit in Hz. An open edge defaults to the edge of the coherent
+        band (first/last line with coherence >= ``min_coherence``), or to
+        the FRF's lines above 0 Hz when it carries no coherence.
     weight : {"coherence", "uniform"} or array_like
         Per-line weights: the H1 inverse variance from the coherence (see
         the module notes), equal weights, or user weights, one per FRF line.
@@ -376,7 +378,7 @@ def tfest(
     G_all = frf.pair(out, inp)
     coh_all = frf.coherence_of(out, inp)
     freq_all = frf.freq
-    sel = _band_mask(freq_all, fmin, fmax, frf)
+    sel, band_rule = _band_mask(freq_all, fmin, fmax, frf, coh_all, min_coherence)
     freq, G = freq_all[sel], G_all[sel]
     coh = coh_all[sel] if coh_all is not None else None
     where = f"FRF {inp}->{out}" + (f" of {frf.provenance.source}" if frf.provenance.source else "")
@@ -465,7 +467,7 @@ def tfest(
     fit_pct = _fit_percent(G, Ghat)
     message = "; ".join([fit.message] + notes)
     params = {
-        "poles": poles, "zeros": zeros, "fmin": fmin, "fmax": fmax,
+        "poles": poles, "zeros": zeros, "fmin": fmin, "fmax": fmax, "band_rule": band_rule,
         "weight": weight_desc, "delay": delay if delay is None or delay == "auto" else float(delay),
         "stable": bool(stable),
         "fixed": {k: [None if np.isnan(v) else float(v) for v in arr]
@@ -585,21 +587,41 @@ def _only_role(rec: Record, role: str) -> str:
     )
 
 
-def _band_mask(freq, fmin, fmax, frf: FRF) -> np.ndarray:
-    pos = freq[freq > 0]
-    if pos.size == 0:
+def _band_mask(freq, fmin, fmax, frf: FRF, coh, min_coherence) -> tuple[np.ndarray, str]:
+    """Lines to fit, and how the band was chosen.
+
+    An open band edge defaults to the first/last line whose coherence
+    reaches ``min_coherence`` (the excited band: a sweep to 10 Hz logged at
+    1 kHz has nothing but noise above 10 Hz, and ``Y/U`` there is huge and
+    meaningless), or to the FRF's first/last line above 0 Hz when there is
+    no coherence.
+    """
+    pos = freq > 0
+    if not pos.any():
         raise EstimationError("FRF has no lines above 0 Hz")
-    lo = pos[0] if fmin is None else float(fmin)
-    hi = pos[-1] if fmax is None else float(fmax)
+    if (fmin is None or fmax is None) and coh is not None and np.any(pos & (coh >= min_coherence)):
+        good = freq[pos & (coh >= min_coherence)]
+        rule = f"open edges set to the coherent band (coherence >= {min_coherence:g})"
+    else:
+        good = freq[pos]
+        rule = "open edges set to the FRF's lines above 0 Hz"
+    if fmin is not None and fmax is not None:
+        rule = "given"
+    lo = good[0] if fmin is None else float(fmin)
+    hi = good[-1] if fmax is None else float(fmax)
+    if fmin is None and fmax is not None and lo >= hi:
+        lo = freq[pos][0]
+    if fmax is None and fmin is not None and hi <= lo:
+        hi = freq[pos][-1]
     if not (np.isfinite(lo) and np.isfinite(hi)) or lo < 0 or hi <= lo:
         raise ParameterError(f"invalid band fmin={fmin!r}, fmax={fmax!r}: expected 0 <= fmin < fmax")
-    sel = (freq > 0) & (freq >= lo) & (freq <= hi)
+    sel = pos & (freq >= lo) & (freq <= hi)
     if not sel.any():
         raise ParameterError(
             f"band {lo:g}..{hi:g} Hz contains no FRF line; the FRF {frf.inputs[0]}->"
             f"{frf.outputs[0]} spans {freq[0]:g}..{freq[-1]:g} Hz"
         )
-    return sel
+    return sel, rule
 
 
 def _weights(weight, G, coh, freq_all, sel, min_coherence, where, n_avg, input_psd=None):

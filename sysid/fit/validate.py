@@ -370,18 +370,31 @@ def _smooth(y, n):
 
 
 def _detect_step(t, u, where):
+    """First step of the input: its time, sample index, and the end of the
+    window in which the input stays at the new level (the next step or the
+    end of the run)."""
     n = u.size
     head = u[: max(n // 20, 2)]
-    tail = u[-max(n // 10, 2):]
-    u0, u1 = float(np.median(head)), float(np.median(tail))
-    spread = max(float(np.std(head)), float(np.std(tail)), 1e-12 * max(abs(u0), abs(u1), 1.0))
-    if abs(u1 - u0) < 10 * spread:
+    u0 = float(np.median(head))
+    dev = np.abs(u - u0)
+    spread = max(float(np.std(head)), 1e-12 * max(abs(u0), 1.0))
+    big = float(np.max(dev))
+    if big < 10 * spread or big == 0:
         raise DataError(
-            f"{where}: no step found in the input: level {u0:.4g} at the start and "
-            f"{u1:.4g} at the end (expected a step well above the noise {spread:.3g})"
+            f"{where}: no step found in the input: it stays within {big:.3g} of its "
+            f"initial level {u0:.4g} (expected a step well above the noise {spread:.3g})"
         )
-    k = int(np.flatnonzero((u - u0) / (u1 - u0) >= 0.5)[0])
-    return float(t[k]), k
+    k = int(np.flatnonzero(dev >= 0.5 * big)[0])
+    settle = u[k: k + max(5, n // 200)]
+    u1 = float(np.median(settle))
+    if abs(u1 - u0) < 10 * spread:
+        raise DataError(f"{where}: no step found in the input: it does not hold a new level")
+    moved = np.flatnonzero(np.abs(u[k:] - u1) > 0.5 * abs(u1 - u0))
+    end = n if moved.size == 0 else k + int(moved[0])
+    if end - k < 10:
+        raise DataError(f"{where}: the input step at {t[k]:.4g} s holds for only {end - k} "
+                        f"samples; too short to read a response")
+    return float(t[k]), k, end
 
 
 def step_metrics(
@@ -400,7 +413,8 @@ def step_metrics(
     source : model or Record
         A model (TFEstimate, TFModel, TransferFunction, (num, den[, delay])):
         its unit step response. A Record of a step run: the measured output
-        (or, with ``model``, the model's response to the measured input).
+        (or, with ``model``, the model's response to the measured input)
+        after the first step of the input, up to the input's next change.
     input, output : str, optional
         Channels of the step run (default: by role).
     model : optional
@@ -437,23 +451,24 @@ def step_metrics(
     where = f"{rec.provenance.source or rec.id or 'record'} ({input} -> {output})"
     t = rec.time
     u = _channel(rec, input, "input")
-    t_step, k = _detect_step(t, u, where)
+    t_step, k, end = _detect_step(t, u, where)
     if model is not None:
         y = simulate(model, rec, input)
         label = "model"
     else:
         y = _channel(rec, output, "output")
         label = rec.id or "measured"
-    y = np.asarray(y, float)
+    # only the first step, up to the next change of the input
+    t, y = t[:end], np.asarray(y, float)[:end]
     n_light = max(1, int(round(_LIGHT_SMOOTH_S * rec.fs)))
     if smooth_s is None:
-        meas = _channel(rec, output, "output") if model is not None else y
+        meas = _channel(rec, output, "output")[:end] if model is not None else y
         first = _levels_and_metrics(t, meas, t_step, k, n_light, n_light, label)
         smooth_s = 0.5 * first.rise_time_s if first.rise_time_s else 0.0
     n_s = max(1, int(round(smooth_s * rec.fs)))
     m = _levels_and_metrics(t, y, t_step, k, n_s, n_light, label)
     m.params = {"smooth_s": smooth_s, "rise_smooth_s": n_light / rec.fs,
-                "input": input, "output": output}
+                "input": input, "output": output, "window_s": [float(t[0]), float(t[-1])]}
     return m
 
 

@@ -19,7 +19,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..core import Channel, Provenance, Record, json_default
-from ..errors import DataError, FormatError
+from ..errors import DataError, FormatError, SysidError
 from .columns import find_time_column, split_unit
 from .timebase import check_finite, check_fs, fs_from_time
 
@@ -79,7 +79,7 @@ def read_metadata(path) -> dict | None:
         return None
     try:
         return json.loads(md[META_KEY])
-    except ValueError as exc:
+    except ValueError as exc:  # includes UnicodeDecodeError
         raise FormatError(f"{path}: corrupt sysid metadata in Parquet schema") from exc
 
 
@@ -94,7 +94,13 @@ def read(path, *, fs: float | None = None, allow_nan: bool = False) -> Record:
     # or added at close by the store's streaming writer
     md = pf.metadata.metadata or {}
     if META_KEY in md:
-        return _read_own(path, table, json.loads(md[META_KEY]), fs, allow_nan)
+        try:
+            meta = json.loads(md[META_KEY])
+            return _read_own(path, table, meta, fs, allow_nan)
+        except (ValueError, KeyError, TypeError) as exc:
+            if isinstance(exc, SysidError):
+                raise
+            raise FormatError(f"{path}: corrupt sysid metadata in Parquet footer ({exc})") from exc
     return _read_foreign(path, table, fs, allow_nan)
 
 
@@ -113,7 +119,7 @@ def _read_own(path, table, meta, fs, allow_nan) -> Record:
                 for c in meta["channels"]]
     data = _columns_as_array(path, table, [c.name for c in channels])
     check_finite(data, [c.name for c in channels], str(path), allow_nan=allow_nan,
-                 row_offset=0, what="sample")
+                 what="sample")
     p = meta.get("provenance", {})
     prov = Provenance(p.get("source", ""), p.get("sha256", ""), p.get("reader", ""),
                       tuple(p.get("history", ())))
@@ -131,7 +137,7 @@ def _read_foreign(path, table, fs, allow_nan) -> Record:
     data = _columns_as_array(path, table, [table.column_names[k] for k in keep])
     chans = [Channel(names[k], units[k]) for k in keep]
     check_finite(data, [c.name for c in chans], str(path), allow_nan=allow_nan,
-                 row_offset=0, what="row")
+                 what="row")
     if t is not None:
         tv = table.column(table.column_names[t[0]]).to_numpy() * t[1]
         fs_file, t0 = fs_from_time(tv, str(path), what="row")

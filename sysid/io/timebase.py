@@ -27,7 +27,7 @@ def tidy_rate(fs: float) -> float:
     return float(f"{fs:.10g}")
 
 
-def fs_from_time(t: np.ndarray, source: str, *, row_offset: int = 0,
+def fs_from_time(t: np.ndarray, source: str, *, row_offset: int = 1,
                  what: str = "row") -> tuple[float, float]:
     """Sample rate and start time of a uniformly sampled time vector.
 
@@ -38,8 +38,8 @@ def fs_from_time(t: np.ndarray, source: str, *, row_offset: int = 0,
     source : str
         File name, for messages.
     row_offset : int
-        Added to the 0-based index for messages (e.g. 2 for a CSV whose
-        first data row is line 2).
+        Added to the 0-based index for messages; the default 1 numbers
+        samples from 1, as MATLAB users count them, in every reader.
     what : str
         Word for a position in messages (``"row"``, ``"sample"``).
 
@@ -95,7 +95,7 @@ def check_fs(fs_file: float, fs_given: float | None, source: str) -> float:
 
 
 def check_finite(data: np.ndarray, names: Sequence[str], source: str, *,
-                 allow_nan: bool = False, row_offset: int = 0, what: str = "row") -> None:
+                 allow_nan: bool = False, row_offset: int = 1, what: str = "row") -> None:
     """Refuse NaN/inf samples unless ``allow_nan``; name the first bad channel and row.
 
     ``data`` has shape (n_samples, n_channels).

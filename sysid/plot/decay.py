@@ -49,6 +49,9 @@ def plot_decay(result: Any, *, axes=None, show_unfiltered: bool = True):
     ax_t.legend(loc="upper right", fontsize="small")
     (lines["ln_peaks"],) = ax_l.plot(result.peak_times, np.log(np.abs(result.peak_amplitudes)),
                                      "o", ms=3, label="ln|peak|")
+    if result.peak_ln_fit.size:
+        (lines["regression"],) = ax_l.plot(result.peak_times, result.peak_ln_fit, "-", lw=1,
+                                           label=f"regression (delta = {result.delta:.4g})")
     if show_unfiltered and result.band is not None and result.unfiltered_peak_times.size:
         (lines["ln_unfiltered"],) = ax_l.plot(
             result.unfiltered_peak_times, np.log(np.abs(result.unfiltered_peak_amplitudes)),

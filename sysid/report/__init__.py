@@ -92,7 +92,8 @@ def build_report(camp, out_dir: str | os.PathLike, *,
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    all_sections = [_catalog_section(camp), *sections, *_run_sections(camp)]
+    with plt.rc_context({"figure.max_open_warning": 0}):  # one open figure per run, closed below
+        all_sections = [_catalog_section(camp), *sections, *_run_sections(camp)]
     out = Path(out_dir)
     meta = {
         "name": camp.name, "description": camp.description,

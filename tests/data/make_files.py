@@ -54,9 +54,16 @@ def sdof_coherence(f):
 # -- MAT ----------------------------------------------------------------------
 
 
-def make_mat(out: Path) -> None:
-    from scipy.io import savemat
+def savemat(path: Path, variables: dict, **kwargs) -> None:
+    """scipy's savemat with a fixed header text, so rebuilt files are byte-identical."""
+    from scipy.io import savemat as _savemat
 
+    _savemat(path, variables, **kwargs)
+    with open(path, "r+b") as fh:
+        fh.write(b"MATLAB 5.0 MAT-file, written by tests/data/make_files.py".ljust(116))
+
+
+def make_mat(out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     t = time_vector()
     u, y = signal_u(t), signal_y(t)

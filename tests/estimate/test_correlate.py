@@ -175,3 +175,20 @@ def test_handbook_vs_real_cantilever_spectrum(shared_data):
     assert peaks[2] / peaks[0] == pytest.approx(17.5475, rel=0.025)
     assert df.loc["bending 1", "verdict"].startswith("handbook over-predicts by 10.")
     assert df.loc["torsion 1", "verdict"] == "no measured mode"
+
+
+def test_decay_results_against_model():
+    import sysid
+    from sysid.estimate.decay import log_decrement
+
+    fs, z, f = 100.0, 0.03, 1.39
+    t = np.arange(int(25 * fs)) / fs
+    y = np.exp(-z * 2 * np.pi * f * t) * np.cos(2 * np.pi * f * np.sqrt(1 - z**2) * t)
+    dec = log_decrement(sysid.Record(y, fs, ["strain"], id="dwell-1"), "strain", start=0.0)
+    r = correlate([dec], pd.DataFrame({"mode": ["wing bending"], "freq_hz": [1.45],
+                                       "zeta": [0.02]}))
+    row = r.rows[0]
+    assert row["measured_mode"] == "dwell-1:strain"
+    assert row["freq_measured_hz"] == pytest.approx(1.39, rel=1e-4)
+    assert row["verdict"] == "model over-predicts by 4.3%"
+    assert row["zeta_diff_percent"] == pytest.approx(100 * (0.02 - 0.03) / 0.03, rel=1e-3)

@@ -182,6 +182,8 @@ def test_result_views(tmp_path):
     fig, axes, lines = r.plot()
     assert len(axes) == 2 and "peaks" in lines
     assert lines["peaks"].get_xdata().size == r.n_peaks
+    np.testing.assert_allclose(lines["regression"].get_ydata(), r.peak_ln_fit)
+    assert np.max(np.abs(r.peak_ln_fit - df["ln_amplitude"])) < 0.1
 
 
 def test_compare_damping_with_half_power_bandwidth():

@@ -56,7 +56,7 @@ def test_finds_real_damping_increase_with_dynamic_pressure():
         r = linear_trend(Q, zeta, sig, x_name="q_frac", y_name="zeta")
         found += r.significant and r.slope > 0
         assert r.slope_ci[0] - 0.03 < 0.01 < r.slope_ci[1] + 0.03
-    assert found >= 45     # power of this design is ~0.99
+    assert found >= 43     # slope/se ~ 4.3 with 6 dof: power ~0.95
 
 
 def test_false_positive_rate_is_about_5_percent():

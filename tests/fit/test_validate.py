@@ -250,3 +250,44 @@ def test_plots_return_their_artists():
     plt.close(out["figure"])
     df = tf.to_pandas()
     assert list(df.columns) == ["measured", "simulated", "residual"]
+
+
+def test_step_metrics_use_the_first_step_only():
+    rng = np.random.default_rng(9)
+    up = 20
+    t = np.arange(int(FS * up * 4.0)) / (FS * up)
+    u = 10.0 * ((t >= 1.0) & (t < 2.5)) - 5.0 * (t >= 2.5)
+    y = fine_response(*DEMO, u, up) + 0.02 * rng.standard_normal(u[::up].size)
+    rec = record(u[::up], y, kind="step")
+    m = step_metrics(rec, "cmd", "pos")
+    truth = step_metrics(DEMO)
+    assert m.step_time_s == pytest.approx(1.0, abs=1 / FS)
+    assert m.params["window_s"][1] == pytest.approx(2.5, abs=2 / FS)
+    assert m.final == pytest.approx(10 * 1394 / 1461, rel=2e-3)
+    assert m.rise_time_s == pytest.approx(truth.rise_time_s, rel=0.03)
+    assert m.overshoot_percent == pytest.approx(truth.overshoot_percent, abs=0.3)
+
+
+# --------------------------------------------------------------------------
+# the demo campaign's servo bench (simulated with a 12 ms transport delay)
+# --------------------------------------------------------------------------
+def test_demo_campaign_servo_comparison(tmp_path):
+    from sysid.demo import BENCH_SERVO, write_demo
+
+    folder = write_demo(tmp_path)
+    sweep = sysid.read(folder / "raw" / "servo_sweep.csv", kind="sweep")
+    step = sysid.read(folder / "raw" / "servo_step.csv", fs=sweep.fs, kind="step")
+    cmp_ = compare_models(sweep, CANDIDATES, input="cmd", output="pos", validation=step,
+                          fmin=0.5, fmax=8.0, delay="auto")
+    assert cmp_.preferred == "no zero"
+    assert "with zero: num[0] not significant" in cmp_.reason
+    est = cmp_.estimate()
+    truth = np.r_[BENCH_SERVO.num, BENCH_SERVO.den[1:]]
+    np.testing.assert_allclose(np.r_[est.num, est.den[1:]], truth, rtol=3e-3)   # meas. 0.03 %
+    assert est.delay == pytest.approx(BENCH_SERVO.delay_s, abs=5e-4)
+    df = cmp_.to_pandas()
+    assert list(df["name"]) == ["with zero", "no zero", "measured (validation run)"]
+    assert np.all(df["validation_time_fit_percent"].iloc[:2] > 98)
+    true_step = step_metrics((list(BENCH_SERVO.num), list(BENCH_SERVO.den), BENCH_SERVO.delay_s))
+    assert df["overshoot_percent"].iloc[2] == pytest.approx(true_step.overshoot_percent, abs=0.4)
+    assert df["rise_time_s"].iloc[2] == pytest.approx(true_step.rise_time_s, rel=0.03)

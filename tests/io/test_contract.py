@@ -232,13 +232,7 @@ def _valid_bytes(case) -> bytes:
     return _VALID[case[0]]
 
 
-# Damaged sysid metadata in a Parquet footer escapes as UnicodeDecodeError /
-# JSONDecodeError from sysid/io/parquet.py (json.loads unguarded in read()).
-_PARQUET_METADATA_BUG = pytest.mark.xfail(
-    reason="parquet.read: json.loads of damaged footer metadata is not caught",
-    raises=ValueError, strict=False)
-DAMAGE_CASES = [pytest.param(*[c], id=c[0], marks=_PARQUET_METADATA_BUG)
-                if c[1] == "parquet" else pytest.param(c, id=c[0]) for c in CASES]
+DAMAGE_CASES = [pytest.param(c, id=c[0]) for c in CASES]
 
 
 @settings(max_examples=30, deadline=None, report_multiple_bugs=False,

@@ -77,13 +77,13 @@ def test_channels_of_different_increment(data_dir):
 
 
 def test_nan_refused_unless_allowed(data_dir):
-    with pytest.raises(DataError, match=r"nan\.tdms: channel 'u', sample 5: sample is nan"):
+    with pytest.raises(DataError, match=r"nan\.tdms: channel 'u', sample 6: sample is nan"):
         tdms.read(data_dir / "tdms" / "nan.tdms")
     assert np.isnan(tdms.read(data_dir / "tdms" / "nan.tdms", allow_nan=True)["u"][5])
 
 
 def test_time_channel_going_backwards(data_dir):
-    with pytest.raises(DataError, match=r"time_backwards\.tdms: sample 20: time goes backwards"):
+    with pytest.raises(DataError, match=r"time_backwards\.tdms: sample 21: time goes backwards"):
         tdms.read(data_dir / "tdms" / "time_backwards.tdms")
 
 

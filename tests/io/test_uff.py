@@ -137,13 +137,13 @@ def test_records_with_different_abscissa(data_dir):
 
 
 def test_nan_refused_unless_allowed(data_dir):
-    with pytest.raises(DataError, match=r"nan\.uff: channel 'force', sample 33: sample is nan"):
+    with pytest.raises(DataError, match=r"nan\.uff: channel 'force', sample 34: sample is nan"):
         uff.read(data_dir / "uff" / "nan.uff")
     assert np.isnan(uff.read(data_dir / "uff" / "nan.uff", allow_nan=True)["force"][33])
 
 
 def test_time_going_backwards(data_dir):
-    with pytest.raises(DataError, match=r"record 1: sample 11: time goes backwards"):
+    with pytest.raises(DataError, match=r"record 1: sample 12: time goes backwards"):
         uff.read(data_dir / "uff" / "time_backwards.uff")
 
 

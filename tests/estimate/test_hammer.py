@@ -1,0 +1,327 @@
+"""Impact-hammer processing on simulated tests with known modes, and on real hits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+import sysid
+from sysid.errors import ChannelError, EstimationError, ParameterError
+from sysid.estimate.hammer import detect_hits, hammer_test, hammer_test_from_hits
+
+# (natural frequency Hz, damping ratio, modal constant at response 1, at response 2)
+MODES = [(40.0, 0.01, 1.0, 0.6), (95.0, 0.02, -0.7, 0.5), (170.0, 0.005, 0.5, -0.4)]
+HIT_TIMES = (0.5, 3.5, 6.5, 9.5, 12.5)
+
+
+def half_sine(t, t0, width, amp):
+    x = np.zeros_like(t)
+    m = (t >= t0) & (t <= t0 + width)
+    x[m] = amp * np.sin(np.pi * (t[m] - t0) / width)
+    return x
+
+
+def respond(f, fs, modes, col):
+    """Accelerance response of the modal model to the sampled force (FOH)."""
+    y = np.zeros_like(f)
+    for m in modes:
+        fn, z, A = m[0], m[1], m[col]
+        wn = 2 * np.pi * fn
+        b, a, _ = signal.cont2discrete(([A, 0, 0], [1, 2 * z * wn, wn**2]), 1 / fs, method="foh")
+        y += signal.lfilter(np.ravel(b), np.ravel(a), f)
+    return y
+
+
+def impact_test(*, fs=4096.0, hits=HIT_TIMES, double=(2, 0.025, 0.4), width=1e-3,
+                duration=15.5, modes=MODES, noise=2e-3, seed=0, responses=1, clip=None,
+                tail=None):
+    """Continuous record with several half-sine hits on a known modal model.
+
+    ``double = (hit, delay_s, relative_amplitude)`` adds a second pulse to one
+    hit; ``clip = (channel, hit)`` clips that channel at 70 % of its peak
+    around that hit; ``tail = (amplitude, time constant)`` adds a decaying
+    force tail after every pulse (a hammer that does not leave cleanly).
+    """
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration * fs)) / fs
+    f = np.zeros_like(t)
+    for k, th in enumerate(hits):
+        amp = 100 * (1 + 0.1 * rng.standard_normal())
+        f += half_sine(t, th, width, amp)
+        if tail is not None:
+            m = t >= th + width
+            f[m] += tail[0] * amp * np.exp(-(t[m] - th - width) / tail[1])
+        if double and k == double[0]:
+            f += half_sine(t, th + double[1], width, amp * double[2])
+    ys = [respond(f, fs, modes, 2 + r) for r in range(responses)]
+    fn = f + noise * 100 * rng.standard_normal(t.size)
+    ys = [y + noise * np.abs(y).max() * rng.standard_normal(t.size) for y in ys]
+    data = np.c_[fn, np.array(ys).T]
+    if clip is not None:
+        ch, k = clip
+        lo, hi = int(hits[k] * fs), int((hits[k] + 0.5) * fs)
+        rail = 0.7 * np.abs(data[lo:hi, ch]).max()
+        data[lo:hi, ch] = np.clip(data[lo:hi, ch], -rail, rail)
+    names = [sysid.Channel("F", "N", "force")] + [
+        sysid.Channel(f"a{r + 1}", "m/s^2", "response") for r in range(responses)]
+    return sysid.Record(data, fs, names, kind="impact", id="sim")
+
+
+def match(result, modes):
+    """Estimated (freq, zeta) of the mode nearest each true one."""
+    out = []
+    for m in modes:
+        k = int(np.argmin(np.abs(result.modes.freq_hz - m[0])))
+        out.append((result.modes.freq_hz[k], result.modes.zeta[k], k))
+    return out
+
+
+# -- accuracy on simulated impact tests ----------------------------------------------
+LIGHT = [(40.0, 0.005, 1.0, 0.6), (95.0, 0.01, -0.7, 0.5), (170.0, 0.03, 0.5, -0.4)]
+HEAVY = [(25.0, 0.03, 1.0, 0.6), (60.0, 0.015, 0.6, -0.5)]
+
+
+@pytest.mark.parametrize("modes", [MODES, LIGHT, HEAVY], ids=["mixed", "light", "2modes-heavy"])
+def test_simulated_impact_test_accuracy(modes):
+    rec = impact_test(modes=modes)
+    res = hammer_test(rec, "F", "a1")
+    assert res.hits_detected == 5
+    assert res.hits_used == 4
+    assert [r["hit"] for r in res.rejected] == [2]
+    assert "double hit" in res.rejected[0]["reason"] and "25.0 ms" in res.rejected[0]["reason"]
+    assert res.modes.n_modes == len(modes)
+    for (f, z, k), m in zip(match(res, modes), modes):
+        assert f == pytest.approx(m[0], rel=1e-3)  # requirement 0.5 %
+        assert z == pytest.approx(m[1], rel=0.02)  # requirement 5 %
+        # uncertainty from the spread over the four hits, and it is honest:
+        # the error is within a few standard deviations of the mean
+        assert np.isfinite(res.modes.zeta_std[k]) and res.modes.zeta_std[k] > 0
+        assert abs(z - m[1]) < 4 * res.modes.zeta_std[k] / np.sqrt(4) + 1e-3 * m[1]
+        hp = res.modes.half_power[k]
+        if hp and not hp["resolution_limited"]:
+            assert hp["zeta"] == pytest.approx(m[1], rel=0.2)
+    per = res.to_pandas("per_hit")
+    assert sorted(per.hit.unique()) == [0, 1, 3, 4]
+
+
+@pytest.mark.parametrize("length", [0.5, 1.0])
+def test_window_damping_corrected(length):
+    """Short records need an exponential window; its damping is removed."""
+    rec = impact_test(modes=LIGHT)
+    res = hammer_test(rec, "F", "a1", record_length=length)
+    tau = res.window["tau_s"]
+    assert res.window["exponential"] and tau is not None and 0 < tau < length
+    assert res.window["end_level_after"] == pytest.approx(0.01, rel=0.05)
+    measured = res.modes.params["zeta_measured"]
+    for (f, z, k), m in zip(match(res, LIGHT), LIGHT):
+        assert f == pytest.approx(m[0], rel=2e-3)
+        assert z == pytest.approx(m[1], rel=0.03)
+        # the uncorrected estimate carries the window's 1/(tau w): biased
+        added = 1 / (tau * 2 * np.pi * m[0])
+        assert measured[k] == pytest.approx(m[1] + added, rel=0.03)
+        assert measured[k] > m[1] * 1.05
+
+
+def test_frf_amplitude_is_not_rescaled():
+    """|H| away from resonance equals the analytic accelerance (no N/sum(w))."""
+    rec = impact_test(noise=5e-4)
+    for length in (None, 0.5):
+        res = hammer_test(rec, "F", "a1", record_length=length, modal=False)
+        tau = res.window["tau_s"]
+        shift = 1 / tau if tau else 0.0
+        s = 2j * np.pi * res.frf.freq
+        truth = np.zeros(s.shape, dtype=complex)
+        for fn, z, a, _ in MODES:  # the windowed FRF: poles moved by 1/tau
+            wn = 2 * np.pi * fn
+            lam = complex(-z * wn - shift, wn * np.sqrt(1 - z**2))
+            r = a / (2j * lam.imag)
+            truth += s**2 * (r / (s - lam) + np.conj(r) / (s - np.conj(lam)))
+        for f0 in (20.0, 65.0, 130.0, 250.0):
+            i = int(np.argmin(np.abs(res.frf.freq - f0)))
+            assert abs(res.frf.data[0, 0, i]) == pytest.approx(abs(truth[i]), rel=0.01)
+            assert res.frf.coherence[0, 0, i] > 0.99
+
+
+def test_mode_shapes_for_every_response():
+    rec = impact_test(responses=2)
+    res = hammer_test(rec, "F", ["a1", "a2"])
+    assert res.frf.outputs == ["a1", "a2"]
+    for (f, z, k), m in zip(match(res, MODES), MODES):
+        ratio = res.modes.residues[1, k] / res.modes.residues[0, k]
+        assert ratio.real == pytest.approx(m[3] / m[2], rel=0.01)
+        assert abs(ratio.imag) < 0.01 * abs(ratio.real)
+        assert z == pytest.approx(m[1], rel=0.02)
+
+
+# -- hit detection -------------------------------------------------------------------
+@pytest.mark.parametrize("length", [None, 0.3, 0.5, 1.0, 2.0])
+def test_verdict_does_not_depend_on_record_length(length):
+    rec = impact_test()
+    res = hammer_test(rec, "F", "a1", record_length=length, modal=False)
+    assert res.hits_detected == 5 and res.hits_used == 4
+    assert [r["hit"] for r in res.rejected] == [2]
+    assert [h.time_s for h in res.hits] == pytest.approx(np.array(HIT_TIMES) + 0.5e-3, abs=2e-3)
+    if length is not None:
+        assert res.record_length_s == pytest.approx(length, abs=1 / rec.fs)
+
+
+@pytest.mark.parametrize("width_ms", [0.2, 0.5, 1.0, 3.0, 10.0])
+@pytest.mark.parametrize("length", [None, 0.2, 0.5])
+def test_clean_single_hits_of_any_width_pass(width_ms, length):
+    rec = impact_test(fs=25600.0, hits=(0.1, 0.7, 1.3, 1.9, 2.5), duration=3.1, double=None,
+                      width=width_ms * 1e-3, modes=HEAVY)
+    res = hammer_test(rec, "F", "a1", record_length=length, modal=False)
+    assert res.hits_detected == 5
+    assert res.rejected == []
+    # half-sine: FWHM is 2/3 of the contact time
+    for h in res.hits:
+        assert h.pulse_width_s == pytest.approx(2 / 3 * width_ms * 1e-3, rel=0.1, abs=2 / rec.fs)
+
+
+@pytest.mark.parametrize("delay_ms", [3.0, 5.0, 12.0, 25.0, 30.0, 80.0])
+@pytest.mark.parametrize("length", [None, 0.25, 0.5])
+def test_double_hits_are_rejected(delay_ms, length):
+    rec = impact_test(fs=20480.0, hits=(0.1, 0.7, 1.3, 1.9, 2.5), duration=3.1,
+                      double=(3, delay_ms * 1e-3, 0.3), width=1e-3, modes=HEAVY)
+    res = hammer_test(rec, "F", "a1", record_length=length, modal=False)
+    assert res.hits_detected == 5
+    assert [r["hit"] for r in res.rejected] == [3]
+    assert f"{delay_ms:.1f} ms after" in res.rejected[0]["reason"]
+
+
+def test_double_hit_overlapping_the_first_pulse():
+    """A bounce that starts before the first pulse has ended."""
+    rec = impact_test(fs=20480.0, hits=(0.1, 0.7, 1.3, 1.9, 2.5), duration=3.1,
+                      double=(1, 3e-3, 0.4), width=4e-3, modes=HEAVY)
+    res = hammer_test(rec, "F", "a1", modal=False)
+    assert [r["hit"] for r in res.rejected] == [1]
+    assert "double hit" in res.rejected[0]["reason"]
+
+
+def test_double_hit_on_a_force_tail():
+    """The force has not returned to zero (a decaying tail) when the bounce comes."""
+    rec = impact_test(fs=20480.0, hits=(0.1, 0.7, 1.3, 1.9, 2.5), duration=3.1,
+                      double=(4, 6e-3, 0.3), width=1e-3, modes=HEAVY, tail=(0.15, 0.01))
+    res = hammer_test(rec, "F", "a1", modal=False)
+    assert res.hits_detected == 5
+    assert [r["hit"] for r in res.rejected] == [4]
+
+
+def test_detect_hits_alone():
+    hits = detect_hits(impact_test(), "F")
+    assert [h.accepted for h in hits] == [True, True, False, True, True]
+    assert all(h.peak_force == pytest.approx(100, rel=0.35) for h in hits)
+    assert hits[2].n_pulses == 2
+
+
+@pytest.mark.parametrize("channel, name", [(0, "F"), (1, "a1")])
+def test_overload_is_rejected(channel, name):
+    rec = impact_test(double=None, clip=(channel, 3))
+    res = hammer_test(rec, "F", "a1", modal=False)
+    assert [r["hit"] for r in res.rejected] == [3]
+    assert "overload" in res.rejected[0]["reason"] and repr(name) in res.rejected[0]["reason"]
+
+
+# -- separate hit records, real data ------------------------------------------------------
+def test_separate_records_equal_continuous():
+    rec = impact_test(double=None)
+    fs = rec.fs
+    cuts = [rec.replace(data=rec.data[int((t - 0.01) * fs): int((t + 2.4) * fs)])
+            for t in HIT_TIMES]
+    res = hammer_test_from_hits(cuts, "F", "a1")
+    assert res.hits_detected == 5 and res.hits_used == 5
+    for (f, z, k), m in zip(match(res, MODES), MODES):
+        assert f == pytest.approx(m[0], rel=1e-3)
+        assert z == pytest.approx(m[1], rel=0.02)
+
+
+def test_separate_records_double_hit():
+    rec = impact_test()
+    fs = rec.fs
+    cuts = [rec.replace(data=rec.data[int((t - 0.01) * fs): int((t + 2.0) * fs)])
+            for t in HIT_TIMES]
+    res = hammer_test_from_hits(cuts, "F", "a1", modal=False)
+    assert [r["hit"] for r in res.rejected] == [2]
+
+
+@pytest.fixture(scope="module")
+def pyfrf_hits():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "pyfrf-impact"
+    if not root.is_dir():
+        pytest.skip(f"{root} not present")
+    recs = []
+    for k in range(1, 6):
+        a = np.load(root / f"measurements_{k}.npy")
+        fs = 1 / np.median(np.diff(a[0]))
+        recs.append(sysid.Record(a[1:].T, fs, ["force", "response"], kind="impact",
+                                 id=f"measurements_{k}"))
+    return recs
+
+
+def test_real_hits_pyfrf(pyfrf_hits):
+    res = hammer_test_from_hits(pyfrf_hits, "force", "response")
+    assert res.hits_detected == 5 and res.hits_used == 5 and res.rejected == []
+    f = res.frf.freq
+    coh = res.frf.coherence[0, 0]
+    mag = np.abs(res.frf.data[0, 0])
+    for f0 in (810.0, 900.0, 2640.0, 3670.0):
+        band = np.flatnonzero(np.abs(f - f0) <= 25)
+        peak = band[np.argmax(mag[band])]
+        assert coh[peak] > 0.99, f"coherence {coh[peak]:.4f} at the {f0:g} Hz resonance"
+        near = np.abs(res.modes.freq_hz - f0)
+        assert near.min() < 0.005 * f0, f"no mode within 0.5 % of {f0:g} Hz"
+        k = int(np.argmin(near))
+        assert 0 < res.modes.zeta[k] < 0.01
+        assert np.isfinite(res.modes.zeta_std[k])
+    assert all(h.pulse_width_s < 5e-4 for h in res.hits)
+
+
+# -- views and bad input ----------------------------------------------------------
+def test_result_views():
+    res = hammer_test(impact_test(), "F", "a1")
+    hits = res.to_pandas()
+    assert list(hits.index) == [0, 1, 2, 3, 4] and list(hits.accepted).count(False) == 1
+    assert len(res.to_pandas("modes")) == res.modes.n_modes
+    s = res.summary()
+    assert s["hits_detected"] == 5 and s["rejected"][0]["hit"] == 2
+    assert {"freq_hz", "zeta", "zeta_std", "half_power_zeta"} <= set(s["modes"][0])
+    assert res.frf.params["n_averages"] == 4 and res.frf.estimator == "H1"
+    drawn = res.plot()
+    assert len(drawn["pulse_lines"]) == 5 and len(drawn["frf_lines"]) == 1
+    import matplotlib.pyplot as plt
+
+    plt.close(drawn["fig"])
+    h2 = hammer_test(impact_test(), "F", "a1", estimator="H2", modal=False)
+    assert h2.frf.estimator == "H2"
+
+
+def test_no_hit_above_noise():
+    rng = np.random.default_rng(1)
+    rec = sysid.Record(rng.standard_normal((8192, 2)), 4096.0, ["F", "a1"])
+    with pytest.raises(EstimationError, match=r"force channel 'F'.*no hit above the noise"):
+        hammer_test(rec, "F", "a1")
+
+
+def test_all_hits_rejected():
+    rec = impact_test(hits=(0.5, 3.5), duration=6.5, double=(0, 0.02, 0.5), clip=(1, 1))
+    with pytest.raises(EstimationError, match=r"all 2 hits rejected.*hit 0: double hit.*hit 1: overload"):
+        hammer_test(rec, "F", "a1")
+
+
+def test_bad_channels_and_lengths():
+    rec = impact_test()
+    with pytest.raises(ChannelError, match="no channel 'acc'.*available: F, a1"):
+        hammer_test(rec, "F", "acc")
+    with pytest.raises(ParameterError, match="longer than the hits allow"):
+        hammer_test(rec, "F", "a1", record_length=5.0)
+    with pytest.raises(ParameterError, match="both the force and a response"):
+        hammer_test(rec, "F", ["F"])
+    with pytest.raises(ParameterError, match="band"):
+        hammer_test(rec, "F", "a1", fmin=10, fmax=5000)
+    bad = rec.replace(data=rec.data.copy())
+    bad.data[100, 1] = np.nan
+    with pytest.raises(sysid.SysidError, match="'a1'.*row 100"):
+        hammer_test(bad, "F", "a1")
