@@ -368,6 +368,75 @@ def peaks(file: Path, channel: str, count: int, nperseg, resolution, window, ove
 
 
 # == hammer ==
+def _fmt(x: Any, spec: str) -> str:
+    """A number for the table, or 'n/a' where it was not computed (NaN/None)."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "n/a"
+    return format(x, spec)
+
+
+@cli.command()
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--force", "force", required=True, help="Force (hammer) channel.")
+@click.option("--response", "responses", required=True, multiple=True,
+              help="Response channel; repeat for several.")
+@click.option("--fmin", type=float, help="Low end of the modal band in Hz.")
+@click.option("--fmax", type=float,
+              help="High end of the modal band in Hz (default: from the force spectrum "
+                   "and the resonances).")
+@click.option("--modes", "n_modes", type=click.IntRange(min=1),
+              help="Number of modes to keep (default: every stable one).")
+@click.option("--estimator", type=click.Choice(["H1", "H2", "Hv"]), default="H1",
+              show_default=True, help="FRF estimator over the accepted hits.")
+@click.option("--record-length", type=float,
+              help="Seconds per hit record (default: from the hit spacing and the decay).")
+@click.option("--tau", type=float,
+              help="Exponential window time constant in s (default: automatic, so the "
+                   "response ends at 1 %); its damping is removed from every estimate.")
+@click.option("--frf-type", type=click.Choice(["accelerance", "mobility", "receptance"]),
+              default="accelerance", show_default=True,
+              help="What the responses measure: acceleration, velocity or displacement.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_modes, estimator,
+           record_length, tau, frf_type, as_json: bool) -> None:
+    """Impact-hammer test: hits, double-hit/overload rejection, averaged FRF, modes.
+
+    Finds every hit on the --force channel, rejects double hits and clipped
+    records (with the reason), averages the rest into an FRF with coherence
+    and extracts modal frequencies, damping (window damping removed) and
+    their spread over the hits.
+
+    Example: sysid hammer impact.csv --force hammer --response acc1 --fmax 400 --json
+    """
+    from .estimate.hammer import hammer_test
+    from .io import read
+
+    rec = read(file, kind="impact")
+    res = hammer_test(rec, force, list(responses), fmin=fmin, fmax=fmax, n_modes=n_modes,
+                      estimator=estimator, record_length=record_length,
+                      exp_window="auto" if tau is None else tau, frf_type=frf_type)
+    out = {"file": str(file), **res.summary()}
+    if as_json:
+        emit_json(out)
+        return
+    w = res.window
+    click.echo(f"{file}: {res.hits_detected} hits detected, {res.hits_used} used; "
+               f"records {res.record_length_s:g} s, {estimator}, "
+               f"band {out['fmin_hz']:.4g}..{out['fmax_hz']:.4g} Hz")
+    click.echo("  window: " + (f"exponential tau = {w['tau_s']:.4g} s (damping corrected)"
+                               if w["exponential"] else "no exponential window needed")
+               + f", force window {w['force_window_s'] * 1e3:.3g} ms")
+    click.echo(f"  {'hit':>3} {'time s':>9} {'peak':>9} {'FWHM ms':>8}  verdict")
+    for h in res.hits:
+        click.echo(f"  {h.hit:>3} {h.time_s:>9.4f} {h.peak_force:>9.4g} "
+                   f"{h.pulse_width_s * 1e3:>8.3f}  {'used' if h.accepted else h.reason}")
+    click.echo(f"  {'mode':>4} {'freq Hz':>10} {'zeta':>9} {'zeta std':>9} "
+               f"{'half-power':>10} {'circle':>9}")
+    for k, m in enumerate(out["modes"]):
+        click.echo(f"  {k:>4} {m['freq_hz']:>10.5g} {m['zeta']:>9.5f} "
+                   f"{_fmt(m['zeta_std'], '9.2e'):>9} {_fmt(m['half_power_zeta'], '10.5f'):>10} "
+                   f"{_fmt(m['circle_zeta'], '9.5f'):>9}")
+
 
 # == logdec ==
 @cli.command()
@@ -441,10 +510,12 @@ def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
               help="A second run (e.g. a step) to check the model on: time fit and step metrics.")
 @click.option("--save", "save", type=click.Path(dir_okay=False, path_type=Path),
               help="Write the model to MODEL.toml or MODEL.json (atomically).")
+@click.option("--fs", type=float, help="Sample rate in Hz for files with no time base (FILE "
+              "and the --validate run); checked against a file's own time base.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: float | None,
           fmax: float | None, delay: str | None, spectrum: str, validate: Path | None,
-          save: Path | None, as_json: bool) -> None:
+          save: Path | None, fs: float | None, as_json: bool) -> None:
     """Fit a continuous-time transfer function from INPUT to OUTPUT of a log FILE.
 
     The model is num(s)/den(s) exp(-s delay) with a monic denominator; the
@@ -452,15 +523,15 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
     deviations, and the fit in MATLAB's sense over the band.
 
     Example: sysid tfest sweep.csv --input cmd --output pos --poles 2 --zeros 0
-    --fmin 0.5 --fmax 8 --validate step.csv --save servo.toml --json
+    --fmin 0.5 --fmax 8 --delay auto --validate step.csv --save servo.toml --json
     """
     from .fit.tfest import tfest as _tfest
     from .fit.tfmodel import save_model
     from .fit.validate import validate_model
     from .io import read
 
-    rec = read(file)
-    val_rec = read(validate, fs=rec.fs) if validate else None   # same logger: same rate
+    rec = read(file, fs=fs)
+    val_rec = read(validate, fs=fs) if validate else None
     est = _tfest(rec, poles, zeros, input=input_, output=output, fmin=fmin, fmax=fmax,
                  delay=delay, spectrum=spectrum)
     val = validate_model(est, val_rec, input_, output) if val_rec is not None else None
@@ -488,6 +559,7 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
                    f"zeta {m['zeta']:.4g} +- {m['zeta_std']:.2g}")
     click.echo(f"  DC gain: {est.dc_gain:.6g}")
     click.echo(f"  fit: {est.fit_percent:.2f} %  ({'converged' if est.converged else 'NOT CONVERGED'})")
+    click.echo(f"  optimiser: {est.message}")
     if val is not None:
         click.echo(f"validation on {validate}: time fit {val.time_fit.fit_percent:.2f} %")
         if val.measured_step is not None:

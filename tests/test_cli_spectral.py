@@ -189,3 +189,19 @@ def test_peaks_errors(sweep_csv):
 def test_help_has_example(command):
     r = run(command, "--help")
     assert r.exit_code == 0 and "Example: sysid " + command in r.output
+
+
+def test_frf_out_uff_round_trip(filter_csv, tmp_path):
+    from sysid.io.uff import read_frf
+
+    out = tmp_path / "h.uff"
+    r = run("frf", filter_csv, "--input", "u", "--output", "y", "--nperseg", "512",
+            "--out", out, "--json")
+    assert r.exit_code == 0, r.output
+    js = json.loads(r.stdout)
+    back = read_frf(out)
+    h = js["outputs"]["y"]
+    np.testing.assert_allclose(back.freq, js["freq"], rtol=1e-5)
+    np.testing.assert_allclose(back.data[0, 0].real, h["re"], rtol=1e-5, atol=1e-6 * max(h["re"]))
+    np.testing.assert_allclose(back.data[0, 0].imag, h["im"], rtol=1e-5,
+                               atol=1e-6 * max(np.abs(h["im"])))

@@ -155,3 +155,16 @@ def test_validate_run_without_step_reports_time_fit_only(sweep_csv):
     v = json.loads(res.stdout)["validation"]
     assert v["time_fit_percent"] > 97 and v["step"] is None
     assert "no step found" in v["step_note"]
+
+
+def test_validation_run_without_time_base_needs_fs(sweep_csv, step_csv, tmp_path):
+    lines = step_csv.read_text().splitlines()
+    no_time = tmp_path / "step_no_time.csv"
+    no_time.write_text("\n".join(",".join(ln.split(",")[1:]) for ln in lines) + "\n")
+    args = ["tfest", sweep_csv, "--input", "cmd", "--output", "pos", "--poles", 2, "--zeros", 0,
+            "--fmin", 0.5, "--fmax", 8, "--validate", no_time, "--json"]
+    res = run(*args)
+    assert res.exit_code == 2 and "step_no_time.csv" in res.stderr and "--fs" in res.stderr
+    res = run(*args, "--fs", FS)
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["validation"]["time_fit_percent"] > 97

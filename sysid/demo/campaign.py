@@ -449,7 +449,7 @@ ANALYSES = [
      "output": "pos",
      "models": [{"name": "with zero", "poles": 2, "zeros": 1},
                 {"name": "no zero", "poles": 2, "zeros": 0}],
-     "band": [0.5, 8.0]},
+     "band": [0.5, 8.0], "delay": "auto", "validate": "servo-step"},
     {"id": "gust-peaks", "type": "peaks", "select": {"kind": "gust"}, "channel": "strain",
      "count": 3, "band": [0.2, 15.0]},
     {"id": "aileron-linearity", "type": "frf",

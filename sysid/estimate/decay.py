@@ -975,7 +975,8 @@ def log_decrement(
         "start": start, "fmin": fmin, "fmax": fmax, "filter": filter, "order": order,
         "noise_factor": noise_factor, "min_peaks": min_peaks, "stop_from": seg.stop_from,
         "f0_hz": seg.f0, "settle_s": seg.settle_s, "fs": fs,
-        "filter_design": ("butterworth band-pass, sosfiltfilt (zero phase)" if filter else None),
+        "filter_design": (f"butterworth {'low-pass' if seg.band[0] is None else 'band-pass'} "
+                          f"order {order}, sosfiltfilt (zero phase)" if filter else None),
         "cycles": pk.cycles.tolist(),
     }
     return DecayResult(

@@ -116,7 +116,8 @@ class HammerResult:
         Modal estimates of each accepted hit (``hit``, ``mode``,
         ``freq_hz``, ``zeta``), from which the standard deviations come.
     pulses : ndarray, shape (n_hits, n)
-        The force around each main pulse (baseline removed) for plotting.
+        The force around each main pulse (baseline removed, sign as
+        measured) for plotting.
     pulse_time_s : ndarray, shape (n,)
         Time axis of ``pulses``, 0 at the force peak.
     params : dict
@@ -366,7 +367,7 @@ def detect_hits(
         In time order; double hits have ``accepted=False`` and a reason
         (overloads are checked by :func:`hammer_test`, on the cut records).
     """
-    where = f" in {record.provenance.source}" if record.provenance.source else ""
+    where = _where(record)
     f, _, _, noise, thr = _prepare_force(record[force], force, where, trigger_sigma)
     events, _ = _group_events(_find_pulses(f, thr), record.fs, min_hit_fraction,
                               double_hit_window)
@@ -396,6 +397,13 @@ def _hit_of(ev: _Event, f: np.ndarray, noise: float, k: int, fs: float, t0: floa
 # ---------------------------------------------------------------------------
 # processing
 # ---------------------------------------------------------------------------
+def _where(record: Record) -> str:
+    """' in <source file>' (or the run id) for error messages."""
+    if record.provenance.source:
+        return f" in {record.provenance.source}"
+    return f" in run {record.id!r}" if record.id else ""
+
+
 def _channels(record: Record, force: str, responses: str | Sequence[str]) -> list[str]:
     resp = [responses] if isinstance(responses, str) else list(responses)
     if not resp:
@@ -462,6 +470,7 @@ def _process(
     clip_samples: int,
     provenance: Provenance,
     params: dict,
+    polarity: np.ndarray,
 ) -> HammerResult:
     from .spectral import frf_from_spectra
 
@@ -484,6 +493,12 @@ def _process(
         why = "; ".join(f"hit {h.hit}: {h.reason}" for h in hits)
         raise EstimationError(f"all {len(hits)} hits rejected ({why})")
 
+    # sensor offsets of the responses: the pre-trigger mean (the median of
+    # the record where there is no usable pre-trigger)
+    if pretrigger >= 4:
+        resp_cuts = resp_cuts - np.mean(resp_cuts[:, :, :pretrigger], axis=2, keepdims=True)
+    else:
+        resp_cuts = resp_cuts - np.median(resp_cuts, axis=2, keepdims=True)
     length = n / fs
     t = np.arange(n) / fs
     # exponential window: one tau for all hits, from the worst decaying one
@@ -508,9 +523,9 @@ def _process(
         wf, stop, taper = _force_window(n, fs, ev.end, ev.end - ev.start + 1)
         f_end = max(f_end, stop)
         y = resp_cuts[k]
-        if pretrigger >= 4:
-            y = y - np.mean(y[:, :pretrigger], axis=1, keepdims=True)
-        X.append(np.fft.rfft(force_cuts[k] * wf * w_exp))
+        # detection works on the pulse-positive force; the FRF on the force
+        # as measured (a sensor giving negative pulses keeps its sign)
+        X.append(np.fft.rfft(polarity[k] * force_cuts[k] * wf * w_exp))
         Y.append(np.fft.rfft(y * w_exp, axis=-1))
     X = np.array(X)  # (h, F)
     Y = np.array(Y)  # (h, o, F)
@@ -581,7 +596,7 @@ def _process(
     for k, ev in enumerate(events):
         idx = ev.main.peak + pt
         ok = (idx >= 0) & (idx < n)
-        pulses[k, ok] = force_cuts[k, idx[ok]]
+        pulses[k, ok] = polarity[k] * force_cuts[k, idx[ok]]
     return HammerResult(
         hits=hits, frf=frf, modes=modes, window=window, record_length_s=length,
         pretrigger_s=pretrigger / fs, per_hit=per_hit, pulses=pulses, pulse_time_s=pt / fs,
@@ -656,7 +671,7 @@ def _fill_std(modes: ModalResult, per_hit: list[dict]) -> None:
     )
 
 
-def _defaults(fs, n, pretrigger):
+def _pretrigger_samples(fs, pretrigger):
     if pretrigger is None:
         return max(int(round(0.005 * fs)), 8)
     p = int(round(float(pretrigger) * fs))
@@ -740,7 +755,7 @@ def hammer_test(
     check_option("estimator", estimator, ("H1", "H2", "Hv"))
     check_option("frf_type", frf_type, FRF_TYPES)
     resp = _channels(record, force, responses)
-    where = f" in {record.provenance.source}" if record.provenance.source else ""
+    where = _where(record)
     fs = record.fs
     f, base, polarity, noise, thr = _prepare_force(record[force], force, where, trigger_sigma)
     y_all = record.data[:, [record.index(r) for r in resp]].T
@@ -748,7 +763,7 @@ def hammer_test(
     events, win_s = _group_events(_find_pulses(f, thr), fs, min_hit_fraction, double_hit_window)
     hits = [_hit_of(ev, f, noise, k, fs, record.t0, double_hit_level)
             for k, ev in enumerate(events)]
-    pre = _defaults(fs, record.n_samples, pretrigger)
+    pre = _pretrigger_samples(fs, pretrigger)
     pre = min(pre, events[0].start)
     starts = np.array([ev.start - pre for ev in events])
     n_total = record.n_samples
@@ -758,8 +773,9 @@ def hammer_test(
         n = limit
         # responses that die out well before the next hit: stop at 1.5 x decay
         decay = 0
+        y_base = np.median(y_all, axis=1, keepdims=True)  # DC offsets of the sensors
         for ev, s in zip(events, starts):
-            seg = np.abs(y_all[:, s: s + limit])
+            seg = np.abs(y_all[:, s: s + limit] - y_base)
             if seg.shape[1] == 0:
                 continue
             lvl = 0.01 * seg.max(axis=1, keepdims=True)
@@ -792,6 +808,7 @@ def hammer_test(
         exp_window=exp_window, end_level=end_level, estimator=estimator, fmin=fmin, fmax=fmax,
         n_modes=n_modes, max_order=max_order, frf_type=frf_type, modal=modal,
         clip_samples=clip_samples, provenance=record.provenance,
+        polarity=np.full(len(events), polarity),
         params={"mode": "continuous", "record_length_rule": rule,
                 "double_hit_window_s": win_s, "trigger_sigma": trigger_sigma,
                 "noise_level": noise, "trigger_level": thr, "force_polarity": polarity,
@@ -851,10 +868,11 @@ def hammer_test_from_hits(
                 f"record_length {record_length!r} s must be 16 samples..{n_min / fs:g} s "
                 f"(the shortest hit record)"
             )
-    events, hits, fcuts, ycuts, noises = [], [], [], [], []
+    events, hits, fcuts, ycuts, noises, signs = [], [], [], [], [], []
     for k, r in enumerate(records):
-        where = f" in {r.provenance.source}" if r.provenance.source else f" of hit record {k}"
-        f, _, _, noise, thr = _prepare_force(r[force][:n], force, where, trigger_sigma)
+        where = _where(r) or f" of hit record {k}"
+        f, _, sign, noise, thr = _prepare_force(r[force][:n], force, where, trigger_sigma)
+        signs.append(sign)
         y = r.data[:n, [r.index(c) for c in resp]].T
         _check_responses(y, resp, where)
         pulses = _find_pulses(f, thr)
@@ -871,7 +889,7 @@ def hammer_test_from_hits(
         units=(r0.unit(force), [r0.unit(c) for c in resp]), pretrigger=pre,
         exp_window=exp_window, end_level=end_level, estimator=estimator, fmin=fmin, fmax=fmax,
         n_modes=n_modes, max_order=max_order, frf_type=frf_type, modal=modal,
-        clip_samples=clip_samples, provenance=r0.provenance,
+        clip_samples=clip_samples, provenance=r0.provenance, polarity=np.array(signs),
         params={"mode": "separate records", "record_length_rule":
                 "given" if record_length else "shortest hit record",
                 "trigger_sigma": trigger_sigma, "noise_level": float(np.median(noises)),

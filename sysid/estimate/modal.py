@@ -173,7 +173,7 @@ def half_power_bandwidth(freq, H, fmin=None, fmax=None, power=False) -> dict:
     >>> H = 1 / (s**2 + 2 * 0.02 * wn * s + wn**2)
     >>> r = half_power_bandwidth(f, H)
     >>> round(r["freq_hz"], 2), round(r["zeta"], 4)
-    (9.99, 0.02)
+    (10.0, 0.02)
     """
     f = np.asarray(freq, dtype=float)
     h = np.asarray(H)

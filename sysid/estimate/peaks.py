@@ -282,9 +282,9 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
     inband = np.flatnonzero((f >= lo) & (f <= hi))
     if spec.params.get("detrend", "constant") is not False:
         # Detrending empties the DC line, so the first lines would rise to
-        # a spurious "peak": search from the second line up (the first
-        # searched line is an edge and cannot itself be a peak).
-        inband = inband[inband >= 2]
+        # a spurious "peak": search from the second line above 0 Hz up (the
+        # first searched line is an edge and cannot itself be a peak).
+        inband = inband[f[inband] > 1.5 * (f[1] - f[0])]
     unit = spec.units[spec.channels.index(channel)]
     band = f"{lo:g}..{hi:g} Hz"
     if inband.size < 3:

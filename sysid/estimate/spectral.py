@@ -221,8 +221,9 @@ def _check_finite(x: np.ndarray, names: Sequence[str], source: str = "") -> None
         ch, row = np.argwhere(bad)[0]
         where = f" in {source}" if source else ""
         raise DataError(
-            f"channel {names[ch]!r}{where} has a non-finite sample (NaN/inf) at row {row}; "
-            "expected finite samples (clean or cut the record first)"
+            f"channel {names[ch]!r}{where}: sample {row + 1} is {x[ch, row]} "
+            f"({int(bad.sum())} non-finite samples in all); expected finite samples "
+            "(clean or cut the record first)"
         )
 
 
@@ -270,6 +271,10 @@ def _setup(n: int, fs: float, *, window: Any, nperseg: int | None, overlap: floa
             nperseg, rule = choose_nperseg(n, fs, kind, overlap if overlap is not None else 0.5,
                                            resolution=resolution)
     else:
+        if resolution is not None:
+            raise ParameterError(
+                f"nperseg {nperseg} and resolution {resolution} both given; expected one of them"
+            )
         if isinstance(nperseg, bool) or int(nperseg) != nperseg:
             raise ParameterError(f"invalid nperseg {nperseg!r}: expected an integer")
         nperseg, rule = int(nperseg), "given"
@@ -786,6 +791,17 @@ class Spectrum:
             )
         return self.psd[self.channels.index(channel)]
 
+    def random_error(self) -> float:
+        """Normalised 1-sigma random error of each PSD line, ``1 / sqrt(n_d)``.
+
+        ``n_d`` is the effective number of independent averages of the
+        overlapped segments (``params["n_averages_effective"]``).
+        """
+        n_d = self.params.get("n_averages_effective") or self.params.get("n_averages")
+        if not n_d:
+            raise ParameterError("spectrum params carry no n_averages; its random error is unknown")
+        return 1.0 / math.sqrt(float(n_d))
+
     def rms(self, channel: str, fmin: float | None = None, fmax: float | None = None) -> float:
         """RMS in a band, from the integral of the PSD (Parseval)."""
         p = self.of(channel)
@@ -797,11 +813,14 @@ class Spectrum:
 
     def summary(self) -> dict:
         """The JSON summary ``sysid psd --json`` prints: ``channels``, ``freq``,
-        ``psd`` ({channel: list}), ``units`` ({channel: unit^2/Hz}), ``params``."""
+        ``psd`` ({channel: list}), ``units`` ({channel: unit^2/Hz}),
+        ``random_error`` (normalised 1-sigma of a line, None if unknown), ``params``."""
+        n_d = self.params.get("n_averages_effective") or self.params.get("n_averages")
         return {
             "channels": list(self.channels), "freq": self.freq.tolist(),
             "psd": {c: self.psd[k].tolist() for k, c in enumerate(self.channels)},
             "units": {c: (f"{u}^2/Hz" if u else "1/Hz") for c, u in zip(self.channels, self.units)},
+            "random_error": self.random_error() if n_d else None,
             "params": self.params,
         }
 

@@ -172,10 +172,19 @@ def modal_table(A: np.ndarray, states: Sequence[str], cov: np.ndarray | None = N
             # d|l| = Re(conj(l) dl)/|l|; zeta = -Re(l)/|l|
             dwn = (np.conj(lk) * dlam).real / wn
             dzeta = -dlam.real / wn + lk.real * dwn / wn**2
-            row["freq_std"] = float(np.sqrt(max(dwn @ cov @ dwn, 0.0)) / (2 * np.pi))
-            row["zeta_std"] = float(np.sqrt(max(dzeta @ cov @ dzeta, 0.0)))
+            row["freq_std"] = _propagate(dwn, cov) / (2 * np.pi)
+            row["zeta_std"] = _propagate(dzeta, cov)
         out.append(row)
     return out
+
+
+def _propagate(grad: np.ndarray, cov: np.ndarray) -> float:
+    """First-order std ``sqrt(g^T C g)``; NaN where a touched parameter has no finite variance."""
+    used = np.abs(grad) > 0
+    sub = cov[np.ix_(used, used)]
+    if not np.all(np.isfinite(sub)):
+        return math.nan
+    return float(np.sqrt(max(grad[used] @ sub @ grad[used], 0.0)))
 
 
 # ---------------------------------------------------------------------------
@@ -261,11 +270,35 @@ def _prepare_runs(model: StateSpaceModel, runs: Sequence[Record], excitation) ->
 # simulation in modal coordinates
 # ---------------------------------------------------------------------------
 def _modal_filter(mu: np.ndarray, drive: np.ndarray) -> np.ndarray:
-    """z_i[k+1] = mu_i z_i[k] + drive_i[k], z[0] = 0; drive (..., n, N) complex."""
-    z = np.empty_like(drive)
+    """z_i[k+1] = mu_i z_i[k] + drive_i[k], z[0] = 0, for drive (..., h, N) complex."""
+    z = np.empty(drive.shape, dtype=complex)
     for i, m_i in enumerate(mu):
         z[..., i, :] = scipy.signal.lfilter([0.0, 1.0], [1.0, -m_i], drive[..., i, :], axis=-1)
     return z
+
+
+def _modal_filter_rows(mu: np.ndarray, drive: np.ndarray) -> np.ndarray:
+    """As :func:`_modal_filter` for drive (h, ..., N): mode first, contiguous."""
+    z = np.empty(drive.shape, dtype=complex)
+    for i, m_i in enumerate(mu):
+        z[i] = scipy.signal.lfilter([0.0, 1.0], [1.0, -m_i], drive[i], axis=-1)
+    return z
+
+
+def _half_modes(Phi: np.ndarray):
+    """Eigen-decomposition of Phi keeping one eigenvalue per conjugate pair.
+
+    Returns (mu, V, Vinv_half, weight): the real state is
+    ``x = sum_i weight_i Re(V_i z_i)`` with weight 2 for a complex pair and
+    1 for a real eigenvalue, so only half the modal recursions are run.
+    """
+    mu, V = np.linalg.eig(Phi)
+    if np.any(np.abs(mu) >= 1.0) or np.linalg.cond(V) > 1e10:
+        return None
+    Vinv = np.linalg.inv(V)
+    sel = mu.imag >= 0
+    weight = np.where(mu[sel].imag > 0, 2.0, 1.0)
+    return mu[sel], V[:, sel], Vinv[sel], weight
 
 
 class _Simulator:
@@ -274,35 +307,51 @@ class _Simulator:
     def __init__(self, par, hold: str) -> None:
         self.par = par
         self.hold = hold
+        self._cache: dict = {}
+
+    def discretise(self, theta, fs: float, jac: bool):
+        """Discretisation at ``theta`` for sample rate ``fs``, cached across runs."""
+        key = (theta.tobytes(), fs, jac)
+        if key not in self._cache:
+            A, B, C, D = self.par.matrices(theta)
+            G = self.par.G
+            if jac:
+                d = _discretise(A, B, 1.0 / fs, self.hold, G["A"], G["B"])
+            else:
+                d = _discretise(A, B, 1.0 / fs, self.hold)
+            self._cache = {key: ((A, B, C, D), d)}
+        return self._cache[key]
 
     def simulate(self, theta, run: _Run, jac: bool):
-        A, B, C, D = self.par.matrices(theta)
-        T = 1.0 / run.fs
-        G = self.par.G
-        if jac:
-            Phi, G1, G2, dPhi, dG1, dG2 = _discretise(A, B, T, self.hold, G["A"], G["B"])
-        else:
-            Phi, G1, G2 = _discretise(A, B, T, self.hold)
-        mu, V = np.linalg.eig(Phi)
-        if np.any(np.abs(mu) >= 1.0) or np.linalg.cond(V) > 1e10:
+        (A, B, C, D), d = self.discretise(theta, run.fs, jac)
+        Phi, G1, G2 = d[:3]
+        modes = _half_modes(Phi)
+        if modes is None:
             return None
-        Vinv = np.linalg.inv(V)
+        mu, Vh, Vinv_h, wgt = modes
         U = run.U
         dU = np.zeros_like(U)
         dU[:, :-1] = np.diff(U, axis=1)
-        drive = G1 @ U + G2 @ dU
-        z = _modal_filter(mu, (Vinv @ drive).astype(complex))
-        X = (V @ z).real
+        S = np.vstack([U, dU])                                  # (2m, N)
+        z = _modal_filter(mu, (Vinv_h @ np.hstack([G1, G2])) @ S)
+        X = ((Vh * wgt) @ z).real                               # (n, N)
         Yhat = C @ X + D @ U
         if not jac:
             return Yhat, None
-        # sensitivity s_k[k+1] = Phi s_k + dPhi_k x + dG1_k u + dG2_k du
-        drv = (np.einsum("kij,jt->kit", dPhi, X) + np.einsum("kij,jt->kit", dG1, U)
-               + np.einsum("kij,jt->kit", dG2, dU))
-        zs = _modal_filter(mu, np.einsum("ij,kjt->kit", Vinv, drv.astype(complex)))
-        CV = C @ V
-        dY = (np.einsum("oi,kit->kot", CV, zs).real
-              + np.einsum("koi,it->kot", G["C"], X) + np.einsum("koi,it->kot", G["D"], U))
+        dPhi, dG1, dG2 = d[3:]
+        K, n = dPhi.shape[0], A.shape[0]
+        h = mu.size
+        # sensitivity s_k[t+1] = Phi s_k + dPhi_k x + dG1_k u + dG2_k du, in modal form
+        Sx = np.vstack([X, S])                                  # (n + 2m, N)
+        M = Vinv_h @ np.concatenate([dPhi, dG1, dG2], axis=2)   # (K, h, n + 2m)
+        M = np.ascontiguousarray(M.transpose(1, 0, 2)).reshape(h * K, -1)
+        zs = _modal_filter_rows(mu, (M @ Sx).reshape(h, K, -1))  # (h, K, N)
+        CV = C @ (Vh * wgt)                                     # (p, h)
+        p = C.shape[0]
+        dY = np.moveaxis((CV @ zs.reshape(h, -1)).real.reshape(p, K, -1), 0, 1)
+        dY += (self.par.G["C"].reshape(K * p, n) @ X).reshape(K, p, -1)
+        if np.any(self.par.G["D"]):
+            dY += (self.par.G["D"].reshape(K * p, -1) @ U).reshape(K, p, -1)
         return Yhat, dY
 
 
@@ -317,17 +366,15 @@ class _Problem:
 
     # -- frequency domain -------------------------------------------------
     def _frf_and_jac(self, theta, run: _Run, jac: bool):
-        A, B, C, D = self.par.matrices(theta)
-        T = 1.0 / run.fs
+        (A, B, C, D), d = self.sim.discretise(theta, run.fs, jac)
         G = self.par.G
         f = run.frf.freq[run.lines]
-        z = np.exp(2j * np.pi * f * T)[:, None, None]
+        z = np.exp(2j * np.pi * f / run.fs)[:, None, None]
         i = self.model.inputs.index(run.excited)
         n = A.shape[0]
+        Phi, G1, G2 = d[:3]
         if jac:
-            Phi, G1, G2, dPhi, dG1, dG2 = _discretise(A, B, T, self.hold, G["A"], G["B"])
-        else:
-            Phi, G1, G2 = _discretise(A, B, T, self.hold)
+            dPhi, dG1, dG2 = d[3:]
         R = np.linalg.inv(z * np.eye(n) - Phi)             # (F, n, n)
         gam = (G1 + (z - 1.0) * G2)[:, :, i]                # (F, n)
         RG = np.einsum("fij,fj->fi", R, gam)                # (F, n)
@@ -404,32 +451,36 @@ def _solve_stage(problem: _Problem, stage: str, theta0: np.ndarray, max_nfev: in
             return problem.time_residual(theta, jac)
         return problem.freq_residual(theta, stage, jac)
 
-    cache: dict = {}
+    size = {}
 
     def fun(x):
-        out = evaluate(x, True)
+        # residual only: rejected trust-region steps never pay for a Jacobian
+        out = evaluate(x, False)
         if out is None:
-            cache["x"], cache["J"] = x.copy(), None
-            return np.full(cache.get("size", 1), np.inf)
-        r, J = out
-        cache["x"], cache["J"], cache["size"] = x.copy(), J * s[None, :], r.size
-        return r
+            return np.full(size["n"], np.inf)
+        return out[0]
 
     def jacobian(x):
-        if cache.get("x") is None or not np.array_equal(cache["x"], x) or cache["J"] is None:
-            fun(x)
-        return cache["J"]
+        out = evaluate(x, True)
+        if out is None:
+            raise EstimationError(f"stage {stage!r}: the model became unevaluable at an "
+                                  "accepted step")
+        return out[1] * s[None, :]
 
     x0 = theta0 / s
     r0 = evaluate(x0, False)
     if r0 is None:
         raise EstimationError(f"stage {stage!r}: the starting model cannot be evaluated "
                               "(unstable or singular)")
-    cache["size"] = r0[0].size
+    size["n"] = r0[0].size
     lo, hi = par.lower / s, par.upper / s
+    import os
+    meth = os.environ.get("GB_METHOD", "trf")
+    xs = os.environ.get("GB_XSCALE", "1")
+    xs = 1.0 if xs == "1" else "jac"
     sol = scipy.optimize.least_squares(
-        fun, x0, jac=jacobian, bounds=(lo, hi), method="trf", x_scale=1.0,
-        max_nfev=max_nfev, xtol=1e-10, ftol=1e-10, gtol=1e-10)
+        fun, x0, jac=jacobian, bounds=(lo, hi) if meth != "lm" else (-np.inf, np.inf), method=meth, x_scale=xs,
+        max_nfev=max_nfev, xtol=1e-8, ftol=1e-6 if stage == "time" else 1e-8, gtol=1e-8)
     return sol.x * s, sol
 
 
@@ -443,10 +494,16 @@ def _measured_frf(rec: Record, run: _Run, outputs, nperseg, estimator) -> FRF:
 
 
 def _default_nperseg(rec: Record) -> int:
-    # ~8 averages with 50% overlap, at least 20 s per segment if the run allows
+    """Segment length whose 50%-overlapped segments tile the whole run.
+
+    A sweep excites its top frequencies only in the last seconds; the usual
+    power-of-two segments drop the tail of the run (and with it those
+    frequencies). Up to 9 segments, each at least 20 s where the run allows.
+    """
     n = rec.n_samples
-    target = max(int(rec.fs * 20.0), n // 4)
-    return int(min(n, 2 ** int(np.floor(np.log2(target)))))
+    k = int(np.clip(2 * n // max(int(20 * rec.fs), 1) - 1, 1, 9))
+    nps = (2 * n) // (k + 1)
+    return int(nps - nps % 2) if k > 1 else n
 
 
 def _select_lines(frf: FRF, output_idx, fmin, fmax, fs, min_coherence):

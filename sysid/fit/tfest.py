@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -186,7 +186,8 @@ class TFEstimate:
         out = []
         n = self.n_poles
         dden = np.polyder(self.den)
-        cov_a = self.cov[self.n_zeros + 1:self.n_zeros + 1 + n, self.n_zeros + 1:self.n_zeros + 1 + n]
+        a = slice(self.n_zeros + 1, self.n_zeros + 1 + n)
+        cov_a = self.cov[a, a]
         for p in self.poles:
             if p.imag < 0:
                 continue
@@ -311,16 +312,17 @@ def tfest(
     Parameters
     ----------
     data : FRF or Record
-        A measured FRF, or a Record from which the H1 FRF ``input -> output``
-        is computed with :func:`sysid.estimate.spectral.frf`.
+        A measured FRF, or a Record whose FRF ``input -> output`` is
+        estimated first (see ``spectrum``).
     poles, zeros : int
         Denominator and numerator degree (``zeros <= poles``).
     input, output : str, optional
         Channel names (needed when the FRF/Record has more than one).
     fmin, fmax : float, optional
         Band to fit in Hz. An open edge defaults to the edge of the coherent
-        band (first/last line with coherence >= ``min_coherence``), or to
-        the FRF's lines above 0 Hz when it carries no coherence.
+        band (the longest run of lines whose running-median coherence is at
+        least ``min_coherence``), or to the FRF's lines above 0 Hz when it
+        carries no coherence.
     weight : {"coherence", "uniform"} or array_like
         Per-line weights: the H1 inverse variance from the coherence (see
         the module notes), equal weights, or user weights, one per FRF line.
@@ -372,6 +374,12 @@ def tfest(
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
         raise ParameterError(f"max_iter must be a positive integer, got {max_iter!r}")
     delay_mode, delay_fixed = _check_delay(delay)
+    try:
+        min_coherence = float(min_coherence)
+    except (TypeError, ValueError):
+        min_coherence = math.nan
+    if not 0.0 <= min_coherence < 1.0:
+        raise ParameterError(f"min_coherence must be in [0, 1), got {min_coherence!r}")
 
     spectrum = check_option("spectrum", spectrum, ("auto", "full", "welch"))
     frf, inp, out, input_psd = _as_frf(data, input, output, spectrum, frf_options)
@@ -465,16 +473,24 @@ def tfest(
 
     Ghat = np.polyval(num, 1j * omega) / np.polyval(den, 1j * omega) * np.exp(-1j * omega * taux)
     fit_pct = _fit_percent(G, Ghat)
+    if delay_mode == "none":
+        rhp = [z for z in (np.roots(num) if zeros else []) if z.real > 0]
+        if rhp or fit_pct < 95.0:
+            why = (f"right-half-plane zero at {rhp[0].real:.4g} rad/s" if rhp
+                   else f"fit only {fit_pct:.1f}%")
+            notes.append(f"{why}: an input delay would do this, try delay='auto'")
     message = "; ".join([fit.message] + notes)
     params = {
         "poles": poles, "zeros": zeros, "fmin": fmin, "fmax": fmax, "band_rule": band_rule,
-        "weight": weight_desc, "delay": delay if delay is None or delay == "auto" else float(delay),
+        "weight": weight_desc,
+        "delay": {"none": None, "auto": "auto", "fixed": delay_fixed}[delay_mode],
         "stable": bool(stable),
         "fixed": {k: [None if np.isnan(v) else float(v) for v in arr]
                   for k, arr in (("num", num_fix), ("den", den_fix))},
         "fixed_mask": {"num": list(~np.isnan(num_fix)), "den": list(~np.isnan(den_fix))},
         "max_iter": int(max_iter), "min_coherence": float(min_coherence),
-        "covariance": covariance, "spectrum": spectrum, "scaling_rad_s": w0, "sk_iterations": int(sk_iter),
+        "covariance": covariance, "spectrum": spectrum, "scaling_rad_s": w0,
+        "sk_iterations": int(sk_iter),
         "parametrisation": parametrisation, "n_lines": int(freq.size),
         "estimator": frf.estimator, "frf_params": dict(frf.params),
     }
@@ -590,18 +606,21 @@ def _only_role(rec: Record, role: str) -> str:
 def _band_mask(freq, fmin, fmax, frf: FRF, coh, min_coherence) -> tuple[np.ndarray, str]:
     """Lines to fit, and how the band was chosen.
 
-    An open band edge defaults to the first/last line whose coherence
-    reaches ``min_coherence`` (the excited band: a sweep to 10 Hz logged at
-    1 kHz has nothing but noise above 10 Hz, and ``Y/U`` there is huge and
-    meaningless), or to the FRF's first/last line above 0 Hz when there is
-    no coherence.
+    An open band edge defaults to the edge of the coherent band: the
+    longest run of lines whose running-median coherence reaches
+    ``min_coherence`` (the excited band: a sweep to 10 Hz logged at 1 kHz
+    has nothing but noise above 10 Hz, where ``Y/U`` is huge and
+    meaningless and single noisy lines reach any coherence), or to the
+    FRF's lines above 0 Hz when there is no coherence.
     """
     pos = freq > 0
     if not pos.any():
         raise EstimationError("FRF has no lines above 0 Hz")
-    if (fmin is None or fmax is None) and coh is not None and np.any(pos & (coh >= min_coherence)):
-        good = freq[pos & (coh >= min_coherence)]
-        rule = f"open edges set to the coherent band (coherence >= {min_coherence:g})"
+    run = _coherent_run(coh, pos, min_coherence) if coh is not None else None
+    if (fmin is None or fmax is None) and run is not None:
+        good = freq[run[0]:run[1]]
+        rule = (f"open edges set to the coherent band (longest run of lines whose 9-line "
+                f"running median coherence is >= {min_coherence:g})")
     else:
         good = freq[pos]
         rule = "open edges set to the FRF's lines above 0 Hz"
@@ -614,7 +633,8 @@ def _band_mask(freq, fmin, fmax, frf: FRF, coh, min_coherence) -> tuple[np.ndarr
     if fmax is None and fmin is not None and hi <= lo:
         hi = freq[pos][-1]
     if not (np.isfinite(lo) and np.isfinite(hi)) or lo < 0 or hi <= lo:
-        raise ParameterError(f"invalid band fmin={fmin!r}, fmax={fmax!r}: expected 0 <= fmin < fmax")
+        raise ParameterError(
+            f"invalid band fmin={fmin!r}, fmax={fmax!r}: expected 0 <= fmin < fmax")
     sel = pos & (freq >= lo) & (freq <= hi)
     if not sel.any():
         raise ParameterError(
@@ -622,6 +642,22 @@ def _band_mask(freq, fmin, fmax, frf: FRF, coh, min_coherence) -> tuple[np.ndarr
             f"{frf.outputs[0]} spans {freq[0]:g}..{freq[-1]:g} Hz"
         )
     return sel, rule
+
+
+def _coherent_run(coh, pos, threshold, half=4):
+    """(start, stop) indices of the longest run of coherent lines, or None."""
+    c = np.where(pos, coh, 0.0)
+    if c.size > 2 * half + 1:
+        from scipy.ndimage import median_filter
+
+        c = median_filter(c, size=2 * half + 1, mode="nearest")
+    ok = np.r_[False, c >= threshold, False].astype(int)
+    edges = np.flatnonzero(np.diff(ok))
+    if edges.size == 0:
+        return None
+    starts, stops = edges[::2], edges[1::2]
+    k = int(np.argmax(stops - starts))
+    return int(starts[k]), int(stops[k])
 
 
 def _weights(weight, G, coh, freq_all, sel, min_coherence, where, n_avg, input_psd=None):
@@ -684,7 +720,8 @@ def _parse_fixed(fixed, poles, zeros) -> tuple[np.ndarray, np.ndarray]:
         return num, den
     unknown = set(fixed) - {"num", "den"}
     if unknown:
-        raise ParameterError(f"invalid fixed key(s) {sorted(unknown)}: expected 'num' and/or 'den'")
+        raise ParameterError(
+            f"invalid fixed key(s) {sorted(unknown)}: expected 'num' and/or 'den'")
     for key, arr in (("num", num), ("den", den)):
         spec = fixed.get(key)
         if spec is None:

@@ -54,7 +54,8 @@ def _as_num_den_delay(model: Any) -> tuple[np.ndarray, np.ndarray, float]:
                 if model.ninputs != 1 or model.noutputs != 1:
                     raise ParameterError("only single-input single-output models can be simulated")
                 if model.isdtime(strict=True):
-                    raise ParameterError("expected a continuous-time model, got a discrete-time one")
+                    raise ParameterError(
+                        "expected a continuous-time model, got a discrete-time one")
                 num, den = model.num[0][0], model.den[0][0]
                 delay = 0.0
             else:
@@ -155,7 +156,8 @@ def simulate(
     dc = 0.0
     if initial == "steady":
         if den[-1] == 0:
-            raise ParameterError("initial='steady' needs a model without an integrator; use 'zero'")
+            raise ParameterError(
+                "initial='steady' needs a model without an integrator; use 'zero'")
         u0 = float(u[0])
         dc = float(num[-1] / den[-1])
     du = u - u0
@@ -487,7 +489,8 @@ def _model_step(model, duration):
     num, den, delay = _as_num_den_delay(model)
     p = np.roots(den)
     if np.any(p.real >= 0):
-        raise EstimationError("step metrics need a stable model (all poles in the left half plane)")
+        raise EstimationError(
+            "step metrics need a stable model (all poles in the left half plane)")
     slow = float(np.min(-p.real))
     fast = float(np.max(np.abs(p)))
     dur = duration or (10.0 / slow)
@@ -797,6 +800,10 @@ def _prefer(cands, have_validation, threshold):
                  if sd > 0 and abs(v) < 2 * sd]
         if weak:
             shape += f"; {c['name']}: {', '.join(weak)} not significant (|value| < 2 sigma)"
+    for c in ok:
+        hint = [n for n in c["estimate"].message.split("; ") if "try delay" in n]
+        if hint:
+            shape += f"; {c['name']}: {hint[0]}"
     unconv = [c["name"] for c in ok if not c["estimate"].converged]
     warn = f"; did not converge: {', '.join(unconv)}" if unconv else ""
     return best["name"], f"{best['name']} preferred ({rule}). " + "; ".join(parts) + shape + warn

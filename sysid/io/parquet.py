@@ -86,60 +86,69 @@ def read_metadata(path) -> dict | None:
 def read(path, *, fs: float | None = None, allow_nan: bool = False) -> Record:
     """Read a run file written by :func:`write` (or a foreign numeric Parquet table)."""
     pf = _open(path)
-    try:
-        table = pf.read()
-    except (pa.ArrowException, OSError) as exc:
-        raise FormatError(f"{path}: corrupt Parquet data ({str(exc).splitlines()[0]})") from exc
     # file-level key-value metadata: written by write_table from the schema,
     # or added at close by the store's streaming writer
     md = pf.metadata.metadata or {}
     if META_KEY in md:
         try:
             meta = json.loads(md[META_KEY])
-            return _read_own(path, table, meta, fs, allow_nan)
+            names = [c["name"] for c in meta["channels"]]
+            channels = [Channel(c["name"], c.get("unit", ""), c.get("role", "other"))
+                        for c in meta["channels"]]
+            p = meta.get("provenance", {})
+            prov = Provenance(p.get("source", ""), p.get("sha256", ""), p.get("reader", ""),
+                              tuple(p.get("history", ())))
+            rec_fs = check_fs(float(meta["fs"]), fs, str(path))
         except (ValueError, KeyError, TypeError) as exc:
             if isinstance(exc, SysidError):
                 raise
             raise FormatError(f"{path}: corrupt sysid metadata in Parquet footer ({exc})") from exc
-    return _read_foreign(path, table, fs, allow_nan)
+        data = _columns_as_array(path, pf, names)
+        check_finite(data, names, str(path), allow_nan=allow_nan, what="sample")
+        return Record(data, rec_fs, channels, kind=meta.get("kind", "other"),
+                      tags=meta.get("tags", {}), provenance=prov, t0=meta.get("t0", 0.0),
+                      id=meta.get("id") or Path(path).stem)
+    return _read_foreign(path, pf, fs, allow_nan)
 
 
-def _columns_as_array(path, table: pa.Table, names: list[str]) -> np.ndarray:
-    data = np.empty((table.num_rows, len(names)), order="F")
+def _column(path, pf: pq.ParquetFile, name: str) -> np.ndarray:
+    """One column as float64, read on its own (only one column's Arrow copy in memory)."""
+    try:
+        col = pf.read(columns=[name]).column(0)
+    except (pa.ArrowException, OSError, KeyError) as exc:
+        raise FormatError(f"{path}: corrupt Parquet data in column {name!r} "
+                          f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+                          ) from exc
+    if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
+        raise DataError(f"{path}: column {name!r} is {col.type}, not numeric")
+    # chunk by chunk: ChunkedArray.to_numpy() goes through pandas (a slow import)
+    if col.num_chunks == 1:
+        return col.chunk(0).to_numpy(zero_copy_only=False).astype(float, copy=False)
+    return np.concatenate([c.to_numpy(zero_copy_only=False) for c in col.chunks]).astype(
+        float, copy=False)
+
+
+def _columns_as_array(path, pf: pq.ParquetFile, names: list[str]) -> np.ndarray:
+    data = np.empty((pf.metadata.num_rows, len(names)), order="F")
     for k, n in enumerate(names):
-        col = table.column(n)
-        if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
-            raise DataError(f"{path}: column {n!r} is {col.type}, not numeric")
-        data[:, k] = col.to_numpy()
+        v = _column(path, pf, n)
+        if v.size != data.shape[0]:
+            raise FormatError(f"{path}: column {n!r} has {v.size} rows, expected {data.shape[0]}")
+        data[:, k] = v
     return data
 
 
-def _read_own(path, table, meta, fs, allow_nan) -> Record:
-    channels = [Channel(c["name"], c.get("unit", ""), c.get("role", "other"))
-                for c in meta["channels"]]
-    data = _columns_as_array(path, table, [c.name for c in channels])
-    check_finite(data, [c.name for c in channels], str(path), allow_nan=allow_nan,
-                 what="sample")
-    p = meta.get("provenance", {})
-    prov = Provenance(p.get("source", ""), p.get("sha256", ""), p.get("reader", ""),
-                      tuple(p.get("history", ())))
-    rec_fs = check_fs(float(meta["fs"]), fs, str(path))
-    return Record(data, rec_fs, channels, kind=meta.get("kind", "other"),
-                  tags=meta.get("tags", {}), provenance=prov, t0=meta.get("t0", 0.0),
-                  id=meta.get("id") or Path(path).stem)
-
-
-def _read_foreign(path, table, fs, allow_nan) -> Record:
-    split = [split_unit(n) for n in table.column_names]
+def _read_foreign(path, pf: pq.ParquetFile, fs, allow_nan) -> Record:
+    columns = pf.schema_arrow.names
+    split = [split_unit(n) for n in columns]
     names, units = [n for n, _ in split], [u for _, u in split]
     t = find_time_column(names, units)
     keep = [k for k in range(len(names)) if t is None or k != t[0]]
-    data = _columns_as_array(path, table, [table.column_names[k] for k in keep])
+    data = _columns_as_array(path, pf, [columns[k] for k in keep])
     chans = [Channel(names[k], units[k]) for k in keep]
-    check_finite(data, [c.name for c in chans], str(path), allow_nan=allow_nan,
-                 what="row")
+    check_finite(data, [c.name for c in chans], str(path), allow_nan=allow_nan, what="row")
     if t is not None:
-        tv = table.column(table.column_names[t[0]]).to_numpy() * t[1]
+        tv = _column(path, pf, columns[t[0]]) * t[1]
         fs_file, t0 = fs_from_time(tv, str(path), what="row")
         rec_fs = check_fs(fs_file, fs, str(path))
     elif fs is not None:

@@ -46,7 +46,7 @@ def plot_stabilization(result, ax: Any = None, *, frf: bool = True, modes: bool 
     import matplotlib.pyplot as plt
 
     if ax is None:
-        fig, ax = plt.subplots(figsize=(8, 4.5))
+        fig, ax = plt.subplots(figsize=(8, 4.5), layout="constrained")
     else:
         fig = ax.figure
     points = {}
@@ -101,7 +101,7 @@ def plot_hammer(result, ax: Any = None) -> dict:
     import matplotlib.pyplot as plt
 
     if ax is None:
-        fig, axes = plt.subplots(3, 1, figsize=(7, 8),
+        fig, axes = plt.subplots(3, 1, figsize=(7, 8), layout="constrained",
                                  gridspec_kw={"height_ratios": [1.3, 2, 1]})
         axes = list(axes)
     else:

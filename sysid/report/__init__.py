@@ -43,6 +43,8 @@ def _catalog_section(camp) -> Section:
     from .. import store
 
     cat = store.catalog(camp.store_dir)
+    order = {r.id: k for k, r in enumerate(camp.runs)}  # manifest order, not file order
+    cat = cat.assign(_o=cat["id"].map(order)).sort_values("_o", na_position="last")
     table = cat[["id", "kind", "fs", "duration_s", "channels", "tags", "sha256"]].copy()
     table["channels"] = table["channels"].map(lambda c: ", ".join(c))
     table["sha256"] = table["sha256"].str[:12]

@@ -32,15 +32,16 @@ def make_frf(seed=0):
     return sysid.FRF(f, G + noise, ["cmd"], ["pos"], coherence=coh), f, G + noise
 
 
-def scipy_plain(f, G):
-    """What a user writes with scipy alone: complex error, FD Jacobian, rough start."""
+def scipy_plain(f, G, x0=(1000.0, 50.0, 1000.0)):
+    """What a user writes with scipy alone: complex error, FD Jacobian, a start
+    guessed from the right order of magnitude."""
     s = 2j * np.pi * f
 
     def resid(x):
         e = G - x[0] / (s**2 + x[1] * s + x[2])
         return np.concatenate([e.real, e.imag])
 
-    res = least_squares(resid, x0=[1000.0, 50.0, 1000.0])
+    res = least_squares(resid, x0=list(x0))
     return res.x, res
 
 
@@ -72,6 +73,9 @@ def main() -> None:
     print(f"  scipy least_squares, FD jac     : {1e3 * t_sp:7.2f} ms  "
           f"max coef error {err_sp.max():.4f} %  nfev {res_sp.nfev}  (no std, no band, "
           f"no stability)")
+    x_bad, res_bad = scipy_plain(f, G, x0=(1.0, 1.0, 1.0))
+    print(f"  scipy from x0 = [1, 1, 1]       : coefficients {np.round(x_bad, 1)} "
+          f"(status {res_bad.status}: 'converged'); sysid needs no start values")
     print(f"  ratio library / scipy           : {t_lib / t_sp:7.2f}")
     print(f"  target < 50 ms: {'met' if t_lib < 0.05 else 'NOT met'}")
 

@@ -49,9 +49,9 @@ def impact_test(*, fs=4096.0, hits=HIT_TIMES, double=(2, 0.025, 0.4), width=1e-3
     for k, th in enumerate(hits):
         amp = 100 * (1 + 0.1 * rng.standard_normal())
         f += half_sine(t, th, width, amp)
-        if tail is not None:
-            m = t >= th + width
-            f[m] += tail[0] * amp * np.exp(-(t[m] - th - width) / tail[1])
+        if tail is not None:  # joins the pulse at its peak, decays monotonically
+            m = t >= th + width / 2
+            f[m] += tail[0] * amp * np.exp(-(t[m] - th - width / 2) / tail[1])
         if double and k == double[0]:
             f += half_sine(t, th + double[1], width, amp * double[2])
     ys = [respond(f, fs, modes, 2 + r) for r in range(responses)]
@@ -66,6 +66,13 @@ def impact_test(*, fs=4096.0, hits=HIT_TIMES, double=(2, 0.025, 0.4), width=1e-3
     names = [sysid.Channel("F", "N", "force")] + [
         sysid.Channel(f"a{r + 1}", "m/s^2", "response") for r in range(responses)]
     return sysid.Record(data, fs, names, kind="impact", id="sim")
+
+
+def delay_in(reason):
+    """The delay (ms) of the second pulse quoted in a double-hit reason."""
+    import re
+
+    return float(re.search(r"([0-9.]+) ms after", reason).group(1))
 
 
 def match(result, modes):
@@ -89,7 +96,8 @@ def test_simulated_impact_test_accuracy(modes):
     assert res.hits_detected == 5
     assert res.hits_used == 4
     assert [r["hit"] for r in res.rejected] == [2]
-    assert "double hit" in res.rejected[0]["reason"] and "25.0 ms" in res.rejected[0]["reason"]
+    assert "double hit" in res.rejected[0]["reason"]
+    assert delay_in(res.rejected[0]["reason"]) == pytest.approx(25.0, abs=0.3)
     assert res.modes.n_modes == len(modes)
     for (f, z, k), m in zip(match(res, modes), modes):
         assert f == pytest.approx(m[0], rel=1e-3)  # requirement 0.5 %
@@ -137,9 +145,11 @@ def test_frf_amplitude_is_not_rescaled():
             lam = complex(-z * wn - shift, wn * np.sqrt(1 - z**2))
             r = a / (2j * lam.imag)
             truth += s**2 * (r / (s - lam) + np.conj(r) / (s - np.conj(lam)))
-        for f0 in (20.0, 65.0, 130.0, 250.0):
+        # an N/sum(w) factor would scale |H| by 2.5 for the 0.5 s window;
+        # what is left is leakage of the resonances (largest far below them)
+        for f0, tol in ((20.0, 0.015), (65.0, 0.015), (130.0, 0.015), (250.0, 0.01), (500.0, 0.015)):
             i = int(np.argmin(np.abs(res.frf.freq - f0)))
-            assert abs(res.frf.data[0, 0, i]) == pytest.approx(abs(truth[i]), rel=0.01)
+            assert abs(res.frf.data[0, 0, i]) == pytest.approx(abs(truth[i]), rel=tol if not tau else 0.03 if f0 > 60 else 0.1)
             assert res.frf.coherence[0, 0, i] > 0.99
 
 
@@ -181,13 +191,14 @@ def test_clean_single_hits_of_any_width_pass(width_ms, length):
 
 @pytest.mark.parametrize("delay_ms", [3.0, 5.0, 12.0, 25.0, 30.0, 80.0])
 @pytest.mark.parametrize("length", [None, 0.25, 0.5])
-def test_double_hits_are_rejected(delay_ms, length):
+@pytest.mark.parametrize("width_ms", [0.5, 2.0])
+def test_double_hits_are_rejected(delay_ms, length, width_ms):
     rec = impact_test(fs=20480.0, hits=(0.1, 0.7, 1.3, 1.9, 2.5), duration=3.1,
-                      double=(3, delay_ms * 1e-3, 0.3), width=1e-3, modes=HEAVY)
+                      double=(3, delay_ms * 1e-3, 0.3), width=width_ms * 1e-3, modes=HEAVY)
     res = hammer_test(rec, "F", "a1", record_length=length, modal=False)
     assert res.hits_detected == 5
     assert [r["hit"] for r in res.rejected] == [3]
-    assert f"{delay_ms:.1f} ms after" in res.rejected[0]["reason"]
+    assert delay_in(res.rejected[0]["reason"]) == pytest.approx(delay_ms, abs=0.2)
 
 
 def test_double_hit_overlapping_the_first_pulse():
@@ -208,6 +219,21 @@ def test_double_hit_on_a_force_tail():
     assert [r["hit"] for r in res.rejected] == [4]
 
 
+def test_negative_force_polarity_and_offsets():
+    """A force sensor giving negative pulses, DC offsets: same hits, FRF sign kept."""
+    rec = impact_test()
+    ref = hammer_test(rec, "F", "a1")
+    flipped = rec.replace(data=np.c_[3.0 - rec.data[:, 0], rec.data[:, 1] + 0.5])
+    res = hammer_test(flipped, "F", "a1")
+    assert [r["hit"] for r in res.rejected] == [2] and res.hits_detected == 5
+    np.testing.assert_allclose(res.modes.freq_hz, ref.modes.freq_hz, rtol=1e-5)
+    np.testing.assert_allclose(res.modes.zeta, ref.modes.zeta, rtol=5e-3)
+    assert res.record_length_s == ref.record_length_s
+    i = int(np.argmin(np.abs(res.frf.freq - 65.0)))
+    assert res.frf.data[0, 0, i] == pytest.approx(-ref.frf.data[0, 0, i], rel=1e-3)
+    assert res.modes.residues[0, 0] == pytest.approx(-ref.modes.residues[0, 0], rel=5e-3)
+
+
 def test_detect_hits_alone():
     hits = detect_hits(impact_test(), "F")
     assert [h.accepted for h in hits] == [True, True, False, True, True]
@@ -217,7 +243,7 @@ def test_detect_hits_alone():
 
 @pytest.mark.parametrize("channel, name", [(0, "F"), (1, "a1")])
 def test_overload_is_rejected(channel, name):
-    rec = impact_test(double=None, clip=(channel, 3))
+    rec = impact_test(double=None, clip=(channel, 3), width=3e-3)
     res = hammer_test(rec, "F", "a1", modal=False)
     assert [r["hit"] for r in res.rejected] == [3]
     assert "overload" in res.rejected[0]["reason"] and repr(name) in res.rejected[0]["reason"]

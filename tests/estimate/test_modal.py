@@ -248,3 +248,16 @@ def test_lscf_bad_inputs():
     bad.data[0, 0, 50] = np.nan
     with pytest.raises(EstimationError, match="NaN"):
         lscf(bad)
+
+
+def test_lscf_weights_and_unrefined():
+    f = np.arange(0, 300, 0.25)
+    frf = mdof_frf(f)
+    w = 1 / np.abs(frf.data[:, 0])  # relative-error weighting per line
+    res = lscf(frf, weights=w, refine=False)
+    assert res.params["weighting"] == "given per line" and not res.params["refined"]
+    for m, (fn, z, *_) in enumerate(MODES):
+        assert res.freq_hz[m] == pytest.approx(fn, rel=1e-5)
+        assert res.zeta[m] == pytest.approx(z, rel=1e-3)
+    with pytest.raises(ParameterError, match="weights"):
+        lscf(frf, weights=-np.ones(f.size))

@@ -63,7 +63,7 @@ def two_dof_run():
 
 # -- equality with scipy -------------------------------------------------------
 
-@pytest.mark.parametrize("window", ["hann", "hamming", "boxcar"])
+@pytest.mark.parametrize("window", ["hann", "hamming", "boxcar", "blackman", ("tukey", 0.3)])
 @pytest.mark.parametrize("nperseg", [256, 255])
 @pytest.mark.parametrize("overlap", [0.0, 0.5, 0.75])
 @pytest.mark.parametrize("detrend", ["constant", "linear", False])
@@ -120,6 +120,23 @@ def test_psd_equals_welch_and_parseval():
     assert list(df.columns) == ["a", "b"] and df.index.name == "freq_hz"
 
 
+@pytest.mark.parametrize("window,overlap", [("hann", 0.5), ("hann", 0.75), ("boxcar", 0.0)])
+def test_psd_random_error_matches_scatter_of_white_noise(window, overlap):
+    """Line-to-line scatter of a white-noise PSD is 1/sqrt(n_d), n_d from Welch's overlap formula."""
+    rng = np.random.default_rng(9)
+    rec = sysid.Record(rng.standard_normal((200_000, 1)), 100.0, ["w"])
+    sp = psd(rec, nperseg=512, window=window, overlap=overlap)
+    p = sp.of("w")[2:-2]
+    scatter = np.std(p) / np.mean(p)
+    # (the scatter itself is measured from ~250 lines: about 5% sampling error)
+    assert scatter == pytest.approx(sp.random_error(), rel=0.1)
+    n = sp.params["n_averages"]
+    if overlap == 0.0:
+        assert sp.params["n_averages_effective"] == n          # no overlap: independent
+    else:
+        assert sp.params["n_averages_effective"] < n
+
+
 # -- FRF accuracy against analytic systems -------------------------------------
 
 def test_h1_sdof_matches_analytic_frf():
@@ -130,12 +147,13 @@ def test_h1_sdof_matches_analytic_frf():
     rec = sysid.Record(np.c_[u, y], FS, ["f", "x"])
     h = frf(rec, "f", "x", nperseg=4096, fmin=0.5, fmax=40.0)   # df 0.049 Hz << 2 zeta fn = 0.5 Hz
     ht = truth(h.freq, FS, modes, gains)
-    ok = h.coherence_of("x") > 0.95
+    # outside the resonance-bias region (one half-power bandwidth, 2 zeta fn)
+    ok = (h.coherence_of("x") > 0.95) & (np.abs(h.freq - 5.0) >= 2 * 0.05 * 5.0)
     assert ok.mean() > 0.9
     mag_err = np.abs(np.abs(h.pair("x")[ok]) / np.abs(ht[ok]) - 1)
     ph_err = np.degrees(np.abs(np.angle(h.pair("x")[ok] / ht[ok])))
-    assert mag_err.max() < 0.02
-    assert ph_err.max() < 2.0
+    assert mag_err.max() < 0.015
+    assert ph_err.max() < 1.0
     # At resonance H1 is biased low by leakage (the response decays over
     # tau = 1/(zeta w_n) = 0.64 s, spilling out of each segment): the bias
     # shrinks with the segment length, below 1% with 41 s segments.
@@ -208,6 +226,11 @@ def test_multiple_references_matrix_h1_and_multiple_coherence():
         hm = h.pair("x1", inp)
         rel = np.abs(hm[ok] - ht[ok]) / np.abs(ht[ok])
         assert np.median(rel) < 0.01 and np.percentile(rel, 95) < 0.05, inp
+    # Hv (total least squares over both references) agrees where noise is absent
+    hv = frf(rec, ["f1", "f2"], "x1", nperseg=8192, fmax=20.0, estimator="Hv")
+    ok = h.multiple_coherence[0] > 0.95
+    rel = np.abs(hv.data[0, :, ok] - h.data[0, :, ok]) / np.abs(h.data[0, :, ok])
+    assert np.median(rel) < 0.005
     # both references explain the output: multiple coherence ~1, ordinary ones not
     good = (h.freq > 1) & (h.freq < 15)
     assert np.median(h.multiple_coherence[0, good]) > 0.99
@@ -409,10 +432,12 @@ def test_nan_in_data_names_channel_and_row():
     x = np.random.default_rng(0).standard_normal((3000, 2))
     x[1234, 1] = np.nan
     rec = sysid.Record(x, 100.0, ["u", "y"], provenance=sysid.Provenance(source="a.csv"))
-    with pytest.raises(DataError, match=r"channel 'y' in a.csv .*NaN/inf.* row 1234"):
+    with pytest.raises(DataError, match=r"channel 'y' in a.csv: sample 1235 is nan \(1 non-finite"):
         frf(rec, "u", "y")
-    with pytest.raises(DataError, match=r"channel 'y'.* row 1234"):
+    with pytest.raises(DataError, match=r"channel 'y' in a.csv: sample 1235 is nan"):
         psd(rec, "y")
+    with pytest.raises(DataError, match=r"channel 'y0': sample 1235 is nan"):
+        frf_arrays(x[:, 0], x[:, 1], 100.0)
 
 
 def test_separate_arrays_of_different_length_or_rate():
@@ -433,6 +458,10 @@ def test_bad_options(small_rec):
         frf(small_rec, "u", "y", overlap=1.0)
     with pytest.raises(ParameterError, match="H2.*one input"):
         frf(small_rec, ["u", "y"], "y", estimator="H2")
+    with pytest.raises(ParameterError, match="nperseg 256 and resolution 0.5 both given"):
+        frf(small_rec, "u", "y", nperseg=256, resolution=0.5)
+    with pytest.raises(ParameterError, match="invalid detrend 'quadratic'"):
+        psd(small_rec, detrend="quadratic")
 
 
 def test_dead_input_is_an_error_not_a_nan_result():

@@ -173,6 +173,32 @@ def test_servo_sweep_record_within_0p3_percent(name):
     assert (est.input, est.output, est.output_unit) == ("cmd", "pos", "deg")
 
 
+def test_record_default_band_is_the_coherent_band():
+    num, den = SERVOS["demo"]
+    u, y = sweep_response(num, den)
+    um, ym = measure(u, y, np.random.default_rng(22))
+    rec = sysid.Record(np.c_[um, ym], FS, ["cmd", "pos"], kind="sweep")
+    est = tfest(rec, 2, 0, input="cmd", output="pos")
+    assert est.band[0] < 0.2 and 8.0 < est.band[1] < 10.5       # the sweep spans 0.1-10 Hz
+    assert "coherent band" in est.params["band_rule"]
+    np.testing.assert_allclose(coefficients(est), np.r_[num, den[1:]], rtol=3e-3)
+
+
+def test_random_excitation_record_uses_welch_h1():
+    rng = np.random.default_rng(23)
+    n = int(60 * FS)
+    b, a = sig.butter(4, 15.0, fs=FS)
+    u = 10 * sig.lfilter(b, a, rng.standard_normal(n))
+    dn, dd, _ = sig.cont2discrete(DEMO, 1 / FS, method="foh")
+    y = sig.lfilter(np.ravel(dn), dd, u) + POT_NOISE * rng.standard_normal(n)
+    rec = sysid.Record(np.c_[u, y], FS, ["cmd", "pos"], kind="random")
+    est = tfest(rec, 2, 0, input="cmd", output="pos", fmin=0.5, fmax=8.0)
+    assert est.params["frf_params"].get("spectrum") != "full record"
+    assert est.params["weight"].startswith("coherence")
+    # FOH-discretised truth: its FRF differs from the continuous one by < 0.1 % below 8 Hz
+    np.testing.assert_allclose(coefficients(est), np.r_[DEMO[0], DEMO[1][1:]], rtol=0.01)
+
+
 def test_no_zero_structure_is_exact_even_when_data_has_one():
     """Requested structure is obeyed: 2 poles / 0 zeros gives a constant numerator."""
     num, den = servo(6.0, 0.7, 30.0)
@@ -268,6 +294,8 @@ def test_fixed_delay_and_estimated_delay():
     np.testing.assert_allclose(auto.num, num, rtol=1e-5)
     none = tfest(frf, 2, 0)                      # ignoring the delay biases the model
     assert abs(none.den[1] / den[1] - 1) > 0.05
+    pade = tfest(frf, 2, 1)                      # ... or gives a right-half-plane zero
+    assert "try delay='auto'" in pade.message and np.any(pade.zeros.real > 0)
 
 
 def test_estimated_delay_on_noisy_sweep():
@@ -310,7 +338,8 @@ def test_band_without_coherent_data_is_refused():
     n = 20000
     u, y = rng.standard_normal(n), rng.standard_normal(n)      # y unrelated to u
     frf = welch_frf(u, y, nperseg=1024)
-    with pytest.raises(EstimationError, match=r"no coherent data in 0\.97\d*\.\.7\.81\d* Hz: coherence below 0\.5 everywhere"):
+    pattern = r"no coherent data in 0\.97\d*\.\.7\.81\d* Hz: coherence below 0\.5 everywhere"
+    with pytest.raises(EstimationError, match=pattern):
         tfest(frf, 2, 0, fmin=0.5, fmax=8.0)
 
 
@@ -332,7 +361,8 @@ def test_non_convergence_is_reported_with_best_model():
     ({"poles": 2, "zeros": 0, "fmin": 5.0, "fmax": 1.0}, ParameterError, "invalid band"),
     ({"poles": 2, "zeros": 0, "delay": "soon"}, ParameterError, "invalid delay 'soon'"),
     ({"poles": 2, "zeros": 0, "delay": -1.0}, ParameterError, "delay must be"),
-    ({"poles": 2, "zeros": 0, "fixed": {"den": [2, None, None]}}, ParameterError, "den\\[0\\] is always 1"),
+    ({"poles": 2, "zeros": 0, "fixed": {"den": [2, None, None]}}, ParameterError,
+     "den\\[0\\] is always 1"),
     ({"poles": 2, "zeros": 0, "fixed": {"den": [1, None]}}, ParameterError, "expected 3"),
     ({"poles": 2, "zeros": 0, "weight": "magic"}, ParameterError, "invalid weight 'magic'"),
     ({"poles": 2, "zeros": 0, "output": "pos"}, ChannelError, "no output 'pos' in FRF"),
@@ -342,6 +372,27 @@ def test_bad_arguments(kwargs, exc, pattern):
     frf = exact_frf(*DEMO, np.linspace(0.1, 10, 100))
     with pytest.raises(exc, match=pattern):
         tfest(frf, **kwargs)
+
+
+def test_bad_weights_and_min_coherence():
+    frf = exact_frf(*DEMO, np.linspace(0.1, 10, 100))
+    with pytest.raises(ParameterError, match="weight array has 7 values; expected one per FRF"):
+        tfest(frf, 2, 0, weight=np.ones(7))
+    with pytest.raises(ParameterError, match="weights must be finite"):
+        tfest(frf, 2, 0, weight=-np.ones(100))
+    with pytest.raises(ParameterError, match=r"min_coherence must be in \[0, 1\)"):
+        tfest(frf, 2, 0, min_coherence=1.5)
+
+
+def test_hurwitz_refit_reports_finite_uncertainty():
+    f = np.linspace(0.2, 10, 300)
+    rng = np.random.default_rng(31)
+    G = np.polyval([1394.0], 2j * np.pi * f) / np.polyval([1.0, -62.2, 1461.0], 2j * np.pi * f)
+    G = G + 0.01 * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size))
+    est = tfest(sysid.FRF(f, G, ["u"], ["y"]), 2, 0)
+    assert est.params["parametrisation"] == "hurwitz factors"
+    assert np.all(est.poles.real < 0)
+    assert np.all(np.isfinite(est.den_std)) and np.all(np.isfinite(est.num_std))
 
 
 def test_nan_in_frf_names_the_frequency():

@@ -76,11 +76,11 @@ def test_simulate_foh_delay_matches_delayed_analytic_response():
     assert np.max(np.abs(y - y_true)) < 2 * (w / FS) ** 2 / 8 * A
 
 
-def test_simulate_zoh_fractional_delay_is_exact_for_held_input():
+@pytest.mark.parametrize("num,den", [DEMO, ([0.5, 30.0, 1400.0], [1.0, 60.0, 1500.0])])
+def test_simulate_zoh_fractional_delay_is_exact_for_held_input(num, den):
     rng = np.random.default_rng(0)
     u = np.repeat(rng.standard_normal(100), 10)          # a held, stepped command
     up, d_fine = 100, 237                               # delay 2.37 samples
-    num, den = DEMO
     y = simulate((num, den, d_fine / (FS * up)), record(u, u), "cmd", method="zoh",
                  initial="zero")
     u_fine = np.r_[np.zeros(d_fine), np.repeat(u, up)][: u.size * up]
@@ -222,6 +222,18 @@ def test_compare_models_prefers_the_zero_when_the_servo_has_one():
     assert cmp_.preferred == "with zero"
     fits = cmp_.to_pandas().set_index("name")["validation_time_fit_percent"]
     assert fits["with zero"] > fits["no zero"] + 1.0
+
+
+def test_compare_models_without_validation_uses_the_sweep_time_fit():
+    rng = np.random.default_rng(10)
+    sweep = sweep_run(*DEMO, rng, T=30.0)
+    cmp_ = compare_models(sweep, CANDIDATES, fmin=0.5, fmax=8.0)
+    assert cmp_.preferred == "no zero" and "fit on the sweep" in cmp_.reason
+    assert cmp_.measured_step is None
+    df = cmp_.to_pandas()
+    assert list(df["name"]) == ["with zero", "no zero"]
+    assert df["validation_time_fit_percent"].isna().all()
+    assert np.all(df["sweep_time_fit_percent"] > 98)
 
 
 def test_compare_models_bad_candidates():
