@@ -575,3 +575,64 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
 
 
 # == greybox ==
+@cli.command()
+@click.argument("model_file", metavar="MODEL.toml", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("runs", metavar="RUN...", nargs=-1, required=True,
+                type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the fitted model to FITTED.toml (same format, atomically).")
+@click.option("--fmin", type=float, help="Lower edge of the band in Hz.")
+@click.option("--fmax", type=float, help="Upper edge of the band in Hz.")
+@click.option("--hold", type=click.Choice(["foh", "zoh"]), default="foh", show_default=True,
+              help="Input between samples: linear (measured deflections) or held (commands).")
+@click.option("--fs", type=float, help="Sample rate in Hz for runs with no time base.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: float | None,
+            fmax: float | None, hold: str, fs: float | None, as_json: bool) -> None:
+    """Adjust the free entries of a grey-box state-space MODEL.toml to sweep RUNs.
+
+    Each run excites one model input; the FRFs of every output are fitted
+    (log-magnitude, then log-magnitude and phase), then the time histories
+    (output error, exact discretisation). Prints the fitted A, B, C, D, the
+    fit per output/input pair before and after, the modes and the parameter
+    table with standard deviations.
+
+    Example: sysid greybox wing.toml elevator.parquet aileron_in.parquet
+    aileron_out.parquet --out wing_fitted.toml --json
+    """
+    from .fit.greybox import fit_greybox
+    from .fit.ssmodel import load_model
+    from .io import read
+
+    model = load_model(model_file)
+    recs = [read(p, fs=fs) for p in runs]
+    res = fit_greybox(model, recs, fmin=fmin, fmax=fmax, hold=hold)
+    if out:
+        res.save(out)
+    summary = res.summary()
+    summary["model_file"] = str(model_file)
+    summary["runs"] = [str(p) for p in runs]
+    summary["out"] = str(out) if out else None
+    if as_json:
+        emit_json(summary)
+        return
+    click.echo(f"{model_file}: {len(res.parameters)} free parameters, {len(recs)} runs, "
+               f"hold {hold}")
+    click.echo(f"  {'pair':28} {'prior FRF %':>12} {'fitted FRF %':>13} {'fitted time %':>14}")
+    for pair, v in res.fit_percent.items():
+        click.echo(f"  {pair:28} {res.fit_percent_prior[pair]:12.2f} {v:13.2f} "
+                   f"{res.fit_percent_time.get(pair, math.nan):14.2f}")
+    click.echo(f"  {'mode':4} {'prior Hz':>9} {'zeta':>7} {'fitted Hz':>10} {'+-':>8} "
+               f"{'zeta':>7} {'+-':>8}  states (participation > 0.2)")
+    for k, m in enumerate(res.modes):
+        pri = res.modes_prior[k] if k < len(res.modes_prior) else {}
+        states = ", ".join(s for s, p in m["participation"].items() if p > 0.2)
+        click.echo(f"  {k:4d} {pri.get('freq_hz', math.nan):9.4f} {pri.get('zeta', math.nan):7.4f} "
+                   f"{m['freq_hz']:10.4f} {m.get('freq_std', math.nan):8.2g} {m['zeta']:7.4f} "
+                   f"{m.get('zeta_std', math.nan):8.2g}  {states}")
+    click.echo(f"  {'parameter':24} {'prior':>12} {'fitted':>12} {'change %':>9} {'std':>10}")
+    for p in res.parameters:
+        click.echo(f"  {p['entry']:24} {p['prior']:12.5g} {p['fitted']:12.5g} "
+                   f"{p['change_pct']:9.1f} {p['std']:10.3g}")
+    if out:
+        click.echo(f"fitted model written to {out}")

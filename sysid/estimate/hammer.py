@@ -8,13 +8,17 @@ The pipeline a modal-test engineer expects, in one call
    absolute deviation of the force (the signal is quiet almost everywhere);
    a pulse is a local maximum of the force (polarity taken from its largest
    excursion) standing ``trigger_sigma`` noise levels above the baseline.
-   Pulses closer together than the double-hit window belong to the same
-   *impact event*; each event is one hit, in time order.
+   Pulses closer to an event's first pulse than the double-hit window
+   (default 0.2 x the median hit spacing, within 0.05..0.5 s) belong to
+   that *impact event*; each event is one hit, in time order.
 2. **Double hits**: an event with a second pulse of at least
-   ``double_hit_level`` of its main pulse (height and prominence, so a
-   bounce riding on the tail of the first pulse counts too) is rejected.
+   ``double_hit_level`` of its main pulse, with the force dropping between
+   the two by at least half that (so a bounce riding on the tail of the
+   first pulse counts too, a quantised flat top does not), is rejected.
    The verdict depends on the events only, never on the record length;
-   a clean single pulse of any width has no second local maximum.
+   a clean single pulse of any width has no second local maximum. A bounce
+   that merges into the first pulse without any dip cannot be told from a
+   single longer pulse and is not flagged.
 3. **Overloads**: a channel whose largest absolute value is a flat top
    (several samples at exactly the same extreme) is rejected.
 4. **Records**: the same length for all hits, from the spacing of the hits
@@ -200,8 +204,16 @@ class HammerResult:
 # pulses and events
 # ---------------------------------------------------------------------------
 def _noise_level(x: np.ndarray) -> float:
-    """Robust standard deviation of the quiet parts (1.4826 x MAD)."""
-    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+    """Robust standard deviation of the quiet parts (1.4826 x MAD).
+
+    A coarsely quantised quiet signal can have a MAD of 0; then the
+    quantisation noise ``q / sqrt(12)`` of its smallest step ``q`` is used.
+    """
+    mad = float(1.4826 * np.median(np.abs(x - np.median(x))))
+    if mad > 0:
+        return mad
+    steps = np.diff(np.unique(x))
+    return float(steps.min() / math.sqrt(12)) if steps.size else 0.0
 
 
 @dataclass
@@ -251,15 +263,34 @@ def _pulse_shape(f: np.ndarray, p: _Pulse, noise: float) -> tuple[int, int, floa
     return start, end, float(t2 - t1)
 
 
-def _secondary(ev: _Event, level: float) -> list[_Pulse]:
-    """Pulses of an event that count as a second impact."""
+def _secondary(ev: _Event, f: np.ndarray, level: float) -> list[_Pulse]:
+    """Pulses of an event that count as a second impact.
+
+    At least ``level`` of the main pulse high, with the force dropping
+    between the two by at least half that (so two samples of one flat or
+    quantised top, or a ripple on the tail, are not a second impact).
+    """
     m = ev.main
-    return [p for p in ev.pulses if p is not m and p.height >= level * m.height
-            and p.prominence >= 0.5 * level * m.height]
+    out = []
+    for p in ev.pulses:
+        if p is m or p.height < level * m.height:
+            continue
+        lo, hi = sorted((p.peak, m.peak))
+        dip = float(f[lo: hi + 1].min())
+        if p.height - dip >= 0.5 * level * m.height:
+            out.append(p)
+    return out
 
 
 def _flat_top(x: np.ndarray, min_run: int) -> tuple[float, int] | None:
-    """(value, samples) if the largest |x| is a flat top (clipping), else None."""
+    """(value, samples) if the largest |x| is a flat top (clipping), else None.
+
+    Clipped: at least ``min_run`` samples at exactly the extreme value, and
+    either one run of them covering a fifth of its lobe (the part above 90 %
+    of the extreme: a smooth top, even quantised, is a small part of its
+    lobe) or the extreme reached in three or more separate lobes (an
+    oscillation cut at the rail in every cycle).
+    """
     a = np.abs(x)
     ext = float(a.max()) if a.size else 0.0
     if ext <= 0:
@@ -271,16 +302,12 @@ def _flat_top(x: np.ndarray, min_run: int) -> tuple[float, int] | None:
     d = np.diff(np.r_[0, at.astype(np.int8), 0])
     starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
     runs = stops - starts
+    hi = np.r_[0, (a >= 0.9 * ext).astype(np.int8), 0]
+    lobe_id = np.cumsum(np.diff(hi) == 1)  # lobe number of each sample
+    lobe_len = np.bincount(lobe_id[np.flatnonzero(hi[1:-1])])
+    lobes = lobe_id[starts]
     k = int(np.argmax(runs))
-    # width of the lobe above 90 % of the extreme around the longest run: a
-    # smooth (quantised) top is a small part of it, a clipped one is not
-    hi = a >= 0.9 * ext
-    lo_i, hi_i = starts[k], stops[k]
-    while lo_i > 0 and hi[lo_i - 1]:
-        lo_i -= 1
-    while hi_i < a.size and hi[hi_i]:
-        hi_i += 1
-    if runs[k] >= max(min_run, 0.2 * (hi_i - lo_i)) or runs.size >= 2:
+    if runs[k] >= max(min_run, 0.2 * lobe_len[lobes[k]]) or np.unique(lobes).size >= 3:
         return float(x[starts[k]]), n_at
     return None
 
@@ -355,8 +382,9 @@ def detect_hits(
         Pulses smaller than this fraction of the largest are not hits of
         their own (they can still make a hit a double hit).
     double_hit_level : float
-        A second pulse at least this fraction of the main pulse (height,
-        and half of it in prominence) makes the event a double hit.
+        A second pulse at least this fraction of the main pulse high, with
+        the force dipping by half that between them, makes the event a
+        double hit.
     double_hit_window : float, optional
         Pulses within this many seconds of an event's first pulse belong to
         it. Default: 0.2 x the median spacing of the hits, within 0.05..0.5 s.
@@ -381,7 +409,7 @@ def _hit_of(ev: _Event, f: np.ndarray, noise: float, k: int, fs: float, t0: floa
     hit = Hit(hit=k, time_s=t0 + ev.main.peak / fs, peak_force=ev.main.height,
               pulse_width_s=ev.fwhm / fs, contact_s=(ev.end - ev.start + 1) / fs,
               n_pulses=len(ev.pulses))
-    sec = _secondary(ev, level)
+    sec = _secondary(ev, f, level)
     if sec:
         p = sec[0]
         dt_ms = (p.peak - ev.main.peak) / fs * 1e3
@@ -871,7 +899,9 @@ def hammer_test_from_hits(
     events, hits, fcuts, ycuts, noises, signs = [], [], [], [], [], []
     for k, r in enumerate(records):
         where = _where(r) or f" of hit record {k}"
-        f, _, sign, noise, thr = _prepare_force(r[force][:n], force, where, trigger_sigma)
+        # pulses are found in the whole record, so a shorter record_length
+        # never hides a second impact (the verdict is the record's)
+        f, _, sign, noise, thr = _prepare_force(r[force], force, where, trigger_sigma)
         signs.append(sign)
         y = r.data[:n, [r.index(c) for c in resp]].T
         _check_responses(y, resp, where)
@@ -879,7 +909,12 @@ def hammer_test_from_hits(
         ev = _Event(pulses=pulses, main=max(pulses, key=lambda q: q.height))
         events.append(ev)
         hits.append(_hit_of(ev, f, noise, k, fs, r.t0, double_hit_level))
-        fcuts.append(f)
+        if ev.end >= n:
+            raise ParameterError(
+                f"record_length {n / fs:g} s cuts the hit{where} (its pulse ends at "
+                f"{(ev.end + 1) / fs:g} s)"
+            )
+        fcuts.append(f[:n])
         ycuts.append(y)
         noises.append(noise)
     pre = min(ev.start for ev in events)

@@ -842,7 +842,9 @@ def lscf(
                     status = "f"
                     dz = abs(q["zeta"] - zm) <= zeta_tol * abs(zm)
                     dv = 1 - _mac(q["shape"], res[:, m]) <= mac_tol
-                    status = "s" if dz and dv else "d" if dz else "v" if dv else "f"
+                    # one response: no vector to compare, "v" would say nothing
+                    multi = h.shape[0] > 1
+                    status = ("s" if dz and dv else "d" if dz else "v" if dv and multi else "f")
             d = {"order": n, "freq_hz": fm, "zeta": zm, "status": status,
                  "pole": complex(p), "shape": res[:, m]}
             cur.append(d)

@@ -54,6 +54,7 @@ __all__ = [
 ]
 
 STAGES = ("logmag", "log", "time")
+_MAX_NFEV = {"logmag": 100, "log": 100, "time": 30}
 HOLDS = ("foh", "zoh")
 #: Coherence above which a line's weight stops growing (weight sqrt(g/(1-g))).
 _COHERENCE_CAP = 0.99
@@ -474,13 +475,12 @@ def _solve_stage(problem: _Problem, stage: str, theta0: np.ndarray, max_nfev: in
                               "(unstable or singular)")
     size["n"] = r0[0].size
     lo, hi = par.lower / s, par.upper / s
-    import os
-    meth = os.environ.get("GB_METHOD", "trf")
-    xs = os.environ.get("GB_XSCALE", "1")
-    xs = 1.0 if xs == "1" else "jac"
+    # The time-domain cost sits on the noise floor after a few iterations and
+    # then creeps along weakly identified directions: a relative cost change
+    # of 1e-5 is about one standard deviation of the parameters there.
     sol = scipy.optimize.least_squares(
-        fun, x0, jac=jacobian, bounds=(lo, hi) if meth != "lm" else (-np.inf, np.inf), method=meth, x_scale=xs,
-        max_nfev=max_nfev, xtol=1e-8, ftol=1e-6 if stage == "time" else 1e-8, gtol=1e-8)
+        fun, x0, jac=jacobian, bounds=(lo, hi), method="trf", x_scale=1.0,
+        max_nfev=max_nfev, xtol=1e-8, ftol=1e-5 if stage == "time" else 1e-8, gtol=1e-8)
     return sol.x * s, sol
 
 
@@ -549,6 +549,9 @@ class GreyboxResult:
         measured FRF over the lines used.
     modes, modes_prior : list of dict
         :func:`modal_table` of fitted and prior models.
+    fit_percent_time, fit_percent_time_prior : dict
+        ``"output/input"`` -> fit (%) of the simulated to the measured time
+        histories of the runs exciting that input (offsets removed).
     frf_measured, frf_prior, frf_fitted : list of FRF
         Per run: measured FRF (outputs w.r.t. the excited input) and the
         prior and fitted models' FRFs on the same lines.
@@ -569,6 +572,8 @@ class GreyboxResult:
     frf_measured: list[FRF]
     frf_prior: list[FRF]
     frf_fitted: list[FRF]
+    fit_percent_time: dict[str, float] = field(default_factory=dict)
+    fit_percent_time_prior: dict[str, float] = field(default_factory=dict)
     stages: list[dict] = field(default_factory=list)
     params: dict = field(default_factory=dict)
 
@@ -589,6 +594,8 @@ class GreyboxResult:
             "A": self.model.A.tolist(), "B": self.model.B.tolist(),
             "C": self.model.C.tolist(), "D": self.model.D.tolist(),
             "fit_percent": self.fit_percent, "fit_percent_prior": self.fit_percent_prior,
+            "fit_percent_time": self.fit_percent_time,
+            "fit_percent_time_prior": self.fit_percent_time_prior,
             "modes": self.modes, "modes_prior": self.modes_prior,
             "parameters": self.parameters, "stages": self.stages, "params": self.params,
         }
@@ -602,7 +609,10 @@ class GreyboxResult:
             return pd.DataFrame(self.parameters).set_index("entry")
         if table == "fit":
             rows = [{"pair": k, "fit_percent_prior": self.fit_percent_prior.get(k),
-                     "fit_percent": v} for k, v in self.fit_percent.items()]
+                     "fit_percent": v,
+                     "fit_percent_time_prior": self.fit_percent_time_prior.get(k),
+                     "fit_percent_time": self.fit_percent_time.get(k)}
+                    for k, v in self.fit_percent.items()]
             return pd.DataFrame(rows).set_index("pair")
         rows = []
         for label, modes in (("prior", self.modes_prior), ("fitted", self.modes)):
@@ -649,6 +659,22 @@ def _fit_table(model_frfs: Sequence[FRF], measured: Sequence[FRF]) -> dict[str, 
             for k, (a, b) in acc.items()}
 
 
+def _time_fit_table(model: StateSpaceModel, runs: Sequence[_Run], hold: str,
+                    skip_s: float) -> dict[str, float]:
+    """Time-domain fit (%) per output/excited-input pair, output offsets removed."""
+    acc: dict[str, tuple[list, list]] = {}
+    for run in runs:
+        skip = int(round(skip_s * run.fs))
+        Yhat = _simulate_model(model, run, hold)[:, skip:]
+        Ym = run.Y[:, skip:]
+        for o, y in enumerate(model.outputs):
+            a, b = acc.setdefault(f"{y}/{run.excited}", ([], []))
+            a.append(Yhat[o] - Yhat[o].mean())
+            b.append(Ym[o] - Ym[o].mean())
+    return {k: round(fit_percent(np.concatenate(a), np.concatenate(b)), 3)
+            for k, (a, b) in acc.items()}
+
+
 def _check_stable(model: StateSpaceModel, what: str) -> None:
     lam = model.eigenvalues()
     bad = lam[lam.real >= 0]
@@ -675,7 +701,7 @@ def fit_greybox(
     hold: str = "foh",
     stages: Sequence[str] = STAGES,
     skip_s: float = 0.0,
-    max_nfev: int = 100,
+    max_nfev: int | Mapping[str, int] | None = None,
 ) -> GreyboxResult:
     """Adjust the free entries of a grey-box model to measured sweeps.
 
@@ -709,8 +735,9 @@ def fit_greybox(
     skip_s : float
         Seconds at the start of each run left out of the time-domain
         residual (initial transient when the run does not start at rest).
-    max_nfev : int
-        Function evaluations allowed per stage.
+    max_nfev : int or dict, optional
+        Function evaluations allowed per stage (one number, or per stage
+        name); default 100 for the frequency stages, 30 for ``"time"``.
 
     Returns
     -------
@@ -781,16 +808,20 @@ def fit_greybox(
     theta = par.prior.copy()
     history = []
     last = None
+    nfev = dict(_MAX_NFEV)
+    if isinstance(max_nfev, Mapping):
+        nfev.update(max_nfev)
+    elif max_nfev is not None:
+        nfev = {k: int(max_nfev) for k in STAGES}
     for stage in stages:
         t0 = time.perf_counter()
-        cost0 = None
-        theta_new, sol = _solve_stage(problem, stage, theta, max_nfev)
+        theta_new, sol = _solve_stage(problem, stage, theta, nfev[stage])
         if not np.all(np.isfinite(theta_new)):
             raise EstimationError(f"stage {stage!r} diverged (non-finite parameters)")
         history.append({"stage": stage, "cost": float(sol.cost), "nfev": int(sol.nfev),
-                        "status": int(sol.status), "seconds": round(time.perf_counter() - t0, 3)})
+                        "njev": int(sol.njev or 0), "converged": bool(sol.status > 0),
+                        "seconds": round(time.perf_counter() - t0, 3)})
         theta, last = theta_new, (stage, sol)
-        del cost0
     fitted = par.to_model(theta)
     try:
         _check_stable(fitted, "fitted")
@@ -817,6 +848,8 @@ def fit_greybox(
             float(max(m.freq.max() for m in measured if m.freq.size)) if any(m.freq.size for m in measured) else None]
     return GreyboxResult(
         model=fitted, prior=model, parameters=parameters, covariance=cov,
+        fit_percent_time=_time_fit_table(fitted, prepared, hold, skip_s),
+        fit_percent_time_prior=_time_fit_table(model, prepared, hold, skip_s),
         fit_percent=_fit_table(frf_fitted, measured),
         fit_percent_prior=_fit_table(frf_prior, measured),
         modes=modal_table(fitted.A, fitted.states, cov, par.G["A"]),

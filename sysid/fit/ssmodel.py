@@ -47,7 +47,9 @@ __all__ = [
     "Parameter",
     "Parametrisation",
     "load_model",
+    "model_from_dict",
     "save_model",
+    "dumps_model",
 ]
 
 MATRICES = ("A", "B", "C", "D")
@@ -455,10 +457,52 @@ def model_from_dict(doc: Mapping[str, Any], *, source: str = "") -> StateSpaceMo
 
 def save_model(model: StateSpaceModel, path: str | os.PathLike) -> None:
     """Write ``model`` as a TOML model file, atomically (same layout as :func:`load_model` reads)."""
-    import tomli_w
-
     from ..store import atomic_path
 
-    text = tomli_w.dumps(model.to_dict())
+    text = dumps_model(model)
     with atomic_path(path) as tmp:
         tmp.write_text(text)
+
+
+def dumps_model(model: StateSpaceModel) -> str:
+    """The model file's text: one matrix row per line, as in DESIGN.md."""
+    doc = model.to_dict()
+    lines = []
+    if "name" in doc:
+        lines.append(f"name = {_toml_str(doc['name'])}")
+    for key in ("states", "inputs", "outputs"):
+        lines.append(f"{key:<7} = [{', '.join(_toml_str(v) for v in doc[key])}]")
+    for key in MATRICES:
+        lines.append(f"{key} = {_toml_matrix(doc[key])}")
+    lines += ["", "[free]"]
+    for key, spec in doc["free"].items():
+        value = _toml_str(spec) if isinstance(spec, str) else _toml_matrix(spec)
+        lines.append(f"{key} = {value}")
+    if doc.get("bounds"):
+        lines += ["", "[bounds]"]
+        lines += [f"{_toml_str(k)} = [{_toml_num(lo)}, {_toml_num(hi)}]"
+                  for k, (lo, hi) in doc["bounds"].items()]
+    if doc.get("ties"):
+        lines += ["", "[ties]"]
+        lines += [f"{k} = [{', '.join(_toml_str(c) for c in v)}]" for k, v in doc["ties"].items()]
+    return "\n".join(lines) + "\n"
+
+
+def _toml_str(s: str) -> str:
+    import json
+
+    return json.dumps(str(s))   # a JSON string is a valid TOML basic string
+
+
+def _toml_num(v: float) -> str:
+    v = float(v)
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return repr(v)
+
+
+def _toml_matrix(rows) -> str:
+    if not rows:
+        return "[]"
+    body = ",\n".join("  [" + ", ".join(_toml_num(v) for v in row) + "]" for row in rows)
+    return "[\n" + body + ",\n]"

@@ -165,7 +165,7 @@ def test_mode_shapes_for_every_response():
 
 
 # -- hit detection -------------------------------------------------------------------
-@pytest.mark.parametrize("length", [None, 0.3, 0.5, 1.0, 2.0])
+@pytest.mark.parametrize("length", [None, 0.02, 0.3, 0.5, 1.0, 2.0])
 def test_verdict_does_not_depend_on_record_length(length):
     rec = impact_test()
     res = hammer_test(rec, "F", "a1", record_length=length, modal=False)
@@ -249,6 +249,16 @@ def test_overload_is_rejected(channel, name):
     assert "overload" in res.rejected[0]["reason"] and repr(name) in res.rejected[0]["reason"]
 
 
+def test_quantised_wide_pulse_is_not_an_overload():
+    """A 10 ms pulse sampled fast and quantised has equal samples at its top: not clipping."""
+    rec = impact_test(fs=25600.0, hits=(0.1, 0.7, 1.3, 1.9, 2.5), duration=3.1, double=None,
+                      width=10e-3, modes=HEAVY, noise=2e-4)
+    q = rec.data.copy()
+    q[:, 0] = np.round(q[:, 0] / 0.05) * 0.05  # 0.05 N steps on a ~100 N pulse
+    res = hammer_test(rec.replace(data=q), "F", "a1", modal=False)
+    assert res.rejected == []
+
+
 # -- separate hit records, real data ------------------------------------------------------
 def test_separate_records_equal_continuous():
     rec = impact_test(double=None)
@@ -267,8 +277,9 @@ def test_separate_records_double_hit():
     fs = rec.fs
     cuts = [rec.replace(data=rec.data[int((t - 0.01) * fs): int((t + 2.0) * fs)])
             for t in HIT_TIMES]
-    res = hammer_test_from_hits(cuts, "F", "a1", modal=False)
-    assert [r["hit"] for r in res.rejected] == [2]
+    for length in (None, 0.02, 0.5):  # 20 ms: the bounce (25 ms) is outside the record
+        res = hammer_test_from_hits(cuts, "F", "a1", modal=False, record_length=length)
+        assert [r["hit"] for r in res.rejected] == [2]
 
 
 @pytest.fixture(scope="module")

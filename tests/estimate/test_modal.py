@@ -253,7 +253,7 @@ def test_lscf_bad_inputs():
 def test_lscf_weights_and_unrefined():
     f = np.arange(0, 300, 0.25)
     frf = mdof_frf(f)
-    w = 1 / np.abs(frf.data[:, 0])  # relative-error weighting per line
+    w = 1 / np.maximum(np.abs(frf.data[:, 0]), 1e-9)  # relative-error weighting per line
     res = lscf(frf, weights=w, refine=False)
     assert res.params["weighting"] == "given per line" and not res.params["refined"]
     for m, (fn, z, *_) in enumerate(MODES):

@@ -1,0 +1,337 @@
+"""Grey-box fit: discretisation, Jacobians, accuracy on simulated 6-state articles.
+
+The articles: pitch mode 0.75-0.95 Hz (zeta 0.17-0.23), first bending
+1.28-1.52 Hz, second bending 9.5-11 Hz, three surface inputs, pitch and
+strain outputs; 120 s log sweeps 0.1-15 Hz at 200 Hz with 2% output noise,
+one per input. The prior is the finite-element kind: every modal frequency
+8-15% off, damping ten times too low, control effectiveness 20-50% too high,
+couplings +-30%.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+
+import sysid
+from sysid.errors import ChannelError, DataError, ParameterError
+from sysid.fit import greybox as gb
+from sysid.fit.greybox import (continuous_frf, fit_greybox, fit_input_column, fit_percent,
+                               modal_table, sampled_frf)
+from sysid.fit.ssmodel import StateSpaceModel, load_model
+
+STATES = ["theta", "q", "eta1", "eta1_dot", "eta2", "eta2_dot"]
+INPUTS = ["elevator", "aileron_in", "aileron_out"]
+OUTPUTS = ["pitch", "strain"]
+BAND = (0.2, 14.0)
+
+
+def article_matrices(f, z, coup, Bdyn, Crow):
+    """A with kinematic rows and one second-order dynamic row per mode."""
+    A = np.zeros((6, 6))
+    B = np.zeros((6, 3))
+    for k in range(3):
+        w = 2 * np.pi * f[k]
+        A[2 * k, 2 * k + 1] = 1.0
+        A[2 * k + 1, 2 * k] = -w**2
+        A[2 * k + 1, 2 * k + 1] = -2 * z[k] * w
+        B[2 * k + 1] = Bdyn[k]
+    for (r, c), v in coup.items():
+        A[2 * r + 1, c] += v
+    return A, B, np.array(Crow, float), np.zeros((2, 3))
+
+
+def make_article(seed):
+    """(true, prior) matrices of one article; the prior is perturbed as an FE model."""
+    rng = np.random.default_rng(seed)
+    f = np.array([rng.uniform(0.75, 0.95), rng.uniform(1.28, 1.52), rng.uniform(9.5, 11.0)])
+    z = np.array([rng.uniform(0.17, 0.23), rng.uniform(0.02, 0.04), rng.uniform(0.015, 0.03)])
+    w = 2 * np.pi * f
+    coup = {}
+    for r in range(3):          # aerodynamic coupling of the bending modes through pitch
+        for c in range(6):
+            if c // 2 == r or (r > 0 and c // 2 > 0):
+                continue
+            scale = w[r] * w[c // 2] if c % 2 == 0 else w[r] * 0.05
+            coup[(r, c)] = rng.uniform(-0.08, 0.08) * scale
+    Bdyn = np.array([[rng.uniform(3, 5), rng.uniform(-1, -0.5), rng.uniform(-0.8, -0.3)],
+                     [rng.uniform(-8, -4), rng.uniform(10, 16), rng.uniform(6, 10)],
+                     [rng.uniform(-60, -30), rng.uniform(80, 150), rng.uniform(-150, -80)]])
+    Bdyn *= np.array([[w[0]**2 / 10], [w[1]**2 / 10], [w[2]**2 / 100]])
+    Crow = [[1, 0, 0, 0, 0, 0], [0, 0, 1.0, 0, rng.uniform(0.5, 1.0), 0]]
+    true = article_matrices(f, z, coup, Bdyn, Crow)
+    fp = f * (1 + rng.choice([-1, 1], 3) * rng.uniform(0.08, 0.15, 3))
+    coup_p = {k: v * rng.uniform(0.7, 1.3) for k, v in coup.items()}
+    prior = article_matrices(fp, z / 10, coup_p, Bdyn * rng.uniform(1.2, 1.5, Bdyn.shape), Crow)
+    return true, prior
+
+
+def model_of(mats, **kw):
+    return StateSpaceModel(STATES, INPUTS, OUTPUTS, *mats, **kw)
+
+
+def log_sweep(fs, duration):
+    t = np.arange(int(duration * fs)) / fs
+    u = scipy.signal.chirp(t, 0.1, t[-1], 15.0, method="logarithmic", phi=-90)
+    return t, u * np.minimum(1, np.minimum(t, t[-1] - t) / 2.0)
+
+
+def sweeps(true, seed, fs=200.0, duration=120.0, noise=0.02):
+    """One sweep per surface; scipy's lsim (input linear between samples) is the truth."""
+    rng = np.random.default_rng(seed + 1000)
+    A, B, C, D = true
+    t, u = log_sweep(fs, duration)
+    recs = []
+    for i, name in enumerate(INPUTS):
+        _, y, _ = scipy.signal.lsim(scipy.signal.StateSpace(A, B[:, [i]], C, D[:, [i]]), u, t)
+        y = y + noise * y.std(axis=0) * rng.standard_normal(y.shape)
+        data = np.zeros((t.size, 5))
+        data[:, i] = u
+        data[:, 3:] = y
+        recs.append(sysid.Record(data, fs, INPUTS + OUTPUTS, kind="sweep", id=f"sweep-{name}"))
+    return recs
+
+
+def true_fit(model, true):
+    """Fit (%) of each output/input FRF of ``model`` to the true system's over BAND."""
+    f = np.linspace(*BAND, 1000)
+    Ht = continuous_frf(*true, f)
+    Hm = continuous_frf(*model.matrices(), f)
+    return {f"{y}/{u}": fit_percent(Hm[:, o, i], Ht[:, o, i])
+            for o, y in enumerate(OUTPUTS) for i, u in enumerate(INPUTS)}
+
+
+def mode_errors(fitted_A, true_A):
+    mt = modal_table(true_A, STATES)
+    mf = modal_table(fitted_A, STATES)
+    assert len(mt) == len(mf) == 3
+    return ([abs(b["freq_hz"] / a["freq_hz"] - 1) for a, b in zip(mt, mf)],
+            [abs(b["zeta"] / a["zeta"] - 1) for a, b in zip(mt, mf)])
+
+
+@pytest.fixture(scope="module")
+def article():
+    true, prior = make_article(0)
+    return true, prior, sweeps(true, 0)
+
+
+@pytest.fixture(scope="module")
+def result(article):
+    true, prior, recs = article
+    return fit_greybox(model_of(prior), recs)
+
+
+# -- building blocks ----------------------------------------------------------
+@pytest.mark.parametrize("hold, method", [("zoh", "zoh"), ("foh", "foh")])
+def test_sampled_frf_matches_scipy_discretisation(hold, method):
+    true, _ = make_article(3)
+    A, B, C, D = true
+    fs = 200.0
+    f = np.linspace(0.1, 40, 300)
+    H = sampled_frf(A, B, C, D, f, fs, hold)
+    for i in range(3):
+        Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((A, B[:, [i]], C, D[:, [i]]), 1 / fs,
+                                                       method=method)
+        z = np.exp(2j * np.pi * f / fs)
+        ref = np.array([Cd @ np.linalg.solve(zk * np.eye(6) - Ad, Bd) + Dd for zk in z])[:, :, 0]
+        np.testing.assert_allclose(H[:, :, i], ref, rtol=1e-9, atol=1e-12)
+    # far below Nyquist the sampled-data FRF is the continuous one
+    Hc = continuous_frf(A, B, C, D, f)
+    assert fit_percent(H[f < 2], Hc[f < 2]) > 99.9
+
+
+def test_simulation_matches_scipy_lsim():
+    true, _ = make_article(1)
+    A, B, C, D = true
+    t, u = log_sweep(200.0, 20.0)
+    rec = sysid.Record(np.c_[u, np.zeros((t.size, 2)), np.zeros((t.size, 2))], 200.0,
+                       INPUTS + OUTPUTS)
+    m = model_of(true)
+    run = gb._prepare_runs(m, [rec], None)[0]
+    _, y_ref, _ = scipy.signal.lsim(scipy.signal.StateSpace(A, B[:, [0]], C, D[:, [0]]), u, t)
+    y = gb._simulate_model(m, run, "foh")
+    np.testing.assert_allclose(y, y_ref.T, rtol=0, atol=1e-9 * np.abs(y_ref).max())
+
+
+def test_analytic_jacobians_match_finite_differences(article):
+    true, prior, recs = article
+    m = model_of(prior)
+    par = m.parametrisation()
+    runs = gb._prepare_runs(m, [r.select(r.names)[:] if False else r for r in recs[:2]], None)
+    for rec, run in zip(recs, runs):
+        run.frf = gb._measured_frf(rec, run, OUTPUTS, gb._default_nperseg(rec), "H1")
+        run.lines, run.weight = gb._select_lines(run.frf, None, None, None, run.fs, 0.6)
+    prob = gb._Problem(m, par, runs, "foh", 0.0)
+    rng = np.random.default_rng(0)
+    for kind in ("logmag", "log", "time"):
+        ev = (lambda th: prob.time_residual(th, True)) if kind == "time" else \
+            (lambda th: prob.freq_residual(th, kind, True))
+        r, J = ev(par.prior)
+        for k in rng.choice(len(par), 4, replace=False):
+            h = 1e-6 * par.scales[k]
+            tp, tm = par.prior.copy(), par.prior.copy()
+            tp[k] += h
+            tm[k] -= h
+            fd = (ev(tp)[0] - ev(tm)[0]) / (2 * h)
+            assert np.linalg.norm(fd - J[:, k]) <= 1e-5 * np.linalg.norm(J[:, k]), (kind, par.names[k])
+
+
+def test_modal_table_participation():
+    true, _ = make_article(0)
+    modes = modal_table(true[0], STATES)
+    # pitch mode lives in theta/q; second bending in eta2/eta2_dot (velocity largest)
+    assert max(modes[0]["participation"], key=modes[0]["participation"].get) in ("theta", "q")
+    p2 = modes[2]["participation"]
+    assert max(p2, key=p2.get) == "eta2_dot" and p2["eta2_dot"] == 1.0
+    assert p2["eta2"] == pytest.approx(1 / (2 * np.pi * modes[2]["freq_hz"]), rel=0.05)
+
+
+# -- accuracy -----------------------------------------------------------------
+def test_prior_is_far_off(article):
+    true, prior, _ = article
+    df, dz = mode_errors(prior[0], true[0])
+    assert min(df) > 0.05 and all(abs(e - 0.9) < 0.05 for e in dz)   # 5-15% off, zeta /10
+    assert min(true_fit(model_of(prior), true).values()) < 0
+
+
+def test_fit_recovers_modes_and_frfs(article, result):
+    true, prior, _ = article
+    df, dz = mode_errors(result.model.A, true[0])
+    assert max(df) < 0.01, df        # every mode within 1% in frequency
+    assert max(dz) < 0.10, dz        # and 10% in damping
+    fits = true_fit(result.model, true)
+    assert min(fits.values()) >= 97.0, fits
+    # measured numbers (seed 0): modes within 0.002% / 0.02%, FRFs 99.9% to the truth
+    assert max(df) < 1e-3 and max(dz) < 1e-2 and min(fits.values()) > 99.5
+    for pair, v in result.fit_percent.items():
+        assert v > result.fit_percent_prior[pair] + 50, pair
+        assert result.fit_percent_time[pair] > 97.0, pair   # 2% noise: ~99.98% possible
+    assert all(s["converged"] for s in result.stages)
+
+
+def test_uncertainties_are_consistent_with_the_errors(article, result):
+    true, _, _ = article
+    truth = dict(zip(result.model.parametrisation().names,
+                     model_of(true).parametrisation().prior))
+    z = [(p["fitted"] - truth[p["entry"]]) / p["std"] for p in result.parameters]
+    assert np.all(np.isfinite(z))
+    assert np.max(np.abs(z)) < 5.0, z
+    mt = modal_table(true[0], STATES)
+    for m, t in zip(result.modes, mt):
+        assert 0 < m["freq_std"] < 1e-3 * m["freq_hz"]
+        assert abs(m["freq_hz"] - t["freq_hz"]) < 5 * m["freq_std"]
+        assert abs(m["zeta"] - t["zeta"]) < 5 * m["zeta_std"]
+
+
+def test_result_tables_plot_and_save(result, tmp_path):
+    pars = result.to_pandas()
+    assert list(pars.columns) == ["prior", "fitted", "change_pct", "std"]
+    assert len(pars) == 21
+    row = pars.loc["A[q,theta]"]
+    assert row["change_pct"] == pytest.approx(100 * (row["fitted"] / row["prior"] - 1))
+    modes = result.to_pandas("modes")
+    assert set(modes["model"]) == {"prior", "fitted"} and len(modes) == 6
+    assert "participation_eta1" in modes.columns
+    assert set(result.to_pandas("fit").index) == {f"{y}/{u}" for y in OUTPUTS for u in INPUTS}
+    sys = result.sys
+    assert sys.nstates == 6 and sys.input_labels == INPUTS and sys.output_labels == OUTPUTS
+    out = result.plot()
+    assert out["axes"].shape == (4, 3)
+    line = out["lines"][("sweep-elevator", "pitch", "fitted")]
+    np.testing.assert_array_equal(line.get_ydata(), np.abs(result.frf_fitted[0].data[0, 0]))
+    path = tmp_path / "fitted.toml"
+    result.save(path)
+    back = load_model(path)
+    np.testing.assert_allclose(back.A, result.model.A, rtol=1e-15)
+    np.testing.assert_array_equal(back.free["A"], result.prior.free["A"])
+    s = result.summary()
+    for key in ("A", "B", "C", "D", "fit_percent", "modes", "fit_percent_prior", "parameters"):
+        assert key in s
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+def test_tied_column_and_bounds(article):
+    """A tied B column moves as one scale factor; a bound is respected."""
+    true, prior, recs = article
+    A, B, C, D = prior
+    B = B.copy()
+    B[:, 2] = 1.4 * true[1][:, 2]            # effectiveness 40% too high, right shape
+    k = STATES.index("q")
+    m = model_of((A, B, C, D), ties={"B": ["aileron_out"]},
+                 bounds={"scale[B:aileron_out]": (0.2, 2.0),
+                         "A[q,theta]": (-1e3, 0.98 * true[0][k, 0])})
+    res = fit_greybox(m, recs, stages=("logmag", "log"))
+    p = {q["entry"]: q for q in res.parameters}
+    assert p["scale[B:aileron_out]"]["fitted"] == pytest.approx(1 / 1.4, rel=0.02)
+    np.testing.assert_allclose(res.model.B[:, 2] / true[1][:, 2], 1.0, rtol=0.02,
+                               atol=0)
+    assert p["A[q,theta]"]["fitted"] <= 0.98 * true[0][k, 0] + 1e-9
+
+
+# -- new input column ---------------------------------------------------------
+def test_gust_vane_column_from_gust_run():
+    true, _ = make_article(2)
+    A, B, C, D = true
+    b_gust = np.array([0, 2.5, 0, -30.0, 0, 400.0])
+    fs, n = 200.0, 12000
+    rng = np.random.default_rng(5)
+    t = np.arange(n) / fs
+    b, a = scipy.signal.butter(2, 4.0, fs=fs)
+    g = scipy.signal.lfilter(b, a, rng.standard_normal(n)) * 3
+    _, y, _ = scipy.signal.lsim(scipy.signal.StateSpace(A, b_gust[:, None], C, np.zeros((2, 1))),
+                                g, t)
+    y = y + 0.02 * y.std(axis=0) * rng.standard_normal(y.shape)
+    rec = sysid.Record(np.c_[g, y], fs, ["gust_vane"] + OUTPUTS, kind="gust", id="gust-1")
+    res = fit_input_column(model_of(true), [rec], "gust_vane")
+    rows = [1, 3, 5]
+    np.testing.assert_allclose(res.column[rows], b_gust[rows], rtol=0.01)
+    assert np.all(np.abs(res.column[rows] - b_gust[rows]) < 5 * res.std[rows])
+    assert np.all(res.column[[0, 2, 4]] == 0) and np.all(np.isnan(res.std[[0, 2, 4]]))
+    assert res.model.inputs[-1] == "gust_vane" and res.model.B.shape == (6, 4)
+    assert min(res.fit_percent.values()) > 95
+    assert res.to_pandas().loc["eta2_dot", "value"] == pytest.approx(400, rel=0.01)
+    assert res.plot()["axes"].shape == (2, 1)
+    with pytest.raises(ChannelError, match=r"gust-1: channel\(s\) wind not in the run; "
+                       r"the run has: gust_vane, pitch, strain"):
+        fit_input_column(model_of(true), [rec.replace(channels=["wind"] + OUTPUTS)
+                                          .replace(id="gust-1")], "gust_vane")
+    with pytest.raises(ParameterError, match="'elevator' is already in the model"):
+        fit_input_column(model_of(true), [rec], "elevator")
+
+
+# -- bad input ----------------------------------------------------------------
+def test_run_missing_an_output_lists_its_channels(article):
+    true, prior, recs = article
+    bad = recs[0].select(["elevator", "pitch"]).replace(id="sweep-elevator")
+    with pytest.raises(ChannelError, match=r"sweep-elevator: model output\(s\) strain not in "
+                       r"the run; the run has: elevator, pitch"):
+        fit_greybox(model_of(prior), [bad] + recs[1:])
+
+
+def test_run_without_model_inputs(article):
+    true, prior, recs = article
+    bad = recs[0].select(["pitch", "strain"]).replace(id="hammer-3")
+    with pytest.raises(ChannelError, match=r"hammer-3: has none of the model's inputs "
+                       r"\(elevator, aileron_in, aileron_out\); the run has: pitch, strain"):
+        fit_greybox(model_of(prior), [bad])
+    flat = recs[0].replace(data=np.c_[np.zeros((recs[0].n_samples, 3)), recs[0].data[:, 3:]],
+                           id="quiet")
+    with pytest.raises(DataError, match=r"quiet: excites none of the model's inputs"):
+        fit_greybox(model_of(prior), [flat])
+
+
+def test_unstable_prior_and_all_fixed(article):
+    true, prior, recs = article
+    A = prior[0].copy()
+    A[5, 5] = +0.5                            # negative damping on the second bending
+    with pytest.raises(ParameterError, match=r"prior model is unstable: eigenvalue 0.25.* of A "
+                       r"\(at 1[01].\d+ Hz\)"):
+        fit_greybox(model_of((A,) + prior[1:]), recs)
+    fixed = model_of(prior, free_spec={"A": "fixed", "B": "fixed"})
+    with pytest.raises(ParameterError, match="all parameters are fixed"):
+        fit_greybox(fixed, recs)
+    with pytest.raises(ParameterError, match="invalid stage 'newton'"):
+        fit_greybox(model_of(prior), recs, stages=["newton"])
