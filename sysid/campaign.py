@@ -180,12 +180,16 @@ def ingest(path: str | os.PathLike, *,
 
     camp = load(path)
     runs = progress(camp.runs) if progress else camp.runs
-    entries = [
-        ingest_file(r.file, camp.store_dir, id=r.id, fs=r.fs, kind=r.kind, tags=r.tags,
-                    channels=r.channels, allow_nan=r.allow_nan, format=r.format)
-        for r in runs
-    ]
-    write_catalog(camp.store_dir)
+    entries: list = []
+    try:
+        for r in runs:
+            entries.append(ingest_file(r.file, camp.store_dir, id=r.id, fs=r.fs, kind=r.kind,
+                                       tags=r.tags, channels=r.channels,
+                                       allow_nan=r.allow_nan, format=r.format))
+    finally:
+        # the runs before a bad one are complete and stay; the catalog must list them
+        if entries:
+            write_catalog(camp.store_dir)
     return entries
 
 

@@ -111,24 +111,27 @@ def info(file: Path, fs: float | None, allow_nan: bool, as_json: bool) -> None:
 
     Example: sysid info ../shared/data/f16-gvt/F16Data_SineSw_Level1.mat --json
     """
-    from .io import detect_format, read
+    from .io import describe
 
-    fmt = detect_format(file)
-    rec = read(file, format=fmt, fs=fs, allow_nan=allow_nan)
-    out = {
-        "format": fmt, "fs": rec.fs, "n_samples": rec.n_samples,
-        "duration_s": rec.duration, "t0": rec.t0, "kind": rec.kind, "tags": rec.tags,
-        "channels": [{"name": c.name, "unit": c.unit, "role": c.role} for c in rec.channels],
-        "sha256": rec.provenance.sha256, "source": str(file),
-    }
+    out = describe(file, fs=fs, allow_nan=allow_nan)
     if as_json:
         emit_json(out)
         return
-    click.echo(f"{file}: {fmt}, {rec.n_samples} samples at {rec.fs:g} Hz "
-               f"({rec.duration:g} s), {rec.n_channels} channels")
-    width = max(len(c.name) for c in rec.channels)
-    for c in rec.channels:
-        click.echo(f"  {c.name:<{width}}  {c.unit or '-':<8} {c.role}")
+    chans = out["channels"]
+    if out["content"] == "frf":
+        f = out["frf"]
+        click.echo(f"{file}: {out['format']}, measured FRF, {f['n_lines']} lines "
+                   f"{f['fmin_hz']:g}..{f['fmax_hz']:g} Hz, {', '.join(f['inputs'])} -> "
+                   f"{', '.join(f['outputs'])}" + (", with coherence" if f["coherence"] else ""))
+    else:
+        click.echo(f"{file}: {out['format']}, {out['n_samples']} samples at {out['fs']:g} Hz "
+                   f"({out['duration_s']:g} s), {len(chans)} channels")
+    width = max(len(c["name"]) for c in chans)
+    for c in chans:
+        click.echo(f"  {c['name']:<{width}}  {c['unit'] or '-':<8} {c['role']}")
+    if out.get("nan_samples"):
+        click.echo("NaN/missing samples (--allow-nan): "
+                   + ", ".join(f"{k} {v}" for k, v in out["nan_samples"].items()))
 
 
 @cli.command()
@@ -162,13 +165,17 @@ def ingest(paths: tuple[Path, ...], out: Path | None, fs: float | None, kind: st
         entries = store.ingest_files(paths, out, fs=fs, kind=kind, allow_nan=allow_nan,
                                      progress=_progress(as_json, "ingesting"))
     runs = [{"id": e.id, "path": str(e.path), "fs": e.fs, "n_samples": e.n_samples,
-             "kind": e.kind, "sha256": e.sha256, "cached": e.cached} for e in entries]
+             "kind": e.kind, "sha256": e.sha256, "cached": e.cached,
+             "nan_samples": e.nan_samples} for e in entries]
     if as_json:
         emit_json({"runs": runs})
         return
     for e in entries:
         state = "unchanged" if e.cached else "ingested"
         click.echo(f"{state:9}  {e.id}: {e.n_samples} samples at {e.fs:g} Hz -> {e.path}")
+        if e.nan_samples:
+            click.echo(f"note: {e.source}: NaN/missing samples ingested as NaN (--allow-nan): "
+                       + ", ".join(f"{k} {v}" for k, v in e.nan_samples.items()), err=True)
 
 
 @cli.command()
@@ -192,6 +199,21 @@ def demo(root: Path, as_json: bool) -> None:
     click.echo(f"        {result['report']['pdf']}")
 
 # == spectral: frf, psd, peaks ==
+class _NamesFile:
+    """Prefix ``FILE: `` to a library error that does not name the file."""
+
+    def __init__(self, file: Path) -> None:
+        self.file = str(file)
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, typ, exc, tb) -> bool:
+        if isinstance(exc, SysidError) and exc.args and self.file not in str(exc):
+            exc.args = (f"{self.file}: {str(exc)}",) + exc.args[1:]
+        return False
+
+
 def _spectral_options(f):
     """Welch options shared by frf, psd and peaks."""
     for opt in reversed([
@@ -249,10 +271,11 @@ def frf(file: Path, input_: str, outputs: tuple[str, ...], estimator: str, npers
     from .io import read
 
     rec = read(file, kind=kind)
-    h = estimate_frf(rec, input_, list(outputs), estimator=estimator,
-                     **_welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax))
-    if out is not None:
-        h.write(out)
+    with _NamesFile(file):
+        h = estimate_frf(rec, input_, list(outputs), estimator=estimator,
+                         **_welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax))
+        if out is not None:
+            h.write(out)
     result = {"file": str(file), **h.summary()}
     if out is not None:
         result["out"] = str(out)
@@ -296,8 +319,9 @@ def psd(file: Path, channels: tuple[str, ...], nperseg, resolution, window, over
     from .store import atomic_path
 
     rec = read(file, kind=kind)
-    sp = estimate_psd(rec, list(channels) or None,
-                      **_welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax))
+    with _NamesFile(file):
+        sp = estimate_psd(rec, list(channels) or None,
+                          **_welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax))
     if plot_path is not None and plot_path.suffix.lower() != ".png":
         from .errors import ParameterError
 
@@ -355,7 +379,8 @@ def peaks(file: Path, channel: str, count: int, nperseg, resolution, window, ove
     rec = read(file, kind=kind)
     kw = _welch_kwargs(nperseg, resolution, window, overlap, detrend, None, None)
     del kw["fmin"], kw["fmax"]  # the band limits the peak search, not the PSD
-    pk = psd_peaks(rec, channel, count=count, fmin=fmin, fmax=fmax, **kw)
+    with _NamesFile(file):
+        pk = psd_peaks(rec, channel, count=count, fmin=fmin, fmax=fmax, **kw)
     if as_json:
         emit_json({"file": str(file), **pk.summary()})
         return
@@ -412,9 +437,10 @@ def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_mod
     from .io import read
 
     rec = read(file, kind="impact")
-    res = hammer_test(rec, force, list(responses), fmin=fmin, fmax=fmax, n_modes=n_modes,
-                      estimator=estimator, record_length=record_length,
-                      exp_window="auto" if tau is None else tau, frf_type=frf_type)
+    with _NamesFile(file):
+        res = hammer_test(rec, force, list(responses), fmin=fmin, fmax=fmax, n_modes=n_modes,
+                          estimator=estimator, record_length=record_length,
+                          exp_window="auto" if tau is None else tau, frf_type=frf_type)
     out = {"file": str(file), **res.summary()}
     if as_json:
         emit_json(out)
@@ -432,10 +458,20 @@ def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_mod
                    f"{h.pulse_width_s * 1e3:>8.3f}  {'used' if h.accepted else h.reason}")
     click.echo(f"  {'mode':>4} {'freq Hz':>10} {'zeta':>9} {'zeta std':>9} "
                f"{'half-power':>10} {'circle':>9}")
+    coarse = False
     for k, m in enumerate(out["modes"]):
+        hp, cf = _fmt(m['half_power_zeta'], '.5f'), _fmt(m['circle_zeta'], '.5f')
+        for key, txt in (("half_power_resolution_limited", "hp"), ("circle_resolution_limited", "cf")):
+            if m.get(key) and (hp if txt == "hp" else cf) != "n/a":
+                coarse = True
+                if txt == "hp":
+                    hp += "*"
+                else:
+                    cf += "*"
         click.echo(f"  {k:>4} {m['freq_hz']:>10.5g} {m['zeta']:>9.5f} "
-                   f"{_fmt(m['zeta_std'], '9.2e'):>9} {_fmt(m['half_power_zeta'], '10.5f'):>10} "
-                   f"{_fmt(m['circle_zeta'], '9.5f'):>9}")
+                   f"{_fmt(m['zeta_std'], '9.2e'):>9} {hp:>10} {cf:>9}")
+    if coarse:
+        click.echo("  * fewer than 3 lines in the half-power band: an order of magnitude only")
 
 
 # == logdec ==
@@ -508,14 +544,18 @@ def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
               "(random excitation); auto chooses by the run's kind.")
 @click.option("--validate", "validate", type=click.Path(dir_okay=False, path_type=Path),
               help="A second run (e.g. a step) to check the model on: time fit and step metrics.")
+@click.option("--compare", "compare", multiple=True, metavar="[NAME=]POLES/ZEROS",
+              callback=lambda ctx, param, v: [_candidate(x) for x in v],
+              help="Also fit this candidate structure (repeatable) and print a comparison "
+              "table with the preferred model and why (judged on the --validate run).")
 @click.option("--save", "save", type=click.Path(dir_okay=False, path_type=Path),
-              help="Write the model to MODEL.toml or MODEL.json (atomically).")
+              help="Write the model (--poles/--zeros) to MODEL.toml or MODEL.json (atomically).")
 @click.option("--fs", type=float, help="Sample rate in Hz for files with no time base (FILE "
               "and the --validate run); checked against a file's own time base.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: float | None,
           fmax: float | None, delay: str | None, spectrum: str, validate: Path | None,
-          save: Path | None, fs: float | None, as_json: bool) -> None:
+          compare: list, save: Path | None, fs: float | None, as_json: bool) -> None:
     """Fit a continuous-time transfer function from INPUT to OUTPUT of a log FILE.
 
     The model is num(s)/den(s) exp(-s delay) with a monic denominator; the
@@ -524,17 +564,29 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
 
     Example: sysid tfest sweep.csv --input cmd --output pos --poles 2 --zeros 0
     --fmin 0.5 --fmax 8 --delay auto --validate step.csv --save servo.toml --json
+
+    Model comparison: sysid tfest sweep.csv --input cmd --output pos --poles 2
+    --zeros 0 --compare "with zero=2/1" --validate step.csv --json
     """
     from .fit.tfest import tfest as _tfest
     from .fit.tfmodel import save_model
-    from .fit.validate import validate_model
+    from .fit.validate import compare_models, validate_model
     from .io import read
 
     rec = read(file, fs=fs)
     val_rec = read(validate, fs=fs) if validate else None
-    est = _tfest(rec, poles, zeros, input=input_, output=output, fmin=fmin, fmax=fmax,
-                 delay=delay, spectrum=spectrum)
-    val = validate_model(est, val_rec, input_, output) if val_rec is not None else None
+    cmp_ = None
+    if compare:
+        main = {"name": f"{poles}p{zeros}z", "poles": poles, "zeros": zeros}
+        cmp_ = compare_models(rec, [main, *compare], input=input_, output=output,
+                              validation=val_rec, fmin=fmin, fmax=fmax, delay=delay,
+                              spectrum=spectrum, require=main["name"])
+        est = cmp_.estimate(main["name"])
+        val = cmp_.candidates[0]["validation"]
+    else:
+        est = _tfest(rec, poles, zeros, input=input_, output=output, fmin=fmin, fmax=fmax,
+                     delay=delay, spectrum=spectrum)
+        val = validate_model(est, val_rec, input_, output) if val_rec is not None else None
     if save:
         save_model(est, save)
     if not est.converged:
@@ -543,6 +595,7 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
     out["file"] = str(file)
     out["validation"] = val.to_dict() if val is not None else None
     out["model_file"] = str(save) if save else None
+    out["comparison"] = cmp_.to_dict() if cmp_ is not None else None
     if as_json:
         emit_json(out)
         return
@@ -570,8 +623,27 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
                            f"rise {rise}, settling {sett}")
         elif val.step_note:
             click.echo(f"  {val.step_note}")
+    if cmp_ is not None:
+        click.echo("model comparison:")
+        for row in cmp_.to_dict()["table"]:
+            click.echo("  " + "  ".join(
+                f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                for k, v in row.items() if v is not None and k not in ("num", "den")))
+        click.echo(f"  {cmp_.reason}")
     if save:
         click.echo(f"model written to {save}")
+
+
+def _candidate(text: str) -> dict:
+    """``[NAME=]POLES/ZEROS`` of ``--compare`` as a candidate mapping."""
+    name, _, spec = text.rpartition("=")
+    p, sep, z = spec.partition("/")
+    if not sep or not p.strip().isdigit() or not z.strip().isdigit():
+        from .errors import ParameterError
+
+        raise ParameterError(f"invalid --compare {text!r}: expected [NAME=]POLES/ZEROS "
+                             f"such as 2/1 or 'with zero=2/1'")
+    return {"name": name.strip() or f"{int(p)}p{int(z)}z", "poles": int(p), "zeros": int(z)}
 
 
 # == greybox ==

@@ -373,11 +373,17 @@ class Record:
 
     def _repr_html_(self) -> str:
         e = html.escape
+
+        def span(k: int) -> str:
+            v = self.data[:, k]
+            v = v[np.isfinite(v)]
+            return (f"<td>{v.min():.4g}</td><td>{v.max():.4g}</td>" if v.size
+                    else "<td>-</td><td>-</td>")  # no samples, or none finite
+
         rows = "".join(
-            f"<tr><td>{e(c.name)}</td><td>{e(c.unit)}</td><td>{e(c.role)}</td>"
-            f"<td>{np.nanmin(self.data[:, k]):.4g}</td><td>{np.nanmax(self.data[:, k]):.4g}</td></tr>"
+            f"<tr><td>{e(c.name)}</td><td>{e(c.unit)}</td><td>{e(c.role)}</td>{span(k)}</tr>"
             for k, c in enumerate(self.channels)
-        ) if self.n_samples else ""
+        )
         tags = ", ".join(f"{e(str(k))}={e(str(v))}" for k, v in self.tags.items()) or "none"
         return (
             f"<div><strong>Record {e(self.id or '(no id)')}</strong> &mdash; {e(self.kind)}, "

@@ -15,6 +15,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -80,6 +81,8 @@ class RunEntry:
     sha256: str
     source: str
     cached: bool = False
+    #: Channel name -> number of NaN/missing samples ingested (only with allow_nan).
+    nan_samples: dict = _dc.field(default_factory=dict)
 
     @property
     def duration_s(self) -> float:
@@ -91,14 +94,29 @@ class RunEntry:
             "n_samples": self.n_samples, "duration_s": self.duration_s, "kind": self.kind,
             "channels": [dict(c) for c in self.channels], "tags": self.tags,
             "sha256": self.sha256, "source": self.source, "cached": self.cached,
+            "nan_samples": dict(self.nan_samples),
         }
 
     @classmethod
     def from_metadata(cls, path: Path, meta: dict, cached: bool = False) -> "RunEntry":
         p = meta.get("provenance", {})
+        nan = {}
+        for h in p.get("history", ()):
+            if isinstance(h, dict) and h.get("step") == NAN_STEP:
+                nan = dict(h.get("nan_samples", {}))
         return cls(meta.get("id") or path.stem, path, float(meta["fs"]), int(meta["n_samples"]),
                    meta.get("kind", "other"), tuple(meta.get("channels", ())),
-                   meta.get("tags", {}), p.get("sha256", ""), p.get("source", ""), cached)
+                   meta.get("tags", {}), p.get("sha256", ""), p.get("source", ""), cached, nan)
+
+
+#: History step recording the NaN/missing samples an ``allow_nan`` ingest let through.
+NAN_STEP = "accept_nan"
+
+
+def _nan_step(names, counts) -> tuple:
+    """``({"step": NAN_STEP, "nan_samples": {name: n}},)`` if any sample is NaN, else ``()``."""
+    nan = {str(n): int(c) for n, c in zip(names, counts) if c}
+    return ({"step": NAN_STEP, "nan_samples": nan},) if nan else ()
 
 
 def run_path(store_dir: str | os.PathLike, run_id: str) -> Path:
@@ -133,7 +151,8 @@ def _up_to_date(target: Path, src: Path, step: dict) -> dict | None:
     hist = meta.get("provenance", {}).get("history", [])
     if not hist or hist[0] != step:
         return None
-    if meta["provenance"].get("sha256") != file_sha256(src):
+    # a stored run keeps the raw file's hash; a Parquet source's own hash is in the step
+    if step["format"] != "parquet" and meta["provenance"].get("sha256") != file_sha256(src):
         return None
     return meta
 
@@ -167,7 +186,21 @@ def ingest_file(
         check_option("kind", kind, KINDS)
     rid = id or src.stem
     target = run_path(store_dir, rid)
+    if target.exists() and target.resolve() == src.resolve():
+        # a store's own run file: there is nothing to ingest, and it must not be rewritten
+        if fs is None and kind is None and not tags and not channels:
+            from .io.parquet import read_metadata
+
+            meta = read_metadata(target)
+            if meta:
+                return RunEntry.from_metadata(target, meta, cached=True)
+        raise FormatError(f"{src}: is already this store's run file and would overwrite "
+                          "itself; to change its fs, kind, tags or channels re-ingest its raw file")
     step = _ingest_step(fmt, fs, kind, tags, channels, allow_nan, src.stat().st_size)
+    if fmt == "parquet":  # a stored run's provenance hash is its raw file's, not its own
+        from .io import file_sha256
+
+        step["source_sha256"] = file_sha256(src)
     meta = _up_to_date(target, src, step)
     if meta is not None:
         return RunEntry.from_metadata(target, meta, cached=True)
@@ -179,7 +212,9 @@ def ingest_file(
 
         rec = io_read(src, format=fmt, fs=fs, allow_nan=allow_nan)
         rec = apply_run_metadata(rec, path=src, kind=kind, tags=tags, channels=channels, id=rid)
-        prov = _dc.replace(rec.provenance, history=(step,) + tuple(rec.provenance.history))
+        nan = _nan_step(rec.names, (~np.isfinite(rec.data)).sum(axis=0)) if allow_nan else ()
+        prov = _dc.replace(rec.provenance,
+                           history=(step,) + tuple(rec.provenance.history) + nan)
         rec = rec.replace(provenance=prov)
         write(rec, target)
         meta = rec.metadata()
@@ -208,7 +243,9 @@ def _stream_csv(src: Path, target: Path, rid: str, step: dict, *, fs, kind, tags
             meta = record_metadata(
                 id=rid, fs=scan.fs, t0=scan.t0, n_samples=scan.n_samples,
                 kind=kind or "other", tags=tags or {}, channels=chans,
-                provenance=Provenance(str(src), scan.sha256, csv_io.FORMAT, (step,)),
+                provenance=Provenance(str(src), scan.sha256, csv_io.FORMAT,
+                                      (step,) + _nan_step([c.name for c in chans],
+                                                          scan.nan_counts)),
             )
             writer.add_key_value_metadata(
                 {"sysid": json.dumps(meta, default=json_default)}
@@ -229,8 +266,14 @@ def ingest_files(paths: Iterable[str | os.PathLike], store_dir: str | os.PathLik
             "rename one or ingest them into different folders"
         )
     it = progress(paths) if progress else paths
-    entries = [ingest_file(p, store_dir, **options) for p in it]
-    write_catalog(store_dir)
+    entries: list[RunEntry] = []
+    try:
+        for p in it:
+            entries.append(ingest_file(p, store_dir, **options))
+    finally:
+        # runs written before a bad file stay (each is complete); the catalog must list them
+        if entries:
+            write_catalog(store_dir)
     return entries
 
 
@@ -272,8 +315,14 @@ def catalog(store_dir: str | os.PathLike):
 
 
 def write_catalog(store_dir: str | os.PathLike) -> Path:
-    """Rebuild ``store_dir/catalog.parquet`` from the run files (atomically)."""
+    """Rebuild ``store_dir/catalog.parquet`` from the run files (atomically).
+
+    Its ``path`` column is relative to the store folder (the run file's name),
+    so the table stays right when the campaign folder moves or is opened from
+    another working directory.
+    """
     df = catalog(store_dir)
+    df["path"] = df["path"].map(lambda s: Path(s).name)
     for c in [c for c in df.columns if c.startswith("tag.")]:
         if df[c].map(type).nunique() > 1:  # mixed types: keep them readable as text
             df[c] = df[c].map(lambda v: None if v is None or v != v else str(v))

@@ -118,3 +118,46 @@ def test_random_csv_mutations_never_traceback_or_partial(tmp_path, pos, junk, cu
         json.loads(r.stdout)
         assert (out / "m.parquet").exists()
         (out / "m.parquet").unlink()
+
+
+# -- info on a UFF file of measured FRFs (no time records) -------------------------
+
+_UFF = __import__("pathlib").Path(__file__).resolve().parent / "data" / "uff"
+
+
+def test_info_describes_a_measured_frf_file():
+    # tests/data/make_files.py: 161 lines, 0..80 Hz every 0.5 Hz, input 1+Z [N],
+    # output 2+Z [m], with coherence records
+    r = run("info", _UFF / "frf_ascii.uff", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["format"] == "uff" and out["content"] == "frf"
+    assert out["fs"] is None and out["n_samples"] is None and out["duration_s"] is None
+    assert out["channels"] == [{"name": "1+Z", "unit": "N", "role": "input"},
+                               {"name": "2+Z", "unit": "m", "role": "output"}]
+    f = out["frf"]
+    assert f["inputs"] == ["1+Z"] and f["outputs"] == ["2+Z"] and f["n_lines"] == 161
+    assert f["fmin_hz"] == pytest.approx(0.0, abs=1e-9)
+    assert f["fmax_hz"] == pytest.approx(80.0, rel=1e-9)
+    assert f["df_hz"] == pytest.approx(0.5, rel=1e-9) and f["coherence"] is True
+    text = run("info", _UFF / "frf_binary.uff")
+    assert text.exit_code == 0, text.output
+    assert "measured FRF, 161 lines 0..80 Hz, hammer -> tip, root" in text.output
+
+
+def test_info_of_a_time_record_file_says_record():
+    out = json.loads(run("info", _UFF / "time_ascii.uff", "--json").stdout)
+    assert out["content"] == "record" and out["fs"] == 200.0 and out["n_samples"] == 200
+
+
+def test_allow_nan_says_how_many_samples_were_let_through(tmp_path):
+    p = tmp_path / "gap.csv"
+    p.write_text("time,a,b\n0,1,2\n0.01,,2\n0.02,nan,3\n0.03,1,4\n")
+    r = run("ingest", p, "--out", tmp_path / "st", "--allow-nan")
+    assert r.exit_code == 0, r.output
+    assert "note: " in r.stderr and "a 2" in r.stderr and "--allow-nan" in r.stderr
+    out = json.loads(run("ingest", p, "--out", tmp_path / "st", "--allow-nan", "--json").stdout)
+    assert out["runs"][0]["nan_samples"] == {"a": 2}
+    info = json.loads(run("info", p, "--allow-nan", "--json").stdout)
+    assert info["nan_samples"] == {"a": 2} and info["n_samples"] == 4
+    assert "a 2" in run("info", p, "--allow-nan").stdout

@@ -168,3 +168,66 @@ def test_validation_run_without_time_base_needs_fs(sweep_csv, step_csv, tmp_path
     res = run(*args, "--fs", FS)
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["validation"]["time_fit_percent"] > 97
+
+
+# --------------------------------------------------------------------------
+# model comparison from the command line (--compare)
+# --------------------------------------------------------------------------
+def test_compare_candidates_table_and_preference(sweep_csv, step_csv):
+    res = run("tfest", sweep_csv, "--input", "cmd", "--output", "pos", "--poles", 2,
+              "--zeros", 0, "--fmin", 0.5, "--fmax", 8, "--compare", "with zero=2/1",
+              "--validate", step_csv, "--json")
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    # top-level keys stay those of the --poles/--zeros model
+    assert len(d["num"]) == 1 and len(d["den"]) == 3
+    np.testing.assert_allclose(d["num"] + d["den"][1:], [1394, 62.2, 1461], rtol=3e-3)
+    c = d["comparison"]
+    assert c["preferred"] == "2p0z"                  # the true servo has no zero
+    assert "rule: prefer the simpler model" in c["reason"] and "validation run" in c["reason"]
+    names = [r["name"] for r in c["table"]]
+    assert names == ["2p0z", "with zero", "measured (validation run)"]
+    rows = {r["name"]: r for r in c["table"]}
+    assert (rows["with zero"]["poles"], rows["with zero"]["zeros"]) == (2, 1)
+    assert len(rows["with zero"]["num"]) == 2
+    for name in ("2p0z", "with zero"):
+        for key in ("frf_fit_percent", "sweep_time_fit_percent", "validation_time_fit_percent",
+                    "overshoot_percent", "rise_time_s", "settling_time_s"):
+            assert isinstance(rows[name][key], float), (name, key)
+        assert rows[name]["validation_time_fit_percent"] > 97
+    assert rows["2p0z"]["preferred"] is True and rows["with zero"]["preferred"] is False
+    assert rows["measured (validation run)"]["rise_time_s"] == pytest.approx(0.0659, rel=0.05)
+    assert d["validation"]["time_fit_percent"] == rows["2p0z"]["validation_time_fit_percent"]
+    assert [m["name"] for m in c["models"]] == ["2p0z", "with zero"]
+
+
+def test_compare_text_output(sweep_csv):
+    res = run("tfest", sweep_csv, "--input", "cmd", "--output", "pos", "--poles", 2,
+              "--zeros", 0, "--fmin", 0.5, "--fmax", 8, "--compare", "2/1")
+    assert res.exit_code == 0, res.output
+    assert "model comparison:" in res.output and "name 2p1z" in res.output
+    assert "2p0z preferred" in res.output and "fit on the sweep" in res.output
+
+
+@pytest.mark.parametrize("spec", ["2", "two/1", "2/x", "=/"])
+def test_compare_bad_spec_exit_2(sweep_csv, spec):
+    res = run("tfest", sweep_csv, "--input", "cmd", "--output", "pos", "--poles", 2,
+              "--zeros", 0, "--compare", spec, "--json")
+    assert res.exit_code == 2 and res.stdout == ""
+    assert res.stderr.startswith("error: invalid --compare") and "POLES/ZEROS" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_compare_candidate_with_more_zeros_than_poles_exit_2(sweep_csv, tmp_path):
+    model = tmp_path / "m.toml"
+    res = run("tfest", sweep_csv, "--input", "cmd", "--output", "pos", "--poles", 2,
+              "--zeros", 0, "--compare", "2/3", "--save", model)
+    assert res.exit_code == 2 and "more zeros (3) than poles (2)" in res.stderr
+    assert not model.exists() and res.stdout == ""
+
+
+def test_compare_on_incoherent_data_exit_2(tmp_path):
+    f = write_sweep(tmp_path / "noise.csv", T=10.0, unrelated=True)
+    res = run("tfest", f, "--input", "cmd", "--output", "pos", "--poles", 2, "--zeros", 0,
+              "--fmin", 0.5, "--fmax", 8, "--compare", "2/1", "--json")
+    assert res.exit_code == 2 and "no coherent data" in res.stderr and res.stdout == ""

@@ -42,3 +42,32 @@ def test_report_html_and_pdf(tmp_path):
     # cover + catalog table + extra table + 2 run figures
     assert len(re.findall(rb"/Type\s*/Page[^s]", pdf)) == 5
     assert not list((tmp_path / "reports" / "tiny").glob(".*tmp"))
+
+
+def test_report_of_a_run_ingested_with_allow_nan(tmp_path):
+    root = tmp_path / "gaps"
+    (root / "raw").mkdir(parents=True)
+    rows = "".join(f"{k / 50:.4f},{'' if 100 <= k < 110 else np.sin(k / 5):}\n"
+                   for k in range(500))
+    (root / "raw" / "g.csv").write_text("time,strain [ue]\n" + rows)
+    (root / "campaign.toml").write_text(
+        'name = "gaps"\n[[runs]]\nid = "gappy"\nfile = "raw/g.csv"\nallow_nan = true\n')
+    [e] = campaign.ingest(root)
+    assert e.nan_samples == {"strain": 10}
+    out = build_report(campaign.load(root), tmp_path / "reports" / "gaps")
+    html = out["html"].read_text()
+    assert "gappy" in html and len(re.findall(r'src="data:image/png;base64,', html)) == 1
+
+
+def test_thinned_plot_keeps_the_envelope_across_nan():
+    import warnings
+
+    from sysid.plot.record import _thin
+
+    x = np.sin(np.arange(40_000) / 50.0)
+    x[1000:1010] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tt, xx = _thin(np.arange(x.size) / 100.0, x, 2000)
+    assert np.isfinite(xx).all()  # a partly missing bin still has its min and max
+    assert xx.max() == np.nanmax(x) and xx.min() == np.nanmin(x)

@@ -159,3 +159,84 @@ def test_manifest_channel_not_in_file(tmp_path):
     root = _campaign(tmp_path, MANIFEST.replace("[runs.channels.pos]", "[runs.channels.angle]"))
     with pytest.raises(ChannelError, match=r"no channel 'angle'.*available: cmd, pos"):
         campaign.ingest(root)
+
+
+def test_catalog_lists_the_runs_written_before_a_bad_file(tmp_path):
+    good = _csv(tmp_path / "good.csv")
+    bad = _csv(tmp_path / "bad.csv", bad_row=5)
+    out = tmp_path / "s"
+    with pytest.raises(sysid.SysidError, match=r"bad.csv: channel 'cmd', row 6"):
+        store.ingest_files([good, bad], out)
+    assert sorted(p.name for p in out.iterdir()) == ["catalog.parquet", "good.parquet"]
+    cat = pd.read_parquet(out / "catalog.parquet")
+    assert cat["id"].tolist() == ["good"] and cat["n_samples"].tolist() == [200]
+
+
+def test_nothing_at_all_when_the_first_file_is_bad(tmp_path):
+    bad = _csv(tmp_path / "bad.csv", bad_row=5)
+    good = _csv(tmp_path / "good.csv")
+    out = tmp_path / "s"
+    with pytest.raises(sysid.SysidError):
+        store.ingest_files([bad, good], out)
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_campaign_catalog_lists_the_runs_before_a_bad_one(tmp_path):
+    root = _campaign(tmp_path)
+    (root / "raw" / "notime.csv").write_text("u,y\n1,2\n1,oops\n")
+    with pytest.raises(sysid.SysidError, match=r"notime.csv: channel 'y', row 2 \(line 3\)"):
+        campaign.ingest(root)
+    cat = store.catalog(root / "store")
+    assert cat["id"].tolist() == ["servo-sweep"]
+    assert pd.read_parquet(root / "store" / "catalog.parquet")["id"].tolist() == ["servo-sweep"]
+
+
+def test_allow_nan_ingest_counts_what_it_let_through(tmp_path):
+    # CSV (streamed): 'a' has an empty cell and an NA marker, 'b' a nan and an inf
+    src = tmp_path / "gappy.csv"
+    src.write_text("time,a,b\n0,1,2\n0.01,NA,nan\n0.02,,3\n0.03,1,inf\n0.04,1,1\n")
+    [e] = store.ingest_files([src], tmp_path / "s", allow_nan=True)
+    assert e.nan_samples == {"a": 2, "b": 2} and not e.cached
+    [again] = store.ingest_files([src], tmp_path / "s", allow_nan=True)
+    assert again.cached and again.nan_samples == {"a": 2, "b": 2}  # kept in the footer
+    rec = sysid.read(e.path, allow_nan=True)
+    np.testing.assert_array_equal(np.isfinite(rec.data).sum(axis=0), [3, 3])
+    # the Record path (any other format): a Parquet run with one NaN in 'y'
+    from sysid.io import parquet
+
+    data = np.c_[np.arange(10.0), np.arange(10.0)]
+    data[4, 1] = np.nan
+    parquet.write(sysid.Record(data, 10.0, ["x", "y"]), tmp_path / "p.parquet")
+    e2 = store.ingest_file(tmp_path / "p.parquet", tmp_path / "s2", allow_nan=True)
+    assert e2.nan_samples == {"y": 1}
+    clean = store.ingest_file(_csv(tmp_path / "clean.csv"), tmp_path / "s", allow_nan=True)
+    assert clean.nan_samples == {}
+
+
+def test_reingesting_a_stored_run_is_a_noop_too(tmp_path):
+    src = _csv(tmp_path / "run.csv")
+    [first] = store.ingest_files([src], tmp_path / "a")
+    # into another store: ingested once, then unchanged (its own hash, not the raw file's)
+    [copy] = store.ingest_files([first.path], tmp_path / "b")
+    assert not copy.cached
+    mtime = os.stat(copy.path).st_mtime_ns
+    [again] = store.ingest_files([first.path], tmp_path / "b")
+    assert again.cached and os.stat(again.path).st_mtime_ns == mtime
+    back = sysid.read(copy.path)
+    assert back.provenance.sha256 == sysid.io.file_sha256(src)  # still traced to the raw file
+    np.testing.assert_array_equal(back.data, sysid.read(first.path).data)
+    # into its own store: nothing to do, and the file is never rewritten or its history grown
+    before = first.path.read_bytes()
+    [same] = store.ingest_files([first.path], tmp_path / "a")
+    assert same.cached and first.path.read_bytes() == before
+    with pytest.raises(sysid.SysidError, match=r"run.parquet: is already this store's run file"):
+        store.ingest_file(first.path, tmp_path / "a", kind="step")
+    assert first.path.read_bytes() == before
+
+
+def test_catalog_file_paths_are_relative_to_the_store(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    store.ingest_files([_csv(tmp_path / "a.csv")], "s")  # a store named relative to the cwd
+    cat = pd.read_parquet(tmp_path / "s" / store.CATALOG)
+    assert cat["path"].tolist() == ["a.parquet"]
+    assert (tmp_path / "s" / cat.loc[0, "path"]).exists()

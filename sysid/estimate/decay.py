@@ -107,7 +107,8 @@ def _dominant_frequency(x: np.ndarray, fs: float, fmin: float, fmax: float) -> f
 
 def _neighbour_modes(x: np.ndarray, fs: float, f0: float, f_floor: float):
     """Nearest spectral peaks below ``f0 / 1.25`` and within ``1.25 f0 .. 2.5 f0``
-    whose prominence exceeds 10% of the peak at ``f0`` (None where there is none)."""
+    whose prominence exceeds 10% of the peak at ``f0`` and which stand 6x
+    above the median of the spectrum (None where there is none)."""
     from scipy import signal
 
     n = x.size
@@ -117,7 +118,11 @@ def _neighbour_modes(x: np.ndarray, fs: float, f0: float, f_floor: float):
     freq = np.fft.rfftfreq(nfft, 1.0 / fs)
     k0 = int(np.argmin(np.abs(freq - f0)))
     ref = spec[max(k0 - 2, 0): k0 + 3].max()
-    pk, _ = signal.find_peaks(spec, prominence=0.1 * ref)
+    # a noise peak of the (Rayleigh-distributed) amplitude spectrum exceeds
+    # 6x its median with probability ~1e-11 per bin; at 10% of a well-resolved
+    # decay's peak, thousands of noise bins would pass for modes
+    floor = 6.0 * float(np.median(spec[freq > f_floor])) if np.any(freq > f_floor) else 0.0
+    pk, _ = signal.find_peaks(spec, prominence=0.1 * ref, height=floor)
     fp = freq[pk]
     fp = fp[np.abs(fp - f0) > 4.0 * fs / n]    # resolved from the main lobe
     below = fp[(fp > f_floor) & (fp < f0 / 1.25)]
@@ -237,6 +242,7 @@ class _PeakFit:
     delta_n: float
     n_cycles: float
     ln_fit: np.ndarray
+    design: np.ndarray
 
 
 def _peak_decrement(t: np.ndarray, a: np.ndarray, f0: float) -> _PeakFit:
@@ -290,8 +296,36 @@ def _peak_decrement(t: np.ndarray, a: np.ndarray, f0: float) -> _PeakFit:
         delta=delta, delta_std=delta_std, zeta=zeta_from_decrement(delta),
         zeta_std=_dzeta_ddelta(delta) * delta_std, zeta_each=zeta_each,
         freq_hz=float(freq), freq_std_hz=float(freq_std), cycles=cycles,
-        delta_n=float(delta_n), n_cycles=n_cyc, ln_fit=X @ coef,
+        delta_n=float(delta_n), n_cycles=n_cyc, ln_fit=X @ coef, design=X,
     )
+
+
+def _propagated_delta_std(pk: _PeakFit, times: np.ndarray, amps: np.ndarray,
+                          resid: np.ndarray, fs: float) -> float:
+    """Standard error of the decrement from the measured disturbance.
+
+    The regression's own standard error assumes independent peak errors.
+    In-band disturbance -- filtered noise, and above all the random response
+    of the same mode to turbulence -- is correlated over many cycles, so the
+    errors of successive peaks are too, and that error barely shows in the
+    residual about the line. Here the disturbance is the residual of the
+    one-mode fit (``resid``, sampled at ``fs``): peak ``i`` carries the error
+    ``sign(a_i) n(t_i) / A_i`` in ln|a|, so with ``R`` the autocovariance of
+    ``n``, ``Var(delta) = c' S c``, ``S_ij = s_i s_j R(t_i - t_j) / (A_i A_j)``
+    and ``c`` the slope row of the least-squares solution.
+    """
+    n = resid.size
+    if n < 8 or pk.design.shape[0] < 3:
+        return float("nan")
+    c = (np.linalg.pinv(pk.design.T @ pk.design) @ pk.design.T)[1]
+    nfft = 1 << int(math.ceil(math.log2(2 * n)))
+    spec = np.fft.rfft(resid - resid.mean(), nfft)
+    acov = np.fft.irfft(np.abs(spec) ** 2, nfft)[:n] / n
+    lag = np.rint(np.abs(times[:, None] - times[None, :]) * fs).astype(int)
+    R = np.where(lag < n, acov[np.minimum(lag, n - 1)], 0.0)
+    w = np.sign(amps) / np.exp(pk.ln_fit)
+    var = float(c @ (R * np.outer(w, w)) @ c)
+    return math.sqrt(var) if var > 0 else float("nan")
 
 
 # ---------------------------------------------------------------------------
@@ -382,6 +416,29 @@ def _stop_from_input(record: Record, name: str, where_y: str) -> float:
     return float(t[min(last + 1, n - 1)])
 
 
+def _stopping_input(record: Record, names: list, where_y: str) -> str | None:
+    """Of several input channels, the one that moves most clearly and then
+    stops: largest ratio of its motion to its residual motion in the last 10%
+    of the record (at least 5); None when no input does that."""
+    best, best_ratio = None, 5.0
+    for name in names:
+        u = np.asarray(record[name], dtype=float)
+        if u.size < 3 or not np.all(np.isfinite(u)):
+            continue
+        tail = u[-max(u.size // 10, 1):]
+        ref = float(np.median(tail))
+        amp = float(np.partition(np.abs(u - ref), -3)[-3])
+        quiet = float(np.percentile(np.abs(tail - ref), 99))
+        ratio = amp / quiet if quiet > 0 else (math.inf if amp > 0 else 0.0)
+        if ratio > best_ratio:
+            try:
+                _stop_from_input(record, name, where_y)
+            except EstimationError:
+                continue
+            best, best_ratio = name, ratio
+    return best
+
+
 def decay_segment(
     record: Record,
     channel: str,
@@ -402,9 +459,11 @@ def decay_segment(
     channel : str
         Response channel.
     input : str, optional
-        Excitation channel; default the record's only ``input``-role channel.
-        The decay starts where it stops. Without one the stop is taken from
-        the response envelope (last time it is at 90% of its maximum).
+        Excitation channel; default the record's only ``input``-role channel,
+        or of several the one that clearly moves and then stops (a dwell on
+        one of four surfaces). The decay starts where it stops. Without one
+        the stop is taken from the response envelope (last time it is at 90%
+        of its maximum).
     start : float, optional
         Time (s) the free decay starts; overrides the detection. No extra
         transient is skipped then.
@@ -450,7 +509,9 @@ def decay_segment(
     # excitation
     if input is None and start is None:
         ins = [c for c in record.by_role("input") if c != channel]
-        input = ins[0] if len(ins) >= 1 else None
+        # several inputs (a model with four surfaces, one dwelling): the one
+        # that stops; none stopping clearly -> the response envelope
+        input = ins[0] if len(ins) == 1 else _stopping_input(record, ins, where)
     if start is not None:
         if not (t[0] <= start < t[-1]):
             raise ParameterError(
@@ -549,8 +610,10 @@ class DampedSineFit:
     ----------
     zeta, zeta_std : float
         Damping ratio ``sigma / sqrt(sigma^2 + wd^2)`` and its 1-sigma
-        uncertainty (from the Jacobian and the residual variance; optimistic
-        when the residual is coloured, e.g. by another mode).
+        uncertainty (from the Jacobian, with the residual's autocovariance in
+        a sandwich estimate where that is larger than the white-residual
+        value: filtered noise and turbulence response are coloured; still
+        optimistic for disturbance the fit absorbs).
     freq_hz, freq_std_hz : float
         Damped frequency ``wd / 2 pi``.
     freq_natural_hz : float
@@ -581,6 +644,22 @@ class DampedSineFit:
         sigma = self.zeta * wd / math.sqrt(1.0 - self.zeta**2)
         tau = np.asarray(t, dtype=float) - self.t0
         return self.amplitude * np.exp(-sigma * tau) * np.cos(wd * tau + self.phase_rad) + self.offset
+
+
+def _coloured_meat(J: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``J' Sigma J`` with ``Sigma`` the Toeplitz matrix of the residual's
+    (biased, hence positive semi-definite) autocovariance, by FFT."""
+    n, p = J.shape
+    nfft = 1 << int(math.ceil(math.log2(2 * n)))
+    R = np.abs(np.fft.rfft(r - r.mean(), nfft)) ** 2 / n      # spectrum of the autocovariance
+    F = np.fft.rfft(J, nfft, axis=0)
+    # sum_ij J_i R(i - j) J_j = (1/nfft) sum_f conj(F_a) R F_b (real parts, one-sided)
+    w = np.full(R.size, 2.0)
+    w[0] = 1.0
+    if nfft % 2 == 0:
+        w[-1] = 1.0
+    M = (F.conj().T * (w * R)) @ F / nfft
+    return M.real
 
 
 def damped_sine_fit(
@@ -644,14 +723,17 @@ def damped_sine_fit(
     s2 = float(r @ r) / dof
     J = sol.jac
     try:
-        cov = np.linalg.inv(J.T @ J) * s2
+        JtJi = np.linalg.inv(J.T @ J)
+        cov = JtJi * s2
+        cov_c = JtJi @ _coloured_meat(J, r) @ JtJi * (t.size / dof)
     except np.linalg.LinAlgError:
-        cov = np.full((5, 5), np.nan)
+        cov = cov_c = np.full((5, 5), np.nan)
     wn2 = sigma**2 + wd**2
     z = sigma / math.sqrt(wn2)
     # gradient of zeta with respect to (sigma, wd)
     g = np.array([wd**2 / wn2**1.5, -sigma * wd / wn2**1.5])
-    z_var = float(g @ cov[:2, :2] @ g)
+    z_var = max(float(g @ cov[:2, :2] @ g), float(g @ cov_c[:2, :2] @ g))
+    cov = np.where(np.diag(cov_c) > np.diag(cov), np.diag(cov_c), np.diag(cov)) * np.eye(5)
     amp = math.hypot(a, b) * scale
     phase = math.atan2(-b, a)
     ss_tot = float(np.sum((yn - yn.mean()) ** 2))
@@ -680,7 +762,12 @@ class DecayResult:
         Damping ratio from the regression of ln|peak| against cycle index
         (negative for a growing oscillation; never clipped).
     zeta_std : float
-        1-sigma uncertainty of ``zeta`` (regression standard error).
+        1-sigma uncertainty of ``zeta``: the regression standard error, or
+        where larger the in-band disturbance (the residual of the damped-sine
+        fit, with its autocorrelation) propagated to the decrement -- the
+        random response to turbulence is correlated over many cycles, which
+        the scatter about the regression line does not show
+        (``params["zeta_std_from"]`` says which).
     zeta_each : ndarray
         One estimate per pair of same-sign peaks one cycle apart.
     zeta_each_mean, zeta_each_std : float
@@ -956,13 +1043,21 @@ def log_decrement(
             f"{noise_from} ({noise:.3g}) after t={seg.t_start:.4g} s; need at least {min_peaks}"
         )
     pk = _peak_decrement(pt, pa, f0)
+    # the regression's standard error misses disturbance correlated over
+    # cycles (turbulence); propagate the measured disturbance where larger
+    delta_std, zeta_std, std_from = pk.delta_std, pk.zeta_std, "regression"
+    if fit is not None:
+        d_prop = _propagated_delta_std(pk, pt, pa, (yfs if filter else ys) - fit.model(ts), fs)
+        if np.isfinite(d_prop) and d_prop > delta_std:
+            delta_std, std_from = d_prop, "disturbance propagation"
+            zeta_std = _dzeta_ddelta(pk.delta) * d_prop
     # unfiltered comparison on the same segment
     ut, ua = peaks_of(ys - offset)
     if filter and ut.size >= 3:
         upk = _peak_decrement(ut, ua, f0)
         z_unf, z_unf_std = upk.zeta, upk.zeta_std
     elif not filter:
-        z_unf, z_unf_std = pk.zeta, pk.zeta_std
+        z_unf, z_unf_std = pk.zeta, zeta_std
     else:
         z_unf, z_unf_std = float("nan"), float("nan")
     each = pk.zeta_each
@@ -977,13 +1072,14 @@ def log_decrement(
         "f0_hz": seg.f0, "settle_s": seg.settle_s, "fs": fs,
         "filter_design": (f"butterworth {'low-pass' if seg.band[0] is None else 'band-pass'} "
                           f"order {order}, sosfiltfilt (zero phase)" if filter else None),
+        "zeta_std_from": std_from, "zeta_std_regression": pk.zeta_std,
         "cycles": pk.cycles.tolist(),
     }
     return DecayResult(
-        zeta=zeta, zeta_std=pk.zeta_std, zeta_each=each,
+        zeta=zeta, zeta_std=zeta_std, zeta_each=each,
         zeta_each_mean=float(np.mean(each)) if each.size else float("nan"),
         zeta_each_std=float(np.std(each, ddof=1)) if each.size > 1 else float("nan"),
-        delta=pk.delta, delta_std=pk.delta_std, delta_n_cycles=pk.delta_n,
+        delta=pk.delta, delta_std=delta_std, delta_n_cycles=pk.delta_n,
         n_cycles=pk.n_cycles, n_peaks=int(pt.size), freq_hz=pk.freq_hz,
         freq_std_hz=pk.freq_std_hz, freq_natural_hz=float(fn), t_stop=seg.t_stop,
         t_start=float(ts[0]), t_end=float(ts[-1]), peak_times=pt, peak_amplitudes=pa,

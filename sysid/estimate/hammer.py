@@ -53,6 +53,12 @@ __all__ = ["Hit", "HammerResult", "hammer_test", "hammer_test_from_hits", "detec
 
 #: Relative height of the pulse edges (start and end of contact).
 _EDGE_LEVEL = 0.02
+#: With the default record length and window, a mode still ringing at more
+#: than this fraction of its start at the record end (from its measured
+#: pole) makes :func:`hammer_test` redo the records: as long as the hits
+#: allow, with an exponential window bringing that mode to MODE_END_TARGET.
+MODE_END_LIMIT = 0.1
+MODE_END_TARGET = 0.05
 
 
 @dataclass
@@ -541,27 +547,29 @@ def _process(
         tau = float(exp_window)
         if not tau > 0:
             raise ParameterError(f"exponential window time constant must be > 0 s, got {exp_window!r}")
-    w_exp = np.exp(-t / tau) if tau else np.ones(n)
 
-    X, Y = [], []
-    f_end = 0
-    taper = 0
-    for k in used:
-        ev = events[k]
-        wf, stop, taper = _force_window(n, fs, ev.end, ev.end - ev.start + 1)
-        f_end = max(f_end, stop)
-        y = resp_cuts[k]
-        # detection works on the pulse-positive force; the FRF on the force
-        # as measured (a sensor giving negative pulses keeps its sign)
-        X.append(np.fft.rfft(polarity[k] * force_cuts[k] * wf * w_exp))
-        Y.append(np.fft.rfft(y * w_exp, axis=-1))
-    X = np.array(X)  # (h, F)
-    Y = np.array(Y)  # (h, o, F)
+    def spectra(tau):
+        w_exp = np.exp(-t / tau) if tau else np.ones(n)
+        X, Y = [], []
+        f_end = taper = 0
+        for k in used:
+            ev = events[k]
+            wf, stop, taper = _force_window(n, fs, ev.end, ev.end - ev.start + 1)
+            f_end = max(f_end, stop)
+            # detection works on the pulse-positive force; the FRF on the force
+            # as measured (a sensor giving negative pulses keeps its sign)
+            X.append(np.fft.rfft(polarity[k] * force_cuts[k] * wf * w_exp))
+            Y.append(np.fft.rfft(resp_cuts[k] * w_exp, axis=-1))
+        X = np.array(X)  # (h, F)
+        Y = np.array(Y)  # (h, o, F)
+        Gxx = np.mean(np.abs(X) ** 2, axis=0)[None, None]
+        Gyy = np.mean(np.abs(Y) ** 2, axis=0)
+        Gyx = np.mean(Y * np.conj(X)[:, None, :], axis=0)[:, None, :]
+        H, coh = frf_from_spectra(Gxx, Gyy, Gyx, estimator)
+        return X, Y, Gxx, H, coh, f_end, taper
+
+    X, Y, Gxx, H, coh, f_end, taper = spectra(tau)
     freq = np.fft.rfftfreq(n, 1 / fs)
-    Gxx = np.mean(np.abs(X) ** 2, axis=0)[None, None]
-    Gyy = np.mean(np.abs(Y) ** 2, axis=0)
-    Gyx = np.mean(Y * np.conj(X)[:, None, :], axis=0)[:, None, :]
-    H, coh = frf_from_spectra(Gxx, Gyy, Gyx, estimator)
 
     # band: where the hammer puts energy (force spectrum within 20 dB), and
     # no wider than the resonances need
@@ -574,35 +582,24 @@ def _process(
         raise ParameterError(f"band {fmin:g}..{fmax:g} Hz must lie inside 0..{fs / 2:g} Hz (fs/2)")
     params.update(fmin_hz=fmin, fmax_hz=fmax)
 
-    frf = FRF(
-        freq=freq, data=H, inputs=[force], outputs=list(responses), coherence=coh,
-        estimator=estimator, input_units=[units[0]], output_units=list(units[1]),
-        params={
-            "method": "impact hammer", "n_averages": len(used), "hits_used": used,
-            "record_length_s": length, "resolution_hz": fs / n, "tau_s": tau,
-            "force_window_s": f_end / fs, "amplitude_scaling": "none (H = Y/X of windowed records)",
-            **params,
-        },
-        provenance=provenance,
-    )
-    env_after = ratio * math.exp(-(length * 0.975 - t_peak) / tau) if tau else ratio
-    window = {
-        "force_window_s": f_end / fs,
-        "taper_s": taper / fs,
-        "exponential": tau is not None,
-        "tau_s": tau,
-        "end_level_before": ratio,
-        "end_level_after": env_after,
-        "target_end_level": end_level,
-        "damping_correction": (
-            "pole shift by 1/tau: sigma_true = sigma_measured - 1/tau "
-            "(zeta_true ~ zeta_measured - 1/(tau*omega))" if tau else None
-        ),
-        "added_damping_at_fmax": (1.0 / (tau * 2 * np.pi * fmax)) if tau else 0.0,
-    }
+    def make_frf(H, coh, tau, f_end):
+        return FRF(
+            freq=freq, data=H, inputs=[force], outputs=list(responses), coherence=coh,
+            estimator=estimator, input_units=[units[0]], output_units=list(units[1]),
+            params={
+                "method": "impact hammer", "n_averages": len(used), "hits_used": used,
+                "record_length_s": length, "resolution_hz": fs / n, "tau_s": tau,
+                "force_window_s": f_end / fs,
+                "amplitude_scaling": "none (H = Y/X of windowed records)",
+                **params,
+            },
+            provenance=provenance,
+        )
 
+    frf = make_frf(H, coh, tau, f_end)
     modes = None
     per_hit: list[dict] = []
+    mode_end = None
     if modal:
         n_lines = int(np.sum((freq >= fmin) & (freq <= fmax) & (freq > 0)))
         if n_lines < 8:
@@ -614,8 +611,38 @@ def _process(
         params["lscf_max_order"] = order
         modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=order, tau=tau,
                      frf_type=frf_type)
+        # The envelope test above sees the modes that dominate the response;
+        # a weak, lightly damped mode (a low mode in acceleration) can still
+        # ring at the record end. Its pole is unaffected (the DFT of a cut
+        # free decay is rational with the same poles), but its FRF peak and
+        # residue are off by the cut factor |1 - exp(lambda T)|, up to its
+        # remaining amplitude: reported per mode from its measured pole.
+        decay_t = max(0.975 * length - t_peak, 0.0)
+        sig = (2 * np.pi * np.asarray(modes.params["freq_measured_hz"])
+               * np.asarray(modes.params["zeta_measured"]))
+        mode_end = np.exp(-sig * decay_t)
         per_hit = _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type)
         _fill_std(modes, per_hit)
+
+    env_after = ratio * math.exp(-(length * 0.975 - t_peak) / tau) if tau else ratio
+    window = {
+        "force_window_s": f_end / fs,
+        "taper_s": taper / fs,
+        "exponential": tau is not None,
+        "tau_s": tau,
+        "end_level_before": ratio,
+        "end_level_after": env_after,
+        "target_end_level": end_level,
+        # each mode's remaining amplitude at the record end (windows applied),
+        # relative to its start; its FRF peak and residue are uncertain by up
+        # to this fraction (from the measured poles; None without modes)
+        "mode_end_level": None if mode_end is None else [float(v) for v in mode_end],
+        "damping_correction": (
+            "pole shift by 1/tau: sigma_true = sigma_measured - 1/tau "
+            "(zeta_true ~ zeta_measured - 1/(tau*omega))" if tau else None
+        ),
+        "added_damping_at_fmax": (1.0 / (tau * 2 * np.pi * fmax)) if tau else 0.0,
+    }
 
     # pulses for the overview plot: +-3 contact times around each main peak
     half = int(max(3 * max(events[k].end - events[k].start + 1 for k in range(n_hits)), 8))
@@ -823,27 +850,57 @@ def hammer_test(
             )
         rule = "given"
     # shift the pulse indices into each cut record
-    force_cuts = np.array([f[s: s + n] for s in starts])
-    resp_cuts = np.array([y_all[:, s: s + n] for s in starts])
     for ev, s in zip(events, starts):
         for p in ev.pulses:
             p.peak -= s
         ev.start -= s
         ev.end -= s
-    return _process(
-        force_cuts, resp_cuts, events, hits, fs=fs, force=force, responses=resp,
+    common = dict(
+        fs=fs, force=force, responses=resp,
         units=(record.unit(force), [record.unit(r) for r in resp]), pretrigger=pre,
-        exp_window=exp_window, end_level=end_level, estimator=estimator, fmin=fmin, fmax=fmax,
+        end_level=end_level, estimator=estimator, fmin=fmin,
         n_modes=n_modes, max_order=max_order, frf_type=frf_type, modal=modal,
         clip_samples=clip_samples, provenance=record.provenance,
         polarity=np.full(len(events), polarity),
-        params={"mode": "continuous", "record_length_rule": rule,
-                "double_hit_window_s": win_s, "trigger_sigma": trigger_sigma,
-                "noise_level": noise, "trigger_level": thr, "force_polarity": polarity,
-                "force_baseline": base, "min_hit_fraction": min_hit_fraction,
-                "double_hit_level": double_hit_level, "source": record.provenance.source,
-                "sha256": record.provenance.sha256},
     )
+    base_params = {"mode": "continuous",
+                   "double_hit_window_s": win_s, "trigger_sigma": trigger_sigma,
+                   "noise_level": noise, "trigger_level": thr, "force_polarity": polarity,
+                   "force_baseline": base, "min_hit_fraction": min_hit_fraction,
+                   "double_hit_level": double_hit_level, "source": record.provenance.source,
+                   "sha256": record.provenance.sha256}
+
+    def run(n_rec, window, rule_text, band_top):
+        return _process(
+            np.array([f[s: s + n_rec] for s in starts]),
+            np.array([y_all[:, s: s + n_rec] for s in starts]),
+            events, hits, exp_window=window, fmax=band_top, **common,
+            params={**base_params, "record_length_rule": rule_text},
+        )
+
+    res = run(n, exp_window, rule, fmax)
+    ends = res.window.get("mode_end_level") or []
+    if (record_length is None and isinstance(exp_window, str) and exp_window == "auto"
+            and ends and max(ends) > MODE_END_LIMIT):
+        # A weak, lightly damped mode still rings at the record end (the
+        # response envelope, dominated by other modes, missed it): its FRF
+        # peak and residue are off by up to that fraction. Use the longest
+        # record the hits allow and an exponential window that brings the
+        # slowest mode (from the poles just found) to MODE_END_TARGET.
+        m = res.modes
+        decay_t = 0.975 * limit / fs - pre / fs
+        slow = float(np.min(2 * np.pi * m.freq_hz * m.zeta))
+        inv_tau = math.log(1.0 / MODE_END_TARGET) / decay_t - slow
+        tau2 = 1.0 / inv_tau if inv_tau > 0 else "none"
+        k = int(np.argmin(2 * np.pi * m.freq_hz * m.zeta))
+        rule2 = (f"spacing of the hits, with tau from the slowest mode ({m.freq_hz[k]:.4g} Hz): "
+                 f"it still rang at {max(ends):.2g} of its start at the end of the "
+                 f"{n / fs:g} s record ({rule})")
+        for h in hits:  # the overload check runs again on the longer records
+            if h.reason.startswith("overload"):
+                h.accepted, h.reason = True, ""
+        res = run(limit, tau2, rule2, fmax)
+    return res
 
 
 def hammer_test_from_hits(

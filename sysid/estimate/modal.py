@@ -577,7 +577,9 @@ class ModalResult:
         driving-point participation).
     half_power, circle : list of dict
         Cross-check estimates per mode (``freq_hz``, ``zeta`` corrected for
-        the window, plus method details), or ``{}`` where not possible.
+        the window, ``resolution_limited`` when fewer than 3 lines lie in the
+        half-power band, plus method details), or ``{}`` where not possible
+        or not physical (the reason in ``params["cross_checks_rejected"]``).
     stabilization : list of dict
         Every in-band pole of every order: ``order``, ``freq_hz``, ``zeta``
         (as measured), ``status`` (``"o"`` new, ``"f"`` frequency stable,
@@ -632,6 +634,7 @@ class ModalResult:
                 "half_power_resolution_limited": hp.get("resolution_limited"),
                 "circle_freq_hz": cf.get("freq_hz", float("nan")),
                 "circle_zeta": cf.get("zeta", float("nan")),
+                "circle_resolution_limited": cf.get("resolution_limited"),
                 "shape": {
                     o: {"re": float(self.residues[k, m].real), "im": float(self.residues[k, m].imag)}
                     for k, o in enumerate(self.outputs)
@@ -685,6 +688,35 @@ def _contribution(freq, h, poles, residues, frf_type) -> np.ndarray:
             share = np.abs(term) / np.abs(h[:, i])
         out[m] = float(np.nanmax(share)) if np.any(np.isfinite(share)) else 0.0
     return out
+
+
+def _checked_cross(est: dict, f_lscf: float, z_lscf: float, df_line: float,
+                   max_zeta: float) -> tuple[dict, str]:
+    """A cross-check estimate, flagged when the lines cannot support it.
+
+    ``resolution_limited``: fewer than 3 lines inside the mode's half-power
+    band (``2 zeta f`` wide, from the LSCF pole as measured), so the
+    estimate is an order of magnitude at best. A damping ratio that is not
+    physical after the window correction (``<= 0`` or above ``max_zeta``) or
+    a frequency more than half the half-power band plus a line away from
+    the LSCF mode is no estimate at all: ``({}, reason)`` is returned, so no
+    number is reported for it.
+    """
+    if not est:
+        return est, ""
+    out = dict(est)
+    n_hp = 2 * z_lscf * f_lscf / df_line if df_line > 0 else 0.0
+    out["resolution_limited"] = bool(est.get("resolution_limited", False) or n_hp < 3)
+    z, f = est.get("zeta", np.nan), est.get("freq_hz", np.nan)
+    reason = ""
+    if not (np.isfinite(z) and 0 < z <= max_zeta):
+        reason = f"damping {z:.3g} is not physical (expected 0 < zeta <= {max_zeta:g})"
+    elif not (np.isfinite(f) and abs(f - f_lscf) <= z_lscf * f_lscf + df_line):
+        reason = (f"frequency {f:.6g} Hz is off the mode at {f_lscf:.6g} Hz by more than "
+                  "half its half-power band plus a line")
+    if reason:
+        return {}, reason
+    return out, ""
 
 
 def _cluster(stable: list[dict], freq_tol: float) -> list[list[dict]]:
@@ -894,7 +926,7 @@ def lscf(
     # cross-checks on the response with the largest residue, in the band
     # between the neighbouring modes
     edges = np.r_[lo, 0.5 * (f_meas[1:] + f_meas[:-1]), hi]
-    hp_list, cf_list = [], []
+    hp_list, cf_list, rejected_checks = [], [], []
     for m in range(f_meas.size):
         k = int(np.argmax(np.abs(residues[:, m])))
         bw = max(2 * z_meas[m] * f_meas[m], 2 * (freq[1] - freq[0]) if freq.size > 1 else 0)
@@ -912,8 +944,12 @@ def lscf(
             cf.update(freq_hz=float(cfz), zeta=float(czz), zeta_measured=cf["zeta"], output=outs[k])
         except EstimationError:
             cf = {}
-        hp_list.append(hp)
-        cf_list.append(cf)
+        df_line = float(np.median(np.diff(freq))) if freq.size > 1 else np.inf
+        for name, est, out in (("half-power", hp, hp_list), ("circle fit", cf, cf_list)):
+            est, why = _checked_cross(est, f_meas[m], z_meas[m], df_line, max_zeta)
+            out.append(est)
+            if why:
+                rejected_checks.append({"mode": m, "method": name, "reason": why})
 
     nan = np.full(f_meas.size, np.nan)
     return ModalResult(
@@ -935,5 +971,6 @@ def lscf(
             "freq_lscf_hz": [r[0] for r in reps], "zeta_lscf": [r[1] for r in reps],
             "weighting": "given per line" if wts is not None else "unit RMS per response", "n_lines": int(freq.size),
             "freq_measured_hz": f_meas.tolist(), "zeta_measured": z_meas.tolist(),
+            "cross_checks_rejected": rejected_checks,
         },
     )

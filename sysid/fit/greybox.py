@@ -54,7 +54,13 @@ __all__ = [
 ]
 
 STAGES = ("logmag", "log", "time")
-_MAX_NFEV = {"logmag": 100, "log": 100, "time": 30}
+_MAX_NFEV = {"logmag": 100, "log": 100, "time": 20}
+_TIME_FTOL = 1e-4
+#: Lines whose input autospectrum is more than this below its peak are not excited.
+EXCITED_DB = 30.0
+#: A model input whose std is below this fraction of the excited input's is
+#: taken as at rest (its channel is sensor noise) and not simulated.
+QUIET_INPUT = 0.1
 HOLDS = ("foh", "zoh")
 #: Coherence above which a line's weight stops growing (weight sqrt(g/(1-g))).
 _COHERENCE_CAP = 0.99
@@ -196,7 +202,7 @@ class _Run:
     id: str
     fs: float
     excited: str                 # the model input this run excites
-    in_idx: list[int]            # model inputs present in the run (simulated)
+    in_idx: list[int]            # model inputs that move in the run (simulated)
     U: np.ndarray                # (m, N) all model inputs (absent ones zero)
     Y: np.ndarray                # (p, N)
     y_scale: np.ndarray          # (p,) std of each measured output
@@ -251,9 +257,15 @@ def _prepare_runs(model: StateSpaceModel, runs: Sequence[Record], excitation) ->
                     f"the run has: {', '.join(rec.names)}")
         m = len(model.inputs)
         U = np.zeros((m, rec.n_samples))
-        for u in present:
+        ref = float(np.std(rec[excited]))
+        # Surfaces at rest still log sensor noise; fed to the model it would
+        # be an errors-in-variables bias, so only inputs that really move
+        # (above QUIET_INPUT of the excited one) are simulated.
+        moving = [u for u in present if u == excited or np.std(rec[u]) >= QUIET_INPUT * ref]
+        n0 = min(rec.n_samples, 10)
+        for u in moving:
             x = rec[u]
-            U[model.inputs.index(u)] = x - x[0]   # trim at the start of the run
+            U[model.inputs.index(u)] = x - x[:n0].mean()   # trim at the start of the run
         Y = np.vstack([rec[y] for y in model.outputs])
         if not np.all(np.isfinite(Y)):
             bad = [y for y in model.outputs if not np.all(np.isfinite(rec[y]))]
@@ -262,7 +274,7 @@ def _prepare_runs(model: StateSpaceModel, runs: Sequence[Record], excitation) ->
         if np.any(scale == 0):
             flat = [y for y, s in zip(model.outputs, scale) if s == 0]
             raise DataError(f"{name}: output channel(s) {', '.join(flat)} are constant")
-        out.append(_Run(name, rec.fs, excited, [model.inputs.index(u) for u in present],
+        out.append(_Run(name, rec.fs, excited, [model.inputs.index(u) for u in moving],
                         U, Y, scale))
     return out
 
@@ -330,29 +342,38 @@ class _Simulator:
         if modes is None:
             return None
         mu, Vh, Vinv_h, wgt = modes
-        U = run.U
+        act = [i for i in range(run.U.shape[0]) if np.any(run.U[i])]
+        U = run.U[act]                                          # inputs that move
         dU = np.zeros_like(U)
         dU[:, :-1] = np.diff(U, axis=1)
-        S = np.vstack([U, dU])                                  # (2m, N)
-        z = _modal_filter(mu, (Vinv_h @ np.hstack([G1, G2])) @ S)
+        S = np.vstack([U, dU])                                  # (2m', N)
+        z = _modal_filter(mu, (Vinv_h @ np.hstack([G1[:, act], G2[:, act]])) @ S)
         X = ((Vh * wgt) @ z).real                               # (n, N)
-        Yhat = C @ X + D @ U
+        Yhat = C @ X + D[:, act] @ U
         if not jac:
             return Yhat, None
         dPhi, dG1, dG2 = d[3:]
-        K, n = dPhi.shape[0], A.shape[0]
-        h = mu.size
-        # sensitivity s_k[t+1] = Phi s_k + dPhi_k x + dG1_k u + dG2_k du, in modal form
-        Sx = np.vstack([X, S])                                  # (n + 2m, N)
-        M = Vinv_h @ np.concatenate([dPhi, dG1, dG2], axis=2)   # (K, h, n + 2m)
-        M = np.ascontiguousarray(M.transpose(1, 0, 2)).reshape(h * K, -1)
-        zs = _modal_filter_rows(mu, (M @ Sx).reshape(h, K, -1))  # (h, K, N)
+        K, n, p, h = dPhi.shape[0], A.shape[0], C.shape[0], mu.size
+        # The sensitivity s_k obeys s_k[t+1] = Phi s_k + dPhi_k x + dG1_k u + dG2_k du.
+        # In modal coordinates its drive is a combination, different for each
+        # parameter, of a few basis signals (the modal states z_j, their
+        # conjugates, u and du), so filtering the basis through each mode once
+        # gives every parameter's sensitivity from one matrix product.
+        basis = np.vstack([z, z.conj(), S])                     # (nb, N)
+        Q = _modal_filter_rows(mu, np.broadcast_to(basis, (h,) + basis.shape))  # (h, nb, N)
+        half = 0.5 * wgt
+        coef = np.concatenate([
+            (Vinv_h @ dPhi @ Vh) * half,                        # on z_j
+            (Vinv_h @ dPhi @ Vh.conj()) * half,                 # on conj(z_j)
+            Vinv_h @ dG1[:, :, act], Vinv_h @ dG2[:, :, act],   # on u, du
+        ], axis=2)                                              # (K, h, nb)
         CV = C @ (Vh * wgt)                                     # (p, h)
-        p = C.shape[0]
-        dY = np.moveaxis((CV @ zs.reshape(h, -1)).real.reshape(p, K, -1), 0, 1)
-        dY += (self.par.G["C"].reshape(K * p, n) @ X).reshape(K, p, -1)
-        if np.any(self.par.G["D"]):
-            dY += (self.par.G["D"].reshape(K * p, -1) @ U).reshape(K, p, -1)
+        W = CV[None, :, :, None] * coef[:, None, :, :]           # (K, p, h, nb)
+        dY = (W.reshape(K * p, -1) @ Q.reshape(-1, Q.shape[-1])).real.reshape(K, p, -1)
+        if np.any(self.par.G["C"]):
+            dY += (self.par.G["C"].reshape(K * p, n) @ X).reshape(K, p, -1)
+        if np.any(self.par.G["D"][:, :, act]):
+            dY += (self.par.G["D"][:, :, act].reshape(K * p, -1) @ U).reshape(K, p, -1)
         return Yhat, dY
 
 
@@ -378,17 +399,20 @@ class _Problem:
             dPhi, dG1, dG2 = d[3:]
         R = np.linalg.inv(z * np.eye(n) - Phi)             # (F, n, n)
         gam = (G1 + (z - 1.0) * G2)[:, :, i]                # (F, n)
-        RG = np.einsum("fij,fj->fi", R, gam)                # (F, n)
-        H = np.einsum("oi,fi->fo", C, RG) + D[:, i]         # (F, p)
+        RG = (R @ gam[:, :, None])[:, :, 0]                 # (F, n)
+        H = RG @ C.T + D[:, i]                              # (F, p)
         if not jac:
             return H, None
-        CR = np.einsum("oi,fij->foj", C, R)                 # (F, p, n)
+        CR = C @ R                                          # (F, p, n)
         zf = z[:, 0, 0]
-        dgam = dG1[:, None, :, i] + (zf - 1.0)[None, :, None] * dG2[:, None, :, i]
-        dH = (np.einsum("foi,kij,fj->kfo", CR, dPhi, RG)
-              + np.einsum("foi,kfi->kfo", CR, dgam)
-              + np.einsum("koi,fi->kfo", G["C"], RG)
-              + G["D"][:, None, :, i])
+        # dH_k = C R (dPhi_k R Gamma + dGamma_k) + dC_k R Gamma + dD_k
+        inner = (dPhi @ RG.T).transpose(2, 1, 0)            # (F, n, K)
+        inner = inner + (dG1[:, :, i].T[None] + (zf - 1.0)[:, None, None] * dG2[:, :, i].T[None])
+        dH = (CR @ inner).transpose(2, 0, 1)                # (K, F, p)
+        if np.any(G["C"]):
+            dH = dH + (G["C"] @ RG.T).transpose(0, 2, 1)
+        if np.any(G["D"][:, :, i]):
+            dH = dH + G["D"][:, None, :, i]
         return H, dH
 
     def freq_residual(self, theta, kind: str, jac: bool):
@@ -442,6 +466,79 @@ class _Problem:
         return (r, np.concatenate(jacs, axis=1).T) if jac else (r, None)
 
 
+@dataclass
+class _StageResult:
+    x: np.ndarray
+    fun: np.ndarray
+    jac: np.ndarray
+    cost: float
+    nfev: int
+    njev: int
+    status: int
+
+
+def _levenberg_marquardt(evaluate, x0, lo, hi, max_nfev: int) -> _StageResult:
+    """Levenberg-Marquardt on the normal equations, for tall residuals.
+
+    The time-domain residual has ~10^5 rows and a few tens of columns: the
+    K x K normal matrix is all a step needs, where a trust-region solver
+    would factor the whole Jacobian at every iteration. Trial points cost a
+    simulation only; the sensitivities are simulated at accepted points.
+    Damping follows Nielsen's gain-ratio rule; steps are clipped to the
+    bounds. Stops when an accepted step lowers chi^2 by less than 1 (the
+    residual variance estimated from the cost: what is left is below one
+    standard deviation of the parameters), or the cost by less than
+    ``_TIME_FTOL`` relative: the slow creep along weakly identified
+    directions that barely changes the model's response.
+    """
+    x = np.clip(x0, lo, hi)
+    out = evaluate(x, True)
+    if out is None:
+        raise EstimationError("time stage: the starting model cannot be simulated")
+    r, J = out
+    cost = 0.5 * float(r @ r)
+    dof = max(r.size - J.shape[1], 1)
+    lam, nu = 1e-4, 2.0
+    nfev, njev, status = 1, 1, 0
+    while nfev < max_nfev:
+        g = J.T @ r
+        N = J.T @ J
+        d = np.maximum(np.diag(N), 1e-12 * max(float(np.max(np.diag(N))), 1e-300))
+        try:
+            step = np.linalg.solve(N + lam * np.diag(d), -g)
+        except np.linalg.LinAlgError:
+            lam *= nu
+            nu *= 2.0
+            continue
+        xn = np.clip(x + step, lo, hi)
+        step = xn - x
+        predicted = -(g @ step + 0.5 * step @ N @ step)
+        trial = evaluate(xn, False)
+        nfev += 1
+        cn = 0.5 * float(trial[0] @ trial[0]) if trial is not None else math.inf
+        rho = (cost - cn) / predicted if predicted > 0 else -1.0
+        if not rho > 0:
+            lam *= nu
+            nu *= 2.0
+            if lam > 1e12:
+                status = 2      # no step lowers the cost: a minimum to working precision
+                break
+            continue
+        lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+        nu = 2.0
+        sigma2 = 2.0 * cn / dof
+        gain = cost - cn
+        out = evaluate(xn, True)
+        njev += 1
+        if out is None:
+            raise EstimationError("time stage: the model became unevaluable at an accepted step")
+        (r, J), x, cost = out, xn, cn
+        if gain < max(0.5 * sigma2, _TIME_FTOL * cn):
+            status = 1
+            break
+    return _StageResult(x, r, J, cost, nfev, njev, status)
+
+
 def _solve_stage(problem: _Problem, stage: str, theta0: np.ndarray, max_nfev: int):
     par = problem.par
     s = par.scales
@@ -449,9 +546,18 @@ def _solve_stage(problem: _Problem, stage: str, theta0: np.ndarray, max_nfev: in
     def evaluate(x, jac):
         theta = x * s
         if stage == "time":
-            return problem.time_residual(theta, jac)
-        return problem.freq_residual(theta, stage, jac)
+            out = problem.time_residual(theta, jac)
+        else:
+            out = problem.freq_residual(theta, stage, jac)
+        if out is None or not jac:
+            return out
+        return out[0], out[1] * s[None, :]
 
+    x0 = theta0 / s
+    lo, hi = par.lower / s, par.upper / s
+    if stage == "time":
+        sol = _levenberg_marquardt(evaluate, x0, lo, hi, max_nfev)
+        return sol.x * s, sol
     size = {}
 
     def fun(x):
@@ -466,31 +572,35 @@ def _solve_stage(problem: _Problem, stage: str, theta0: np.ndarray, max_nfev: in
         if out is None:
             raise EstimationError(f"stage {stage!r}: the model became unevaluable at an "
                                   "accepted step")
-        return out[1] * s[None, :]
+        return out[1]
 
-    x0 = theta0 / s
     r0 = evaluate(x0, False)
     if r0 is None:
         raise EstimationError(f"stage {stage!r}: the starting model cannot be evaluated "
                               "(unstable or singular)")
     size["n"] = r0[0].size
-    lo, hi = par.lower / s, par.upper / s
-    # The time-domain cost sits on the noise floor after a few iterations and
-    # then creeps along weakly identified directions: a relative cost change
-    # of 1e-5 is about one standard deviation of the parameters there.
     sol = scipy.optimize.least_squares(
         fun, x0, jac=jacobian, bounds=(lo, hi), method="trf", x_scale=1.0,
-        max_nfev=max_nfev, xtol=1e-8, ftol=1e-5 if stage == "time" else 1e-8, gtol=1e-8)
+        max_nfev=max_nfev, xtol=1e-8, ftol=1e-8, gtol=1e-8)
     return sol.x * s, sol
 
 
 # ---------------------------------------------------------------------------
 # measured FRFs
 # ---------------------------------------------------------------------------
-def _measured_frf(rec: Record, run: _Run, outputs, nperseg, estimator) -> FRF:
+def _measured_frf(rec: Record, run: _Run, outputs, nperseg, estimator) -> tuple[FRF, np.ndarray]:
+    """FRF of the outputs w.r.t. the excited input, and where the input is excited.
+
+    A line counts as excited where the input autospectrum is within
+    ``EXCITED_DB`` of its peak: elsewhere H1 divides noise by almost nothing
+    and a chance coherence can pass any threshold.
+    """
     from ..estimate import spectral
 
-    return spectral.frf(rec, run.excited, list(outputs), estimator=estimator, nperseg=nperseg)
+    fr = spectral.frf(rec, run.excited, list(outputs), estimator=estimator, nperseg=nperseg)
+    sp = spectral.psd(rec, [run.excited], nperseg=nperseg)
+    gxx = np.interp(fr.freq, sp.freq, sp.psd[0])
+    return fr, gxx >= gxx.max() * 10 ** (-EXCITED_DB / 10)
 
 
 def _default_nperseg(rec: Record) -> int:
@@ -506,9 +616,11 @@ def _default_nperseg(rec: Record) -> int:
     return int(nps - nps % 2) if k > 1 else n
 
 
-def _select_lines(frf: FRF, output_idx, fmin, fmax, fs, min_coherence):
+def _select_lines(frf: FRF, excited, fmin, fmax, fs, min_coherence):
     f = frf.freq
     keep = (f > 0) & (f < 0.45 * fs)
+    if excited is not None:
+        keep &= excited
     if fmin is not None:
         keep &= f >= fmin
     if fmax is not None:
@@ -516,10 +628,11 @@ def _select_lines(frf: FRF, output_idx, fmin, fmax, fs, min_coherence):
     H = frf.data[:, 0]
     keep &= np.all(np.isfinite(H), axis=0) & np.all(H != 0, axis=0)
     if frf.coherence is not None:
+        # a line counts for each output where that output is coherent
         coh = frf.coherence[:, 0]
-        keep &= np.all(coh >= min_coherence, axis=0)
+        keep &= np.any(coh >= min_coherence, axis=0)
         g = np.clip(coh[:, keep], 0.0, _COHERENCE_CAP)
-        w = np.sqrt(g / (1.0 - g))
+        w = np.where(coh[:, keep] >= min_coherence, np.sqrt(g / (1.0 - g)), 0.0)
     else:
         w = np.ones((H.shape[0], int(keep.sum())))
     lines = np.nonzero(keep)[0]
@@ -541,12 +654,15 @@ class GreyboxResult:
         Fitted and prior models (same names, masks, bounds and ties).
     parameters : list of dict
         One per free parameter: ``entry``, ``prior``, ``fitted``,
-        ``change_pct``, ``std`` (from the Jacobian of the last stage).
+        ``change_pct`` (``100 (fitted / prior - 1)``: -30 means 30% less
+        effective or stiff, whatever the sign convention), ``std`` (from the
+        Jacobian of the last stage).
     covariance : ndarray
         Parameter covariance (parameter units), in ``parameters`` order.
     fit_percent, fit_percent_prior : dict
         ``"output/input"`` -> fit (%) of the sampled-data model FRF to the
-        measured FRF over the lines used.
+        measured FRF, over the band's lines where that pair's coherence is
+        at least ``min_coherence``.
     modes, modes_prior : list of dict
         :func:`modal_table` of fitted and prior models.
     fit_percent_time, fit_percent_time_prior : dict
@@ -647,14 +763,18 @@ def _model_frfs(model: StateSpaceModel, runs: Sequence[_Run], hold: str) -> list
     return out
 
 
-def _fit_table(model_frfs: Sequence[FRF], measured: Sequence[FRF]) -> dict[str, float]:
+def _fit_table(model_frfs: Sequence[FRF], measured: Sequence[FRF],
+               min_coherence: float) -> dict[str, float]:
+    """FRF fit per pair over the lines where that pair's coherence is high enough."""
     acc: dict[str, list] = {}
     for mf, me in zip(model_frfs, measured):
         for o, y in enumerate(mf.outputs):
             key = f"{y}/{mf.inputs[0]}"
+            use = (np.ones(me.freq.size, bool) if me.coherence is None
+                   else me.coherence[o, 0] >= min_coherence)
             a, b = acc.setdefault(key, ([], []))
-            a.append(mf.data[o, 0])
-            b.append(me.data[o, 0])
+            a.append(mf.data[o, 0, use])
+            b.append(me.data[o, 0, use])
     return {k: round(fit_percent(np.concatenate(a), np.concatenate(b)), 3)
             for k, (a, b) in acc.items()}
 
@@ -712,8 +832,11 @@ def fit_greybox(
         :mod:`sysid.fit.ssmodel`). Must be stable.
     runs : sequence of Record
         One or more runs, each exciting one model input; each must carry
-        every model output. Other model inputs present in a run are
-        simulated too (their FRF is not used).
+        every model output. Other model inputs that move in a run (std at
+        least ``QUIET_INPUT`` = 10% of the excited input's) are simulated
+        too; quieter ones are surfaces at rest whose channel is sensor noise,
+        and are left out. Inputs are taken relative to their first samples
+        (the trim), outputs relative to a fitted offset.
     frfs : sequence of FRF, optional
         Measured FRFs (outputs w.r.t. the excited input), one per run; by
         default estimated with :func:`sysid.estimate.spectral.frf`.
@@ -727,7 +850,8 @@ def fit_greybox(
         quarter of the run), rounded to a power of two.
     estimator : {"H1", "H2", "Hv"}
     min_coherence : float
-        Lines where any output's coherence is lower are left out.
+        An output's FRF line counts (in the fit and in ``fit_percent``) only
+        where its coherence is at least this.
     hold : {"foh", "zoh"}
         Inter-sample behaviour of the inputs for the exact discretisation.
     stages : sequence of {"logmag", "log", "time"}
@@ -737,7 +861,7 @@ def fit_greybox(
         residual (initial transient when the run does not start at rest).
     max_nfev : int or dict, optional
         Function evaluations allowed per stage (one number, or per stage
-        name); default 100 for the frequency stages, 30 for ``"time"``.
+        name); default 100 for the frequency stages, 20 for ``"time"``.
 
     Returns
     -------
@@ -796,10 +920,11 @@ def fit_greybox(
             nps.append(fr.params.get("nperseg"))
         else:
             n_seg = nperseg or _default_nperseg(rec)
-            fr = _measured_frf(rec, run, model.outputs, n_seg, estimator)
+            fr, excited = _measured_frf(rec, run, model.outputs, n_seg, estimator)
             nps.append(n_seg)
         run.frf = fr
-        run.lines, run.weight = _select_lines(fr, None, fmin, fmax, run.fs, min_coherence)
+        run.lines, run.weight = _select_lines(fr, excited if frfs is None else None, fmin, fmax,
+                                              run.fs, min_coherence)
         if run.lines.size < 3 and any(s != "time" for s in stages):
             raise EstimationError(
                 f"{run.id}: only {run.lines.size} FRF lines in the band with coherence >= "
@@ -833,7 +958,7 @@ def fit_greybox(
     for q, v, sd in zip(par.parameters, theta, std):
         parameters.append({
             "entry": q.name, "prior": q.prior, "fitted": float(v),
-            "change_pct": float(100 * (v - q.prior) / abs(q.prior)) if q.prior else math.nan,
+            "change_pct": float(100 * (v / q.prior - 1)) if q.prior else math.nan,
             "std": float(sd) if np.isfinite(sd) else math.nan,
         })
     measured = [r.frf.__class__(r.frf.freq[r.lines], r.frf.data[:, :, r.lines], r.frf.inputs,
@@ -850,8 +975,8 @@ def fit_greybox(
         model=fitted, prior=model, parameters=parameters, covariance=cov,
         fit_percent_time=_time_fit_table(fitted, prepared, hold, skip_s),
         fit_percent_time_prior=_time_fit_table(model, prepared, hold, skip_s),
-        fit_percent=_fit_table(frf_fitted, measured),
-        fit_percent_prior=_fit_table(frf_prior, measured),
+        fit_percent=_fit_table(frf_fitted, measured, min_coherence),
+        fit_percent_prior=_fit_table(frf_prior, measured, min_coherence),
         modes=modal_table(fitted.A, fitted.states, cov, par.G["A"]),
         modes_prior=modal_table(model.A, model.states),
         frf_measured=measured, frf_prior=frf_prior, frf_fitted=frf_fitted,
@@ -860,6 +985,7 @@ def fit_greybox(
                 "band_hz": band, "nperseg": nps, "estimator": estimator,
                 "min_coherence": min_coherence, "skip_s": skip_s, "max_nfev": max_nfev,
                 "runs": [{"id": r.id, "excited": r.excited, "fs": r.fs,
+                          "simulated_inputs": [model.inputs[i] for i in r.in_idx],
                           "n_samples": int(r.U.shape[1]), "n_lines": int(r.lines.size)}
                          for r in prepared],
                 "n_parameters": len(par), "uncertainty_from": last[0]},

@@ -35,7 +35,15 @@ Algorithm (what a specialist would do, with the usual pitfalls handled):
    though the noise there is no smaller. The variance estimate is smoothed
    over neighbouring lines because a coherence estimate from a few
    averages is itself noisy.
-6. **Uncertainty.** The coefficient covariance is the sandwich (Newey-West)
+6. **Leakage.** With the full-record spectrum of a Record (sweeps), the
+   output spectrum is modelled as ``Y = G U + I(s)/D(s)``: ``I``, of degree
+   ``n - 1``, is the exact effect of the state at the start and end of the
+   record (Pintelon & Schoukens' transient term), so a sweep cut off at
+   full amplitude or a cropped log is fitted without leakage bias. Its
+   coefficients are nuisance parameters, fitted with the model (linear in
+   the SK step) and kept in the covariance, so the standard deviations
+   account for them.
+7. **Uncertainty.** The coefficient covariance is the sandwich (Newey-West)
    estimate ``(J'J)^-1 Omega (J'J)^-1`` from the Jacobian and the residuals
    at the optimum. Unlike ``s^2 (J'J)^-1`` it stays honest when the weights
    are only approximately the inverse variances and when neighbouring
@@ -97,8 +105,9 @@ class TFEstimate:
     message : str
         How the optimiser stopped (and any stability action taken).
     freq, measured, coherence, model_response : ndarray
-        The band lines: frequency (Hz), measured FRF, coherence (or None)
-        and the model's response at the same lines.
+        The band lines: frequency (Hz), measured FRF (leakage-corrected when
+        the transient term was fitted, see ``params["transient"]``),
+        coherence (or None) and the model's response at the same lines.
     input, output : str
         Channel names; ``input_unit``/``output_unit`` their units.
     params : dict
@@ -306,6 +315,7 @@ def tfest(
     covariance: str = "hac",
     spectrum: str = "auto",
     frf_options: Mapping[str, Any] | None = None,
+    transient: bool | None = None,
 ) -> TFEstimate:
     """Fit a continuous-time transfer function to a measured FRF.
 
@@ -343,17 +353,30 @@ def tfest(
         How the FRF of a Record is estimated. ``"full"``: ratio of the
         full-record spectra (one rectangular segment), weighted by the input
         auto-spectrum (the inverse variance of ``Y/U`` for white output
-        noise); the right estimate for a sweep or any run that starts and
-        ends near rest, because Welch segments of a sweep each see a
+        noise), with the transient term (see ``transient``) so a record
+        that does not start or end at rest leaks nothing; the right
+        estimate for a sweep, because Welch segments of a sweep each see a
         transient and the window edges bias the FRF by about the group
-        delay over the segment length (1-3 % in the coefficients of a servo
-        fitted from a 60 s sweep). ``"welch"``: the H1 estimate of
+        delay over the segment length (1-10 % in the coefficients of a servo
+        fitted from a 60 s sweep, far beyond their standard deviations). ``"welch"``: the H1 estimate of
         :func:`sysid.estimate.spectral.frf`, weighted by its coherence;
         right for stationary random excitation. ``"auto"``: ``"welch"``
         for runs of kind ``random`` or ``gust``, else ``"full"``. In both
         cases the Welch coherence is kept for the coherent-band check.
     frf_options : mapping, optional
         Passed to :func:`sysid.estimate.spectral.frf` for Record input.
+    transient : bool, optional
+        Estimate a transient (leakage) term with the full-record spectrum:
+        the model of the output spectrum is ``Y = G U + I(s)/D(s)`` with
+        ``I`` a polynomial of degree ``poles - 1`` (Pintelon & Schoukens),
+        exactly the effect of a record that does not start and end at
+        rest (a sweep cut off at full amplitude, a cropped log). The
+        nuisance coefficients of ``I`` are fitted with the model and
+        removed from ``measured``, which then holds the leakage-corrected
+        FRF; their uncertainty is propagated into the coefficient
+        covariance. Default: on for full-record spectra of a Record, off
+        otherwise (an FRF carries no input spectrum, a Welch average no
+        single transient).
 
     Returns
     -------
@@ -382,7 +405,14 @@ def tfest(
         raise ParameterError(f"min_coherence must be in [0, 1), got {min_coherence!r}")
 
     spectrum = check_option("spectrum", spectrum, ("auto", "full", "welch"))
-    frf, inp, out, input_psd = _as_frf(data, input, output, spectrum, frf_options)
+    frf, inp, out, input_psd, input_dft = _as_frf(data, input, output, spectrum, frf_options)
+    if transient is None:
+        transient = input_dft is not None
+    elif transient and input_dft is None:
+        raise ParameterError(
+            "transient=True needs a Record fitted through its full-record spectrum "
+            "(spectrum='full' or a sweep/step run); an FRF carries no input spectrum")
+    transient = bool(transient)
     G_all = frf.pair(out, inp)
     coh_all = frf.coherence_of(out, inp)
     freq_all = frf.freq
@@ -399,13 +429,14 @@ def tfest(
                               None if input_psd is None else input_psd[sel])
     num_fix, den_fix = _parse_fixed(fixed, poles, zeros)
     n_free = int(np.isnan(num_fix).sum() + np.isnan(den_fix[1:]).sum()) + (delay_mode == "auto")
+    n_tr = poles if transient else 0
     n_used = int(np.count_nonzero(w > 0))
     if n_free == 0:
         raise ParameterError("every coefficient is fixed: nothing to estimate")
-    if 2 * n_used <= n_free:
+    if 2 * n_used <= n_free + n_tr:
         raise EstimationError(
             f"{where}: {n_used} usable lines in {freq[0]:g}..{freq[-1]:g} Hz cannot determine "
-            f"{n_free} parameters; widen the band or use a finer resolution"
+            f"{n_free + n_tr} parameters; widen the band or use a finer resolution"
         )
 
     omega = 2 * np.pi * freq
@@ -416,17 +447,23 @@ def tfest(
     numf_s = num_fix[::-1] * scale_num                          # ascending, scaled, nan = free
     denf_s = den_fix[::-1] * scale_den
     sw = np.sqrt(w)
+    # transient regressor 1/U, scaled so that sqrt(w)/|U| is of order one
+    q = None
+    if transient:
+        U = input_dft[sel]
+        q = np.where(w > 0, np.max(np.abs(U[w > 0])) / np.where(U == 0, 1.0, U), 0.0)
 
     # -- 1-2: linear initialisation, delay from the phase slope ----------------
     tau = delay_fixed
-    num_s, den_s, sk_iter = _sanathanan_koerner(sigma, G * np.exp(1j * omega * tau), w,
-                                                numf_s, denf_s)
+    num_s, den_s, tr_s, sk_iter = _sanathanan_koerner(
+        sigma, G * np.exp(1j * omega * tau), w, numf_s, denf_s, _shift(q, omega, tau))
     if delay_mode == "auto":
         for _ in range(3):
-            resid = G * np.exp(1j * omega * tau) / (_pv(num_s, sigma) / _pv(den_s, sigma))
+            Gp = G - (0.0 if q is None else q * _pv(tr_s, sigma) / _pv(den_s, sigma))
+            resid = Gp * np.exp(1j * omega * tau) / (_pv(num_s, sigma) / _pv(den_s, sigma))
             tau = max(tau + _phase_slope_delay(omega, resid, w), 0.0)
-            num_s, den_s, k = _sanathanan_koerner(sigma, G * np.exp(1j * omega * tau), w,
-                                                  numf_s, denf_s)
+            num_s, den_s, tr_s, k = _sanathanan_koerner(
+                sigma, G * np.exp(1j * omega * tau), w, numf_s, denf_s, _shift(q, omega, tau))
             sk_iter += k
     notes = []
     den_free = bool(np.isnan(denf_s[:-1]).all())
@@ -435,8 +472,8 @@ def tfest(
         notes.append("unstable initial poles reflected into the left half plane")
 
     # -- 3-4: output-error refinement -------------------------------------------
-    problem = _OutputError(sigma, G, sw, numf_s, denf_s, delay_mode == "auto", w0)
-    fit = problem.solve_coefficients(num_s, den_s, tau * w0, max_iter)
+    problem = _OutputError(sigma, G, sw, numf_s, denf_s, delay_mode == "auto", w0, q)
+    fit = problem.solve_coefficients(num_s, den_s, tau * w0, max_iter, tr_s)
     parametrisation = "coefficients"
     if stable and _unstable(fit.den_s):
         if not den_free:
@@ -444,7 +481,8 @@ def tfest(
                 f"{where}: the best fit with the fixed denominator coefficients is unstable "
                 f"(poles {_fmt_roots(fit.den_s / scale_den)}); free them or pass stable=False"
             )
-        fit = problem.solve_stable(fit.num_s, _reflect(fit.den_s), fit.taub, max_iter)
+        fit = problem.solve_stable(fit.num_s, _reflect(fit.den_s), fit.taub, max_iter,
+                                   fit.transient)
         parametrisation = "hurwitz factors"
         notes.append("unconstrained optimum unstable: refitted with a Hurwitz-parametrised "
                      "denominator")
@@ -455,7 +493,9 @@ def tfest(
 
     # -- 5: uncertainty in physical units --------------------------------------
     cov_s = _covariance(fit.jac, fit.resid, covariance, freq.size)
-    cov_s = fit.to_coefficient_cov(cov_s)             # over free [num_asc, den_asc, tau]
+    cov_s = fit.to_coefficient_cov(cov_s)             # over free [num_asc, den_asc, tau, I]
+    k_coef = cov_s.shape[0] - n_tr
+    cov_s = cov_s[:k_coef, :k_coef]                   # transient coefficients are nuisance
     num = (fit.num_s / scale_num)[::-1]
     den = (fit.den_s / scale_den)[::-1]
     taux = fit.taub / w0
@@ -472,13 +512,31 @@ def tfest(
     delay_std = float(std[-1])
 
     Ghat = np.polyval(num, 1j * omega) / np.polyval(den, 1j * omega) * np.exp(-1j * omega * taux)
+    G_raw = G
+    transient_info = None
+    if transient:
+        # leakage-corrected FRF: the measured ratio minus the fitted transient I/(D U)
+        tr_resp = q * _pv(fit.transient, sigma) / _pv(fit.den_s, sigma)
+        G = G - tr_resp
+        transient_info = {
+            "coefficients_scaled": [float(v) for v in fit.transient],
+            "rms_relative": float(np.linalg.norm(tr_resp) / np.linalg.norm(G_raw)),
+            "fit_percent_uncorrected": _fit_percent(G_raw, Ghat),
+        }
     fit_pct = _fit_percent(G, Ghat)
+    weak = _weakly_excited(freq, None if input_psd is None else input_psd[sel])
+    if weak:
+        notes.append(weak)
     if delay_mode == "none":
         rhp = [z for z in (np.roots(num) if zeros else []) if z.real > 0]
-        if rhp or fit_pct < 95.0:
+        if rhp or (fit_pct < 95.0 and not weak):
             why = (f"right-half-plane zero at {rhp[0].real:.4g} rad/s" if rhp
                    else f"fit only {fit_pct:.1f}%")
             notes.append(f"{why}: an input delay would do this, try delay='auto'")
+    if (isinstance(data, Record) and input_psd is None and data.kind in ("sweep", "step")):
+        notes.append(f"Welch-averaged FRF of a {data.kind} run: each segment sees a transient, "
+                     f"which biases the coefficients by up to several percent beyond their "
+                     f"standard deviations; spectrum='full' is the estimate for this run")
     message = "; ".join([fit.message] + notes)
     params = {
         "poles": poles, "zeros": zeros, "fmin": fmin, "fmax": fmax, "band_rule": band_rule,
@@ -491,6 +549,7 @@ def tfest(
         "max_iter": int(max_iter), "min_coherence": float(min_coherence),
         "covariance": covariance, "spectrum": spectrum, "scaling_rad_s": w0,
         "sk_iterations": int(sk_iter),
+        "transient": transient_info,
         "parametrisation": parametrisation, "n_lines": int(freq.size),
         "estimator": frf.estimator, "frf_params": dict(frf.params),
     }
@@ -561,7 +620,7 @@ def _as_frf(data, input, output, spectrum, frf_options):
         if mode == "auto":
             mode = "welch" if data.kind in ("random", "gust") else "full"
         if mode == "welch":
-            return welch, inp, out, None
+            return welch, inp, out, None, None
         x = np.vstack([data[inp], data[out]])
         detrend = opts.get("detrend", "constant")
         f, S, _ = cross_spectral_matrix(x, data.fs, window="boxcar", nperseg=data.n_samples,
@@ -577,7 +636,7 @@ def _as_frf(data, input, output, spectrum, frf_options):
         frf = FRF(f, H, [inp], [out], coherence=coh, estimator="H1",
                   input_units=[data.unit(inp)], output_units=[data.unit(out)],
                   params=params, provenance=welch.provenance)
-        return frf, inp, out, gxx
+        return frf, inp, out, gxx, _input_dft(data[inp], detrend, f.size)
     if not isinstance(data, FRF):
         raise ParameterError(
             f"tfest needs an FRF or a Record, got {type(data).__name__}"
@@ -589,7 +648,18 @@ def _as_frf(data, input, output, spectrum, frf_options):
         names = data.inputs if inp is None else data.outputs
         raise ParameterError(f"FRF has several {which}s ({', '.join(names)}); name one")
     data._in(inp), data._out(out)   # ChannelError naming the available ones
-    return data, inp, out, None
+    return data, inp, out, None, None
+
+
+def _input_dft(u: np.ndarray, detrend: Any, n_lines: int) -> np.ndarray | None:
+    """DFT of the (detrended) input on the full-record lines, for the transient term."""
+    import scipy.signal as sig
+
+    u = np.asarray(u, dtype=float)
+    if detrend in ("constant", "linear"):
+        u = sig.detrend(u, type=detrend)
+    U = np.fft.rfft(u)
+    return U if U.size == n_lines else None
 
 
 def _only_role(rec: Record, role: str) -> str:
@@ -702,6 +772,19 @@ def _check_coherent(coh, min_coherence, where, freq):
         )
 
 
+def _weakly_excited(freq: np.ndarray, input_psd: np.ndarray | None,
+                    floor_db: float = 30.0) -> str:
+    """A note when part of the band has (almost) no input power, else ''."""
+    if input_psd is None or not np.any(input_psd > 0):
+        return ""
+    low = input_psd < 10 ** (-floor_db / 10) * np.max(input_psd)
+    if np.mean(low) <= 0.1:
+        return ""
+    return (f"the input has almost no power ({floor_db:g} dB below its peak) on "
+            f"{100 * np.mean(low):.0f}% of the band lines ({freq[low][0]:g}..{freq[low][-1]:g} "
+            f"Hz): those lines are noise; fit the excited band only")
+
+
 def _smooth(x: np.ndarray, half: int) -> np.ndarray:
     if x.size <= 2 * half + 1:
         return np.full_like(x, np.mean(x))
@@ -787,8 +870,17 @@ def _phase_slope_delay(omega, ratio, w) -> float:
     return float(-np.sum(w * omega * ph) / np.sum(w * omega**2))
 
 
-def _sanathanan_koerner(sigma, G, w, numf, denf):
-    """Levy fit then SK iterations; ascending scaled coefficients."""
+def _shift(q, omega, tau):
+    return None if q is None else q * np.exp(1j * omega * tau)
+
+
+def _sanathanan_koerner(sigma, G, w, numf, denf, q=None):
+    """Levy fit then SK iterations; ascending scaled coefficients.
+
+    With a transient regressor ``q`` (1/U) the equation error is
+    ``N + q I - G D`` and the ``n`` coefficients of ``I`` are returned too
+    (an empty array without ``q``).
+    """
     m, n = numf.size - 1, denf.size - 1
     free_b = np.isnan(numf)
     free_a = np.isnan(denf[:-1])
@@ -797,7 +889,10 @@ def _sanathanan_koerner(sigma, G, w, numf, denf):
     # known part moved to the right-hand side
     den_known = sigma**n + _pv(np.where(free_a, 0.0, denf[:-1]), sigma)
     num_known = _pv(np.where(free_b, 0.0, numf), sigma)
-    A_c = np.hstack([Vn[:, free_b], -G[:, None] * Vd[:, free_a]])
+    A_c = np.hstack([Vn[:, free_b], -G[:, None] * Vd[:, free_a]]
+                    + ([q[:, None] * Vd] if q is not None else []))
+    n_ab = int(free_b.sum() + free_a.sum())
+    tr = np.zeros(n if q is not None else 0)
     rhs_c = G * den_known - num_known
     sw = np.sqrt(w)
     den = np.where(np.isnan(denf), 0.0, denf)
@@ -815,7 +910,8 @@ def _sanathanan_koerner(sigma, G, w, numf, denf):
         cn[cn == 0] = 1.0
         x = np.linalg.lstsq(Ar / cn, br, rcond=None)[0] / cn
         num[free_b] = x[:free_b.sum()]
-        den[:-1][free_a] = x[free_b.sum():]
+        den[:-1][free_a] = x[free_b.sum():n_ab]
+        tr = x[n_ab:].copy()
         den[-1] = 1.0
         D = _pv(den, sigma)
         if not np.all(np.isfinite(D)) or np.any(D == 0):
@@ -824,7 +920,7 @@ def _sanathanan_koerner(sigma, G, w, numf, denf):
         if prev is not None and np.max(np.abs(x - prev)) <= _SK_TOL * max(1.0, np.max(np.abs(x))):
             break
         prev = x
-    return num.copy(), den.copy(), it
+    return num.copy(), den.copy(), tr, it
 
 
 def _fit_percent(G, Ghat) -> float:
@@ -878,6 +974,7 @@ class _Fit:
     iterations: int
     message: str
     coef_map: np.ndarray | None = None   # d(free coefficients)/d(params), stable path
+    transient: np.ndarray = field(default_factory=lambda: np.zeros(0))  # I, ascending, scaled
 
     def to_coefficient_cov(self, cov: np.ndarray) -> np.ndarray:
         if self.coef_map is None:
@@ -886,9 +983,13 @@ class _Fit:
 
 
 class _OutputError:
-    """Weighted complex output error ``sqrt(w) (G - N/D e^{-sigma taub})``."""
+    """Weighted complex output error ``sqrt(w) (G - N/D e^{-sigma taub} - q I/D)``.
 
-    def __init__(self, sigma, G, sw, numf, denf, tau_free, w0):
+    The parameter vector is ``[free num, free den (or log factors), delay,
+    I]``: the transient coefficients (only with a regressor ``q``) come last.
+    """
+
+    def __init__(self, sigma, G, sw, numf, denf, tau_free, w0, q=None):
         self.sigma, self.G, self.sw = sigma, G, sw
         self.numf, self.denf = numf, denf
         self.free_b = np.isnan(numf)
@@ -897,6 +998,20 @@ class _OutputError:
         self.m, self.n = numf.size - 1, denf.size - 1
         self.Vn = sigma[:, None] ** np.arange(self.m + 1)
         self.Vd = sigma[:, None] ** np.arange(self.n + 1)
+        self.q = q
+        self.nt = self.n if q is not None else 0
+        self.Q = q[:, None] * self.Vd[:, :self.n] if q is not None else None
+
+    def _tr(self, theta):
+        return theta[theta.size - self.nt:] if self.nt else np.zeros(0)
+
+    def _total(self, N, D, E, c):
+        """Plant response and plant + transient response."""
+        Gp = N / D * E
+        return Gp, (Gp + self.Q @ c / D if self.nt else Gp)
+
+    def _tr_cols(self, D):
+        return [self.Q / D[:, None]] if self.nt else []
 
     # -- plain coefficients -------------------------------------------------
     def _unpack(self, theta, taub0):
@@ -921,37 +1036,41 @@ class _OutputError:
     def _resid(self, theta, taub0):
         num, den, taub = self._unpack(theta, taub0)
         N, D, E = self._model(num, den, taub)
-        return self._stack(self.sw * (self.G - N / D * E))
+        _, Gt = self._total(N, D, E, self._tr(theta))
+        return self._stack(self.sw * (self.G - Gt))
 
     def _jac(self, theta, taub0):
         num, den, taub = self._unpack(theta, taub0)
         N, D, E = self._model(num, den, taub)
-        Gh = N / D * E
+        Gh, Gt = self._total(N, D, E, self._tr(theta))
         cols = [self.Vn[:, self.free_b] * (E / D)[:, None],
-                -self.Vd[:, :-1][:, self.free_a] * (Gh / D)[:, None]]
+                -self.Vd[:, :-1][:, self.free_a] * (Gt / D)[:, None]]
         if self.tau_free:
             cols.append((-self.sigma * Gh)[:, None])
-        dG = np.hstack(cols)
+        dG = np.hstack(cols + self._tr_cols(D))
         return self._stack(-self.sw[:, None] * dG)
 
-    def solve_coefficients(self, num, den, taub, max_iter) -> _Fit:
+    def solve_coefficients(self, num, den, taub, max_iter, tr0=None) -> _Fit:
         from scipy.optimize import least_squares
 
         theta0 = np.concatenate([num[self.free_b], den[:-1][self.free_a],
-                                 [taub] if self.tau_free else []])
+                                 [taub] if self.tau_free else [],
+                                 _tr0(tr0, self.nt)])
         kw = dict(jac=lambda th: self._jac(th, taub), max_nfev=max_iter,
                   xtol=1e-12, ftol=1e-12, gtol=1e-12, x_scale="jac")
         if self.tau_free:
             lb = np.full(theta0.size, -np.inf)
-            lb[-1] = 0.0
-            theta0[-1] = max(theta0[-1], 0.0)
+            it = theta0.size - self.nt - 1
+            lb[it] = 0.0
+            theta0[it] = max(theta0[it], 0.0)
             res = least_squares(lambda th: self._resid(th, taub), theta0, method="trf",
                                 bounds=(lb, np.inf), **kw)
         else:
             res = least_squares(lambda th: self._resid(th, taub), theta0, method="lm", **kw)
         num_f, den_f, taub_f = self._unpack(res.x, taub)
         return _Fit(num_f, den_f, float(taub_f), res.fun, res.jac, res.status > 0,
-                    int(res.njev or res.nfev), _status_message(res, max_iter))
+                    int(res.njev or res.nfev), _status_message(res, max_iter),
+                    transient=self._tr(res.x).copy())
 
     # -- Hurwitz factors ------------------------------------------------------
     def _factors(self, u):
@@ -979,13 +1098,14 @@ class _OutputError:
     def _resid_u(self, theta, taub0):
         num, u, taub = self._unpack_u(theta, taub0)
         N, D, E = self._model(num, self._den_from_u(u), taub)
-        return self._stack(self.sw * (self.G - N / D * E))
+        _, Gt = self._total(N, D, E, self._tr(theta))
+        return self._stack(self.sw * (self.G - Gt))
 
     def _jac_u(self, theta, taub0):
         num, u, taub = self._unpack_u(theta, taub0)
         den = self._den_from_u(u)
         N, D, E = self._model(num, den, taub)
-        Gh = N / D * E
+        Gp, Gh = self._total(N, D, E, self._tr(theta))    # Gh: plant + transient
         e = np.exp(u)
         cols = [self.Vn[:, self.free_b] * (E / D)[:, None]]
         s = self.sigma
@@ -997,8 +1117,8 @@ class _OutputError:
             else:
                 cols.append((-Gh / Fi * e[-1])[:, None])
         if self.tau_free:
-            cols.append((-s * Gh)[:, None])
-        return self._stack(-self.sw[:, None] * np.hstack(cols))
+            cols.append((-s * Gp)[:, None])
+        return self._stack(-self.sw[:, None] * np.hstack(cols + self._tr_cols(D)))
 
     def _coef_map(self, u):
         """d(den[:-1] ascending)/du by products of the other factors."""
@@ -1022,16 +1142,17 @@ class _OutputError:
             M[:c.size, k] = c
         return M
 
-    def solve_stable(self, num, den_stable, taub, max_iter) -> _Fit:
+    def solve_stable(self, num, den_stable, taub, max_iter, tr0=None) -> _Fit:
         from scipy.optimize import least_squares
 
         u0 = _hurwitz_params(den_stable)
         nb = self.free_b.sum()
-        theta0 = np.concatenate([num[self.free_b], u0, [max(taub, 0.0)] if self.tau_free else []])
+        theta0 = np.concatenate([num[self.free_b], u0, [max(taub, 0.0)] if self.tau_free else [],
+                                 _tr0(tr0, self.nt)])
         lb = np.concatenate([np.full(nb, -np.inf), np.full(self.n, _U_MIN),
-                             [0.0] if self.tau_free else []])
+                             [0.0] if self.tau_free else [], np.full(self.nt, -np.inf)])
         ub = np.concatenate([np.full(nb, np.inf), np.full(self.n, _U_MAX),
-                             [np.inf] if self.tau_free else []])
+                             [np.inf] if self.tau_free else [], np.full(self.nt, np.inf)])
         theta0 = np.clip(theta0, lb + 1e-9 * (lb > -np.inf), ub - 1e-9 * (ub < np.inf))
         res = least_squares(lambda th: self._resid_u(th, taub), theta0, method="trf",
                             jac=lambda th: self._jac_u(th, taub), bounds=(lb, ub),
@@ -1041,13 +1162,20 @@ class _OutputError:
         den_f = self._den_from_u(u)
         p = res.x.size
         Mu = self._coef_map(u)
-        cmap_full = np.zeros((nb + self.n + self.tau_free, p))
+        cmap_full = np.zeros((p, p))
         cmap_full[:nb, :nb] = np.eye(nb)
         cmap_full[nb:nb + self.n, nb:nb + self.n] = Mu
-        if self.tau_free:
-            cmap_full[-1, -1] = 1.0
+        rest = nb + self.n
+        cmap_full[rest:, rest:] = np.eye(p - rest)        # delay and transient unchanged
         return _Fit(num_f, den_f, float(taub_f), res.fun, res.jac, res.status > 0,
-                    int(res.njev or res.nfev), _status_message(res, max_iter), cmap_full)
+                    int(res.njev or res.nfev), _status_message(res, max_iter), cmap_full,
+                    self._tr(res.x).copy())
+
+
+def _tr0(tr0, nt):
+    if not nt:
+        return np.zeros(0)
+    return np.zeros(nt) if tr0 is None or np.size(tr0) != nt else np.asarray(tr0, float)
 
 
 def _hurwitz_params(den_asc: np.ndarray) -> np.ndarray:

@@ -135,12 +135,13 @@ def _from_estimate(est: Any) -> TFModel:
     )
 
 
-def _plain(obj: Any) -> Any:
-    """TOML-safe copy: numpy -> Python, None dropped from tables, 'none' in arrays."""
+def _plain(obj: Any, toml: bool = True) -> Any:
+    """Serialisable copy: numpy -> Python; for TOML (which has no null) None is
+    dropped from tables and written 'none' in arrays, JSON keeps null."""
     if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items() if v is not None}
+        return {str(k): _plain(v, toml) for k, v in obj.items() if v is not None or not toml}
     if isinstance(obj, (list, tuple, np.ndarray)):
-        return ["none" if v is None else _plain(v) for v in list(obj)]
+        return [("none" if toml else None) if v is None else _plain(v, toml) for v in list(obj)]
     if isinstance(obj, np.generic):
         return obj.item()
     return obj
@@ -177,7 +178,7 @@ def save_model(estimate: Any, path: str | os.PathLike) -> Path:
 
         text = tomli_w.dumps(_plain(data))
     else:
-        text = json.dumps(_plain(data), indent=2, allow_nan=True)
+        text = json.dumps(_plain(data, toml=False), indent=2, allow_nan=True)
     with atomic_path(p) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return p

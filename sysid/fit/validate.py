@@ -623,9 +623,18 @@ class ModelComparison:
             if c["validation"] is not None:
                 d["validation"] = c["validation"].to_dict()
             models.append(d)
+        table = [{k: (None if isinstance(v, float) and not math.isfinite(v) else
+                      [float(x) for x in v] if isinstance(v, list) else
+                      v.item() if isinstance(v, np.generic) else v)
+                  for k, v in row.items() if k not in ("num_std", "den_std")}
+                 for row in self.to_pandas().to_dict(orient="records")]
+        for row in table:
+            for k in ("poles", "zeros"):
+                if row.get(k) is not None:
+                    row[k] = int(row[k])
         return {"models": models, "preferred": self.preferred, "reason": self.reason,
                 "measured_step": None if self.measured_step is None
-                else self.measured_step.to_dict()}
+                else self.measured_step.to_dict(), "table": table}
 
     def estimate(self, name: str | None = None):
         """The TFEstimate of candidate ``name`` (default: the preferred one)."""
@@ -659,6 +668,7 @@ def compare_models(
     fmax: float | None = None,
     threshold: float = DEFAULT_PREFER_THRESHOLD,
     frf_options: Mapping[str, Any] | None = None,
+    require: str | None = None,
     **tfest_options: Any,
 ) -> ModelComparison:
     """Fit candidate structures to one sweep, validate them, pick one.
@@ -682,6 +692,10 @@ def compare_models(
         Fitting band in Hz.
     threshold : float
         Fit points a richer model must gain to be preferred.
+    require : str, optional
+        Name of a candidate that must be fitted: its error is raised
+        instead of being recorded in the table (``sysid tfest --compare``
+        uses it for the model given by ``--poles``/``--zeros``).
     **tfest_options
         Passed to :func:`~sysid.fit.tfest.tfest` (weight, stable, max_iter, ...).
 
@@ -701,6 +715,9 @@ def compare_models(
 
     if not candidates:
         raise ParameterError("compare_models needs at least one candidate model")
+    if require is not None and require not in [
+            str(c.get("name") or f"{c.get('poles')}p{c.get('zeros')}z") for c in candidates]:
+        raise ParameterError(f"require={require!r} is not the name of a candidate")
     input = _default_channel(record, input, "input")
     output = _default_channel(record, output, "output")
     data = record if frf is None else frf
@@ -732,6 +749,8 @@ def compare_models(
         except ParameterError:
             raise
         except SysidError as exc:
+            if name == require:
+                raise
             entry["error"] = str(exc)
             out.append(entry)
             continue

@@ -26,10 +26,12 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, Mapping
 
+import numpy as np
+
 from ..core import Record
 from ..errors import FormatError, UnknownFormatError
 
-__all__ = ["read", "detect_format", "reader", "file_sha256", "FORMATS"]
+__all__ = ["read", "describe", "detect_format", "reader", "file_sha256", "FORMATS"]
 
 #: Format name -> module, in probing order.
 FORMATS = ("parquet", "mat", "tdms", "uff", "csv")
@@ -147,3 +149,51 @@ def apply_run_metadata(
         tags=merged,
         id=id or rec.id or Path(path).stem,
     )
+
+
+def describe(path: str | os.PathLike, *, fs: float | None = None,
+             allow_nan: bool = False) -> dict:
+    """What a log file holds, as the JSON-ready dict ``sysid info --json`` prints.
+
+    Keys: ``format``, ``content`` (``"record"`` for time signals, ``"frf"``
+    for a UFF file of measured FRFs), ``fs``, ``n_samples``, ``duration_s``,
+    ``t0``, ``kind``, ``tags``, ``channels`` (``{name, unit, role}``),
+    ``nan_samples`` (``{channel: count}`` of NaN samples let through by
+    ``allow_nan``), ``sha256``, ``source``. An FRF file has no time base: ``fs``,
+    ``n_samples``, ``duration_s`` and ``t0`` are None, its channels are the
+    FRF inputs (role ``input``) then outputs (role ``output``), and ``frf``
+    gives ``inputs``, ``outputs``, ``n_lines``, ``fmin_hz``, ``fmax_hz``,
+    ``df_hz`` and ``coherence`` (whether the file carries it).
+    """
+    fmt = detect_format(path)
+    try:
+        rec = read(path, format=fmt, fs=fs, allow_nan=allow_nan)
+    except FormatError as exc:
+        from .uff import FrfOnlyError, read_frf
+
+        if not isinstance(exc, FrfOnlyError):
+            raise
+        h = read_frf(path)
+        df = float(h.freq[1] - h.freq[0]) if h.freq.size > 1 else None
+        return {
+            "format": fmt, "content": "frf", "fs": None, "n_samples": None,
+            "duration_s": None, "t0": None, "kind": "other", "tags": {},
+            "channels": [{"name": n, "unit": u, "role": "input"}
+                         for n, u in zip(h.inputs, h.input_units)]
+                        + [{"name": n, "unit": u, "role": "output"}
+                           for n, u in zip(h.outputs, h.output_units)],
+            "frf": {"inputs": list(h.inputs), "outputs": list(h.outputs),
+                    "n_lines": int(h.freq.size),
+                    "fmin_hz": float(h.freq[0]) if h.freq.size else None,
+                    "fmax_hz": float(h.freq[-1]) if h.freq.size else None,
+                    "df_hz": df, "coherence": h.coherence is not None},
+            "sha256": file_sha256(path), "source": str(path),
+        }
+    return {
+        "format": fmt, "content": "record", "fs": rec.fs, "n_samples": rec.n_samples,
+        "duration_s": rec.duration, "t0": rec.t0, "kind": rec.kind, "tags": rec.tags,
+        "channels": [c.to_dict() for c in rec.channels],
+        "nan_samples": {c.name: int(n) for c, n in
+                        zip(rec.channels, (~np.isfinite(rec.data)).sum(axis=0)) if n},
+        "sha256": rec.provenance.sha256, "source": str(path),
+    }

@@ -175,7 +175,8 @@ class CsvScan:
 
     Iterate to get :class:`pyarrow.RecordBatch` objects holding the data
     channels (float64, named as in :attr:`names`); after the iteration
-    :attr:`fs`, :attr:`t0`, :attr:`n_samples` and :attr:`sha256` are set.
+    :attr:`fs`, :attr:`t0`, :attr:`n_samples`, :attr:`sha256` and (with
+    ``allow_nan``) :attr:`nan_counts` are set.
     Any defect raises a SysidError naming the row and channel.
     """
 
@@ -190,6 +191,8 @@ class CsvScan:
         self.t0 = 0.0
         self.n_samples = 0
         self.sha256 = ""
+        #: Missing or non-finite samples per channel (counted only with allow_nan).
+        self.nan_counts = [0] * len(self.layout.names)
         if self.layout.time_index is None and fs is None:
             raise DataError(
                 f"{self.path}: no time column (looked for time, t, time_s, 'Time (s)', "
@@ -204,9 +207,29 @@ class CsvScan:
     def channels(self) -> list[Channel]:
         return [Channel(n, u) for n, u in zip(self.layout.names, self.layout.units)]
 
-    def _row(self, k: int) -> str:
-        """Message text for 0-based data row k."""
-        return f"row {k + 1} (line {self.layout.skip + 2 + k})"
+    def _row(self, k: int, line: int | None = None) -> str:
+        """Message text for 0-based data row k (blank lines are not rows, but are lines)."""
+        if line is None:
+            line = self._line_of_row(k)
+        return f"row {k + 1} (line {line})"
+
+    def _line_of_row(self, k: int) -> int:
+        """1-based line number of 0-based data row ``k``, skipping blank lines as pyarrow
+        does; only called on the error path, so the rescan costs nothing when all is well."""
+        first = self.layout.skip + 2
+        try:
+            with open(self.path, "rb") as f:
+                for _ in range(first - 1):
+                    f.readline()
+                row = -1
+                for n, raw in enumerate(f):
+                    if raw.strip(b"\r\n"):
+                        row += 1
+                        if row == k:
+                            return first + n
+        except OSError:
+            pass
+        return first + k
 
     def __iter__(self) -> Iterator[pa.RecordBatch]:
         lay = self.layout
@@ -244,23 +267,26 @@ class CsvScan:
                 n = batch.num_rows
                 if n == 0:
                     continue
-                for name, col in zip(lay.names, data_cols):
+                for c, (name, col) in enumerate(zip(lay.names, data_cols)):
                     arr = batch.column(col)
-                    if arr.null_count and not self.allow_nan:
+                    if self.allow_nan:
+                        v = arr.to_numpy(zero_copy_only=False)  # nulls become NaN
+                        self.nan_counts[c] += int(np.count_nonzero(~np.isfinite(v)))
+                        continue
+                    if arr.null_count:
                         k = int(np.argmax(np.asarray(arr.is_null())))
                         raise DataError(
-                            f"{self.path}: channel {name!r}, {self._row(row + k)}: empty cell; "
-                            "pass --allow-nan to ingest missing samples as NaN"
+                            f"{self.path}: channel {name!r}, {self._row(row + k)}: empty cell or "
+                            "NaN/NA marker; pass --allow-nan to ingest missing samples as NaN"
                         )
-                    if not self.allow_nan:
-                        v = arr.to_numpy(zero_copy_only=False)
-                        bad = ~np.isfinite(v)
-                        if bad.any():
-                            k = int(np.argmax(bad))
-                            raise DataError(
-                                f"{self.path}: channel {name!r}, {self._row(row + k)}: sample "
-                                f"is {v[k]}; pass --allow-nan to ingest non-finite samples"
-                            )
+                    v = arr.to_numpy(zero_copy_only=False)
+                    bad = ~np.isfinite(v)
+                    if bad.any():
+                        k = int(np.argmax(bad))
+                        raise DataError(
+                            f"{self.path}: channel {name!r}, {self._row(row + k)}: sample "
+                            f"is {v[k]}; pass --allow-nan to ingest non-finite samples"
+                        )
                 if lay.time_index is not None:
                     t = batch.column(lay.columns[lay.time_index]).to_numpy(zero_copy_only=False)
                     t = t * lay.time_scale if lay.time_scale != 1.0 else t
@@ -324,13 +350,17 @@ class CsvScan:
             with open(self.path, newline="", encoding=lay.encoding, errors="replace") as f:
                 for _ in range(lay.skip + 1):
                     f.readline()
-                for k, fields in enumerate(_pycsv.reader(f, delimiter=lay.delimiter)):
+                reader = _pycsv.reader(f, delimiter=lay.delimiter)
+                k = -1
+                for fields in reader:
                     if not fields:
-                        continue
+                        continue  # a blank line: pyarrow skips it, so it is not a row
+                    k += 1
+                    line = lay.skip + 1 + reader.line_num
                     if len(fields) != ncol:
                         what = "truncated row" if len(fields) < ncol else "extra fields"
                         raise FormatError(
-                            f"{self.path}: {self._row(k)}: expected {ncol} fields, found "
+                            f"{self.path}: {self._row(k, line)}: expected {ncol} fields, found "
                             f"{len(fields)} ({what})"
                         ) from exc
                     for c, v in enumerate(fields):
@@ -338,8 +368,8 @@ class CsvScan:
                         if v and not _is_number(v):
                             name = lay.headers[c]
                             raise DataError(
-                                f"{self.path}: channel {split_unit(name)[0]!r}, {self._row(k)}: "
-                                f"non-numeric value {v[:40]!r}"
+                                f"{self.path}: channel {split_unit(name)[0]!r}, "
+                                f"{self._row(k, line)}: non-numeric value {v[:40]!r}"
                             ) from exc
         except (_pycsv.Error, UnicodeError) as e2:
             raise FormatError(f"{self.path}: malformed CSV ({e2})") from exc

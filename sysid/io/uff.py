@@ -39,7 +39,7 @@ FORMAT = "uff"
 EXTENSIONS = (".uff", ".unv", ".58", ".58b")
 
 __all__ = ["FORMAT", "EXTENSIONS", "is_format", "read", "write", "read_frf", "write_frf",
-           "rate_from_increment"]
+           "rate_from_increment", "FrfOnlyError"]
 
 _DELIM = b"    -1"
 _PROBE_BYTES = 4096
@@ -51,6 +51,10 @@ _SPEC_FORCE = 13
 _DIRECTIONS = {0: "", 1: "+X", -1: "-X", 2: "+Y", -2: "-Y", 3: "+Z", -3: "-Z",
                4: "+RX", -4: "-RX", 5: "+RY", -5: "-RY", 6: "+RZ", -6: "-RZ"}
 _DATASET_LINE = re.compile(rb"^ {0,5}\d{1,6}b?(\s|$)")
+
+
+class FrfOnlyError(FormatError):
+    """A UFF file that holds measured FRFs but no time records (not a Record)."""
 
 
 def rate_from_increment(increment: float, rtol: float) -> float:
@@ -236,7 +240,7 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
     times = [(k, d) for k, d in records if _is_time_record(d)]
     if not times:
         if any(int(d.get("func_type", -1)) == _FUNC_FRF for _, d in records):
-            raise FormatError(
+            raise FrfOnlyError(
                 f"{source}: holds FRF records (function type 4) but no time records; "
                 "read it with sysid.io.uff.read_frf"
             )

@@ -54,4 +54,6 @@ def _thin(t: np.ndarray, x: np.ndarray, max_points: int):
     m = n // step
     xs = x[: m * step].reshape(m, step)
     ts = t[: m * step].reshape(m, step)[:, 0]
-    return np.repeat(ts, 2), np.column_stack([xs.min(axis=1), xs.max(axis=1)]).ravel()
+    # fmin/fmax skip NaN (a gap stays a gap only where a whole bin is missing), silently
+    lo, hi = np.fmin.reduce(xs, axis=1), np.fmax.reduce(xs, axis=1)
+    return np.repeat(ts, 2), np.column_stack([lo, hi]).ravel()

@@ -32,6 +32,17 @@ def make_frf(seed=0):
     return sysid.FRF(f, G + noise, ["cmd"], ["pos"], coherence=coh), f, G + noise
 
 
+def sweep_record(fs=500.0, T=60.0):
+    """A 60 s 0.1-10 Hz log sweep through the servo (FOH-exact), 0.05 deg noise."""
+    import scipy.signal as sig
+
+    t = np.arange(int(fs * T)) / fs
+    u = 15.0 * sig.chirp(t, 0.1, T, 10.0, method="logarithmic")
+    dn, dd, _ = sig.cont2discrete(([TRUTH[0]], [1.0, *TRUTH[1:]]), 1 / fs, method="foh")
+    y = sig.lfilter(np.ravel(dn), dd, u) + 0.05 * np.random.default_rng(1).standard_normal(t.size)
+    return sysid.Record(np.c_[u, y], fs, ["cmd", "pos"], kind="sweep")
+
+
 def scipy_plain(f, G, x0=(1000.0, 50.0, 1000.0)):
     """What a user writes with scipy alone: complex error, FD Jacobian, a start
     guessed from the right order of magnitude."""
@@ -77,7 +88,14 @@ def main() -> None:
     print(f"  scipy from x0 = [1, 1, 1]       : coefficients {np.round(x_bad, 1)} "
           f"(status {res_bad.status}: 'converged'); sysid needs no start values")
     print(f"  ratio library / scipy           : {t_lib / t_sp:7.2f}")
-    print(f"  target < 50 ms: {'met' if t_lib < 0.05 else 'NOT met'}")
+    print(f"  target < 50 ms (2000-line fit)  : {'met' if t_lib < 0.05 else 'NOT met'}")
+    rec = sweep_record()
+    t_rec, est_r = timed(lambda: tfest(rec, 2, 0, input="cmd", output="pos", fmin=0.5, fmax=8.0),
+                         repeat=5)
+    err_r = 100 * np.abs(np.r_[est_r.num, est_r.den[1:]] / TRUTH - 1).max()
+    print(f"  from a 60 s sweep Record        : {1e3 * t_rec:7.2f} ms  ({est_r.freq.size} lines; "
+          f"full-record FRF, Welch coherence and transient term included) max coef error "
+          f"{err_r:.4f} %")
 
 
 if __name__ == "__main__":

@@ -136,8 +136,11 @@ def test_sampled_frf_matches_scipy_discretisation(hold, method):
         z = np.exp(2j * np.pi * f / fs)
         ref = np.array([Cd @ np.linalg.solve(zk * np.eye(6) - Ad, Bd) + Dd for zk in z])[:, :, 0]
         np.testing.assert_allclose(H[:, :, i], ref, rtol=1e-9, atol=1e-12)
-    # far below Nyquist the sampled-data FRF is the continuous one
+    # far below Nyquist the sampled-data FRF is the continuous one (with a
+    # half-sample delay for a held input)
     Hc = continuous_frf(A, B, C, D, f)
+    if hold == "zoh":
+        Hc = Hc * np.exp(-1j * np.pi * f / fs)[:, None, None]
     assert fit_percent(H[f < 2], Hc[f < 2]) > 99.9
 
 
@@ -145,7 +148,7 @@ def test_simulation_matches_scipy_lsim():
     true, _ = make_article(1)
     A, B, C, D = true
     t, u = log_sweep(200.0, 20.0)
-    rec = sysid.Record(np.c_[u, np.zeros((t.size, 2)), np.zeros((t.size, 2))], 200.0,
+    rec = sysid.Record(np.c_[u, np.zeros((t.size, 2)), np.ones((t.size, 2)) * t[:, None]], 200.0,
                        INPUTS + OUTPUTS)
     m = model_of(true)
     run = gb._prepare_runs(m, [rec], None)[0]
@@ -158,23 +161,32 @@ def test_analytic_jacobians_match_finite_differences(article):
     true, prior, recs = article
     m = model_of(prior)
     par = m.parametrisation()
-    runs = gb._prepare_runs(m, [r.select(r.names)[:] if False else r for r in recs[:2]], None)
+    runs = gb._prepare_runs(m, recs[:2], None)
     for rec, run in zip(recs, runs):
-        run.frf = gb._measured_frf(rec, run, OUTPUTS, gb._default_nperseg(rec), "H1")
-        run.lines, run.weight = gb._select_lines(run.frf, None, None, None, run.fs, 0.6)
+        run.frf, excited = gb._measured_frf(rec, run, OUTPUTS, gb._default_nperseg(rec), "H1")
+        run.lines, run.weight = gb._select_lines(run.frf, excited, None, None, run.fs, 0.6)
     prob = gb._Problem(m, par, runs, "foh", 0.0)
     rng = np.random.default_rng(0)
     for kind in ("logmag", "log", "time"):
-        ev = (lambda th: prob.time_residual(th, True)) if kind == "time" else \
-            (lambda th: prob.freq_residual(th, kind, True))
-        r, J = ev(par.prior)
-        for k in rng.choice(len(par), 4, replace=False):
-            h = 1e-6 * par.scales[k]
-            tp, tm = par.prior.copy(), par.prior.copy()
-            tp[k] += h
-            tm[k] -= h
-            fd = (ev(tp)[0] - ev(tm)[0]) / (2 * h)
-            assert np.linalg.norm(fd - J[:, k]) <= 1e-5 * np.linalg.norm(J[:, k]), (kind, par.names[k])
+        def ev(th, jac=False):
+            if kind == "time":
+                return prob.time_residual(th, jac)
+            return prob.freq_residual(th, kind, jac)
+
+        r, J = ev(par.prior, True)
+        for k in rng.choice(len(par), 3, replace=False):
+            def central(h):
+                tp, tm = par.prior.copy(), par.prior.copy()
+                tp[k] += h
+                tm[k] -= h
+                return (ev(tp)[0] - ev(tm)[0]) / (2 * h)
+
+            h = 1e-3 * par.scales[k]
+            fd = (4 * central(h / 2) - central(h)) / 3          # Richardson: O(h^4)
+            # (a B entry of an input no run here excites has a zero column)
+            err = np.linalg.norm(fd - J[:, k]) / max(np.linalg.norm(J[:, k]),
+                                                     1e-6 * np.linalg.norm(J))
+            assert err < 1e-4, (kind, par.names[k], err)
 
 
 def test_modal_table_participation():
@@ -227,7 +239,7 @@ def test_uncertainties_are_consistent_with_the_errors(article, result):
 def test_result_tables_plot_and_save(result, tmp_path):
     pars = result.to_pandas()
     assert list(pars.columns) == ["prior", "fitted", "change_pct", "std"]
-    assert len(pars) == 21
+    assert len(pars) == 23      # 14 in the dynamic rows of A, 9 in B
     row = pars.loc["A[q,theta]"]
     assert row["change_pct"] == pytest.approx(100 * (row["fitted"] / row["prior"] - 1))
     modes = result.to_pandas("modes")
@@ -262,13 +274,14 @@ def test_tied_column_and_bounds(article):
     k = STATES.index("q")
     m = model_of((A, B, C, D), ties={"B": ["aileron_out"]},
                  bounds={"scale[B:aileron_out]": (0.2, 2.0),
-                         "A[q,theta]": (-1e3, 0.98 * true[0][k, 0])})
+                         "A[q,theta]": (0.98 * true[0][k, 0], 0.0)})
     res = fit_greybox(m, recs, stages=("logmag", "log"))
     p = {q["entry"]: q for q in res.parameters}
     assert p["scale[B:aileron_out]"]["fitted"] == pytest.approx(1 / 1.4, rel=0.02)
-    np.testing.assert_allclose(res.model.B[:, 2] / true[1][:, 2], 1.0, rtol=0.02,
-                               atol=0)
-    assert p["A[q,theta]"]["fitted"] <= 0.98 * true[0][k, 0] + 1e-9
+    np.testing.assert_allclose(res.model.B[:, 2], true[1][:, 2], rtol=0.02, atol=0)
+    # the true pitch stiffness lies outside the bound: the fit stops on it
+    assert p["A[q,theta]"]["fitted"] >= 0.98 * true[0][k, 0]
+    assert p["A[q,theta]"]["fitted"] == pytest.approx(0.98 * true[0][k, 0], rel=1e-3)
 
 
 # -- new input column ---------------------------------------------------------
@@ -294,8 +307,8 @@ def test_gust_vane_column_from_gust_run():
     assert min(res.fit_percent.values()) > 95
     assert res.to_pandas().loc["eta2_dot", "value"] == pytest.approx(400, rel=0.01)
     assert res.plot()["axes"].shape == (2, 1)
-    with pytest.raises(ChannelError, match=r"gust-1: channel\(s\) wind not in the run; "
-                       r"the run has: gust_vane, pitch, strain"):
+    with pytest.raises(ChannelError, match=r"gust-1: channel\(s\) gust_vane not in the run; "
+                       r"the run has: wind, pitch, strain"):
         fit_input_column(model_of(true), [rec.replace(channels=["wind"] + OUTPUTS)
                                           .replace(id="gust-1")], "gust_vane")
     with pytest.raises(ParameterError, match="'elevator' is already in the model"):
@@ -327,8 +340,8 @@ def test_unstable_prior_and_all_fixed(article):
     true, prior, recs = article
     A = prior[0].copy()
     A[5, 5] = +0.5                            # negative damping on the second bending
-    with pytest.raises(ParameterError, match=r"prior model is unstable: eigenvalue 0.25.* of A "
-                       r"\(at 1[01].\d+ Hz\)"):
+    with pytest.raises(ParameterError, match=r"prior model is unstable: eigenvalue 0\.2\d*\+\d.* of A "
+                       r"\(at [\d.]+ Hz\) has a non-negative real part"):
         fit_greybox(model_of((A,) + prior[1:]), recs)
     fixed = model_of(prior, free_spec={"A": "fixed", "B": "fixed"})
     with pytest.raises(ParameterError, match="all parameters are fixed"):

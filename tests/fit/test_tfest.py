@@ -457,6 +457,9 @@ def test_save_load_round_trip_is_exact(tmp_path, ext):
     assert m.source["path"] == "raw/sweep.csv" and m.source["sha256"] == "ab" * 32
     assert (m.input, m.output, m.input_unit) == ("cmd", "pos", "deg")
     assert m.params["spectrum"] == "auto" and m.params["delay"] == "auto"
+    assert m.params["transient"] == est.params["transient"]
+    # JSON keeps null for free coefficients; TOML, which has no null, writes "none"
+    assert m.params["fixed"]["num"] == ([None, None] if ext == "json" else ["none", "none"])
     np.testing.assert_array_equal(simulate(m, rec), simulate(est, rec))
     assert not list(tmp_path.glob(".*tmp"))          # no temporary file left behind
 
@@ -481,3 +484,149 @@ def test_load_model_bad_files(tmp_path):
     with pytest.raises(ParameterError, match="end in .toml or .json"):
         save_model(est, tmp_path / "servo.yaml")
     assert not (tmp_path / "servo.yaml").exists()
+
+
+# --------------------------------------------------------------------------
+# leakage: records that do not start and end at rest (transient term)
+# --------------------------------------------------------------------------
+def abrupt_sweep(num, den, T=60.0, up=4, method="logarithmic"):
+    """A 60 s 0.1-10 Hz sweep that stops at full amplitude at the end of the
+    record (no fade, no rest): the servo is still moving when the log ends."""
+    fu = FS * up
+    t = np.arange(int(round(fu * T))) / fu
+    u = 15.0 * sig.chirp(t, 0.1, T, 10.0, method=method)
+    dn, dd, _ = sig.cont2discrete((num, den), 1 / fu, method="foh")
+    return u[::up], sig.lfilter(np.ravel(dn), dd, u)[::up]
+
+
+def servo_record(um, ym):
+    return sysid.Record(np.c_[um, ym], FS, [sysid.Channel("cmd", "deg", "input"),
+                                           sysid.Channel("pos", "deg", "output")], kind="sweep")
+
+
+@pytest.mark.parametrize("name,method", [("7.5Hz-0.85-zero20", "logarithmic"),
+                                         ("7.5Hz-0.85-zero20", "linear"),
+                                         ("5Hz-0.6-nozero", "linear"),
+                                         ("demo", "logarithmic")])
+def test_sweep_ending_at_full_amplitude_within_0p3_percent(name, method):
+    num, den = SERVOS[name]
+    truth = np.r_[num, den[1:]]
+    um, ym = measure(*abrupt_sweep(num, den, method=method), np.random.default_rng(41))
+    est = tfest(servo_record(um, ym), 2, len(num) - 1, fmin=0.5, fmax=8.0)
+    rel = np.abs(coefficients(est) / truth - 1)
+    assert np.all(rel < 0.003), rel                  # measured: <= 0.04 %
+    assert est.fit_percent >= 99.0                   # measured: >= 99.5 %
+    assert np.all(np.abs(coefficients(est) - truth) < 4 * stds(est))
+    assert len(est.num) == len(num) and est.params["transient"] is not None
+
+
+def test_transient_term_removes_the_leakage_of_an_abrupt_end():
+    num, den = SERVOS["7.5Hz-0.85-zero20"]
+    truth = np.r_[num, den[1:]]
+    um, ym = measure(*abrupt_sweep(num, den), np.random.default_rng(41))
+    rec = servo_record(um, ym)
+    est = tfest(rec, 2, 1, fmin=0.5, fmax=8.0)
+    tr = est.params["transient"]
+    assert tr["rms_relative"] > 0.01                 # the leakage was there (1.3 %) ...
+    assert tr["fit_percent_uncorrected"] < 95.0      # ... and visible in the raw FRF (94.0 %)
+    assert est.fit_percent > 99.0                    # measured: 99.5 %
+    # the measured FRF kept in the result is the leakage-corrected one
+    assert 100 * (1 - np.linalg.norm(est.measured - est.model_response)
+                  / np.linalg.norm(est.measured - est.measured.mean())) == pytest.approx(
+        est.fit_percent, abs=1e-9)
+    # without the transient term the same data gives a biased, poorer fit
+    plain = tfest(rec, 2, 1, fmin=0.5, fmax=8.0, transient=False)
+    assert plain.params["transient"] is None
+    assert plain.fit_percent < 95.0                  # measured: 94.0 %
+    rel = np.abs(coefficients(est) / truth - 1)
+    assert np.max(np.abs(coefficients(plain) / truth - 1)) > 4 * np.max(rel)  # 0.28 vs 0.04 %
+
+
+def test_cropped_record_is_leakage_free():
+    """A log cut out of the middle of a sweep (servo moving at both ends)."""
+    num, den = SERVOS["demo"]
+    truth = np.r_[num, den[1:]]
+    u, y = sweep_response(num, den)
+    um, ym = measure(u, y, np.random.default_rng(42))
+    a, b = int(5.0 * FS), int(45.0 * FS)               # the sweep is at 3.2 Hz at 45 s
+    rec = servo_record(um[a:b], ym[a:b])
+    est = tfest(rec, 2, 0, fmin=0.5, fmax=3.0)
+    assert np.all(np.abs(coefficients(est) / truth - 1) < 0.003)   # measured: 0.07 %
+    assert est.fit_percent > 99.0
+    assert np.all(np.abs(coefficients(est) - truth) < 4 * stds(est))
+    plain = tfest(rec, 2, 0, fmin=0.5, fmax=3.0, transient=False)
+    assert np.max(np.abs(coefficients(plain) / truth - 1)) > 0.03  # measured: 6 %
+
+
+def test_transient_term_needs_a_full_record_spectrum():
+    frf = exact_frf(*DEMO, np.linspace(0.1, 10, 100))
+    with pytest.raises(ParameterError, match="transient=True needs a Record"):
+        tfest(frf, 2, 0, transient=True)
+    assert tfest(frf, 2, 0).params["transient"] is None
+
+
+@pytest.mark.parametrize("tau_free", [False, True])
+def test_output_error_jacobians_with_transient_match_finite_differences(tau_free):
+    """Both parametrisations (coefficients, Hurwitz factors) with delay and transient."""
+    from sysid.fit.tfest import _OutputError
+
+    rng = np.random.default_rng(50)
+    sigma = 1j * np.linspace(0.2, 3.0, 40)
+    G = rng.standard_normal(40) + 1j * rng.standard_normal(40)
+    q = np.exp(1j * rng.uniform(0, 2 * np.pi, 40)) * rng.uniform(0.5, 2.0, 40)
+    numf, denf = np.full(2, np.nan), np.r_[np.full(3, np.nan), 1.0]        # 3 poles, 1 zero
+    prob = _OutputError(sigma, G, rng.uniform(0.5, 1.0, 40), numf, denf, tau_free, 1.0, q)
+    extra = [0.3] if tau_free else []
+    for resid, jac, theta in (
+            (prob._resid, prob._jac, np.r_[0.7, -0.2, 1.5, 2.0, 1.2, extra, 0.4, -0.3, 0.2]),
+            (prob._resid_u, prob._jac_u, np.r_[0.7, -0.2, 0.1, -0.4, 0.3, extra, 0.4, -0.3, 0.2])):
+        J = jac(theta, 0.1)
+        h = 1e-6
+        Jn = np.column_stack([(resid(theta + h * e, 0.1) - resid(theta - h * e, 0.1)) / (2 * h)
+                              for e in np.eye(theta.size)])
+        np.testing.assert_allclose(J, Jn, rtol=1e-6, atol=1e-8)
+
+
+def test_messages_for_welch_on_a_sweep_and_an_unexcited_band():
+    num, den = SERVOS["demo"]
+    u, y = sweep_response(num, den)
+    um, ym = measure(u, y, np.random.default_rng(43))
+    rec = servo_record(um, ym)
+    est = tfest(rec, 2, 0, fmin=0.5, fmax=8.0, spectrum="welch")
+    assert "Welch-averaged FRF of a sweep run" in est.message
+    assert "Welch" not in tfest(rec, 2, 0, fmin=0.5, fmax=8.0).message
+    # 40 s of the sweep reach 2.2 Hz: most of a 0.5-8 Hz band has no input
+    n = int(40 * FS)
+    short = tfest(servo_record(um[:n], ym[:n]), 2, 0, fmin=0.5, fmax=8.0)
+    assert "the input has almost no power" in short.message and "fit the excited band" in short.message
+    assert "try delay" not in short.message
+
+
+@pytest.mark.parametrize("d", [0, 5])
+def test_two_sigma_coverage_from_records_with_transient_and_delay(d):
+    """The default path (Record -> full-record FRF + transient term, delay
+    estimated when there is one) on a sweep that stops at full amplitude."""
+    num, den = SERVOS["6Hz-0.7-zero40"]
+    truth = np.r_[num, den[1:], d / FS]
+    u, y = abrupt_sweep(num, den)
+    if d:                                             # 10 ms transport delay
+        y = np.r_[np.zeros(d), y[:-d]]
+    inside, errs, sigmas = [], [], []
+    for draw in range(20):
+        um, ym = measure(u, y, np.random.default_rng(2000 + draw))
+        est = tfest(servo_record(um, ym), 2, 1, fmin=0.5, fmax=8.0,
+                    delay="auto" if d else None)
+        c, sd = np.r_[coefficients(est), est.delay], np.r_[stds(est), est.delay_std]
+        if not d:
+            c, sd = c[:-1], sd[:-1]
+        inside.append(np.abs(c - truth[:c.size]) <= 2 * sd)
+        errs.append(c - truth[:c.size])
+        sigmas.append(sd)
+    coverage = np.mean(inside)
+    assert 0.85 <= coverage <= 1.0, coverage         # measured: 0.99 (d=0), 0.91 (d=5)
+    ratio = np.mean(sigmas, axis=0) / np.std(errs, axis=0)
+    # d=5: the delayed input cut off at the end leaves a small systematic error
+    # (about 1 sigma) that the sandwich covariance absorbs into wider sigmas
+    hi = 1.5 if d == 0 else 2.0                      # measured: 1.0-1.3, 1.4-1.45
+    assert np.all((ratio > 0.7) & (ratio < hi)), ratio
+    assert np.all(np.abs(np.mean(errs, axis=0) / truth[:c.size]) < 0.003)   # bias < 0.3 %

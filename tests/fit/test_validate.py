@@ -303,3 +303,23 @@ def test_demo_campaign_servo_comparison(tmp_path):
     true_step = step_metrics((list(BENCH_SERVO.num), list(BENCH_SERVO.den), BENCH_SERVO.delay_s))
     assert df["overshoot_percent"].iloc[2] == pytest.approx(true_step.overshoot_percent, abs=0.4)
     assert df["rise_time_s"].iloc[2] == pytest.approx(true_step.rise_time_s, rel=0.03)
+    # the same comparison from the command line (sysid tfest --compare)
+    import json
+
+    from click.testing import CliRunner
+
+    from sysid.cli import cli
+
+    res = CliRunner().invoke(cli, [
+        "tfest", str(folder / "raw" / "servo_sweep.csv"), "--input", "cmd", "--output", "pos",
+        "--poles", "2", "--zeros", "0", "--compare", "with zero=2/1", "--fmin", "0.5",
+        "--fmax", "8", "--delay", "auto", "--validate", str(folder / "raw" / "servo_step.csv"),
+        "--fs", str(sweep.fs), "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    np.testing.assert_allclose(d["num"] + d["den"][1:], truth, rtol=3e-3)
+    assert d["delay_s"] == pytest.approx(BENCH_SERVO.delay_s, abs=5e-4)
+    c = d["comparison"]
+    assert c["preferred"] == "2p0z" and "with zero: num[0] not significant" in c["reason"]
+    assert [r["name"] for r in c["table"]] == ["2p0z", "with zero", "measured (validation run)"]
+    assert all(r["validation_time_fit_percent"] > 98 for r in c["table"][:2])

@@ -265,3 +265,22 @@ def test_cli_reports_bad_files_in_one_line(case, kind, tmp_path):
     assert r.stdout == ""
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and str(bad) in lines[0]
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.binary(min_size=0, max_size=1024), ext=st.sampled_from(_EXTENSIONS))
+def test_random_bytes_never_leave_a_partial_run_file(data, ext):
+    from sysid.store import ingest_file
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / f"random{ext}"
+        p.write_bytes(data)
+        out = Path(d) / "store"
+        try:
+            entry = ingest_file(p, out)
+        except SysidError as e:
+            assert "\n" not in str(e)
+            assert not out.exists() or not any(out.iterdir())  # no run file, no temp file
+        else:  # random bytes that happen to be a valid log: a complete, readable run
+            assert sysid.read(entry.path).n_samples == entry.n_samples
+            assert [f.name for f in out.iterdir()] == [entry.path.name]

@@ -118,3 +118,42 @@ def test_binary_garbage_named_csv(tmp_path):
     p.write_bytes(bytes(range(256)) * 4)
     with pytest.raises(FormatError, match="g.csv"):
         sysid.read(p)
+
+
+# -- row and line numbers when the data has blank lines (pyarrow skips them) -------
+
+BLANK_LINES = {
+    # text, expected message; data row 3 is on line 5 because of the blank line 3
+    "non_numeric": ("t,a\n0,1\n\n0.1,1\n0.2,x\n", r"channel 'a', row 3 \(line 5\): non-numeric"),
+    "backwards": ("t,a\n0,1\n\n0.1,1\n0.05,1\n", r"row 3 \(line 5\): time goes backwards"),
+    "empty_cell": ("t,a\n0,1\n\n0.1,1\n0.2,\n", r"channel 'a', row 3 \(line 5\): empty cell"),
+    "truncated": ("t,a,b\n0,1,2\n\n\n0.1,1,2\n0.2,1\n",
+                  r"row 3 \(line 6\): expected 3 fields, found 2"),
+    "crlf_preamble": ("# log\r\n\r\nt,a\r\n0,1\r\n\r\n0.1,1\r\n0.2,oops\r\n",
+                      r"channel 'a', row 3 \(line 7\): non-numeric value 'oops'"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BLANK_LINES))
+def test_messages_count_rows_and_lines_across_blank_lines(tmp_path, case):
+    text, match = BLANK_LINES[case]
+    p = tmp_path / f"{case}.csv"
+    p.write_bytes(text.encode())
+    with pytest.raises(sysid.SysidError, match=match):
+        sysid.read(p)
+
+
+def test_blank_lines_do_not_change_the_samples(tmp_path):
+    p = _write(tmp_path / "b.csv", "t,a\n0,1\n\n0.01,2\n\n\n0.02,3\n")
+    rec = sysid.read(p)
+    assert rec.fs == pytest.approx(100.0, rel=1e-12)
+    np.testing.assert_array_equal(rec["a"], [1.0, 2.0, 3.0])
+
+
+@pytest.mark.parametrize("marker", ["nan", "NaN", "NA", "null", ""])
+def test_nan_markers_are_refused_with_an_accurate_message(tmp_path, marker):
+    p = _write(tmp_path / "m.csv", f"t,a\n0,1\n0.1,{marker}\n0.2,1\n")
+    with pytest.raises(DataError, match=r"channel 'a', row 2 \(line 3\): empty cell or "
+                       r"NaN/NA marker; pass --allow-nan"):
+        sysid.read(p)
+    assert np.isnan(sysid.read(p, allow_nan=True)["a"][1])

@@ -1,0 +1,106 @@
+"""`sysid greybox`: JSON contract, fitted model file, clean errors."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from sysid.cli import cli
+from sysid.fit.greybox import modal_table
+from sysid.fit.ssmodel import load_model, save_model
+from sysid.io import parquet
+
+
+def _articles():
+    # the simulated articles live with the fit tests (test modules are not a package)
+    path = Path(__file__).parent / "fit" / "test_greybox.py"
+    spec = importlib.util.spec_from_file_location("greybox_articles", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    art = _articles()
+    true, prior = art.make_article(3)
+    recs = art.sweeps(true, 3, duration=90.0)
+    root = tmp_path_factory.mktemp("greybox")
+    runs = []
+    for rec in recs:
+        p = root / f"{rec.id}.parquet"
+        parquet.write(rec, p)
+        runs.append(str(p))
+    model = root / "wing.toml"
+    save_model(art.model_of(prior), model)
+    return {"art": art, "true": true, "prior": prior, "recs": recs, "runs": runs,
+            "model": str(model), "root": root}
+
+
+def test_greybox_json_and_fitted_file(campaign):
+    out = campaign["root"] / "wing_fitted.toml"
+    res = CliRunner().invoke(cli, ["greybox", campaign["model"], *campaign["runs"],
+                                   "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    for key in ("A", "B", "C", "D", "fit_percent", "modes", "fit_percent_prior", "parameters"):
+        assert key in d
+    assert np.asarray(d["A"]).shape == (6, 6) and np.asarray(d["B"]).shape == (6, 3)
+    pairs = {f"{y}/{u}" for y in ("pitch", "strain")
+             for u in ("elevator", "aileron_in", "aileron_out")}
+    assert set(d["fit_percent"]) == pairs == set(d["fit_percent_prior"])
+    assert all(d["fit_percent"][k] > d["fit_percent_prior"][k] for k in pairs)
+    assert len(d["modes"]) == 3
+    assert set(d["modes"][0]) >= {"freq_hz", "zeta", "participation"}
+    truth = modal_table(campaign["true"][0], campaign["art"].STATES)
+    for m, t in zip(d["modes"], truth):
+        assert m["freq_hz"] == pytest.approx(t["freq_hz"], rel=0.01)
+        assert m["zeta"] == pytest.approx(t["zeta"], rel=0.10)
+    fitted = load_model(out)
+    np.testing.assert_allclose(fitted.A, d["A"], rtol=1e-12)
+    assert {p["entry"] for p in d["parameters"]} >= {"A[q,theta]", "B[q,elevator]"}
+
+
+def test_greybox_table_output(campaign):
+    # one run is enough for the table (and keeps the test short)
+    res = CliRunner().invoke(cli, ["greybox", campaign["model"], campaign["runs"][0],
+                                   "--fmin", "0.2", "--fmax", "14"])
+    assert res.exit_code == 0, res.output
+    assert "pitch/elevator" in res.output and "A[q,theta]" in res.output
+    assert "pitch/aileron_in" not in res.output
+    assert "fitted Hz" in res.output
+
+
+def test_greybox_run_missing_output(campaign):
+    rec = campaign["recs"][0]
+    bad = campaign["root"] / "no_strain.parquet"
+    parquet.write(rec.select(["elevator", "aileron_in", "aileron_out", "pitch"])
+                  .replace(id="no_strain"), bad)
+    out = campaign["root"] / "never.toml"
+    res = CliRunner().invoke(cli, ["greybox", campaign["model"], str(bad), "--out", str(out)])
+    assert res.exit_code == 2
+    assert "error: no_strain: model output(s) strain not in the run; the run has: " \
+           "elevator, aileron_in, aileron_out, pitch" in res.stderr
+    assert "Traceback" not in res.output and not out.exists()
+
+
+def test_greybox_unstable_prior_and_bad_model(campaign, tmp_path):
+    art = campaign["art"]
+    A = campaign["prior"][0].copy()
+    A[3, 3] = 1.0
+    model = tmp_path / "unstable.toml"
+    save_model(art.model_of((A,) + tuple(campaign["prior"][1:])), model)
+    res = CliRunner().invoke(cli, ["greybox", str(model), *campaign["runs"]])
+    assert res.exit_code == 2
+    assert res.stderr.startswith(f"error: {model}: prior model is unstable: eigenvalue")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(Path(campaign["model"]).read_text().replace('outputs = ["pitch", "strain"]',
+                                                               'outputs = ["pitch"]'))
+    res = CliRunner().invoke(cli, ["greybox", str(bad), *campaign["runs"]])
+    assert res.exit_code == 2
+    assert "matrix C has shape 2x6, expected 1x6 (outputs x states)" in res.stderr
