@@ -24,7 +24,22 @@ EXIT_INTERNAL = 1
 
 
 class _Group(click.Group):
-    """Turns library errors into one-line messages with exit code 2."""
+    """Turns library and usage errors into one-line ``error:`` messages with exit code 2."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.exceptions.Abort:
+            click.echo("error: aborted", err=True)
+            sys.exit(1)
+        except click.ClickException as exc:  # usage errors: click would print several lines
+            where = f"{exc.ctx.command_path}: " if getattr(exc, "ctx", None) else ""
+            click.echo(f"error: {where}{exc.format_message()}".replace("\n", " "), err=True)
+            sys.exit(exc.exit_code)
+        sys.exit(rv if isinstance(rv, int) else 0)
 
     def invoke(self, ctx: click.Context) -> Any:
         try:
@@ -120,7 +135,8 @@ def info(file: Path, fs: float | None, allow_nan: bool, as_json: bool) -> None:
     chans = out["channels"]
     if out["content"] == "frf":
         f = out["frf"]
-        click.echo(f"{file}: {out['format']}, measured FRF, {f['n_lines']} lines "
+        what = "measured" if f["estimator"] == "measured" else f"{f['estimator']}-estimated"
+        click.echo(f"{file}: {out['format']}, {what} FRF, {f['n_lines']} lines "
                    f"{f['fmin_hz']:g}..{f['fmax_hz']:g} Hz, {', '.join(f['inputs'])} -> "
                    f"{', '.join(f['outputs'])}" + (", with coherence" if f["coherence"] else ""))
     else:
@@ -482,7 +498,8 @@ def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_mod
 @click.option("--fmin", type=float, help="Band-pass lower edge in Hz (default: none, offset removed).")
 @click.option("--fmax", type=float, help="Band-pass upper edge in Hz (default: 2.5 x the decay frequency).")
 @click.option("--input", "input_", help="Excitation channel whose stop starts the decay "
-              "(default: the file's input-role channel, else the response envelope).")
+              "(default: the file's input-role channel, of several the one that stops, "
+              "else the response envelope).")
 @click.option("--no-filter", "no_filter", is_flag=True, help="Use the raw signal (no band-pass).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
@@ -540,14 +557,16 @@ def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
 @click.option("--delay", default=None, metavar="auto|SECONDS",
               help="Input delay: 'auto' to estimate it, or a fixed value in seconds.")
 @click.option("--spectrum", type=click.Choice(["auto", "full", "welch"]), default="auto",
-              show_default=True, help="FRF estimate: full-record (sweeps, steps) or Welch H1 "
-              "(random excitation); auto chooses by the run's kind.")
+              show_default=True, help="FRF estimate: full-record with a leakage (transient) term "
+              "(sweeps, steps, cropped logs) or Welch H1 (random excitation); auto chooses by "
+              "the run's kind.")
 @click.option("--validate", "validate", type=click.Path(dir_okay=False, path_type=Path),
               help="A second run (e.g. a step) to check the model on: time fit and step metrics.")
 @click.option("--compare", "compare", multiple=True, metavar="[NAME=]POLES/ZEROS",
               callback=lambda ctx, param, v: [_candidate(x) for x in v],
               help="Also fit this candidate structure (repeatable) and print a comparison "
-              "table with the preferred model and why (judged on the --validate run).")
+              "table with the preferred model and why (judged on the --validate run, else on "
+              "FILE).")
 @click.option("--save", "save", type=click.Path(dir_okay=False, path_type=Path),
               help="Write the model (--poles/--zeros) to MODEL.toml or MODEL.json (atomically).")
 @click.option("--fs", type=float, help="Sample rate in Hz for files with no time base (FILE "

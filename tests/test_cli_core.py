@@ -16,7 +16,7 @@ F16 = "f16-gvt/F16Data_SineSw_Level1.mat"
 
 
 def run(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args])
+    return CliRunner().invoke(cli, [str(a) for a in args], prog_name="sysid")
 
 
 def _csv(path, n=100):
@@ -161,3 +161,59 @@ def test_allow_nan_says_how_many_samples_were_let_through(tmp_path):
     info = json.loads(run("info", p, "--allow-nan", "--json").stdout)
     assert info["nan_samples"] == {"a": 2} and info["n_samples"] == 4
     assert "a 2" in run("info", p, "--allow-nan").stdout
+
+
+def test_info_on_a_csv_streams_without_building_the_record(tmp_path, monkeypatch):
+    from sysid.io import csv as csv_io
+
+    def no_whole_file(*a, **k):
+        raise AssertionError("info must not hold a whole CSV log in memory")
+
+    monkeypatch.setattr(csv_io, "read", no_whole_file)
+    p = _csv(tmp_path / "long.csv", n=5000)
+    r = run("info", p, "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["fs"] == pytest.approx(200.0, rel=1e-9) and out["n_samples"] == 5000
+    assert out["duration_s"] == pytest.approx(25.0, rel=1e-9)
+    import hashlib
+
+    assert out["sha256"] == hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def test_info_describes_an_frf_table_and_ingest_refuses_it(tmp_path):
+    import sysid
+
+    f = np.linspace(0.5, 20.0, 40)
+    h = 1.0 / (1.0 + 1j * f / 5.0)  # first-order low pass, 5 Hz corner
+    frf = sysid.FRF(f, h, inputs=["cmd"], outputs=["pos"], coherence=np.full(40, 0.99),
+                    estimator="H1", input_units=["deg"], output_units=["deg"])
+    p = tmp_path / "h.parquet"
+    frf.to_parquet(p)
+    r = run("info", p, "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["content"] == "frf" and out["format"] == "parquet" and out["fs"] is None
+    assert out["frf"]["estimator"] == "H1" and out["frf"]["n_lines"] == 40
+    assert out["frf"]["fmin_hz"] == 0.5 and out["frf"]["fmax_hz"] == 20.0
+    assert out["frf"]["df_hz"] == pytest.approx(0.5, rel=1e-12)
+    assert out["channels"] == [{"name": "cmd", "unit": "deg", "role": "input"},
+                               {"name": "pos", "unit": "deg", "role": "output"}]
+    assert "H1-estimated FRF, 40 lines 0.5..20 Hz, cmd -> pos" in run("info", p).stdout
+    bad = run("ingest", p, "--out", tmp_path / "st")
+    assert bad.exit_code == 2 and bad.stdout == ""
+    assert bad.stderr.startswith("error: ") and "h.parquet: holds an FRF table" in bad.stderr
+    assert not (tmp_path / "st").exists() or not any((tmp_path / "st").iterdir())
+
+
+@pytest.mark.parametrize("args,match", [
+    (("info",), r"^error: sysid info: Missing argument 'FILE'\.$"),
+    (("info", "x.csv", "--fs", "abc"), r"^error: sysid info: Invalid value for '--fs'"),
+    (("nosuchcommand",), r"^error: sysid: No such command 'nosuchcommand'"),
+    (("ingest", "--kind", "sweeep", "x.csv"), r"^error: sysid ingest: Invalid value for '--kind'"),
+])
+def test_usage_errors_are_one_error_line_exit_2(args, match):
+    r = run(*args)
+    assert r.exit_code == 2 and r.stdout == ""
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and __import__("re").match(match, lines[0]), r.stderr

@@ -126,3 +126,53 @@ def test_hammer_unknown_channel(impact_file):
 def test_hammer_help_has_example():
     r = CliRunner().invoke(cli, ["hammer", "--help"])
     assert r.exit_code == 0 and "Example: sysid hammer" in r.output
+
+
+@pytest.mark.parametrize("extra, msg", [
+    (["--fmin", "5", "--fmax", "5000"], "band 5..5000 Hz must lie inside"),
+    (["--tau", "-1"], "time constant must be > 0"),
+    (["--record-length", "100"], "longer than the hits allow"),
+])
+def test_hammer_errors_name_the_file(impact_file, extra, msg):
+    r = CliRunner().invoke(cli, ["hammer", str(impact_file), "--force", "hammer",
+                                 "--response", "acc", *extra, "--json"])
+    assert r.exit_code == 2 and r.stdout == ""
+    assert r.stderr.startswith("error: ") and r.stderr.count("\n") == 1
+    assert str(impact_file) in r.stderr and msg in r.stderr
+
+
+def test_hammer_coarse_cross_checks_are_null_or_flagged(tmp_path):
+    """A 0.2 %-damped mode on 0.12 Hz lines: no negative or >0.2 cross-check damping
+    is printed as an estimate; the coarse ones are flagged (JSON) and starred (table)."""
+    from sysid.io.parquet import write
+
+    fs = 500.0
+    t = np.arange(int(25 * fs)) / fs
+    f = np.zeros_like(t)
+    for th in (0.5, 8.5, 16.5):
+        m = (t >= th) & (t <= th + 4e-3)
+        f[m] += 100 * np.sin(np.pi * (t[m] - th) / 4e-3)
+    y = np.zeros_like(t)
+    for fn, z in ((1.42, 0.002), (10.3, 0.01)):
+        wn = 2 * np.pi * fn
+        b, den, _ = signal.cont2discrete(([1.0, 0, 0], [1, 2 * z * wn, wn**2]), 1 / fs, method="foh")
+        y += signal.lfilter(np.ravel(b), np.ravel(den), f)
+    rng = np.random.default_rng(3)
+    data = np.c_[f + 0.05 * rng.standard_normal(t.size), y + 1e-4 * rng.standard_normal(t.size)]
+    path = tmp_path / "coarse.parquet"
+    write(sysid.Record(data, fs, ["hammer", "acc"]), path)
+    r = CliRunner().invoke(cli, ["hammer", str(path), "--force", "hammer", "--response", "acc",
+                                 "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert [round(m["freq_hz"], 2) for m in out["modes"]] == [1.42, 10.3]
+    for m in out["modes"]:
+        for key in ("half_power", "circle"):
+            z = m[f"{key}_zeta"]
+            assert z is None or 0 < z <= 0.2
+            if z is not None:
+                assert isinstance(m[f"{key}_resolution_limited"], bool)
+    text = CliRunner().invoke(cli, ["hammer", str(path), "--force", "hammer", "--response", "acc"])
+    assert text.exit_code == 0
+    if any(m["half_power_resolution_limited"] or m["circle_resolution_limited"] for m in out["modes"]):
+        assert "* fewer than 3 lines in the half-power band" in text.output

@@ -139,3 +139,44 @@ def test_logdec_no_filter_is_the_plain_decrement(tmp_path):
                               "--json").stdout)
     assert out["zeta"] == pytest.approx(filtered["zeta_unfiltered"], rel=0.05)
     assert abs(out["zeta"] / 0.04 - 1) > abs(filtered["zeta"] / 0.04 - 1)
+
+
+def test_logdec_picks_the_stopping_surface_of_four_inputs(tmp_path):
+    """The demo's dwell runs log four surface inputs; only aileron_out dwells
+    and stops. Without --input, logdec used to take the idle elevator and
+    refuse the run ("still active at the end")."""
+    import sysid
+    from sysid.io.parquet import write
+
+    rng = np.random.default_rng(1)
+    z1, f1, stop = 0.03, 1.4, 6.0
+    t = np.arange(int(30 * FS)) / FS
+    tau = t - stop
+    free = tau >= 0
+    wd = 2 * math.pi * f1 * math.sqrt(1 - z1**2)
+    y = 50.0 * np.where(free, np.exp(-z1 * 2 * math.pi * f1 * tau), 1.0) * np.cos(wd * tau)
+    y += 120.0 + 0.15 * rng.standard_normal(t.size)
+    names = ["elevator", "aileron_in", "aileron_out", "gust_vane"]
+    cols = [4.0 * np.where(free, 0.0, np.sin(wd * tau)) if n == "aileron_out"
+            else 0.04 * rng.standard_normal(t.size) for n in names]
+    rec = sysid.Record(np.column_stack(cols + [y]), FS,
+                       [sysid.Channel(n, "deg", "input") for n in names]
+                       + [sysid.Channel("strain", "ustrain", "output")], kind="dwell", id="dwell")
+    p = tmp_path / "dwell.parquet"
+    write(rec, p)
+    r = run("logdec", p, "--channel", "strain", "--json")
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["params"]["stop_from"] == "input:aileron_out"
+    assert out["t_stop"] == pytest.approx(stop, abs=0.02)
+    assert out["zeta"] == pytest.approx(z1, rel=0.01)
+    assert out["freq_natural_hz"] == pytest.approx(f1, rel=0.005)
+    assert out["params"]["zeta_std_from"] in ("regression", "disturbance propagation")
+
+
+def test_logdec_constant_channel_exit_2(tmp_path):
+    p = tmp_path / "flat.csv"
+    p.write_text("time,strain\n" + "".join(f"{k / FS:.2f},3.0\n" for k in range(2000)))
+    r = run("logdec", p, "--channel", "strain", "--json")
+    assert r.exit_code == 2 and r.stdout == ""
+    assert r.stderr.startswith("error:") and "flat.csv is constant" in r.stderr

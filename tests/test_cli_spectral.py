@@ -205,3 +205,19 @@ def test_frf_out_uff_round_trip(filter_csv, tmp_path):
     np.testing.assert_allclose(back.data[0, 0].real, h["re"], rtol=1e-5, atol=1e-6 * max(h["re"]))
     np.testing.assert_allclose(back.data[0, 0].imag, h["im"], rtol=1e-5,
                                atol=1e-6 * max(np.abs(h["im"])))
+
+
+@pytest.mark.parametrize("command, extra", [
+    ("frf", ["--input", "force", "--output", "disp", "--nperseg", "100000"]),
+    ("frf", ["--input", "force", "--output", "disp", "--fmax", "80"]),
+    ("frf", ["--input", "force", "--output", "disp", "--overlap", "1.5"]),
+    ("psd", ["--channel", "disp", "--window", "nosuch"]),
+    ("peaks", ["--channel", "disp", "--fmin", "60"]),
+    ("peaks", ["--channel", "disp", "--count", "0"]),
+])
+def test_every_error_names_the_file(sweep_csv, command, extra):
+    """DESIGN.md: the one-line error names the file, also for parameter errors."""
+    r = run(command, sweep_csv, *extra, "--json")
+    assert r.exit_code == 2 and r.stdout == ""
+    assert r.stderr.startswith(f"error: {sweep_csv}: ") and r.stderr.count("\n") == 1
+    assert r.stderr.count(str(sweep_csv)) == 1   # named once, not twice

@@ -231,3 +231,14 @@ def test_compare_on_incoherent_data_exit_2(tmp_path):
     res = run("tfest", f, "--input", "cmd", "--output", "pos", "--poles", 2, "--zeros", 0,
               "--fmin", 0.5, "--fmax", 8, "--compare", "2/1", "--json")
     assert res.exit_code == 2 and "no coherent data" in res.stderr and res.stdout == ""
+
+
+def test_constant_output_error_names_the_file(tmp_path):
+    t = np.arange(5000) / FS
+    u = 15.0 * np.sin(2 * np.pi * 2.0 * t)
+    f = _write(tmp_path / "stuck.csv", u, np.ones_like(u))
+    res = run("tfest", f, "--input", "cmd", "--output", "pos", "--poles", 2, "--zeros", 0,
+              "--json")
+    assert res.exit_code == 2 and res.stdout == ""
+    assert res.stderr.startswith("error: ") and "stuck.csv" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1

@@ -451,7 +451,38 @@ def decay_segment(
     order: int = 4,
     noise_factor: float = 20.0,
 ) -> DecaySegment:
+    kw = dict(input=input, start=start, fmin=fmin, fmax=fmax, filter=filter, order=order,
+              noise_factor=noise_factor)
+    used: dict = {}
+    try:
+        return _decay_segment(record, channel, **kw, used=used)
+    except EstimationError as first:
+        if not used.get("auto_highpass"):
+            raise
+        try:
+            return _decay_segment(record, channel, **kw, used=None)
+        except EstimationError:
+            raise first from None
+
+
+def _decay_segment(
+    record: Record,
+    channel: str,
+    *,
+    input: str | None = None,
+    start: float | None = None,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    filter: bool = True,
+    order: int = 4,
+    noise_factor: float = 20.0,
+    used: dict | None = None,
+) -> DecaySegment:
     """Find the free decay of ``channel`` in a dwell-then-stop record.
+
+    (A high-pass edge chosen automatically -- towards a spectral peak below
+    the mode, which may be drift rather than a mode -- is dropped again when
+    its settling leaves no usable decay.)
 
     Parameters
     ----------
@@ -498,6 +529,8 @@ def decay_segment(
         raise EstimationError(f"{where} has a non-finite sample at row {bad}")
     if y.size < 16:
         raise EstimationError(f"{where} has only {y.size} samples; a decay needs more")
+    if np.ptp(y) == 0:
+        raise EstimationError(f"{where} is constant ({y[0]:g}): no oscillation, no decay")
     for name, val in (("fmin", fmin), ("fmax", fmax)):
         if val is not None and not (np.isfinite(val) and 0 < val < nyq):
             raise ParameterError(
@@ -542,7 +575,10 @@ def decay_segment(
     offset = float(np.median(y[-max(y.size // 10, 1):]))
     if filter:
         f_lo, f_hi = _neighbour_modes(seg0, fs, f0, lo_search)
-        auto_lo = math.sqrt(f_lo * f0) if f_lo is not None else None
+        # used=None: the retry without an automatic high-pass edge
+        auto_lo = math.sqrt(f_lo * f0) if f_lo is not None and used is not None else None
+        if used is not None:
+            used["auto_highpass"] = auto_lo is not None and fmin is None
         auto_hi = math.sqrt(f_hi * f0) if f_hi is not None else 2.5 * f0
         band = (fmin if fmin is not None else auto_lo,
                 fmax if fmax is not None else min(auto_hi, 0.9 * nyq))
@@ -591,11 +627,19 @@ def decay_segment(
                 f"no decay above the noise floor in {where} after t={t_start:.4g} s: the "
                 f"envelope is already under {noise_factor:g} x the noise level ({noise:.3g})"
             )
+    if used is not None and used.get("auto_highpass") and t_end - t_start < 3.0 / f0:
+        raise EstimationError(
+            f"decay of {where} too short: {t_start:.4g}..{t_end:.4g} s, under 3 cycles after "
+            f"the settling ({settle:.3g} s) of the automatic high-pass at {band[0]:.3g} Hz"
+        )
     return DecaySegment(
         channel=channel, t_stop=float(t_stop), t_start=float(t_start), t_end=float(t_end),
         f0=float(f0), band=band, offset=offset, noise_level=noise, stop_from=stop_from,
         settle_s=float(settle), filtered_signal=yf, sos=sos,
     )
+
+
+decay_segment.__doc__ = _decay_segment.__doc__
 
 
 # ---------------------------------------------------------------------------
@@ -855,6 +899,16 @@ class DecayResult:
     provenance: Provenance = field(default_factory=Provenance)
 
     @property
+    def peak_ln_amplitudes(self) -> np.ndarray:
+        """ln|peak| of the peaks used (what the regression fits)."""
+        return np.log(np.abs(self.peak_amplitudes))
+
+    @property
+    def unfiltered_peak_ln_amplitudes(self) -> np.ndarray:
+        """ln|peak| of the unfiltered signal's peaks."""
+        return np.log(np.abs(self.unfiltered_peak_amplitudes))
+
+    @property
     def zeta_fit(self) -> float:
         """Damping ratio of the damped-sine fit (nan without a fit)."""
         return self.fit.zeta if self.fit is not None else float("nan")
@@ -903,7 +957,7 @@ class DecayResult:
             "time_s": self.peak_times,
             "amplitude": self.peak_amplitudes,
             "cycle": np.asarray(cycles, dtype=float),
-            "ln_amplitude": np.log(np.abs(self.peak_amplitudes)),
+            "ln_amplitude": self.peak_ln_amplitudes,
         })
         df.attrs.update({k: v for k, v in self.to_dict().items() if k not in ("peaks",)})
         return df
@@ -1104,7 +1158,9 @@ class DampingComparison:
     Attributes
     ----------
     rows : list of dict
-        ``{method, zeta, zeta_std, freq_hz, source}`` per method.
+        ``{method, zeta, zeta_std, freq_hz, source}`` per method; the
+        half-power row adds ``note`` (says when it is resolution-limited:
+        fewer than 3 lines between the half-power points).
     """
 
     rows: list[dict]
@@ -1114,7 +1170,9 @@ class DampingComparison:
         """One row per method."""
         import pandas as pd
 
-        return pd.DataFrame(self.rows, columns=["method", "zeta", "zeta_std", "freq_hz", "source"])
+        rows = [{"note": "", **r} for r in self.rows]
+        return pd.DataFrame(rows, columns=["method", "zeta", "zeta_std", "freq_hz", "source",
+                                           "note"])
 
     def to_dict(self) -> dict:
         return {"methods": [dict(r) for r in self.rows], "params": self.params}
@@ -1201,8 +1259,15 @@ def compare_damping(
         lo = fmin if fmin is not None else 0.7 * fn
         hi = fmax if fmax is not None else 1.3 * fn
         hp = half_power_bandwidth(freq, vals, fmin=lo, fmax=hi, power=is_power)
+        limited = bool(hp.get("resolution_limited", False))
+        n_lines = hp.get("n_lines")
         rows.append({"method": "half-power bandwidth", "zeta": float(hp["zeta"]),
                      "zeta_std": float(hp.get("zeta_std", float("nan"))),
-                     "freq_hz": float(hp["freq_hz"]), "source": label})
-        params.update({"half_power_band": [lo, hi], "power": is_power})
+                     "freq_hz": float(hp["freq_hz"]), "source": label,
+                     "note": (f"resolution-limited: {n_lines} lines between the half-power "
+                              f"points (an order of magnitude only)" if limited else "")})
+        params.update({"half_power_band": [lo, hi], "power": is_power,
+                       "half_power": {"n_lines": n_lines, "resolution_limited": limited,
+                                      "f_lower_hz": hp.get("f_lower_hz"),
+                                      "f_upper_hz": hp.get("f_upper_hz")}})
     return DampingComparison(rows=rows, params=params)

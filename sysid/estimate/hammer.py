@@ -31,7 +31,14 @@ The pipeline a modal-test engineer expects, in one call
    ``end_level`` by the record end, so the windowed FRF is exactly the FRF
    with every pole moved left by ``1/tau`` and unchanged residues. No
    ``N / sum(w)`` amplitude factor is applied (it would scale the FRF).
-   ``tau`` is removed from every damping estimate.
+   ``tau`` is removed from every damping estimate. The envelope sees the
+   modes that dominate the response; a weak, lightly damped one (a low mode
+   in acceleration) can outlast it. Its pole survives the cut, but its FRF
+   peak and residue are off by up to its remaining amplitude, so each
+   mode's end level is computed from its measured pole
+   (``window["mode_end_level"]``) and, with the default record length and
+   window, one above ``MODE_END_LIMIT`` makes the records as long as the
+   hits allow with ``tau`` from that mode (``MODE_END_TARGET``).
 6. **Averaging** of the accepted hits into H1 (or H2/Hv) with coherence,
    and modal parameters by :func:`sysid.estimate.modal.lscf`, with the
    spread of the per-hit estimates as their standard deviation.
@@ -56,9 +63,14 @@ _EDGE_LEVEL = 0.02
 #: With the default record length and window, a mode still ringing at more
 #: than this fraction of its start at the record end (from its measured
 #: pole) makes :func:`hammer_test` redo the records: as long as the hits
-#: allow, with an exponential window bringing that mode to MODE_END_TARGET.
+#: allow, with an exponential window bringing that mode to MODE_END_TARGET
+#: (adding at most MAX_ADDED_DAMPING x that mode's own damping).
 MODE_END_LIMIT = 0.1
 MODE_END_TARGET = 0.05
+MAX_ADDED_DAMPING = 3.0
+#: A mode whose per-hit damping scatters by more than this fraction of
+#: itself (3 hits or more) is not a structural mode (see _drop_unrepeatable).
+MAX_ZETA_CV = 0.5
 
 
 @dataclass
@@ -120,7 +132,11 @@ class HammerResult:
         ``force_window_s`` (end of the force window after the record start),
         ``taper_s``, ``exponential`` (bool), ``tau_s`` (None if not applied),
         ``end_level`` (response envelope at the record end relative to its
-        peak, before and after the window), ``damping_correction``.
+        peak, before and after the window), ``mode_end_level`` (each mode's
+        remaining amplitude at the record end relative to its start, windows
+        applied, from its measured pole; its FRF peak and residue are
+        uncertain by up to that fraction; None without modes),
+        ``damping_correction``.
     record_length_s, pretrigger_s : float
     per_hit : list of dict
         Modal estimates of each accepted hit (``hit``, ``mode``,
@@ -623,6 +639,7 @@ def _process(
         mode_end = np.exp(-sig * decay_t)
         per_hit = _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type)
         _fill_std(modes, per_hit)
+        modes, per_hit, mode_end = _drop_unrepeatable(modes, per_hit, mode_end, len(used))
 
     env_after = ratio * math.exp(-(length * 0.975 - t_peak) / tau) if tau else ratio
     window = {
@@ -714,6 +731,29 @@ def _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type) -> list[d
     return out
 
 
+def _drop_unrepeatable(modes: ModalResult, per_hit: list[dict], mode_end, n_used: int):
+    """Drop modes whose damping is not repeatable over the hits.
+
+    A structural mode is the same in every hit: its per-hit damping scatters
+    by a few percent (0.1..3 % on the real pyfrf hits). A pole of the noise
+    or of what is not a free decay in the records (another hit still
+    ringing) can pass the stabilization diagram of the average, but its
+    per-hit damping scatters by more than itself (65..110 % seen). With at
+    least 3 hits, a mode with ``zeta_std > MAX_ZETA_CV * |zeta|`` is dropped
+    (listed in ``modes.params["modes_dropped"]``).
+    """
+    if n_used < 3 or modes.n_modes < 2:
+        return modes, per_hit, mode_end
+    cv = np.abs(modes.zeta_std) / np.maximum(np.abs(modes.zeta), 1e-12)
+    keep = [m for m in range(modes.n_modes) if not (np.isfinite(cv[m]) and cv[m] > MAX_ZETA_CV)]
+    if len(keep) == modes.n_modes or not keep:
+        return modes, per_hit, mode_end
+    why = (f"damping not repeatable over the {n_used} hits (std > {MAX_ZETA_CV:g} x zeta)")
+    new = modes.select(keep, why)
+    per_hit = [{**d, "mode": keep.index(d["mode"])} for d in per_hit if d["mode"] in keep]
+    return new, per_hit, (None if mode_end is None else mode_end[np.array(keep)])
+
+
 def _fill_std(modes: ModalResult, per_hit: list[dict]) -> None:
     for m in range(modes.n_modes):
         fz = np.array([(d["freq_hz"], d["zeta"]) for d in per_hit if d["mode"] == m])
@@ -769,7 +809,9 @@ def hammer_test(
     record_length : float, optional
         Seconds per hit record (default: the shortest spacing of the hits
         minus the pre-trigger, shortened to 1.5 x the time the responses
-        need to decay to 1 %).
+        need to decay to 1 %; back to the spacing, with ``tau`` from the
+        slowest mode, when a mode still rings above ``MODE_END_LIMIT`` at
+        the end of that record).
     pretrigger : float, optional
         Seconds kept before the pulse (default 5 ms, at least 8 samples).
     exp_window : "auto", "none", None or float
@@ -890,7 +932,13 @@ def hammer_test(
         m = res.modes
         decay_t = 0.975 * limit / fs - pre / fs
         slow = float(np.min(2 * np.pi * m.freq_hz * m.zeta))
-        inv_tau = math.log(1.0 / MODE_END_TARGET) / decay_t - slow
+        # the window's damping is removed exactly in theory, but anything in
+        # the records that is not a free decay from rest (the previous hit
+        # still ringing, the offset taken from a ringing pre-trigger) is
+        # shaped by it too: it adds at most MAX_ADDED_DAMPING x the slowest
+        # mode's own decay rate
+        inv_tau = min(math.log(1.0 / MODE_END_TARGET) / decay_t - slow,
+                      MAX_ADDED_DAMPING * slow)
         tau2 = 1.0 / inv_tau if inv_tau > 0 else "none"
         k = int(np.argmin(2 * np.pi * m.freq_hz * m.zeta))
         rule2 = (f"spacing of the hits, with tau from the slowest mode ({m.freq_hz[k]:.4g} Hz): "

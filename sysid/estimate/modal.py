@@ -657,6 +657,36 @@ class ModalResult:
         df.attrs["params"] = self.params
         return df
 
+    def select(self, keep, why: str = "") -> "ModalResult":
+        """The modes ``keep`` (indices) only; the others are listed in
+        ``params["modes_dropped"]`` with ``why``. The synthesis stays the
+        model as fitted (all modes)."""
+        import dataclasses
+
+        keep = [int(k) for k in keep]
+        drop = [m for m in range(self.n_modes) if m not in keep]
+        params = dict(self.params)
+        for key in ("freq_measured_hz", "zeta_measured", "contribution",
+                    "freq_lscf_hz", "zeta_lscf"):
+            if isinstance(params.get(key), list) and len(params[key]) == self.n_modes:
+                params[key] = [params[key][k] for k in keep]
+        params["cross_checks_rejected"] = [
+            {**r, "mode": keep.index(r["mode"])}
+            for r in params.get("cross_checks_rejected", []) if r["mode"] in keep]
+        params["modes_dropped"] = list(params.get("modes_dropped", [])) + [
+            {"freq_hz": float(self.freq_hz[m]), "zeta": float(self.zeta[m]),
+             "zeta_std": float(self.zeta_std[m]), "reason": why} for m in drop]
+        idx = np.array(keep, dtype=int)
+        return dataclasses.replace(
+            self, freq_hz=self.freq_hz[idx], zeta=self.zeta[idx], zeta_std=self.zeta_std[idx],
+            freq_std_hz=self.freq_std_hz[idx], zeta_spread=self.zeta_spread[idx],
+            freq_spread_hz=self.freq_spread_hz[idx], n_stable=self.n_stable[idx],
+            residues=self.residues[:, idx],
+            half_power=[self.half_power[k] for k in keep if k < len(self.half_power)],
+            circle=[self.circle[k] for k in keep if k < len(self.circle)],
+            params=params,
+        )
+
     def stabilization_table(self):
         """Every in-band pole of every model order, with its stability status."""
         import pandas as pd

@@ -312,12 +312,23 @@ class WelchResult:
     b: np.ndarray = field(repr=False)
     quantity: str = "zeta"
 
+    @property
+    def sem_a(self) -> float:
+        """Standard error of ``mean_a``."""
+        return self.std_a / math.sqrt(self.n_a)
+
+    @property
+    def sem_b(self) -> float:
+        """Standard error of ``mean_b``."""
+        return self.std_b / math.sqrt(self.n_b)
+
     def to_dict(self) -> dict:
         return {
             "quantity": self.quantity, "labels": list(self.labels),
             "mean_a": self.mean_a, "mean_b": self.mean_b, "std_a": self.std_a,
             "std_b": self.std_b, "n_a": self.n_a, "n_b": self.n_b,
             "difference": self.difference, "difference_ci": list(self.difference_ci),
+            "sem_a": self.sem_a, "sem_b": self.sem_b,
             "t": self.t, "dof": self.dof, "p_value": self.p_value, "alpha": self.alpha,
             "significant": self.significant,
         }
@@ -329,7 +340,7 @@ class WelchResult:
         df = pd.DataFrame({
             "group": list(self.labels), "n": [self.n_a, self.n_b],
             "mean": [self.mean_a, self.mean_b], "std": [self.std_a, self.std_b],
-            "sem": [self.std_a / math.sqrt(self.n_a), self.std_b / math.sqrt(self.n_b)],
+            "sem": [self.sem_a, self.sem_b],
         })
         df.attrs.update(self.to_dict())
         return df

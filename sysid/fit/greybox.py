@@ -23,8 +23,17 @@ response ``C (zI - Phi)^-1 Gamma(z) + D`` with ``z = exp(j w T)``, so they
 compare exactly with FRFs estimated from sampled data; Jacobians are
 analytic (``dH = C R dPhi R Gamma + ...`` with ``dPhi`` the Frechet
 derivative of the matrix exponential from one block exponential per
-parameter), and the time-domain sensitivities are simulated alongside the
-states in modal coordinates.
+parameter); the time-domain sensitivities of all parameters come from
+filtering a handful of basis signals (the modal states, their conjugates,
+the inputs) through each mode once, then one matrix product. The time stage
+uses Levenberg-Marquardt on the normal equations (the residual is ~10^5
+rows by a few tens of columns), the frequency stages scipy's trust-region
+solver. The parameter covariance is the Gauss-Newton one of the time stage
+(white output noise assumed), propagated to the modes to first order.
+
+Assumptions stated: each run starts at rest (inputs are taken relative to
+their first samples, outputs relative to a fitted offset); model inputs
+that do not move in a run are not simulated; no decimation is applied.
 """
 
 from __future__ import annotations
@@ -51,6 +60,7 @@ __all__ = [
     "modal_table",
     "fit_percent",
     "sampled_frf",
+    "continuous_frf",
 ]
 
 STAGES = ("logmag", "log", "time")
@@ -129,9 +139,11 @@ def sampled_frf(A, B, C, D, freq, fs, hold="foh"):
 
 def continuous_frf(A, B, C, D, freq):
     """FRF ``C (j w I - A)^-1 B + D`` of the continuous model, ``H[f, out, in]``."""
+    A, B, C, D = (np.asarray(M, float) for M in (A, B, C, D))
     s = 2j * np.pi * np.asarray(freq, float)
     n = A.shape[0]
-    return C @ np.linalg.solve(s[:, None, None] * np.eye(n) - A, np.broadcast_to(B, (s.size,) + B.shape)) + D
+    rhs = np.broadcast_to(B, (s.size,) + B.shape)
+    return C @ np.linalg.solve(s[:, None, None] * np.eye(n) - A, rhs) + D
 
 
 def fit_percent(H: np.ndarray, H_ref: np.ndarray) -> float:
@@ -498,7 +510,7 @@ def _levenberg_marquardt(evaluate, x0, lo, hi, max_nfev: int) -> _StageResult:
     r, J = out
     cost = 0.5 * float(r @ r)
     dof = max(r.size - J.shape[1], 1)
-    lam, nu = 1e-4, 2.0
+    lam, nu = 1e-8, 2.0
     nfev, njev, status = 1, 1, 0
     while nfev < max_nfev:
         g = J.T @ r
@@ -896,6 +908,8 @@ def fit_greybox(
         raise ParameterError(f"min_coherence must be in [0, 1), got {min_coherence}")
     if fmin is not None and fmax is not None and not fmin < fmax:
         raise ParameterError(f"band: fmin {fmin} must be below fmax {fmax}")
+    if not (math.isfinite(skip_s) and skip_s >= 0):
+        raise ParameterError(f"skip_s must be a non-negative number of seconds, got {skip_s}")
     if not isinstance(model, StateSpaceModel):
         raise ParameterError(f"model is a {type(model).__name__}, expected a StateSpaceModel")
     _check_stable(model, "prior")
@@ -907,6 +921,7 @@ def fit_greybox(
         raise ParameterError(f"got {len(frfs)} FRFs for {len(prepared)} runs; give one per run")
     nps = []
     for k, (rec, run) in enumerate(zip(runs, prepared)):
+        excited = None        # lines where the input is excited (known when we estimate)
         if frfs is not None:
             fr = frfs[k]
             try:
@@ -923,8 +938,7 @@ def fit_greybox(
             fr, excited = _measured_frf(rec, run, model.outputs, n_seg, estimator)
             nps.append(n_seg)
         run.frf = fr
-        run.lines, run.weight = _select_lines(fr, excited if frfs is None else None, fmin, fmax,
-                                              run.fs, min_coherence)
+        run.lines, run.weight = _select_lines(fr, excited, fmin, fmax, run.fs, min_coherence)
         if run.lines.size < 3 and any(s != "time" for s in stages):
             raise EstimationError(
                 f"{run.id}: only {run.lines.size} FRF lines in the band with coherence >= "
@@ -961,16 +975,14 @@ def fit_greybox(
             "change_pct": float(100 * (v / q.prior - 1)) if q.prior else math.nan,
             "std": float(sd) if np.isfinite(sd) else math.nan,
         })
-    measured = [r.frf.__class__(r.frf.freq[r.lines], r.frf.data[:, :, r.lines], r.frf.inputs,
-                                r.frf.outputs,
-                                coherence=None if r.frf.coherence is None
-                                else r.frf.coherence[:, :, r.lines],
-                                estimator=r.frf.estimator, params=r.frf.params)
+    measured = [FRF(r.frf.freq[r.lines], r.frf.data[:, :, r.lines], r.frf.inputs, r.frf.outputs,
+                    coherence=None if r.frf.coherence is None else r.frf.coherence[:, :, r.lines],
+                    estimator=r.frf.estimator, params=r.frf.params)
                 for r in prepared]
     frf_prior = _model_frfs(model, prepared, hold)
     frf_fitted = _model_frfs(fitted, prepared, hold)
-    band = [float(min(m.freq.min() for m in measured if m.freq.size)) if any(m.freq.size for m in measured) else None,
-            float(max(m.freq.max() for m in measured if m.freq.size)) if any(m.freq.size for m in measured) else None]
+    used = np.concatenate([m.freq for m in measured])
+    band = [float(used.min()), float(used.max())] if used.size else [None, None]
     return GreyboxResult(
         model=fitted, prior=model, parameters=parameters, covariance=cov,
         fit_percent_time=_time_fit_table(fitted, prepared, hold, skip_s),
@@ -993,19 +1005,22 @@ def fit_greybox(
 
 
 def _covariance(sol, scales) -> np.ndarray:
-    """Gauss-Newton covariance ``s^2 (J^T J)^-1`` in parameter units (pseudo-inverse)."""
-    J = sol.jac
-    r = sol.fun
+    """Gauss-Newton covariance ``s^2 (J^T J)^-1`` in parameter units.
+
+    From the eigen-decomposition of the small normal matrix; directions it
+    cannot resolve (eigenvalue below 1e-13 of the largest: a parameter no
+    run excites, or a combination the data cannot separate) give infinite
+    variance to the parameters they involve.
+    """
+    J = np.asarray(sol.jac)
+    r = np.asarray(sol.fun)
     dof = max(r.size - J.shape[1], 1)
     s2 = float(r @ r) / dof
-    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
-    tol = sv.max() * max(J.shape) * np.finfo(float).eps if sv.size else 0.0
-    inv = np.where(sv > tol, 1.0 / np.where(sv > tol, sv, 1.0) ** 2, np.inf)
-    cov_x = (Vt.T * np.where(np.isfinite(inv), inv, 0.0)) @ Vt * s2
-    # unidentifiable directions: infinite variance on the parameters they touch
-    null = Vt[~np.isfinite(inv)]
-    if null.size:
-        touched = np.any(np.abs(null) > 1e-8, axis=0)
+    lam, V = np.linalg.eigh(J.T @ J)
+    ok = lam > max(float(lam.max()), 1e-300) * 1e-13
+    cov_x = (V[:, ok] / lam[ok]) @ V[:, ok].T * s2
+    if not np.all(ok):
+        touched = np.any(np.abs(V[:, ~ok]) > 1e-6, axis=1)
         cov_x[touched, :] = np.inf
         cov_x[:, touched] = np.inf
     return cov_x * np.outer(scales, scales)

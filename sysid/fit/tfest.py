@@ -358,11 +358,12 @@ def tfest(
         estimate for a sweep, because Welch segments of a sweep each see a
         transient and the window edges bias the FRF by about the group
         delay over the segment length (1-10 % in the coefficients of a servo
-        fitted from a 60 s sweep, far beyond their standard deviations). ``"welch"``: the H1 estimate of
-        :func:`sysid.estimate.spectral.frf`, weighted by its coherence;
-        right for stationary random excitation. ``"auto"``: ``"welch"``
-        for runs of kind ``random`` or ``gust``, else ``"full"``. In both
-        cases the Welch coherence is kept for the coherent-band check.
+        fitted from a 60 s sweep, far beyond their standard deviations).
+        ``"welch"``: the H1 estimate of :func:`sysid.estimate.spectral.frf`,
+        weighted by its coherence; right for stationary random excitation.
+        ``"auto"``: ``"welch"`` for runs of kind ``random`` or ``gust``,
+        else ``"full"``. In both cases the Welch coherence is kept for the
+        coherent-band check.
     frf_options : mapping, optional
         Passed to :func:`sysid.estimate.spectral.frf` for Record input.
     transient : bool, optional
@@ -615,7 +616,13 @@ def _as_frf(data, input, output, spectrum, frf_options):
         from ..estimate.spectral import frf as _frf
 
         opts = dict(frf_options or {})
-        welch = _frf(data, inp, out, **opts)
+        src = data.provenance.source or data.id
+        try:
+            welch = _frf(data, inp, out, **opts)
+        except EstimationError as exc:      # name the file, as every CLI message must
+            if src and str(src) not in str(exc):
+                raise EstimationError(f"{src}: {exc}") from exc
+            raise
         mode = spectrum
         if mode == "auto":
             mode = "welch" if data.kind in ("random", "gust") else "full"

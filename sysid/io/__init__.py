@@ -31,12 +31,22 @@ import numpy as np
 from ..core import Record
 from ..errors import FormatError, UnknownFormatError
 
-__all__ = ["read", "describe", "detect_format", "reader", "file_sha256", "FORMATS"]
+__all__ = ["read", "describe", "detect_format", "reader", "file_sha256", "FORMATS",
+           "FrfFileError"]
 
 #: Format name -> module, in probing order.
 FORMATS = ("parquet", "mat", "tdms", "uff", "csv")
 
 _HASH_CHUNK = 1 << 22
+
+
+class FrfFileError(FormatError):
+    """A file that holds measured or estimated FRFs, not time signals (not a Record).
+
+    Raised by the readers of formats that can hold either (UFF 58, Parquet);
+    read such files with :func:`sysid.io.uff.read_frf` or
+    :meth:`sysid.core.FRF.from_parquet`.
+    """
 
 
 def reader(fmt: str) -> ModuleType:
@@ -156,24 +166,42 @@ def describe(path: str | os.PathLike, *, fs: float | None = None,
     """What a log file holds, as the JSON-ready dict ``sysid info --json`` prints.
 
     Keys: ``format``, ``content`` (``"record"`` for time signals, ``"frf"``
-    for a UFF file of measured FRFs), ``fs``, ``n_samples``, ``duration_s``,
+    for a UFF file of measured FRFs or an FRF table written by
+    :meth:`~sysid.core.FRF.to_parquet`), ``fs``, ``n_samples``, ``duration_s``,
     ``t0``, ``kind``, ``tags``, ``channels`` (``{name, unit, role}``),
     ``nan_samples`` (``{channel: count}`` of NaN samples let through by
     ``allow_nan``), ``sha256``, ``source``. An FRF file has no time base: ``fs``,
     ``n_samples``, ``duration_s`` and ``t0`` are None, its channels are the
     FRF inputs (role ``input``) then outputs (role ``output``), and ``frf``
     gives ``inputs``, ``outputs``, ``n_lines``, ``fmin_hz``, ``fmax_hz``,
-    ``df_hz`` and ``coherence`` (whether the file carries it).
+    ``df_hz``, ``coherence`` (whether the file carries it) and ``estimator``
+    (``"measured"`` for UFF, else ``"H1"``, ``"H2"``, ``"Hv"``).
     """
     fmt = detect_format(path)
+    if fmt == "csv":  # one streaming pass, memory bounded however large the log
+        from . import csv
+
+        s = csv.scan(path, fs=fs, allow_nan=allow_nan)
+        for _ in s:
+            pass
+        return {
+            "format": fmt, "content": "record", "fs": s.fs, "n_samples": s.n_samples,
+            "duration_s": s.n_samples / s.fs, "t0": s.t0, "kind": "other", "tags": {},
+            "channels": [c.to_dict() for c in s.channels],
+            "nan_samples": {c.name: n for c, n in zip(s.channels, s.nan_counts) if n},
+            "sha256": s.sha256, "source": str(path),
+        }
     try:
         rec = read(path, format=fmt, fs=fs, allow_nan=allow_nan)
-    except FormatError as exc:
-        from .uff import FrfOnlyError, read_frf
+    except FrfFileError:
+        if fmt == "parquet":
+            from ..core import FRF
 
-        if not isinstance(exc, FrfOnlyError):
-            raise
-        h = read_frf(path)
+            h = FRF.from_parquet(path)
+        else:
+            from .uff import read_frf
+
+            h = read_frf(path)
         df = float(h.freq[1] - h.freq[0]) if h.freq.size > 1 else None
         return {
             "format": fmt, "content": "frf", "fs": None, "n_samples": None,
@@ -186,7 +214,8 @@ def describe(path: str | os.PathLike, *, fs: float | None = None,
                     "n_lines": int(h.freq.size),
                     "fmin_hz": float(h.freq[0]) if h.freq.size else None,
                     "fmax_hz": float(h.freq[-1]) if h.freq.size else None,
-                    "df_hz": df, "coherence": h.coherence is not None},
+                    "df_hz": df, "coherence": h.coherence is not None,
+                    "estimator": h.estimator},
             "sha256": file_sha256(path), "source": str(path),
         }
     return {

@@ -54,6 +54,7 @@ class _Layout:
     time_index: int | None     # index of the time column among all columns
     time_scale: float = 1.0
     columns: list[str] = field(default_factory=list)  # unique pyarrow column names
+    unnamed_last: bool = False  # a trailing delimiter on every line: an empty last column
 
 
 def _decode_probe(raw: bytes, path) -> tuple[str, str]:
@@ -106,10 +107,14 @@ def _sniff(path: str | os.PathLike) -> _Layout:
         raise FormatError(
             f"{path}: line {skip + 1}: expected a header row of channel names, found numbers"
         )
-    if any(not h for h in headers):
-        k = next(i for i, h in enumerate(headers) if not h)
+    # loggers that print "value," per field end every line with the delimiter: the
+    # unnamed last column is allowed, and checked to be empty on every row
+    unnamed_last = len(headers) > 1 and not headers[-1]
+    named = headers[:-1] if unnamed_last else headers
+    if any(not h for h in named):
+        k = next(i for i, h in enumerate(named) if not h)
         raise FormatError(f"{path}: line {skip + 1}: column {k + 1} has an empty header")
-    split = [split_unit(h) for h in headers]
+    split = [split_unit(h) for h in named]
     all_names = [n for n, _ in split]
     all_units = [u for _, u in split]
     t = find_time_column(all_names, all_units)
@@ -124,7 +129,7 @@ def _sniff(path: str | os.PathLike) -> _Layout:
     if not names:
         raise FormatError(f"{path}: no data channels besides the time column")
     return _Layout(delim, enc, skip, headers, names, units, time_index, scale,
-                   columns=[f"c{k}" for k in range(len(headers))])
+                   columns=[f"c{k}" for k in range(len(headers))], unnamed_last=unnamed_last)
 
 
 def is_format(path: str | os.PathLike) -> bool:
@@ -250,7 +255,8 @@ class CsvScan:
         except pa.ArrowInvalid as exc:
             hf.close()
             self._raise_located(exc)
-        data_cols = [c for k, c in enumerate(lay.columns) if k != lay.time_index]
+        data_cols = [c for k, c in enumerate(lay.columns[:len(lay.columns) - lay.unnamed_last])
+                     if k != lay.time_index]
         row = 0
         t_prev = None
         t_first = None
@@ -267,6 +273,14 @@ class CsvScan:
                 n = batch.num_rows
                 if n == 0:
                     continue
+                if lay.unnamed_last:
+                    extra = batch.column(lay.columns[-1])
+                    if extra.null_count != n:
+                        k = int(np.argmin(np.asarray(extra.is_null())))
+                        raise FormatError(
+                            f"{self.path}: {self._row(row + k)}: value {extra[k].as_py()!r} in "
+                            f"column {len(lay.columns)}, which has no header"
+                        )
                 for c, (name, col) in enumerate(zip(lay.names, data_cols)):
                     arr = batch.column(col)
                     if self.allow_nan:
@@ -365,6 +379,11 @@ class CsvScan:
                         ) from exc
                     for c, v in enumerate(fields):
                         v = v.strip()
+                        if v and c == ncol - 1 and lay.unnamed_last:
+                            raise FormatError(
+                                f"{self.path}: {self._row(k, line)}: value {v[:40]!r} in "
+                                f"column {ncol}, which has no header"
+                            ) from exc
                         if v and not _is_number(v):
                             name = lay.headers[c]
                             raise DataError(

@@ -26,6 +26,8 @@ from .timebase import check_finite, check_fs, fs_from_time
 FORMAT = "parquet"
 EXTENSIONS = (".parquet", ".pq")
 META_KEY = b"sysid"
+#: Key of the metadata :meth:`sysid.core.FRF.to_parquet` writes.
+FRF_META_KEY = b"sysid.frf"
 MAGIC = b"PAR1"
 
 __all__ = ["FORMAT", "EXTENSIONS", "is_format", "read", "write", "read_metadata",
@@ -108,6 +110,11 @@ def read(path, *, fs: float | None = None, allow_nan: bool = False) -> Record:
         return Record(data, rec_fs, channels, kind=meta.get("kind", "other"),
                       tags=meta.get("tags", {}), provenance=prov, t0=meta.get("t0", 0.0),
                       id=meta.get("id") or Path(path).stem)
+    if FRF_META_KEY in md:
+        from . import FrfFileError
+
+        raise FrfFileError(f"{path}: holds an FRF table (written by FRF.to_parquet), not time "
+                           "signals; read it with sysid.FRF.from_parquet")
     return _read_foreign(path, pf, fs, allow_nan)
 
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..core import FRF, Channel, Provenance, Record
 from ..errors import ChannelError, DataError, FormatError, ParameterError
-from . import file_sha256
+from . import FrfFileError, file_sha256
 from .timebase import check_finite, check_fs, fs_from_time
 
 FORMAT = "uff"
@@ -53,7 +53,7 @@ _DIRECTIONS = {0: "", 1: "+X", -1: "-X", 2: "+Y", -2: "-Y", 3: "+Z", -3: "-Z",
 _DATASET_LINE = re.compile(rb"^ {0,5}\d{1,6}b?(\s|$)")
 
 
-class FrfOnlyError(FormatError):
+class FrfOnlyError(FrfFileError):
     """A UFF file that holds measured FRFs but no time records (not a Record)."""
 
 

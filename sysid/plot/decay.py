@@ -47,14 +47,14 @@ def plot_decay(result: Any, *, axes=None, show_unfiltered: bool = True):
         f"f = {result.freq_hz:.4g} Hz"
     )
     ax_t.legend(loc="upper right", fontsize="small")
-    (lines["ln_peaks"],) = ax_l.plot(result.peak_times, np.log(np.abs(result.peak_amplitudes)),
+    (lines["ln_peaks"],) = ax_l.plot(result.peak_times, result.peak_ln_amplitudes,
                                      "o", ms=3, label="ln|peak|")
     if result.peak_ln_fit.size:
         (lines["regression"],) = ax_l.plot(result.peak_times, result.peak_ln_fit, "-", lw=1,
                                            label=f"regression (delta = {result.delta:.4g})")
     if show_unfiltered and result.band is not None and result.unfiltered_peak_times.size:
         (lines["ln_unfiltered"],) = ax_l.plot(
-            result.unfiltered_peak_times, np.log(np.abs(result.unfiltered_peak_amplitudes)),
+            result.unfiltered_peak_times, result.unfiltered_peak_ln_amplitudes,
             "x", ms=3, color="0.5", label=f"unfiltered (zeta = {result.zeta_unfiltered:.4g})")
     ax_l.set_xlabel("time [s]")
     ax_l.set_ylabel("ln|peak|")

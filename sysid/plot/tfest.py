@@ -44,8 +44,10 @@ def plot_tfest(est, *, axes=None, label: str | None = None, show_coherence: bool
     label = label or (f"model {est.n_poles}p/{est.n_zeros}z, fit {est.fit_percent:.1f}%")
     unit = f" [{est.output_unit}/{est.input_unit}]" if est.output_unit or est.input_unit else ""
     lines = {}
-    lines["measured_mag"], = axes[0].loglog(est.freq, np.abs(est.measured), ".", ms=3,
-                                            color="0.5", label="measured")
+    corrected = bool(getattr(est, "params", {}).get("transient"))
+    lines["measured_mag"], = axes[0].loglog(
+        est.freq, np.abs(est.measured), ".", ms=3, color="0.5",
+        label="measured (leakage-corrected)" if corrected else "measured")
     lines["model_mag"], = axes[0].loglog(est.freq, np.abs(est.model_response), "-", lw=1.5,
                                          label=label)
     axes[0].set_ylabel(f"|{est.output}/{est.input}|{unit}")

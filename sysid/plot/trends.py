@@ -49,7 +49,7 @@ def plot_trend(result: Any, *, ax=None):
 
 
 def plot_welch(result: Any, *, ax=None):
-    """Both groups' values, their means and the confidence half-width of each mean.
+    """Both groups' values, their means and the standard error of each mean.
 
     Parameters
     ----------
@@ -62,11 +62,11 @@ def plot_welch(result: Any, *, ax=None):
     """
     fig, ax = _ax(ax, (5, 4))
     art = {}
-    for k, (lab, vals, mean, std) in enumerate(zip(
+    for k, (lab, vals, mean, sem) in enumerate(zip(
             result.labels, (result.a, result.b), (result.mean_a, result.mean_b),
-            (result.std_a, result.std_b))):
+            (result.sem_a, result.sem_b))):
         art[f"values_{k}"] = ax.plot(np.full(vals.size, k), vals, "o", alpha=0.5, ms=4)[0]
-        art[f"mean_{k}"] = ax.errorbar([k + 0.15], [mean], yerr=[std / np.sqrt(vals.size)],
+        art[f"mean_{k}"] = ax.errorbar([k + 0.15], [mean], yerr=[sem],
                                        fmt="s", capsize=4, color="k")
     ax.set_xticks([0, 1], list(result.labels))
     ax.set_ylabel(result.quantity)

@@ -295,3 +295,160 @@ def test_real_impact_hits_ring_down_consistently(shared_data):
     assert np.all(np.abs([r.fit.zeta / r.zeta - 1 for r in res]) < 0.15)
     np.testing.assert_allclose([r.freq_natural_hz for r in res], 2640.0, rtol=0.002)
     assert min(r.n_peaks for r in res) > 100
+
+
+# -- review fixes -------------------------------------------------------------
+
+def _four_surface_dwell(f1=1.4, z1=0.03, *, dwell_surface="aileron_out", stops=True, seed=0):
+    """A wind-tunnel dwell as the demo logs it: four surface inputs, one
+    dwelling at the first mode and stopping at T_STOP, the others idle
+    (potentiometer noise); strain with an offset."""
+    rng = np.random.default_rng(seed)
+    rec = dwell_record(f1, z1, seed=seed)
+    u = rec["cmd"] if stops else np.sin(2 * math.pi * f1 * rec.time)
+    y = rec["strain"]
+    names = ["elevator", "aileron_in", "aileron_out", "gust_vane"]
+    cols = [4.0 * u if n == dwell_surface else 0.04 * rng.standard_normal(y.size) for n in names]
+    chans = [sysid.Channel(n, "deg", "input") for n in names] + [sysid.Channel("strain", "ue",
+                                                                              "output")]
+    return sysid.Record(np.column_stack(cols + [y]), FS, chans, kind="dwell", id="dwell-4s")
+
+
+def test_stop_from_the_one_input_of_several_that_stops():
+    # the demo's dwell runs: sysid logdec without --input used to take the
+    # first input-role channel (an idle elevator) and refuse the record
+    z1 = 0.03
+    r = log_decrement(_four_surface_dwell(1.4, z1), "strain")
+    assert r.params["stop_from"] == "input:aileron_out"
+    assert abs(r.t_stop - T_STOP) < 0.05
+    assert abs(r.zeta / z1 - 1) < 0.01
+    assert abs(r.freq_natural_hz / 1.4 - 1) < 0.005
+    r = log_decrement(_four_surface_dwell(1.4, z1, dwell_surface="elevator"), "strain")
+    assert r.params["stop_from"] == "input:elevator"
+
+
+def test_several_inputs_none_stopping_falls_back_to_envelope():
+    r = log_decrement(_four_surface_dwell(1.4, 0.03, dwell_surface="none"), "strain")
+    assert r.params["stop_from"] == "envelope"
+    assert abs(r.t_stop - T_STOP) < 1.0 / 1.4
+    assert abs(r.zeta / 0.03 - 1) < 0.015
+    # the named input that never stops is still refused, naming it
+    rec = _four_surface_dwell(1.4, 0.03, stops=False)
+    with pytest.raises(EstimationError, match="input channel 'aileron_out' is still active"):
+        log_decrement(rec, "strain", input="aileron_out")
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_noise_peaks_are_not_taken_for_neighbour_modes(seed):
+    # noisy decay (noise 3% of the amplitude, 0.8% in band): noise peaks in
+    # the decay's spectrum used to pass for modes at 1.2-2.5 f0, pull the
+    # low-pass edge to ~1.2 f0 (settling 1.4-3.6 s) and leave no usable decay
+    z1, f1 = 0.08, 1.5
+    r = log_decrement(dwell_record(f1, z1, noise=0.03, seed=seed), "strain")
+    assert r.band[0] is None and r.band[1] == pytest.approx(2.5 * f1, rel=0.01)
+    assert r.params["settle_s"] < 0.8
+    assert abs(r.zeta / z1 - 1) < 0.05 and abs(r.zeta - z1) < 3 * r.zeta_std
+    assert abs(r.freq_natural_hz / f1 - 1) < 0.01
+
+
+def _turbulent_decay(seed, z=0.03, f=1.5, rms=0.01, duration=30.0):
+    """Free decay plus the random response of the same mode to white
+    turbulence (narrow-band, correlated over ~1/(zeta omega) s), as in a
+    wind tunnel at speed."""
+    from scipy import signal
+
+    rng = np.random.default_rng(seed)
+    n = int(duration * FS)
+    t = np.arange(n) / FS
+    wn = 2 * math.pi * f
+    wd = wn * math.sqrt(1 - z**2)
+    y = np.exp(-z * wn * t) * np.cos(wd * t)
+    # the same mode driven by white noise (exact discretisation of its poles)
+    p = np.exp((-z * wn + 1j * wd) / FS)
+    w = signal.lfilter([1.0], [1.0, -2 * p.real, abs(p) ** 2], rng.standard_normal(n + 2000))[2000:]
+    y += rms * w / np.std(w) + 0.002 * rng.standard_normal(n)
+    return sysid.Record(y, FS, ["y"])
+
+
+def test_zeta_std_covers_turbulence_response():
+    """The regression standard error assumes independent peak errors; the
+    random response to turbulence is correlated over many cycles. Measured
+    here: claimed/actual scatter 0.26 from the regression alone, 0.38 with
+    the disturbance propagated (still optimistic: the one-mode fit whose
+    residual measures the disturbance absorbs part of it); the damped-sine
+    fit's white-residual error was ~20x too small, ~3x with the sandwich."""
+    z = 0.03
+    res = [log_decrement(_turbulent_decay(s, z), "y", start=0.0) for s in range(30)]
+    zeta = np.array([r.zeta for r in res])
+    spread = np.std(zeta, ddof=1)
+    claimed = np.mean([r.zeta_std for r in res])
+    regression = np.mean([r.params["zeta_std_regression"] for r in res])
+    assert abs(zeta.mean() / z - 1) < 0.015                 # unbiased
+    assert regression / spread < 0.35                       # what it used to claim
+    assert claimed > 1.3 * regression and 0.3 < claimed / spread < 2.0
+    assert sum(r.params["zeta_std_from"] == "disturbance propagation" for r in res) > 20
+    fz = np.array([r.fit.zeta for r in res])
+    assert abs(fz.mean() / z - 1) < 0.01
+    assert 0.25 < np.mean([r.fit.zeta_std for r in res]) / np.std(fz, ddof=1) < 2.0
+
+
+def test_damped_sine_fit_std_white_noise_unchanged():
+    # for white residuals the coloured (sandwich) estimate equals the usual one
+    t, y0 = free_decay(0.03, duration=20.0)
+    rng = np.random.default_rng(3)
+    fits = [damped_sine_fit(t, y0 + 0.01 * rng.standard_normal(t.size), freq_hz=1.5)
+            for _ in range(30)]
+    ratio = np.mean([f.zeta_std for f in fits]) / np.std([f.zeta for f in fits], ddof=1)
+    assert 0.7 < ratio < 1.5
+
+
+def test_compare_damping_flags_resolution_limited_half_power():
+    z1, f1 = 0.03, 1.5
+    r = log_decrement(dwell_record(f1, z1), "strain")
+    w, wn = 2 * np.pi * np.arange(0.5, 3.0, 0.1), 2 * np.pi * f1       # df = 0.1 Hz
+    frf = sysid.FRF(w / (2 * np.pi), 1.0 / (wn**2 - w**2 + 2j * z1 * wn * w),
+                    ["cmd"], ["strain"], estimator="H1")
+    cmp = compare_damping(r, frf)
+    row = cmp.rows[-1]
+    assert row["method"] == "half-power bandwidth"
+    assert "resolution-limited" in row["note"]
+    assert cmp.params["half_power"]["resolution_limited"] is True
+    assert cmp.params["half_power"]["n_lines"] < 3
+    assert "note" in cmp.to_pandas().columns
+
+
+def test_constant_channel_is_refused_clearly():
+    rec = sysid.Record(np.full(3000, 2.5), FS, ["y"])
+    with pytest.raises(EstimationError, match=r"channel 'y' is constant \(2.5\): no oscillation"):
+        log_decrement(rec, "y")
+
+
+def test_plotted_log_amplitudes_come_from_the_result():
+    r = log_decrement(dwell_record(1.5, 0.03), "strain")
+    np.testing.assert_allclose(np.exp(r.peak_ln_amplitudes), np.abs(r.peak_amplitudes))
+    fig, axes, lines = r.plot()
+    np.testing.assert_array_equal(lines["ln_peaks"].get_ydata(), r.peak_ln_amplitudes)
+    np.testing.assert_array_equal(lines["ln_unfiltered"].get_ydata(),
+                                  r.unfiltered_peak_ln_amplitudes)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 4, 5])
+def test_drift_is_not_taken_for_a_mode_below(seed):
+    # a wandering offset (random walk, as laser and strain signals drift)
+    # shows as low-frequency spectral peaks; the automatic high-pass edge put
+    # towards them settles for ~3.5 s, longer than a zeta = 0.08 decay lasts:
+    # every one of these seeds used to fail ("no decay above the noise floor")
+    from sysid.estimate.decay import _decay_segment
+
+    rec = dwell_record(1.5, 0.08, seed=seed)
+    drift = 0.01 * np.cumsum(np.random.default_rng(100 + seed).standard_normal(rec.time.size))
+    rec = sysid.Record(np.c_[rec["cmd"], rec["strain"] + drift / math.sqrt(FS)], FS,
+                       rec.channels, kind="dwell")
+    used: dict = {}
+    with pytest.raises(EstimationError):
+        _decay_segment(rec, "strain", used=used)          # with the automatic high-pass
+    assert used["auto_highpass"]
+    r = log_decrement(rec, "strain")
+    assert r.band[0] is None
+    assert abs(r.zeta / 0.08 - 1) < 0.05
+    assert abs(r.freq_natural_hz / 1.5 - 1) < 0.01

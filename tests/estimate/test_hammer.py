@@ -362,3 +362,99 @@ def test_bad_channels_and_lengths():
     bad.data[100, 1] = np.nan
     with pytest.raises(sysid.SysidError, match="'a1'.*row 100"):
         hammer_test(bad, "F", "a1")
+
+
+# -- a weak, lightly damped mode that outlasts the response envelope ----------------
+def _weak_low_mode_test(zeta1, fs, spacing, width):
+    """In acceleration a 1.42 Hz mode is 50x weaker than a 10.3 Hz one, so the
+    response envelope decays long before it does."""
+    modes = [(1.42, zeta1, 1.0, 0.0), (10.3, 0.01, 1.0, 0.0)]
+    hits = (1.0, 1.0 + spacing, 1.0 + 2 * spacing)
+    rec = impact_test(fs=fs, hits=hits, duration=hits[-1] + spacing, double=None,
+                      modes=modes, width=width, noise=1e-3)
+    return rec, modes
+
+
+def _residue_errors(res, modes):
+    out = []
+    for (f, z, k), (fn, zn, a, _) in zip(match(res, modes), modes):
+        wd = 2 * np.pi * fn * np.sqrt(1 - zn**2)
+        out.append(abs(res.modes.residues[0, k] / (a / (2j * wd)) - 1))  # receptance residue
+    return out
+
+
+def test_slow_weak_mode_gets_full_records():
+    """The '1.5 x decay of the envelope' record (9.8 s) cut the 2 %-damped low
+    mode at 18 % of its start: its pole stays exact but its residue was 16 %
+    off (the cut factor |1 - exp(lambda T)|; 0.5..1.5 on the demo campaign).
+    With the records as long as the hit spacing it decays to 0.5 %."""
+    from sysid.estimate.hammer import MODE_END_LIMIT
+
+    rec, modes = _weak_low_mode_test(0.02, 500.0, 30.0, 6e-3)
+    res = hammer_test(rec, "F", "a1")
+    assert res.hits_detected == 3 and res.hits_used == 3
+    assert res.record_length_s == pytest.approx(30.0, abs=0.02)   # the hit spacing
+    assert "slowest mode" in res.params["record_length_rule"]
+    assert res.window["tau_s"] is None                            # no window needed there
+    assert max(res.window["mode_end_level"]) < 0.01 < MODE_END_LIMIT
+    assert res.modes.n_modes == 2
+    for (f, z, k), m in zip(match(res, modes), modes):
+        assert f == pytest.approx(m[0], rel=1e-3)
+        assert z == pytest.approx(m[1], rel=0.01)
+    assert max(_residue_errors(res, modes)) < 0.02
+
+
+def test_slow_weak_mode_gets_a_window_from_its_pole():
+    """0.5 % damping: the low mode still rings at 41 % when the next hit comes,
+    so the full record needs an exponential window chosen from that mode's
+    pole (to MODE_END_TARGET), and its damping is removed again."""
+    from sysid.estimate.hammer import MODE_END_LIMIT, MODE_END_TARGET
+
+    rec, modes = _weak_low_mode_test(0.005, 1000.0, 20.0, 3e-3)
+    res = hammer_test(rec, "F", "a1")
+    assert res.record_length_s == pytest.approx(20.0, abs=0.02)
+    tau = res.window["tau_s"]
+    assert tau is not None and 5 < tau < 15
+    ends = res.window["mode_end_level"]
+    assert max(ends) == pytest.approx(MODE_END_TARGET, rel=0.1) and max(ends) < MODE_END_LIMIT
+    assert res.modes.n_modes == 2
+    for (f, z, k), m in zip(match(res, modes), modes):
+        assert f == pytest.approx(m[0], rel=1e-3)
+        assert z == pytest.approx(m[1], rel=0.03)          # 1/(tau w) = 0.012 removed
+    k = match(res, modes)[0][2]
+    added = 1 / (tau * 2 * np.pi * 1.42)
+    assert res.modes.params["zeta_measured"][k] == pytest.approx(0.005 + added, rel=0.03)
+    # what is left is the previous hit's ringing inside each record (41 %)
+    errs = _residue_errors(res, modes)
+    assert errs[0] < 0.2 and errs[1] < 0.01
+
+
+def test_slow_mode_rule_keeps_a_given_record_length_and_window():
+    rec, _ = _weak_low_mode_test(0.005, 1000.0, 20.0, 3e-3)
+    res = hammer_test(rec, "F", "a1", record_length=8.0, exp_window="none")
+    assert res.record_length_s == pytest.approx(8.0) and res.window["tau_s"] is None
+    assert max(res.window["mode_end_level"]) > 0.5   # reported, not hidden
+
+
+def test_unrepeatable_noise_pole_is_not_a_mode():
+    """1 % noise, 1 s records: the stabilization diagram of the average keeps a
+    pole near 106 Hz that no mode explains; its damping scatters over the hits
+    by more than itself (a real mode's by 1-3 %), so it is dropped, with the reason."""
+    hits = tuple(0.3 + k for k in range(5))
+    modes = [(30.0, 0.03, 1.0, 0.5), (75.0, 0.03, -0.6, 0.5), (160.0, 0.03, 0.4, -0.4)]
+    rec = impact_test(fs=2048.0, hits=hits, duration=hits[-1] + 1.0, modes=modes, noise=1e-2,
+                      width=1e-3, seed=1)
+    res = hammer_test(rec, "F", "a1")
+    assert res.hits_used == 4 and [r["hit"] for r in res.rejected] == [2]
+    assert res.modes.n_modes == 3
+    for (f, z, k), m in zip(match(res, modes), modes):
+        assert f == pytest.approx(m[0], rel=1e-3)
+        assert z == pytest.approx(m[1], rel=0.03)
+        assert res.modes.zeta_std[k] < 0.1 * z
+    dropped = res.modes.params["modes_dropped"]
+    assert len(dropped) == 1 and 100 < dropped[0]["freq_hz"] < 115
+    assert "not repeatable" in dropped[0]["reason"]
+    assert dropped[0]["zeta_std"] > 0.5 * abs(dropped[0]["zeta"])
+    assert sorted({d["mode"] for d in res.per_hit}) == [0, 1, 2]
+    assert len(res.window["mode_end_level"]) == 3
+    assert len(res.summary()["modes"]) == 3

@@ -261,3 +261,42 @@ def test_lscf_weights_and_unrefined():
         assert res.zeta[m] == pytest.approx(z, rel=1e-3)
     with pytest.raises(ParameterError, match="weights"):
         lscf(frf, weights=-np.ones(f.size))
+
+
+@pytest.mark.parametrize("df, zeta", [(0.12, 0.005), (0.287, 0.027), (0.1, 0.002), (0.25, 0.01)])
+def test_cross_checks_on_coarse_lines_are_flagged_or_dropped(df, zeta):
+    """A few lines across a light mode: LSCF is exact, the cross-checks are not.
+
+    They must be flagged resolution-limited, and a non-physical circle-fit or
+    half-power damping (a circle through 1-2 lines gave 0.75..4.5 here) is
+    dropped with its reason instead of being reported as an estimate."""
+    f = np.arange(0, 13, df)
+    modes = [(1.42, zeta, 1.0, 1.0), (10.3, 0.01, 1.0, 1.0)]
+    res = lscf(FRF(f, accelerance(f, modes)[None, None], ["F"], ["a"]), max_order=20)
+    assert res.freq_hz == pytest.approx([1.42, 10.3], rel=1e-6)
+    assert res.zeta == pytest.approx([zeta, 0.01], rel=1e-4)
+    n_hp = 2 * zeta * 1.42 / df  # lines in the first mode's half-power band
+    assert n_hp < 1
+    for m, d in enumerate(res.modes()):
+        for est, key in ((res.half_power[m], "half_power"), (res.circle[m], "circle")):
+            if est:
+                assert 0 < est["zeta"] <= 0.2
+                assert est["resolution_limited"] is True
+                assert d[f"{key}_zeta"] == est["zeta"]
+            else:
+                assert np.isnan(d[f"{key}_zeta"])
+    assert res.circle[0] == {} and np.isnan(res.modes()[0]["circle_zeta"])
+    rejected = res.params["cross_checks_rejected"]
+    assert [(r["mode"], r["method"]) for r in rejected] == [(0, "circle fit")]
+    assert "not physical" in rejected[0]["reason"]
+
+
+def test_cross_checks_on_fine_lines_are_not_flagged():
+    f = np.arange(0, 300, 0.05)
+    res = lscf(mdof_frf(f), 20, 250, max_order=20)
+    for m, (fn, z, *_) in enumerate(MODES):
+        assert res.half_power[m]["resolution_limited"] is False
+        assert res.circle[m]["resolution_limited"] is False
+        assert res.half_power[m]["zeta"] == pytest.approx(z, rel=0.05)
+        assert res.circle[m]["zeta"] == pytest.approx(z, rel=0.05)
+    assert res.params["cross_checks_rejected"] == []

@@ -489,3 +489,31 @@ def test_f16_gvt_sweep_frf_peaks_at_published_modes(shared_data):
     np.testing.assert_allclose(pk["freq_hz"], [5.2, 7.3], atol=0.05)
     coh = h.coherence_of("Acceleration_2")[np.searchsorted(h.freq, pk["freq_hz"])]
     assert np.all(coh > 0.99)
+
+
+@pytest.mark.parametrize("fs, bin_hz", [(200.0, 200.0 / 4096), (1000.0, 1000.0 / 16384)])
+@pytest.mark.parametrize("fn", [1.37, 1.42])
+def test_sixty_second_sweep_places_a_light_1p4_hz_mode(fs, bin_hz, fn):
+    """The issue's case with the demo's 0.5 % bending damping, at the sample rate
+    where the power-of-two rule gives its finest (200 Hz: 0.049 Hz) and its
+    coarsest (1 kHz: 0.061 Hz) bins: the FRF peak (interpolated) is within
+    0.02 Hz of the resonance, the PSD peak within 0.005 Hz."""
+    from sysid.estimate.peaks import interpolate_peak, psd_peaks
+
+    T, zeta = 60.0, 0.005
+    t = np.arange(int(fs * T)) / fs
+    u = ss.chirp(t, 0.2, T, 5.0, method="logarithmic")
+    w = 2 * np.pi * fn
+    y = simulate(u, fs, [(fn, zeta)], [w * w])
+    y = y + 1e-3 * np.random.default_rng(0).standard_normal(y.size)
+    rec = sysid.Record(np.c_[u, y], fs, ["u", "y"], kind="sweep")
+    h = frf(rec, "u", "y", fmin=0.5, fmax=3.0)
+    assert h.params["resolution_hz"] == pytest.approx(bin_hz)
+    assert h.params["n_averages"] >= 3 and "sweep" in h.params["nperseg_rule"]
+    mag = np.abs(h.pair("y"))
+    k = int(np.argmax(mag))
+    f_peak, _ = interpolate_peak(h.freq, mag, k)
+    f_res = fn * np.sqrt(1 - 2 * zeta**2)
+    assert abs(f_peak - f_res) < 0.02
+    pk = psd_peaks(rec, "y", count=1, fmin=0.5, fmax=3.0)
+    assert abs(pk.freq_hz[0] - f_res) < 0.005

@@ -150,3 +150,14 @@ def test_bad_inputs():
         trend(pd.DataFrame({"zeta": [1, 2, 3]}), "mach")
     with pytest.raises(DataError, match="tag 'config' is not numeric"):
         trend(pd.DataFrame({"config": ["a", "b", "c"], "zeta": [1, 2, 3]}), "config")
+
+
+def test_welch_standard_errors_are_in_the_result():
+    a, b = [0.020, 0.021, 0.019, 0.022], [0.030, 0.029, 0.031]
+    r = welch_test(a, b)
+    assert r.sem_a == pytest.approx(np.std(a, ddof=1) / 2.0, rel=1e-12)
+    assert r.sem_b == pytest.approx(np.std(b, ddof=1) / np.sqrt(3), rel=1e-12)
+    assert r.to_dict()["sem_a"] == r.sem_a
+    fig, ax, art = r.plot()
+    bars = art["mean_1"].lines[2][0].get_segments()[0]
+    assert bars[1, 1] - bars[0, 1] == pytest.approx(2 * r.sem_b, rel=1e-9)

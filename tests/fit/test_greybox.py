@@ -152,7 +152,9 @@ def test_simulation_matches_scipy_lsim():
                        INPUTS + OUTPUTS)
     m = model_of(true)
     run = gb._prepare_runs(m, [rec], None)[0]
-    _, y_ref, _ = scipy.signal.lsim(scipy.signal.StateSpace(A, B[:, [0]], C, D[:, [0]]), u, t)
+    # inputs are taken relative to their trim (mean of the first 10 samples)
+    _, y_ref, _ = scipy.signal.lsim(scipy.signal.StateSpace(A, B[:, [0]], C, D[:, [0]]),
+                                    u - u[:10].mean(), t)
     y = gb._simulate_model(m, run, "foh")
     np.testing.assert_allclose(y, y_ref.T, rtol=0, atol=1e-9 * np.abs(y_ref).max())
 
@@ -284,6 +286,29 @@ def test_tied_column_and_bounds(article):
     assert p["A[q,theta]"]["fitted"] == pytest.approx(0.98 * true[0][k, 0], rel=1e-3)
 
 
+def test_given_frfs_frequency_stages_only(article):
+    """FRFs estimated elsewhere (here scipy's csd/welch) drive the frequency stages."""
+    true, prior, recs = article
+    frfs = []
+    for i, rec in enumerate(recs):
+        u = rec[INPUTS[i]]
+        f, gxx = scipy.signal.welch(u, rec.fs, nperseg=4800)
+        H, coh = [], []
+        for y in OUTPUTS:
+            _, gxy = scipy.signal.csd(u, rec[y], rec.fs, nperseg=4800)
+            _, gyy = scipy.signal.welch(rec[y], rec.fs, nperseg=4800)
+            H.append(gxy / gxx)
+            coh.append(np.abs(gxy) ** 2 / (gxx * gyy))
+        keep = (f >= 0.2) & (f <= 12.0)      # the excited band (no input PSD is given)
+        frfs.append(sysid.FRF(f[keep], np.array(H)[:, None, keep], [INPUTS[i]], OUTPUTS,
+                              coherence=np.array(coh)[:, None, keep]))
+    res = fit_greybox(model_of(prior), recs, frfs=frfs, stages=("logmag", "log"))
+    df, dz = mode_errors(res.model.A, true[0])
+    assert max(df) < 0.01, df
+    assert res.params["stages"] == ["logmag", "log"] and res.params["uncertainty_from"] == "log"
+    assert min(true_fit(res.model, true).values()) > 90.0
+
+
 # -- new input column ---------------------------------------------------------
 def test_gust_vane_column_from_gust_run():
     true, _ = make_article(2)
@@ -293,7 +318,7 @@ def test_gust_vane_column_from_gust_run():
     rng = np.random.default_rng(5)
     t = np.arange(n) / fs
     b, a = scipy.signal.butter(2, 4.0, fs=fs)
-    g = scipy.signal.lfilter(b, a, rng.standard_normal(n)) * 3
+    g = scipy.signal.lfilter(b, a, rng.standard_normal(n)) * 3 * np.minimum(1.0, t)  # from rest
     _, y, _ = scipy.signal.lsim(scipy.signal.StateSpace(A, b_gust[:, None], C, np.zeros((2, 1))),
                                 g, t)
     y = y + 0.02 * y.std(axis=0) * rng.standard_normal(y.shape)
@@ -348,3 +373,42 @@ def test_unstable_prior_and_all_fixed(article):
         fit_greybox(fixed, recs)
     with pytest.raises(ParameterError, match="invalid stage 'newton'"):
         fit_greybox(model_of(prior), recs, stages=["newton"])
+
+
+# -- the demo campaign ----------------------------------------------------------
+@pytest.fixture(scope="module")
+def demo_fit(tmp_path_factory):
+    """The demo's model-adjustment analysis: three surface sweeps at q_frac 0.6."""
+    import json
+    import tomllib
+
+    demo = pytest.importorskip("sysid.demo")
+    folder = demo.write_demo(tmp_path_factory.mktemp("demo"))
+    truth = json.loads((folder / "truth.json").read_text())["greybox"]
+    manifest = tomllib.loads((folder / "campaign.toml").read_text())
+    analysis = next(a for a in manifest["analyses"] if a["type"] == "greybox")
+    runs = {r["id"]: r for r in manifest["runs"]}
+    recs = [sysid.read(folder / runs[i]["file"], fs=runs[i].get("fs"), kind=runs[i]["kind"],
+                       channels=runs[i].get("channels"), id=i) for i in analysis["runs"]]
+    model = load_model(folder / analysis["model"])
+    true = tuple(np.asarray(truth["true"][k], float) for k in "ABCD")
+    return true, model, fit_greybox(model, recs)
+
+
+def test_demo_campaign_adjustment(demo_fit):
+    true, prior, res = demo_fit
+    mt = modal_table(true[0], prior.states)
+    for m, t in zip(res.modes, mt):
+        assert m["freq_hz"] == pytest.approx(t["freq_hz"], rel=0.01)
+        assert m["zeta"] == pytest.approx(t["zeta"], rel=0.10)
+    f = np.linspace(0.2, 12.0, 800)              # the demo sweeps cover 0.2-12 Hz
+    Ht = continuous_frf(*true, f)
+    Hf = continuous_frf(*res.model.matrices(), f)
+    Hp = continuous_frf(*prior.matrices(), f)
+    for o in range(2):
+        for i in range(3):
+            assert fit_percent(Hf[:, o, i], Ht[:, o, i]) >= 97.0, (o, i)
+            assert fit_percent(Hp[:, o, i], Ht[:, o, i]) < 60.0
+    # measured (seed 2026): modes within 0.05% / 1.5%, worst pair 98.6% to the truth
+    # surfaces at rest in each sweep log pot noise only: not simulated
+    assert all(r["simulated_inputs"] == [r["excited"]] for r in res.params["runs"])

@@ -594,11 +594,19 @@ def test_messages_for_welch_on_a_sweep_and_an_unexcited_band():
     rec = servo_record(um, ym)
     est = tfest(rec, 2, 0, fmin=0.5, fmax=8.0, spectrum="welch")
     assert "Welch-averaged FRF of a sweep run" in est.message
-    assert "Welch" not in tfest(rec, 2, 0, fmin=0.5, fmax=8.0).message
+    full = tfest(rec, 2, 0, fmin=0.5, fmax=8.0)
+    assert "Welch" not in full.message
+    # why the full-record spectrum is the default for sweeps: the Welch FRF
+    # is biased (measured: 1.3-2.5 %, 6-9 sigma), the full-record one is not
+    truth = np.r_[num, den[1:]]
+    assert np.max(np.abs(coefficients(est) / truth - 1)) > 0.01
+    assert np.max(np.abs(coefficients(est) - truth) / stds(est)) > 4
+    assert np.max(np.abs(coefficients(full) / truth - 1)) < 0.003
     # 40 s of the sweep reach 2.2 Hz: most of a 0.5-8 Hz band has no input
     n = int(40 * FS)
     short = tfest(servo_record(um[:n], ym[:n]), 2, 0, fmin=0.5, fmax=8.0)
-    assert "the input has almost no power" in short.message and "fit the excited band" in short.message
+    assert "the input has almost no power" in short.message
+    assert "fit the excited band" in short.message
     assert "try delay" not in short.message
 
 
@@ -630,3 +638,35 @@ def test_two_sigma_coverage_from_records_with_transient_and_delay(d):
     hi = 1.5 if d == 0 else 2.0                      # measured: 1.0-1.3, 1.4-1.45
     assert np.all((ratio > 0.7) & (ratio < hi)), ratio
     assert np.all(np.abs(np.mean(errs, axis=0) / truth[:c.size]) < 0.003)   # bias < 0.3 %
+
+
+def test_plot_labels_the_leakage_corrected_frf():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    num, den = SERVOS["demo"]
+    um, ym = measure(*abrupt_sweep(num, den, T=20.0), np.random.default_rng(44))
+    est = tfest(servo_record(um, ym), 2, 0, fmin=0.5, fmax=8.0)
+    out = est.plot()
+    assert out["lines"]["measured_mag"].get_label() == "measured (leakage-corrected)"
+    np.testing.assert_allclose(out["lines"]["measured_mag"].get_ydata(), np.abs(est.measured))
+    matplotlib.pyplot.close(out["figure"])
+
+
+def test_stability_enforced_with_transient_term_on_unstable_data():
+    """Record path (full-record FRF + transient term) through the Hurwitz refit."""
+    u, _ = abrupt_sweep(*DEMO, T=20.0)
+    f = np.fft.rfftfreq(u.size, 1 / FS)
+    s = 2j * np.pi * f
+    # a servo with its poles mirrored into the right half plane (same |G|)
+    y = np.fft.irfft(np.fft.rfft(u) * 1394.0 / (s**2 - 62.2 * s + 1461.0), n=u.size)
+    y = y + POT_NOISE * np.random.default_rng(45).standard_normal(y.size)
+    rec = servo_record(u, y)
+    free = tfest(rec, 2, 0, fmin=0.5, fmax=8.0, stable=False)
+    np.testing.assert_allclose(free.den, [1.0, -62.2, 1461.0], rtol=3e-3)   # really unstable
+    est = tfest(rec, 2, 0, fmin=0.5, fmax=8.0, stable=True, max_iter=50)
+    assert est.params["parametrisation"] == "hurwitz factors"
+    assert est.params["transient"] is not None
+    assert np.all(est.poles.real < 0)
+    assert np.all(np.isfinite(est.den_std)) and np.all(np.isfinite(est.num_std))
+    assert "Hurwitz" in est.message

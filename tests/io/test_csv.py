@@ -157,3 +157,31 @@ def test_nan_markers_are_refused_with_an_accurate_message(tmp_path, marker):
                        r"NaN/NA marker; pass --allow-nan"):
         sysid.read(p)
     assert np.isnan(sysid.read(p, allow_nan=True)["a"][1])
+
+
+# -- a delimiter at the end of every line (loggers printing "value," per field) --------
+
+
+def test_trailing_delimiter_on_every_line_is_an_unnamed_empty_column(tmp_path):
+    p = _write(tmp_path / "ard.csv", "time,cmd [deg],pos [deg],\n"
+               + "".join(f"{k / 100},{k},{-2 * k},\n" for k in range(20)))
+    rec = sysid.read(p)
+    assert rec.names == ["cmd", "pos"] and rec.unit("pos") == "deg"
+    assert rec.fs == pytest.approx(100.0, rel=1e-12)
+    np.testing.assert_array_equal(rec["pos"], -2.0 * np.arange(20))
+    tsv = tmp_path / "ard.tsv"
+    tsv.write_text("t\tx\t\n0\t1\t\n0.5\t2\t\n1.0\t3\t\n")
+    assert sysid.read(tsv).fs == pytest.approx(2.0) and sysid.read(tsv).names == ["x"]
+
+
+@pytest.mark.parametrize("text,exc,match", [
+    ("t,a,\n0,1,\n0.1,1,7\n0.2,1,\n", FormatError, r"row 2 \(line 3\): value 7.0 in column 3, "
+                                                    "which has no header"),
+    ("t,a,\n0,1,\n0.1,1,x\n0.2,1,\n", FormatError, r"row 2 \(line 3\): value 'x' in column 3"),
+    ("t,a,\n0,1,\n0.1,1\n0.2,1,\n", FormatError, r"row 2 \(line 3\): expected 3 fields, found 2"),
+    ("t,,a\n0,1,2\n", FormatError, r"line 1: column 2 has an empty header"),
+])
+def test_unnamed_columns_that_hold_data_are_refused(tmp_path, text, exc, match):
+    p = _write(tmp_path / "u.csv", text)
+    with pytest.raises(exc, match=match):
+        sysid.read(p)
