@@ -180,3 +180,13 @@ def test_logdec_constant_channel_exit_2(tmp_path):
     r = run("logdec", p, "--channel", "strain", "--json")
     assert r.exit_code == 2 and r.stdout == ""
     assert r.stderr.startswith("error:") and "flat.csv is constant" in r.stderr
+
+
+def test_logdec_json_names_damped_frequency_and_estimate_count(tmp_path):
+    p = write_dwell_csv(tmp_path / "dwell.csv")
+    out = json.loads(run("logdec", p, "--channel", "strain", "--input", "cmd", "--json").stdout)
+    assert out["freq_damped_hz"] == out["freq_hz"]
+    assert out["freq_damped_hz"] == pytest.approx(1.4 * math.sqrt(1 - 0.04**2), rel=0.002)
+    assert out["n_each"] == len(out["zeta_each"]) >= 3
+    assert out["zeta_each_mean"] == pytest.approx(np.mean(out["zeta_each"]), rel=1e-12)
+    assert out["zeta_each_std"] == pytest.approx(np.std(out["zeta_each"], ddof=1), rel=1e-12)

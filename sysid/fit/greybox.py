@@ -917,6 +917,10 @@ def fit_greybox(
     if isinstance(runs, Record):
         runs = [runs]
     prepared = _prepare_runs(model, runs, excitation)
+    for run in prepared:
+        if skip_s * run.fs >= run.U.shape[1] - 10:
+            raise ParameterError(f"{run.id}: skip_s {skip_s} s leaves nothing of the run "
+                                 f"({run.U.shape[1] / run.fs:g} s long)")
     if frfs is not None and len(frfs) != len(prepared):
         raise ParameterError(f"got {len(frfs)} FRFs for {len(prepared)} runs; give one per run")
     nps = []
