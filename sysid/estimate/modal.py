@@ -615,6 +615,17 @@ class ModalResult:
     def n_modes(self) -> int:
         return int(self.freq_hz.size)
 
+    def sum_magnitude_db(self, which: str = "measured") -> np.ndarray | None:
+        """Root-sum-square over responses of the measured FRFs (or of the LSFD synthesis), in dB.
+
+        The curve a stabilization diagram is drawn over; None if absent.
+        """
+        h = self.frf if which == "measured" else self.synthesis
+        if h is None:
+            return None
+        with np.errstate(divide="ignore"):
+            return 20 * np.log10(np.sqrt(np.sum(np.abs(h) ** 2, axis=0)))
+
     def modes(self) -> list[dict]:
         """One JSON-ready dict per mode."""
         out = []

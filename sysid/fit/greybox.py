@@ -64,7 +64,7 @@ __all__ = [
 ]
 
 STAGES = ("logmag", "log", "time")
-_MAX_NFEV = {"logmag": 100, "log": 100, "time": 20}
+_MAX_NFEV = {"logmag": 40, "log": 60, "time": 20}
 _TIME_FTOL = 1e-4
 #: Lines whose input autospectrum is more than this below its peak are not excited.
 EXCITED_DB = 30.0
@@ -593,7 +593,7 @@ def _solve_stage(problem: _Problem, stage: str, theta0: np.ndarray, max_nfev: in
     size["n"] = r0[0].size
     sol = scipy.optimize.least_squares(
         fun, x0, jac=jacobian, bounds=(lo, hi), method="trf", x_scale=1.0,
-        max_nfev=max_nfev, xtol=1e-8, ftol=1e-8, gtol=1e-8)
+        max_nfev=max_nfev, xtol=1e-6, ftol=1e-5, gtol=1e-8)
     return sol.x * s, sol
 
 
@@ -873,7 +873,8 @@ def fit_greybox(
         residual (initial transient when the run does not start at rest).
     max_nfev : int or dict, optional
         Function evaluations allowed per stage (one number, or per stage
-        name); default 100 for the frequency stages, 20 for ``"time"``.
+        name); default 40 for ``"logmag"`` (it only has to bring the modes
+        into place), 60 for ``"log"``, 20 for ``"time"``.
 
     Returns
     -------

@@ -65,14 +65,12 @@ def plot_stabilization(result, ax: Any = None, *, frf: bool = True, modes: bool 
     ax_frf, frf_lines, mode_lines = None, [], []
     if frf and result.frf is not None and result.freq is not None:
         ax_frf = ax.twinx()
-        with np.errstate(divide="ignore"):
-            mag = 20 * np.log10(np.sqrt(np.sum(np.abs(result.frf) ** 2, axis=0)))
-            frf_lines.append(ax_frf.plot(result.freq, mag, color="k", lw=0.8,
-                                         label="measured")[0])
-            if result.synthesis is not None:
-                syn = 20 * np.log10(np.sqrt(np.sum(np.abs(result.synthesis) ** 2, axis=0)))
-                frf_lines.append(ax_frf.plot(result.freq, syn, color="tab:red", lw=0.8,
-                                             ls="--", label="LSFD synthesis")[0])
+        frf_lines.append(ax_frf.plot(result.freq, result.sum_magnitude_db("measured"),
+                                     color="k", lw=0.8, label="measured")[0])
+        if result.synthesis is not None:
+            frf_lines.append(ax_frf.plot(result.freq, result.sum_magnitude_db("synthesis"),
+                                         color="tab:red", lw=0.8, ls="--",
+                                         label="LSFD synthesis")[0])
         ax_frf.set_ylabel("|H| [dB]")
     if modes:
         for f in result.params.get("freq_measured_hz", []):
