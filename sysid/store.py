@@ -12,6 +12,7 @@ import dataclasses as _dc
 import json
 import os
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping
 
@@ -63,8 +64,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 # runs
 # --------------------------------------------------------------------------
 CATALOG = "catalog.parquet"
-#: Rows per Parquet row group when streaming a CSV into the store.
-ROW_GROUP_ROWS = 131_072
+#: Bytes of samples per Parquet row group when streaming a CSV into the store:
+#: large enough for fast encoding, small enough that memory stays bounded
+#: whatever the channel count (two row groups are held at a time).
+ROW_GROUP_BYTES = 64 << 20
 
 
 @_dc.dataclass(frozen=True)
@@ -229,15 +232,26 @@ def _stream_csv(src: Path, target: Path, rid: str, step: dict, *, fs, kind, tags
     chans = apply_channel_meta(scan.channels, channels or {}, str(src))
     schema = pa.schema([pa.field(c.name, pa.float64()) for c in chans])
     with atomic_path(target) as tmp:
-        with pq.ParquetWriter(tmp, schema, compression="snappy") as writer:
+        with pq.ParquetWriter(tmp, schema, compression="snappy") as writer, \
+                ThreadPoolExecutor(max_workers=1) as pool:
+            # Row groups are encoded on a second thread (pyarrow releases the GIL)
+            # while the next blocks are parsed and checked; at most one row group
+            # waits, so memory stays bounded.
+            group_rows = max(65_536, ROW_GROUP_BYTES // (8 * len(chans)))
+            in_flight = None
             pending: list[pa.RecordBatch] = []
             rows = 0
             for batch in scan:
                 pending.append(pa.RecordBatch.from_arrays(batch.columns, schema=schema))
                 rows += batch.num_rows
-                if rows >= ROW_GROUP_ROWS:  # CSV blocks are small; row groups should not be
-                    writer.write_table(pa.Table.from_batches(pending, schema=schema))
+                if rows >= group_rows:  # CSV blocks are small; row groups should not be
+                    if in_flight is not None:
+                        in_flight.result()
+                    in_flight = pool.submit(writer.write_table,
+                                            pa.Table.from_batches(pending, schema=schema))
                     pending, rows = [], 0
+            if in_flight is not None:
+                in_flight.result()
             if pending:
                 writer.write_table(pa.Table.from_batches(pending, schema=schema))
             meta = record_metadata(

@@ -5,9 +5,14 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import matplotlib
-import numpy as np
-import pytest
+# Small matrices everywhere: threaded BLAS only adds contention on a loaded
+# 2-core machine (the grey-box tests take 55 s instead of 8 s with it).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import matplotlib  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 matplotlib.use("Agg")
 

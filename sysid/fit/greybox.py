@@ -407,6 +407,8 @@ class _Problem:
         i = self.model.inputs.index(run.excited)
         n = A.shape[0]
         Phi, G1, G2 = d[:3]
+        if np.max(np.abs(np.linalg.eigvals(Phi))) >= 1.0:
+            return None, None          # an unstable model: its FRF means nothing here
         if jac:
             dPhi, dG1, dG2 = d[3:]
         R = np.linalg.inv(z * np.eye(n) - Phi)             # (F, n, n)
@@ -433,6 +435,8 @@ class _Problem:
             try:
                 H, dH = self._frf_and_jac(theta, run, jac)
             except np.linalg.LinAlgError:
+                return None
+            if H is None:
                 return None
             Hm = run.frf.data[:, 0, run.lines].T                # (F, p)
             w = run.weight.T                                    # (F, p)
@@ -753,14 +757,18 @@ class GreyboxResult:
         return pd.DataFrame(rows)
 
     def plot(self, **kwargs: Any):
-        """FRF overlays of measured, prior and fitted; see :func:`sysid.plot.greybox.plot_greybox`."""
+        """FRF overlays of measured, prior and fitted models.
+
+        See :func:`sysid.plot.greybox.plot_greybox`.
+        """
         from ..plot.greybox import plot_greybox
 
         return plot_greybox(self, **kwargs)
 
     def __repr__(self) -> str:
         worst = min(self.fit_percent.values()) if self.fit_percent else math.nan
-        return (f"<GreyboxResult: {len(self.parameters)} parameters, {len(self.frf_measured)} runs, "
+        return (f"<GreyboxResult: {len(self.parameters)} parameters, "
+                f"{len(self.frf_measured)} runs, "
                 f"worst fit {worst:.1f}%>")
 
 
@@ -1003,8 +1011,10 @@ def fit_greybox(
                 "min_coherence": min_coherence, "skip_s": skip_s, "max_nfev": max_nfev,
                 "runs": [{"id": r.id, "excited": r.excited, "fs": r.fs,
                           "simulated_inputs": [model.inputs[i] for i in r.in_idx],
-                          "n_samples": int(r.U.shape[1]), "n_lines": int(r.lines.size)}
-                         for r in prepared],
+                          "n_samples": int(r.U.shape[1]), "n_lines": int(r.lines.size),
+                          "source": rec.provenance.source, "sha256": rec.provenance.sha256}
+                         for r, rec in zip(prepared, runs)],
+                "model_source": model.source,
                 "n_parameters": len(par), "uncertainty_from": last[0]},
     )
 
@@ -1070,7 +1080,10 @@ class InputColumnResult:
                              "std": self.std}).set_index("state")
 
     def plot(self, **kwargs: Any):
-        """Measured vs simulated outputs of the gust runs; see :func:`sysid.plot.greybox.plot_input_column`."""
+        """Measured vs simulated outputs of the gust runs.
+
+        See :func:`sysid.plot.greybox.plot_input_column`.
+        """
         from ..plot.greybox import plot_input_column
 
         return plot_input_column(self, **kwargs)
@@ -1179,7 +1192,8 @@ def fit_input_column(
         cov = s2 * np.linalg.inv(M.T @ M)
     except np.linalg.LinAlgError as e:
         raise EstimationError(
-            f"B column of {input!r} is not identifiable from these runs (singular normal matrix)") from e
+            f"B column of {input!r} is not identifiable from these runs "
+            "(singular normal matrix)") from e
     col = np.zeros(n)
     std = np.full(n, np.nan)
     for k, q in enumerate(par.parameters):

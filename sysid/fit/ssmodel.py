@@ -128,7 +128,8 @@ class StateSpaceModel:
         for key, cols in ties.items():
             if key != "B":
                 raise ParameterError(
-                    f"{where}ties: only B columns can be tied (scale factor per input), got {key!r}")
+                    f"{where}ties: only B columns can be tied (scale factor per input), "
+                    f"got {key!r}")
             for c in cols:
                 if c not in self.inputs:
                     raise ParameterError(
@@ -283,7 +284,8 @@ class Parametrisation:
             col = model.B[:, j]
             if not np.any(col):
                 raise ParameterError(
-                    f"ties: B column {name!r} is all zero in the prior; a scale factor cannot move it")
+                    f"ties: B column {name!r} is all zero in the prior; "
+                    "a scale factor cannot move it")
             fixed["B"][:, j] = 0.0
             ents = tuple(("B", int(i), j, float(col[i])) for i in np.nonzero(col)[0])
             params.append(Parameter(f"scale[B:{name}]", 1.0, ents, 1.0))
@@ -456,7 +458,7 @@ def model_from_dict(doc: Mapping[str, Any], *, source: str = "") -> StateSpaceMo
 
 
 def save_model(model: StateSpaceModel, path: str | os.PathLike) -> None:
-    """Write ``model`` as a TOML model file, atomically (same layout as :func:`load_model` reads)."""
+    """Write ``model`` as a TOML model file, atomically (the layout :func:`load_model` reads)."""
     from ..store import atomic_path
 
     text = dumps_model(model)

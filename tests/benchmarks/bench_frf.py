@@ -91,7 +91,12 @@ def main() -> None:
         tmp = Path(tmpdir)
         data = tmp / "run.parquet"
         t0 = time.perf_counter()
-        make_file(data, args.minutes)
+        # in a child: Linux counts a parent's peak RSS into its children's ru_maxrss
+        subprocess.run([sys.executable, "-c",
+                        "import sys; sys.path.insert(0, sys.argv[1]); from bench_frf import "
+                        "make_file; from pathlib import Path; make_file(Path(sys.argv[2]), "
+                        "float(sys.argv[3]))", str(Path(__file__).parent), str(data),
+                        str(args.minutes)], check=True)
         print(f"wrote {data.stat().st_size / 2**20:.0f} MiB test file in "
               f"{time.perf_counter() - t0:.1f} s")
         script = tmp / "scipy_frf.py"

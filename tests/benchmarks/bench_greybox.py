@@ -5,7 +5,8 @@
 For each simulated 6-state article (see tests/fit/test_greybox.py: 120 s
 log sweeps 0.1-15 Hz at 200 Hz, 2% noise, FE-like prior with modes 8-15%
 off, damping /10, effectiveness +20-50%), both methods start from the same
-prior and see the same measured FRFs:
+prior and see the same measured FRFs (rows ``0+``/``0-``: the worst prior of
+the issue, every mode exactly 15% high/low):
 
 - ours: :func:`sysid.fit.greybox.fit_greybox` (log-magnitude, log-complex,
   time-domain output error; analytic Jacobians, batched evaluation);
@@ -82,8 +83,11 @@ def main(n: int = 5) -> None:
     rows = []
     print(f"{'seed':>4} {'ours s':>7} {'base s':>7} {'ratio':>6} | {'ours df%':>8} {'dz%':>6} "
           f"{'fit%':>6} | {'base df%':>8} {'dz%':>6} {'fit%':>7}")
-    for seed in range(n):
+    cases = [(seed, 0) for seed in range(n)] + [(0, +1), (0, -1)]
+    for seed, extreme in cases:
         true, prior = art.make_article(seed)
+        if extreme:     # every mode exactly 15% off, damping /10, effectiveness +50%
+            prior = art.extreme_prior(true, extreme)
         recs = art.sweeps(true, seed)
         model = art.model_of(prior)
         t0 = time.perf_counter()
@@ -95,7 +99,8 @@ def main(n: int = 5) -> None:
         t_base = time.perf_counter() - t0
         so, sb = score(res.model, true, art), score(base, true, art)
         rows.append((t_ours, t_base, so, sb))
-        print(f"{seed:4d} {t_ours:7.2f} {t_base:7.2f} {t_base / t_ours:6.1f} | {so[0]:8.4f} "
+        label = f"{seed}{'+-'[extreme < 0] if extreme else ''}"
+        print(f"{label:>4} {t_ours:7.2f} {t_base:7.2f} {t_base / t_ours:6.1f} | {so[0]:8.4f} "
               f"{so[1]:6.3f} {so[2]:6.2f} | {sb[0]:8.4f} {sb[1]:6.2f} {sb[2]:7.2f}")
     t_o = np.array([r[0] for r in rows])
     t_b = np.array([r[1] for r in rows])

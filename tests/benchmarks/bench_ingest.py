@@ -83,7 +83,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory(dir=args.dir) as d:
         d = Path(d)
         src = d / "big_sweep.csv"
-        rows = make_csv(src, args.size_gb)
+        # in a child: Linux counts a parent's peak RSS into its children's ru_maxrss
+        rows = int(subprocess.run(
+            [sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
+             "from bench_ingest import make_csv; from pathlib import Path; "
+             "print(make_csv(Path(sys.argv[2]), float(sys.argv[3])))",
+             str(Path(__file__).parent), str(src), str(args.size_gb)],
+            check=True, capture_output=True, text=True).stdout.split()[-1])
         size = src.stat().st_size
         best = {"sysid": None, "pyarrow": None}
         for _ in range(args.repeat):

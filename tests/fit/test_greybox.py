@@ -67,6 +67,16 @@ def make_article(seed):
     return true, prior
 
 
+def extreme_prior(true, sign):
+    """Worst prior of the issue: every mode 15% off, damping /10, effectiveness +50%."""
+    A, B, C, D = (M.copy() for M in true)
+    for k in range(3):
+        A[2 * k + 1, 2 * k] *= (1 + sign * 0.15) ** 2
+        A[2 * k + 1, 2 * k + 1] *= (1 + sign * 0.15) / 10
+        B[2 * k + 1] *= 1.5
+    return A, B, C, D
+
+
 def model_of(mats, **kw):
     return StateSpaceModel(STATES, INPUTS, OUTPUTS, *mats, **kw)
 
@@ -222,6 +232,17 @@ def test_fit_recovers_modes_and_frfs(article, result):
         assert v > result.fit_percent_prior[pair] + 50, pair
         assert result.fit_percent_time[pair] > 97.0, pair   # 2% noise: ~99.98% possible
     assert all(s["converged"] for s in result.stages)
+
+
+def test_converges_from_the_worst_prior():
+    true, _ = make_article(3)
+    prior = extreme_prior(true, -1)
+    df0, _ = mode_errors(prior[0], true[0])
+    assert min(df0) > 0.149
+    res = fit_greybox(model_of(prior), sweeps(true, 3, duration=90.0))
+    df, dz = mode_errors(res.model.A, true[0])
+    assert max(df) < 0.01 and max(dz) < 0.10, (df, dz)
+    assert min(true_fit(res.model, true).values()) >= 97.0
 
 
 def test_uncertainties_are_consistent_with_the_errors(article, result):
