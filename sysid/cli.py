@@ -725,5 +725,11 @@ def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: fl
     for p in res.parameters:
         click.echo(f"  {p['entry']:24} {p['prior']:12.5g} {p['fitted']:12.5g} "
                    f"{p['change_pct']:9.1f} {p['std']:10.3g}")
+    if res.params.get("not_identified"):
+        click.echo("  kept at the prior (no run moves their input): "
+                   + ", ".join(res.params["not_identified"]))
+    for s in res.stages:
+        if not s["converged"]:
+            click.echo(f"  stage {s['stage']} stopped at its evaluation limit ({s['nfev']})")
     if out:
         click.echo(f"fitted model written to {out}")

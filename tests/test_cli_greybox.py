@@ -74,6 +74,8 @@ def test_greybox_table_output(campaign):
     assert "pitch/elevator" in res.output and "A[q,theta]" in res.output
     assert "pitch/aileron_in" not in res.output
     assert "fitted Hz" in res.output
+    # the aileron columns are not seen by an elevator sweep: said, not fitted
+    assert "kept at the prior (no run moves their input): B[q,aileron_in]" in res.output
 
 
 def test_greybox_run_missing_output(campaign):
@@ -104,3 +106,25 @@ def test_greybox_unstable_prior_and_bad_model(campaign, tmp_path):
     res = CliRunner().invoke(cli, ["greybox", str(bad), *campaign["runs"]])
     assert res.exit_code == 2
     assert "matrix C has shape 2x6, expected 1x6 (outputs x states)" in res.stderr
+
+
+def test_greybox_bad_model_tables_and_run_at_rest(campaign, tmp_path):
+    """Exit 2 with one error: line naming the file (was exit 1, "internal error")."""
+    bad = tmp_path / "ties.toml"
+    bad.write_text(Path(campaign["model"]).read_text().replace("[free]",
+                                                               'ties = ["elevator"]\n[free]'))
+    res = CliRunner().invoke(cli, ["greybox", str(bad), *campaign["runs"]])
+    assert res.exit_code == 2
+    assert res.stderr.startswith(f"error: {bad}: [ties] must be a table")
+    rec = campaign["recs"][0]
+    rng = np.random.default_rng(0)
+    data = rec.data.copy()
+    data[:, :3] = 0.04 * rng.standard_normal((rec.n_samples, 3))   # pots of resting surfaces
+    rest = campaign["root"] / "gust.parquet"
+    parquet.write(rec.replace(data=data, id="gust"), rest)
+    out = tmp_path / "never.toml"
+    res = CliRunner().invoke(cli, ["greybox", campaign["model"], campaign["runs"][0], str(rest),
+                                   "--out", str(out)])
+    assert res.exit_code == 2 and not out.exists()
+    assert res.stderr.startswith("error: gust: excites none of the model's inputs")
+    assert len(res.stderr.strip().splitlines()) == 1

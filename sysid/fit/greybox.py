@@ -28,8 +28,9 @@ filtering a handful of basis signals (the modal states, their conjugates,
 the inputs) through each mode once, then one matrix product. The time stage
 uses Levenberg-Marquardt on the normal equations (the residual is ~10^5
 rows by a few tens of columns), the frequency stages scipy's trust-region
-solver. The parameter covariance is the Gauss-Newton one of the time stage
-(white output noise assumed), propagated to the modes to first order.
+solver. The parameter covariance is that of the time stage, robust to
+coloured output noise (a sandwich estimate with the residual spectra, see
+``_covariance``), propagated to the modes to first order.
 
 Assumptions stated: each run starts at rest (inputs are taken relative to
 their first samples, outputs relative to a fitted offset); model inputs
@@ -68,6 +69,9 @@ _MAX_NFEV = {"logmag": 40, "log": 60, "time": 20}
 _TIME_FTOL = 1e-4
 #: Lines whose input autospectrum is more than this below its peak are not excited.
 EXCITED_DB = 30.0
+#: A run excites its input only where the input's autospectrum stands this
+#: far above its own noise floor (see ``_above_noise_floor``).
+FLOOR_DB = 20.0
 #: A model input whose std is below this fraction of the excited input's is
 #: taken as at rest (its channel is sensor noise) and not simulated.
 QUIET_INPUT = 0.1
@@ -397,6 +401,8 @@ class _Problem:
         self.model, self.par, self.runs, self.hold = model, par, runs, hold
         self.sim = _Simulator(par, hold)
         self.skip = [int(round(skip_s * r.fs)) for r in runs]
+        #: per run, (outputs, samples) of its block of the time residual
+        self.time_layout = [(r.Y.shape[0], r.Y.shape[1] - k) for r, k in zip(runs, self.skip)]
 
     # -- frequency domain -------------------------------------------------
     def _frf_and_jac(self, theta, run: _Run, jac: bool):
@@ -555,25 +561,40 @@ def _levenberg_marquardt(evaluate, x0, lo, hi, max_nfev: int) -> _StageResult:
     return _StageResult(x, r, J, cost, nfev, njev, status)
 
 
-def _solve_stage(problem: _Problem, stage: str, theta0: np.ndarray, max_nfev: int):
+def _solve_stage(problem: _Problem, stage: str, theta0: np.ndarray, max_nfev: int,
+                 active: np.ndarray | None = None):
+    """One stage over the ``active`` parameters; the others keep their values.
+
+    A parameter the stage's data cannot see (the B entry of an input no run
+    moves) has a Jacobian column of rounding noise: a trust-region step
+    would send it anywhere at no cost, so it is left out.
+    """
     par = problem.par
-    s = par.scales
+    if active is None:
+        active = np.ones(len(par), bool)
+    s = par.scales[active]
+    base = np.asarray(theta0, float).copy()
+
+    def full(x):
+        theta = base.copy()
+        theta[active] = x * s
+        return theta
 
     def evaluate(x, jac):
-        theta = x * s
+        theta = full(x)
         if stage == "time":
             out = problem.time_residual(theta, jac)
         else:
             out = problem.freq_residual(theta, stage, jac)
         if out is None or not jac:
             return out
-        return out[0], out[1] * s[None, :]
+        return out[0], out[1][:, active] * s[None, :]
 
-    x0 = theta0 / s
-    lo, hi = par.lower / s, par.upper / s
+    x0 = base[active] / s
+    lo, hi = par.lower[active] / s, par.upper[active] / s
     if stage == "time":
         sol = _levenberg_marquardt(evaluate, x0, lo, hi, max_nfev)
-        return sol.x * s, sol
+        return full(sol.x), sol
     size = {}
 
     def fun(x):
@@ -598,7 +619,7 @@ def _solve_stage(problem: _Problem, stage: str, theta0: np.ndarray, max_nfev: in
     sol = scipy.optimize.least_squares(
         fun, x0, jac=jacobian, bounds=(lo, hi), method="trf", x_scale=1.0,
         max_nfev=max_nfev, xtol=1e-6, ftol=1e-5, gtol=1e-8)
-    return sol.x * s, sol
+    return full(sol.x), sol
 
 
 # ---------------------------------------------------------------------------
@@ -617,6 +638,48 @@ def _measured_frf(rec: Record, run: _Run, outputs, nperseg, estimator) -> tuple[
     sp = spectral.psd(rec, [run.excited], nperseg=nperseg)
     gxx = np.interp(fr.freq, sp.freq, sp.psd[0])
     return fr, gxx >= gxx.max() * 10 ** (-EXCITED_DB / 10)
+
+
+def _above_noise_floor(rec: Record, name: str, nperseg: int, freq: np.ndarray) -> np.ndarray:
+    """Lines of ``freq`` where channel ``name`` rises ``FLOOR_DB`` above its noise floor.
+
+    The floor is the 10th percentile of the channel's autospectrum below
+    0.45 fs: a surface at rest logs sensor noise, flat, with no line far
+    above that, whereas a sweep or a random excitation stands tens of dB
+    over it in its band.
+    """
+    from ..estimate import spectral
+
+    sp = spectral.psd(rec, [name], nperseg=nperseg)
+    g = sp.psd[0]
+    inband = (sp.freq > 0) & (sp.freq < 0.45 * rec.fs)
+    floor = float(np.percentile(g[inband], 10)) if inband.any() else 0.0
+    return np.interp(freq, sp.freq, g) >= floor * 10 ** (FLOOR_DB / 10)
+
+
+def _check_excites(rec: Record, run: _Run, nperseg: int, fmin, fmax, min_coherence) -> None:
+    """Refuse a run whose inputs only log sensor noise (a gust or ambient run, surfaces at rest).
+
+    Its most-moving input would otherwise pass for an excitation: chance
+    coherence over a few averages lets scattered lines through, and the
+    fit would follow noise.
+    """
+    fr = run.frf
+    f = fr.freq
+    band = (f > 0) & (f < 0.45 * run.fs)
+    if fmin is not None:
+        band &= f >= fmin
+    if fmax is not None:
+        band &= f <= fmax
+    coherent = (np.ones(f.size, bool) if fr.coherence is None
+                else np.any(fr.coherence[:, 0] >= min_coherence, axis=0))
+    n_real = int(np.sum(band & coherent & _above_noise_floor(rec, run.excited, nperseg, f)))
+    if n_real < 3:
+        raise DataError(
+            f"{run.id}: excites none of the model's inputs: {run.excited}, the one that moves "
+            f"most (std {float(np.std(rec[run.excited])):.3g}), rises {FLOOR_DB:g} dB above its "
+            f"noise floor with coherent outputs at only {n_real} FRF lines (at least 3 needed); "
+            "a run with the surfaces at rest (gust, ambient) cannot adjust the model")
 
 
 def _default_nperseg(rec: Record) -> int:
@@ -952,11 +1015,23 @@ def fit_greybox(
             nps.append(n_seg)
         run.frf = fr
         run.lines, run.weight = _select_lines(fr, excited, fmin, fmax, run.fs, min_coherence)
+        if frfs is None:
+            _check_excites(rec, run, nps[-1], fmin, fmax, min_coherence)
         if run.lines.size < 3 and any(s != "time" for s in stages):
             raise EstimationError(
                 f"{run.id}: only {run.lines.size} FRF lines in the band with coherence >= "
                 f"{min_coherence}; widen the band or lower min_coherence")
     problem = _Problem(model, par, prepared, hold, skip_s)
+    # the frequency stages see the excited input of each run, the time stage
+    # every input a run moves: parameters of other inputs stay at the prior
+    seen = {"freq": {model.inputs.index(r.excited) for r in prepared},
+            "time": set().union(*(set(r.in_idx) for r in prepared))}
+    active = {k: np.array([_seen_by(q, v) for q in par.parameters]) for k, v in seen.items()}
+    if not active["time"].any():
+        raise ParameterError(
+            "no run moves an input with free entries: free parameters "
+            f"{', '.join(par.names)}; the runs move "
+            + ", ".join(sorted({model.inputs[i] for i in seen['time']})))
     theta = par.prior.copy()
     history = []
     last = None
@@ -967,19 +1042,29 @@ def fit_greybox(
         nfev = {k: int(max_nfev) for k in STAGES}
     for stage in stages:
         t0 = time.perf_counter()
-        theta_new, sol = _solve_stage(problem, stage, theta, nfev[stage])
+        act = active["time" if stage == "time" else "freq"]
+        if not act.any():
+            continue
+        theta_new, sol = _solve_stage(problem, stage, theta, nfev[stage], act)
         if not np.all(np.isfinite(theta_new)):
             raise EstimationError(f"stage {stage!r} diverged (non-finite parameters)")
         history.append({"stage": stage, "cost": float(sol.cost), "nfev": int(sol.nfev),
                         "njev": int(sol.njev or 0), "converged": bool(sol.status > 0),
                         "seconds": round(time.perf_counter() - t0, 3)})
-        theta, last = theta_new, (stage, sol)
+        theta, last = theta_new, (stage, sol, act)
     fitted = par.to_model(theta)
     try:
         _check_stable(fitted, "fitted")
     except ParameterError as e:
         raise EstimationError(str(e)) from e
-    cov = _covariance(last[1], par.scales)
+    if last is None:
+        raise ParameterError(
+            f"stages {', '.join(stages)} see none of the free parameters (B entries of inputs "
+            "that no run excites); add the time stage or a run exciting those inputs")
+    stage_last, sol_last, act = last
+    cov = np.full((len(par), len(par)), np.inf)     # not identified by these runs
+    cov[np.ix_(act, act)] = _covariance(sol_last, par.scales[act],
+                                        problem.time_layout if stage_last == "time" else None)
     std = np.sqrt(np.clip(np.diag(cov), 0, None))
     parameters = []
     for q, v, sd in zip(par.parameters, theta, std):
@@ -1015,30 +1100,113 @@ def fit_greybox(
                           "source": rec.provenance.source, "sha256": rec.provenance.sha256}
                          for r, rec in zip(prepared, runs)],
                 "model_source": model.source,
-                "n_parameters": len(par), "uncertainty_from": last[0]},
+                "n_parameters": len(par), "uncertainty_from": stage_last,
+                "not_identified": [q for q, a in zip(par.names, act) if not a]},
     )
 
 
-def _covariance(sol, scales) -> np.ndarray:
-    """Gauss-Newton covariance ``s^2 (J^T J)^-1`` in parameter units.
+#: Half-width (bins) of the Daniell smoother of the residual spectra in the
+#: coloured-noise covariance: narrow, so a lightly damped mode's peak in the
+#: residual (turbulence response) is not smeared away.
+_SPECTRUM_HALF_WIDTH = 3
 
-    From the eigen-decomposition of the small normal matrix; directions it
-    cannot resolve (eigenvalue below 1e-13 of the largest: a parameter no
-    run excites, or a combination the data cannot separate) give infinite
-    variance to the parameters they involve.
+
+def _seen_by(q, inputs: set) -> bool:
+    """Whether a parameter acts on the data: an A or C entry always, a B or D
+    entry only through an input in ``inputs``."""
+    return any(key in ("A", "C") or j in inputs for key, _, j, _ in q.entries)
+
+
+def _covariance(sol, scales, layout=None) -> np.ndarray:
+    """Parameter covariance in parameter units.
+
+    Without ``layout``: Gauss-Newton ``s^2 (J^T J)^-1`` (independent
+    residuals, right for FRF lines). With ``layout`` (the time stage: per
+    run, the number of outputs and samples of its residual block) the
+    output noise may be coloured (turbulence response, input sensor noise
+    through the model), and white-noise formulas would be overconfident by
+    the ratio of the noise spectrum at the modes to its mean. The sandwich
+    ``N^-1 M N^-1`` with ``N = J^T J`` and ``M = J^T Cov(e) J`` evaluated in
+    the frequency domain, ``M = 1/T sum_f J(f)^H S_e(f) J(f)``, with
+    ``S_e`` the smoothed cross-periodogram of the residuals of each run
+    (Ljung's asymptotic covariance of output-error estimates under coloured
+    noise); for white noise it reduces to the Gauss-Newton one.
+
+    From the eigen-decomposition of the normal matrix of the column-
+    equilibrated Jacobian: a weakly identified combination (a velocity
+    coupling the sweeps barely feel) then keeps its digits and gets a large,
+    finite variance. Directions with an eigenvalue below 1e-12 of the
+    largest (a parameter no run excites, or a combination the data cannot
+    separate) give infinite variance to the parameters they involve.
     """
     J = np.asarray(sol.jac)
     r = np.asarray(sol.fun)
     dof = max(r.size - J.shape[1], 1)
     s2 = float(r @ r) / dof
-    lam, V = np.linalg.eigh(J.T @ J)
-    ok = lam > max(float(lam.max()), 1e-300) * 1e-13
-    cov_x = (V[:, ok] / lam[ok]) @ V[:, ok].T * s2
+    # columns equilibrated first: the normal matrix of the raw Jacobian can
+    # have eigenvalues 1e-14 of its largest, where it has lost its digits
+    d = np.linalg.norm(J, axis=0)
+    d[d == 0] = 1.0
+    Js = J / d
+    lam, V = np.linalg.eigh(Js.T @ Js)
+    ok = lam > max(float(lam.max()), 1e-300) * 1e-12
+    Ninv = ((V[:, ok] / lam[ok]) @ V[:, ok].T) / np.outer(d, d)
+    if layout is None:
+        cov_x = Ninv * s2
+    else:
+        M = _coloured_noise_information(J, r, layout, Ninv)
+        cov_x = Ninv @ M @ Ninv
     if not np.all(ok):
         touched = np.any(np.abs(V[:, ~ok]) > 1e-6, axis=1)
         cov_x[touched, :] = np.inf
         cov_x[:, touched] = np.inf
     return cov_x * np.outer(scales, scales)
+
+
+def _coloured_noise_information(J: np.ndarray, r: np.ndarray, layout,
+                                Ninv: np.ndarray | None = None) -> np.ndarray:
+    """``J^T Cov(e) J`` for residuals ``r`` stationary within each run's block.
+
+    ``layout`` lists (outputs, samples) per block of rows (output-major, as
+    the residuals are stacked). One-sided DFTs: half the memory of the
+    Jacobian's full transform; the negative frequencies are the conjugates.
+    """
+    K = J.shape[1]
+    M = np.zeros((K, K))
+    start = 0
+    h = _SPECTRUM_HALF_WIDTH
+    kernel = np.ones(2 * h + 1) / (2 * h + 1)
+    for p, n in layout:
+        stop = start + p * n
+        E = np.fft.rfft(r[start:stop].reshape(p, n), axis=1)            # (p, F)
+        X = np.fft.rfft(J[start:stop].reshape(p, n, K).transpose(0, 2, 1), axis=2)  # (p, K, F)
+        if Ninv is not None:
+            # the fit absorbs part of the noise at the lines that inform it
+            # most (a light mode's few lines): E|E(f)|^2 = (1 - h(f)) n S(f),
+            # h the leverage of line f; undo it (HC2) or the std comes out low
+            lev = np.stack([np.sum((Ninv @ X[a]) * X[a].conj(), axis=0).real
+                            for a in range(p)]) / n
+            E = E / np.sqrt(1.0 - np.clip(lev, 0.0, 0.9))
+        S = E[:, None, :] * E[None, :, :].conj() / n                    # (p, p, F)
+        F = S.shape[-1]
+        if h and F > 2 * h + 2:
+            # Daniell smoothing; beyond both ends the spectrum continues as
+            # its mirror image (S(-f) = conj(S(f)))
+            lo = S[..., 1:h + 1][..., ::-1].conj()
+            hi = S[..., F - h - 1:F - 1][..., ::-1].conj()
+            S = scipy.signal.fftconvolve(np.concatenate([lo, S, hi], axis=-1),
+                                         kernel[None, None], mode="valid", axes=-1)
+        wf = np.full(F, 2.0)          # each positive frequency stands for +-f
+        wf[0] = 1.0
+        if n % 2 == 0:
+            wf[-1] = 1.0
+        # M_kl = 1/n sum_f sum_ab conj(X_a,k(f)) S_ab(f) X_b,l(f)
+        for a in range(p):
+            Xa = X[a].conj()
+            for b in range(p):
+                M += ((Xa * (S[a, b] * wf)) @ X[b].T).real / n
+        start = stop
+    return M
 
 
 # ---------------------------------------------------------------------------
@@ -1054,7 +1222,8 @@ class InputColumnResult:
         The model with the new input appended (its column fixed).
     input : str
     column, std : ndarray (n_states,)
-        Estimated column and its standard deviation (NaN for rows not free).
+        Estimated column and its standard deviation (NaN for rows not free),
+        robust to coloured residuals (the unmeasured turbulence's response).
     fit_percent : dict
         ``"output/input"`` -> time-domain fit (%) over the gust runs.
     time, measured, simulated : list of ndarray
@@ -1161,6 +1330,7 @@ def fit_input_column(
     rows_all, rhs_all = [], []
     times, meas = [], []
     runs_info = []
+    layout = []
     for k, rec in enumerate(runs):
         name = _run_name(rec, k)
         missing = [c for c in [input] + list(model.outputs) if c not in rec.names]
@@ -1178,6 +1348,7 @@ def fit_input_column(
         R = R - R.mean(axis=2, keepdims=True)
         w = 1.0 / (prepared.y_scale[:, None] * math.sqrt(E.shape[1]))
         rows_all.append((R * w[None]).reshape(len(par), -1).T)
+        layout.append(E.shape)
         rhs_all.append((E * w).ravel())
         times.append(rec.time[skip:])
         meas.append(E)
@@ -1189,11 +1360,14 @@ def fit_input_column(
     dof = max(y.size - b.size, 1)
     s2 = float(resid @ resid) / dof
     try:
-        cov = s2 * np.linalg.inv(M.T @ M)
+        Ninv = np.linalg.inv(M.T @ M)
     except np.linalg.LinAlgError as e:
         raise EstimationError(
             f"B column of {input!r} is not identifiable from these runs "
             "(singular normal matrix)") from e
+    # what the column does not explain is mostly the unmeasured turbulence's
+    # response: coloured, so the white-noise s^2 (M^T M)^-1 would be overconfident
+    cov = Ninv @ _coloured_noise_information(M, resid, layout, Ninv) @ Ninv
     col = np.zeros(n)
     std = np.full(n, np.nan)
     for k, q in enumerate(par.parameters):

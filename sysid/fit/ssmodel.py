@@ -124,8 +124,16 @@ class StateSpaceModel:
                         f"expected {expected[key]}")
         self.free = free
         self.free_spec = spec
-        ties = {str(k): [str(c) for c in v] for k, v in (self.ties or {}).items()}
+        ties = {}
+        for key, cols in (self.ties or {}).items():
+            if isinstance(cols, str) or not isinstance(cols, (list, tuple)):
+                raise ParameterError(
+                    f"{where}ties.{key} must be a list of input names, got {cols!r}")
+            ties[str(key)] = [str(c) for c in cols]
         for key, cols in ties.items():
+            dup = sorted({c for c in cols if cols.count(c) > 1})
+            if dup:
+                raise ParameterError(f"{where}ties.{key} lists {', '.join(dup)} more than once")
             if key != "B":
                 raise ParameterError(
                     f"{where}ties: only B columns can be tied (scale factor per input), "
@@ -401,6 +409,8 @@ def _free_mask(key: str, spec: Any, mat: np.ndarray, where: str) -> np.ndarray:
         arr = np.array(spec, dtype=float)
     except (TypeError, ValueError) as e:
         raise ParameterError(f"{where}free.{key} must be a string or a 0/1 matrix: {e}") from e
+    if arr.ndim == 1 and mat.shape[0] == 1 and arr.size == mat.shape[1]:
+        arr = arr[None, :]          # one row may be written flat, as for the matrices
     if arr.shape != mat.shape:
         raise ParameterError(
             f"{where}free.{key} mask has shape {arr.shape}, expected {mat.shape} (same as {key})")
@@ -441,9 +451,17 @@ def model_from_dict(doc: Mapping[str, Any], *, source: str = "") -> StateSpaceMo
     missing = [k for k in ("states", "inputs", "outputs", "A", "B", "C") if k not in doc]
     if missing:
         raise FormatError(f"{where}missing key(s): {', '.join(missing)}")
+    for key in ("states", "inputs", "outputs"):
+        names = doc[key]
+        # a bare string would otherwise be split into one-letter names
+        if not isinstance(names, (list, tuple)) or not all(isinstance(v, str) for v in names):
+            raise FormatError(f"{where}{key} must be a list of names (strings), "
+                              f"got {names!r}")
+    for key in ("free", "bounds", "ties"):
+        if not isinstance(doc.get(key, {}), Mapping):
+            raise FormatError(f"{where}[{key}] must be a table, got "
+                              f"{type(doc[key]).__name__} {doc[key]!r}")
     free = doc.get("free", {})
-    if not isinstance(free, Mapping):
-        raise FormatError(f"{where}[free] must be a table, got {type(free).__name__}")
     bad = sorted(set(free) - set(MATRICES))
     if bad:
         raise FormatError(f"{where}[free] has unknown key(s) {', '.join(bad)}; expected A, B, C, D")
@@ -478,7 +496,8 @@ def dumps_model(model: StateSpaceModel) -> str:
         lines.append(f"{key} = {_toml_matrix(doc[key])}")
     lines += ["", "[free]"]
     for key, spec in doc["free"].items():
-        value = _toml_str(spec) if isinstance(spec, str) else _toml_matrix(spec)
+        value = (_toml_str(spec) if isinstance(spec, str)
+                 else _toml_matrix(spec, fmt=lambda v: str(int(v))))   # a 0/1 mask
         lines.append(f"{key} = {value}")
     if doc.get("bounds"):
         lines += ["", "[bounds]"]
@@ -503,8 +522,9 @@ def _toml_num(v: float) -> str:
     return repr(v)
 
 
-def _toml_matrix(rows) -> str:
+def _toml_matrix(rows, fmt=None) -> str:
     if not rows:
         return "[]"
-    body = ",\n".join("  [" + ", ".join(_toml_num(v) for v in row) + "]" for row in rows)
+    fmt = fmt or _toml_num
+    body = ",\n".join("  [" + ", ".join(fmt(v) for v in row) + "]" for row in rows)
     return "[\n" + body + ",\n]"

@@ -433,3 +433,158 @@ def test_demo_campaign_adjustment(demo_fit):
     # measured (seed 2026): modes within 0.05% / 1.5%, worst pair 98.6% to the truth
     # surfaces at rest in each sweep log pot noise only: not simulated
     assert all(r["simulated_inputs"] == [r["excited"]] for r in res.params["runs"])
+    # the standard deviations are honest although the demo's residuals are
+    # coloured (turbulence, pot noise through the model): before the review
+    # the first bending mode was 7 std off in frequency and 10 in damping
+    for m, t in zip(res.modes, mt):
+        assert abs(m["freq_hz"] - t["freq_hz"]) < 3 * m["freq_std"]      # measured <= 0.8
+        assert abs(m["zeta"] - t["zeta"]) < 3 * m["zeta_std"]            # measured <= 1.0
+    truth = dict(zip(prior.parametrisation().names,
+                     prior.replace(A=true[0], B=true[1]).parametrisation().prior))
+    z = np.array([(p["fitted"] - truth[p["entry"]]) / p["std"] for p in res.parameters])
+    assert np.max(np.abs(z)) < 4.0 and np.sqrt(np.mean(z**2)) < 1.5, z   # 2.7 and 0.9
+
+
+# -- honest uncertainties under coloured noise (review of issue 6) ---------------
+def test_covariance_sandwich_matches_analytic_coloured_noise():
+    """Linear LS with AR(1) noise: the time-stage covariance is the true one.
+
+    The white-noise Gauss-Newton formula is off by sqrt((1+phi)/(1-phi)) for
+    slow regressors; the sandwich with the residual spectra must not be.
+    """
+    import types
+
+    import scipy.linalg
+
+    rng = np.random.default_rng(7)
+    n, phi = 3000, 0.9
+    J = np.column_stack([scipy.signal.lfilter(*scipy.signal.butter(2, fc), rng.standard_normal(n))
+                         for fc in (0.02, 0.05, 0.2)])
+    Jt = np.vstack([J, J[::-1]])          # two outputs: the first AR(1), the second white
+    Ninv = np.linalg.inv(Jt.T @ Jt)
+    R = scipy.linalg.toeplitz(phi ** np.arange(n) / (1 - phi**2))
+    cov_true = Ninv @ (J.T @ R @ J + J[::-1].T @ J[::-1] / (1 - phi**2)) @ Ninv
+    e = np.r_[scipy.signal.lfilter([1], [1, -phi], rng.standard_normal(n + 500))[500:],
+              rng.standard_normal(n) / np.sqrt(1 - phi**2)]
+    r = e - Jt @ (Ninv @ (Jt.T @ e))
+    sol = types.SimpleNamespace(jac=Jt, fun=r)
+    ratio = np.sqrt(np.diag(gb._covariance(sol, np.ones(3), [(2, n)])) / np.diag(cov_true))
+    np.testing.assert_allclose(ratio, 1.0, atol=0.15)           # measured 0.93-1.01
+    white = np.sqrt(np.diag(gb._covariance(sol, np.ones(3))) / np.diag(cov_true))
+    assert np.all(white < 0.7)                                  # 0.34-0.62: overconfident
+
+
+def coloured_sweeps(true, seed, duration=60.0, level=0.1):
+    """Sweeps whose outputs also carry an unmeasured turbulence response (coloured)."""
+    rng = np.random.default_rng(seed)
+    A, B, C, D = true
+    b_gust = np.array([0, 2.5, 0, -30.0, 0, 400.0])
+    fs = 200.0
+    t, u = log_sweep(fs, duration)
+    recs = []
+    for i, name in enumerate(INPUTS):
+        turb = scipy.signal.lfilter(*scipy.signal.butter(1, 3.0, fs=fs),
+                                    rng.standard_normal(t.size))
+        _, yc, _ = scipy.signal.lsim(scipy.signal.StateSpace(A, B[:, [i]], C, D[:, [i]]), u, t)
+        _, yd, _ = scipy.signal.lsim(scipy.signal.StateSpace(A, b_gust[:, None], C,
+                                                             np.zeros((2, 1))), turb, t)
+        y = (yc + yd * level * yc.std(axis=0) / yd.std(axis=0)
+             + 0.01 * yc.std(axis=0) * rng.standard_normal(yc.shape))
+        data = np.zeros((t.size, 5))
+        data[:, i] = u
+        data[:, 3:] = y
+        recs.append(sysid.Record(data, fs, INPUTS + OUTPUTS, kind="sweep", id=f"sweep-{name}"))
+    return recs
+
+
+def test_std_honest_under_turbulence_and_weak_directions():
+    """Output disturbance 10% of the response, coloured like turbulence.
+
+    Before the review: white-noise covariance, parameters' z-scores ~10 rms
+    (modes up to 28); and on this article (seed 1, 60 s) a weakly identified
+    velocity coupling made every std NaN (J^T J eigenvalue 5e-14 of the
+    largest, cut as singular).
+    """
+    true, prior = make_article(1)
+    res = fit_greybox(model_of(prior), coloured_sweeps(true, 507))
+    std = np.array([p["std"] for p in res.parameters])
+    assert np.all(np.isfinite(std)) and np.all(std > 0)
+    truth = model_of(true).parametrisation().prior
+    z = (np.array([p["fitted"] for p in res.parameters]) - truth) / std
+    assert np.sqrt(np.mean(z**2)) < 2.0, z                       # measured 1.0
+    assert np.max(np.abs(z)) < 4.0, z                            # measured 2.5
+    for m, t in zip(res.modes, modal_table(true[0], STATES)):
+        assert abs(m["freq_hz"] - t["freq_hz"]) < 3.5 * m["freq_std"]
+        assert abs(m["zeta"] - t["zeta"]) < 3.5 * m["zeta_std"]
+    df, dz = mode_errors(res.model.A, true[0])
+    assert max(df) < 0.01 and max(dz) < 0.10
+
+
+def test_gust_column_std_honest_with_turbulence():
+    """The unmeasured turbulence enters through the gust column: coloured residuals."""
+    true, _ = make_article(2)
+    A, B, C, D = true
+    b_gust = np.array([0, 2.5, 0, -30.0, 0, 400.0])
+    fs, n = 200.0, 12000
+    t = np.arange(n) / fs
+    gsys = scipy.signal.StateSpace(A, b_gust[:, None], C, np.zeros((2, 1)))
+    z = []
+    for d in range(12):
+        rng = np.random.default_rng(100 + d)
+        g = scipy.signal.lfilter(*scipy.signal.butter(2, 4.0, fs=fs), rng.standard_normal(n))
+        g *= 3 * np.minimum(1.0, t)
+        turb = 0.5 * scipy.signal.lfilter(*scipy.signal.butter(1, 3.0, fs=fs),
+                                          rng.standard_normal(n))
+        _, y, _ = scipy.signal.lsim(gsys, g + turb, t)
+        y = y + 0.01 * y.std(axis=0) * rng.standard_normal(y.shape)
+        rec = sysid.Record(np.c_[g, y], fs, ["gust_vane"] + OUTPUTS, kind="gust", id="gust")
+        res = fit_input_column(model_of(true), [rec], "gust_vane")
+        z.append((res.column[[1, 3, 5]] - b_gust[[1, 3, 5]]) / res.std[[1, 3, 5]])
+    rms = np.sqrt(np.mean(np.square(z), axis=0))
+    assert np.all((rms > 0.5) & (rms < 1.6)), rms               # measured 0.8-0.9
+
+
+def test_run_with_surfaces_at_rest_is_refused(article):
+    """A gust run: surfaces log pot noise only, the outputs move with the turbulence."""
+    true, prior, recs = article
+    rng = np.random.default_rng(3)
+    n = recs[0].n_samples
+    data = recs[0].data.copy()
+    data[:, :3] = 0.04 * rng.standard_normal((n, 3))             # sensor noise of resting pots
+    data[:, 3:] = scipy.signal.lfilter(*scipy.signal.butter(2, 3.0, fs=200.0),
+                                       rng.standard_normal((n, 2)), axis=0)
+    rest = recs[0].replace(data=data, id="gust-q04")
+    with pytest.raises(DataError, match=r"gust-q04: excites none of the model's inputs: \w+, "
+                       r"the one that moves most \(std 0.04\d*\), rises 20 dB above its noise "
+                       r"floor with coherent outputs at only \d FRF lines"):
+        fit_greybox(model_of(prior), [recs[0], rest])
+    # a sweep measured by the same noisy pots (20 dB below it) is still an excitation
+    noisy = recs[0].replace(data=np.c_[recs[0].data[:, :3] + 0.1 * recs[0].data[:, :1].std()
+                                       * rng.standard_normal((n, 3)), recs[0].data[:, 3:]])
+    run = gb._prepare_runs(model_of(prior), [noisy], None)[0]
+    nps = gb._default_nperseg(noisy)
+    run.frf, excited = gb._measured_frf(noisy, run, OUTPUTS, nps, "H1")
+    gb._check_excites(noisy, run, nps, None, None, 0.6)
+
+
+def test_entries_of_inputs_no_run_moves_stay_at_the_prior(article):
+    """One elevator sweep: the aileron columns of B are not seen by the data.
+
+    Before the review the trust-region steps sent them to -3e7 (their
+    Jacobian columns are rounding noise, so any value costs nothing) and the
+    fitted model file carried that garbage.
+    """
+    true, prior, recs = article
+    res = fit_greybox(model_of(prior), recs[:1], stages=("logmag", "log"))
+    np.testing.assert_array_equal(res.model.B[:, 1:], prior[1][:, 1:])
+    p = {q["entry"]: q for q in res.parameters}
+    for name in ("B[q,aileron_in]", "B[eta2_dot,aileron_out]"):
+        assert p[name]["fitted"] == p[name]["prior"] and np.isnan(p[name]["std"])
+    assert set(res.params["not_identified"]) == {
+        f"B[{s},{u}]" for s in ("q", "eta1_dot", "eta2_dot") for u in ("aileron_in", "aileron_out")}
+    assert p["B[q,elevator]"]["fitted"] != p["B[q,elevator]"]["prior"]
+    only_ailerons = model_of(prior, free_spec={"A": "fixed",
+                                               "B": [[0, 0, 0], [0, 1, 1]] + [[0] * 3] * 4})
+    with pytest.raises(ParameterError, match=r"no run moves an input with free entries: free "
+                       r"parameters B\[q,aileron_in\], B\[q,aileron_out\]; the runs move elevator"):
+        fit_greybox(only_ailerons, recs[:1])

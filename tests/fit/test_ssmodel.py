@@ -156,3 +156,29 @@ def test_missing_file_and_duplicate_names(tmp_path):
         load_model(tmp_path / "nope.toml")
     with pytest.raises(ParameterError, match="duplicate states names: x"):
         StateSpaceModel(["x", "x"], ["u"], ["y"], np.eye(2), [[1], [0]], [[1, 0]], [[0]])
+
+
+@pytest.mark.parametrize("doc, exc, match", [
+    ({"ties": {"B": ["u", "u"]}}, ParameterError, r"ties.B lists u more than once"),
+    ({"ties": {"B": "aileron"}}, ParameterError, r"ties.B must be a list of input names"),
+    ({"ties": ["u"]}, FormatError, r"\[ties\] must be a table"),
+    ({"bounds": [1.0, 2.0]}, FormatError, r"\[bounds\] must be a table"),
+    ({"states": "x"}, FormatError, r"states must be a list of names"),
+    ({"inputs": ["u", 3]}, FormatError, r"inputs must be a list of names"),
+])
+def test_bad_table_types_are_refused_cleanly(doc, exc, match):
+    """Review of issue 6: these were accepted wrongly (a duplicated tie doubled the
+    prior column; a string of states was split into letters) or raised a bare
+    ValueError/TypeError (exit 1 "internal error" in the CLI)."""
+    base = dict(states=["x", "v"], inputs=["u", "w"], outputs=["y"], A=[[0, 1], [-4, -0.2]],
+                B=[[0, 0], [1, 2]], C=[[1, 0]], D=[[0, 0]])
+    with pytest.raises(exc, match=match):
+        model_from_dict({**base, **doc}, source="wing.toml")
+
+
+def test_flat_mask_for_a_one_row_matrix():
+    m = model_from_dict(dict(states=["x", "v"], inputs=["u"], outputs=["y"],
+                             A=[[0, 1], [-4, -0.2]], B=[[0], [1]], C=[1, 0], D=[0],
+                             free={"C": [0, 1]}))
+    assert m.free["C"].tolist() == [[False, True]]
+    assert "C[y,v]" in m.parametrisation().names
