@@ -419,6 +419,11 @@ def demo_fit(tmp_path_factory):
 def test_demo_campaign_adjustment(demo_fit):
     true, prior, res = demo_fit
     mt = modal_table(true[0], prior.states)
+    # the demo's starting model is as poor as the finite-element prior:
+    # frequencies 10-15% off, damping an order of magnitude too low
+    for p, t in zip(modal_table(prior.A, prior.states), mt):
+        assert 0.10 <= abs(p["freq_hz"] / t["freq_hz"] - 1) <= 0.15
+        assert p["zeta"] <= t["zeta"] / 8
     for m, t in zip(res.modes, mt):
         assert m["freq_hz"] == pytest.approx(t["freq_hz"], rel=0.01)
         assert m["zeta"] == pytest.approx(t["zeta"], rel=0.10)
