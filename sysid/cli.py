@@ -472,6 +472,8 @@ def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_mod
     for h in res.hits:
         click.echo(f"  {h.hit:>3} {h.time_s:>9.4f} {h.peak_force:>9.4g} "
                    f"{h.pulse_width_s * 1e3:>8.3f}  {'used' if h.accepted else h.reason}")
+    for wn in res.warnings:
+        click.echo(f"  warning: hit {wn['hit']}: {wn['warning']}")
     click.echo(f"  {'mode':>4} {'freq Hz':>10} {'zeta':>9} {'zeta std':>9} "
                f"{'half-power':>10} {'circle':>9}")
     coarse = False

@@ -38,10 +38,18 @@ The pipeline a modal-test engineer expects, in one call
    mode's end level is computed from its measured pole
    (``window["mode_end_level"]``) and, with the default record length and
    window, one above ``MODE_END_LIMIT`` makes the records as long as the
-   hits allow with ``tau`` from that mode (``MODE_END_TARGET``).
+   hits allow with ``tau`` from that mode (``MODE_END_TARGET``). With one
+   record per hit (:func:`hammer_test_from_hits`) the records cannot be
+   made longer: only that window applies.
 6. **Averaging** of the accepted hits into H1 (or H2/Hv) with coherence,
    and modal parameters by :func:`sysid.estimate.modal.lscf`, with the
    spread of the per-hit estimates as their standard deviation.
+7. **Hits too close for the decay**: a record that starts while the
+   previous hit still rings (some mode of it above ``RINGING_LIMIT`` at the
+   record start, from the poles and the hit spacing; or a response above
+   ``PRETRIGGER_LIMIT`` of its peak in the pre-trigger) is not a free decay
+   from rest. Such a hit is still used, with a warning
+   (``Hit.warning``, ``HammerResult.warnings``).
 """
 
 from __future__ import annotations
@@ -71,6 +79,13 @@ MAX_ADDED_DAMPING = 3.0
 #: A mode whose per-hit damping scatters by more than this fraction of
 #: itself (3 hits or more) is not a structural mode (see _drop_unrepeatable).
 MAX_ZETA_CV = 0.5
+#: A hit whose record starts while the previous hit still rings is reported
+#: (a warning, not a rejection): some mode of the previous hit above
+#: RINGING_LIMIT of its start at this record's first sample (continuous
+#: records: from the measured poles and the hit spacing), or a response in
+#: the pre-trigger above PRETRIGGER_LIMIT of the record's peak response.
+RINGING_LIMIT = 0.1
+PRETRIGGER_LIMIT = 0.05
 
 
 @dataclass
@@ -95,6 +110,18 @@ class Hit:
     accepted : bool
     reason : str
         Why it was rejected ("" if accepted).
+    ringing_level : float or None
+        Largest remaining amplitude, relative to its start, of a mode of the
+        previous hit at this hit's record start (from the measured poles and
+        the hit spacing; None where the spacing is unknown: first hit,
+        separate records, no modes).
+    pretrigger_level : float or None
+        Response amplitude in the pre-trigger (sqrt(2) x its RMS about its
+        mean) relative to the record's peak response (None without a pre-trigger
+        of at least 4 samples).
+    warning : str
+        Why the record may not be a free decay from rest ("" if none); the
+        hit is still used.
     """
 
     hit: int
@@ -105,12 +132,17 @@ class Hit:
     n_pulses: int = 1
     accepted: bool = True
     reason: str = ""
+    ringing_level: float | None = None
+    pretrigger_level: float | None = None
+    warning: str = ""
 
     def to_dict(self) -> dict:
         return {
             "hit": self.hit, "time_s": self.time_s, "peak_force": self.peak_force,
             "pulse_width_s": self.pulse_width_s, "contact_s": self.contact_s,
             "n_pulses": self.n_pulses, "accepted": self.accepted, "reason": self.reason,
+            "ringing_level": self.ringing_level, "pretrigger_level": self.pretrigger_level,
+            "warning": self.warning,
         }
 
 
@@ -138,6 +170,9 @@ class HammerResult:
         uncertain by up to that fraction; None without modes),
         ``damping_correction``.
     record_length_s, pretrigger_s : float
+    warnings : list of dict
+        (property) ``{hit, warning}`` of the hits whose record starts while
+        the previous hit still rings (see ``Hit.warning``).
     per_hit : list of dict
         Modal estimates of each accepted hit (``hit``, ``mode``,
         ``freq_hz``, ``zeta``), from which the standard deviations come.
@@ -173,6 +208,12 @@ class HammerResult:
     def rejected(self) -> list[dict]:
         return [{"hit": h.hit, "reason": h.reason} for h in self.hits if not h.accepted]
 
+    @property
+    def warnings(self) -> list[dict]:
+        """``{hit, warning}`` for every hit whose record may not start from
+        rest (the previous hit still ringing); such hits are still used."""
+        return [{"hit": h.hit, "warning": h.warning} for h in self.hits if h.warning]
+
     def summary(self) -> dict:
         """JSON-ready summary (the ``sysid hammer --json`` object)."""
         modes = self.modes.modes() if self.modes is not None else []
@@ -180,6 +221,7 @@ class HammerResult:
             "hits_detected": self.hits_detected,
             "hits_used": self.hits_used,
             "rejected": self.rejected,
+            "warnings": self.warnings,
             "modes": modes,
             "hits": [h.to_dict() for h in self.hits],
             "window": dict(self.window),
@@ -521,6 +563,7 @@ def _process(
     provenance: Provenance,
     params: dict,
     polarity: np.ndarray,
+    prev_gap_s: np.ndarray | None = None,
 ) -> HammerResult:
     from .spectral import frf_from_spectra
 
@@ -549,6 +592,21 @@ def _process(
         resp_cuts = resp_cuts - np.mean(resp_cuts[:, :, :pretrigger], axis=2, keepdims=True)
     else:
         resp_cuts = resp_cuts - np.median(resp_cuts, axis=2, keepdims=True)
+    # the previous hit still ringing shows in the pre-trigger (modes with a
+    # period shorter than the pre-trigger; slower ones look like an offset
+    # there and are found from the poles below)
+    for k, hit in enumerate(hits):
+        hit.warning, hit.ringing_level, hit.pretrigger_level = "", None, None
+        if pretrigger >= 4:
+            peak = np.max(np.abs(resp_cuts[k]), axis=-1)
+            # amplitude of a sine with the pre-trigger's RMS: noise alone
+            # reaches PRETRIGGER_LIMIT only below ~29 dB SNR (the largest
+            # sample would at ~3x the noise, twice as often)
+            seg = resp_cuts[k, :, :pretrigger]
+            pre = math.sqrt(2) * np.sqrt(np.mean((seg - seg.mean(axis=-1, keepdims=True)) ** 2,
+                                                 axis=-1))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                hit.pretrigger_level = float(np.max(np.where(peak > 0, pre / peak, 0.0)))
     length = n / fs
     t = np.arange(n) / fs
     # exponential window: one tau for all hits, from the worst decaying one
@@ -640,6 +698,7 @@ def _process(
         per_hit = _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type)
         _fill_std(modes, per_hit)
         modes, per_hit, mode_end = _drop_unrepeatable(modes, per_hit, mode_end, len(used))
+    _ringing_warnings(hits, modes, prev_gap_s, pretrigger / fs)
 
     env_after = ratio * math.exp(-(length * 0.975 - t_peak) / tau) if tau else ratio
     window = {
@@ -678,14 +737,64 @@ def _process(
     )
 
 
+def _ringing_warnings(hits: list[Hit], modes: ModalResult | None,
+                      prev_gap_s: np.ndarray | None, pre_s: float) -> None:
+    """Warn on hits whose record starts while the previous hit still rings.
+
+    From the poles (window removed) and the time from the previous event's
+    main pulse to this record's first sample: each mode's remaining
+    amplitude exp(-zeta w gap). A weak, slow mode is found this way even
+    where it is invisible in the pre-trigger. The pre-trigger level covers
+    what the poles miss (separate records, whose spacing is unknown).
+    """
+    sig = None
+    if modes is not None and modes.n_modes:
+        sig = 2 * np.pi * modes.freq_hz * np.clip(modes.zeta, 0.0, None)
+    for k, hit in enumerate(hits):
+        why = []
+        gap = None if prev_gap_s is None else prev_gap_s[k]
+        if sig is not None and gap is not None and np.isfinite(gap):
+            lvl = np.exp(-sig * max(gap, 0.0))
+            m = int(np.argmax(lvl))
+            hit.ringing_level = float(lvl[m])
+            if lvl[m] > RINGING_LIMIT:
+                why.append(f"the previous hit still rings at its start: the {modes.freq_hz[m]:.4g} Hz "
+                           f"mode at {lvl[m]:.0%} of its start after {gap:.4g} s")
+        if hit.pretrigger_level is not None and hit.pretrigger_level > PRETRIGGER_LIMIT:
+            why.append(f"response in the {pre_s * 1e3:.3g} ms pre-trigger at "
+                       f"{hit.pretrigger_level:.0%} of its peak")
+        if why:
+            hit.warning = ("record may not start from rest (" + "; ".join(why)
+                           + "): its FRF and residues carry the previous response")
+
+
+def _slow_mode_tau(modes: ModalResult, decay_t: float, tau_first: float | None):
+    """Exponential window from the slowest mode's own pole.
+
+    ``1/tau`` brings that mode to MODE_END_TARGET at ``decay_t`` after the
+    pulse, adding at most MAX_ADDED_DAMPING x its own decay rate (anything
+    in the records that is not a free decay from rest is shaped by the
+    window too), and never less than ``1/tau_first`` (the envelope rule
+    the dominant modes need). Returns (tau or None, index of that mode).
+    """
+    sig = 2 * np.pi * modes.freq_hz * modes.zeta
+    k = int(np.argmin(sig))
+    slow = float(sig[k])
+    inv_tau = min(math.log(1.0 / MODE_END_TARGET) / decay_t - slow, MAX_ADDED_DAMPING * slow)
+    if tau_first:
+        inv_tau = max(inv_tau, 1.0 / tau_first)
+    return (1.0 / inv_tau if inv_tau > 0 else None), k
+
+
 def _default_fmax(freq, gxx, H, coh, fs) -> tuple[float, str]:
     """Top of the modal band when none is given.
 
     The hammer excites up to where its force autospectrum has fallen 20 dB
     below the low-frequency level (and at most 0.4 fs); within that, the
     band ends 25 % above the highest resonance peak (a local maximum of
-    ``|H|`` standing 10 dB above its surroundings, with coherence > 0.95), so
-    a few low modes are not fitted over a wide empty band.
+    ``|H|`` standing 10 dB above its surroundings and above the median level
+    of the band, with coherence > 0.95), so a few low modes are not fitted
+    over a wide empty band.
     """
     from scipy.signal import find_peaks
 
@@ -699,6 +808,11 @@ def _default_fmax(freq, gxx, H, coh, fs) -> tuple[float, str]:
     logm = np.nan_to_num(logm, nan=np.nanmin(logm) if np.any(np.isfinite(logm)) else 0.0)
     pk, _ = find_peaks(logm, prominence=math.log(10 ** 0.5))
     pk = pk[np.max(coh[:, k][:, pk], axis=0) > 0.95] if pk.size else pk
+    # with few hits and long records (tens of thousands of lines) noise
+    # spikes reach 10 dB prominence and 0.95 coherence by chance
+    # (P = 0.05^(hits-1) per line); a resonance also stands 10 dB above the
+    # median level of the band
+    pk = pk[logm[pk] > np.median(logm) + math.log(10 ** 0.5)] if pk.size else pk
     if pk.size == 0:
         return f_force, "force autospectrum 20 dB below its low-frequency level (max 0.4 fs)"
     top = 1.25 * float(freq[k][pk[-1]])
@@ -912,11 +1026,16 @@ def hammer_test(
                    "double_hit_level": double_hit_level, "source": record.provenance.source,
                    "sha256": record.provenance.sha256}
 
+    # time from the previous event's main pulse to each record's start
+    # (NaN for the first hit; the pulse indices are record-relative now)
+    peaks_abs = np.array([ev.main.peak + s for ev, s in zip(events, starts)], dtype=float)
+    prev_gap = np.r_[np.nan, (starts[1:] - peaks_abs[:-1]) / fs]
+
     def run(n_rec, window, rule_text, band_top):
         return _process(
             np.array([f[s: s + n_rec] for s in starts]),
             np.array([y_all[:, s: s + n_rec] for s in starts]),
-            events, hits, exp_window=window, fmax=band_top, **common,
+            events, hits, exp_window=window, fmax=band_top, prev_gap_s=prev_gap, **common,
             params={**base_params, "record_length_rule": rule_text},
         )
 
@@ -931,16 +1050,8 @@ def hammer_test(
         # slowest mode (from the poles just found) to MODE_END_TARGET.
         m = res.modes
         decay_t = 0.975 * limit / fs - pre / fs
-        slow = float(np.min(2 * np.pi * m.freq_hz * m.zeta))
-        # the window's damping is removed exactly in theory, but anything in
-        # the records that is not a free decay from rest (the previous hit
-        # still ringing, the offset taken from a ringing pre-trigger) is
-        # shaped by it too: it adds at most MAX_ADDED_DAMPING x the slowest
-        # mode's own decay rate
-        inv_tau = min(math.log(1.0 / MODE_END_TARGET) / decay_t - slow,
-                      MAX_ADDED_DAMPING * slow)
-        tau2 = 1.0 / inv_tau if inv_tau > 0 else "none"
-        k = int(np.argmin(2 * np.pi * m.freq_hz * m.zeta))
+        tau2, k = _slow_mode_tau(m, decay_t, None)
+        tau2 = "none" if tau2 is None else tau2
         rule2 = (f"spacing of the hits, with tau from the slowest mode ({m.freq_hz[k]:.4g} Hz): "
                  f"it still rang at {max(ends):.2g} of its start at the end of the "
                  f"{n / fs:g} s record ({rule})")
@@ -976,7 +1087,16 @@ def hammer_test_from_hits(
     acquisition's own pre-trigger); every pulse in it besides the main one
     that reaches ``double_hit_level`` of it makes it a double hit. All
     records are cut to the same length (the shortest, or ``record_length``).
-    Other parameters as in :func:`hammer_test`.
+    The records cannot be made longer here, so with ``exp_window="auto"`` a
+    mode still ringing above ``MODE_END_LIMIT`` at the record end (from its
+    measured pole) gets the exponential window of :func:`hammer_test`'s
+    slow-mode rule: ``tau`` from that mode's pole, bringing it to
+    ``MODE_END_TARGET`` and adding at most ``MAX_ADDED_DAMPING`` x its
+    damping (never less window than the envelope rule chose), removed again
+    as an exact pole shift. A response above ``PRETRIGGER_LIMIT`` of its
+    peak in a record's pre-trigger (the previous hit still ringing) is
+    reported in ``Hit.warning`` and ``HammerResult.warnings``; the hit is
+    still used. Other parameters as in :func:`hammer_test`.
     """
     check_option("estimator", estimator, ("H1", "H2", "Hv"))
     check_option("frf_type", frf_type, FRF_TYPES)
@@ -1024,15 +1144,39 @@ def hammer_test_from_hits(
         noises.append(noise)
     pre = min(ev.start for ev in events)
     r0 = records[0]
-    return _process(
-        np.array(fcuts), np.array(ycuts), events, hits, fs=fs, force=force, responses=resp,
-        units=(r0.unit(force), [r0.unit(c) for c in resp]), pretrigger=pre,
-        exp_window=exp_window, end_level=end_level, estimator=estimator, fmin=fmin, fmax=fmax,
-        n_modes=n_modes, max_order=max_order, frf_type=frf_type, modal=modal,
-        clip_samples=clip_samples, provenance=r0.provenance, polarity=np.array(signs),
-        params={"mode": "separate records", "record_length_rule":
-                "given" if record_length else "shortest hit record",
-                "trigger_sigma": trigger_sigma, "noise_level": float(np.median(noises)),
-                "double_hit_level": double_hit_level,
-                "sources": [r.provenance.source for r in records]},
-    )
+    base_params = {"mode": "separate records", "record_length_rule":
+                   "given" if record_length else "shortest hit record",
+                   "trigger_sigma": trigger_sigma, "noise_level": float(np.median(noises)),
+                   "double_hit_level": double_hit_level,
+                   "sources": [r.provenance.source for r in records]}
+
+    def run(window, extra):
+        return _process(
+            np.array(fcuts), np.array(ycuts), events, hits, fs=fs, force=force,
+            responses=resp, units=(r0.unit(force), [r0.unit(c) for c in resp]),
+            pretrigger=pre, exp_window=window, end_level=end_level, estimator=estimator,
+            fmin=fmin, fmax=fmax, n_modes=n_modes, max_order=max_order, frf_type=frf_type,
+            modal=modal, clip_samples=clip_samples, provenance=r0.provenance,
+            polarity=np.array(signs), params={**base_params, **extra},
+        )
+
+    res = run(exp_window, {})
+    ends = res.window.get("mode_end_level") or []
+    if (isinstance(exp_window, str) and exp_window == "auto" and res.modes is not None
+            and ends and max(ends) > MODE_END_LIMIT):
+        # A weak, lightly damped mode still rings at the record end (the
+        # envelope rule, dominated by other modes, missed it): its FRF peak
+        # and residue are leakage-biased by up to that fraction. The records
+        # cannot be re-cut, so only the window from that mode's pole applies.
+        used = [k for k, h in enumerate(hits) if h.accepted]
+        t_peak = float(np.median([events[k].main.peak for k in used])) / fs
+        decay_t = max(0.975 * n / fs - t_peak, 1.0 / fs)
+        tau2, k = _slow_mode_tau(res.modes, decay_t, res.window["tau_s"])
+        if tau2 is not None and tau2 != res.window["tau_s"]:
+            m = res.modes
+            rule = (f"tau from the slowest mode ({m.freq_hz[k]:.4g} Hz): it still rang at "
+                    f"{max(ends):.2g} of its start at the end of the {n / fs:g} s records "
+                    f"(envelope rule: tau = {res.window['tau_s']})")
+            res = run(tau2, {"tau_rule": rule})
+            res.params["exp_window"] = "auto"
+    return res

@@ -314,6 +314,17 @@ def test_real_hits_pyfrf(pyfrf_hits):
         assert 0 < res.modes.zeta[k] < 0.01
         assert np.isfinite(res.modes.zeta_std[k])
     assert all(h.pulse_width_s < 5e-4 for h in res.hits)
+    # the 1518 Hz mode rings at 17 % at the end of the 1 s records: the
+    # slow-mode window applies (adding at most 3x its damping); the hits are
+    # well spaced (quiet pre-triggers), so no warning
+    from sysid.estimate.hammer import MAX_ADDED_DAMPING, MODE_END_LIMIT
+
+    assert res.warnings == [] and all(h.pretrigger_level < 0.01 for h in res.hits)
+    assert "1518 Hz" in res.params["tau_rule"]
+    assert max(res.window["mode_end_level"]) < MODE_END_LIMIT
+    k = int(np.argmin(np.abs(res.modes.freq_hz - 1518)))
+    added = 1 / (res.window["tau_s"] * 2 * np.pi * res.modes.freq_hz[k])
+    assert 0 < added <= MAX_ADDED_DAMPING * res.modes.zeta[k] * 1.01
 
 
 # -- views and bad input ----------------------------------------------------------
@@ -458,3 +469,124 @@ def test_unrepeatable_noise_pole_is_not_a_mode():
     assert sorted({d["mode"] for d in res.per_hit}) == [0, 1, 2]
     assert len(res.window["mode_end_level"]) == 3
     assert len(res.summary()["modes"]) == 3
+
+
+# -- separate records: the slow-mode window; hits that start while the last one rings --
+def _single_hit_records(modes, n_rec=5, fs=1000.0, length=20.1):
+    """One record per hit, each a free decay from rest (its own noise)."""
+    return [impact_test(fs=fs, hits=(0.1,), duration=length, double=None, modes=modes,
+                        width=3e-3, noise=1e-3, seed=k) for k in range(n_rec)]
+
+
+def test_separate_records_slow_mode_gets_a_window_from_its_pole():
+    """A 0.5 %-damped 1.42 Hz mode, 50x weaker than the 10.3 Hz one, still
+    rings at 42 % at the end of 20 s records (the envelope rule sees only
+    the strong mode): its residue was 40 % off. The records cannot be longer,
+    so the window from its pole (to MODE_END_TARGET, <= 3x its damping) is
+    applied and its damping removed again."""
+    from sysid.estimate.hammer import MAX_ADDED_DAMPING, MODE_END_LIMIT, MODE_END_TARGET
+
+    modes = [(1.42, 0.005, 1.0, 0.0), (10.3, 0.01, 1.0, 0.0)]
+    recs = _single_hit_records(modes)
+    bare = hammer_test_from_hits(recs, "F", "a1", exp_window="none")
+    assert max(bare.window["mode_end_level"]) > 0.4       # the case the rule is for
+    assert _residue_errors(bare, modes)[0] > 0.3          # leakage-biased without it
+    res = hammer_test_from_hits(recs, "F", "a1")
+    assert res.hits_used == 5 and res.warnings == []
+    tau = res.window["tau_s"]
+    assert tau is not None and "slowest mode (1.42 Hz)" in res.params["tau_rule"]
+    sig = 2 * np.pi * 1.42 * 0.005
+    assert 1 / tau <= MAX_ADDED_DAMPING * sig * (1 + 0.02)
+    assert 1 / tau == pytest.approx(np.log(1 / MODE_END_TARGET) / (0.975 * 20.1 - 0.1) - sig,
+                                    rel=0.03)
+    ends = res.window["mode_end_level"]
+    assert max(ends) == pytest.approx(MODE_END_TARGET, rel=0.1) and max(ends) < MODE_END_LIMIT
+    assert res.modes.n_modes == 2
+    for (f, z, k), m in zip(match(res, modes), modes):
+        assert f == pytest.approx(m[0], rel=1e-3)
+        assert z == pytest.approx(m[1], rel=0.01)
+    k = match(res, modes)[0][2]
+    assert res.modes.params["zeta_measured"][k] == pytest.approx(
+        0.005 + 1 / (tau * 2 * np.pi * 1.42), rel=0.01)
+    # what remains is the cut factor at MODE_END_TARGET (about 5 %), not 40 %
+    errs = _residue_errors(res, modes)
+    assert errs[0] < MODE_END_TARGET + 0.01 and errs[1] < 0.01
+
+
+def test_separate_records_window_rule_keeps_a_given_window():
+    modes = [(1.42, 0.005, 1.0, 0.0), (10.3, 0.01, 1.0, 0.0)]
+    res = hammer_test_from_hits(_single_hit_records(modes, n_rec=3), "F", "a1",
+                                exp_window="none")
+    assert res.window["tau_s"] is None and "tau_rule" not in res.params
+    assert max(res.window["mode_end_level"]) > 0.4         # reported, not hidden
+
+
+def test_hits_still_ringing_are_warned_continuous():
+    """20 s spacing, 0.5 % at 1.42 Hz: exp(-zeta w 20 s) = 41 % of the previous
+    hit's low mode is left when hits 1 and 2 come; a warning, not a rejection."""
+    from sysid.estimate.hammer import RINGING_LIMIT
+
+    rec, modes = _weak_low_mode_test(0.005, 1000.0, 20.0, 3e-3)
+    res = hammer_test(rec, "F", "a1")
+    assert res.hits_used == 3 and res.rejected == []
+    assert [w["hit"] for w in res.warnings] == [1, 2]
+    # from the previous main pulse (1.5 ms into it) to the record start (5 ms pre-trigger)
+    truth = np.exp(-2 * np.pi * 1.42 * 0.005 * (20.0 - 0.0065))
+    for h in res.hits[1:]:
+        assert h.ringing_level == pytest.approx(truth, rel=0.02)
+        assert "1.42 Hz" in h.warning and f"{h.ringing_level:.0%}" in h.warning
+    assert res.hits[0].warning == "" and res.hits[0].ringing_level is None
+    s = res.summary()
+    assert [w["hit"] for w in s["warnings"]] == [1, 2]
+    assert s["hits"][1]["warning"] == res.hits[1].warning
+    # well spaced (3 s, slowest mode decays to 5e-4): no warning
+    ok = hammer_test(impact_test(), "F", "a1")
+    assert ok.warnings == [] and ok.summary()["warnings"] == []
+    assert all(h.ringing_level < 1e-3 < RINGING_LIMIT for h in ok.hits[1:])
+
+
+def test_hits_still_ringing_are_warned_separate_records():
+    """Hits 0.3 s apart cut into separate records: the previous hit's 170 Hz
+    mode (0.5 %) is at exp(-5.34 x 0.29) = 21 % in each pre-trigger."""
+    from sysid.estimate.hammer import PRETRIGGER_LIMIT
+
+    hits = (0.5, 0.8, 1.1, 1.4, 1.7)
+    rec = impact_test(hits=hits, duration=2.5, double=None)
+    fs = rec.fs
+    cuts = [rec.replace(data=rec.data[int((t - 0.01) * fs): int((t + 0.29) * fs)])
+            for t in hits]
+    res = hammer_test_from_hits(cuts, "F", "a1", modal=False)
+    assert res.hits_used == 5
+    assert [w["hit"] for w in res.warnings] == [1, 2, 3, 4]
+    assert all("pre-trigger" in w["warning"] for w in res.warnings)
+    assert all(h.pretrigger_level > PRETRIGGER_LIMIT for h in res.hits[1:])
+    assert res.hits[0].pretrigger_level < 0.01
+    # the same hits 3 s apart: quiet pre-triggers
+    rec = impact_test(double=None)
+    cuts = [rec.replace(data=rec.data[int((t - 0.01) * fs): int((t + 2.4) * fs)])
+            for t in HIT_TIMES]
+    res = hammer_test_from_hits(cuts, "F", "a1", modal=False)
+    assert res.warnings == [] and all(h.pretrigger_level < 0.01 for h in res.hits)
+    # a noisy sensor (noise 2 % of the peak response) is not ringing
+    rec = impact_test(double=None, noise=0.02)
+    cuts = [rec.replace(data=rec.data[int((t - 0.01) * fs): int((t + 2.4) * fs)])
+            for t in HIT_TIMES]
+    res = hammer_test_from_hits(cuts, "F", "a1", modal=False)
+    assert res.warnings == []
+    assert all(0.01 < h.pretrigger_level < PRETRIGGER_LIMIT for h in res.hits)
+
+
+
+def test_widely_spaced_hits_keep_the_modal_band():
+    """120 s between 3 hits: the full records hold 120 000 lines, and with 3
+    averages noise spikes reach 10 dB prominence and 0.95 coherence by chance
+    near 0.4 fs; the default band went to 400 Hz and LSCF lost the 1.42 Hz
+    mode. A resonance must also stand 10 dB above the band's median level."""
+    rec, modes = _weak_low_mode_test(0.005, 1000.0, 120.0, 3e-3)
+    res = hammer_test(rec, "F", "a1")
+    assert res.params["fmax_hz"] == pytest.approx(1.25 * 10.3, rel=0.01)
+    assert res.modes.n_modes == 2 and res.warnings == []
+    for (f, z, k), m in zip(match(res, modes), modes):
+        assert f == pytest.approx(m[0], rel=1e-3)
+        assert z == pytest.approx(m[1], rel=0.02)
+    assert max(_residue_errors(res, modes)) < 0.02
