@@ -30,6 +30,12 @@ Pitfalls handled
   measured settling time of the filter's impulse response.
 * Noise lifting late peaks: the segment ends where the filtered envelope
   falls to ``noise_factor`` (20) times the in-band noise level.
+* Turbulence still acting in the decay: the mode's random response is
+  correlated over as many cycles as the decay lasts, so the scatter about the
+  ln-amplitude line hides most of its effect, and a one-mode fit absorbs most
+  of it too. ``zeta_std`` propagates a model of the disturbance (mode response
+  plus filtered noise) whose levels are matched to the fit residual with that
+  absorption accounted for (see :func:`_disturbance_model`).
 """
 
 from __future__ import annotations
@@ -301,31 +307,162 @@ def _peak_decrement(t: np.ndarray, a: np.ndarray, f0: float) -> _PeakFit:
 
 
 def _propagated_delta_std(pk: _PeakFit, times: np.ndarray, amps: np.ndarray,
-                          resid: np.ndarray, fs: float) -> float:
-    """Standard error of the decrement from the measured disturbance.
+                          cov_of_lag) -> float:
+    """Standard error of the decrement from a model of the disturbance.
 
     The regression's own standard error assumes independent peak errors.
     In-band disturbance -- filtered noise, and above all the random response
     of the same mode to turbulence -- is correlated over many cycles, so the
     errors of successive peaks are too, and that error barely shows in the
-    residual about the line. Here the disturbance is the residual of the
-    one-mode fit (``resid``, sampled at ``fs``): peak ``i`` carries the error
+    residual about the line. Peak ``i`` carries the error
     ``sign(a_i) n(t_i) / A_i`` in ln|a|, so with ``R`` the autocovariance of
-    ``n``, ``Var(delta) = c' S c``, ``S_ij = s_i s_j R(t_i - t_j) / (A_i A_j)``
-    and ``c`` the slope row of the least-squares solution.
+    the disturbance ``n`` (``cov_of_lag``, a function of the lag in s),
+    ``Var(delta) = c' S c``, ``S_ij = s_i s_j R(t_i - t_j) / (A_i A_j)`` and
+    ``c`` the slope row of the least-squares solution.
     """
-    n = resid.size
-    if n < 8 or pk.design.shape[0] < 3:
+    if pk.design.shape[0] < 3:
         return float("nan")
     c = (np.linalg.pinv(pk.design.T @ pk.design) @ pk.design.T)[1]
-    nfft = 1 << int(math.ceil(math.log2(2 * n)))
-    spec = np.fft.rfft(resid - resid.mean(), nfft)
-    acov = np.fft.irfft(np.abs(spec) ** 2, nfft)[:n] / n
-    lag = np.rint(np.abs(times[:, None] - times[None, :]) * fs).astype(int)
-    R = np.where(lag < n, acov[np.minimum(lag, n - 1)], 0.0)
+    R = cov_of_lag(np.abs(times[:, None] - times[None, :]))
     w = np.sign(amps) / np.exp(pk.ln_fit)
     var = float(c @ (R * np.outer(w, w)) @ c)
     return math.sqrt(var) if var > 0 else float("nan")
+
+
+def _mode_acov(lag: np.ndarray, sigma: float, wd: float) -> np.ndarray:
+    """Autocorrelation (1 at lag 0) of a mode's stationary response to white force."""
+    lag = np.abs(lag)
+    return np.exp(-sigma * lag) * (np.cos(wd * lag) + sigma / wd * np.sin(wd * lag))
+
+
+def _kernel_acov(sos, fs: float, settle_s: float) -> np.ndarray:
+    """Autocorrelation (1 at lag 0, per sample lag) of white noise through the
+    zero-phase filter ``sos`` whose kernel settles in ``settle_s`` (``[1.]``
+    when unfiltered)."""
+    from scipy import signal
+
+    if sos is None:
+        return np.ones(1)
+    n = min(1 << 16, 1 << int(math.ceil(math.log2(8.0 * settle_s * fs + 256))))
+    imp = np.zeros(n)
+    imp[n // 2] = 1.0
+    h = signal.sosfiltfilt(sos, imp, padtype=None)
+    nfft = 1 << int(math.ceil(math.log2(2 * n)))
+    spec = np.fft.rfft(h, nfft)
+    ac = np.fft.irfft(np.abs(spec) ** 2, nfft)[:n]
+    ac = ac / ac[0]
+    keep = np.flatnonzero(np.abs(ac) > 1e-6)
+    return ac[: keep[-1] + 1] if keep.size else ac[:1]
+
+
+def _lag_sums(A: np.ndarray, B: np.ndarray, nlag: int) -> np.ndarray:
+    """``sum_l sum_i A[i, l] B[i + k, l]`` for k = 0 .. nlag - 1, by FFT."""
+    n = A.shape[0]
+    nfft = 1 << int(math.ceil(math.log2(2 * n)))
+    acc = np.zeros(nfft // 2 + 1, dtype=complex)
+    for col in range(A.shape[1]):      # a column at a time: long segments
+        acc += np.fft.rfft(A[:, col], nfft).conj() * np.fft.rfft(B[:, col], nfft)
+    return np.fft.irfft(acc, nfft)[:nlag]
+
+
+def _toeplitz_times(R: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """``T X`` with ``T`` the symmetric Toeplitz matrix of first column ``R``
+    (circulant embedding, power-of-two FFT)."""
+    n = R.size
+    nfft = 1 << int(math.ceil(math.log2(2 * n)))
+    c = np.zeros(nfft)
+    c[:n] = R
+    c[nfft - n + 1:] = R[:0:-1]
+    Fc = np.fft.rfft(c)
+    return np.column_stack([np.fft.irfft(Fc * np.fft.rfft(X[:, col], nfft), nfft)[:n]
+                            for col in range(X.shape[1])])
+
+
+@dataclass
+class _Disturbance:
+    # variance estimates, unbiased hence possibly negative (a variance
+    # component near zero scatters to both signs; clipping it at zero would
+    # bias the propagated error up)
+    mode_var: float       # random response of the mode (turbulence), unit^2
+    noise_var: float      # measurement noise after the filter, unit^2
+    sigma: float
+    wd: float
+    noise_acov: np.ndarray
+    fs: float
+
+    @property
+    def mode_rms(self) -> float:
+        return math.sqrt(max(self.mode_var, 0.0))
+
+    @property
+    def noise_rms(self) -> float:
+        return math.sqrt(max(self.noise_var, 0.0))
+
+    def cov(self, lag_s: np.ndarray) -> np.ndarray:
+        k = np.rint(np.asarray(lag_s) * self.fs).astype(int)
+        rv = np.where(k < self.noise_acov.size,
+                      self.noise_acov[np.minimum(k, self.noise_acov.size - 1)], 0.0)
+        return self.mode_var * _mode_acov(lag_s, self.sigma, self.wd) + self.noise_var * rv
+
+
+def _disturbance_model(fit: DampedSineFit, ts: np.ndarray, resid: np.ndarray,
+                       fs: float, sos, settle_s: float) -> _Disturbance | None:
+    """Disturbance under the decay, corrected for what the one-mode fit absorbed.
+
+    The disturbance is modelled as the random response of the same mode to a
+    broadband force (turbulence: autocorrelation of the fitted mode) plus
+    measurement noise through the filter. The one-mode fit absorbs part of
+    the disturbance -- most of the narrow-band mode response, which looks like
+    a small change of amplitude, phase and decay rate -- so its residual
+    ``r = (I - P) n`` (``P`` the hat matrix of the linearised fit) understates
+    it. The expected lag sums of ``r`` are linear in the two variances,
+    ``E[sum_i r_i r_i+k] = q^2 S_mode(k) + v^2 S_noise(k)`` with
+    ``S = lag sums of (I - P) Sigma (I - P)``; matching them to the measured
+    ones over the lags of the first four periods (least squares) gives ``q^2``
+    and ``v^2`` undepleted. They are left unconstrained: a variance near zero
+    scatters to both signs, and clipping it would bias the error up.
+    """
+    n = resid.size
+    if n < 16:
+        return None
+    wd = TWO_PI * fit.freq_hz
+    if not (abs(fit.zeta) < 1 and wd > 0):
+        return None
+    sigma = fit.zeta * wd / math.sqrt(1.0 - fit.zeta**2)
+    tau = ts - fit.t0
+    e = np.exp(-sigma * tau)
+    a = fit.amplitude * math.cos(fit.phase_rad)
+    b = -fit.amplitude * math.sin(fit.phase_rad)
+    osc = e * (a * np.cos(wd * tau) + b * np.sin(wd * tau))
+    J = np.column_stack([e * np.cos(wd * tau), e * np.sin(wd * tau), np.ones_like(tau),
+                         tau * osc, tau * e * (b * np.cos(wd * tau) - a * np.sin(wd * tau))])
+    norm = np.linalg.norm(J, axis=0)
+    if not (np.all(np.isfinite(J)) and np.all(norm > 0)):
+        return None
+    Q, _ = np.linalg.qr(J / norm)
+    nlag = int(min(n, max(8, round(4.0 * fs / fit.freq_hz))))
+    lag = np.arange(n) / fs
+    kv = _kernel_acov(sos, fs, settle_s)
+    rv = np.zeros(n)
+    rv[: min(n, kv.size)] = kv[:n]
+    cols = []
+    for R in (_mode_acov(lag, abs(sigma), wd), rv):
+        B = _toeplitz_times(R, Q)
+        D = Q @ (Q.T @ B)
+        S = ((n - np.arange(nlag)) * R[:nlag] - _lag_sums(Q, B, nlag) - _lag_sums(B, Q, nlag)
+             + _lag_sums(D, Q, nlag))
+        cols.append(S)
+    r0 = resid - resid.mean()
+    g = _lag_sums(r0[:, None], r0[:, None], nlag)
+    M = np.column_stack(cols)
+    scale = np.abs(M).max(axis=0)
+    scale[scale == 0] = 1.0
+    if not (np.all(np.isfinite(M)) and np.all(np.isfinite(g))):
+        return None
+    x, *_ = np.linalg.lstsq(M / scale, g, rcond=None)
+    x = x / scale
+    return _Disturbance(mode_var=float(x[0]), noise_var=float(x[1]),
+                        sigma=abs(sigma), wd=wd, noise_acov=kv, fs=fs)
 
 
 # ---------------------------------------------------------------------------
@@ -807,11 +944,15 @@ class DecayResult:
         (negative for a growing oscillation; never clipped).
     zeta_std : float
         1-sigma uncertainty of ``zeta``: the regression standard error, or
-        where larger the in-band disturbance (the residual of the damped-sine
-        fit, with its autocorrelation) propagated to the decrement -- the
-        random response to turbulence is correlated over many cycles, which
-        the scatter about the regression line does not show
-        (``params["zeta_std_from"]`` says which).
+        where larger the in-band disturbance propagated to the decrement --
+        the random response to turbulence is correlated over many cycles,
+        which the scatter about the regression line does not show
+        (``params["zeta_std_from"]`` says which). The disturbance is the
+        random response of the mode (its autocorrelation from the fitted
+        mode) plus filtered measurement noise, their levels
+        (``params["disturbance_mode_rms"]``, ``["disturbance_noise_rms"]``)
+        taken from the residual of the damped-sine fit and corrected for the
+        part of the disturbance that fit absorbs.
     zeta_each : ndarray
         One estimate per pair of same-sign peaks one cycle apart.
     zeta_each_mean, zeta_each_std : float
@@ -1100,10 +1241,14 @@ def log_decrement(
         )
     pk = _peak_decrement(pt, pa, f0)
     # the regression's standard error misses disturbance correlated over
-    # cycles (turbulence); propagate the measured disturbance where larger
+    # cycles (turbulence); propagate the disturbance, measured from the fit
+    # residual and corrected for what the fit absorbed, where larger
     delta_std, zeta_std, std_from = pk.delta_std, pk.zeta_std, "regression"
+    dist = None
     if fit is not None:
-        d_prop = _propagated_delta_std(pk, pt, pa, (yfs if filter else ys) - fit.model(ts), fs)
+        dist = _disturbance_model(fit, ts, (yfs if filter else ys) - fit.model(ts), fs,
+                                  seg.sos if filter else None, seg.settle_s)
+        d_prop = _propagated_delta_std(pk, pt, pa, dist.cov) if dist else float("nan")
         if np.isfinite(d_prop) and d_prop > delta_std:
             delta_std, std_from = d_prop, "disturbance propagation"
             zeta_std = _dzeta_ddelta(pk.delta) * d_prop
@@ -1129,6 +1274,9 @@ def log_decrement(
         "filter_design": (f"butterworth {'low-pass' if seg.band[0] is None else 'band-pass'} "
                           f"order {order}, sosfiltfilt (zero phase)" if filter else None),
         "zeta_std_from": std_from, "zeta_std_regression": pk.zeta_std,
+        # the disturbance model behind the propagated zeta_std (unit of the channel)
+        "disturbance_mode_rms": dist.mode_rms if dist else None,
+        "disturbance_noise_rms": dist.noise_rms if dist else None,
         "cycles": pk.cycles.tolist(),
     }
     return DecayResult(

@@ -146,8 +146,20 @@ def test_zeta_std_matches_scatter_over_noise_draws():
                          "y", start=0.0) for _ in range(25)]
     spread = np.std([r.zeta for r in res], ddof=1)
     claimed = np.mean([r.zeta_std for r in res])
-    assert 0.4 < claimed / spread < 2.5
+    # 1.39 on these 25 draws, whose scatter happens to be low (1.06 over 100)
+    assert 0.7 < claimed / spread < 1.5
     assert abs(np.mean([r.zeta for r in res]) / z - 1) < 0.01
+    # white noise is taken for noise (the filtered noise level, 0.01 through
+    # the zero-phase low-pass at 2.5 f0), not for a turbulence response
+    from scipy import signal
+
+    sos = signal.butter(4, 2.5 * 1.5, fs=FS, output="sos")
+    imp = np.zeros(4096)
+    imp[2048] = 1.0
+    noise_rms = 0.01 * math.sqrt(np.sum(signal.sosfiltfilt(sos, imp, padtype=None) ** 2))
+    got = np.array([r.params["disturbance_noise_rms"] for r in res])
+    assert np.mean(got) == pytest.approx(noise_rms, rel=0.1)
+    assert np.mean([r.params["disturbance_mode_rms"] for r in res]) < 0.3 * noise_rms
 
 
 def test_growing_oscillation_reports_negative_damping():
@@ -374,9 +386,10 @@ def test_zeta_std_covers_turbulence_response():
     """The regression standard error assumes independent peak errors; the
     random response to turbulence is correlated over many cycles. Measured
     here: claimed/actual scatter 0.26 from the regression alone, 0.38 with
-    the disturbance propagated (still optimistic: the one-mode fit whose
-    residual measures the disturbance absorbs part of it); the damped-sine
-    fit's white-residual error was ~20x too small, ~3x with the sandwich."""
+    the fit residual propagated as it stood (the one-mode fit absorbs most of
+    the disturbance it is used to measure), 1.09 with that absorption
+    accounted for; the damped-sine fit's white-residual error was ~20x too
+    small, ~3x with the sandwich."""
     z = 0.03
     res = [log_decrement(_turbulent_decay(s, z), "y", start=0.0) for s in range(30)]
     zeta = np.array([r.zeta for r in res])
@@ -385,8 +398,11 @@ def test_zeta_std_covers_turbulence_response():
     regression = np.mean([r.params["zeta_std_regression"] for r in res])
     assert abs(zeta.mean() / z - 1) < 0.015                 # unbiased
     assert regression / spread < 0.35                       # what it used to claim
-    assert claimed > 1.3 * regression and 0.3 < claimed / spread < 2.0
+    assert claimed > 1.3 * regression and 0.7 < claimed / spread < 1.4
     assert sum(r.params["zeta_std_from"] == "disturbance propagation" for r in res) > 20
+    # the disturbance level is the turbulence response, not what the fit left
+    mode_rms = np.mean([r.params["disturbance_mode_rms"] for r in res])
+    assert mode_rms == pytest.approx(0.01, rel=0.15)
     fz = np.array([r.fit.zeta for r in res])
     assert abs(fz.mean() / z - 1) < 0.01
     assert 0.25 < np.mean([r.fit.zeta_std for r in res]) / np.std(fz, ddof=1) < 2.0
@@ -452,3 +468,43 @@ def test_drift_is_not_taken_for_a_mode_below(seed):
     assert r.band[0] is None
     assert abs(r.zeta / 0.08 - 1) < 0.05
     assert abs(r.freq_natural_hz / 1.5 - 1) < 0.01
+
+
+def _dwell_in_turbulence(seed, z=0.03, f=1.5, *, rms=0.01, t_stop=5.0, decay=25.0):
+    """Dwell-then-stop as in the wind tunnel at speed: the turbulence response
+    of the mode (rms ``rms``, exact discretisation of its poles) goes on
+    through the dwell and the free decay; white noise, an offset, the input
+    channel marks the stop."""
+    from scipy import signal
+
+    rng = np.random.default_rng(seed)
+    n = int((t_stop + decay) * FS)
+    t = np.arange(n) / FS
+    wn = 2 * math.pi * f
+    wd = wn * math.sqrt(1 - z**2)
+    tau = t - t_stop
+    free = tau >= 0
+    p = np.exp((-z * wn + 1j * wd) / FS)
+    w = signal.lfilter([1.0], [1.0, -2 * p.real, abs(p) ** 2], rng.standard_normal(n + 3000))[3000:]
+    y = np.where(free, np.exp(-z * wn * tau), 1.0) * np.cos(wd * tau) + 2.0
+    y += rms * w / np.std(w) + 0.002 * rng.standard_normal(n)
+    u = np.where(free, 0.0, np.sin(wd * tau)) + 1e-3 * rng.standard_normal(n)
+    return sysid.Record(np.c_[u, y], FS, [sysid.Channel("cmd", "V", "input"),
+                                          sysid.Channel("strain", "ue", "output")], kind="dwell")
+
+
+@pytest.mark.parametrize("z, decay", [(0.03, 25.0), (0.05, 12.0)])
+def test_zeta_std_matches_scatter_in_turbulence_over_draws(z, decay):
+    """Review of issue 4: zeta_std was 1.5-2x optimistic under turbulence
+    (claimed/actual 0.43 and 0.66 here, 0.47-0.57 on the demo's dwell runs),
+    the one-mode fit absorbing part of the disturbance it measured. Now
+    1.08 and 1.18 here; 0.86-1.13 on 100 draws of the demo's dwells at
+    q_frac 0.2-0.8."""
+    res = [log_decrement(_dwell_in_turbulence(s, z, decay=decay), "strain") for s in range(25)]
+    zeta = np.array([r.zeta for r in res])
+    ratio = np.mean([r.zeta_std for r in res]) / np.std(zeta, ddof=1)
+    assert 0.7 < ratio < 1.5
+    assert abs(zeta.mean() / z - 1) < 0.015
+    assert all(r.params["stop_from"] == "input:cmd" for r in res)
+    assert np.mean([r.params["disturbance_mode_rms"] for r in res]) == pytest.approx(0.01, rel=0.15)
+    assert all(r.params["zeta_std_from"] == "disturbance propagation" for r in res)
