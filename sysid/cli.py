@@ -699,7 +699,16 @@ def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: fl
 
     model = load_model(model_file)
     recs = [read(p, fs=fs) for p in runs]
-    res = fit_greybox(model, recs, fmin=fmin, fmax=fmax, hold=hold)
+    try:
+        res = fit_greybox(model, recs, fmin=fmin, fmax=fmax, hold=hold)
+    except SysidError as exc:  # the library names runs by id; the user gave files
+        msg = str(exc)
+        for p, r in zip(runs, recs):
+            if msg.startswith(f"{r.id}: ") and str(p) not in msg:
+                msg = f"{p}: {msg[len(r.id) + 2:]}"
+                break
+        exc.args = (msg,)
+        raise
     if out:
         res.save(out)
     summary = res.summary()

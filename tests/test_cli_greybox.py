@@ -86,7 +86,7 @@ def test_greybox_run_missing_output(campaign):
     out = campaign["root"] / "never.toml"
     res = CliRunner().invoke(cli, ["greybox", campaign["model"], str(bad), "--out", str(out)])
     assert res.exit_code == 2
-    assert "error: no_strain: model output(s) strain not in the run; the run has: " \
+    assert f"error: {bad}: model output(s) strain not in the run; the run has: " \
            "elevator, aileron_in, aileron_out, pitch" in res.stderr
     assert "Traceback" not in res.output and not out.exists()
 
@@ -126,5 +126,5 @@ def test_greybox_bad_model_tables_and_run_at_rest(campaign, tmp_path):
     res = CliRunner().invoke(cli, ["greybox", campaign["model"], campaign["runs"][0], str(rest),
                                    "--out", str(out)])
     assert res.exit_code == 2 and not out.exists()
-    assert res.stderr.startswith("error: gust: excites none of the model's inputs")
+    assert res.stderr.startswith(f"error: {rest}: excites none of the model's inputs")
     assert len(res.stderr.strip().splitlines()) == 1
