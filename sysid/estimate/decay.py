@@ -588,33 +588,6 @@ def decay_segment(
     order: int = 4,
     noise_factor: float = 20.0,
 ) -> DecaySegment:
-    kw = dict(input=input, start=start, fmin=fmin, fmax=fmax, filter=filter, order=order,
-              noise_factor=noise_factor)
-    used: dict = {}
-    try:
-        return _decay_segment(record, channel, **kw, used=used)
-    except EstimationError as first:
-        if not used.get("auto_highpass"):
-            raise
-        try:
-            return _decay_segment(record, channel, **kw, used=None)
-        except EstimationError:
-            raise first from None
-
-
-def _decay_segment(
-    record: Record,
-    channel: str,
-    *,
-    input: str | None = None,
-    start: float | None = None,
-    fmin: float | None = None,
-    fmax: float | None = None,
-    filter: bool = True,
-    order: int = 4,
-    noise_factor: float = 20.0,
-    used: dict | None = None,
-) -> DecaySegment:
     """Find the free decay of ``channel`` in a dwell-then-stop record.
 
     (A high-pass edge chosen automatically -- towards a spectral peak below
@@ -654,6 +627,34 @@ def _decay_segment(
     -------
     DecaySegment
     """
+    kw = dict(input=input, start=start, fmin=fmin, fmax=fmax, filter=filter, order=order,
+              noise_factor=noise_factor)
+    used: dict = {}
+    try:
+        return _decay_segment(record, channel, **kw, used=used)
+    except EstimationError as first:
+        if not used.get("auto_highpass"):
+            raise
+        try:
+            return _decay_segment(record, channel, **kw, used=None)
+        except EstimationError:
+            raise first from None
+
+
+def _decay_segment(
+    record: Record,
+    channel: str,
+    *,
+    input: str | None = None,
+    start: float | None = None,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    filter: bool = True,
+    order: int = 4,
+    noise_factor: float = 20.0,
+    used: dict | None = None,
+) -> DecaySegment:
+    """Body of :func:`decay_segment` (``used`` reports the automatic choices made)."""
     from scipy import signal
 
     where = _where(record, channel)
@@ -774,9 +775,6 @@ def _decay_segment(
         f0=float(f0), band=band, offset=offset, noise_level=noise, stop_from=stop_from,
         settle_s=float(settle), filtered_signal=yf, sos=sos,
     )
-
-
-decay_segment.__doc__ = _decay_segment.__doc__
 
 
 # ---------------------------------------------------------------------------
