@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import DataError
 
-__all__ = ["tidy_rate", "fs_from_time", "check_fs", "check_finite", "JITTER_TOL", "FS_TOL"]
+__all__ = ["tidy_rate", "rate_from_increment", "fs_from_time", "check_fs", "check_finite", "JITTER_TOL", "FS_TOL"]
 
 #: Largest allowed deviation of one sample interval from the nominal one,
 #: as a fraction of the nominal interval. Loggers jitter; a record whose
@@ -25,6 +25,29 @@ FS_TOL = 1e-3
 def tidy_rate(fs: float) -> float:
     """``fs`` rounded to 10 significant digits (1/mean(dt) gives 200.00000000000003)."""
     return float(f"{fs:.10g}")
+
+
+def rate_from_increment(increment: float, rtol: float) -> float:
+    """Sample rate from a sample interval known to relative precision ``rtol``.
+
+    Returns the number with the fewest significant digits whose reciprocal
+    matches ``increment`` within ``rtol`` (so a 6-digit ``3.33333e-01 s``
+    gives exactly 3.0 Hz rather than 3.000003 Hz).
+
+    Examples
+    --------
+    >>> rate_from_increment(3.33333e-01, 5e-6)
+    3.0
+    >>> rate_from_increment(1 / 25600, 1e-12)
+    25600.0
+    """
+    increment = float(increment)
+    raw = 1.0 / increment
+    for digits in range(1, 16):
+        cand = float(f"{raw:.{digits}g}")
+        if abs(1.0 / cand - increment) <= rtol * abs(increment):
+            return cand
+    return raw
 
 
 def fs_from_time(t: np.ndarray, source: str, *, row_offset: int = 1,

@@ -10,7 +10,7 @@ Things the format makes easy to get wrong, handled here:
 
 - the abscissa start and increment are printed as ``E13.5`` (six
   significant digits) even in binary files, so ``1/abscissa_inc`` is not the
-  sample rate: :func:`rate_from_increment` recovers the simplest rate
+  sample rate: :func:`~sysid.io.timebase.rate_from_increment` recovers the simplest rate
   consistent with the printed digits (3.33333e-01 s -> 3 Hz), and
   :func:`write` refuses rates the header cannot carry;
 - pyuff pairs ``    -1`` delimiters and silently drops an unpaired last
@@ -33,13 +33,13 @@ import numpy as np
 from ..core import FRF, Channel, Provenance, Record
 from ..errors import ChannelError, DataError, FormatError, ParameterError
 from . import FrfFileError, file_sha256
-from .timebase import check_finite, check_fs, fs_from_time
+from .timebase import check_finite, check_fs, fs_from_time, rate_from_increment
 
 FORMAT = "uff"
 EXTENSIONS = (".uff", ".unv", ".58", ".58b")
 
 __all__ = ["FORMAT", "EXTENSIONS", "is_format", "read", "write", "read_frf", "write_frf",
-           "rate_from_increment", "FrfOnlyError"]
+           "FrfOnlyError"]
 
 _DELIM = b"    -1"
 _PROBE_BYTES = 4096
@@ -55,29 +55,6 @@ _DATASET_LINE = re.compile(rb"^ {0,5}\d{1,6}b?(\s|$)")
 
 class FrfOnlyError(FrfFileError):
     """A UFF file that holds measured FRFs but no time records (not a Record)."""
-
-
-def rate_from_increment(increment: float, rtol: float) -> float:
-    """Sample rate from a sample interval known to relative precision ``rtol``.
-
-    Returns the number with the fewest significant digits whose reciprocal
-    matches ``increment`` within ``rtol`` (so a 6-digit ``3.33333e-01 s``
-    gives exactly 3.0 Hz rather than 3.000003 Hz).
-
-    Examples
-    --------
-    >>> rate_from_increment(3.33333e-01, 5e-6)
-    3.0
-    >>> rate_from_increment(1 / 25600, 1e-12)
-    25600.0
-    """
-    increment = float(increment)
-    raw = 1.0 / increment
-    for digits in range(1, 16):
-        cand = float(f"{raw:.{digits}g}")
-        if abs(1.0 / cand - increment) <= rtol * abs(increment):
-            return cand
-    return raw
 
 
 def is_format(path: str | os.PathLike) -> bool:
