@@ -164,7 +164,7 @@ def test_binary_data_shorter_than_declared(data_dir, tmp_path):
     # drop 16 bytes of the first record's data but keep its closing delimiter
     end = raw.index(b"    -1", 100)
     (tmp_path / "short.uff").write_bytes(raw[:end - 16] + raw[end:])
-    with pytest.raises(FormatError, match=r"short\.uff: record 1 \('force'\): declares 200 "
+    with pytest.raises(FormatError, match=r"short\.uff: record 1 \('force'\) at byte 0: declares 200 "
                                           r"values but holds 198"):
         uff.read(tmp_path / "short.uff")
 
@@ -194,3 +194,45 @@ def test_is_format(data_dir, tmp_path):
     assert not uff.is_format(data_dir / "uff" / "garbage.uff")
     assert not uff.is_format(data_dir / "mat" / "gvt_like.mat")
     assert not uff.is_format(tmp_path)
+
+
+# -- a record that cannot be read is an error, never a missing channel (issue 11) --------
+
+
+def _damage_second_record(data_dir, tmp_path, line: int, text: str):
+    raw = (data_dir / "uff" / "time_ascii.uff").read_bytes()
+    start = raw.index(b"    -1\n    58", 10)   # the second record's opening delimiter
+    lines = raw[start:].split(b"\n")
+    lines[line] = text.encode() + lines[line][len(text):]
+    (tmp_path / "bad.uff").write_bytes(raw[:start] + b"\n".join(lines))
+    return tmp_path / "bad.uff", start
+
+
+def test_damaged_dataset_line_names_the_record(data_dir, tmp_path):
+    path, start = _damage_second_record(data_dir, tmp_path, 1, "    5X")
+    with pytest.raises(FormatError, match=rf"bad\.uff: record 2 at byte {start}: unreadable "
+                                          r"dataset number line '    5X'"):
+        sysid.read(path)
+
+
+def test_unknown_function_type_names_the_record(data_dir, tmp_path):
+    path, start = _damage_second_record(data_dir, tmp_path, 7, "   77")
+    with pytest.raises(FormatError, match=rf"bad\.uff: record 2 \('acc'\) at byte {start}: "
+                                          r"function type 77 is not one of 0\.\.28"):
+        sysid.read(path)
+
+
+def test_damaged_dataset_number_on_a_58_record_is_refused(data_dir, tmp_path):
+    path, start = _damage_second_record(data_dir, tmp_path, 1, "    59")
+    with pytest.raises(FormatError, match=rf"bad\.uff: record 2 at byte {start}: dataset number "
+                                          r"59 on a block laid out as dataset 58"):
+        sysid.read(path)
+
+
+def test_other_datasets_beside_58_are_skipped(data_dir, tmp_path):
+    units = b"    -1\n   164\n         1  SI - mks (Newton)     2\n" \
+            b"    1.00000000000000000E+00    1.00000000000000000E+00    1.00000000000000000E+00\n" \
+            b"    2.73150000000000000E+02\n    -1\n"
+    raw = (data_dir / "uff" / "time_ascii.uff").read_bytes()
+    (tmp_path / "with_units.uff").write_bytes(units + raw)
+    assert sysid.read(tmp_path / "with_units.uff").names == ["force", "acc"]
