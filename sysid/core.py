@@ -546,7 +546,7 @@ class FRF:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        from .store import atomic_path
+        from .files import atomic_path
 
         meta = {
             "version": METADATA_VERSION, "estimator": self.estimator,
@@ -630,7 +630,7 @@ class FRF:
         """Write the FRF table atomically: ``.parquet``, ``.csv`` or ``.uff`` by extension."""
         from pathlib import Path
 
-        from .store import atomic_path
+        from .files import atomic_path
 
         ext = Path(path).suffix.lower()
         check_option("FRF file extension", ext, (".parquet", ".csv", ".uff", ".unv"))

@@ -7,14 +7,12 @@ file where a reader would find it.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses as _dc
 import json
 import os
-import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 import pyarrow as pa
@@ -22,42 +20,10 @@ import pyarrow.parquet as pq
 
 from .core import Provenance, apply_channel_meta, json_default, record_metadata
 from .errors import FormatError
+from .files import atomic_path
 
 __all__ = ["atomic_path", "RunEntry", "run_path", "ingest_file", "ingest_files",
            "catalog", "write_catalog", "CATALOG"]
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it to ``path`` on success.
-
-    On any exception the temporary file is removed and ``path`` is left as
-    it was (absent, or the previous version).
-
-    Examples
-    --------
-    >>> with atomic_path("out.parquet") as tmp:      # doctest: +SKIP
-    ...     pq.write_table(table, tmp)
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs are ordinary files
-    tmp_path = Path(tmp)
-    try:
-        yield tmp_path
-        os.replace(tmp_path, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp_path.unlink()
-        raise
 
 
 # --------------------------------------------------------------------------

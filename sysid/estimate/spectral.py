@@ -839,7 +839,7 @@ class Spectrum:
         from pathlib import Path
 
         from ..core import json_default
-        from ..store import atomic_path
+        from ..files import atomic_path
 
         ext = Path(path).suffix.lower()
         check_option("spectrum file extension", ext, (".parquet", ".csv"))

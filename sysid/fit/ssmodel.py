@@ -477,7 +477,7 @@ def model_from_dict(doc: Mapping[str, Any], *, source: str = "") -> StateSpaceMo
 
 def save_model(model: StateSpaceModel, path: str | os.PathLike) -> None:
     """Write ``model`` as a TOML model file, atomically (the layout :func:`load_model` reads)."""
-    from ..store import atomic_path
+    from ..files import atomic_path
 
     text = dumps_model(model)
     with atomic_path(path) as tmp:

@@ -23,7 +23,7 @@ the data it was fitted to::
 
 Floats are written with their shortest exact representation, so a
 save/load round trip returns the very same numbers. Files are written
-atomically (:func:`sysid.store.atomic_path`).
+atomically (:func:`sysid.files.atomic_path`).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import FormatError, ParameterError
-from ..store import atomic_path
+from ..files import atomic_path
 
 __all__ = ["TFModel", "save_model", "load_model", "MODEL_VERSION"]
 

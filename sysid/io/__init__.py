@@ -19,7 +19,6 @@ and applies the run-level metadata (id, kind, tags, channel units/roles).
 
 from __future__ import annotations
 
-import hashlib
 import importlib
 import os
 from pathlib import Path
@@ -30,14 +29,13 @@ import numpy as np
 
 from ..core import Record
 from ..errors import FormatError, UnknownFormatError
+from ..files import file_sha256
 
 __all__ = ["read", "describe", "detect_format", "reader", "file_sha256", "FORMATS",
            "FrfFileError"]
 
 #: Format name -> module, in probing order.
 FORMATS = ("parquet", "mat", "tdms", "uff", "csv")
-
-_HASH_CHUNK = 1 << 22
 
 
 class FrfFileError(FormatError):
@@ -56,15 +54,6 @@ def reader(fmt: str) -> ModuleType:
             f"unknown format {fmt!r}: expected one of {', '.join(FORMATS)}"
         )
     return importlib.import_module(f"{__name__}.{fmt}")
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    """Hex sha256 of a file's bytes, read in chunks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        while chunk := f.read(_HASH_CHUNK):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def detect_format(path: str | os.PathLike) -> str:

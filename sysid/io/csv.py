@@ -433,7 +433,7 @@ def write(record: Record, path, *, time: bool = True) -> None:
 
     Values are written with full float64 precision, atomically.
     """
-    from ..store import atomic_path
+    from ..files import atomic_path
 
     def head(c: Channel) -> str:
         return f"{c.name} [{c.unit}]" if c.unit else c.name

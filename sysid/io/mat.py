@@ -654,7 +654,7 @@ def write(record: Record, path: str | os.PathLike, *, version: str = "5") -> Non
         ``"5"`` via scipy.io (files up to 2 GB), ``"7.3"`` HDF5 via h5py.
     """
     from ..core import check_option
-    from ..store import atomic_path
+    from ..files import atomic_path
 
     check_option("MAT version", version, ("5", "7.3"))
     name = _struct_name(record)

@@ -56,7 +56,7 @@ def record_schema(channels, meta: dict) -> pa.Schema:
 
 def write(record: Record, path, *, compression: str = "snappy") -> None:
     """Write a Record to ``path`` atomically, metadata in the schema."""
-    from ..store import atomic_path
+    from ..files import atomic_path
 
     schema = record_schema(record.channels, record.metadata())
     table = pa.Table.from_arrays(

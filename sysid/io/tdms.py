@@ -236,7 +236,7 @@ def write(record: Record, path: str | os.PathLike, *, group: str = "data") -> No
     """
     from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
-    from ..store import atomic_path
+    from ..files import atomic_path
 
     objs = [RootObject(properties={"name": record.id or "", "kind": record.kind}),
             GroupObject(group)]

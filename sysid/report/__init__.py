@@ -123,7 +123,7 @@ def render_html(sections: Sequence[Section], path: str | os.PathLike, meta: dict
     """Render sections into one self-contained HTML file (atomically)."""
     import jinja2
 
-    from ..store import atomic_path
+    from ..files import atomic_path
 
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("sysid.report", "templates"),
@@ -148,7 +148,7 @@ def render_pdf(sections: Sequence[Section], path: str | os.PathLike, meta: dict)
     import matplotlib.pyplot as plt
     from matplotlib.backends.backend_pdf import PdfPages
 
-    from ..store import atomic_path
+    from ..files import atomic_path
 
     with atomic_path(path) as tmp:
         with PdfPages(tmp, metadata={"Title": f"sysid report: {meta['name']}",
