@@ -51,6 +51,11 @@ _SPEC_FORCE = 13
 _DIRECTIONS = {0: "", 1: "+X", -1: "-X", 2: "+Y", -2: "-Y", 3: "+Z", -3: "-Z",
                4: "+RX", -4: "-RX", 5: "+RY", -5: "-RY", 6: "+RZ", -6: "-RZ"}
 _DATASET_LINE = re.compile(rb"^ {0,5}\d{1,6}b?(\s|$)")
+#: Function types of dataset 58 (0 general .. 28 phase compensation); others mean damage.
+_FUNC_TYPES = range(0, 29)
+#: Datasets that share files with 58 records (pyuff reads them), skipped without a probe.
+_OTHER_DATASETS = frozenset({15, 18, 55, 82, 151, 164, 1858, 2400, 2411, 2412, 2414, 2420,
+                             2429, 2467})
 
 
 class FrfOnlyError(FrfFileError):
@@ -119,25 +124,73 @@ def _load_58(path: Path, source: str) -> list[tuple[int, dict]]:
                           f"(byte {delims[-1] + 6})")
     try:
         uff = pyuff.UFF(str(path))
-        types = list(uff.get_set_types())
-        records = []
-        for k, t in enumerate(types):
-            if t == 58:
-                records.append((k + 1, uff.read_sets(k)))
+        uff.get_set_types()
     except Exception as e:  # pyuff raises bare Exception on anything malformed
         raise FormatError(f"{source}: corrupt UFF file ({e})") from e
+    records, types = [], []
+    for k, start in enumerate(delims[::2], start=1):
+        # pyuff reads an unparsable dataset number as type 0 and skips the block, so a
+        # damaged record would vanish with its channel: read and check every block here
+        where = f"{source}: record {k} at byte {start}"
+        block = raw[start:delims[2 * k - 1]]
+        line = (block.split(b"\n", 2) + [b""])[1].rstrip(b"\r")
+        if not _DATASET_LINE.match(line[:80]):
+            raise FormatError(f"{where}: unreadable dataset number line "
+                              f"{line[:20].decode('latin-1').rstrip()!r}")
+        t = int(line.split()[0].rstrip(b"b"))
+        types.append(t)
+        if t != 58:
+            if t not in _OTHER_DATASETS and _reads_as_58(block):
+                raise FormatError(f"{where}: dataset number {t} on a block laid out as dataset 58 "
+                                  "(damaged dataset number line?)")
+            continue
+        try:
+            d = uff.read_sets(k - 1)
+        except Exception as e:
+            raise FormatError(f"{source}: corrupt UFF file: record {k} at byte {start} does not "
+                              f"parse as dataset 58 ({e})") from e
+        _check_58(d, f"{source}: {_label(k, d)} at byte {start}")
+        records.append((k, d))
     if not records:
         found = ", ".join(str(t) for t in sorted(set(types))) or "none"
         raise FormatError(f"{source}: no dataset 58 (function) records; datasets found: {found}")
-    for k, d in records:
-        n_decl = int(d.get("num_pts", -1))
-        n_got = len(d["data"]) if d.get("data") is not None else 0
-        if n_got != n_decl:
-            raise FormatError(
-                f"{source}: {_label(k, d)}: declares "
-                f"{n_decl} values but holds {n_got} (truncated or corrupt data)"
-            )
     return records
+
+
+def _reads_as_58(block: bytes) -> bool:
+    """True when a block with another dataset number parses as a complete dataset 58."""
+    from pyuff.datasets.dataset_58 import _extract58
+
+    lines = block.splitlines(True)
+    if len(lines) < 14:
+        return False
+    lines[1] = b"    58" + lines[1][6:]
+    try:
+        d = _extract58(b"".join(lines))
+    except Exception:
+        return False
+    return d.get("data") is not None and len(d["data"]) == int(d.get("num_pts", -1)) > 0
+
+
+def _check_58(d: dict, where: str) -> None:
+    """Refuse a dataset 58 record whose header fields are out of range or whose values
+    do not match the declared count."""
+    checks = [("function type", "func_type", _FUNC_TYPES),
+              ("ordinate data type", "ord_data_type", (2, 4, 5, 6)),
+              ("abscissa spacing", "abscissa_spacing", (0, 1))]
+    for what, key, allowed in checks:
+        v = d.get(key)
+        if v is None or int(v) not in allowed:
+            raise FormatError(f"{where}: {what} {v} is not one of "
+                              f"{min(allowed)}..{max(allowed)} (corrupt header)")
+    n_decl = int(d.get("num_pts", -1))
+    n_got = len(d["data"]) if d.get("data") is not None else 0
+    if n_got != n_decl:
+        raise FormatError(
+            f"{where}: declares {n_decl} values but holds {n_got} (truncated or corrupt data)"
+        )
+    if d.get("x") is None or len(d["x"]) != n_got:
+        raise FormatError(f"{where}: abscissa values do not match the {n_got} ordinate values")
 
 
 def _dof(d: dict, side: str) -> tuple[str, str]:
