@@ -30,16 +30,17 @@ def mac(phi_a: Any, phi_b: Any) -> np.ndarray:
 
     Parameters
     ----------
-    phi_a : array_like, shape (n_dof, n_a)
-    phi_b : array_like, shape (n_dof, n_b)
-        Mode shapes as columns (complex allowed), same degrees of freedom.
+    phi_a : array_like, shape (n_dof, n_a) or (n_dof,)
+    phi_b : array_like, shape (n_dof, n_b) or (n_dof,)
+        Mode shapes as columns (complex allowed), same degrees of freedom;
+        a 1-D array is one shape.
 
     Returns
     -------
     ndarray, shape (n_a, n_b)
     """
-    a = np.atleast_2d(np.asarray(phi_a, dtype=complex))
-    b = np.atleast_2d(np.asarray(phi_b, dtype=complex))
+    a, b = (np.asarray(phi, dtype=complex) for phi in (phi_a, phi_b))
+    a, b = (phi.reshape(-1, 1) if phi.ndim < 2 else phi for phi in (a, b))  # one shape: a column
     if a.shape[0] != b.shape[0]:
         raise DataError(
             f"mode shapes have {a.shape[0]} and {b.shape[0]} degrees of freedom; they must match"

@@ -41,6 +41,7 @@ import numpy as np
 
 from ..core import FRF, check_option
 from ..errors import EstimationError, ParameterError
+from .correlate import mac
 
 __all__ = [
     "ModalResult",
@@ -549,12 +550,6 @@ def _physical_poles(poles, fmin, fmax, max_zeta):
     return p[np.argsort(p.imag)]
 
 
-def _mac(a: np.ndarray, b: np.ndarray) -> float:
-    num = abs(np.vdot(a, b)) ** 2
-    den = np.vdot(a, a).real * np.vdot(b, b).real
-    return float(num / den) if den > 0 else 0.0
-
-
 @dataclass(eq=False)
 class ModalResult:
     """Modal parameters identified from an FRF.
@@ -914,7 +909,7 @@ def lscf(
                 if abs(q["freq_hz"] - fm) <= freq_tol * fm:
                     status = "f"
                     dz = abs(q["zeta"] - zm) <= zeta_tol * abs(zm)
-                    dv = 1 - _mac(q["shape"], res[:, m]) <= mac_tol
+                    dv = 1 - mac(q["shape"], res[:, m])[0, 0] <= mac_tol
                     # one response: no vector to compare, "v" would say nothing
                     multi = h.shape[0] > 1
                     status = ("s" if dz and dv else "d" if dz else "v" if dv and multi else "f")

@@ -51,6 +51,7 @@ import scipy.signal
 
 from ..core import FRF, Record, check_option
 from ..errors import ChannelError, DataError, EstimationError, ParameterError
+from .goodness import fit_percent
 from .ssmodel import StateSpaceModel
 
 __all__ = [
@@ -148,15 +149,6 @@ def continuous_frf(A, B, C, D, freq):
     n = A.shape[0]
     rhs = np.broadcast_to(B, (s.size,) + B.shape)
     return C @ np.linalg.solve(s[:, None, None] * np.eye(n) - A, rhs) + D
-
-
-def fit_percent(H: np.ndarray, H_ref: np.ndarray) -> float:
-    """``100 (1 - ||H_ref - H|| / ||H_ref - mean(H_ref)||)``: normalised fit to ``H_ref``."""
-    H_ref = np.asarray(H_ref)
-    den = np.linalg.norm(H_ref - H_ref.mean())
-    if den == 0:
-        return math.nan
-    return float(100.0 * (1.0 - np.linalg.norm(H_ref - np.asarray(H)) / den))
 
 
 # ---------------------------------------------------------------------------

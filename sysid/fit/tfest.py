@@ -61,6 +61,7 @@ import numpy as np
 
 from ..core import FRF, Provenance, Record, check_option
 from ..errors import ChannelError, EstimationError, ParameterError
+from .goodness import fit_percent
 
 __all__ = ["TFEstimate", "tfest"]
 
@@ -522,9 +523,9 @@ def tfest(
         transient_info = {
             "coefficients_scaled": [float(v) for v in fit.transient],
             "rms_relative": float(np.linalg.norm(tr_resp) / np.linalg.norm(G_raw)),
-            "fit_percent_uncorrected": _fit_percent(G_raw, Ghat),
+            "fit_percent_uncorrected": fit_percent(Ghat, G_raw),
         }
-    fit_pct = _fit_percent(G, Ghat)
+    fit_pct = fit_percent(Ghat, G)
     weak = _weakly_excited(freq, None if input_psd is None else input_psd[sel])
     if weak:
         notes.append(weak)
@@ -928,13 +929,6 @@ def _sanathanan_koerner(sigma, G, w, numf, denf, q=None):
             break
         prev = x
     return num.copy(), den.copy(), tr, it
-
-
-def _fit_percent(G, Ghat) -> float:
-    den = np.linalg.norm(G - np.mean(G))
-    if den == 0:
-        return math.nan
-    return float(100.0 * (1.0 - np.linalg.norm(G - Ghat) / den))
 
 
 def _covariance(J, r, kind, n_lines) -> np.ndarray:

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..core import FRF, Record, check_option
 from ..errors import DataError, EstimationError, ParameterError, SysidError
+from .goodness import fit_percent
 
 __all__ = [
     "TimeFit", "StepMetrics", "Validation", "ModelComparison",
@@ -281,7 +282,7 @@ def time_fit(
     if denom == 0:
         src = record.provenance.source or record.id or "record"
         raise DataError(f"{src}: output channel {output!r} is constant; no fit can be computed")
-    fit = float(100 * (1 - np.linalg.norm(y - ysim) / denom))
+    fit = fit_percent(ysim, y)
     return TimeFit(fit, record.time, y.copy(), ysim, y - ysim, input, output,
                    record.unit(output), record.id,
                    {"method": method, "initial": initial, "fs": record.fs})
