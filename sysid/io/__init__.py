@@ -56,11 +56,26 @@ def reader(fmt: str) -> ModuleType:
     return importlib.import_module(f"{__name__}.{fmt}")
 
 
+def _looks_like(p: Path) -> str:
+    """What the first bytes of a file look like, for a message."""
+    try:
+        with open(p, "rb") as f:
+            head = f.read(4096)
+    except OSError as e:
+        return f"unreadable ({e.strerror})"
+    if reader("csv").is_format(p):
+        first = next((ln.strip() for ln in head.decode("latin-1").splitlines() if ln.strip()), "")
+        return f"it is text, starting {first[:40]!r}"
+    return f"it starts with the bytes {head[:8]!r}"
+
+
 def detect_format(path: str | os.PathLike) -> str:
     """Name of the format of ``path``: by extension, confirmed by content.
 
     A file whose extension claims a format but whose content does not match
-    it (binary garbage named ``.csv``) is refused rather than guessed.
+    it (binary garbage named ``.csv``, text named ``.mat``) is refused rather than
+    guessed; the message says what the content looks like. Only content with
+    another format's signature (a MAT file named ``.tdms``) is read by that format.
     """
     p = Path(path)
     if not p.exists():
@@ -74,12 +89,16 @@ def detect_format(path: str | os.PathLike) -> str:
     for fmt in by_ext:
         if reader(fmt).is_format(p):
             return fmt
-    for fmt in FORMATS:
-        if fmt not in by_ext and reader(fmt).is_format(p):
+    # a misnamed file whose content carries another format's signature is read by that
+    # format; but the CSV probe accepts any text, so text named .mat/.uff/.tdms is refused
+    fallbacks = [f for f in FORMATS if f not in by_ext and not (f == "csv" and by_ext)]
+    for fmt in fallbacks:
+        if reader(fmt).is_format(p):
             return fmt
     if by_ext:
         raise FormatError(
-            f"{path}: not a valid {by_ext[0].upper()} file (content does not match its extension)"
+            f"{path}: not a valid {by_ext[0].upper()} file (content does not match its "
+            f"extension: {_looks_like(p)})"
         )
     raise UnknownFormatError(
         f"{path}: unknown format (extension {ext or 'none'!r}; expected one of "

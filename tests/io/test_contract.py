@@ -22,7 +22,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import sysid
-from sysid.errors import SysidError
+from sysid.errors import FormatError, SysidError
 from sysid.io import detect_format, file_sha256
 
 # (param id, format, writer options, extension, data tolerance (abs), exact time base)
@@ -118,10 +118,26 @@ def test_detected_by_content(written, name):
         name = "contract" + (".tdms" if fmt != "tdms" else ".uff")
     other = path.parent / name
     other.write_bytes(path.read_bytes())
+    if fmt == "csv" and name.endswith(".tdms"):
+        # text is only read as CSV when no other format claims its extension
+        with pytest.raises(FormatError, match=r"contract\.tdms: not a valid TDMS file .*it is text"):
+            detect_format(other)
+        return
     assert detect_format(other) == fmt
     back = sysid.read(other)
     _assert_provenance(back, rec, fmt, other)
     _assert_same(back, rec, tol, exact)
+
+
+@pytest.mark.parametrize("ext", [".mat", ".uff", ".tdms", ".parquet"])
+def test_text_named_like_another_format_is_refused(tmp_path, ext):
+    bad = tmp_path / f"log{ext}"
+    bad.write_text("time,u,y\n0.0,1,2\n0.1,3,4\n")
+    name = ext[1:].upper()
+    with pytest.raises(FormatError, match=rf"log\{ext}: not a valid {name} file \(content does "
+                                          r"not match its extension: it is text, starting "
+                                          r"'time,u,y'\)"):
+        sysid.read(bad)
 
 
 def test_parquet_round_trip_keeps_provenance(written, tmp_path):
