@@ -54,6 +54,7 @@ The pipeline a modal-test engineer expects, in one call
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence
@@ -64,7 +65,8 @@ from ..core import FRF, Provenance, Record, check_option
 from ..errors import DataError, EstimationError, ParameterError
 from .modal import FRF_TYPES, ModalResult, lscf
 
-__all__ = ["Hit", "HammerResult", "hammer_test", "hammer_test_from_hits", "detect_hits"]
+__all__ = ["Hit", "HammerResult", "HammerOptions", "hammer_test", "hammer_test_from_hits",
+           "detect_hits"]
 
 #: Relative height of the pulse edges (start and end of contact).
 _EDGE_LEVEL = 0.02
@@ -889,27 +891,110 @@ def _pretrigger_samples(fs, pretrigger):
     return p
 
 
+#: Older keyword spellings of :class:`HammerOptions` fields, still accepted.
+OPTION_ALIASES = {"n_modes": "modes", "exp_window": "tau"}
+#: Options that only a continuous record (:func:`hammer_test`) uses.
+_CONTINUOUS_ONLY = ("pretrigger", "min_hit_fraction", "double_hit_window")
+
+
+@dataclass(frozen=True)
+class HammerOptions:
+    """Every option of an impact-hammer test, with its default (the CLI's names).
+
+    One set for :func:`hammer_test` and :func:`hammer_test_from_hits`; both
+    also take these fields as keyword arguments (and the older spellings
+    ``n_modes`` for ``modes``, ``exp_window`` for ``tau``).
+
+    Attributes
+    ----------
+    record_length : float, optional
+        Seconds per hit record. Continuous record, default: the shortest
+        spacing of the hits minus the pre-trigger, shortened to 1.5 x the
+        time the responses need to decay to 1 %; back to the spacing, with
+        ``tau`` from the slowest mode, when a mode still rings above
+        ``MODE_END_LIMIT`` at the end of that record. Separate records,
+        default: the shortest hit record.
+    pretrigger : float, optional
+        Seconds kept before the pulse (default 5 ms, at least 8 samples;
+        continuous record only).
+    tau : "auto", "none", None or float
+        Exponential window on force and response: ``"auto"`` picks ``tau``
+        so the response envelope is ``end_level`` of its peak at the record
+        end (no window if it already is); a number is ``tau`` in seconds;
+        ``"none"`` or None: no window.
+    end_level : float
+        Target response envelope at the record end for ``"auto"``.
+    estimator : {"H1", "H2", "Hv"}
+    fmin, fmax : float, optional
+        Modal band (default: from the first line to where the force
+        autospectrum is 20 dB below its low-frequency level).
+    modes : int, optional
+        Number of modes to keep (default: every stable cluster).
+    max_order : int
+        Highest LSCF model order (lowered to the lines in the band - 2).
+    frf_type : {"accelerance", "mobility", "receptance"}
+        What the responses measure (acceleration, velocity, displacement).
+    modal : bool
+        Estimate modal parameters (LSCF) as well as the FRF.
+    trigger_sigma, double_hit_level : float
+        See :func:`detect_hits`.
+    min_hit_fraction, double_hit_window : float
+        See :func:`detect_hits` (continuous record only).
+    clip_samples : int
+        A channel with at least this many samples at exactly its extreme
+        value (a flat top) is overloaded.
+    """
+
+    record_length: float | None = None
+    pretrigger: float | None = None
+    tau: Any = "auto"
+    end_level: float = 0.01
+    estimator: str = "H1"
+    fmin: float | None = None
+    fmax: float | None = None
+    modes: int | None = None
+    max_order: int = 80
+    frf_type: str = "accelerance"
+    modal: bool = True
+    trigger_sigma: float = 20.0
+    min_hit_fraction: float = 0.1
+    double_hit_level: float = 0.1
+    double_hit_window: float | None = None
+    clip_samples: int = 3
+
+    def __post_init__(self) -> None:
+        check_option("estimator", self.estimator, ("H1", "H2", "Hv"))
+        check_option("frf_type", self.frf_type, FRF_TYPES)
+
+    @classmethod
+    def build(cls, options: "HammerOptions | None" = None, *, caller: str = "hammer_test",
+              **kwargs: Any) -> "HammerOptions":
+        """``options`` (default: all defaults) with the keyword arguments replaced.
+
+        Accepts the field names and the older spellings in :data:`OPTION_ALIASES`;
+        an unknown keyword is a TypeError, as for any function.
+        """
+        names = {f.name for f in dataclasses.fields(cls)}
+        changes: dict[str, Any] = {}
+        for key, value in kwargs.items():
+            name = OPTION_ALIASES.get(key, key)
+            if name not in names:
+                raise TypeError(f"{caller}() got an unexpected keyword argument {key!r}")
+            if name in changes:
+                raise TypeError(f"{caller}() got {name!r} twice (as {key!r} and its other name)")
+            changes[name] = value
+        base = cls() if options is None else options
+        if not isinstance(base, cls):
+            raise TypeError(f"{caller}() options must be a HammerOptions, got {type(base).__name__}")
+        return dataclasses.replace(base, **changes) if changes else base
+
+
 def hammer_test(
     record: Record,
     force: str,
     responses: str | Sequence[str],
-    *,
-    record_length: float | None = None,
-    pretrigger: float | None = None,
-    exp_window: Any = "auto",
-    end_level: float = 0.01,
-    estimator: str = "H1",
-    fmin: float | None = None,
-    fmax: float | None = None,
-    n_modes: int | None = None,
-    max_order: int = 80,
-    frf_type: str = "accelerance",
-    modal: bool = True,
-    trigger_sigma: float = 20.0,
-    min_hit_fraction: float = 0.1,
-    double_hit_level: float = 0.1,
-    double_hit_window: float | None = None,
-    clip_samples: int = 3,
+    options: HammerOptions | None = None,
+    **kwargs: Any,
 ) -> HammerResult:
     """Impact-hammer test from one continuous record holding several hits.
 
@@ -920,37 +1005,12 @@ def hammer_test(
         Force (hammer) channel.
     responses : str or sequence of str
         Response channels (accelerometers by default, see ``frf_type``).
-    record_length : float, optional
-        Seconds per hit record (default: the shortest spacing of the hits
-        minus the pre-trigger, shortened to 1.5 x the time the responses
-        need to decay to 1 %; back to the spacing, with ``tau`` from the
-        slowest mode, when a mode still rings above ``MODE_END_LIMIT`` at
-        the end of that record).
-    pretrigger : float, optional
-        Seconds kept before the pulse (default 5 ms, at least 8 samples).
-    exp_window : "auto", "none", None or float
-        Exponential window on force and response: ``"auto"`` picks ``tau``
-        so the response envelope is ``end_level`` of its peak at the record
-        end (no window if it already is); a number is ``tau`` in seconds.
-    end_level : float
-        Target response envelope at the record end for ``"auto"``.
-    estimator : {"H1", "H2", "Hv"}
-    fmin, fmax : float, optional
-        Modal band (default: from the first line to where the force
-        autospectrum is 20 dB below its low-frequency level).
-    n_modes : int, optional
-        Number of modes to keep (default: every stable cluster).
-    max_order : int
-        Highest LSCF model order (lowered to the lines in the band - 2).
-    frf_type : {"accelerance", "mobility", "receptance"}
-        What the responses measure (acceleration, velocity, displacement).
-    modal : bool
-        Estimate modal parameters (LSCF) as well as the FRF.
-    trigger_sigma, min_hit_fraction, double_hit_level, double_hit_window
-        See :func:`detect_hits`.
-    clip_samples : int
-        A channel with at least this many samples at exactly its extreme
-        value (a flat top) is overloaded.
+    options : HammerOptions, optional
+        Every other option (record length, windows, band, modes, ...).
+    **kwargs
+        Fields of :class:`HammerOptions` by keyword (``n_modes`` and
+        ``exp_window`` are accepted for ``modes`` and ``tau``); they
+        override ``options``.
 
     Returns
     -------
@@ -963,18 +1023,21 @@ def hammer_test(
     ParameterError
         A record length longer than the spacing of the hits, a bad band.
     """
-    check_option("estimator", estimator, ("H1", "H2", "Hv"))
-    check_option("frf_type", frf_type, FRF_TYPES)
+    opt = HammerOptions.build(options, **kwargs)
+    record_length, exp_window, fmax = opt.record_length, opt.tau, opt.fmax
+    trigger_sigma, min_hit_fraction = opt.trigger_sigma, opt.min_hit_fraction
+    double_hit_level = opt.double_hit_level
     resp = _channels(record, force, responses)
     where = _where(record)
     fs = record.fs
     f, base, polarity, noise, thr = _prepare_force(record[force], force, where, trigger_sigma)
     y_all = record.data[:, [record.index(r) for r in resp]].T
     _check_responses(y_all, resp, where)
-    events, win_s = _group_events(_find_pulses(f, thr), fs, min_hit_fraction, double_hit_window)
+    events, win_s = _group_events(_find_pulses(f, thr), fs, min_hit_fraction,
+                                  opt.double_hit_window)
     hits = [_hit_of(ev, f, noise, k, fs, record.t0, double_hit_level)
             for k, ev in enumerate(events)]
-    pre = _pretrigger_samples(fs, pretrigger)
+    pre = _pretrigger_samples(fs, opt.pretrigger)
     pre = min(pre, events[0].start)
     starts = np.array([ev.start - pre for ev in events])
     n_total = record.n_samples
@@ -1014,9 +1077,9 @@ def hammer_test(
     common = dict(
         fs=fs, force=force, responses=resp,
         units=(record.unit(force), [record.unit(r) for r in resp]), pretrigger=pre,
-        end_level=end_level, estimator=estimator, fmin=fmin,
-        n_modes=n_modes, max_order=max_order, frf_type=frf_type, modal=modal,
-        clip_samples=clip_samples, provenance=record.provenance,
+        end_level=opt.end_level, estimator=opt.estimator, fmin=opt.fmin,
+        n_modes=opt.modes, max_order=opt.max_order, frf_type=opt.frf_type, modal=opt.modal,
+        clip_samples=opt.clip_samples, provenance=record.provenance,
         polarity=np.full(len(events), polarity),
     )
     base_params = {"mode": "continuous",
@@ -1066,20 +1129,8 @@ def hammer_test_from_hits(
     records: Sequence[Record],
     force: str,
     responses: str | Sequence[str],
-    *,
-    record_length: float | None = None,
-    exp_window: Any = "auto",
-    end_level: float = 0.01,
-    estimator: str = "H1",
-    fmin: float | None = None,
-    fmax: float | None = None,
-    n_modes: int | None = None,
-    max_order: int = 80,
-    frf_type: str = "accelerance",
-    modal: bool = True,
-    trigger_sigma: float = 20.0,
-    double_hit_level: float = 0.1,
-    clip_samples: int = 3,
+    options: HammerOptions | None = None,
+    **kwargs: Any,
 ) -> HammerResult:
     """Impact-hammer test from one triggered record per hit.
 
@@ -1096,10 +1147,17 @@ def hammer_test_from_hits(
     as an exact pole shift. A response above ``PRETRIGGER_LIMIT`` of its
     peak in a record's pre-trigger (the previous hit still ringing) is
     reported in ``Hit.warning`` and ``HammerResult.warnings``; the hit is
-    still used. Other parameters as in :func:`hammer_test`.
+    still used. Parameters as in :func:`hammer_test`; the options of a
+    continuous record only (``pretrigger``, ``min_hit_fraction``,
+    ``double_hit_window``) are refused as keywords and unused in ``options``.
     """
-    check_option("estimator", estimator, ("H1", "H2", "Hv"))
-    check_option("frf_type", frf_type, FRF_TYPES)
+    for key in _CONTINUOUS_ONLY:
+        if key in kwargs:
+            raise TypeError(f"hammer_test_from_hits() got an unexpected keyword argument {key!r} "
+                            "(it applies to one continuous record: hammer_test)")
+    opt = HammerOptions.build(options, caller="hammer_test_from_hits", **kwargs)
+    record_length, exp_window, trigger_sigma = opt.record_length, opt.tau, opt.trigger_sigma
+    double_hit_level = opt.double_hit_level
     if not records:
         raise ParameterError("hammer_test_from_hits needs at least one hit record")
     fs = records[0].fs
@@ -1154,9 +1212,10 @@ def hammer_test_from_hits(
         return _process(
             np.array(fcuts), np.array(ycuts), events, hits, fs=fs, force=force,
             responses=resp, units=(r0.unit(force), [r0.unit(c) for c in resp]),
-            pretrigger=pre, exp_window=window, end_level=end_level, estimator=estimator,
-            fmin=fmin, fmax=fmax, n_modes=n_modes, max_order=max_order, frf_type=frf_type,
-            modal=modal, clip_samples=clip_samples, provenance=r0.provenance,
+            pretrigger=pre, exp_window=window, end_level=opt.end_level,
+            estimator=opt.estimator, fmin=opt.fmin, fmax=opt.fmax, n_modes=opt.modes,
+            max_order=opt.max_order, frf_type=opt.frf_type, modal=opt.modal,
+            clip_samples=opt.clip_samples, provenance=r0.provenance,
             polarity=np.array(signs), params={**base_params, **extra},
         )
 

@@ -590,3 +590,27 @@ def test_widely_spaced_hits_keep_the_modal_band():
         assert f == pytest.approx(m[0], rel=1e-3)
         assert z == pytest.approx(m[1], rel=0.02)
     assert max(_residue_errors(res, modes)) < 0.02
+
+
+# -- one option set -----------------------------------------------------------------------
+def test_hammer_options_one_set_keywords_and_old_names():
+    from sysid.estimate.hammer import HammerOptions
+
+    rec = impact_test(double=None)
+    by_kw = hammer_test(rec, "F", "a1", modal=False, exp_window="none", record_length=2.0)
+    opt = HammerOptions(modal=False, tau="none", record_length=2.0)
+    by_opt = hammer_test(rec, "F", "a1", opt)
+    assert np.array_equal(by_kw.frf.data, by_opt.frf.data)
+    assert HammerOptions.build(n_modes=2) == HammerOptions(modes=2)
+    assert HammerOptions.build(opt, tau=0.5) == HammerOptions(modal=False, tau=0.5,
+                                                               record_length=2.0)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'n_mode'"):
+        hammer_test(rec, "F", "a1", n_mode=2)
+    with pytest.raises(TypeError, match="'modes' twice"):
+        HammerOptions.build(modes=2, n_modes=3)
+    with pytest.raises(ParameterError, match="invalid estimator 'H3'"):
+        HammerOptions(estimator="H3")
+    cuts = [rec.replace(data=rec.data[int((t - 0.01) * rec.fs): int((t + 2.4) * rec.fs)])
+            for t in HIT_TIMES]
+    with pytest.raises(TypeError, match="pretrigger"):
+        hammer_test_from_hits(cuts, "F", "a1", pretrigger=0.01)
