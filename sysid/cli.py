@@ -194,25 +194,116 @@ def ingest(paths: tuple[Path, ...], out: Path | None, fs: float | None, kind: st
                        + ", ".join(f"{k} {v}" for k, v in e.nan_samples.items()), err=True)
 
 
+class _StageProgress:
+    """Progress of ``sysid run``: a bar per stage on a terminal, else a line per stage
+    on stderr; nothing under --json."""
+
+    def __init__(self, as_json: bool) -> None:
+        self.quiet = as_json
+        self.tty = sys.stderr.isatty()
+        self.bar = None
+
+    def stage(self, name: str, total: int) -> None:
+        if self.quiet:
+            return
+        if self.tty:
+            self.bar = click.progressbar(length=max(total, 1), label=f"{name:9}",
+                                         file=sys.stderr, show_pos=True,
+                                         item_show_func=lambda x: x)
+            self.bar.__enter__()
+        else:
+            click.echo(f"{name}: {total} {'tasks' if name == 'analyses' else 'items'}",
+                       err=True)
+
+    def tick(self, label: str = "") -> None:
+        if self.bar is not None:
+            self.bar.update(1, label)
+
+    def done(self) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+            self.bar = None
+
+
+def _print_run(result, as_json: bool) -> int:
+    """Print a campaign run; the exit code is 1 when an analysis failed."""
+    out = result.summary()
+    if as_json:
+        emit_json(out)
+    else:
+        n_cached = sum(a["cached"] for a in out["analyses"])
+        click.echo(f"campaign {out['name']}: {len(out['runs'])} runs "
+                   f"({sum(not r['cached'] for r in out['runs'])} ingested), "
+                   f"{len(out['analyses'])} analyses ({n_cached} cached) in "
+                   f"{out['seconds']:.1f} s")
+        for a in out["analyses"]:
+            where = f"{a['id']}/{a['run'] or 'all'}"
+            if "error" in a:
+                click.echo(f"  FAILED  {where}: {a['error']}")
+            else:
+                state = "cached" if a["cached"] else "done"
+                stmt = a["result"].get("statement") if isinstance(a["result"], dict) else None
+                click.echo(f"  {state:6}  {where}" + (f": {stmt}" if stmt else ""))
+        if out["report"]:
+            click.echo(f"report: {out['report']['html']}")
+            click.echo(f"        {out['report']['pdf']}"
+                       + ("  (unchanged)" if out["report_cached"] else ""))
+    if out["failed"]:
+        click.echo(f"error: {out['failed']} of {len(out['analyses'])} analyses failed "
+                   "(see the report)", err=True)
+        return 1
+    return 0
+
+
+@cli.command()
+@click.argument("campaign_dir", metavar="CAMPAIGN_DIR",
+                type=click.Path(file_okay=False, path_type=Path))
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Worker processes on this machine.")
+@click.option("--scheduler", metavar="ADDRESS|local",
+              help="Run the tasks on a Dask cluster (scheduler address, or 'local' for a "
+                   "LocalCluster of --jobs workers); needs the 'dask' extra.")
+@click.option("--no-report", is_flag=True, help="Run the analyses only.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.pass_context
+def run(ctx: click.Context, campaign_dir: Path, jobs: int, scheduler: str | None,
+        no_report: bool, as_json: bool) -> None:
+    """Run a campaign: ingest what changed, every analysis not cached, the report.
+
+    Results go to CAMPAIGN_DIR/results/<analysis>/<run>/ and the report to
+    reports/<name>/report.{html,pdf}; an unchanged rerun recomputes nothing.
+    Exit 1 when an analysis failed (the others complete; the report lists it).
+
+    Example: sysid run experiments/demo --jobs 2 --json
+    """
+    from .campaign.runner import run as run_campaign
+
+    result = run_campaign(campaign_dir, jobs=jobs, scheduler=scheduler,
+                          progress=_StageProgress(as_json), report=not no_report)
+    ctx.exit(_print_run(result, as_json))
+
+
 @cli.command()
 @click.option("--root", type=click.Path(file_okay=False, path_type=Path), default=Path("."),
               show_default=True, help="Folder that receives experiments/demo and reports/demo.")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Worker processes on this machine.")
+@click.option("--force", is_flag=True,
+              help="Overwrite demo files that were edited (raw files, campaign.toml).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def demo(root: Path, as_json: bool) -> None:
-    """Write, ingest and report the embedded demo campaign (a simulated aeroelastic model).
+@click.pass_context
+def demo(ctx: click.Context, root: Path, jobs: int, force: bool, as_json: bool) -> None:
+    """Write the embedded demo campaign (a simulated aeroelastic model) and run it whole.
+
+    Writes ROOT/experiments/demo (raw files, manifest, truth.json), ingests it,
+    runs every analysis of its manifest and writes ROOT/reports/demo/report.{html,pdf}.
 
     Example: sysid demo --root /tmp/sysid-demo
     """
-    from .campaign import run_demo
+    from .demo.run import run_demo
 
-    result = run_demo(root, progress=_progress(as_json, "demo"))
-    if as_json:
-        emit_json(result)
-        return
-    click.echo(f"campaign: {result['campaign']}")
-    click.echo(f"runs ingested: {len(result['runs'])}")
-    click.echo(f"report: {result['report']['html']}")
-    click.echo(f"        {result['report']['pdf']}")
+    result = run_demo(root, jobs=jobs, force=force, progress=_StageProgress(as_json))
+    ctx.exit(_print_run(result, as_json))
 
 # == spectral: frf, psd, peaks ==
 class _NamesFile:
@@ -254,8 +345,7 @@ def _spectral_options(f):
 
 def _welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax) -> dict:
     return {"nperseg": nperseg, "resolution": resolution, "window": window,
-            "overlap": overlap, "detrend": False if detrend == "none" else detrend,
-            "fmin": fmin, "fmax": fmax}
+            "overlap": overlap, "detrend": detrend, "fmin": fmin, "fmax": fmax}
 
 
 def _params_line(p: dict) -> str:
@@ -283,13 +373,14 @@ def frf(file: Path, input_: str, outputs: tuple[str, ...], estimator: str, npers
     """
     import numpy as np
 
-    from .estimate.spectral import frf as estimate_frf
+    from .campaign.analyses import analyse
     from .io import read
 
     rec = read(file, kind=kind)
     with _NamesFile(file):
-        h = estimate_frf(rec, input_, list(outputs), estimator=estimator,
-                         **_welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax))
+        h = analyse("frf", rec, {"input": input_, "output": list(outputs), "estimator": estimator,
+                                 **_welch_kwargs(nperseg, resolution, window, overlap, detrend,
+                                                 fmin, fmax)})
         if out is not None:
             h.write(out)
     result = {"file": str(file), **h.summary()}
@@ -330,14 +421,15 @@ def psd(file: Path, channels: tuple[str, ...], nperseg, resolution, window, over
     """
     import numpy as np
 
-    from .estimate.spectral import psd as estimate_psd
+    from .campaign.analyses import analyse
     from .io import read
     from .store import atomic_path
 
     rec = read(file, kind=kind)
     with _NamesFile(file):
-        sp = estimate_psd(rec, list(channels) or None,
-                          **_welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax))
+        sp = analyse("psd", rec, {"channel": list(channels) or None,
+                                  **_welch_kwargs(nperseg, resolution, window, overlap, detrend,
+                                                  fmin, fmax)})
     if plot_path is not None and plot_path.suffix.lower() != ".png":
         from .errors import ParameterError
 
@@ -389,14 +481,14 @@ def peaks(file: Path, channel: str, count: int, nperseg, resolution, window, ove
 
     Example: sysid peaks sweep.csv --channel acc_tip --count 3 --fmin 2 --fmax 15 --json
     """
-    from .estimate.peaks import psd_peaks
+    from .campaign.analyses import analyse
     from .io import read
 
     rec = read(file, kind=kind)
-    kw = _welch_kwargs(nperseg, resolution, window, overlap, detrend, None, None)
-    del kw["fmin"], kw["fmax"]  # the band limits the peak search, not the PSD
-    with _NamesFile(file):
-        pk = psd_peaks(rec, channel, count=count, fmin=fmin, fmax=fmax, **kw)
+    with _NamesFile(file):  # the band limits the peak search, not the PSD
+        pk = analyse("peaks", rec, {"channel": channel, "count": count,
+                                    **_welch_kwargs(nperseg, resolution, window, overlap,
+                                                    detrend, fmin, fmax)})
     if as_json:
         emit_json({"file": str(file), **pk.summary()})
         return
@@ -449,14 +541,15 @@ def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_mod
 
     Example: sysid hammer impact.csv --force hammer --response acc1 --fmax 400 --json
     """
-    from .estimate.hammer import hammer_test
+    from .campaign.analyses import analyse
     from .io import read
 
     rec = read(file, kind="impact")
     with _NamesFile(file):
-        res = hammer_test(rec, force, list(responses), fmin=fmin, fmax=fmax, n_modes=n_modes,
-                          estimator=estimator, record_length=record_length,
-                          exp_window="auto" if tau is None else tau, frf_type=frf_type)
+        res = analyse("hammer", rec, {"force": force, "response": list(responses),
+                                      "fmin": fmin, "fmax": fmax, "modes": n_modes,
+                                      "estimator": estimator, "record_length": record_length,
+                                      "tau": tau, "frf_type": frf_type})
     out = {"file": str(file), **res.summary()}
     if as_json:
         emit_json(out)
@@ -515,10 +608,10 @@ def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
     Example: sysid logdec dwell.csv --channel strain --input cmd --json
     """
     from . import read
-    from .estimate.decay import log_decrement
+    from .campaign.analyses import analyse
 
-    res = log_decrement(read(file), channel, input=input_, start=start, fmin=fmin,
-                        fmax=fmax, filter=not no_filter)
+    res = analyse("logdec", read(file), {"channel": channel, "input": input_, "start": start,
+                                         "fmin": fmin, "fmax": fmax, "filter": not no_filter})
     if as_json:
         emit_json({"file": str(file), **res.to_dict()})
         return
@@ -589,27 +682,19 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
     Model comparison: sysid tfest sweep.csv --input cmd --output pos --poles 2
     --zeros 0 --compare "with zero=2/1" --validate step.csv --json
     """
-    from .fit.tfest import tfest as _tfest
-    from .fit.tfmodel import save_model
-    from .fit.validate import compare_models, validate_model
+    from .campaign.analyses import Context, analyse
     from .io import read
 
     rec = read(file, fs=fs)
     val_rec = read(validate, fs=fs) if validate else None
-    cmp_ = None
-    if compare:
-        main = {"name": f"{poles}p{zeros}z", "poles": poles, "zeros": zeros}
-        cmp_ = compare_models(rec, [main, *compare], input=input_, output=output,
-                              validation=val_rec, fmin=fmin, fmax=fmax, delay=delay,
-                              spectrum=spectrum, require=main["name"])
-        est = cmp_.estimate(main["name"])
-        val = cmp_.candidates[0]["validation"]
-    else:
-        est = _tfest(rec, poles, zeros, input=input_, output=output, fmin=fmin, fmax=fmax,
-                     delay=delay, spectrum=spectrum)
-        val = validate_model(est, val_rec, input_, output) if val_rec is not None else None
+    ident = analyse("tfest", rec, {
+        "input": input_, "output": output, "poles": poles, "zeros": zeros,
+        "models": list(compare) or None, "validate": str(validate) if validate else None,
+        "fmin": fmin, "fmax": fmax, "delay": delay, "spectrum": spectrum,
+    }, context=Context(records=lambda _run: val_rec))
+    est, val, cmp_ = ident.estimate, ident.validation, ident.comparison
     if save:
-        save_model(est, save)
+        ident.save(save)
     if not est.converged:
         click.echo(f"warning: {file}: {est.message}", err=True)
     out = est.to_dict()
@@ -693,14 +778,13 @@ def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: fl
     Example: sysid greybox wing.toml elevator.parquet aileron_in.parquet
     aileron_out.parquet --out wing_fitted.toml --json
     """
-    from .fit.greybox import fit_greybox
-    from .fit.ssmodel import load_model
+    from .campaign.analyses import analyse
     from .io import read
 
-    model = load_model(model_file)
     recs = [read(p, fs=fs) for p in runs]
     try:
-        res = fit_greybox(model, recs, fmin=fmin, fmax=fmax, hold=hold)
+        res = analyse("greybox", recs, {"model": str(model_file), "fmin": fmin, "fmax": fmax,
+                                        "hold": hold})
     except SysidError as exc:  # the library names runs by id; the user gave files
         msg = str(exc)
         for p, r in zip(runs, recs):

@@ -35,6 +35,7 @@ __all__ = [
     "json_default",
     "apply_channel_meta",
     "record_metadata",
+    "summary_html",
 ]
 
 #: Test kinds a run can have (the manifest's ``kind``).
@@ -655,3 +656,17 @@ class FRF:
             f"{self.freq.size} lines, {self.freq[0]:g}..{self.freq[-1]:g} Hz>"
             if self.freq.size else "<FRF (empty)>"
         )
+
+
+def summary_html(title: str, rows: Mapping[str, Any]) -> str:
+    """A small escaped HTML table of headline numbers, for ``_repr_html_`` in notebooks."""
+    def cell(v: Any) -> str:
+        if isinstance(v, float):
+            return f"{v:.6g}"
+        if isinstance(v, (list, tuple)):
+            return ", ".join(cell(x) for x in v)
+        return "—" if v is None else str(v)
+
+    body = "".join(f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
+                   f"<td>{html.escape(cell(v))}</td></tr>" for k, v in rows.items())
+    return f"<table><caption>{html.escape(title)}</caption>{body}</table>"

@@ -310,3 +310,29 @@ def write_catalog(store_dir: str | os.PathLike) -> Path:
     with atomic_path(target) as tmp:
         pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp)
     return target
+
+
+def prune(store_dir: str | os.PathLike, keep: Iterable[str]) -> list[str]:
+    """Remove run files whose id is not in ``keep`` (runs a manifest no longer lists).
+
+    Returns the removed ids. Only files that are sysid runs (a ``sysid``
+    footer) are removed; anything else in the folder is left alone.
+    """
+    from .io.parquet import read_metadata
+
+    keep = set(keep)
+    removed = []
+    folder = Path(store_dir)
+    if not folder.is_dir():
+        return removed
+    for p in sorted(folder.glob("*.parquet")):
+        if p.name == CATALOG or p.stem in keep:
+            continue
+        try:
+            meta = read_metadata(p)
+        except FormatError:
+            continue
+        if meta:
+            p.unlink()
+            removed.append(p.stem)
+    return removed

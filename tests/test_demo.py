@@ -156,8 +156,13 @@ def test_manifest_parses_and_every_file_exists(campaign, manifest):
 def test_analyses_name_existing_runs_channels_and_model(campaign, manifest):
     runs = {r["id"]: r for r in manifest["runs"]}
     types = [a["type"] for a in manifest["analyses"]]
-    assert {"tfest", "peaks", "logdec", "hammer", "greybox"} <= set(types)
+    assert {"tfest", "peaks", "logdec", "hammer", "greybox", "trends", "compare", "linearity",
+            "correlate"} <= set(types)
+    ids = [a["id"] for a in manifest["analyses"]]
     for a in manifest["analyses"]:
+        if "of" in a:  # analyses of other analyses' results
+            assert a["of"] in ids, a
+            continue
         if "runs" in a:
             chosen = [runs[i] for i in a["runs"]]
         else:

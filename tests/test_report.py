@@ -39,8 +39,12 @@ def test_report_html_and_pdf(tmp_path):
     assert "http" not in html.split("<body>")[1]  # self-contained: no external resources
     pdf = out["pdf"].read_bytes()
     assert pdf.startswith(b"%PDF")
-    # cover + catalog table + extra table + 2 run figures
-    assert len(re.findall(rb"/Type\s*/Page[^s]", pdf)) == 5
+    # the content flows onto A4 portrait pages: the catalog, the extra table, 2 run figures
+    pages = len(re.findall(rb"/Type\s*/Page[^s]", pdf))
+    assert 2 <= pages <= 4
+    boxes = re.findall(rb"/MediaBox\s*\[\s*0\s+0\s+([\d.]+)\s+([\d.]+)\s*\]", pdf)
+    assert len(boxes) == pages
+    assert all(abs(float(w) - 595.44) < 1 and abs(float(h) - 841.68) < 1 for w, h in boxes)
     assert not list((tmp_path / "reports" / "tiny").glob(".*tmp"))
 
 

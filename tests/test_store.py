@@ -110,6 +110,8 @@ type = "tfest"
 runs = ["servo-sweep"]
 input = "cmd"
 output = "pos"
+poles = 2
+zeros = 0
 """
 
 

@@ -18,6 +18,9 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
+import shutil
+import tempfile
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -434,7 +437,7 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, str):
         return json.dumps(v, ensure_ascii=False)
     if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
     if isinstance(v, (list, tuple, np.ndarray)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise ParameterError(f"cannot write {type(v).__name__} to TOML")
@@ -463,6 +466,17 @@ ANALYSES = [
     {"id": "model-adjustment", "type": "greybox",
      "runs": ["adjust-elevator", "adjust-aileron-in", "adjust-aileron-out"],
      "model": "models/aeroelastic_initial.toml"},
+    {"id": "damping-trend", "type": "trends", "of": "dwell-damping", "quantity": "zeta",
+     "against": "q_frac"},
+    {"id": "frequency-trend", "type": "trends", "of": "dwell-damping", "quantity": "freq_hz",
+     "against": "q_frac"},
+    {"id": "foam-effect", "type": "compare", "of": "gvt", "quantity": "zeta", "near_hz": 1.4,
+     "groups": {"no foam": {"config": "-Foam,-Tip"}, "foam": {"config": "+Foam,-Tip"}}},
+    {"id": "aileron-amplitude", "type": "linearity",
+     "runs": ["ail-sweep-a02", "ail-sweep-a05", "ail-sweep-a10"], "input": "aileron_out",
+     "output": "strain", "against": "amplitude_deg", "band": [0.8, 3.0], "nperseg": 4096},
+    {"id": "model-vs-test", "type": "correlate", "of": "model-adjustment",
+     "model": "models/aeroelastic_initial.toml", "reference_name": "the prior model"},
 ]
 
 
@@ -619,7 +633,25 @@ def _truth(seed: int, article: AeroelasticArticle, structure: WingStructure,
     }
 
 
-def write_demo(root: str | Path, *, seed: int = 2026) -> Path:
+def _write_campaign(folder: Path, seed: int) -> None:
+    article = AeroelasticArticle()
+    structure = WingStructure()
+    hammer, double = _hammer_runs(structure, seed)
+    runs = _bench_runs(seed) + _tunnel_runs(article, seed) + hammer
+    for run in runs:
+        _write_run(folder, run)
+    gb_truth, gb_start = _greybox_models(article)
+    with _output(folder / "models" / "aeroelastic_initial.toml") as tmp:
+        tmp.write_text(_greybox_toml(gb_start), encoding="utf-8")
+    truth = _truth(seed, article, structure, runs, double, gb_truth, gb_start)
+    with _output(folder / "truth.json") as tmp:
+        tmp.write_text(json.dumps(truth, indent=1, default=json_default) + "\n",
+                       encoding="utf-8")
+    with _output(folder / "campaign.toml") as tmp:
+        tmp.write_text(_manifest(runs), encoding="utf-8")
+
+
+def write_demo(root: str | Path, *, seed: int = 2026, force: bool = False) -> Path:
     """Write the demo campaign to ``root/experiments/demo/`` and return that folder.
 
     Writes the raw files under ``raw/``, ``campaign.toml`` (runs and
@@ -636,6 +668,10 @@ def write_demo(root: str | Path, *, seed: int = 2026) -> Path:
         Project root; the campaign goes to ``root/experiments/demo``.
     seed : int
         Seed of all random noise, gusts and hit timings.
+    force : bool
+        Overwrite files of an existing demo folder that differ from what this
+        seed writes (edited raw files, an edited ``campaign.toml``). Without it
+        such a folder is refused and nothing is written.
 
     Returns
     -------
@@ -654,19 +690,26 @@ def write_demo(root: str | Path, *, seed: int = 2026) -> Path:
         raise ParameterError(f"seed must be a non-negative integer, got {seed!r}")
     seed = int(seed)
     folder = Path(root) / "experiments" / CAMPAIGN_NAME
-    article = AeroelasticArticle()
-    structure = WingStructure()
-    hammer, double = _hammer_runs(structure, seed)
-    runs = _bench_runs(seed) + _tunnel_runs(article, seed) + hammer
-    for run in runs:
-        _write_run(folder, run)
-    gb_truth, gb_start = _greybox_models(article)
-    with _output(folder / "models" / "aeroelastic_initial.toml") as tmp:
-        tmp.write_text(_greybox_toml(gb_start), encoding="utf-8")
-    truth = _truth(seed, article, structure, runs, double, gb_truth, gb_start)
-    with _output(folder / "truth.json") as tmp:
-        tmp.write_text(json.dumps(truth, indent=1, default=json_default) + "\n",
-                       encoding="utf-8")
-    with _output(folder / "campaign.toml") as tmp:
-        tmp.write_text(_manifest(runs), encoding="utf-8")
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    # everything is written to a hidden folder first, then compared with what is there:
+    # edited files are refused (unless force), so nothing is lost or half-written
+    stage = Path(tempfile.mkdtemp(prefix=f".{CAMPAIGN_NAME}.", suffix=".tmp", dir=folder.parent))
+    try:
+        _write_campaign(stage, seed)
+        files = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
+        changed = [rel for rel in files if (folder / rel).exists()
+                   and (folder / rel).read_bytes() != (stage / rel).read_bytes()]
+        if changed and not force:
+            raise ParameterError(
+                f"{folder / changed[0]}: exists and differs from the demo's own file"
+                + (f" (and {len(changed) - 1} more)" if len(changed) > 1 else "")
+                + "; it may hold your edits: use another --root, or --force to overwrite")
+        for rel in files:
+            target = folder / rel
+            if target.exists() and rel not in changed:
+                continue
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(stage / rel, target)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
     return folder

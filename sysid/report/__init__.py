@@ -1,42 +1,26 @@
-"""Campaign reports: one self-contained HTML file and a PDF, no computation.
+"""Campaign reports: one self-contained HTML file and an A4 PDF, no computation.
 
-The report lays out what is already in the store and in results: the run
-catalog (id, kind, rate, length, channels, conditions, file hash), one
-time-history figure per run, and any result sections handed to it. Figures
+:func:`build_campaign_report` lays out a campaign run (``sysid run``): a summary
+up front, a section per analysis with its numbers and figures, the runs, and a
+provenance appendix (:mod:`~sysid.report.sections`). :func:`build_report` lays out
+a store alone: the run catalog, one time-history figure per run, and any
+sections handed to it. Figures
 are inlined as base64 PNG (MNE-Python's Report idea), so the HTML is one
 file that can be mailed; the PDF has the same content, page by page.
 """
 
 from __future__ import annotations
 
-import base64
 import datetime as _dt
-import io
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
-__all__ = ["Section", "build_report", "render_html", "render_pdf"]
+from .render import render_html, render_pdf
+from .sections import Section, build_campaign_report, campaign_sections
 
-
-@dataclass
-class Section:
-    """One report section: a title, an optional text, tables and figures.
-
-    ``tables`` are pandas DataFrames; ``figures`` are matplotlib figures.
-    """
-
-    title: str
-    text: str = ""
-    tables: list = field(default_factory=list)
-    figures: list = field(default_factory=list)
-
-
-def _png(fig) -> str:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
-    return base64.b64encode(buf.getvalue()).decode("ascii")
+__all__ = ["Section", "build_report", "build_campaign_report", "campaign_sections",
+           "render_html", "render_pdf"]
 
 
 def _catalog_section(camp) -> Section:
@@ -118,77 +102,4 @@ def _version() -> str:
 
     return __version__
 
-
-def render_html(sections: Sequence[Section], path: str | os.PathLike, meta: dict) -> Path:
-    """Render sections into one self-contained HTML file (atomically)."""
-    import jinja2
-
-    from ..files import atomic_path
-
-    env = jinja2.Environment(
-        loader=jinja2.PackageLoader("sysid.report", "templates"),
-        autoescape=jinja2.select_autoescape(["html", "j2"]),
-    )
-    tpl = env.get_template("report.html.j2")
-    rendered = [
-        {"title": s.title, "text": s.text,
-         "tables": [t.to_html(index=False, float_format=lambda v: f"{v:.6g}", border=0,
-                              classes="tbl") for t in s.tables],
-         "figures": [_png(f) for f in s.figures]}
-        for s in sections
-    ]
-    html = tpl.render(sections=rendered, meta=meta)
-    with atomic_path(path) as tmp:
-        tmp.write_text(html, encoding="utf-8")
-    return Path(path)
-
-
-def render_pdf(sections: Sequence[Section], path: str | os.PathLike, meta: dict) -> Path:
-    """Render the same sections into a PDF: text and tables as pages, then figures."""
-    import matplotlib.pyplot as plt
-    from matplotlib.backends.backend_pdf import PdfPages
-
-    from ..files import atomic_path
-
-    with atomic_path(path) as tmp:
-        with PdfPages(tmp, metadata={"Title": f"sysid report: {meta['name']}",
-                                     "Creator": f"sysid {meta['version']}"}) as pdf:
-            cover = plt.figure(figsize=(8.27, 11.69))
-            cover.text(0.08, 0.92, f"Test campaign: {meta['name']}", fontsize=18,
-                       weight="bold")
-            cover.text(0.08, 0.88, meta["description"][:110], fontsize=9, wrap=True)
-            cover.text(0.08, 0.85, f"generated {meta['generated']} by sysid {meta['version']}",
-                       fontsize=8)
-            cover.text(0.08, 0.83, f"manifest {meta['manifest']}", fontsize=7)
-            pdf.savefig(cover)
-            plt.close(cover)
-            for s in sections:
-                for t in s.tables:
-                    _table_pages(pdf, s.title, s.text, t)
-                for f in s.figures:
-                    pdf.savefig(f)
-    return Path(path)
-
-
-def _table_pages(pdf, title: str, text: str, table, rows_per_page: int = 38) -> None:
-    import matplotlib.pyplot as plt
-
-    df = table.copy()
-    for c in df.columns:
-        df[c] = df[c].map(lambda v: f"{v:.6g}" if isinstance(v, float) else str(v)[:48])
-    for start in range(0, max(len(df), 1), rows_per_page):
-        fig = plt.figure(figsize=(11.69, 8.27))
-        fig.text(0.04, 0.95, title, fontsize=14, weight="bold")
-        fig.text(0.04, 0.92, text[:160], fontsize=8)
-        ax = fig.add_axes([0.02, 0.02, 0.96, 0.88])
-        ax.axis("off")
-        chunk = df.iloc[start:start + rows_per_page]
-        if len(chunk):
-            tbl = ax.table(cellText=chunk.values, colLabels=list(chunk.columns),
-                           loc="upper left", cellLoc="left")
-            tbl.auto_set_font_size(False)
-            tbl.set_fontsize(6)
-            tbl.auto_set_column_width(list(range(len(chunk.columns))))
-        pdf.savefig(fig)
-        plt.close(fig)
 

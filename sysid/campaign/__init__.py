@@ -1,0 +1,33 @@
+"""Test campaigns: the manifest, the analyses it names, and ``sysid run``.
+
+- :mod:`~sysid.campaign.manifest`: ``experiments/<name>/campaign.toml``, checked whole
+  before anything runs;
+- :mod:`~sysid.campaign.analyses`: the closed registry of analysis types, one key
+  table each, shared with the single-file commands;
+- :mod:`~sysid.campaign.combined`: the analyses that combine runs (trends, compare,
+  linearity, correlate);
+- :mod:`~sysid.campaign.planner`: tasks and their dependencies, with cache keys;
+- :mod:`~sysid.campaign.cache`: the results folder, written atomically;
+- :mod:`~sysid.campaign.executors`: local process pools and Dask;
+- :mod:`~sysid.campaign.runner`: :func:`run`, the whole pipeline.
+"""
+
+from .analyses import ANALYSES, ANALYSIS_TYPES, analyse, options
+from .manifest import MANIFEST, AnalysisSpec, Campaign, RunSpec, ingest, load
+
+__all__ = ["Campaign", "RunSpec", "AnalysisSpec", "load", "ingest", "run", "run_demo",
+           "analyse", "options", "MANIFEST", "ANALYSES", "ANALYSIS_TYPES"]
+
+
+def run(*args, **kwargs):
+    """Run a campaign; see :func:`sysid.campaign.runner.run`."""
+    from .runner import run as _run
+
+    return _run(*args, **kwargs)
+
+
+def run_demo(*args, **kwargs):
+    """Write and run the demo campaign; see :func:`sysid.demo.run_demo`."""
+    from ..demo.run import run_demo as _run_demo
+
+    return _run_demo(*args, **kwargs)

@@ -1,0 +1,204 @@
+"""Where tasks run: in this process, a local process pool, or a Dask cluster.
+
+Any :class:`concurrent.futures.Executor` will do. ``jobs=1`` runs tasks here,
+one after the other; ``jobs=N`` a pool of N worker processes, each with its
+BLAS pinned to one thread and matplotlib's Agg backend (set before numpy is
+imported in the worker); ``scheduler=ADDRESS`` the executor of a Dask
+``distributed.Client`` (``"local"`` starts a ``LocalCluster``). Tasks carry
+paths, not arrays: each worker reads its runs from the store and writes its
+result folder itself, so only small JSON comes back.
+
+:func:`execute_task` is the worker: read, compute (:func:`~sysid.campaign.analyses.analyse`),
+draw, write the result folder atomically, return the outcome.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+import time
+from typing import Any, Callable
+
+__all__ = ["execute_task", "make_executor", "InlineExecutor"]
+
+_ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+               "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+
+
+def _init_worker() -> None:
+    os.environ.update(_ONE_THREAD)
+
+
+class InlineExecutor(cf.Executor):
+    """Runs each task at submission, in this process (``jobs=1``)."""
+
+    def submit(self, fn: Callable, /, *args: Any, **kwargs: Any) -> cf.Future:
+        fut: cf.Future = cf.Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller like a pool would
+            fut.set_exception(exc)
+        return fut
+
+
+def make_executor(jobs: int = 1, scheduler: str | None = None):
+    """``(executor, close)`` for ``jobs`` local processes or a Dask ``scheduler``."""
+    from ..errors import ParameterError
+
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ParameterError(f"--jobs must be a positive integer, got {jobs!r}")
+    if scheduler:
+        try:
+            import distributed
+        except ImportError:
+            raise ParameterError(
+                "--scheduler needs Dask distributed, which is not installed: "
+                "pip install 'sysid[dask]'") from None
+        if scheduler == "local":
+            cluster = distributed.LocalCluster(n_workers=max(jobs, 1), threads_per_worker=1,
+                                               processes=True, dashboard_address=None,
+                                               env=dict(_ONE_THREAD))
+            client = distributed.Client(cluster)
+        else:
+            try:
+                client = distributed.Client(scheduler, timeout="10s")
+                cluster = None
+            except (OSError, TimeoutError) as exc:
+                raise ParameterError(f"--scheduler {scheduler}: cannot connect ({exc})") from exc
+
+        def close() -> None:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        return client.get_executor(pure=False), close
+    if jobs == 1:
+        return InlineExecutor(), lambda: None
+    import multiprocessing
+
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=_init_worker)
+    return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
+
+
+# --------------------------------------------------------------------------
+# the worker
+# --------------------------------------------------------------------------
+def _figures(type_: str, result: Any) -> list[tuple[str, Any]]:
+    """``(name, figure)`` pairs to save for a result (each drawn by sysid.plot)."""
+    figs = [("figure", result.plot().figure)]
+    if type_ == "hammer" and getattr(result, "modes", None) is not None:
+        figs.append(("stabilization", result.modes.plot().figure))
+    if type_ == "tfest" and result.validation is not None:
+        figs.append(("validation", result.validation.plot().figure))
+    return figs
+
+
+def _table(result: Any):
+    """The result's natural table, with complex columns split so Parquet can hold it."""
+    import numpy as np
+    import pandas as pd
+
+    df = result.to_pandas()
+    if isinstance(df, pd.Series):
+        df = df.to_frame()
+    df = df.copy()
+    df.attrs = {}
+    if df.index.name is not None or not isinstance(df.index, pd.RangeIndex):
+        df = df.reset_index()
+    for c in list(df.columns):
+        col = df[c]
+        if np.iscomplexobj(col.to_numpy()):
+            pos = df.columns.get_loc(c)
+            df.insert(pos + 1, f"{c}.im", np.imag(col.to_numpy()))
+            df[c] = np.real(col.to_numpy())
+            df = df.rename(columns={c: f"{c}.re"})
+        elif col.dtype == object:
+            df[c] = col.map(lambda v: v if v is None or isinstance(v, str) else str(v))
+    df.columns = [str(c) for c in df.columns]
+    return df
+
+
+def _read_inputs(task: dict, type_spec) -> Any:
+    from ..io import read
+    from .cache import read_summary
+
+    if type_spec.uses == "results":
+        ups = []
+        for run, folder in task["upstream"]:
+            s = read_summary(folder)
+            ups.append({"run": run, "result": None if s is None else s.get("result")})
+        return ups
+    if type_spec.per_run:
+        r = task["run"]
+        return read(task["run_paths"][r], allow_nan=task["allow_nan"][r])
+    return [read(task["run_paths"][r], allow_nan=task["allow_nan"][r]) for r in task["runs"]]
+
+
+def execute_task(task: dict) -> dict:
+    """Compute one task and write its result folder; return its outcome (small JSON).
+
+    A failure of the analysis itself (bad data for this run) is returned as
+    ``error``, not raised, so the other tasks go on; the folder then holds
+    nothing stale.
+    """
+    import json
+    import shutil
+
+    from .. import __version__
+    from ..core import json_default
+    from ..errors import SysidError
+    from .analyses import ANALYSES, Context
+    from .cache import SUMMARY, atomic_folder
+
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    t0 = time.perf_counter()
+    spec = ANALYSES[task["type"]]
+    out = {"analysis": task["analysis"], "type": task["type"], "run": task["run"],
+           "runs": list(task["runs"]), "key": task["key"], "folder": task["folder"],
+           "cached": False, "result": None, "error": None, "figures": [], "tables": []}
+    try:
+        from ..io import read
+
+        inputs = _read_inputs(task, spec)
+        ctx = Context(records=lambda r: read(task["run_paths"][r], allow_nan=task["allow_nan"][r]),
+                      files={k: v for k, v in task["files"].items()}, tags=task["tags"],
+                      root=None)
+        result = spec.compute(inputs, task["params"], ctx)
+        summary = result.summary()
+        summary = json.loads(json.dumps(summary, default=json_default))
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        with atomic_folder(task["folder"]) as tmp:
+            figs = []
+            try:
+                figs = _figures(task["type"], result)
+                for name, fig in figs:
+                    fig.savefig(tmp / f"{name}.png", format="png", dpi=96)
+                    out["figures"].append(f"{name}.png")
+            finally:
+                for _, fig in figs:
+                    plt.close(fig)
+            try:
+                _table(result).to_parquet(tmp / "table.parquet", index=False)
+                out["tables"].append("table.parquet")
+            except (ValueError, TypeError, ImportError) as exc:  # a table Parquet cannot hold
+                out["table_note"] = f"no table: {exc}"
+            doc = {"analysis": task["analysis"], "type": task["type"], "run": task["run"],
+                   "runs": list(task["runs"]), "key": task["key"], "params": task["params"],
+                   "sysid": __version__, "figures": out["figures"], "tables": out["tables"],
+                   "result": summary}
+            (tmp / SUMMARY).write_text(json.dumps(doc, indent=1, default=json_default,
+                                                  allow_nan=True) + "\n", encoding="utf-8")
+        out["result"] = summary
+    except SysidError as exc:
+        out["error"] = str(exc).replace("\n", " ").strip() or type(exc).__name__
+    except Exception as exc:  # noqa: BLE001 - a bug on one run must not stop the campaign
+        out["error"] = (f"internal error {type(exc).__name__}: "
+                        f"{str(exc).replace(chr(10), ' ').strip()}")
+    if out["error"] is not None:
+        shutil.rmtree(task["folder"], ignore_errors=True)
+    out["seconds"] = time.perf_counter() - t0
+    return out

@@ -1,0 +1,308 @@
+"""The campaign manifest (``experiments/<name>/campaign.toml``): runs and analyses.
+
+The manifest lists the runs (raw file, kind, channel units and roles, test
+conditions) and the analyses to make of them; see ``DESIGN.md``. Loading
+validates everything before any file is written: an unknown key, a value of
+the wrong type, a missing file, a duplicate run id, an analysis naming an
+unknown run, analysis or model file, or a dependency cycle is a
+:class:`~sysid.errors.ManifestError` naming the analysis or run and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+from ..core import KINDS, ROLES
+from ..errors import ManifestError
+
+__all__ = ["Campaign", "RunSpec", "AnalysisSpec", "load", "ingest", "MANIFEST", "STORE",
+           "RESULTS", "check_run_id"]
+
+MANIFEST = "campaign.toml"
+STORE = "store"
+RESULTS = "results"
+
+_TOP_KEYS = {"name", "description", "runs", "analyses", "reference"}
+_RUN_KEYS = {"id", "file", "kind", "fs", "channels", "tags", "description", "format",
+             "allow_nan", "allow_outside"}
+_CHANNEL_KEYS = {"unit", "role", "rename", "description"}
+#: Names a run may not take: they are the store's own files.
+RESERVED_IDS = ("catalog",)
+
+
+def check_run_id(rid: Any, where: str) -> str:
+    """``rid`` if it is a usable run or analysis id, else ManifestError naming ``where``."""
+    if not isinstance(rid, str):
+        raise ManifestError(f"{where}: id must be a string, got {type(rid).__name__} {rid!r}")
+    bad = (not rid or rid != rid.strip() or rid.startswith(".")
+           or any(ch in rid for ch in "/\\") or any(ord(ch) < 32 or ord(ch) == 127 for ch in rid))
+    if bad:
+        raise ManifestError(f"{where}: id {rid[:40]!r} must be a plain name (no slashes, no "
+                            "leading dot, no control characters, no surrounding spaces)")
+    if rid.lower() in RESERVED_IDS:
+        raise ManifestError(f"{where}: id {rid!r} is reserved (the store's catalog); "
+                            "choose another")
+    return rid
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One ``[[runs]]`` entry of a manifest."""
+
+    id: str
+    file: Path
+    kind: str = "other"
+    fs: float | None = None
+    channels: dict = field(default_factory=dict)
+    tags: dict = field(default_factory=dict)
+    description: str = ""
+    format: str | None = None
+    allow_nan: bool = False
+
+
+@dataclass(frozen=True)
+class AnalysisSpec:
+    """One ``[[analyses]]`` entry, checked against its type's key table.
+
+    ``params`` holds the type's options with defaults filled in and
+    ``band`` spelled ``fmin``/``fmax``; ``runs`` the run ids it applies to
+    (resolved from ``runs`` or ``select``); ``of`` the analyses it uses.
+    """
+
+    id: str
+    type: str
+    runs: tuple
+    params: dict
+    description: str = ""
+    of: tuple = ()
+    files: tuple = ()          # extra input files (model, reference tables), absolute
+
+
+@dataclass
+class Campaign:
+    """A loaded, validated campaign manifest."""
+
+    root: Path
+    name: str
+    runs: list[RunSpec]
+    analyses: list[AnalysisSpec]
+    description: str = ""
+    reference: dict = field(default_factory=dict)
+
+    @property
+    def store_dir(self) -> Path:
+        return self.root / STORE
+
+    @property
+    def results_dir(self) -> Path:
+        return self.root / RESULTS
+
+    @property
+    def manifest(self) -> Path:
+        return self.root / MANIFEST
+
+    def run(self, run_id: str) -> RunSpec:
+        for r in self.runs:
+            if r.id == run_id:
+                return r
+        raise ManifestError(
+            f"{self.manifest}: no run {run_id!r}; runs: {', '.join(r.id for r in self.runs)}"
+        )
+
+    def analysis(self, analysis_id: str) -> AnalysisSpec:
+        for a in self.analyses:
+            if a.id == analysis_id:
+                return a
+        raise ManifestError(f"{self.manifest}: no analysis {analysis_id!r}; analyses: "
+                            f"{', '.join(a.id for a in self.analyses)}")
+
+    def select(self, **criteria: Any) -> list[RunSpec]:
+        """Runs whose kind/tags match all ``criteria`` (``select = { kind = "dwell" }``).
+
+        A criterion's value may be a list: any of its values matches.
+        """
+        out = []
+        for r in self.runs:
+            attrs = {"kind": r.kind, "id": r.id, **r.tags}
+            if all(_matches(attrs.get(k), v) for k, v in criteria.items()):
+                out.append(r)
+        return out
+
+
+def _matches(value: Any, wanted: Any) -> bool:
+    if isinstance(wanted, list):
+        return any(_matches(value, w) for w in wanted)
+    return value == wanted and isinstance(value, bool) == isinstance(wanted, bool)
+
+
+def _unknown(keys: Iterable[str], allowed: set[str], where: str, src: Path) -> None:
+    extra = sorted(set(keys) - allowed)
+    if extra:
+        raise ManifestError(
+            f"{src}: unknown key {extra[0]!r} in {where}; allowed: {', '.join(sorted(allowed))}"
+        )
+
+
+def _typed(value: Any, types: tuple, what: str, src: Path) -> Any:
+    """``value`` if it is of ``types`` (bool is never a number), else ManifestError."""
+    ok = isinstance(value, types) and not (isinstance(value, bool) and bool not in types)
+    if not ok:
+        names = " or ".join(t.__name__ for t in types)
+        raise ManifestError(f"{src}: {what} must be {names}, got {type(value).__name__} "
+                            f"{str(value)[:40]!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ManifestError(f"{src}: {what} must be finite, got {value!r}")
+    return value
+
+
+def _tag_value(v: Any, what: str, src: Path) -> Any:
+    if isinstance(v, (str, int, float, bool)):
+        return _typed(v, (str, int, float, bool), what, src)
+    if isinstance(v, list) and all(isinstance(x, (str, int, float)) and not isinstance(x, bool)
+                                   for x in v):
+        return v
+    raise ManifestError(f"{src}: {what} must be a string, number, boolean or a list of "
+                        f"them, got {type(v).__name__}")
+
+
+def _within(root: Path, file: Path, where: str, src: Path, raw: str) -> None:
+    try:
+        file.relative_to(root.resolve())
+    except ValueError:
+        raise ManifestError(
+            f"{src}: {where}: file {raw[:80]!r} resolves outside the campaign folder "
+            f"({root}); set allow_outside = true in that run to read it anyway") from None
+
+
+def _load_run(r: Any, k: int, root: Path, src: Path, seen: set[str]) -> RunSpec:
+    where = f"[[runs]] #{k + 1}"
+    if not isinstance(r, dict):
+        raise ManifestError(f"{src}: {where} is not a table")
+    if "id" in r and isinstance(r["id"], str):
+        where = f"run {r['id'][:40]!r}"
+    _unknown(r, _RUN_KEYS, where, src)
+    for req in ("id", "file"):
+        if req not in r:
+            raise ManifestError(f"{src}: {where} has no {req!r}")
+    rid = check_run_id(r["id"], f"{src}: {where}")
+    where = f"run {rid!r}"
+    if rid in seen:
+        raise ManifestError(f"{src}: duplicate run id {rid!r}")
+    seen.add(rid)
+    kind = _typed(r.get("kind", "other"), (str,), f"{where}: kind", src)
+    if kind not in KINDS:
+        raise ManifestError(f"{src}: {where}: kind {kind!r} is not one of {', '.join(KINDS)}")
+    raw = _typed(r["file"], (str,), f"{where}: file", src)
+    if "\x00" in raw:
+        raise ManifestError(f"{src}: {where}: file name holds a NUL character")
+    allow_outside = _typed(r.get("allow_outside", False), (bool,), f"{where}: allow_outside",
+                           src)
+    try:
+        file = (root / raw).resolve(strict=False)
+    except (OSError, RuntimeError) as exc:  # a symlink loop
+        raise ManifestError(f"{src}: {where}: file {raw!r} cannot be resolved ({exc})") from exc
+    if not allow_outside:
+        _within(root, file, where, src, raw)
+    if not file.is_file():
+        raise ManifestError(f"{src}: {where}: file {raw} not found ({file})")
+    chans = _typed(r.get("channels", {}), (dict,), f"{where}: channels", src)
+    clean: dict = {}
+    for cname, cmeta in chans.items():
+        what = f"{where} channels.{cname}"
+        _typed(cmeta, (dict,), what, src)
+        _unknown(cmeta, _CHANNEL_KEYS, what, src)
+        for key in ("unit", "role", "rename", "description"):
+            if key in cmeta:
+                _typed(cmeta[key], (str,), f"{what}.{key}", src)
+        if "role" in cmeta and cmeta["role"] not in ROLES:
+            raise ManifestError(f"{src}: {what}.role {cmeta['role']!r} is not one of "
+                                f"{', '.join(ROLES)}")
+        if "rename" in cmeta and not cmeta["rename"].strip():
+            raise ManifestError(f"{src}: {what}.rename must not be empty")
+        clean[cname] = {k2: v for k2, v in cmeta.items() if k2 != "description"}
+    fs = r.get("fs")
+    if fs is not None:
+        _typed(fs, (int, float), f"{where}: fs", src)
+        if fs <= 0 or fs < 1e-6 or fs > 1e9:
+            raise ManifestError(f"{src}: {where}: fs must be a positive rate in Hz "
+                                f"(1e-6..1e9), got {fs!r}")
+    tags = _typed(r.get("tags", {}), (dict,), f"{where}: tags", src)
+    tags = {str(t): _tag_value(v, f"{where}: tags.{t}", src) for t, v in tags.items()}
+    fmt = r.get("format")
+    if fmt is not None:
+        from ..io import FORMATS
+
+        _typed(fmt, (str,), f"{where}: format", src)
+        if fmt not in FORMATS:
+            raise ManifestError(f"{src}: {where}: format {fmt!r} is not one of "
+                                f"{', '.join(FORMATS)}")
+    return RunSpec(rid, file, kind, None if fs is None else float(fs), clean, tags,
+                   _typed(r.get("description", ""), (str,), f"{where}: description", src),
+                   fmt, _typed(r.get("allow_nan", False), (bool,), f"{where}: allow_nan", src))
+
+
+def load(path: str | os.PathLike) -> Campaign:
+    """Load and validate a campaign manifest (a folder or its ``campaign.toml``).
+
+    Checks every run and every analysis (keys, types, run ids, the analyses
+    and files they use, dependency cycles) before returning; nothing is
+    read but the manifest and nothing is written.
+    """
+    from .analyses import resolve_analyses
+
+    p = Path(path)
+    src = p / MANIFEST if p.is_dir() else p
+    if not src.is_file():
+        raise ManifestError(f"{src}: no campaign manifest ({MANIFEST}) found")
+    root = src.parent.resolve()
+    try:
+        doc = tomllib.loads(src.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ManifestError(f"{src}: not valid TOML ({exc})") from exc
+    _unknown(doc, _TOP_KEYS, "the manifest's top level", src)
+    runs_doc = doc.get("runs", [])
+    if not isinstance(runs_doc, list) or not runs_doc:
+        raise ManifestError(f"{src}: no [[runs]] entries")
+    seen: set[str] = set()
+    runs = [_load_run(r, k, root, src, seen) for k, r in enumerate(runs_doc)]
+    name = _typed(doc.get("name", root.name), (str,), "name", src)
+    camp = Campaign(root, name, runs, [],
+                    _typed(doc.get("description", ""), (str,), "description", src),
+                    dict(_typed(doc.get("reference", {}), (dict,), "reference", src)))
+    analyses_doc = doc.get("analyses", [])
+    if not isinstance(analyses_doc, list):
+        raise ManifestError(f"{src}: analyses must be an array of tables ([[analyses]])")
+    camp.analyses = resolve_analyses(camp, analyses_doc, src)
+    return camp
+
+
+def ingest(path: str | os.PathLike | Campaign, *,
+           progress: Callable[[Iterable], Iterable] | None = None) -> list:
+    """Ingest every run of the campaign at ``path`` into its ``store/`` folder.
+
+    Returns the :class:`~sysid.store.RunEntry` list; unchanged runs are not
+    rewritten (``cached=True``). Runs the manifest no longer lists are
+    removed from the store, and the catalog is rebuilt, so it describes
+    exactly the manifest's runs.
+    """
+    from ..store import ingest_file, prune, write_catalog
+
+    camp = path if isinstance(path, Campaign) else load(path)
+    runs = progress(camp.runs) if progress else camp.runs
+    entries: list = []
+    try:
+        for r in runs:
+            entries.append(ingest_file(r.file, camp.store_dir, id=r.id, fs=r.fs, kind=r.kind,
+                                       tags=r.tags, channels=r.channels,
+                                       allow_nan=r.allow_nan, format=r.format))
+        prune(camp.store_dir, keep={r.id for r in camp.runs})
+    finally:
+        # the runs before a bad one are complete and stay; the catalog must list them
+        if entries or camp.store_dir.is_dir():
+            write_catalog(camp.store_dir)
+    return entries
