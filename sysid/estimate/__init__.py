@@ -9,9 +9,9 @@
 - :mod:`~sysid.estimate.correlate`: test-vs-model tables; :mod:`~sysid.estimate.beam` handbook values
 """
 
-from .correlate import correlate
+from .correlate import correlate, mac
 from .decay import compare_damping, damped_sine_fit, decay_segment, log_decrement
-from .hammer import detect_hits, hammer_test, hammer_test_from_hits
+from .hammer import HammerOptions, detect_hits, hammer_test, hammer_test_from_hits
 from .modal import circle_fit, half_power_bandwidth, lscf
 from .peaks import peaks_across, psd_peaks
 from .spectral import cross_spectral_matrix, frf, frf_from_spectra, psd
@@ -20,8 +20,8 @@ from .trends import linear_trend, trend, welch_test
 __all__ = [
     "frf", "psd", "cross_spectral_matrix", "frf_from_spectra",
     "psd_peaks", "peaks_across",
-    "detect_hits", "hammer_test", "hammer_test_from_hits",
+    "detect_hits", "hammer_test", "hammer_test_from_hits", "HammerOptions",
     "lscf", "half_power_bandwidth", "circle_fit",
     "log_decrement", "decay_segment", "damped_sine_fit", "compare_damping",
-    "linear_trend", "trend", "welch_test", "correlate",
+    "linear_trend", "trend", "welch_test", "correlate", "mac",
 ]
