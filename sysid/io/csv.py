@@ -37,6 +37,8 @@ EXTENSIONS = (".csv", ".tsv", ".txt", ".dat")
 __all__ = ["FORMAT", "EXTENSIONS", "is_format", "read", "write", "scan", "CsvScan"]
 
 _PROBE_BYTES = 1 << 16
+#: Longest preamble plus header row the sniffer reads before giving up (bytes).
+MAX_HEADER_BYTES = 1 << 20
 # Bytes per pyarrow block. pyarrow's streaming reader parses many blocks ahead of
 # the consumer, so peak memory grows with the block size (about 120 MiB at 1 MiB,
 # 450 MiB at 8 MiB on a 16-channel log) while throughput stays flat above ~1 MiB.
@@ -86,9 +88,33 @@ def _is_number(tok: str) -> bool:
     return True
 
 
-def _sniff(path: str | os.PathLike) -> _Layout:
+def _header_complete(raw: bytes) -> bool:
+    """True when ``raw`` holds a whole line that is neither blank nor a ``#`` comment."""
+    lines = raw.removeprefix(b"\xef\xbb\xbf").splitlines(keepends=True)
+    return any(ln.strip() and not ln.lstrip().startswith(b"#") and ln.endswith((b"\n", b"\r"))
+               for ln in lines)
+
+
+def _read_head(path: str | os.PathLike) -> bytes:
+    """The first bytes of ``path``: the probe, extended until it holds the whole header row
+    (a long logger preamble or thousands of columns), up to :data:`MAX_HEADER_BYTES`."""
     with open(path, "rb") as f:
         raw = f.read(_PROBE_BYTES)
+        while not _header_complete(raw):
+            if len(raw) >= MAX_HEADER_BYTES:
+                raise FormatError(
+                    f"{path}: no complete header row in the first {MAX_HEADER_BYTES} bytes "
+                    "(the preamble or the header line is longer than that)"
+                )
+            more = f.read(min(len(raw), MAX_HEADER_BYTES - len(raw)))
+            if not more:
+                break
+            raw += more
+    return raw
+
+
+def _sniff(path: str | os.PathLike) -> _Layout:
+    raw = _read_head(path)
     if not raw.strip():
         raise FormatError(f"{path}: file is empty")
     text, enc = _decode_probe(raw, path)

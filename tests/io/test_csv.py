@@ -185,3 +185,32 @@ def test_unnamed_columns_that_hold_data_are_refused(tmp_path, text, exc, match):
     p = _write(tmp_path / "u.csv", text)
     with pytest.raises(exc, match=match):
         sysid.read(p)
+
+
+# -- headers longer than the format probe (issue 11) ---------------------------------------
+
+
+def test_preamble_longer_than_the_probe(tmp_path):
+    pre = "".join(f"# logger line {i:05d} " + "x" * 60 + "\n" for i in range(1200))  # ~96 KiB
+    (tmp_path / "long.csv").write_text(pre + "time,u [V]\n0,1\n0.1,2\n0.2,3\n")
+    rec = csv_io.read(tmp_path / "long.csv")
+    assert rec.names == ["u"] and rec.fs == 10.0 and rec.n_samples == 3
+
+
+def test_header_row_longer_than_the_probe(tmp_path):
+    n = 6000   # ~84 KiB of header
+    cols = ",".join(f"channel_{i:05d}" for i in range(n))
+    rows = "".join(f"{t}," + ",".join([str(t)] * n) + "\n" for t in (0.0, 0.5, 1.0))
+    (tmp_path / "wide.csv").write_text("time," + cols + "\n" + rows)
+    rec = csv_io.read(tmp_path / "wide.csv")
+    assert rec.n_channels == n and rec.names[-1] == f"channel_{n - 1:05d}" and rec.fs == 2.0
+
+
+def test_preamble_longer_than_the_limit_says_so(tmp_path):
+    from sysid.io.csv import MAX_HEADER_BYTES
+
+    line = "# " + "x" * 98 + "\n"
+    (tmp_path / "huge.csv").write_text(line * (MAX_HEADER_BYTES // 100 + 10) + "time,u\n0,1\n1,2\n")
+    with pytest.raises(FormatError, match=rf"huge\.csv: no complete header row in the first "
+                                          rf"{MAX_HEADER_BYTES} bytes"):
+        sysid.read(tmp_path / "huge.csv")
