@@ -157,9 +157,11 @@ def info(file: Path, fs: float | None, allow_nan: bool, as_json: bool) -> None:
 @click.option("--fs", type=float, help="Sample rate in Hz for files with no time base.")
 @click.option("--kind", type=click.Choice(KINDS), help="Test kind of the runs.")
 @click.option("--allow-nan", is_flag=True, help="Accept NaN/empty samples.")
+@click.option("--replace", is_flag=True,
+              help="Replace stored runs of the same id that were made from another file.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def ingest(paths: tuple[Path, ...], out: Path | None, fs: float | None, kind: str | None,
-           allow_nan: bool, as_json: bool) -> None:
+           allow_nan: bool, replace: bool, as_json: bool) -> None:
     """Ingest raw logs into Parquet runs, or a whole campaign folder.
 
     Examples: sysid ingest raw/*.csv --out store/ --kind sweep;
@@ -168,10 +170,12 @@ def ingest(paths: tuple[Path, ...], out: Path | None, fs: float | None, kind: st
     from . import campaign, store
 
     if len(paths) == 1 and paths[0].is_dir():
-        if out or fs or kind or allow_nan:
-            raise click.UsageError("--out/--fs/--kind/--allow-nan do not apply to a campaign "
-                                   "folder; set them in its campaign.toml")
-        entries = campaign.ingest(paths[0], progress=_progress(as_json, "ingesting"))
+        if out or fs or kind or allow_nan or replace:
+            raise click.UsageError("--out/--fs/--kind/--allow-nan/--replace do not apply to a "
+                                   "campaign folder; set them in its campaign.toml")
+        camp = campaign.load(paths[0])
+        entries = campaign.ingest(camp, progress=_progress(as_json, "ingesting"))
+        out = camp.store_dir
     else:
         if out is None:
             raise click.UsageError("--out DIR is required when ingesting files")
@@ -179,12 +183,13 @@ def ingest(paths: tuple[Path, ...], out: Path | None, fs: float | None, kind: st
             if p.is_dir():
                 raise click.UsageError(f"{p} is a folder; ingest one campaign folder on its own")
         entries = store.ingest_files(paths, out, fs=fs, kind=kind, allow_nan=allow_nan,
-                                     progress=_progress(as_json, "ingesting"))
+                                     replace=replace, progress=_progress(as_json, "ingesting"))
+    stale = store.stale_runs(out)
     runs = [{"id": e.id, "path": str(e.path), "fs": e.fs, "n_samples": e.n_samples,
              "kind": e.kind, "sha256": e.sha256, "cached": e.cached,
              "nan_samples": e.nan_samples} for e in entries]
     if as_json:
-        emit_json({"runs": runs})
+        emit_json({"runs": runs, "stale": [{"id": i, "reason": r} for i, r in stale]})
         return
     for e in entries:
         state = "unchanged" if e.cached else "ingested"
@@ -192,6 +197,8 @@ def ingest(paths: tuple[Path, ...], out: Path | None, fs: float | None, kind: st
         if e.nan_samples:
             click.echo(f"note: {e.source}: NaN/missing samples ingested as NaN (--allow-nan): "
                        + ", ".join(f"{k} {v}" for k, v in e.nan_samples.items()), err=True)
+    for rid, reason in stale:
+        click.echo(f"note: {out}: run {rid!r} is stale: {reason}", err=True)
 
 
 class _StageProgress:

@@ -13,7 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["atomic_path", "file_sha256"]
+__all__ = ["atomic_path", "file_sha256", "stale_temporaries"]
 
 _HASH_CHUNK = 1 << 22
 
@@ -38,7 +38,11 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    for old in stale_temporaries(target):  # left by a writer that was killed
+        with contextlib.suppress(OSError):
+            old.unlink()
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp",
+                               dir=target.parent)
     os.close(fd)
     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs are ordinary files
     tmp_path = Path(tmp)
@@ -49,6 +53,34 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def stale_temporaries(target: str | os.PathLike) -> list[Path]:
+    """Temporary files of ``target`` (``.NAME.PID.XXXX.tmp``) whose writer is dead.
+
+    :func:`atomic_path` names its temporaries after the writing process, so
+    the ones a killed writer left behind can be told from those of a writer
+    still at work, and are removed by the next write of the same target.
+    A temporary of the old naming (no pid) counts as stale.
+    """
+    t = Path(target)
+    out = []
+    for p in t.parent.glob(f".{t.name}.*.tmp"):
+        parts = p.name[len(t.name) + 2:-4].split(".")
+        pid = int(parts[0]) if len(parts) >= 2 and parts[0].isdigit() else None
+        if pid is None or (pid != os.getpid() and not _alive(pid)):
+            out.append(p)
+    return sorted(out)
 
 
 def file_sha256(path: str | os.PathLike) -> str:

@@ -23,7 +23,8 @@ from .errors import FormatError
 from .files import atomic_path
 
 __all__ = ["atomic_path", "RunEntry", "run_path", "ingest_file", "ingest_files",
-           "catalog", "write_catalog", "CATALOG"]
+           "catalog", "write_catalog", "prune", "check_run_id", "stale_runs", "CATALOG",
+           "RESERVED_IDS"]
 
 
 # --------------------------------------------------------------------------
@@ -88,9 +89,36 @@ def _nan_step(names, counts) -> tuple:
     return ({"step": NAN_STEP, "nan_samples": nan},) if nan else ()
 
 
+#: Run ids the store keeps for itself (its catalog is ``catalog.parquet``).
+RESERVED_IDS = ("catalog",)
+
+
+def check_run_id(rid: Any, where: str = "") -> str:
+    """``rid`` if it can name a run file in the store, else ParameterError.
+
+    A plain name: a non-empty string with no path separator, no leading dot,
+    no control character and no surrounding space, and not a reserved name,
+    so a run can never be written outside the store or over its catalog.
+    """
+    from .errors import ParameterError
+
+    pre = f"{where}: " if where else ""
+    if not isinstance(rid, str):
+        raise ParameterError(f"{pre}run id must be a string, got {type(rid).__name__} "
+                             f"{str(rid)[:40]!r}")
+    if (not rid or rid != rid.strip() or rid.startswith(".") or "/" in rid or "\\" in rid
+            or any(ord(ch) < 32 or ord(ch) == 127 for ch in rid)):
+        raise ParameterError(f"{pre}run id {rid[:40]!r} must be a plain name (no slashes, no "
+                             "leading dot, no control characters, no surrounding spaces)")
+    if rid.lower() in RESERVED_IDS:
+        raise ParameterError(f"{pre}run id {rid!r} is reserved (the store's catalog); "
+                             "give the run another id")
+    return rid
+
+
 def run_path(store_dir: str | os.PathLike, run_id: str) -> Path:
-    """Path of run ``run_id``'s Parquet file in ``store_dir``."""
-    return Path(store_dir) / f"{run_id}.parquet"
+    """Path of run ``run_id``'s Parquet file in ``store_dir`` (the id is checked)."""
+    return Path(store_dir) / f"{check_run_id(run_id)}.parquet"
 
 
 def _ingest_step(fmt: str, fs, kind, tags, channels, allow_nan, size: int) -> dict:
@@ -137,13 +165,16 @@ def ingest_file(
     channels: Mapping[str, Mapping[str, Any]] | None = None,
     allow_nan: bool = False,
     format: str | None = None,
+    replace: bool = False,
 ) -> RunEntry:
     """Ingest one raw log into ``store_dir/<id>.parquet``.
 
     A no-op (``cached=True``) when the target was made from a file with the
     same sha256 and the same settings. CSV files stream block by block into
     Parquet, so memory stays bounded; other formats go through a Record.
-    The raw file is only read.
+    The raw file is only read. A run made from another raw file (another
+    path) is not replaced unless ``replace`` (a campaign manifest, which
+    names each run's file, replaces; loose files do not).
     """
     from .core import KINDS, check_option
     from .io import apply_run_metadata, detect_format
@@ -153,7 +184,7 @@ def ingest_file(
     fmt = format or detect_format(src)
     if kind is not None:
         check_option("kind", kind, KINDS)
-    rid = id or src.stem
+    rid = check_run_id(src.stem if id is None else id, str(src))
     target = run_path(store_dir, rid)
     if target.exists() and target.resolve() == src.resolve():
         # a store's own run file: there is nothing to ingest, and it must not be rewritten
@@ -173,6 +204,8 @@ def ingest_file(
     meta = _up_to_date(target, src, step)
     if meta is not None:
         return RunEntry.from_metadata(target, meta, cached=True)
+    if not replace:
+        _check_same_source(target, src, rid)
     if fmt == "csv":
         meta = _stream_csv(src, target, rid, step, fs=fs, kind=kind, tags=tags,
                            channels=channels, allow_nan=allow_nan)
@@ -188,6 +221,23 @@ def ingest_file(
         write(rec, target)
         meta = rec.metadata()
     return RunEntry.from_metadata(target, meta)
+
+
+def _check_same_source(target: Path, src: Path, rid: str) -> None:
+    """Refuse to overwrite a run that was made from a different raw file."""
+    from .io.parquet import read_metadata
+
+    if not target.exists():
+        return
+    try:
+        meta = read_metadata(target) or {}
+    except FormatError:
+        return  # not a readable run: nothing of value to keep
+    old = meta.get("provenance", {}).get("source", "")
+    if old and Path(old).resolve() != src.resolve():
+        raise FormatError(f"{src}: the store already holds run {rid!r} made from another "
+                          f"file ({old}); give this one another id (or another store), or "
+                          "re-ingest with --replace")
 
 
 def _stream_csv(src: Path, target: Path, rid: str, step: dict, *, fs, kind, tags, channels,
@@ -238,7 +288,7 @@ def ingest_files(paths: Iterable[str | os.PathLike], store_dir: str | os.PathLik
                  **options: Any) -> list[RunEntry]:
     """Ingest several files with the same options, then refresh the store's catalog."""
     paths = list(paths)
-    ids = [Path(p).stem for p in paths]
+    ids = [check_run_id(Path(p).stem, str(p)) for p in paths]
     dup = {i for i in ids if ids.count(i) > 1}
     if dup:
         raise FormatError(
@@ -264,7 +314,8 @@ def catalog(store_dir: str | os.PathLike):
     """DataFrame with one row per run in ``store_dir`` (read from the files' footers).
 
     Columns: id, kind, fs, n_samples, duration_s, channels, units, tags (JSON),
-    sha256, source, path, and one ``tag.<name>`` column per tag.
+    sha256, source, path, ``stale`` (why the run no longer matches its raw
+    file, or empty), and one ``tag.<name>`` column per tag.
     """
     import pandas as pd
 
@@ -285,13 +336,46 @@ def catalog(store_dir: str | os.PathLike):
             "units": [c.get("unit", "") for c in e.channels],
             "tags": json.dumps(e.tags, sort_keys=True, default=json_default),
             "sha256": e.sha256, "source": e.source, "path": str(p),
+            "stale": _staleness(p, meta),
         }
         for k, v in e.tags.items():
             row[f"tag.{k}"] = v if isinstance(v, (int, float, str, bool)) else json.dumps(v)
         rows.append(row)
     cols = ["id", "kind", "fs", "n_samples", "duration_s", "channels", "units", "tags",
-            "sha256", "source", "path"]
+            "sha256", "source", "path", "stale"]
     return pd.DataFrame(rows, columns=cols + sorted({k for r in rows for k in r} - set(cols)))
+
+
+def _staleness(run_file: Path, meta: dict) -> str:
+    """Why a run no longer matches its raw file ("" when it does, or cannot be told).
+
+    Cheap unless the raw file is newer than the run: size first, then the hash.
+    """
+    from .files import file_sha256
+
+    prov = meta.get("provenance", {})
+    hist = prov.get("history") or [{}]
+    step = hist[0] if isinstance(hist[0], dict) else {}
+    if step.get("step") != "ingest" or not prov.get("source"):
+        return ""
+    src = Path(prov["source"])
+    if step.get("format") == "parquet":
+        return ""
+    try:
+        st = src.stat()
+    except OSError:
+        return f"raw file {src} is gone"
+    if step.get("size") is not None and st.st_size != step["size"]:
+        return f"raw file {src} changed (size {st.st_size}, was {step['size']})"
+    if st.st_mtime > run_file.stat().st_mtime and file_sha256(src) != prov.get("sha256"):
+        return f"raw file {src} changed (sha256 differs)"
+    return ""
+
+
+def stale_runs(store_dir: str | os.PathLike) -> list[tuple[str, str]]:
+    """``(id, reason)`` of each run whose raw file is gone or changed since its ingest."""
+    df = catalog(store_dir)
+    return [(r.id, r.stale) for r in df.itertuples() if r.stale]
 
 
 def write_catalog(store_dir: str | os.PathLike) -> Path:

@@ -31,23 +31,17 @@ _TOP_KEYS = {"name", "description", "runs", "analyses", "reference"}
 _RUN_KEYS = {"id", "file", "kind", "fs", "channels", "tags", "description", "format",
              "allow_nan", "allow_outside"}
 _CHANNEL_KEYS = {"unit", "role", "rename", "description"}
-#: Names a run may not take: they are the store's own files.
-RESERVED_IDS = ("catalog",)
 
 
 def check_run_id(rid: Any, where: str) -> str:
-    """``rid`` if it is a usable run or analysis id, else ManifestError naming ``where``."""
-    if not isinstance(rid, str):
-        raise ManifestError(f"{where}: id must be a string, got {type(rid).__name__} {rid!r}")
-    bad = (not rid or rid != rid.strip() or rid.startswith(".")
-           or any(ch in rid for ch in "/\\") or any(ord(ch) < 32 or ord(ch) == 127 for ch in rid))
-    if bad:
-        raise ManifestError(f"{where}: id {rid[:40]!r} must be a plain name (no slashes, no "
-                            "leading dot, no control characters, no surrounding spaces)")
-    if rid.lower() in RESERVED_IDS:
-        raise ManifestError(f"{where}: id {rid!r} is reserved (the store's catalog); "
-                            "choose another")
-    return rid
+    """``rid`` if it is a usable run or analysis id (the store's rule), else ManifestError."""
+    from ..errors import ParameterError
+    from ..store import check_run_id as store_check
+
+    try:
+        return store_check(rid, where)
+    except ParameterError as exc:
+        raise ManifestError(str(exc).replace("run id", "id", 1)) from None
 
 
 @dataclass(frozen=True)
@@ -299,7 +293,7 @@ def ingest(path: str | os.PathLike | Campaign, *,
         for r in runs:
             entries.append(ingest_file(r.file, camp.store_dir, id=r.id, fs=r.fs, kind=r.kind,
                                        tags=r.tags, channels=r.channels,
-                                       allow_nan=r.allow_nan, format=r.format))
+                                       allow_nan=r.allow_nan, format=r.format, replace=True))
         prune(camp.store_dir, keep={r.id for r in camp.runs})
     finally:
         # the runs before a bad one are complete and stay; the catalog must list them

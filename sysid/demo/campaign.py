@@ -33,6 +33,7 @@ from ..core import json_default
 from ..errors import ParameterError
 from ..store import atomic_path
 from . import simulation as sim
+from .notebook import notebook_json
 from .article import (
     BENCH_SERVO,
     CONFIGS,
@@ -649,6 +650,8 @@ def _write_campaign(folder: Path, seed: int) -> None:
                        encoding="utf-8")
     with _output(folder / "campaign.toml") as tmp:
         tmp.write_text(_manifest(runs), encoding="utf-8")
+    with _output(folder / "explore.ipynb") as tmp:
+        tmp.write_text(notebook_json(), encoding="utf-8")
 
 
 def write_demo(root: str | Path, *, seed: int = 2026, force: bool = False) -> Path:

@@ -1,0 +1,5 @@
+"""``python -m sysid``: the command line."""
+
+from .cli import main
+
+main()

@@ -1,0 +1,69 @@
+"""``experiments/demo/explore.ipynb``: the demo campaign explored with the Python API.
+
+Written by :func:`sysid.demo.write_demo` beside the manifest; the test suite
+executes it with nbclient, so it cannot rot.
+"""
+
+from __future__ import annotations
+
+import json
+
+__all__ = ["notebook_json"]
+
+_CELLS = [
+    ("markdown", """# Exploring the demo campaign
+
+Run `sysid demo` (or `sysid run experiments/demo`) first: this notebook reads the
+store and the results it wrote, explores a raw log and re-plots a figure with the
+same functions the pipeline uses."""),
+    ("code", """import json
+from pathlib import Path
+
+import sysid
+from sysid import store
+
+catalog = store.catalog("store")       # one row per run: id, kind, fs, channels, tags, sha256
+catalog[["id", "kind", "fs", "duration_s", "tags"]]"""),
+    ("code", """rec = sysid.read("store/dwell-q04.parquet")
+rec                                    # channels, units, roles, tags, provenance"""),
+    ("code", """df = rec.to_pandas()                   # time-indexed DataFrame
+df.describe().T[["mean", "std", "min", "max"]]"""),
+    ("markdown", "## A result of the pipeline, and the same number from the API"),
+    ("code", """stored = json.loads(Path("results/dwell-damping/dwell-q04/summary.json").read_text())
+zeta = stored["result"]["zeta"]
+params = stored["params"]
+print(f"zeta = {zeta:.5f} +- {stored['result']['zeta_std']:.1e} (cache key {stored['key'][:12]})")"""),
+    ("code", """from sysid.estimate.decay import log_decrement
+
+res = log_decrement(rec, "strain", start=params["start"], fmin=params["fmin"],
+                    fmax=params["fmax"])
+assert abs(res.zeta - zeta) < 1e-12, (res.zeta, zeta)   # the pipeline's number, recomputed
+res.plot();                            # the decay, the peaks used and the envelope"""),
+    ("code", """from sysid.estimate.spectral import frf
+
+H = frf(sysid.read("store/servo-sweep.parquet"), "cmd", "pos", fmax=20)
+H.to_pandas().head()"""),
+    ("code", """H.plot();"""),
+    ("markdown", "## The whole campaign as a table (an unchanged rerun recomputes nothing)"),
+    ("code", """from sysid.campaign import runner
+
+result = runner.run(".", report=False)
+table = result.to_pandas()
+assert table["cached"].all() and table["error"].isna().all()
+table.head(12)"""),
+]
+
+
+def notebook_json() -> str:
+    """The notebook as nbformat 4 JSON."""
+    cells = []
+    for kind, src in _CELLS:
+        cell = {"cell_type": kind, "metadata": {}, "source": src.splitlines(keepends=True)}
+        if kind == "code":
+            cell.update(execution_count=None, outputs=[])
+        cells.append(cell)
+    nb = {"cells": cells, "nbformat": 4, "nbformat_minor": 5,
+          "metadata": {"kernelspec": {"display_name": "Python 3", "language": "python",
+                                      "name": "python3"},
+                       "language_info": {"name": "python"}}}
+    return json.dumps(nb, indent=1) + "\n"
