@@ -88,6 +88,23 @@ def _check_segments(path: Path, source: str) -> None:
             pos = end
 
 
+def _check_chunks(tdms, source: str) -> None:
+    """Refuse a segment whose data is not a whole number of the chunks its metadata declares.
+
+    npTDMS reads such a segment with only a logged warning, giving the first channel the
+    other channels' bytes (one damaged value count merged three channels into one). The
+    segment list is npTDMS's private state; without it the check is skipped.
+    """
+    for seg in getattr(getattr(tdms, "_reader", None), "_segments", None) or ():
+        if getattr(seg, "final_chunk_lengths_override", None) is not None:
+            size = seg.next_segment_pos - seg.data_position
+            raise FormatError(
+                f"{source}: corrupt TDMS file: the segment at byte {seg.position} holds "
+                f"{size} bytes of data, not a whole number of the chunks its channel metadata "
+                "declares (damaged value count or data type)"
+            )
+
+
 def _numeric(ch) -> bool:
     dt = getattr(ch, "dtype", None)
     return dt is not None and np.dtype(dt).kind in "biuf"
@@ -133,10 +150,19 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
     log_manager.set_level(logging.ERROR)
     try:
         tdms = TdmsFile.read(p)
+        _check_chunks(tdms, source)
         found = []
         for g in tdms.groups():
-            for ch in g.channels():
-                if _numeric(ch) and len(ch) > 0:
+            numeric = [ch for ch in g.channels() if _numeric(ch)]
+            full = next((ch for ch in numeric if len(ch) > 0), None)
+            for ch in numeric:
+                if len(ch) == 0 and full is not None:
+                    # a damaged value count starves the group's other channels: refuse
+                    raise FormatError(
+                        f"{source}: corrupt TDMS file: channel {g.name}/{ch.name} has no "
+                        f"samples but {g.name}/{full.name} in the same group has {len(full)}"
+                    )
+                if len(ch) > 0:
                     found.append((g.name, ch.name, np.asarray(ch[:], dtype=np.float64),
                                   dict(ch.properties)))
     except SysidError:

@@ -148,3 +148,43 @@ def test_time_channel_beside_waveforms_must_agree(tmp_path, truth, rate, ok):
         with pytest.raises(DataError, match=r"time channel 'Log/time' \(250 Hz from 0 s\) "
                                             r"contradicts the wf_increment"):
             tdms.read(tmp_path / "mix.tdms")
+
+
+# -- segment bookkeeping (issue 11) ----------------------------------------------------------
+
+
+def _three_channels(path, n=300) -> bytes:
+    from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
+
+    with TdmsWriter(str(path)) as w:
+        w.write_segment([RootObject(), GroupObject("g")] + [
+            ChannelObject("g", name, np.arange(n, dtype=float) * k,
+                          properties={"wf_increment": 0.01})
+            for k, name in enumerate(["a", "b", "c"], start=1)])
+    return path.read_bytes()
+
+
+def test_damaged_value_count_does_not_merge_channels(tmp_path):
+    raw = bytearray(_three_channels(tmp_path / "ok.tdms"))
+    assert sysid.read(tmp_path / "ok.tdms").names == ["a", "b", "c"]
+    # raw data index after the first channel's path: length, data type, dimension, count
+    at = raw.index(b"/'g'/'a'") + len(b"/'g'/'a'") + 12
+    assert struct.unpack("<Q", raw[at:at + 8]) == (300,)
+    raw[at + 2] = 0x01                       # one byte: 300 values become 65836
+    (tmp_path / "bad.tdms").write_bytes(bytes(raw))
+    with pytest.raises(FormatError, match=r"bad\.tdms: corrupt TDMS file: the segment at byte 0 "
+                                          r"holds 7200 bytes of data, not a whole number of the "
+                                          r"chunks its channel metadata declares"):
+        sysid.read(tmp_path / "bad.tdms")
+
+
+def test_channel_left_without_samples_in_its_group_is_refused(tmp_path):
+    from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
+
+    with TdmsWriter(str(tmp_path / "empty.tdms")) as w:
+        w.write_segment([RootObject(), GroupObject("g"),
+                         ChannelObject("g", "a", np.arange(10.0), properties={"wf_increment": 0.1}),
+                         ChannelObject("g", "b", np.zeros(0), properties={"wf_increment": 0.1})])
+    with pytest.raises(FormatError, match=r"empty\.tdms: corrupt TDMS file: channel g/b has no "
+                                          r"samples but g/a in the same group has 10"):
+        sysid.read(tmp_path / "empty.tdms")
