@@ -301,11 +301,31 @@ def _set_field_order(group, names: list[str]) -> None:
     group.attrs.create("MATLAB_fields", value, dtype=vlen)
 
 
+def _member(group, key: str):
+    """``group[key]``, refusing links to other files: the recorded sha256 covers only this one."""
+    import h5py
+
+    link = group.get(key, getlink=True)
+    if isinstance(link, h5py.ExternalLink):
+        raise FormatError(f"variable {_h5_path(group, key)!r} is an HDF5 external link to "
+                          f"{link.filename}:{link.path}; data outside the MAT file is refused")
+    return group[key]
+
+
+def _h5_path(group, key: str) -> str:
+    return f"{group.name.rstrip('/')}/{key}".lstrip("/").replace("/", ".")
+
+
 def _from_h5(obj, f, depth: int = 0) -> Any:
     import h5py
 
     if depth > 32:
         raise FormatError("structs nested more than 32 levels deep")
+    if isinstance(obj, h5py.Dataset) and (obj.is_virtual or obj.external):
+        what = "a virtual dataset (it maps other files)" if obj.is_virtual else \
+            "stored in external raw files"
+        raise FormatError(f"variable {obj.name.lstrip('/').replace('/', '.')!r} is {what}; "
+                          "data outside the MAT file is refused")
     cls = _attr_str(obj, "MATLAB_class")
     if isinstance(obj, h5py.Group):
         if cls not in (None, "struct"):
@@ -313,7 +333,7 @@ def _from_h5(obj, f, depth: int = 0) -> Any:
         keys = [k for k in obj.keys() if not k.startswith("#")]
         order = _field_order(obj)
         keys = [k for k in order if k in keys] + [k for k in keys if k not in order]
-        fields = {k: obj[k] for k in keys}
+        fields = {k: _member(obj, k) for k in keys}
         ref_fields = [isinstance(d, h5py.Dataset) and d.dtype == h5py.ref_dtype
                       and "MATLAB_class" not in d.attrs for d in fields.values()]
         if fields and all(ref_fields):
@@ -350,7 +370,7 @@ def _load_v73(path: Path) -> dict[str, Any]:
     import h5py
 
     with h5py.File(path, "r") as f:
-        return {k: _from_h5(f[k], f) for k in f.keys() if not k.startswith("#")}
+        return {k: _from_h5(_member(f, k), f) for k in f.keys() if not k.startswith("#")}
 
 
 # -- interpreting the variables ---------------------------------------------
@@ -420,6 +440,12 @@ def _simulink_signals(var: str, s: dict, n_time: int | None, source: str) -> lis
         where = f"{var}.signals({k}).values"
         if not _is_numeric(vals):
             raise DataError(f"{source}: {where} is missing or not a real numeric array")
+        for key in ("label", "unit", "units"):
+            v = sig.get(key)
+            if v is not None and not isinstance(v, str) and getattr(v, "size", 1) != 0:
+                # a damaged class attribute turns the text into numbers: never rename quietly
+                raise DataError(f"{source}: {var}.signals({k}).{key} is not text "
+                                f"({type(v).__name__}); expected a char array")
         label = _text(sig.get("label")) or (f"{var}_{k}" if len(sigs) > 1 else var)
         unit = _text(sig.get("unit")) or _text(sig.get("units"))
         cols = _split_matrix(vals, where, n_time, source) if _vector(vals) is None else [_vector(vals)]

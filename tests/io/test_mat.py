@@ -231,3 +231,70 @@ def test_damaged_compressed_variable(tmp_path, truth):
     with pytest.raises(FormatError, match=r"z\.mat: corrupt or truncated MAT v5 file: "
                                           r"compressed variable does not decompress"):
         mat.read(tmp_path / "z.mat")
+
+
+# -- v7.3: nothing from outside the file (issue 11) -------------------------------------------
+
+
+def _v73_with(path, make) -> None:
+    import h5py
+
+    with h5py.File(path, "w", userblock_size=512) as f:
+        d = f.create_dataset("fs", data=np.array([[100.0]]))
+        d.attrs["MATLAB_class"] = np.bytes_("double")
+        make(f)
+
+
+@pytest.fixture
+def other_h5(tmp_path):
+    import h5py
+
+    with h5py.File(tmp_path / "other.h5", "w") as f:
+        f["u"] = np.arange(10.0)[None, :]
+    return tmp_path / "other.h5"
+
+
+def test_v73_external_link_is_refused(tmp_path, other_h5):
+    import h5py
+
+    def make(f):
+        f["u"] = h5py.ExternalLink(str(other_h5), "/u")
+
+    _v73_with(tmp_path / "link.mat", make)
+    with pytest.raises(FormatError, match=r"link\.mat: variable 'u' is an HDF5 external link to "
+                                          r".*other\.h5:/u; data outside the MAT file is refused"):
+        sysid.read(tmp_path / "link.mat")
+
+
+def test_v73_external_link_inside_a_struct_is_refused(tmp_path, other_h5):
+    import h5py
+
+    def make(f):
+        g = f.create_group("S")
+        g.attrs["MATLAB_class"] = np.bytes_("struct")
+        g["v"] = h5py.ExternalLink(str(other_h5), "/u")
+
+    _v73_with(tmp_path / "link.mat", make)
+    with pytest.raises(FormatError, match=r"link\.mat: variable 'S\.v' is an HDF5 external link"):
+        sysid.read(tmp_path / "link.mat")
+
+
+def test_v73_virtual_and_external_storage_datasets_are_refused(tmp_path, other_h5):
+    import h5py
+
+    def virtual(f):
+        layout = h5py.VirtualLayout(shape=(1, 10), dtype="f8")
+        layout[:] = h5py.VirtualSource(str(other_h5), "u", shape=(1, 10))
+        f.create_virtual_dataset("u", layout)
+
+    def external(f):
+        (tmp_path / "raw.bin").write_bytes(np.arange(10.0).tobytes())
+        f.create_dataset("u", shape=(10, 1), dtype="<f8",
+                         external=[(str(tmp_path / "raw.bin"), 0, 80)])
+
+    _v73_with(tmp_path / "vds.mat", virtual)
+    with pytest.raises(FormatError, match=r"vds\.mat: variable 'u' is a virtual dataset"):
+        sysid.read(tmp_path / "vds.mat")
+    _v73_with(tmp_path / "ext.mat", external)
+    with pytest.raises(FormatError, match=r"ext\.mat: variable 'u' is stored in external raw files"):
+        sysid.read(tmp_path / "ext.mat")
