@@ -451,7 +451,7 @@ def psd(file: Path, channels: tuple[str, ...], nperseg, resolution, window, over
         sp.write(out)
     if drawn is not None:
         with atomic_path(plot_path) as tmp:
-            drawn["fig"].savefig(tmp, format="png", dpi=120)
+            drawn.figure.savefig(tmp, format="png", dpi=120)
     result = {"file": str(file), **sp.summary()}
     if out is not None:
         result["out"] = str(out)
@@ -620,7 +620,7 @@ def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
     res = analyse("logdec", read(file), {"channel": channel, "input": input_, "start": start,
                                          "fmin": fmin, "fmax": fmax, "filter": not no_filter})
     if as_json:
-        emit_json({"file": str(file), **res.to_dict()})
+        emit_json({"file": str(file), **res.summary()})
         return
     band = ("none" if res.band is None else
             f"{res.band[0]:.4g}..{res.band[1]:.4g} Hz" if res.band[0] is not None
@@ -704,11 +704,11 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
         ident.save(save)
     if not est.converged:
         click.echo(f"warning: {file}: {est.message}", err=True)
-    out = est.to_dict()
+    out = est.summary()
     out["file"] = str(file)
-    out["validation"] = val.to_dict() if val is not None else None
+    out["validation"] = val.summary() if val is not None else None
     out["model_file"] = str(save) if save else None
-    out["comparison"] = cmp_.to_dict() if cmp_ is not None else None
+    out["comparison"] = cmp_.summary() if cmp_ is not None else None
     if as_json:
         emit_json(out)
         return
@@ -738,7 +738,7 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
             click.echo(f"  {val.step_note}")
     if cmp_ is not None:
         click.echo("model comparison:")
-        for row in cmp_.to_dict()["table"]:
+        for row in cmp_.summary()["table"]:
             click.echo("  " + "  ".join(
                 f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                 for k, v in row.items() if v is not None and k not in ("num", "den")))

@@ -35,6 +35,8 @@ __all__ = [
     "json_default",
     "apply_channel_meta",
     "record_metadata",
+    "power_unit",
+    "ratio_unit",
     "summary_html",
 ]
 
@@ -68,6 +70,29 @@ def json_default(obj: Any) -> Any:
     if dataclasses.is_dataclass(obj):
         return dataclasses.asdict(obj)
     raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+def _grouped(unit: str) -> str:
+    """``unit`` in parentheses when it is compound (``m/s^2`` -> ``(m/s^2)``)."""
+    if any(c in unit for c in "/*^ ·") and not (unit.startswith("(") and unit.endswith(")")):
+        return f"({unit})"
+    return unit
+
+
+def power_unit(unit: str, per: str = "Hz") -> str:
+    """Unit of a density of ``unit`` squared: ``N`` -> ``N^2/Hz``, ``m/s^2`` -> ``(m/s^2)^2/Hz``.
+
+    An empty unit gives ``1/Hz``; ``per=""`` gives the squared unit alone.
+    """
+    sq = f"{_grouped(unit)}^2" if unit else ("1" if per else "")
+    return f"{sq}/{per}" if per else sq
+
+
+def ratio_unit(num: str, den: str) -> str:
+    """Unit of a ratio such as an FRF: ``m/s^2`` over ``N`` -> ``(m/s^2)/N``; ``""`` if both are unknown."""
+    if not num and not den:
+        return ""
+    return f"{_grouped(num) or '1'}/{_grouped(den) or '1'}" if den else (num or "1")
 
 
 @dataclass(frozen=True)
@@ -357,11 +382,28 @@ class Record:
         df.attrs.update(self.metadata())
         return df
 
-    def plot(self, channels: Sequence[str] | None = None, **kwargs: Any):
-        """Plot channels against time; see :func:`sysid.plot.record.plot_record`."""
+    def summary(self) -> dict:
+        """The JSON summary of the run (what ``sysid info --json`` prints but ``file``):
+        ``format``, ``content``, ``fs``, ``n_samples``, ``duration_s``, ``t0``, ``kind``,
+        ``tags``, ``channels`` (``{name, unit, role}``), ``nan_samples``, ``sha256``, ``source``."""
+        nan = (~np.isfinite(self.data)).sum(axis=0)
+        return {
+            "format": self.provenance.reader, "content": "record", "fs": self.fs,
+            "n_samples": self.n_samples, "duration_s": self.duration, "t0": self.t0,
+            "kind": self.kind, "tags": dict(self.tags),
+            "channels": [c.to_dict() for c in self.channels],
+            "nan_samples": {c.name: int(n) for c, n in zip(self.channels, nan) if n},
+            "sha256": self.provenance.sha256, "source": self.provenance.source,
+        }
+
+    def plot(self, ax: Any = None, channels: Sequence[str] | None = None, **kwargs: Any):
+        """Plot channels against time; see :func:`sysid.plot.record.plot_record`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from .plot.record import plot_record
 
-        return plot_record(self, channels=channels, **kwargs)
+        return plot_record(self, channels=channels, ax=ax, **kwargs)
 
     def __repr__(self) -> str:
         chans = ", ".join(f"{c.name}[{c.unit}]" if c.unit else c.name for c in self.channels)
@@ -456,6 +498,19 @@ class FRF:
         """FRF from ``input`` (default: the only input) to ``output``."""
         return self.data[self._out(output), self._in(input)]
 
+    def units_of(self, output: str, input: str | None = None) -> str:
+        """Unit of the FRF from ``input`` to ``output``: ``unit_out/unit_in`` (``""`` if unknown)."""
+        return ratio_unit(self.output_units[self._out(output)], self.input_units[self._in(input)])
+
+    def magnitude_db(self, output: str, input: str | None = None) -> np.ndarray:
+        """``20 log10 |H|`` of one pair (``-inf`` where H is 0)."""
+        with np.errstate(divide="ignore"):
+            return 20 * np.log10(np.abs(self.pair(output, input)))
+
+    def phase_deg(self, output: str, input: str | None = None) -> np.ndarray:
+        """Phase of one pair in degrees, in (-180, 180]."""
+        return np.degrees(np.angle(self.pair(output, input)))
+
     def coherence_of(self, output: str, input: str | None = None) -> np.ndarray | None:
         if self.coherence is None:
             return None
@@ -540,115 +595,51 @@ class FRF:
             "params": self.params,
         }
 
-    _PARQUET_KEY = b"sysid.frf"
-
     def to_parquet(self, path: Any) -> None:
-        """Write :meth:`to_pandas` atomically; metadata as JSON in the schema."""
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        """Write :meth:`to_pandas` atomically; see :func:`sysid.io.results.write_frf_parquet`."""
+        from .io.results import write_frf_parquet
 
-        from .files import atomic_path
-
-        meta = {
-            "version": METADATA_VERSION, "estimator": self.estimator,
-            "inputs": self.inputs, "outputs": self.outputs,
-            "input_units": self.input_units, "output_units": self.output_units,
-            "params": self.params, "provenance": self.provenance.to_dict(),
-        }
-        if self.multiple_coherence is not None:
-            meta["multiple_coherence"] = self.multiple_coherence
-        # the same long table as to_pandas(), built without importing pandas
-        n_o, n_i, n_f = self.data.shape
-        h = self.data.reshape(-1)
-        cols = {
-            "output": pa.array(np.repeat(self.outputs, n_i * n_f).tolist()),
-            "input": pa.array(np.tile(np.repeat(self.inputs, n_f), n_o).tolist()),
-            "freq_hz": np.tile(self.freq, n_o * n_i),
-            "re": h.real.copy(), "im": h.imag.copy(), "mag": np.abs(h),
-            "phase_deg": np.degrees(np.angle(h)),
-        }
-        if self.coherence is not None:
-            cols["coherence"] = self.coherence.reshape(-1)
-        table = pa.table(cols).replace_schema_metadata(
-            {self._PARQUET_KEY: json.dumps(meta, default=json_default).encode()})
-        with atomic_path(path) as tmp:
-            pq.write_table(table, tmp)
+        write_frf_parquet(self, path)
 
     @classmethod
     def from_parquet(cls, path: Any) -> "FRF":
-        """Read a file written by :meth:`to_parquet`."""
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        """Read a file written by :meth:`to_parquet`; see :func:`sysid.io.results.read_frf_parquet`."""
+        from .io.results import read_frf_parquet
 
-        from .errors import FormatError
-
-        try:
-            table = pq.read_table(path)
-        except (pa.ArrowException, OSError) as e:
-            raise FormatError(f"{path}: not a readable Parquet file ({e})") from e
-        raw = (table.schema.metadata or {}).get(cls._PARQUET_KEY)
-        if raw is None:
-            raise FormatError(f"{path}: no sysid FRF metadata (not written by FRF.to_parquet)")
-        meta = json.loads(raw)
-        df = table.to_pandas()
-        ins, outs = meta["inputs"], meta["outputs"]
-        first = df[(df["output"] == outs[0]) & (df["input"] == ins[0])]
-        freq = first["freq_hz"].to_numpy()
-        data = np.empty((len(outs), len(ins), freq.size), dtype=complex)
-        coh = np.empty(data.shape) if "coherence" in df else None
-        for o, out in enumerate(outs):
-            for i, inp in enumerate(ins):
-                part = df[(df["output"] == out) & (df["input"] == inp)]
-                if len(part) != freq.size:
-                    raise FormatError(
-                        f"{path}: pair {inp!r} -> {out!r} has {len(part)} rows; expected {freq.size}"
-                    )
-                data[o, i] = part["re"].to_numpy() + 1j * part["im"].to_numpy()
-                if coh is not None:
-                    coh[o, i] = part["coherence"].to_numpy()
-        prov = meta.get("provenance") or {}
-        mcoh = meta.get("multiple_coherence")
-        return cls(
-            freq=freq, data=data, inputs=list(ins), outputs=list(outs), coherence=coh,
-            estimator=meta.get("estimator", "measured"),
-            input_units=meta.get("input_units") or [], output_units=meta.get("output_units") or [],
-            params=meta.get("params") or {},
-            provenance=Provenance(prov.get("source", ""), prov.get("sha256", ""),
-                                  prov.get("reader", ""),
-                                  tuple(prov.get("history", ()))),
-            multiple_coherence=None if mcoh is None else np.asarray(mcoh, dtype=float),
-        )
+        return read_frf_parquet(path)
 
     def to_uff(self, path: Any) -> None:
         """Write UFF-58 records; delegates to :func:`sysid.io.uff.write_frf`."""
-        try:
-            from .io.uff import write_frf
-        except ImportError as e:
-            raise ParameterError("UFF export is not available (sysid.io.uff.write_frf missing)") from e
+        from .io.uff import write_frf
+
         write_frf(self, path)
 
     def write(self, path: Any) -> None:
-        """Write the FRF table atomically: ``.parquet``, ``.csv`` or ``.uff`` by extension."""
-        from pathlib import Path
+        """Write the FRF table atomically: ``.parquet``, ``.csv`` or ``.uff`` by extension
+        (:func:`sysid.io.results.write_frf`)."""
+        from .io.results import write_frf
 
-        from .files import atomic_path
+        write_frf(self, path)
 
-        ext = Path(path).suffix.lower()
-        check_option("FRF file extension", ext, (".parquet", ".csv", ".uff", ".unv"))
-        if ext == ".parquet":
-            self.to_parquet(path)
-        elif ext == ".csv":
-            df = self.to_pandas()
-            with atomic_path(path) as tmp:
-                df.to_csv(tmp, index=False)
-        else:
-            self.to_uff(path)
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Bode magnitude/phase with coherence; see :func:`sysid.plot.frf.plot_frf`.
 
-    def plot(self, **kwargs: Any):
-        """Bode magnitude/phase with coherence; see :func:`sysid.plot.frf.plot_frf`."""
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from .plot.frf import plot_frf
 
-        return plot_frf(self, **kwargs)
+        return plot_frf(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        return summary_html(f"FRF {self.estimator}: {', '.join(self.inputs)} -> "
+                            f"{', '.join(self.outputs)}", {
+            "lines": int(self.freq.size),
+            "band (Hz)": [float(self.freq[0]), float(self.freq[-1])] if self.freq.size else None,
+            "units": ", ".join(self.units_of(o, i) or "-" for o in self.outputs
+                               for i in self.inputs),
+            "averages": self.params.get("n_averages"),
+            "coherence": "yes" if self.coherence is not None else "no",
+        })
 
     def __repr__(self) -> str:
         return (

@@ -64,7 +64,8 @@ def test_views(sine_record):
     html = sine_record._repr_html_()
     assert "<table>" in html and "pos" in html and "q_frac=0.6" in html
     assert "2 channels" in repr(sine_record)
-    fig, axes, lines = sine_record.plot()
+    drawn = sine_record.plot()
+    axes, lines = drawn.axes, drawn.artists
     assert len(axes) == 2 and len(lines) == 2
 
 

@@ -18,6 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..core import summary_html
 from ..errors import DataError, ParameterError
 
 __all__ = ["CorrelationResult", "correlate", "mac", "modes_table"]
@@ -146,15 +147,28 @@ class CorrelationResult:
 
         return pd.DataFrame(self.rows)
 
-    def to_dict(self) -> dict:
+    def summary(self) -> dict:
+        """JSON-ready summary: ``modes`` (the rows), ``unmatched_measured``, ``params``."""
         return {"modes": [dict(r) for r in self.rows],
                 "unmatched_measured": list(self.unmatched_measured), "params": self.params}
 
-    def plot(self, **kwargs: Any):
-        """Measured vs reference frequency; see :func:`sysid.plot.trends.plot_correlation`."""
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Measured vs reference frequency; see :func:`sysid.plot.trends.plot_correlation`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.trends import plot_correlation
 
-        return plot_correlation(self, **kwargs)
+        return plot_correlation(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        def row(r):
+            if r["freq_measured_hz"] is None:
+                return r["verdict"]
+            return (f"{r['freq_measured_hz']:.5g} Hz measured, {r['freq_reference_hz']:.5g} Hz "
+                    f"reference ({r['diff_percent']:+.1f}%)")
+
+        return summary_html("Test against reference", {r["mode"]: row(r) for r in self.rows})
 
 
 def correlate(

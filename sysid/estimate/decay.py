@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Provenance, Record
+from ..core import Provenance, Record, summary_html
 from ..errors import EstimationError, ParameterError
 
 __all__ = [
@@ -1052,7 +1052,7 @@ class DecayResult:
         """Damping ratio of the damped-sine fit (nan without a fit)."""
         return self.fit.zeta if self.fit is not None else float("nan")
 
-    def to_dict(self) -> dict:
+    def summary(self) -> dict:
         """JSON-ready summary (the ``sysid logdec --json`` object)."""
         f = self.fit
         return {
@@ -1100,14 +1100,28 @@ class DecayResult:
             "cycle": np.asarray(cycles, dtype=float),
             "ln_amplitude": self.peak_ln_amplitudes,
         })
-        df.attrs.update({k: v for k, v in self.to_dict().items() if k not in ("peaks",)})
+        df.attrs.update({k: v for k, v in self.summary().items() if k not in ("peaks",)})
         return df
 
-    def plot(self, **kwargs: Any):
-        """Decay, peaks and ln|peak| regression; see :func:`sysid.plot.decay.plot_decay`."""
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Decay, peaks and ln|peak| regression; see :func:`sysid.plot.decay.plot_decay`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.decay import plot_decay
 
-        return plot_decay(self, **kwargs)
+        return plot_decay(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        return summary_html(f"Log decrement of {self.channel}" + (f" ({self.run_id})"
+                                                                  if self.run_id else ""), {
+            "zeta": f"{self.zeta:.5g} ± {self.zeta_std:.2g}",
+            "damped frequency (Hz)": self.freq_hz,
+            "peaks used": self.n_peaks,
+            "segment (s)": [self.t_start, self.t_end],
+            "damped-sine fit zeta": self.fit.zeta if self.fit is not None else None,
+            "unfiltered zeta": self.zeta_unfiltered,
+        })
 
     def __repr__(self) -> str:
         return (
@@ -1322,14 +1336,24 @@ class DampingComparison:
         return pd.DataFrame(rows, columns=["method", "zeta", "zeta_std", "freq_hz", "source",
                                            "note"])
 
-    def to_dict(self) -> dict:
+    def summary(self) -> dict:
+        """JSON-ready summary: ``methods`` (the rows), ``params``."""
         return {"methods": [dict(r) for r in self.rows], "params": self.params}
 
-    def plot(self, **kwargs: Any):
-        """Bar chart with error bars; see :func:`sysid.plot.decay.plot_damping_comparison`."""
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Damping per method with error bars; see :func:`sysid.plot.decay.plot_damping_comparison`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.decay import plot_damping_comparison
 
-        return plot_damping_comparison(self, **kwargs)
+        return plot_damping_comparison(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        return summary_html("Damping by method", {
+            r["method"]: (f"{r['zeta']:.4g}" + (f" ± {r['zeta_std']:.2g}"
+                                                if r.get("zeta_std") is not None else ""))
+            for r in self.rows})
 
 
 def compare_damping(

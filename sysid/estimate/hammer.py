@@ -61,7 +61,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core import FRF, Provenance, Record, check_option
+from ..core import FRF, Provenance, Record, check_option, summary_html
 from ..errors import DataError, EstimationError, ParameterError
 from .modal import FRF_TYPES, ModalResult, lscf
 
@@ -138,7 +138,8 @@ class Hit:
     pretrigger_level: float | None = None
     warning: str = ""
 
-    def to_dict(self) -> dict:
+    def summary(self) -> dict:
+        """JSON-ready summary (one entry of ``hits`` in ``sysid hammer --json``)."""
         return {
             "hit": self.hit, "time_s": self.time_s, "peak_force": self.peak_force,
             "pulse_width_s": self.pulse_width_s, "contact_s": self.contact_s,
@@ -146,6 +147,29 @@ class Hit:
             "ringing_level": self.ringing_level, "pretrigger_level": self.pretrigger_level,
             "warning": self.warning,
         }
+
+    def to_pandas(self):
+        """One-row table of :meth:`summary`, indexed by ``hit``."""
+        import pandas as pd
+
+        return pd.DataFrame([self.summary()]).set_index("hit")
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """The hit on a time axis: its peak force and verdict; see :func:`sysid.plot.modal.plot_hit`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
+        from ..plot.modal import plot_hit
+
+        return plot_hit(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        return summary_html(f"Hit {self.hit}", {
+            "time (s)": self.time_s, "peak force": self.peak_force,
+            "pulse width (ms)": 1e3 * self.pulse_width_s, "pulses": self.n_pulses,
+            "verdict": "used" if self.accepted else self.reason,
+            "warning": self.warning or None,
+        })
 
 
 @dataclass(eq=False)
@@ -225,7 +249,7 @@ class HammerResult:
             "rejected": self.rejected,
             "warnings": self.warnings,
             "modes": modes,
-            "hits": [h.to_dict() for h in self.hits],
+            "hits": [h.summary() for h in self.hits],
             "window": dict(self.window),
             "record_length_s": self.record_length_s,
             "pretrigger_s": self.pretrigger_s,
@@ -236,14 +260,17 @@ class HammerResult:
             "responses": list(self.frf.outputs),
         }
 
-    def to_pandas(self, table: str = "hits"):
-        """``"hits"``: one row per hit; ``"modes"``: the modes table;
+    def to_pandas(self, table: str | None = None):
+        """``"modes"`` (default): the modes table (the hits when no modal
+        parameters were estimated); ``"hits"``: one row per hit;
         ``"per_hit"``: the per-hit modal estimates; ``"frf"``: the FRF."""
         import pandas as pd
 
+        if table is None:
+            table = "hits" if self.modes is None else "modes"
         check_option("table", table, ("hits", "modes", "per_hit", "frf"))
         if table == "hits":
-            return pd.DataFrame([h.to_dict() for h in self.hits]).set_index("hit")
+            return pd.DataFrame([h.summary() for h in self.hits]).set_index("hit")
         if table == "modes":
             if self.modes is None:
                 raise EstimationError("no modal parameters were estimated for this hammer test")
@@ -252,11 +279,34 @@ class HammerResult:
             return pd.DataFrame(self.per_hit, columns=["hit", "mode", "freq_hz", "zeta"])
         return self.frf.to_pandas()
 
-    def plot(self, **kwargs: Any):
-        """Hits overview; see :func:`sysid.plot.modal.plot_hammer`."""
+    @property
+    def band_lines(self) -> np.ndarray:
+        """Boolean mask of the FRF lines in the modal band (``fmin_hz..fmax_hz``)."""
+        f = self.frf.freq
+        lo, hi = self.params.get("fmin_hz", f[0]), self.params.get("fmax_hz", f[-1])
+        return (f >= lo) & (f <= hi)
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Hits overview; see :func:`sysid.plot.modal.plot_hammer`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.modal import plot_hammer
 
-        return plot_hammer(self, **kwargs)
+        return plot_hammer(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows: dict[str, Any] = {
+            "hits used": f"{self.hits_used} of {self.hits_detected}",
+            "rejected": "; ".join(f"hit {r['hit']}: {r['reason']}" for r in self.rejected) or None,
+            "record (s)": self.record_length_s,
+            "exponential window tau (s)": self.window.get("tau_s"),
+            "band (Hz)": [self.params.get("fmin_hz"), self.params.get("fmax_hz")],
+        }
+        for k, m in enumerate(self.modes.modes() if self.modes is not None else []):
+            rows[f"mode {k}"] = f"{m['freq_hz']:.5g} Hz, zeta {m['zeta']:.4g}"
+        return summary_html(f"Hammer test: {self.frf.inputs[0]} -> {', '.join(self.frf.outputs)}",
+                            rows)
 
     def __repr__(self) -> str:
         return (

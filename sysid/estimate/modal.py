@@ -39,7 +39,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core import FRF, check_option
+from ..core import FRF, check_option, summary_html
 from ..errors import EstimationError, ParameterError
 from .correlate import mac
 
@@ -586,6 +586,8 @@ class ModalResult:
         The LSFD model evaluated at ``freq`` (windowed poles, as fitted).
     params : dict
         Band, orders, tolerances, window tau, frf type.
+    unit : str
+        Unit of the fitted FRFs (``unit_out/unit_in``; "" when unknown or mixed).
     """
 
     freq_hz: np.ndarray
@@ -605,6 +607,7 @@ class ModalResult:
     frf: np.ndarray | None = None
     synthesis: np.ndarray | None = None
     params: dict = field(default_factory=dict)
+    unit: str = ""
 
     @property
     def n_modes(self) -> int:
@@ -699,15 +702,40 @@ class ModalResult:
 
         return pd.DataFrame(self.stabilization, columns=["order", "freq_hz", "zeta", "status"])
 
-    def plot(self, **kwargs: Any):
-        """Stabilization diagram over the FRF; see :func:`sysid.plot.modal.plot_stabilization`."""
+    def summary(self) -> dict:
+        """JSON-ready summary: ``modes`` (as :meth:`modes`), ``n_modes``, ``outputs``,
+        ``inputs``, ``unit``, ``params``."""
+        return {"modes": self.modes(), "n_modes": self.n_modes, "outputs": list(self.outputs),
+                "inputs": list(self.inputs), "unit": self.unit, "params": self.params}
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Stabilization diagram over the FRF; see :func:`sysid.plot.modal.plot_stabilization`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.modal import plot_stabilization
 
-        return plot_stabilization(self, **kwargs)
+        return plot_stabilization(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows: dict[str, Any] = {"method": self.params.get("method", "LSCF"),
+                                "band (Hz)": [self.params.get("fmin_hz"),
+                                              self.params.get("fmax_hz")]}
+        for m in range(self.n_modes):
+            rows[f"mode {m}"] = (f"{self.freq_hz[m]:.5g} Hz, zeta {self.zeta[m]:.4g}"
+                                 + (f" ± {self.zeta_std[m]:.2g}" if np.isfinite(self.zeta_std[m])
+                                    else ""))
+        return summary_html(f"Modes of {', '.join(self.outputs)}", rows)
 
     def __repr__(self) -> str:
         modes = ", ".join(f"{f:.4g} Hz/{z:.3%}" for f, z in zip(self.freq_hz, self.zeta))
         return f"<ModalResult {self.n_modes} modes: {modes}>"
+
+
+def _common(units) -> str:
+    """The one unit of several FRFs, or "" when they differ."""
+    units = set(units)
+    return units.pop() if len(units) == 1 else ""
 
 
 def _contribution(freq, h, poles, residues, frf_type) -> np.ndarray:
@@ -996,6 +1024,7 @@ def lscf(
         n_stable=np.array([r[4] for r in reps]),
         residues=residues, half_power=hp_list, circle=cf_list, stabilization=stab,
         outputs=outs, inputs=[frf.inputs[i_in]], freq=freq, frf=h, synthesis=synthesis,
+        unit=_common(frf.units_of(o, frf.inputs[i_in]) for o in outs),
         params={
             "method": "LSCF", "fmin_hz": lo, "fmax_hz": hi, "min_order": min_order,
             "max_order": max_order, "freq_tol": freq_tol, "zeta_tol": zeta_tol,

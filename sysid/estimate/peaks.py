@@ -32,7 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core import Provenance, Record
+from ..core import Provenance, Record, power_unit, summary_html
 from ..errors import EstimationError, ParameterError
 from .spectral import Spectrum, _check_band, psd
 
@@ -175,6 +175,11 @@ class PeakResult:
             "unit": self.unit, "resolution_hz": self.resolution_hz, "params": self.params,
         }
 
+    @property
+    def psd_unit(self) -> str:
+        """Unit of ``psd``: ``(m/s^2)^2/Hz`` for a channel in ``m/s^2``."""
+        return power_unit(self.unit)
+
     def to_pandas(self):
         """One row per peak: freq_hz, psd, prominence_db, bin_hz."""
         import pandas as pd
@@ -187,12 +192,22 @@ class PeakResult:
         return df
 
     def plot(self, ax: Any = None, **kwargs: Any):
-        """PSD with the peaks marked; see :func:`sysid.plot.spectrum.plot_spectrum`."""
+        """PSD with the peaks marked; see :func:`sysid.plot.spectrum.plot_spectrum`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.spectrum import plot_peaks, plot_spectrum
 
         if self.spectrum is not None:
             return plot_spectrum(self.spectrum, self.channel, ax=ax, peaks=self, **kwargs)
         return plot_peaks(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows: dict[str, Any] = {"peaks": len(self), "which": self.which,
+                                "resolution (Hz)": self.resolution_hz}
+        for k, (f, p) in enumerate(zip(self.freq_hz, self.psd)):
+            rows[f"peak {k}"] = f"{f:.5g} Hz, {p:.4g} {self.psd_unit}"
+        return summary_html(f"PSD peaks of {self.channel}", rows)
 
     def __repr__(self) -> str:
         fs = ", ".join(f"{f:.4g}" for f in self.freq_hz)
@@ -460,6 +475,18 @@ class PeakStats:
     def count(self) -> np.ndarray:
         return np.array([r["count"] for r in self.rows], dtype=int)
 
+    def summary(self) -> dict:
+        """JSON-ready summary: ``channel``, ``n_runs``, ``which``, ``peaks`` (one per
+        matched peak: ``freq_hz``, ``freq_std_hz`` (None where unknown), ``count``,
+        ``runs``, ``freq_each``, ``psd_mean``), ``params``."""
+        def num(v):
+            return None if isinstance(v, float) and not np.isfinite(v) else v
+
+        return {"channel": self.channel, "n_runs": self.n_runs, "which": self.which,
+                "peaks": [{k: (num(v) if k != "freq_each" else [float(x) for x in v])
+                           for k, v in r.items()} for r in self.rows],
+                "params": self.params}
+
     def to_pandas(self):
         """One row per matched peak: freq_hz, freq_std_hz, count, runs, psd_mean."""
         import pandas as pd
@@ -471,10 +498,18 @@ class PeakStats:
         return df
 
     def plot(self, ax: Any = None, **kwargs: Any):
-        """Per-run peak frequencies and their mean +- std; see :func:`sysid.plot.spectrum.plot_peak_stats`."""
+        """Per-run peak frequencies and their mean +- std; see :func:`sysid.plot.spectrum.plot_peak_stats`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.spectrum import plot_peak_stats
 
         return plot_peak_stats(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows = {f"{r['freq_hz']:.5g} Hz": f"± {r['freq_std_hz']:.2g} Hz, {r['count']} of "
+                f"{self.n_runs} runs" for r in self.rows}
+        return summary_html(f"PSD peaks of {self.channel} across {self.n_runs} runs", rows)
 
 
 def peaks_across(items: Sequence[Record | Spectrum | PeakResult], channel: str | None = None, *,

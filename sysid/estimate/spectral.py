@@ -30,7 +30,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core import FRF, Provenance, Record, check_option
+from ..core import FRF, Provenance, Record, check_option, power_unit, summary_html
 from ..errors import DataError, EstimationError, ParameterError
 
 __all__ = [
@@ -819,7 +819,7 @@ class Spectrum:
         return {
             "channels": list(self.channels), "freq": self.freq.tolist(),
             "psd": {c: self.psd[k].tolist() for k, c in enumerate(self.channels)},
-            "units": {c: (f"{u}^2/Hz" if u else "1/Hz") for c, u in zip(self.channels, self.units)},
+            "units": {c: power_unit(u) for c, u in zip(self.channels, self.units)},
             "random_error": self.random_error() if n_d else None,
             "params": self.params,
         }
@@ -834,35 +834,35 @@ class Spectrum:
         return df
 
     def write(self, path: Any) -> None:
-        """Write the table atomically: ``.parquet`` or ``.csv`` by extension."""
-        import json
-        from pathlib import Path
+        """Write the table atomically: ``.parquet`` or ``.csv`` by extension
+        (:func:`sysid.io.results.write_spectrum`)."""
+        from ..io.results import write_spectrum
 
-        from ..core import json_default
-        from ..files import atomic_path
+        write_spectrum(self, path)
 
-        ext = Path(path).suffix.lower()
-        check_option("spectrum file extension", ext, (".parquet", ".csv"))
-        df = self.to_pandas().reset_index()
-        with atomic_path(path) as tmp:
-            if ext == ".csv":
-                df.to_csv(tmp, index=False)
-            else:
-                import pyarrow as pa
-                import pyarrow.parquet as pq
+    def unit_of(self, channel: str) -> str:
+        """Unit of the PSD of ``channel``: ``(m/s^2)^2/Hz`` for a channel in ``m/s^2``."""
+        self.of(channel)  # a ChannelError naming the channels there are
+        return power_unit(self.units[self.channels.index(channel)])
 
-                table = pa.Table.from_pandas(df, preserve_index=False)
-                meta = {"units": dict(zip(self.channels, self.units)), "params": self.params,
-                        "provenance": self.provenance.to_dict()}
-                table = table.replace_schema_metadata(
-                    {b"sysid.spectrum": json.dumps(meta, default=json_default).encode()})
-                pq.write_table(table, tmp)
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Log-log PSD plot; see :func:`sysid.plot.spectrum.plot_spectrum`.
 
-    def plot(self, **kwargs: Any):
-        """Log-log PSD plot; see :func:`sysid.plot.spectrum.plot_spectrum`."""
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.spectrum import plot_spectrum
 
-        return plot_spectrum(self, **kwargs)
+        return plot_spectrum(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows: dict[str, Any] = {
+            "lines": int(self.freq.size),
+            "band (Hz)": [float(self.freq[0]), float(self.freq[-1])] if self.freq.size else None,
+            "averages": self.params.get("n_averages"),
+        }
+        for c in self.channels:
+            rows[f"rms {c}"] = self.rms(c) if self.freq.size > 1 else None
+        return summary_html(f"PSD of {', '.join(self.channels)}", rows)
 
     def __repr__(self) -> str:
         return (f"<Spectrum {', '.join(self.channels)}: {self.freq.size} lines, "

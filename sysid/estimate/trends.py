@@ -19,6 +19,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..core import summary_html
 from ..errors import DataError, ParameterError
 
 __all__ = [
@@ -106,7 +107,8 @@ class TrendResult:
     band_upper: np.ndarray = field(repr=False)
     labels: list = field(default_factory=list)
 
-    def to_dict(self) -> dict:
+    def summary(self) -> dict:
+        """JSON-ready summary: the line, its uncertainty and significance, and ``points``."""
         return {
             "x": self.x_name, "y": self.y_name, "slope": self.slope, "intercept": self.intercept,
             "slope_std": self.slope_std, "intercept_std": self.intercept_std,
@@ -126,15 +128,23 @@ class TrendResult:
                            "fitted": fitted, "residual": self.y - fitted})
         if self.labels:
             df.insert(0, "run", self.labels)
-        df.attrs.update({k: v for k, v in self.to_dict().items() if k != "points"})
+        df.attrs.update({k: v for k, v in self.summary().items() if k != "points"})
         return df
 
-    def plot(self, **kwargs: Any):
+    def plot(self, ax: Any = None, **kwargs: Any):
         """Points with error bars, the line and its confidence band;
-        see :func:`sysid.plot.trends.plot_trend`."""
+        see :func:`sysid.plot.trends.plot_trend`. Returns a :class:`sysid.plot.Plot`."""
         from ..plot.trends import plot_trend
 
-        return plot_trend(self, **kwargs)
+        return plot_trend(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        return summary_html(f"Trend of {self.y_name} against {self.x_name}", {
+            "slope": f"{self.slope:.4g} ± {self.slope_std:.2g}",
+            f"slope {100 * self.confidence:g}% CI": list(self.slope_ci),
+            "intercept": self.intercept, "p-value": self.p_value,
+            "significant": "yes" if self.significant else "no", "points": self.n,
+        })
 
     def __repr__(self) -> str:
         lo, hi = self.slope_ci
@@ -322,7 +332,8 @@ class WelchResult:
         """Standard error of ``mean_b``."""
         return self.std_b / math.sqrt(self.n_b)
 
-    def to_dict(self) -> dict:
+    def summary(self) -> dict:
+        """JSON-ready summary: both groups, the difference, t, dof, p-value, significance."""
         return {
             "quantity": self.quantity, "labels": list(self.labels),
             "mean_a": self.mean_a, "mean_b": self.mean_b, "std_a": self.std_a,
@@ -342,14 +353,26 @@ class WelchResult:
             "mean": [self.mean_a, self.mean_b], "std": [self.std_a, self.std_b],
             "sem": [self.sem_a, self.sem_b],
         })
-        df.attrs.update(self.to_dict())
+        df.attrs.update(self.summary())
         return df
 
-    def plot(self, **kwargs: Any):
-        """Both groups with their means and error bars; see :func:`sysid.plot.trends.plot_welch`."""
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Both groups with their means and error bars; see :func:`sysid.plot.trends.plot_welch`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.trends import plot_welch
 
-        return plot_welch(self, **kwargs)
+        return plot_welch(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        a, b = self.labels
+        return summary_html(f"Welch t-test of {self.quantity}: {b} - {a}", {
+            f"mean {a}": f"{self.mean_a:.4g} ± {self.sem_a:.2g} (n = {self.n_a})",
+            f"mean {b}": f"{self.mean_b:.4g} ± {self.sem_b:.2g} (n = {self.n_b})",
+            "difference": self.difference, "difference CI": list(self.difference_ci),
+            "p-value": self.p_value, "significant": "yes" if self.significant else "no",
+        })
 
     def __repr__(self) -> str:
         return (f"<WelchResult {self.quantity} {self.labels[1]} - {self.labels[0]} = "

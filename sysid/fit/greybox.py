@@ -49,7 +49,7 @@ import scipy.linalg
 import scipy.optimize
 import scipy.signal
 
-from ..core import FRF, Record, check_option
+from ..core import FRF, Record, check_option, summary_html
 from ..errors import ChannelError, DataError, EstimationError, ParameterError
 from .goodness import fit_percent
 from .ssmodel import StateSpaceModel
@@ -811,14 +811,23 @@ class GreyboxResult:
                 rows.append(row)
         return pd.DataFrame(rows)
 
-    def plot(self, **kwargs: Any):
+    def plot(self, ax: Any = None, **kwargs: Any):
         """FRF overlays of measured, prior and fitted models.
 
-        See :func:`sysid.plot.greybox.plot_greybox`.
+        See :func:`sysid.plot.greybox.plot_greybox`; returns a :class:`sysid.plot.Plot`.
         """
         from ..plot.greybox import plot_greybox
 
-        return plot_greybox(self, **kwargs)
+        return plot_greybox(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows: dict[str, Any] = {"free parameters": len(self.parameters),
+                                "runs": len(self.frf_measured)}
+        for pair, v in self.fit_percent.items():
+            rows[f"fit {pair} (%)"] = f"{v:.2f} (prior {self.fit_percent_prior.get(pair, math.nan):.2f})"
+        for k, m in enumerate(self.modes):
+            rows[f"mode {k}"] = f"{m['freq_hz']:.5g} Hz, zeta {m['zeta']:.4g}"
+        return summary_html("Grey-box fit", rows)
 
     def __repr__(self) -> str:
         worst = min(self.fit_percent.values()) if self.fit_percent else math.nan
@@ -1233,6 +1242,17 @@ class InputColumnResult:
     simulated: list[np.ndarray]
     params: dict = field(default_factory=dict)
 
+    def summary(self) -> dict:
+        """JSON-ready summary: ``input``, ``column`` and ``std`` (per state, None where not
+        free), ``fit_percent``, ``B`` (the new model's), ``params``."""
+        def num(v):
+            return None if not np.isfinite(v) else float(v)
+
+        return {"input": self.input, "states": list(self.model.states),
+                "column": [num(v) for v in self.column], "std": [num(v) for v in self.std],
+                "fit_percent": dict(self.fit_percent), "B": self.model.B.tolist(),
+                "params": self.params}
+
     def to_pandas(self):
         """One row per state: ``B[state,input]`` estimate and std."""
         import pandas as pd
@@ -1240,14 +1260,21 @@ class InputColumnResult:
         return pd.DataFrame({"state": self.model.states, "value": self.column,
                              "std": self.std}).set_index("state")
 
-    def plot(self, **kwargs: Any):
+    def plot(self, ax: Any = None, **kwargs: Any):
         """Measured vs simulated outputs of the gust runs.
 
-        See :func:`sysid.plot.greybox.plot_input_column`.
+        See :func:`sysid.plot.greybox.plot_input_column`; returns a :class:`sysid.plot.Plot`.
         """
         from ..plot.greybox import plot_input_column
 
-        return plot_input_column(self, **kwargs)
+        return plot_input_column(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows: dict[str, Any] = {
+            f"B[{s}]": f"{v:.5g} ± {e:.2g}" for s, v, e in zip(self.model.states, self.column,
+                                                               self.std) if np.isfinite(e)}
+        rows.update({f"fit {k} (%)": v for k, v in self.fit_percent.items()})
+        return summary_html(f"Input column {self.input}", rows)
 
 
 def fit_input_column(
@@ -1389,7 +1416,8 @@ def fit_input_column(
         model=fitted, input=input, column=col, std=std, fit_percent=fits, time=times,
         measured=meas, simulated=sims,
         params={"hold": hold, "skip_s": skip_s, "rows": [model.states[r] for r in free_rows],
-                "runs": runs_info, "residual_std": math.sqrt(s2)},
+                "runs": runs_info, "residual_std": math.sqrt(s2),
+                "output_units": {o: runs[0].unit(o) for o in model.outputs}},
     )
 
 

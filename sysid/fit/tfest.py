@@ -59,7 +59,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..core import FRF, Provenance, Record, check_option
+from ..core import FRF, Provenance, Record, check_option, ratio_unit, summary_html
 from ..errors import ChannelError, EstimationError, ParameterError
 from .goodness import fit_percent
 
@@ -257,7 +257,7 @@ class TFEstimate:
                          "converged": self.converged})
         return df
 
-    def to_dict(self) -> dict:
+    def summary(self) -> dict:
         """JSON-ready summary (the ``sysid tfest --json`` payload)."""
         return {
             "input": self.input,
@@ -282,11 +282,43 @@ class TFEstimate:
             "params": {k: v for k, v in self.params.items() if k != "fixed_mask"},
         }
 
-    def plot(self, **kwargs: Any):
-        """Measured vs model Bode plot; see :func:`sysid.plot.tfest.plot_tfest`."""
+    @property
+    def unit(self) -> str:
+        """Unit of the FRF and model, ``output_unit/input_unit`` ("" when unknown)."""
+        return ratio_unit(self.output_unit, self.input_unit)
+
+    @property
+    def measured_phase_deg(self) -> np.ndarray:
+        """Unwrapped phase of ``measured`` over the band, in degrees."""
+        return np.degrees(np.unwrap(np.angle(self.measured)))
+
+    @property
+    def model_phase_deg(self) -> np.ndarray:
+        """Unwrapped phase of ``model_response`` over the band, in degrees."""
+        return np.degrees(np.unwrap(np.angle(self.model_response)))
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Measured vs model Bode plot; see :func:`sysid.plot.tfest.plot_tfest`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.tfest import plot_tfest
 
-        return plot_tfest(self, **kwargs)
+        return plot_tfest(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows: dict[str, Any] = {
+            "structure": f"{self.n_poles} poles, {self.n_zeros} zeros",
+            "fit (%)": self.fit_percent,
+            "band (Hz)": [float(self.band[0]), float(self.band[1])],
+            "DC gain": f"{self.dc_gain:.5g} {self.unit}".rstrip(),
+            "delay (s)": self.delay if self.params.get("delay") is not None else None,
+            "converged": "yes" if self.converged else f"no ({self.message})",
+        }
+        for k, m in enumerate(self.modes):
+            if not m["real"]:
+                rows[f"mode {k}"] = f"{m['freq_hz']:.5g} Hz, zeta {m['zeta']:.4g}"
+        return summary_html(f"Transfer function {self.input} -> {self.output}", rows)
 
     def __repr__(self) -> str:
         flag = "" if self.converged else ", NOT CONVERGED"

@@ -21,7 +21,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core import FRF, Record, check_option
+from ..core import FRF, Record, check_option, summary_html
 from ..errors import DataError, EstimationError, ParameterError, SysidError
 from .goodness import fit_percent
 
@@ -238,7 +238,8 @@ class TimeFit:
     def residual_rms(self) -> float:
         return float(np.sqrt(np.mean(self.residual**2)))
 
-    def to_dict(self) -> dict:
+    def summary(self) -> dict:
+        """JSON-ready summary: ``fit_percent``, ``residual_rms``, ``run``, ``input``, ``output``."""
         return {"fit_percent": self.fit_percent, "residual_rms": self.residual_rms,
                 "run": self.run, "input": self.input, "output": self.output}
 
@@ -248,14 +249,24 @@ class TimeFit:
         df = pd.DataFrame({"measured": self.measured, "simulated": self.simulated,
                            "residual": self.residual},
                           index=pd.Index(self.time, name="time_s"))
-        df.attrs.update(self.to_dict())
+        df.attrs.update(self.summary())
         return df
 
-    def plot(self, **kwargs: Any):
-        """Measured vs simulated and residual; see :func:`sysid.plot.tfest.plot_time_fit`."""
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Measured vs simulated and residual; see :func:`sysid.plot.tfest.plot_time_fit`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.tfest import plot_time_fit
 
-        return plot_time_fit(self, **kwargs)
+        return plot_time_fit(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        unit = f" {self.output_unit}" if self.output_unit else ""
+        return summary_html(f"Time fit of {self.output}" + (f" on {self.run}" if self.run else ""),
+                            {"fit (%)": self.fit_percent,
+                             "residual rms": f"{self.residual_rms:.4g}{unit}",
+                             "samples": int(self.time.size)})
 
 
 def time_fit(
@@ -318,10 +329,35 @@ class StepMetrics:
     source: str = ""
     params: dict = field(default_factory=dict)
 
-    def to_dict(self) -> dict:
+    @property
+    def settled_at_s(self) -> float | None:
+        """Time the output settles (``step_time_s + settling_time_s``; None if it never does)."""
+        return None if self.settling_time_s is None else self.step_time_s + self.settling_time_s
+
+    def summary(self) -> dict:
+        """JSON-ready summary (``measured``/``model`` of ``step`` in ``sysid tfest --json``)."""
         return {"overshoot_percent": self.overshoot_percent, "rise_time_s": self.rise_time_s,
                 "settling_time_s": self.settling_time_s, "step_time_s": self.step_time_s,
                 "initial": self.initial, "final": self.final, "source": self.source}
+
+    def to_pandas(self):
+        """One-row table of :meth:`summary`, indexed by ``source``."""
+        import pandas as pd
+
+        return pd.DataFrame([self.summary()]).set_index("source")
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Initial and final level, the step and the settling time; see
+        :func:`sysid.plot.tfest.plot_step_metrics`. Returns a :class:`sysid.plot.Plot`."""
+        from ..plot.tfest import plot_step_metrics
+
+        return plot_step_metrics(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        return summary_html(f"Step metrics ({self.source or 'step'})", {
+            "overshoot (%)": self.overshoot_percent, "rise time (s)": self.rise_time_s,
+            "settling time (s)": self.settling_time_s, "step at (s)": self.step_time_s,
+            "initial": self.initial, "final": self.final})
 
 
 def _crossing(t, y, level):
@@ -514,21 +550,35 @@ class Validation:
     model_step: StepMetrics | None
     step_note: str = ""
 
-    def to_dict(self) -> dict:
+    def summary(self) -> dict:
+        """JSON-ready summary (``validation`` in ``sysid tfest --validate --json``)."""
         return {
             "run": self.time_fit.run,
             "time_fit_percent": self.time_fit.fit_percent,
             "residual_rms": self.time_fit.residual_rms,
             "step": None if self.measured_step is None else {
-                "measured": self.measured_step.to_dict(), "model": self.model_step.to_dict()},
+                "measured": self.measured_step.summary(), "model": self.model_step.summary()},
             "step_note": self.step_note,
         }
 
     def to_pandas(self):
+        """The time fit's table: measured, simulated and residual against time."""
         return self.time_fit.to_pandas()
 
-    def plot(self, **kwargs: Any):
-        return self.time_fit.plot(**kwargs)
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """The time fit; see :func:`sysid.plot.tfest.plot_time_fit`. Returns a :class:`sysid.plot.Plot`."""
+        return self.time_fit.plot(ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows: dict[str, Any] = {"time fit (%)": self.time_fit.fit_percent,
+                                "residual rms": self.time_fit.residual_rms}
+        for label, m in (("measured", self.measured_step), ("model", self.model_step)):
+            if m is not None:
+                rows[f"{label} step"] = (f"overshoot {m.overshoot_percent:.3g} %, rise "
+                                         f"{m.rise_time_s if m.rise_time_s is not None else '-'} s")
+        if self.step_note:
+            rows["note"] = self.step_note
+        return summary_html(f"Validation on {self.time_fit.run or 'a run'}", rows)
 
 
 def validate_model(model: Any, record: Record, input: str | None = None,
@@ -612,17 +662,19 @@ class ModelComparison:
         df.attrs.update({"preferred": self.preferred, "reason": self.reason})
         return df
 
-    def to_dict(self) -> dict:
+    def summary(self) -> dict:
+        """JSON-ready summary (``comparison`` in ``sysid tfest --compare --json``):
+        ``models``, ``preferred``, ``reason``, ``measured_step``, ``table``."""
         models = []
         for c in self.candidates:
             est = c["estimate"]
             d = {"name": c["name"], "poles": c["poles"], "zeros": c["zeros"],
                  "error": c["error"], "preferred": c["name"] == self.preferred}
             if est is not None:
-                d.update(est.to_dict())
+                d.update(est.summary())
                 d["sweep_time_fit_percent"] = c["sweep"].fit_percent
             if c["validation"] is not None:
-                d["validation"] = c["validation"].to_dict()
+                d["validation"] = c["validation"].summary()
             models.append(d)
         table = [{k: (None if isinstance(v, float) and not math.isfinite(v) else
                       [float(x) for x in v] if isinstance(v, list) else
@@ -635,7 +687,7 @@ class ModelComparison:
                     row[k] = int(row[k])
         return {"models": models, "preferred": self.preferred, "reason": self.reason,
                 "measured_step": None if self.measured_step is None
-                else self.measured_step.to_dict(), "table": table}
+                else self.measured_step.summary(), "table": table}
 
     def estimate(self, name: str | None = None):
         """The TFEstimate of candidate ``name`` (default: the preferred one)."""
@@ -646,11 +698,28 @@ class ModelComparison:
         raise ParameterError(f"no candidate {name!r}; available: "
                              f"{', '.join(c['name'] for c in self.candidates)}")
 
-    def plot(self, **kwargs: Any):
-        """Bode overlay of the candidates; see :func:`sysid.plot.tfest.plot_comparison`."""
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Bode overlay of the candidates; see :func:`sysid.plot.tfest.plot_comparison`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
         from ..plot.tfest import plot_comparison
 
-        return plot_comparison(self, **kwargs)
+        return plot_comparison(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows: dict[str, Any] = {}
+        for c in self.candidates:
+            est, val = c["estimate"], c["validation"]
+            if est is None:
+                rows[c["name"]] = f"failed: {c['error']}"
+                continue
+            text = f"fit {est.fit_percent:.2f} %"
+            if val is not None:
+                text += f", validation {val.time_fit.fit_percent:.2f} %"
+            rows[c["name"] + (" (preferred)" if c["name"] == self.preferred else "")] = text
+        rows["reason"] = self.reason
+        return summary_html("Model comparison", rows)
 
 
 def _nan(x):

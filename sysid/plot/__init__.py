@@ -1,0 +1,66 @@
+"""Figures from results: every function takes a result and ``ax=None`` and returns a :class:`Plot`.
+
+Plot functions draw only numbers already in the result (no estimation here)
+and import matplotlib lazily, so ``import sysid`` never needs it.
+
+- :mod:`~sysid.plot.record`: time histories of a Record
+- :mod:`~sysid.plot.frf`: Bode magnitude/phase with coherence
+- :mod:`~sysid.plot.spectrum`: PSDs, peaks, peaks across runs
+- :mod:`~sysid.plot.modal`: stabilization diagram, impact-hammer overview
+- :mod:`~sysid.plot.decay`: free decay, damping by method
+- :mod:`~sysid.plot.trends`: trends, group comparisons, test against model
+- :mod:`~sysid.plot.tfest`: transfer-function fits, time fits, model comparisons
+- :mod:`~sysid.plot.greybox`: grey-box FRF overlays and gust-column fits
+- :mod:`~sysid.plot.campaign`: the analyses that combine runs
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["Plot", "label"]
+
+
+@dataclass
+class Plot:
+    """What a plot function drew, so callers can restyle or save it.
+
+    The one type every ``plot()`` returns (python-control's ``ControlPlot``).
+
+    Attributes
+    ----------
+    figure : matplotlib.figure.Figure
+    axes : tuple of matplotlib.axes.Axes
+        Every axes drawn into, top to bottom (row by row for grids).
+    artists : dict
+        Name -> artist, or list/dict of artists, as each function documents.
+    """
+
+    figure: Any
+    axes: tuple
+    artists: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.axes = tuple(_flat(self.axes))
+
+    def savefig(self, *args: Any, **kwargs: Any) -> None:
+        """``figure.savefig``."""
+        self.figure.savefig(*args, **kwargs)
+
+
+def _flat(axes: Any):
+    if axes is None:
+        return
+    if hasattr(axes, "ravel"):  # a numpy grid of Axes
+        axes = axes.ravel().tolist()
+    if isinstance(axes, (list, tuple)):
+        for a in axes:
+            yield from _flat(a)
+    else:
+        yield axes
+
+
+def label(text: Any) -> str:
+    """Text for a label built from names: ``$`` would start matplotlib mathtext."""
+    return str(text).replace("$", r"\$")

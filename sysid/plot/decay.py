@@ -6,26 +6,31 @@ from typing import Any
 
 import numpy as np
 
+from . import Plot, label
+
 __all__ = ["plot_decay", "plot_damping_comparison"]
 
 
-def plot_decay(result: Any, *, axes=None, show_unfiltered: bool = True):
+def plot_decay(result: Any, ax=None, *, show_unfiltered: bool = True) -> Plot:
     """Decay segment with the peaks used, and ln|peak| against time.
 
     Parameters
     ----------
     result : sysid.estimate.decay.DecayResult
-    axes : pair of matplotlib Axes, optional
+    ax : pair of matplotlib Axes, optional
         Where to draw (time history, log amplitude); a new figure otherwise.
     show_unfiltered : bool
         Also draw the unfiltered signal and its peaks.
 
     Returns
     -------
-    fig, axes, lines : Figure, ndarray of Axes, dict of Line2D
+    Plot
+        ``axes``: time history, ln|peak|; ``artists``: ``signal``, ``peaks``,
+        ``ln_peaks``, and where drawn ``unfiltered``, ``regression``, ``ln_unfiltered``.
     """
     import matplotlib.pyplot as plt
 
+    axes = ax
     if axes is None:
         fig, axes = plt.subplots(2, 1, figsize=(8, 6), constrained_layout=True)
     else:
@@ -41,11 +46,11 @@ def plot_decay(result: Any, *, axes=None, show_unfiltered: bool = True):
     (lines["peaks"],) = ax_t.plot(result.peak_times, result.peak_amplitudes, "o", ms=3,
                                   label=f"peaks used ({result.n_peaks})")
     ax_t.set_xlabel("time [s]")
-    ax_t.set_ylabel(f"{result.channel}{unit}")
-    ax_t.set_title(
+    ax_t.set_ylabel(label(f"{result.channel}{unit}"))
+    ax_t.set_title(label(
         f"{result.channel}: zeta = {result.zeta:.4g} ± {result.zeta_std:.2g}, "
         f"f = {result.freq_hz:.4g} Hz"
-    )
+    ))
     ax_t.legend(loc="upper right", fontsize="small")
     (lines["ln_peaks"],) = ax_l.plot(result.peak_times, result.peak_ln_amplitudes,
                                      "o", ms=3, label="ln|peak|")
@@ -57,12 +62,12 @@ def plot_decay(result: Any, *, axes=None, show_unfiltered: bool = True):
             result.unfiltered_peak_times, result.unfiltered_peak_ln_amplitudes,
             "x", ms=3, color="0.5", label=f"unfiltered (zeta = {result.zeta_unfiltered:.4g})")
     ax_l.set_xlabel("time [s]")
-    ax_l.set_ylabel("ln|peak|")
+    ax_l.set_ylabel(label(f"ln|peak / 1 {result.unit}|" if result.unit else "ln|peak|"))
     ax_l.legend(loc="upper right", fontsize="small")
-    return fig, np.asarray(axes), lines
+    return Plot(fig, (ax_t, ax_l), lines)
 
 
-def plot_damping_comparison(comparison: Any, *, ax=None):
+def plot_damping_comparison(comparison: Any, ax=None) -> Plot:
     """Damping ratio per method with 1-sigma error bars.
 
     Parameters
@@ -72,7 +77,8 @@ def plot_damping_comparison(comparison: Any, *, ax=None):
 
     Returns
     -------
-    fig, ax, container : Figure, Axes, ErrorbarContainer
+    Plot
+        ``artists["errorbars"]``: the ErrorbarContainer.
     """
     import matplotlib.pyplot as plt
 
@@ -82,11 +88,11 @@ def plot_damping_comparison(comparison: Any, *, ax=None):
         fig = ax.figure
     rows = comparison.rows
     y = np.arange(len(rows))
-    z = np.array([r["zeta"] for r in rows], dtype=float)
-    e = np.array([r["zeta_std"] if r["zeta_std"] is not None else np.nan for r in rows],
-                 dtype=float)
-    cont = ax.errorbar(z, y, xerr=np.where(np.isfinite(e), e, 0.0), fmt="o", capsize=3)
-    ax.set_yticks(y, [r["method"] for r in rows])
-    ax.set_xlabel("damping ratio zeta")
+    z = [r["zeta"] for r in rows]
+    e = [r["zeta_std"] if r["zeta_std"] is not None and np.isfinite(r["zeta_std"]) else 0.0
+         for r in rows]  # no bar where unknown
+    cont = ax.errorbar(z, y, xerr=e, fmt="o", capsize=3)
+    ax.set_yticks(y, [label(r["method"]) for r in rows])
+    ax.set_xlabel("damping ratio zeta [-]")
     ax.invert_yaxis()
-    return fig, ax, cont
+    return Plot(fig, (ax,), {"errorbars": cont})

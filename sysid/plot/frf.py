@@ -7,6 +7,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..core import check_option
+from . import Plot, label
 
 __all__ = ["plot_frf"]
 
@@ -22,7 +23,7 @@ def _names(requested: str | Sequence[str] | None, available: Sequence[str]) -> l
 def plot_frf(frf, outputs: str | Sequence[str] | None = None,
              inputs: str | Sequence[str] | None = None, ax: Any = None, *,
              magnitude: str = "dB", coherence: bool = True, xscale: str = "linear",
-             **line_kw: Any) -> dict:
+             **line_kw: Any) -> Plot:
     """Bode magnitude and phase of FRF pairs, with coherence underneath.
 
     Parameters
@@ -43,8 +44,9 @@ def plot_frf(frf, outputs: str | Sequence[str] | None = None,
 
     Returns
     -------
-    dict
-        ``fig``, ``axes`` (list), ``lines``: ``{(output, input): [mag, phase, coh]}``.
+    Plot
+        ``axes``: magnitude, phase (, coherence); ``artists["lines"]``:
+        ``{(output, input): [mag, phase, coh]}``.
     """
     import matplotlib.pyplot as plt
 
@@ -68,23 +70,22 @@ def plot_frf(frf, outputs: str | Sequence[str] | None = None,
     lines: dict = {}
     for out in outs:
         for inp in ins:
-            h = frf.pair(out, inp)
-            label = f"{inp} \u2192 {out}"
-            mag = 20 * np.log10(np.abs(h)) if magnitude == "dB" else np.abs(h)
-            drawn = [axes[0].plot(f, mag, label=label, **line_kw)[0],
-                     axes[1].plot(f, np.degrees(np.angle(h)), **line_kw)[0]]
+            name = label(f"{inp} \u2192 {out}")
+            mag = frf.magnitude_db(out, inp) if magnitude == "dB" else np.abs(frf.pair(out, inp))
+            drawn = [axes[0].plot(f, mag, label=name, **line_kw)[0],
+                     axes[1].plot(f, frf.phase_deg(out, inp), **line_kw)[0]]
             if with_coh:
                 drawn.append(axes[2].plot(f, frf.coherence_of(out, inp), **line_kw)[0])
             lines[(out, inp)] = drawn
     if magnitude == "log":
         axes[0].set_yscale("log")
-    unit = ""
-    if len(outs) == 1 and len(ins) == 1:
-        ou = frf.output_units[frf.outputs.index(outs[0])]
-        iu = frf.input_units[frf.inputs.index(ins[0])]
-        if ou or iu:
-            unit = f" [{ou or '-'}/{iu or '-'}]"
-    axes[0].set_ylabel(("|H| dB" if magnitude == "dB" else "|H|") + unit)
+    units = {frf.units_of(o, i) for o in outs for i in ins}
+    unit = units.pop() if len(units) == 1 else ""
+    if magnitude == "dB":
+        ylabel = f"|H| [dB re 1 {unit}]" if unit else "|H| [dB]"
+    else:
+        ylabel = f"|H| [{unit}]" if unit else "|H|"
+    axes[0].set_ylabel(label(ylabel))
     axes[1].set_ylabel("phase [deg]")
     axes[1].set_ylim(-185, 185)
     axes[1].set_yticks([-180, -90, 0, 90, 180])
@@ -98,4 +99,4 @@ def plot_frf(frf, outputs: str | Sequence[str] | None = None,
     axes[0].set_title(f"FRF ({frf.estimator})")
     if len(lines) > 1:
         axes[0].legend(fontsize="small")
-    return {"fig": fig, "axes": axes[:n_panels], "lines": lines}
+    return Plot(fig, tuple(axes[:n_panels]), {"lines": lines})

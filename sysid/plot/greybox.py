@@ -10,11 +10,13 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from . import Plot, label
+
 __all__ = ["plot_greybox", "plot_input_column"]
 
 
-def plot_greybox(result, *, outputs: Sequence[str] | None = None, fig=None,
-                 phase: bool = True, **line_kw: Any) -> dict:
+def plot_greybox(result, ax=None, *, outputs: Sequence[str] | None = None,
+                 phase: bool = True, **line_kw: Any) -> Plot:
     """Bode overlays of measured, prior and fitted FRFs, one column per run.
 
     Parameters
@@ -22,8 +24,8 @@ def plot_greybox(result, *, outputs: Sequence[str] | None = None, fig=None,
     result : GreyboxResult
     outputs : sequence of str, optional
         Outputs to show (default: all).
-    fig : matplotlib Figure, optional
-        Figure to draw into (a new one by default).
+    ax : matplotlib Figure, optional
+        Figure (or SubFigure) to draw the grid of axes into (a new one by default).
     phase : bool
         Draw a phase row under each magnitude row.
     **line_kw
@@ -31,13 +33,14 @@ def plot_greybox(result, *, outputs: Sequence[str] | None = None, fig=None,
 
     Returns
     -------
-    dict
-        ``fig``, ``axes`` (2-D array: rows magnitude/phase per output,
-        columns runs) and ``lines`` (``{(run, output, which): Line2D}``,
-        which = ``"measured"``, ``"prior"``, ``"fitted"``).
+    Plot
+        ``axes`` row by row (magnitude, phase per output; one column per
+        run); ``artists["lines"]``: ``{(run, output, which): Line2D}``,
+        which = ``"measured"``, ``"prior"``, ``"fitted"``.
     """
     import matplotlib.pyplot as plt
 
+    fig = ax
     outs = list(outputs) if outputs is not None else list(result.model.outputs)
     ncol = len(result.frf_measured)
     nrow = len(outs) * (2 if phase else 1)
@@ -62,28 +65,36 @@ def plot_greybox(result, *, outputs: Sequence[str] | None = None, fig=None,
                 lines[(run, out, which)] = ln
                 if phase:
                     axes[r * 2 + 1, c].plot(frf.freq, np.degrees(np.angle(h)), **kw)
-            ax_m.set_title(f"{out} / {inp}", fontsize=9)
-            ax_m.set_ylabel("|H|")
+            unit = meas.units_of(out, inp)
+            ax_m.set_title(label(f"{run}: {out} / {inp}"), fontsize=9)
+            ax_m.set_ylabel(label(f"|H| [{unit}]" if unit else "|H|"))
             if phase:
-                axes[r * 2 + 1, c].set_ylabel("phase (deg)")
+                axes[r * 2 + 1, c].set_ylabel("phase [deg]")
                 axes[r * 2 + 1, c].set_ylim(-185, 185)
-        axes[-1, c].set_xlabel("frequency (Hz)")
+        axes[-1, c].set_xlabel("frequency [Hz]")
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
-    return {"fig": fig, "axes": axes, "lines": lines}
+    return Plot(fig, axes, {"lines": lines})
 
 
-def plot_input_column(result, *, fig=None, **line_kw: Any) -> dict:
+def plot_input_column(result, ax=None, **line_kw: Any) -> Plot:
     """Measured and simulated outputs of the runs used for a new B column.
+
+    Parameters
+    ----------
+    result : InputColumnResult
+    ax : matplotlib Figure, optional
+        Figure (or SubFigure) to draw the grid of axes into (a new one by default).
 
     Returns
     -------
-    dict
-        ``fig``, ``axes`` (one row per output, one column per run) and
-        ``lines`` (``{(run, output, which): Line2D}``).
+    Plot
+        ``axes`` row by row (one row per output, one column per run);
+        ``artists["lines"]``: ``{(run, output, which): Line2D}``.
     """
     import matplotlib.pyplot as plt
 
+    fig = ax
     outs = list(result.model.outputs)
     ncol = len(result.measured)
     if fig is None:
@@ -93,15 +104,16 @@ def plot_input_column(result, *, fig=None, **line_kw: Any) -> dict:
     for c, (t, ym, ys) in enumerate(zip(result.time, result.measured, result.simulated)):
         run = result.params.get("runs", [{}] * ncol)[c].get("id", f"run {c}")
         for r, out in enumerate(outs):
-            ax = axes[r, c]
-            (lm,) = ax.plot(t, ym[r], color="0.55", lw=0.8, label="measured", **line_kw)
-            (ls,) = ax.plot(t, ys[r], color="tab:blue", lw=1.0, label="simulated", **line_kw)
+            a = axes[r, c]
+            (lm,) = a.plot(t, ym[r], color="0.55", lw=0.8, label="measured", **line_kw)
+            (ls,) = a.plot(t, ys[r], color="tab:blue", lw=1.0, label="simulated", **line_kw)
             lines[(run, out, "measured")] = lm
             lines[(run, out, "simulated")] = ls
-            ax.set_ylabel(out)
+            unit = result.params.get("output_units", {}).get(out, "")
+            a.set_ylabel(label(f"{out} [{unit}]" if unit else out))
             if r == 0:
-                ax.set_title(f"{run}: {result.input}", fontsize=9)
-        axes[-1, c].set_xlabel("time (s)")
+                a.set_title(label(f"{run}: {result.input}"), fontsize=9)
+        axes[-1, c].set_xlabel("time [s]")
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
-    return {"fig": fig, "axes": axes, "lines": lines}
+    return Plot(fig, axes, {"lines": lines})

@@ -10,7 +10,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["plot_stabilization", "plot_hammer"]
+from . import Plot, label
+
+__all__ = ["plot_stabilization", "plot_hammer", "plot_hit"]
 
 #: Marker per stability status: new, frequency, + damping, + vector, all stable.
 _STATUS_STYLE = {
@@ -22,7 +24,7 @@ _STATUS_STYLE = {
 }
 
 
-def plot_stabilization(result, ax: Any = None, *, frf: bool = True, modes: bool = True) -> dict:
+def plot_stabilization(result, ax: Any = None, *, frf: bool = True, modes: bool = True) -> Plot:
     """Stabilization diagram: pole frequency vs model order over the FRF.
 
     Parameters
@@ -39,9 +41,9 @@ def plot_stabilization(result, ax: Any = None, *, frf: bool = True, modes: bool 
 
     Returns
     -------
-    dict
-        ``fig``, ``ax``, ``ax_frf`` (or None), ``points`` (status -> artist),
-        ``frf_lines``, ``mode_lines``.
+    Plot
+        ``axes``: the poles' axes, then the twin FRF axes when drawn;
+        ``artists``: ``points`` (status -> artist), ``frf_lines``, ``mode_lines``.
     """
     import matplotlib.pyplot as plt
 
@@ -59,7 +61,7 @@ def plot_stabilization(result, ax: Any = None, *, frf: bool = True, modes: bool 
                                         color=style["color"], label=style["label"],
                                         linewidths=0.8)
     ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel("model order")
+    ax.set_ylabel("model order [-]")
     ax.set_title(f"Stabilization diagram ({result.params.get('method', 'LSCF')})")
     ax.grid(True, alpha=0.3)
     ax_frf, frf_lines, mode_lines = None, [], []
@@ -71,17 +73,18 @@ def plot_stabilization(result, ax: Any = None, *, frf: bool = True, modes: bool 
             frf_lines.append(ax_frf.plot(result.freq, result.sum_magnitude_db("synthesis"),
                                          color="tab:red", lw=0.8, ls="--",
                                          label="LSFD synthesis")[0])
-        ax_frf.set_ylabel("|H| [dB]")
+        unit = result.unit
+        ax_frf.set_ylabel(label(f"sum |H| [dB re 1 {unit}]" if unit else "sum |H| [dB]"))
     if modes:
         for f in result.params.get("freq_measured_hz", []):
             mode_lines.append(ax.axvline(f, color="tab:green", alpha=0.4, lw=1))
     if points:
         ax.legend(loc="upper left", fontsize="small", ncol=len(points))
-    return {"fig": fig, "ax": ax, "ax_frf": ax_frf, "points": points,
-            "frf_lines": frf_lines, "mode_lines": mode_lines}
+    return Plot(fig, (ax,) if ax_frf is None else (ax, ax_frf),
+                {"points": points, "frf_lines": frf_lines, "mode_lines": mode_lines})
 
 
-def plot_hammer(result, ax: Any = None) -> dict:
+def plot_hammer(result, ax: Any = None) -> Plot:
     """Hits overview: the force pulses, the averaged FRF with coherence.
 
     Parameters
@@ -92,9 +95,9 @@ def plot_hammer(result, ax: Any = None) -> dict:
 
     Returns
     -------
-    dict
-        ``fig``, ``axes``, ``pulse_lines`` (one per hit), ``frf_lines``,
-        ``coherence_lines``, ``mode_lines``.
+    Plot
+        ``axes``: pulses, magnitude, coherence; ``artists``: ``pulse_lines``
+        (one per hit), ``frf_lines``, ``coherence_lines``, ``mode_lines``.
     """
     import matplotlib.pyplot as plt
 
@@ -111,21 +114,19 @@ def plot_hammer(result, ax: Any = None) -> dict:
     t_ms = result.pulse_time_s * 1e3
     for h, pulse in zip(result.hits, result.pulses):
         style = dict(lw=1) if h.accepted else dict(lw=1, ls="--", color="tab:red")
-        label = f"hit {h.hit}" + ("" if h.accepted else " (rejected)")
-        pulse_lines.append(axes[0].plot(t_ms, pulse, label=label, **style)[0])
+        name = f"hit {h.hit}" + ("" if h.accepted else " (rejected)")
+        pulse_lines.append(axes[0].plot(t_ms, pulse, label=name, **style)[0])
     axes[0].set_xlabel("time from peak [ms]")
-    axes[0].set_ylabel(f"force [{result.frf.input_units[0] or '-'}]")
+    axes[0].set_ylabel(label(f"force [{result.frf.input_units[0] or '-'}]"))
     axes[0].set_title(f"{result.hits_used} of {result.hits_detected} hits used")
     axes[0].legend(fontsize="x-small", ncol=2)
     axes[0].grid(True, alpha=0.3)
     frf = result.frf
-    lo, hi = result.params.get("fmin_hz", frf.freq[0]), result.params.get("fmax_hz", frf.freq[-1])
-    sel = (frf.freq >= lo) & (frf.freq <= hi)
+    sel = result.band_lines
     frf_lines, coh_lines = [], []
     for k, out in enumerate(frf.outputs):
-        with np.errstate(divide="ignore"):
-            mag = 20 * np.log10(np.abs(frf.data[k, 0, sel]))
-        frf_lines.append(axes[1].plot(frf.freq[sel], mag, lw=0.8, label=out)[0])
+        mag = frf.magnitude_db(out, frf.inputs[0])[sel]
+        frf_lines.append(axes[1].plot(frf.freq[sel], mag, lw=0.8, label=label(out))[0])
         if frf.coherence is not None:
             coh_lines.append(axes[2].plot(frf.freq[sel], frf.coherence[k, 0, sel], lw=0.8)[0])
     mode_lines = []
@@ -135,13 +136,47 @@ def plot_hammer(result, ax: Any = None) -> dict:
     tau = result.window.get("tau_s")
     axes[1].set_title(f"FRF {frf.estimator}, " + (f"exponential window tau = {tau:.3g} s"
                                                    if tau else "no exponential window"))
-    axes[1].set_ylabel("|H| [dB]")
+    units = {frf.units_of(o, frf.inputs[0]) for o in frf.outputs}
+    unit = units.pop() if len(units) == 1 else ""
+    axes[1].set_ylabel(label(f"|H| [dB re 1 {unit}]" if unit else "|H| [dB]"))
     axes[1].grid(True, alpha=0.3)
     if len(frf.outputs) > 1:
         axes[1].legend(fontsize="small")
-    axes[2].set_ylabel("coherence")
+    axes[2].set_ylabel("coherence [-]")
     axes[2].set_ylim(0, 1.05)
     axes[2].set_xlabel("frequency [Hz]")
     axes[2].grid(True, alpha=0.3)
-    return {"fig": fig, "axes": axes[:3], "pulse_lines": pulse_lines, "frf_lines": frf_lines,
-            "coherence_lines": coh_lines, "mode_lines": mode_lines}
+    return Plot(fig, tuple(axes[:3]), {"pulse_lines": pulse_lines, "frf_lines": frf_lines,
+                                       "coherence_lines": coh_lines, "mode_lines": mode_lines})
+
+
+def plot_hit(hit, ax: Any = None, *, unit: str = "") -> Plot:
+    """One hit on the time axis: a stem at its peak force, labelled with its verdict.
+
+    Parameters
+    ----------
+    hit : sysid.estimate.hammer.Hit
+    ax : matplotlib Axes, optional
+    unit : str
+        Unit of the force channel, for the axis label.
+
+    Returns
+    -------
+    Plot
+        ``artists``: ``stem`` (StemContainer), ``label`` (Text).
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6, 3), layout="constrained")
+    else:
+        fig = ax.figure
+    color = "tab:blue" if hit.accepted else "tab:red"
+    stem = ax.stem([hit.time_s], [hit.peak_force], linefmt=color, markerfmt="o", basefmt=" ")
+    verdict = "used" if hit.accepted else hit.reason
+    text = ax.annotate(label(f"hit {hit.hit}: {verdict}"), (hit.time_s, hit.peak_force),
+                       textcoords="offset points", xytext=(4, 4), fontsize="small")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(label(f"peak force [{unit}]" if unit else "peak force"))
+    ax.grid(True, alpha=0.3)
+    return Plot(fig, (ax,), {"stem": stem, "label": text})

@@ -6,21 +6,41 @@ from typing import Sequence
 
 import numpy as np
 
+from . import Plot, label
+
 __all__ = ["plot_record"]
 
 _MAX_POINTS = 20_000  # per line; more is invisible and slows PDF output
 
 
-def plot_record(record, channels: Sequence[str] | None = None, *, axes=None,
-                max_points: int = _MAX_POINTS, title: str | None = None):
+def plot_record(record, channels: Sequence[str] | None = None, *, ax=None,
+                max_points: int = _MAX_POINTS, title: str | None = None) -> Plot:
     """Plot channels against time, one axis per channel, sharing the time axis.
 
     Long records are thinned by min/max decimation for drawing only, so peaks
-    stay visible. Returns ``(fig, axes, lines)``.
+    stay visible.
+
+    Parameters
+    ----------
+    record : Record
+    channels : sequence of str, optional
+        Default: every channel.
+    ax : sequence of matplotlib Axes, optional
+        One per channel; a new figure is made when None.
+    max_points : int
+        Points drawn per line at most.
+    title : str, optional
+        Default: the run id (or source file).
+
+    Returns
+    -------
+    Plot
+        ``artists``: ``{channel: Line2D}``.
     """
     import matplotlib.pyplot as plt
 
     names = list(channels) if channels is not None else record.names
+    axes = ax
     if axes is None:
         fig, axes = plt.subplots(len(names), 1, sharex=True, squeeze=False,
                                  figsize=(8, 1.2 + 1.1 * len(names)))
@@ -29,20 +49,19 @@ def plot_record(record, channels: Sequence[str] | None = None, *, axes=None,
         axes = np.atleast_1d(axes)
         fig = axes[0].figure
     t = record.time
-    lines = []
-    for ax, name in zip(axes, names):
+    lines = {}
+    for a, name in zip(axes, names):
         x = record[name]
         tt, xx = _thin(t, x, max_points)
-        (ln,) = ax.plot(tt, xx, lw=0.6)
-        lines.append(ln)
+        (lines[name],) = a.plot(tt, xx, lw=0.6)
         unit = record.unit(name)
-        ax.set_ylabel(f"{name}\n[{unit}]" if unit else name, fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.grid(True, lw=0.3)
+        a.set_ylabel(label(f"{name}\n[{unit}]" if unit else name), fontsize=8)
+        a.tick_params(labelsize=7)
+        a.grid(True, lw=0.3)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(title if title is not None else (record.id or record.provenance.source),
+    fig.suptitle(label(title if title is not None else (record.id or record.provenance.source)),
                  fontsize=9)
-    return fig, axes, lines
+    return Plot(fig, tuple(axes[:len(names)]), lines)
 
 
 def _thin(t: np.ndarray, x: np.ndarray, max_points: int):

@@ -6,11 +6,13 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from . import Plot, label
+
 __all__ = ["plot_spectrum", "plot_peaks", "plot_peak_stats"]
 
 
 def plot_spectrum(spectrum, channels: str | Sequence[str] | None = None, ax: Any = None, *,
-                  peaks: Any = None, xscale: str = "log", **line_kw: Any) -> dict:
+                  peaks: Any = None, xscale: str = "log", **line_kw: Any) -> Plot:
     """PSD of channels on log axes.
 
     Parameters
@@ -25,8 +27,9 @@ def plot_spectrum(spectrum, channels: str | Sequence[str] | None = None, ax: Any
 
     Returns
     -------
-    dict
-        ``fig``, ``ax``, ``lines`` ({channel: Line2D}), ``markers`` (Line2D or None).
+    Plot
+        ``artists``: ``lines`` ({channel: Line2D}), ``markers`` (Line2D or None),
+        ``labels`` (peak annotations).
     """
     import matplotlib.pyplot as plt
 
@@ -39,35 +42,39 @@ def plot_spectrum(spectrum, channels: str | Sequence[str] | None = None, ax: Any
     f = spectrum.freq
     pos = f > 0 if xscale == "log" else slice(None)
     lines = {}
+    units = {spectrum.unit_of(name) for name in names}
     for name in names:
-        unit = spectrum.units[spectrum.channels.index(name)]
-        label = f"{name} [{unit}\u00b2/Hz]" if unit else name
-        lines[name] = ax.plot(f[pos], spectrum.of(name)[pos], label=label, **line_kw)[0]
-    markers = None
+        text = name if len(units) == 1 else f"{name} [{spectrum.unit_of(name)}]"
+        lines[name] = ax.plot(f[pos], spectrum.of(name)[pos], label=label(text), **line_kw)[0]
+    markers, texts = None, []
     if peaks is not None:
-        markers = plot_peaks(peaks, ax=ax)["markers"]
+        marked = plot_peaks(peaks, ax=ax)
+        markers, texts = marked.artists["markers"], marked.artists["labels"]
     ax.set_xscale(xscale)
     ax.set_yscale("log")
     ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel("PSD")
+    ax.set_ylabel(label(f"PSD [{units.pop()}]" if len(units) == 1 else "PSD"))
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="small")
-    return {"fig": fig, "ax": ax, "lines": lines, "markers": markers}
+    return Plot(fig, (ax,), {"lines": lines, "markers": markers, "labels": texts})
 
 
-def plot_peaks(peaks, ax: Any = None, **marker_kw: Any) -> dict:
+def plot_peaks(peaks, ax: Any = None, **marker_kw: Any) -> Plot:
     """Mark peaks of a :class:`~sysid.estimate.peaks.PeakResult` on PSD axes.
 
     Returns
     -------
-    dict
-        ``fig``, ``ax``, ``markers`` (Line2D), ``labels`` (list of Text).
+    Plot
+        ``artists``: ``markers`` (Line2D), ``labels`` (list of Text).
     """
     import matplotlib.pyplot as plt
 
     if ax is None:
         fig, ax = plt.subplots(figsize=(7, 4))
         ax.set_yscale("log")
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel(label(f"PSD [{peaks.psd_unit}]"))
+        ax.set_title(label(f"PSD peaks of {peaks.channel}"))
     else:
         fig = ax.figure
     kw = {"marker": "v", "linestyle": "none", "color": "C3"}
@@ -78,10 +85,10 @@ def plot_peaks(peaks, ax: Any = None, **marker_kw: Any) -> dict:
     labels = [ax.annotate(f"{fr:.4g} Hz", (fr, v), textcoords="offset points",
                           xytext=(0, 6), ha="center", fontsize="small")
               for fr, v in zip(freq, val)]
-    return {"fig": fig, "ax": ax, "markers": markers, "labels": labels}
+    return Plot(fig, (ax,), {"markers": markers, "labels": labels})
 
 
-def plot_peak_stats(stats, ax: Any = None, **kw: Any) -> dict:
+def plot_peak_stats(stats, ax: Any = None, **kw: Any) -> Plot:
     """Peak frequency of each run per matched peak, with mean +- std bars.
 
     Parameters
@@ -91,8 +98,8 @@ def plot_peak_stats(stats, ax: Any = None, **kw: Any) -> dict:
 
     Returns
     -------
-    dict
-        ``fig``, ``ax``, ``points`` (Line2D per peak), ``bars`` (ErrorbarContainer per peak).
+    Plot
+        ``artists``: ``points`` (Line2D per peak), ``bars`` (ErrorbarContainer per peak).
     """
     import matplotlib.pyplot as plt
 
@@ -110,7 +117,7 @@ def plot_peak_stats(stats, ax: Any = None, **kw: Any) -> dict:
                                 fmt="s", color="k", capsize=4))
     ax.set_xticks(range(len(stats.rows)))
     ax.set_xticklabels([f"{r['freq_hz']:.4g} Hz\n(n={r['count']})" for r in stats.rows])
-    ax.set_ylabel(f"{stats.which} frequency [Hz]")
-    ax.set_title(f"PSD peaks of {stats.channel} across {stats.n_runs} runs")
+    ax.set_ylabel(label(f"{stats.which} frequency [Hz]"))
+    ax.set_title(label(f"PSD peaks of {stats.channel} across {stats.n_runs} runs"))
     ax.grid(True, alpha=0.3)
-    return {"fig": fig, "ax": ax, "points": points, "bars": bars}
+    return Plot(fig, (ax,), {"points": points, "bars": bars})

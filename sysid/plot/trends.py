@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from . import Plot, label
+
 __all__ = ["plot_trend", "plot_welch", "plot_correlation"]
 
 
@@ -21,7 +23,7 @@ def _ax(ax, figsize=(6, 4)):
     return ax.figure, ax
 
 
-def plot_trend(result: Any, *, ax=None):
+def plot_trend(result: Any, ax=None) -> Plot:
     """Points with 1-sigma error bars, the fitted line and its confidence band.
 
     Parameters
@@ -31,7 +33,8 @@ def plot_trend(result: Any, *, ax=None):
 
     Returns
     -------
-    fig, ax, artists : Figure, Axes, dict
+    Plot
+        ``artists``: ``points`` (ErrorbarContainer), ``line``, ``band``.
     """
     fig, ax = _ax(ax)
     yerr = np.where(np.isfinite(result.sigma), result.sigma, 0.0)
@@ -42,13 +45,13 @@ def plot_trend(result: Any, *, ax=None):
         "band": ax.fill_between(result.line_x, result.band_lower, result.band_upper, alpha=0.2,
                                 label=f"{100 * result.confidence:g}% confidence"),
     }
-    ax.set_xlabel(result.x_name)
-    ax.set_ylabel(result.y_name)
+    ax.set_xlabel(label(result.x_name))
+    ax.set_ylabel(label(result.y_name))
     ax.legend(fontsize="small")
-    return fig, ax, art
+    return Plot(fig, (ax,), art)
 
 
-def plot_welch(result: Any, *, ax=None):
+def plot_welch(result: Any, ax=None) -> Plot:
     """Both groups' values, their means and the standard error of each mean.
 
     Parameters
@@ -58,7 +61,9 @@ def plot_welch(result: Any, *, ax=None):
 
     Returns
     -------
-    fig, ax, artists : Figure, Axes, dict
+    Plot
+        ``artists``: ``values_0``, ``values_1`` (Line2D), ``mean_0``, ``mean_1``
+        (ErrorbarContainer).
     """
     fig, ax = _ax(ax, (5, 4))
     art = {}
@@ -68,15 +73,15 @@ def plot_welch(result: Any, *, ax=None):
         art[f"values_{k}"] = ax.plot(np.full(vals.size, k), vals, "o", alpha=0.5, ms=4)[0]
         art[f"mean_{k}"] = ax.errorbar([k + 0.15], [mean], yerr=[sem],
                                        fmt="s", capsize=4, color="k")
-    ax.set_xticks([0, 1], list(result.labels))
-    ax.set_ylabel(result.quantity)
+    ax.set_xticks([0, 1], [label(t) for t in result.labels])
+    ax.set_ylabel(label(result.quantity))
     ax.set_title(f"Welch t-test: p = {result.p_value:.3g} "
                  f"({'significant' if result.significant else 'not significant'} at "
                  f"{100 * result.alpha:g}%)", fontsize="medium")
-    return fig, ax, art
+    return Plot(fig, (ax,), art)
 
 
-def plot_correlation(result: Any, *, ax=None):
+def plot_correlation(result: Any, ax=None) -> Plot:
     """Measured against reference frequency per matched mode, with the 1:1 line.
 
     Parameters
@@ -86,7 +91,8 @@ def plot_correlation(result: Any, *, ax=None):
 
     Returns
     -------
-    fig, ax, artists : Figure, Axes, dict
+    Plot
+        ``artists``: ``diagonal``, ``modes`` (Line2D).
     """
     fig, ax = _ax(ax, (5, 5))
     rows = [r for r in result.rows if r["freq_measured_hz"] is not None]
@@ -96,10 +102,10 @@ def plot_correlation(result: Any, *, ax=None):
     art = {"diagonal": ax.plot(lim, lim, "--", color="0.6", lw=1)[0],
            "modes": ax.plot(fr, fm, "o")[0]}
     for r, x, y in zip(rows, fr, fm):
-        ax.annotate(f"{r['mode']} ({r['diff_percent']:+.1f}%)", (x, y), fontsize="small",
+        ax.annotate(label(f"{r['mode']} ({r['diff_percent']:+.1f}%)"), (x, y), fontsize="small",
                     xytext=(4, -10), textcoords="offset points")
     ax.set_xlabel("reference frequency [Hz]")
     ax.set_ylabel("measured frequency [Hz]")
     ax.set_xlim(lim)
     ax.set_ylim(lim)
-    return fig, ax, art
+    return Plot(fig, (ax,), art)

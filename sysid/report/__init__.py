@@ -46,7 +46,7 @@ def _run_sections(camp) -> list[Section]:
     for spec in camp.runs:
         # a run the manifest ingested with allow_nan holds NaN on purpose: draw it with its gaps
         rec = read(run_path(camp.store_dir, spec.id), allow_nan=spec.allow_nan)
-        fig, _, _ = plot_record(rec, title=f"{rec.id} ({rec.kind})")
+        fig = plot_record(rec, title=f"{rec.id} ({rec.kind})").figure
         tags = ", ".join(f"{k} = {v}" for k, v in rec.tags.items()) or "none"
         out.append(Section(
             f"Run {rec.id}",

@@ -49,7 +49,7 @@ def test_nearest_frequency_matching_one_to_one():
     assert df.loc["bending", "diff_percent"] == pytest.approx(100 * (5.4 - 5.21) / 5.21)
     assert df.loc["torsion", "zeta_diff_percent"] == pytest.approx(100 * (0.02 - 0.015) / 0.015)
     assert r.unmatched_measured == []
-    fig, ax, art = r.plot()
+    art = r.plot().artists
     assert art["modes"].get_xdata().size == 3
 
 

@@ -169,7 +169,7 @@ def test_growing_oscillation_reports_negative_damping():
     r = log_decrement(rec, "y", start=0.0)
     assert r.zeta == pytest.approx(z, rel=0.02)
     assert not r.stable
-    assert r.to_dict()["zeta"] < 0
+    assert r.summary()["zeta"] < 0
 
 
 def test_user_band_pass():
@@ -186,12 +186,13 @@ def test_result_views(tmp_path):
     df = r.to_pandas()
     assert len(df) == r.n_peaks
     assert list(df.columns) == ["time_s", "amplitude", "cycle", "ln_amplitude"]
-    d = r.to_dict()
+    d = r.summary()
     for key in ("zeta", "zeta_std", "zeta_each", "freq_hz", "n_peaks", "t_start",
                 "freq_natural_hz", "zeta_fit", "zeta_unfiltered", "band"):
         assert key in d
     assert r.tags == {"q_frac": 0.5} and r.run_id == "dwell"
-    fig, axes, lines = r.plot()
+    drawn = r.plot()
+    axes, lines = drawn.axes, drawn.artists
     assert len(axes) == 2 and "peaks" in lines
     assert lines["peaks"].get_xdata().size == r.n_peaks
     np.testing.assert_allclose(lines["regression"].get_ydata(), r.peak_ln_fit)
@@ -213,7 +214,7 @@ def test_compare_damping_with_half_power_bandwidth():
     hp = df.set_index("method").loc["half-power bandwidth"]
     assert hp["zeta"] == pytest.approx(z1, rel=0.03)
     assert hp["freq_hz"] == pytest.approx(f1, rel=0.005)
-    fig, ax, _ = cmp.plot()
+    ax = cmp.plot().axes[0]
     assert len(ax.get_yticklabels()) == 4
     # a response PSD of random excitation: |H|^2 S0, half power at PSD/2
     from sysid.estimate.spectral import Spectrum
@@ -442,7 +443,7 @@ def test_constant_channel_is_refused_clearly():
 def test_plotted_log_amplitudes_come_from_the_result():
     r = log_decrement(dwell_record(1.5, 0.03), "strain")
     np.testing.assert_allclose(np.exp(r.peak_ln_amplitudes), np.abs(r.peak_amplitudes))
-    fig, axes, lines = r.plot()
+    lines = r.plot().artists
     np.testing.assert_array_equal(lines["ln_peaks"].get_ydata(), r.peak_ln_amplitudes)
     np.testing.assert_array_equal(lines["ln_unfiltered"].get_ydata(),
                                   r.unfiltered_peak_ln_amplitudes)

@@ -330,7 +330,7 @@ def test_real_hits_pyfrf(pyfrf_hits):
 # -- views and bad input ----------------------------------------------------------
 def test_result_views():
     res = hammer_test(impact_test(), "F", "a1")
-    hits = res.to_pandas()
+    hits = res.to_pandas("hits")
     assert list(hits.index) == [0, 1, 2, 3, 4] and list(hits.accepted).count(False) == 1
     assert len(res.to_pandas("modes")) == res.modes.n_modes
     s = res.summary()
@@ -338,10 +338,10 @@ def test_result_views():
     assert {"freq_hz", "zeta", "zeta_std", "half_power_zeta"} <= set(s["modes"][0])
     assert res.frf.params["n_averages"] == 4 and res.frf.estimator == "H1"
     drawn = res.plot()
-    assert len(drawn["pulse_lines"]) == 5 and len(drawn["frf_lines"]) == 1
+    assert len(drawn.artists["pulse_lines"]) == 5 and len(drawn.artists["frf_lines"]) == 1
     import matplotlib.pyplot as plt
 
-    plt.close(drawn["fig"])
+    plt.close(drawn.figure)
     h2 = hammer_test(impact_test(), "F", "a1", estimator="H2", modal=False)
     assert h2.frf.estimator == "H2"
 

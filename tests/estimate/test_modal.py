@@ -225,10 +225,10 @@ def test_stabilization_table_and_views():
     modes = res.modes()
     assert modes[1]["shape"]["a2"]["re"] == pytest.approx(res.residues[1, 1].real)
     drawn = res.plot()
-    assert drawn["points"]["s"] is not None and len(drawn["mode_lines"]) == 3
+    assert drawn.artists["points"]["s"] is not None and len(drawn.artists["mode_lines"]) == 3
     import matplotlib.pyplot as plt
 
-    plt.close(drawn["fig"])
+    plt.close(drawn.figure)
 
 
 def test_lscf_bad_inputs():

@@ -166,11 +166,11 @@ def test_peak_plot_draws_stored_values():
     rec = _sweep_run(1.0, 0)
     pk = psd_peaks(rec, "disp", count=2, fmin=1.0, fmax=12.0)
     out = pk.plot()
-    np.testing.assert_allclose(out["markers"].get_xdata(), pk.freq_hz)
-    np.testing.assert_allclose(out["markers"].get_ydata(), pk.psd)
+    np.testing.assert_allclose(out.artists["markers"].get_xdata(), pk.freq_hz)
+    np.testing.assert_allclose(out.artists["markers"].get_ydata(), pk.psd)
     st = peaks_across([rec, _sweep_run(2.0, 1)], "disp", count=2, fmin=1.0, fmax=12.0)
     res = st.plot()
-    assert len(res["points"]) == 2
+    assert len(res.artists["points"]) == 2
     plt.close("all")
 
 

@@ -391,15 +391,16 @@ def test_plots_return_artists(two_dof_run):
     rec = sysid.Record(np.c_[u[:20000], y1[:20000], y2[:20000]], FS, ["f", "x1", "x2"])
     h = frf(rec, "f", ["x1", "x2"], nperseg=1024)
     out = h.plot()
-    assert len(out["axes"]) == 3 and set(out["lines"]) == {("x1", "f"), ("x2", "f")}
-    np.testing.assert_allclose(out["lines"][("x1", "f")][0].get_ydata(),
+    assert len(out.axes) == 3 and set(out.artists["lines"]) == {("x1", "f"), ("x2", "f")}
+    np.testing.assert_allclose(out.artists["lines"][("x1", "f")][0].get_ydata(),
                                20 * np.log10(np.abs(h.pair("x1"))))
-    np.testing.assert_allclose(out["lines"][("x2", "f")][2].get_ydata(), h.coherence_of("x2"))
+    np.testing.assert_allclose(out.artists["lines"][("x2", "f")][2].get_ydata(),
+                               h.coherence_of("x2"))
     out = h.plot(outputs="x2", magnitude="log", coherence=False)
-    assert len(out["axes"]) == 2
+    assert len(out.axes) == 2
     sp = psd(rec, ["x1"], nperseg=1024)
     res = sp.plot()
-    np.testing.assert_allclose(res["lines"]["x1"].get_ydata(), sp.of("x1")[sp.freq > 0])
+    np.testing.assert_allclose(res.artists["lines"]["x1"].get_ydata(), sp.of("x1")[sp.freq > 0])
     plt.close("all")
 
 

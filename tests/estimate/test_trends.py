@@ -93,7 +93,7 @@ def test_trend_from_decay_results():
     assert r.intercept == pytest.approx(0.02, rel=0.03)
     assert r.slope_ci[0] < 0.02 < r.slope_ci[1]
     assert r.to_pandas()["run"].tolist() == list(df["run"])
-    fig, ax, art = r.plot()
+    art = r.plot().artists
     assert art["line"].get_xdata().size == r.line_x.size
     f = trend(df, "q_frac", "freq_natural_hz")
     assert abs(f.slope) < 2e-3 and f.intercept == pytest.approx(1.5, rel=1e-3)
@@ -110,7 +110,7 @@ def test_welch_detects_foam_effect_and_matches_scipy():
     assert r.significant
     assert r.difference_ci[0] < r.difference < r.difference_ci[1]
     assert r.difference_ci[0] < 0.006 < r.difference_ci[1]
-    fig, ax, art = r.plot()
+    art = r.plot().artists
     assert "mean_1" in art
 
 
@@ -157,7 +157,7 @@ def test_welch_standard_errors_are_in_the_result():
     r = welch_test(a, b)
     assert r.sem_a == pytest.approx(np.std(a, ddof=1) / 2.0, rel=1e-12)
     assert r.sem_b == pytest.approx(np.std(b, ddof=1) / np.sqrt(3), rel=1e-12)
-    assert r.to_dict()["sem_a"] == r.sem_a
-    fig, ax, art = r.plot()
+    assert r.summary()["sem_a"] == r.sem_a
+    art = r.plot().artists
     bars = art["mean_1"].lines[2][0].get_segments()[0]
     assert bars[1, 1] - bars[0, 1] == pytest.approx(2 * r.sem_b, rel=1e-9)

@@ -272,8 +272,8 @@ def test_result_tables_plot_and_save(result, tmp_path):
     sys = result.sys
     assert sys.nstates == 6 and sys.input_labels == INPUTS and sys.output_labels == OUTPUTS
     out = result.plot()
-    assert out["axes"].shape == (4, 3)
-    line = out["lines"][("sweep-elevator", "pitch", "fitted")]
+    assert len(out.axes) == 4 * 3       # rows magnitude/phase per output, a column per run
+    line = out.artists["lines"][("sweep-elevator", "pitch", "fitted")]
     np.testing.assert_array_equal(line.get_ydata(), np.abs(result.frf_fitted[0].data[0, 0]))
     path = tmp_path / "fitted.toml"
     result.save(path)
@@ -352,7 +352,7 @@ def test_gust_vane_column_from_gust_run():
     assert res.model.inputs[-1] == "gust_vane" and res.model.B.shape == (6, 4)
     assert min(res.fit_percent.values()) > 95
     assert res.to_pandas().loc["eta2_dot", "value"] == pytest.approx(400, rel=0.01)
-    assert res.plot()["axes"].shape == (2, 1)
+    assert len(res.plot().axes) == 2 * 1
     with pytest.raises(ChannelError, match=r"gust-1: channel\(s\) gust_vane not in the run; "
                        r"the run has: wind, pitch, strain"):
         fit_input_column(model_of(true), [rec.replace(channels=["wind"] + OUTPUTS)

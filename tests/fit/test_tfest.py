@@ -351,7 +351,7 @@ def test_non_convergence_is_reported_with_best_model():
     assert est.converged is False
     assert "did not converge" in est.message and "best model" in est.message
     assert np.all(np.isfinite(est.den)) and est.fit_percent > 90
-    assert est.to_dict()["converged"] is False
+    assert est.summary()["converged"] is False
 
 
 @pytest.mark.parametrize("kwargs,exc,pattern", [
@@ -418,7 +418,7 @@ def test_to_pandas_to_dict_and_plot():
     assert list(df["term"]) == ["num[0] (s^0)", "den[0] (s^2)", "den[1] (s^1)", "den[2] (s^0)",
                                 "delay (s)"]
     np.testing.assert_allclose(df["value"].iloc[:4], np.r_[est.num, est.den])
-    d = est.to_dict()
+    d = est.summary()
     for key in ("num", "den", "fit_percent", "num_std", "den_std", "poles", "zeros", "modes",
                 "dc_gain", "delay_s", "band", "converged"):
         assert key in d
@@ -426,9 +426,9 @@ def test_to_pandas_to_dict_and_plot():
 
     json.dumps(d)
     out = est.plot()
-    assert len(out["axes"]) == 3
-    np.testing.assert_allclose(out["lines"]["model_mag"].get_ydata(), np.abs(est.model_response))
-    matplotlib.pyplot.close(out["figure"])
+    assert len(out.axes) == 3
+    np.testing.assert_allclose(out.artists["model_mag"].get_ydata(), np.abs(est.model_response))
+    matplotlib.pyplot.close(out.figure)
 
 
 # --------------------------------------------------------------------------
@@ -648,9 +648,9 @@ def test_plot_labels_the_leakage_corrected_frf():
     um, ym = measure(*abrupt_sweep(num, den, T=20.0), np.random.default_rng(44))
     est = tfest(servo_record(um, ym), 2, 0, fmin=0.5, fmax=8.0)
     out = est.plot()
-    assert out["lines"]["measured_mag"].get_label() == "measured (leakage-corrected)"
-    np.testing.assert_allclose(out["lines"]["measured_mag"].get_ydata(), np.abs(est.measured))
-    matplotlib.pyplot.close(out["figure"])
+    assert out.artists["measured_mag"].get_label() == "measured (leakage-corrected)"
+    np.testing.assert_allclose(out.artists["measured_mag"].get_ydata(), np.abs(est.measured))
+    matplotlib.pyplot.close(out.figure)
 
 
 def test_stability_enforced_with_transient_term_on_unstable_data():

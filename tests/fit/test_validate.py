@@ -179,7 +179,7 @@ def test_step_metrics_without_a_step_is_refused():
 def test_validate_model_on_step_run():
     rng = np.random.default_rng(4)
     val = validate_model(DEMO, step_run(*DEMO, rng), "cmd", "pos")
-    d = val.to_dict()
+    d = val.summary()
     assert d["time_fit_percent"] > 98
     assert set(d["step"]) == {"measured", "model"}
     assert d["step"]["model"]["overshoot_percent"] == pytest.approx(
@@ -209,7 +209,7 @@ def test_compare_models_prefers_no_zero_for_the_demo_servo():
                 "overshoot_percent", "rise_time_s", "settling_time_s"):
         assert np.all(np.isfinite(df[col].iloc[:2].astype(float))), col
     assert np.all(df["validation_time_fit_percent"].iloc[:2] > 98)
-    d = cmp_.to_dict()
+    d = cmp_.summary()
     assert d["preferred"] == "no zero" and len(d["models"]) == 2
 
 
@@ -254,12 +254,12 @@ def test_plots_return_their_artists():
     sweep, step = sweep_run(*DEMO, rng, T=20.0), step_run(*DEMO, rng)
     cmp_ = compare_models(sweep, CANDIDATES, validation=step, fmin=0.5, fmax=8.0)
     out = cmp_.plot()
-    assert set(out["lines"]) == {"with zero", "no zero"} and len(out["axes"]) == 3
-    plt.close(out["figure"])
+    assert set(out.artists["lines"]) == {"with zero", "no zero"} and len(out.axes) == 3
+    plt.close(out.figure)
     tf = time_fit(DEMO, step, "cmd", "pos")
     out = tf.plot()
-    np.testing.assert_array_equal(out["lines"]["residual"].get_ydata(), tf.residual)
-    plt.close(out["figure"])
+    np.testing.assert_array_equal(out.artists["residual"].get_ydata(), tf.residual)
+    plt.close(out.figure)
     df = tf.to_pandas()
     assert list(df.columns) == ["measured", "simulated", "residual"]
 

@@ -1,0 +1,144 @@
+"""Files of estimated results: FRF tables (Parquet, CSV, UFF 58) and PSD tables (Parquet, CSV).
+
+Core objects and estimators hand their data here; they never open files.
+Every writer is atomic (:func:`sysid.files.atomic_path`), so a failure never
+leaves a partial file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core import FRF, METADATA_VERSION, Provenance, check_option, json_default
+from ..errors import FormatError
+from ..files import atomic_path
+
+__all__ = ["FRF_KEY", "SPECTRUM_KEY", "write_frf", "write_frf_parquet", "read_frf_parquet",
+           "write_spectrum"]
+
+#: Parquet schema-metadata key of an FRF table.
+FRF_KEY = b"sysid.frf"
+#: Parquet schema-metadata key of a PSD table.
+SPECTRUM_KEY = b"sysid.spectrum"
+
+FRF_EXTENSIONS = (".parquet", ".csv", ".uff", ".unv")
+SPECTRUM_EXTENSIONS = (".parquet", ".csv")
+
+
+def write_frf(frf: FRF, path: str | os.PathLike) -> None:
+    """Write an FRF table atomically: ``.parquet``, ``.csv`` or ``.uff``/``.unv`` by extension."""
+    ext = Path(path).suffix.lower()
+    check_option("FRF file extension", ext, FRF_EXTENSIONS)
+    if ext == ".parquet":
+        write_frf_parquet(frf, path)
+    elif ext == ".csv":
+        df = frf.to_pandas()
+        with atomic_path(path) as tmp:
+            df.to_csv(tmp, index=False)
+    else:
+        from .uff import write_frf as write_uff
+
+        write_uff(frf, path)
+
+
+def write_frf_parquet(frf: FRF, path: str | os.PathLike) -> None:
+    """The long table of :meth:`FRF.to_pandas` as Parquet; metadata as JSON in the schema."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    meta = {
+        "version": METADATA_VERSION, "estimator": frf.estimator,
+        "inputs": frf.inputs, "outputs": frf.outputs,
+        "input_units": frf.input_units, "output_units": frf.output_units,
+        "params": frf.params, "provenance": frf.provenance.to_dict(),
+    }
+    if frf.multiple_coherence is not None:
+        meta["multiple_coherence"] = frf.multiple_coherence
+    # the same long table as to_pandas(), built without importing pandas
+    n_o, n_i, n_f = frf.data.shape
+    h = frf.data.reshape(-1)
+    cols = {
+        "output": pa.array(np.repeat(frf.outputs, n_i * n_f).tolist()),
+        "input": pa.array(np.tile(np.repeat(frf.inputs, n_f), n_o).tolist()),
+        "freq_hz": np.tile(frf.freq, n_o * n_i),
+        "re": h.real.copy(), "im": h.imag.copy(), "mag": np.abs(h),
+        "phase_deg": np.degrees(np.angle(h)),
+    }
+    if frf.coherence is not None:
+        cols["coherence"] = frf.coherence.reshape(-1)
+    table = pa.table(cols).replace_schema_metadata(
+        {FRF_KEY: json.dumps(meta, default=json_default).encode()})
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp)
+
+
+def read_frf_parquet(path: str | os.PathLike) -> FRF:
+    """Read a file written by :func:`write_frf_parquet`."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError) as e:
+        raise FormatError(f"{path}: not a readable Parquet file ({e})") from e
+    raw = (table.schema.metadata or {}).get(FRF_KEY)
+    if raw is None:
+        raise FormatError(f"{path}: no sysid FRF metadata (not written by FRF.to_parquet)")
+    meta = json.loads(raw)
+    df = table.to_pandas()
+    ins, outs = meta["inputs"], meta["outputs"]
+    first = df[(df["output"] == outs[0]) & (df["input"] == ins[0])]
+    freq = first["freq_hz"].to_numpy()
+    data = np.empty((len(outs), len(ins), freq.size), dtype=complex)
+    coh = np.empty(data.shape) if "coherence" in df else None
+    for o, out in enumerate(outs):
+        for i, inp in enumerate(ins):
+            part = df[(df["output"] == out) & (df["input"] == inp)]
+            if len(part) != freq.size:
+                raise FormatError(
+                    f"{path}: pair {inp!r} -> {out!r} has {len(part)} rows; expected {freq.size}"
+                )
+            data[o, i] = part["re"].to_numpy() + 1j * part["im"].to_numpy()
+            if coh is not None:
+                coh[o, i] = part["coherence"].to_numpy()
+    prov = meta.get("provenance") or {}
+    mcoh = meta.get("multiple_coherence")
+    return FRF(
+        freq=freq, data=data, inputs=list(ins), outputs=list(outs), coherence=coh,
+        estimator=meta.get("estimator", "measured"),
+        input_units=meta.get("input_units") or [], output_units=meta.get("output_units") or [],
+        params=meta.get("params") or {},
+        provenance=Provenance(prov.get("source", ""), prov.get("sha256", ""),
+                              prov.get("reader", ""),
+                              tuple(prov.get("history", ()))),
+        multiple_coherence=None if mcoh is None else np.asarray(mcoh, dtype=float),
+    )
+
+
+def write_spectrum(spectrum: Any, path: str | os.PathLike) -> None:
+    """Write a PSD table atomically: ``.parquet`` or ``.csv`` by extension.
+
+    One row per line (``freq_hz``), one column per channel; the Parquet file
+    carries units, parameters and provenance as JSON in its schema.
+    """
+    ext = Path(path).suffix.lower()
+    check_option("spectrum file extension", ext, SPECTRUM_EXTENSIONS)
+    df = spectrum.to_pandas().reset_index()
+    with atomic_path(path) as tmp:
+        if ext == ".csv":
+            df.to_csv(tmp, index=False)
+        else:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            table = pa.Table.from_pandas(df, preserve_index=False)
+            meta = {"units": dict(zip(spectrum.channels, spectrum.units)),
+                    "params": spectrum.params, "provenance": spectrum.provenance.to_dict()}
+            table = table.replace_schema_metadata(
+                {SPECTRUM_KEY: json.dumps(meta, default=json_default).encode()})
+            pq.write_table(table, tmp)
