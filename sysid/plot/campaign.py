@@ -6,12 +6,9 @@ from typing import Any
 
 import numpy as np
 
+from . import label as _label
+
 __all__ = ["plot_compare", "plot_linearity"]
-
-
-def _label(text: str) -> str:
-    """A label built from names: ``$`` would start matplotlib mathtext."""
-    return str(text).replace("$", r"\$")
 
 
 def plot_compare(result: Any, ax: Any = None, **kw: Any):
