@@ -310,7 +310,8 @@ def _check_value(k: Key, v: Any, prefix: str) -> Any:
     def one(x: Any) -> Any:
         ok = isinstance(x, k.types) and not (isinstance(x, bool) and bool not in k.types)
         if not ok:
-            names = " or ".join(t.__name__ for t in k.types) + (" (or a list)" if k.many else "")
+            names = ("a number" if k.types == _NUM else " or ".join(t.__name__ for t in k.types)) \
+                + (" (or a list)" if k.many else "")
             raise ManifestError(f"{prefix}key {k.name!r} must be {names}, got "
                                 f"{type(x).__name__} {str(x)[:40]!r}")
         if isinstance(x, float) and not math.isfinite(x):

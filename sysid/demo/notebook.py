@@ -58,7 +58,8 @@ def notebook_json() -> str:
     """The notebook as nbformat 4 JSON."""
     cells = []
     for kind, src in _CELLS:
-        cell = {"cell_type": kind, "metadata": {}, "source": src.splitlines(keepends=True)}
+        cell = {"cell_type": kind, "id": f"cell-{len(cells)}", "metadata": {},
+                "source": src.splitlines(keepends=True)}
         if kind == "code":
             cell.update(execution_count=None, outputs=[])
         cells.append(cell)
