@@ -88,7 +88,7 @@ def _figures(type_: str, result: Any) -> list[tuple[str, Any]]:
     figs = [("figure", result.plot().figure)]
     if type_ == "hammer" and getattr(result, "modes", None) is not None:
         figs.append(("stabilization", result.modes.plot().figure))
-    if type_ == "tfest" and result.validation is not None:
+    if type_ == "tfest" and result.validation is not None and result.comparison is None:
         figs.append(("validation", result.validation.plot().figure))
     return figs
 

@@ -22,8 +22,8 @@ def _names(requested: str | Sequence[str] | None, available: Sequence[str]) -> l
 
 def plot_frf(frf, outputs: str | Sequence[str] | None = None,
              inputs: str | Sequence[str] | None = None, ax: Any = None, *,
-             magnitude: str = "dB", coherence: bool = True, xscale: str = "linear",
-             **line_kw: Any) -> Plot:
+             magnitude: str = "dB", coherence: bool = True, xscale: str = "log",
+             phase: str = "unwrapped", **line_kw: Any) -> Plot:
     """Bode magnitude and phase of FRF pairs, with coherence underneath.
 
     Parameters
@@ -38,7 +38,11 @@ def plot_frf(frf, outputs: str | Sequence[str] | None = None,
         ``"dB"``: 20 log10 |H|; ``"log"``: |H| on a log axis.
     coherence : bool
         Draw the coherence panel (when the FRF carries coherence).
-    xscale : {"linear", "log"}
+    xscale : {"log", "linear"}
+        Frequency axis (default log; the 0 Hz line is left out of a log axis).
+    phase : {"unwrapped", "wrapped"}
+        Unwrapped phase (default) follows the lag through every resonance;
+        wrapped stays in -180..180 degrees.
     **line_kw
         Passed to every ``Axes.plot`` call.
 
@@ -52,6 +56,7 @@ def plot_frf(frf, outputs: str | Sequence[str] | None = None,
 
     check_option("magnitude", magnitude, ("dB", "log", "linear"))
     check_option("xscale", xscale, ("linear", "log"))
+    check_option("phase", phase, ("unwrapped", "wrapped"))
     outs = _names(outputs, frf.outputs)
     ins = _names(inputs, frf.inputs)
     with_coh = coherence and frf.coherence is not None
@@ -66,16 +71,20 @@ def plot_frf(frf, outputs: str | Sequence[str] | None = None,
             raise ValueError(f"plot_frf needs {n_panels} axes (magnitude, phase"
                              f"{', coherence' if with_coh else ''}); got {len(axes)}")
         fig = axes[0].figure
-    f = frf.freq
+    keep = frf.freq > 0 if xscale == "log" else np.ones(frf.freq.size, bool)
+    f = frf.freq[keep]
     lines: dict = {}
     for out in outs:
         for inp in ins:
             name = label(f"{inp} \u2192 {out}")
             mag = frf.magnitude_db(out, inp) if magnitude == "dB" else np.abs(frf.pair(out, inp))
-            drawn = [axes[0].plot(f, mag, label=name, **line_kw)[0],
-                     axes[1].plot(f, frf.phase_deg(out, inp), **line_kw)[0]]
+            ph = frf.phase_deg(out, inp)[keep]
+            if phase == "unwrapped":
+                ph = np.rad2deg(np.unwrap(np.deg2rad(ph)))
+            drawn = [axes[0].plot(f, mag[keep], label=name, **line_kw)[0],
+                     axes[1].plot(f, ph, **line_kw)[0]]
             if with_coh:
-                drawn.append(axes[2].plot(f, frf.coherence_of(out, inp), **line_kw)[0])
+                drawn.append(axes[2].plot(f, frf.coherence_of(out, inp)[keep], **line_kw)[0])
             lines[(out, inp)] = drawn
     if magnitude == "log":
         axes[0].set_yscale("log")
@@ -87,8 +96,14 @@ def plot_frf(frf, outputs: str | Sequence[str] | None = None,
         ylabel = f"|H| [{unit}]" if unit else "|H|"
     axes[0].set_ylabel(label(ylabel))
     axes[1].set_ylabel("phase [deg]")
-    axes[1].set_ylim(-185, 185)
-    axes[1].set_yticks([-180, -90, 0, 90, 180])
+    if phase == "wrapped":
+        axes[1].set_ylim(-185, 185)
+        axes[1].set_yticks([-180, -90, 0, 90, 180])
+    else:
+        from matplotlib.ticker import MaxNLocator
+
+        # multiples of 45, 90, 180, 450... degrees, however many turns the phase makes
+        axes[1].yaxis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 1.8, 4.5, 9, 10]))
     if with_coh:
         axes[2].set_ylabel("coherence")
         axes[2].set_ylim(0, 1.05)

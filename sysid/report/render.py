@@ -153,15 +153,21 @@ class _Pages:
         cols = [str(c) for c in df.columns]
         rows = [[_cell(v) for v in r] for r in df.itertuples(index=False)]
         size = 6.5 if len(cols) > 6 else 7.5
-        char_w = size * 0.0075                        # inches per character, roughly
-        natural = [max([len(c)] + [len(r[j]) for r in rows]) + 1 for j, c in enumerate(cols)]
-        total = sum(natural) * char_w
-        scale = min(1.0, self.width / total) if total > 0 else 1.0
-        widths = [max(n * char_w * scale, 0.45) for n in natural]
-        over = sum(widths) / self.width
-        if over > 1:
-            widths = [w / over for w in widths]
-        wrap_at = [max(int(w / char_w), 4) for w in widths]
+        char_w = size * 0.0088                        # inches per character (DejaVu Sans)
+        pad = 0.08
+        natural = [min(max([len(c) for c in str(h).split()] + [len(r[j]) for r in rows]), 48)
+                   for j, h in enumerate(cols)]
+        widths = [n * char_w + pad for n in natural]
+        if sum(widths) > self.width:                  # water-fill: narrow the widest first
+            lo, hi = pad + 4 * char_w, max(widths)
+            for _ in range(40):
+                cap = (lo + hi) / 2
+                if sum(min(w, cap) for w in widths) > self.width:
+                    hi = cap
+                else:
+                    lo = cap
+            widths = [min(w, lo) for w in widths]
+        wrap_at = [max(int((w - pad) / char_w), 3) for w in widths]
         line_h = size / 72 * 1.25
 
         def wrapped(cells):
@@ -204,7 +210,7 @@ class _Pages:
         h_px, w_px = img.shape[:2]
         w = min(self.width, w_px / 96.0)
         h = w * h_px / w_px
-        max_h = A4[1] - 2 * self.MARGIN - 0.9
+        max_h = (A4[1] - 2 * self.MARGIN - 1.2) / 2      # two figures to a page
         if h > max_h:
             h, w = max_h, max_h * w_px / h_px
         self.room(h + 0.3)

@@ -63,7 +63,7 @@ def _poly(c: Sequence[float], s: Sequence[float] | None = None) -> str:
     terms = []
     for k, v in enumerate(c):
         p = deg - k
-        coef = _pm(v, s[k] if s else None, ".5g", ".2g")
+        coef = _pm(v, s[k] if s and s[k] else None, ".5g", ".2g")
         terms.append(coef + ("" if p == 0 else " s" if p == 1 else f" s^{p}"))
     return " + ".join(terms)
 
@@ -71,14 +71,23 @@ def _poly(c: Sequence[float], s: Sequence[float] | None = None) -> str:
 # --------------------------------------------------------------------------
 # per-type rows: the headline numbers of one outcome, straight from its JSON
 # --------------------------------------------------------------------------
-def _tags(run: str | None, tags: dict) -> str:
+def _tags(run: str | None, tags: dict, among: Sequence[str] | None = None) -> str:
+    """The run's conditions; with ``among`` (the runs compared), only those that vary."""
     t = tags.get(run, {}) if run else {}
+    if among and len(among) > 1:
+        vary = {k for k in t if len({repr(tags.get(r, {}).get(k)) for r in among}) > 1}
+        t = {k: v for k, v in t.items() if k in vary}
     return ", ".join(f"{k} = {v}" for k, v in t.items())
 
 
 def _rows(type_: str, o: dict, tags: dict) -> list[dict]:
     r = o["result"]
     run = o["run"]
+    tags = {k: v for k, v in tags.items()}
+    among = o.get("runs_of_analysis")
+    if among:
+        tags = {run: {k: v for k, v in tags.get(run, {}).items()
+                      if len({repr(tags.get(x, {}).get(k)) for x in among}) > 1}}
     if type_ == "frf":
         p = r.get("params", {})
         return [{"run": run, "input": r.get("input"), "outputs": ", ".join(r.get("outputs", {})),
@@ -177,7 +186,8 @@ def _summary_section(camp, outcomes: list, tags: dict) -> Section:
     modes = []
     for o in ok:
         if o["type"] in ("hammer", "greybox"):
-            where = _tags(o["run"], tags) if o["run"] else "model adjustment"
+            runs_of = camp.analysis(o["analysis"]).runs
+            where = _tags(o["run"], tags, runs_of) if o["run"] else "model adjustment"
             for k, m in enumerate(o["result"].get("modes", [])):
                 modes.append({"analysis": o["analysis"], "run": o["run"] or "all",
                               "configuration": where, "mode": k + 1,
@@ -187,7 +197,9 @@ def _summary_section(camp, outcomes: list, tags: dict) -> Section:
         elif o["type"] == "logdec":
             r = o["result"]
             modes.append({"analysis": o["analysis"], "run": o["run"],
-                          "configuration": _tags(o["run"], tags), "mode": "decay",
+                          "configuration": _tags(o["run"], tags,
+                                                 camp.analysis(o["analysis"]).runs),
+                          "mode": "decay",
                           "freq Hz": _pm(r.get("freq_natural_hz"), r.get("freq_std_hz"), ".5g"),
                           "zeta": _pm(r.get("zeta"), r.get("zeta_std"))})
     if modes:
@@ -225,7 +237,8 @@ def _analysis_sections(camp, outcomes: list, tags: dict) -> list[Section]:
                 f"{', '.join(a.runs) if a.runs else 'the results of ' + ', '.join(a.of)}; "
                 f"parameters: {json.dumps(params, default=str)}.")
         sec = Section(f"{a.id} ({a.type})", text)
-        rows = [row for o in mine if o["error"] is None for row in _rows(a.type, o, tags)]
+        rows = [row for o in mine if o["error"] is None
+                for row in _rows(a.type, {**o, "runs_of_analysis": a.runs}, tags)]
         if rows:
             sec.tables.append(_df(rows))
         for o in mine:
