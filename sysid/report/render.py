@@ -97,6 +97,10 @@ class _Pages:
     def _xy(self, x: float, y: float) -> tuple[float, float]:
         return x / A4[0], 1.0 - y / A4[1]
 
+    def _text(self, x: float, y: float, text: str, **kw):
+        # names and descriptions are text, never matplotlib mathtext ("$" is a dollar)
+        return self.fig.text(x, y, text, parse_math=False, **kw)
+
     @property
     def width(self) -> float:
         return A4[0] - 2 * self.MARGIN
@@ -107,13 +111,13 @@ class _Pages:
         self.flush()
         self.fig = plt.figure(figsize=A4)
         self.page += 1
-        self.fig.text(*self._xy(self.MARGIN, 0.35), f"sysid report: {self.meta['name']}",
+        self._text(*self._xy(self.MARGIN, 0.35), f"sysid report: {self.meta['name']}",
                       fontsize=7, color="#555", va="top")
-        self.fig.text(*self._xy(A4[0] - self.MARGIN, A4[1] - 0.3), f"page {self.page}",
+        self._text(*self._xy(A4[0] - self.MARGIN, A4[1] - 0.3), f"page {self.page}",
                       fontsize=7, color="#555", ha="right")
         self.y = self.MARGIN + 0.1
         if self.heading:
-            self.fig.text(*self._xy(self.MARGIN, self.y), self.heading, fontsize=13,
+            self._text(*self._xy(self.MARGIN, self.y), self.heading, fontsize=13,
                           weight="bold", va="top", color="#1d3557")
             self.y += 0.35
 
@@ -135,7 +139,7 @@ class _Pages:
             self.new_page()
             return
         self.y += 0.15
-        self.fig.text(*self._xy(self.MARGIN, self.y), title, fontsize=13, weight="bold",
+        self._text(*self._xy(self.MARGIN, self.y), title, fontsize=13, weight="bold",
                       va="top", color="#1d3557")
         self.y += 0.35
 
@@ -144,7 +148,7 @@ class _Pages:
         for para in str(text).split("\n"):
             for line in textwrap.wrap(para, chars) or [""]:
                 self.room(self.LINE * size / 8.5)
-                self.fig.text(*self._xy(self.MARGIN, self.y), line, fontsize=size,
+                self._text(*self._xy(self.MARGIN, self.y), line, fontsize=size,
                               va="top", style=style)
                 self.y += self.LINE * size / 8.5
         self.y += 0.06
@@ -184,7 +188,7 @@ class _Pages:
             x = self.MARGIN
             for j, lines in enumerate(cells):
                 for i, line in enumerate(lines):
-                    self.fig.text(*self._xy(x + 0.03, self.y + 0.02 + i * line_h), line,
+                    self._text(*self._xy(x + 0.03, self.y + 0.02 + i * line_h), line,
                                   fontsize=size, va="top", weight="bold" if bold else "normal",
                                   family="DejaVu Sans")
                 x += widths[j]

@@ -52,7 +52,7 @@ def make_campaign(demo_folder: Path, root: Path, *, analyses=ANALYSES, runs=RUNS
     chosen = [r for r in doc["runs"] if r["id"] in runs]
     for r in chosen:
         shutil.copy2(demo_folder / r["file"], folder / r["file"])
-    manifest = {"name": "small", "description": "servo, dwells & <GVT> \"subset\"",
+    manifest = {"name": "small", "description": "servo, dwells & <GVT> \"subset\" $\\foo$",
                 "runs": chosen, "analyses": list(analyses)}
     (folder / "campaign.toml").write_text(tomli_w.dumps(manifest))
     return folder

@@ -101,6 +101,8 @@ def test_run_gives_the_single_file_commands_numbers(small, truth):
     assert not list(res_dir.rglob(".*.tmp"))
     for k in ("html", "pdf"):
         assert (small.parent.parent / "reports" / "small" / f"report.{k}").is_file()
+    html = (small.parent.parent / "reports" / "small" / "report.html").read_text()
+    assert "&lt;GVT&gt; &#34;subset&#34;" in html and "<GVT>" not in html   # escaped
 
 
 def test_unchanged_rerun_is_cached_and_20x_faster(small):
