@@ -105,6 +105,11 @@ def read(path, *, fs: float | None = None, allow_nan: bool = False) -> Record:
             if isinstance(exc, SysidError):
                 raise
             raise FormatError(f"{path}: corrupt sysid metadata in Parquet footer ({exc})") from exc
+        columns = pf.schema_arrow.names
+        if names != columns:
+            # the metadata and the columns must agree, or a channel would vanish or be misnamed
+            raise FormatError(f"{path}: corrupt Parquet run file: the sysid metadata lists "
+                              f"channels {names} but the columns are {columns}")
         data = _columns_as_array(path, pf, names)
         check_finite(data, names, str(path), allow_nan=allow_nan, what="sample")
         return Record(data, rec_fs, channels, kind=meta.get("kind", "other"),
@@ -122,7 +127,7 @@ def _column(path, pf: pq.ParquetFile, name: str) -> np.ndarray:
     """One column as float64, read on its own (only one column's Arrow copy in memory)."""
     try:
         col = pf.read(columns=[name]).column(0)
-    except (pa.ArrowException, OSError, KeyError) as exc:
+    except (pa.ArrowException, OSError, KeyError, IndexError) as exc:
         raise FormatError(f"{path}: corrupt Parquet data in column {name!r} "
                           f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
                           ) from exc

@@ -53,6 +53,8 @@ _DIRECTIONS = {0: "", 1: "+X", -1: "-X", 2: "+Y", -2: "-Y", 3: "+Z", -3: "-Z",
 _DATASET_LINE = re.compile(rb"^ {0,5}\d{1,6}b?(\s|$)")
 #: Function types of dataset 58 (0 general .. 28 phase compensation); others mean damage.
 _FUNC_TYPES = range(0, 29)
+#: Function types over frequency (spectra, FRF, transmissibility, coherence, PSD, ESD, MIF ...).
+_FUNC_OF_FREQUENCY = frozenset({2, 3, 4, 5, 6, 9, 10, 12, 18, 20, 21, 26})
 #: Datasets that share files with 58 records (pyuff reads them), skipped without a probe.
 _OTHER_DATASETS = frozenset({15, 18, 55, 82, 151, 164, 1858, 2400, 2411, 2412, 2414, 2420,
                              2429, 2467})
@@ -183,6 +185,13 @@ def _check_58(d: dict, where: str) -> None:
         if v is None or int(v) not in allowed:
             raise FormatError(f"{where}: {what} {v} is not one of "
                               f"{min(allowed)}..{max(allowed)} (corrupt header)")
+    ft, abscissa = int(d["func_type"]), int(d.get("abscissa_spec_data_type", 0))
+    if (ft in _FUNC_OF_FREQUENCY and abscissa == _ABSCISSA_TIME) or \
+            (ft == _FUNC_TIME and abscissa == _ABSCISSA_FREQ):
+        # a damaged function type would otherwise make a time record vanish quietly
+        axis = "time" if abscissa == _ABSCISSA_TIME else "frequency"
+        raise FormatError(f"{where}: function type {ft} does not go with its {axis} abscissa "
+                          "(corrupt header)")
     n_decl = int(d.get("num_pts", -1))
     n_got = len(d["data"]) if d.get("data") is not None else 0
     if n_got != n_decl:

@@ -236,3 +236,11 @@ def test_other_datasets_beside_58_are_skipped(data_dir, tmp_path):
     raw = (data_dir / "uff" / "time_ascii.uff").read_bytes()
     (tmp_path / "with_units.uff").write_bytes(units + raw)
     assert sysid.read(tmp_path / "with_units.uff").names == ["force", "acc"]
+
+
+def test_function_type_that_contradicts_the_abscissa_is_refused(data_dir, tmp_path):
+    # one bit: a time response (type 1) becomes a transmissibility (type 5) on a time axis
+    path, start = _damage_second_record(data_dir, tmp_path, 7, "    5")
+    with pytest.raises(FormatError, match=rf"bad\.uff: record 2 \('acc'\) at byte {start}: "
+                                          r"function type 5 does not go with its time abscissa"):
+        sysid.read(path)
