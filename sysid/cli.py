@@ -8,6 +8,7 @@ result. Library errors (:class:`~sysid.errors.SysidError`) become a one-line
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
@@ -21,6 +22,8 @@ from .errors import SysidError
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 1
+#: ``--fs``: a sample rate in Hz, the same bounds for every command.
+FS = click.FloatRange(min=1e-6, max=1e9)
 
 
 class _Group(click.Group):
@@ -46,6 +49,12 @@ class _Group(click.Group):
             return super().invoke(ctx)
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
             raise
+        except BrokenPipeError:  # `sysid info F | head -1`: the reader has what it wanted
+            import os
+
+            with contextlib.suppress(OSError):
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            ctx.exit(0)
         except (SysidError, OSError) as exc:
             if ctx.obj and ctx.obj.get("debug"):
                 raise
@@ -118,7 +127,7 @@ def _progress(as_json: bool, label: str):
 
 @cli.command()
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--fs", type=float, help="Sample rate in Hz for files with no time base.")
+@click.option("--fs", type=FS, help="Sample rate in Hz for files with no time base.")
 @click.option("--allow-nan", is_flag=True, help="Accept NaN/empty samples.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def info(file: Path, fs: float | None, allow_nan: bool, as_json: bool) -> None:
@@ -154,7 +163,7 @@ def info(file: Path, fs: float | None, allow_nan: bool, as_json: bool) -> None:
 @click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path),
               help="Store folder for the Parquet runs (required unless PATH is a campaign).")
-@click.option("--fs", type=float, help="Sample rate in Hz for files with no time base.")
+@click.option("--fs", type=FS, help="Sample rate in Hz for files with no time base.")
 @click.option("--kind", type=click.Choice(KINDS), help="Test kind of the runs.")
 @click.option("--allow-nan", is_flag=True, help="Accept NaN/empty samples.")
 @click.option("--replace", is_flag=True,
@@ -381,8 +390,12 @@ def frf(file: Path, input_: str, outputs: tuple[str, ...], estimator: str, npers
     import numpy as np
 
     from .campaign.analyses import analyse
+    from .files import check_output
     from .io import read
+    from .io.results import FRF_EXTENSIONS
 
+    if out is not None:
+        check_output(out, "--out table", FRF_EXTENSIONS)
     rec = read(file, kind=kind)
     with _NamesFile(file):
         h = analyse("frf", rec, {"input": input_, "output": list(outputs), "estimator": estimator,
@@ -429,18 +442,20 @@ def psd(file: Path, channels: tuple[str, ...], nperseg, resolution, window, over
     import numpy as np
 
     from .campaign.analyses import analyse
+    from .files import atomic_path, check_output
     from .io import read
-    from .store import atomic_path
+    from .io.results import SPECTRUM_EXTENSIONS
 
+    # every output is checked before anything is computed: all are written or none
+    if out is not None:
+        check_output(out, "--out table", SPECTRUM_EXTENSIONS)
+    if plot_path is not None:
+        check_output(plot_path, "--plot figure", (".png",))
     rec = read(file, kind=kind)
     with _NamesFile(file):
         sp = analyse("psd", rec, {"channel": list(channels) or None,
                                   **_welch_kwargs(nperseg, resolution, window, overlap, detrend,
                                                   fmin, fmax)})
-    if plot_path is not None and plot_path.suffix.lower() != ".png":
-        from .errors import ParameterError
-
-        raise ParameterError(f"--plot {plot_path}: expected a .png file name")
     drawn = None
     if plot_path is not None:
         import matplotlib
@@ -617,8 +632,10 @@ def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
     from . import read
     from .campaign.analyses import analyse
 
-    res = analyse("logdec", read(file), {"channel": channel, "input": input_, "start": start,
-                                         "fmin": fmin, "fmax": fmax, "filter": not no_filter})
+    with _NamesFile(file):
+        res = analyse("logdec", read(file), {"channel": channel, "input": input_,
+                                             "start": start, "fmin": fmin, "fmax": fmax,
+                                             "filter": not no_filter})
     if as_json:
         emit_json({"file": str(file), **res.summary()})
         return
@@ -671,7 +688,7 @@ def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
               "FILE).")
 @click.option("--save", "save", type=click.Path(dir_okay=False, path_type=Path),
               help="Write the model (--poles/--zeros) to MODEL.toml or MODEL.json (atomically).")
-@click.option("--fs", type=float, help="Sample rate in Hz for files with no time base (FILE "
+@click.option("--fs", type=FS, help="Sample rate in Hz for files with no time base (FILE "
               "and the --validate run); checked against a file's own time base.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: float | None,
@@ -690,15 +707,19 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
     --zeros 0 --compare "with zero=2/1" --validate step.csv --json
     """
     from .campaign.analyses import Context, analyse
+    from .files import check_output
     from .io import read
 
+    if save:
+        check_output(save, "--save model", (".toml", ".json"))
     rec = read(file, fs=fs)
     val_rec = read(validate, fs=fs) if validate else None
-    ident = analyse("tfest", rec, {
-        "input": input_, "output": output, "poles": poles, "zeros": zeros,
-        "models": list(compare) or None, "validate": str(validate) if validate else None,
-        "fmin": fmin, "fmax": fmax, "delay": delay, "spectrum": spectrum,
-    }, context=Context(records=lambda _run: val_rec))
+    with _NamesFile(file):
+        ident = analyse("tfest", rec, {
+            "input": input_, "output": output, "poles": poles, "zeros": zeros,
+            "models": list(compare) or None, "validate": str(validate) if validate else None,
+            "fmin": fmin, "fmax": fmax, "delay": delay, "spectrum": spectrum,
+        }, context=Context(records=lambda _run: val_rec))
     est, val, cmp_ = ident.estimate, ident.validation, ident.comparison
     if save:
         ident.save(save)
@@ -770,7 +791,7 @@ def _candidate(text: str) -> dict:
 @click.option("--fmax", type=float, help="Upper edge of the band in Hz.")
 @click.option("--hold", type=click.Choice(["foh", "zoh"]), default="foh", show_default=True,
               help="Input between samples: linear (measured deflections) or held (commands).")
-@click.option("--fs", type=float, help="Sample rate in Hz for runs with no time base.")
+@click.option("--fs", type=FS, help="Sample rate in Hz for runs with no time base.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: float | None,
             fmax: float | None, hold: str, fs: float | None, as_json: bool) -> None:
@@ -786,8 +807,11 @@ def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: fl
     aileron_out.parquet --out wing_fitted.toml --json
     """
     from .campaign.analyses import analyse
+    from .files import check_output
     from .io import read
 
+    if out:
+        check_output(out, "--out model", (".toml",))
     recs = [read(p, fs=fs) for p in runs]
     try:
         res = analyse("greybox", recs, {"model": str(model_file), "fmin": fmin, "fmax": fmax,

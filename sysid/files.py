@@ -1,7 +1,8 @@
 """File plumbing every layer needs: atomic writes and content hashes.
 
-This is the ground floor: it imports nothing from sysid, so readers, core
-objects, estimators and the store can all use it without importing each other.
+This is the ground floor: it imports nothing from sysid but its errors, so
+readers, core objects, estimators and the store can all use it without
+importing each other.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["atomic_path", "file_sha256", "stale_temporaries"]
+__all__ = ["atomic_path", "file_sha256", "stale_temporaries", "check_output"]
 
 _HASH_CHUNK = 1 << 22
 
@@ -53,6 +54,33 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
+
+
+def check_output(path: str | os.PathLike, what: str = "output",
+                 suffixes: tuple[str, ...] = ()) -> Path:
+    """``path`` if a file can be written there (checked before any work is done).
+
+    Its nearest existing folder must be a writable folder, and its suffix one
+    of ``suffixes`` when given. Raises ``OSError`` (or ``ValueError`` for the
+    suffix, a ParameterError) whose message names the path, so a command refuses every output
+    before computing and never leaves some outputs written and others not.
+    """
+    p = Path(path)
+    if suffixes and p.suffix.lower() not in suffixes:
+        from .errors import ParameterError
+
+        raise ParameterError(f"{p}: the {what} must end in {' or '.join(suffixes)}, "
+                         f"got {p.suffix or 'no suffix'!r}")
+    if p.is_dir():
+        raise IsADirectoryError(f"{p}: the {what} is a folder, not a file name")
+    probe = p.parent
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise NotADirectoryError(f"{p}: cannot write the {what} there: {probe} is not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise PermissionError(f"{p}: cannot write the {what}: {probe} is not writable")
+    return p
 
 
 def _alive(pid: int) -> bool:

@@ -130,7 +130,7 @@ def test_hammer_help_has_example():
 
 @pytest.mark.parametrize("extra, msg", [
     (["--fmin", "5", "--fmax", "5000"], "band 5..5000 Hz must lie inside"),
-    (["--tau", "-1"], "time constant must be > 0"),
+    (["--tau", "-1"], "key 'tau' (--tau) must not be negative"),
     (["--record-length", "100"], "longer than the hits allow"),
 ])
 def test_hammer_errors_name_the_file(impact_file, extra, msg):

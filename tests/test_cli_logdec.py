@@ -94,7 +94,7 @@ def test_logdec_negative_damping_reported(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["--channel", "nope"], "no channel 'nope'"),
-    (["--channel", "strain", "--fmax", "80"], r"fmax = 80 Hz .*Nyquist = 50 Hz"),
+    (["--channel", "strain", "--fmax", "80"], r"band 0..80 Hz must lie inside 0..50 Hz \(the Nyquist"),
     (["--channel", "strain", "--fmin", "3", "--fmax", "2"], r"band \[3, 2\] Hz"),
     (["--channel", "strain", "--start", "15"], r"no decay above the noise floor in channel 'strain'"),
     (["--channel", "strain", "--start", "20"], r"no decay above the noise floor in channel 'strain'"),

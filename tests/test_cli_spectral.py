@@ -112,7 +112,7 @@ def test_frf_errors_exit_2_without_partial_output(filter_csv, tmp_path):
     cases = [
         (["--output", "zz"], r"no channel 'zz' in .*noise.csv; available: u, y, y2"),
         (["--output", "y", "--nperseg", "100000"], r"nperseg 100000 .* longer than the record"),
-        (["--output", "y", "--fmax", "80"], r"band 0..80 Hz is outside 0..50 Hz"),
+        (["--output", "y", "--fmax", "80"], r"band 0..80 Hz must lie inside 0..50 Hz"),
         (["--output", "y", "--window", "nosuch"], r"invalid window 'nosuch'"),
     ]
     for extra, msg in cases:
@@ -156,7 +156,7 @@ def test_psd_json_table_and_plot(filter_csv, tmp_path):
 
 def test_psd_bad_plot_name(filter_csv, tmp_path):
     r = run("psd", filter_csv, "--plot", tmp_path / "p.jpg", "--out", tmp_path / "p.csv")
-    assert r.exit_code == 2 and r.stderr.startswith("error: --plot")
+    assert r.exit_code == 2 and r.stderr.startswith("error: ") and "--plot figure must end in .png" in r.stderr
     assert not list(tmp_path.iterdir())
 
 
@@ -180,7 +180,7 @@ def test_peaks_errors(sweep_csv):
     r = run("peaks", sweep_csv, "--channel", "acc")
     assert r.exit_code == 2 and "no channel 'acc'" in r.stderr and "available: force, disp" in r.stderr
     r = run("peaks", sweep_csv, "--channel", "disp", "--fmin", "60")
-    assert r.exit_code == 2 and "outside 0..50 Hz" in r.stderr
+    assert r.exit_code == 2 and "must lie inside 0..50 Hz" in r.stderr
     r = run("peaks", sweep_csv, "--channel", "disp", "--count", "0")
     assert r.exit_code == 2 and "invalid count 0" in r.stderr
 

@@ -118,7 +118,7 @@ def test_help_has_an_example():
 @pytest.mark.parametrize("args,pattern", [
     (["--poles", 2, "--zeros", 3], "more zeros (3) than poles (2)"),
     (["--poles", 2, "--zeros", 0, "--delay", "soon"], "invalid delay 'soon'"),
-    (["--poles", 2, "--zeros", 0, "--fmin", 300, "--fmax", 400], "contains no FRF line"),
+    (["--poles", 2, "--zeros", 0, "--fmin", 300, "--fmax", 400], "band 300..400 Hz must lie inside 0..250 Hz"),
 ])
 def test_bad_options_exit_2(sweep_csv, tmp_path, args, pattern):
     model = tmp_path / "m.toml"

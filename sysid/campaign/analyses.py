@@ -299,28 +299,35 @@ def options(type_: str, given: Mapping[str, Any] | None = None, *,
         bad = sorted(given)[0]
         raise ManifestError(f"{prefix}unknown key {bad!r} for {type_}; allowed: "
                             f"{', '.join(sorted(_COMMON | set(spec.key_names) - {'fmin', 'fmax'}))}")
+    if out.get("input") is not None and out.get("output") is not None:
+        outs = _as_list(out["output"])
+        if out["input"] in outs:
+            raise ManifestError(f"{prefix}channel {out['input']!r} is both the input and an "
+                                "output")
     lo, hi = out.get("fmin"), out.get("fmax")
     if lo is not None and lo < 0 or hi is not None and hi <= 0 or (
             lo is not None and hi is not None and lo >= hi):
-        raise ManifestError(f"{prefix}band [{lo}, {hi}] must satisfy 0 <= fmin < fmax")
+        raise ManifestError(f"{prefix}band [{lo:g}, {hi:g}] Hz must satisfy 0 <= fmin < fmax")
     return out
 
 
 def _check_value(k: Key, v: Any, prefix: str) -> Any:
+    name = f"key {k.name!r} (--{k.name.replace('_', '-')})"
+
     def one(x: Any) -> Any:
         ok = isinstance(x, k.types) and not (isinstance(x, bool) and bool not in k.types)
         if not ok:
             names = ("a number" if k.types == _NUM else " or ".join(t.__name__ for t in k.types)) \
                 + (" (or a list)" if k.many else "")
-            raise ManifestError(f"{prefix}key {k.name!r} must be {names}, got "
+            raise ManifestError(f"{prefix}{name} must be {names}, got "
                                 f"{type(x).__name__} {str(x)[:40]!r}")
         if isinstance(x, float) and not math.isfinite(x):
-            raise ManifestError(f"{prefix}key {k.name!r} must be finite, got {x!r}")
+            raise ManifestError(f"{prefix}{name} must be finite, got {x!r}")
         if isinstance(x, _NUM) and not isinstance(x, bool) and k.name not in ("delay",) \
                 and x < 0:
-            raise ManifestError(f"{prefix}key {k.name!r} must not be negative, got {x!r}")
+            raise ManifestError(f"{prefix}{name} must not be negative, got {x!r}")
         if k.choices and x not in k.choices:
-            raise ManifestError(f"{prefix}key {k.name!r} is {x!r}, not one of "
+            raise ManifestError(f"{prefix}{name} is {x!r}, not one of "
                                 f"{', '.join(map(str, k.choices))}")
         if k.types == _NUM and not isinstance(x, bool):
             return float(x)
@@ -561,10 +568,32 @@ def analyse(type_: str, inputs: Any, params: Mapping[str, Any] | None = None, *,
     ``inputs`` is a Record (per-run types), a list of Records (``greybox``,
     ``linearity``) or a list of upstream results (``trends``, ``compare``,
     ``correlate``: dicts ``{run, result}``). ``params`` are checked by
-    :func:`options` unless they are already complete.
+    :func:`options` (defaults filled in), then against the data (band below
+    Nyquist, a delay shorter than the run).
     """
     spec = ANALYSES[type_]
-    p = dict(params or {})
-    if set(p) != set(spec.key_names):
-        p = options(type_, p, where=where)
+    p = options(type_, params, where=where)      # the one place options are checked
+    _check_against_records(type_, inputs, p)
     return spec.compute(inputs, p, context or Context())
+
+
+def _check_against_records(type_: str, inputs: Any, p: Mapping[str, Any]) -> None:
+    """The checks that need the data: band below Nyquist, a delay shorter than the run."""
+    from ..core import Record
+    from ..errors import ParameterError
+
+    recs = [inputs] if isinstance(inputs, Record) else [
+        r for r in (inputs if isinstance(inputs, (list, tuple)) else []) if isinstance(r, Record)]
+    for rec in recs:
+        nyq = rec.fs / 2
+        lo, hi = p.get("fmin"), p.get("fmax")
+        if any(v is not None and v > nyq * (1 + 1e-12) for v in (lo, hi)):
+            raise ParameterError(
+                f"{rec.id}: band {lo or 0:g}..{nyq if hi is None else hi:g} Hz must lie inside "
+                f"0..{nyq:g} Hz (the Nyquist frequency at fs {rec.fs:g} Hz)")
+        d = p.get("delay")
+        if type_ == "tfest" and d not in (None, "auto"):
+            d = _delay(d)
+            if not math.isfinite(d) or abs(d) >= rec.n_samples / rec.fs:
+                raise ParameterError(f"{rec.id}: delay {d:g} s is not shorter than the run "
+                                     f"({rec.n_samples / rec.fs:g} s)")

@@ -147,7 +147,7 @@ def execute_task(task: dict) -> dict:
     from .. import __version__
     from ..core import json_default
     from ..errors import SysidError
-    from .analyses import ANALYSES, Context
+    from .analyses import ANALYSES, Context, analyse
     from .cache import SUMMARY, atomic_folder
 
     os.environ.setdefault("MPLBACKEND", "Agg")
@@ -163,7 +163,7 @@ def execute_task(task: dict) -> dict:
         ctx = Context(records=lambda r: read(task["run_paths"][r], allow_nan=task["allow_nan"][r]),
                       files={k: v for k, v in task["files"].items()}, tags=task["tags"],
                       root=None)
-        result = spec.compute(inputs, task["params"], ctx)
+        result = analyse(task["type"], inputs, task["params"], context=ctx)
         summary = result.summary()
         summary = json.loads(json.dumps(summary, default=json_default))
         import matplotlib

@@ -91,11 +91,12 @@ class CampaignResult:
 
 
 def _check_writable(folder: Path, what: str) -> None:
-    probe = folder
-    while not probe.exists():
-        probe = probe.parent
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise ManifestError(f"{folder}: the {what} folder is not writable")
+    from ..files import check_output
+
+    try:
+        check_output(folder / ".probe", f"{what} folder")
+    except OSError as exc:
+        raise ManifestError(f"{folder}: the {what} folder cannot be written ({exc})") from None
 
 
 def run(path: str | os.PathLike, *, jobs: int = 1, scheduler: str | None = None,

@@ -192,7 +192,7 @@ BAD = [
                                      "model": "models/nowhere.toml"}),
      r"analysis 'gb': key 'model': file 'models/nowhere.toml' not found"),
     (lambda d: _analysis(d, "gvt").update(modes="three"),
-     r"analysis 'gvt': key 'modes' must be int"),
+     r"analysis 'gvt': key 'modes' \(--modes\) must be int"),
     (lambda d: _analysis(d, "damping-trend").update(of="nothing"),
      r"analysis 'damping-trend': key 'of' names unknown analysis 'nothing'"),
     (lambda d: d["runs"][0].update(id="catalog"), r"id 'catalog' is reserved"),
@@ -294,6 +294,6 @@ def test_analysis_defaults_are_numbered_and_options_checked(small):
         options("psd", {"band": [1.0]})
     with pytest.raises(ManifestError, match="0 <= fmin < fmax"):
         options("psd", {"band": [5.0, 1.0]})
-    with pytest.raises(ManifestError, match="key 'overlap' must be a number"):
+    with pytest.raises(ManifestError, match=r"key 'overlap' \(--overlap\) must be a number"):
         options("psd", {"overlap": True})
     assert np.isclose(options("frf", {"input": "u", "output": "y"})["overlap"], 0.5)
