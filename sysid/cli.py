@@ -136,7 +136,23 @@ def info(file: Path, fs: float | None, allow_nan: bool, as_json: bool) -> None:
     Example: sysid info ../shared/data/f16-gvt/F16Data_SineSw_Level1.mat --json
     """
     from .io import describe
+    from .store import CATALOG
 
+    if file.name == CATALOG and file.is_file():  # a store's catalog: describe the store
+        from .store import describe as describe_store
+
+        out = describe_store(file.parent)
+        if as_json:
+            emit_json(out)
+            return
+        click.echo(f"{file.parent}: sysid store, {out['n_runs']} runs")
+        for r in out["runs"]:
+            click.echo(f"  {r['id']:<24} {r['kind']:<7} {r['n_samples']:>9} samples at "
+                       f"{r['fs']:g} Hz" + (f"  STALE: {r['stale']}" if r["stale"] else ""))
+        for t in out["temporaries"]:
+            click.echo(f"  leftover temporary {t['path']} ({t['bytes']} bytes, from a killed "
+                       "write; the next ingest of that run removes it)")
+        return
     out = describe(file, fs=fs, allow_nan=allow_nan)
     if as_json:
         emit_json(out)

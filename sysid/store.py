@@ -23,7 +23,8 @@ from .errors import FormatError
 from .files import atomic_path
 
 __all__ = ["atomic_path", "RunEntry", "run_path", "ingest_file", "ingest_files",
-           "catalog", "write_catalog", "prune", "check_run_id", "stale_runs", "CATALOG",
+           "catalog", "write_catalog", "prune", "check_run_id", "stale_runs", "describe",
+           "CATALOG",
            "RESERVED_IDS"]
 
 
@@ -420,3 +421,27 @@ def prune(store_dir: str | os.PathLike, keep: Iterable[str]) -> list[str]:
             p.unlink()
             removed.append(p.stem)
     return removed
+
+
+def describe(store_dir: str | os.PathLike) -> dict:
+    """What ``sysid info`` says of a store: its runs, the stale ones, leftover temporaries.
+
+    Temporaries are the hidden ``.NAME.*.tmp`` files a killed writer left
+    (see :func:`sysid.files.stale_temporaries`); the next write of the same
+    target removes them.
+    """
+    from .files import stale_temporaries
+
+    folder = Path(store_dir)
+    df = catalog(folder)
+    targets = {p.name[1:].split(".")[0] + ".parquet" for p in folder.glob(".*.parquet.*.tmp")}
+    temps = [str(p) for t in sorted(targets) for p in stale_temporaries(folder / t)]
+    return {
+        "format": "sysid store", "store": str(folder), "n_runs": int(len(df)),
+        "runs": [{"id": r.id, "kind": r.kind, "fs": r.fs, "n_samples": int(r.n_samples),
+                  "duration_s": r.duration_s, "channels": list(r.channels),
+                  "stale": r.stale or None} for r in df.itertuples()],
+        "stale": [{"id": r.id, "reason": r.stale} for r in df.itertuples() if r.stale],
+        "temporaries": [{"path": t, "bytes": Path(t).stat().st_size} for t in temps
+                        if Path(t).exists()],
+    }

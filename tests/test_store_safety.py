@@ -151,3 +151,54 @@ def test_kill_9_during_ingest_leaves_a_true_store_and_no_temporaries(tmp_path):
     from sysid.io import read
 
     assert read(st / "big.parquet").n_samples == 600_000
+
+
+def test_info_of_a_catalog_describes_the_store_and_its_leftovers(tmp_path):
+    st = tmp_path / "store"
+    store.ingest_files([_csv(tmp_path / "a.csv"), _csv(tmp_path / "b.csv", seed=3)], st)
+    dead = st / ".a.parquet.999999999.x1y2.tmp"            # a writer that no longer runs
+    dead.write_bytes(b"\0" * 100)
+    (tmp_path / "b.csv").unlink()
+    res = CliRunner().invoke(cli, ["info", str(st / store.CATALOG), "--json"])
+    assert res.exit_code == 0, res.output
+    import json
+
+    out = json.loads(res.stdout)
+    assert out["format"] == "sysid store" and out["n_runs"] == 2
+    assert [s["id"] for s in out["stale"]] == ["b"]
+    assert out["temporaries"] == [{"path": str(dead), "bytes": 100}]
+    text = CliRunner().invoke(cli, ["info", str(st / store.CATALOG)]).stdout
+    assert "STALE" in text and "leftover temporary" in text
+    store.ingest_files([tmp_path / "a.csv"], st)             # no-op: the run is unchanged
+    store.ingest_file(tmp_path / "a.csv", st, kind="dwell")  # a rewrite sweeps the leftover
+    assert not dead.exists()
+
+
+def test_huge_but_finite_samples_are_refused_not_overflowed(tmp_path):
+    t = np.arange(2000) / 100
+    u = 1e200 * np.sin(2 * np.pi * t * (0.5 + t / 10))
+    (tmp_path / "h.csv").write_text("time,u,y\n" + "".join(
+        f"{a},{float(b)!r},{float(b) / 3!r}\n" for a, b in zip(t, u)))
+    for cmd in (["frf", "--input", "u", "--output", "y"], ["psd"], ["peaks", "--channel", "y"],
+                ["tfest", "--input", "u", "--output", "y", "--poles", "2", "--zeros", "0"]):
+        res = CliRunner().invoke(cli, [cmd[0], str(tmp_path / "h.csv"), *cmd[1:], "--json"])
+        assert res.exit_code == 2 and res.stdout == "", (cmd, res.output)
+        assert "would overflow" in res.stderr and "RuntimeWarning" not in res.stderr
+
+
+def test_greybox_model_values_are_not_coerced(tmp_path):
+    from sysid.fit.ssmodel import load_model
+    from sysid.errors import FormatError
+
+    base = ('states = ["x"]\ninputs = ["u"]\noutputs = ["y"]\nA = [[-1.0]]\nB = [[{b}]]\n'
+            'C = [[1.0]]\nD = [[0.0]]\n')
+    for bad, what in (('"1.0"', "str"), ("true", "bool")):
+        (tmp_path / "m.toml").write_text(base.format(b=bad))
+        with pytest.raises(ParameterError, match=rf"matrix B entry \[0, 0\] must be a number, "
+                                                 rf"got {what}"):
+            load_model(tmp_path / "m.toml")
+    (tmp_path / "m.toml").write_bytes(base.format(b="1.0").encode() + b"# \xff\xfe\n")
+    with pytest.raises(FormatError, match="not UTF-8"):
+        load_model(tmp_path / "m.toml")
+    (tmp_path / "m.toml").write_text(base.format(b="2.0"))
+    assert load_model(tmp_path / "m.toml").B[0, 0] == 2.0

@@ -212,19 +212,32 @@ def _channel_rows(record: Record, idx: Sequence[int]) -> np.ndarray:
     return x
 
 
+#: Largest sample magnitude the spectra take: squares, window sums and cross
+#: products of larger values overflow float64 (about 1e308).
+_MAX_SAMPLE = 1e100
+
+
 def _check_finite(x: np.ndarray, names: Sequence[str], source: str = "") -> None:
     with np.errstate(over="ignore", invalid="ignore"):
-        if np.all(np.isfinite(np.add.reduce(x, axis=-1))):
-            return  # cheap pass; an overflow falls through to the exact check
+        energy = np.einsum("...i,...i->...", x, x)
+        if np.all(np.isfinite(energy)) and np.all(energy < _MAX_SAMPLE ** 2):
+            return  # cheap pass (every |x| < MAX); anything else gets the exact check
     bad = ~np.isfinite(x)
+    where = f" in {source}" if source else ""
     if bad.any():
         ch, row = np.argwhere(bad)[0]
-        where = f" in {source}" if source else ""
         raise DataError(
             f"channel {names[ch]!r}{where}: sample {row + 1} is {x[ch, row]} "
             f"({int(bad.sum())} non-finite samples in all); expected finite samples "
             "(clean or cut the record first)"
         )
+    big = np.abs(x) > _MAX_SAMPLE
+    if big.any():  # finite, but its squares and products overflow in the spectra
+        ch, row = np.argwhere(big)[0]
+        raise DataError(
+            f"channel {names[ch]!r}{where}: sample {row + 1} is {x[ch, row]:.3g}, beyond "
+            f"{_MAX_SAMPLE:.0e}: spectra of it would overflow; rescale the channel "
+            "(another unit) first")
 
 
 @dataclass(frozen=True)

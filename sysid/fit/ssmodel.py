@@ -358,7 +358,19 @@ def _spec_label(spec: Any) -> str:
     return spec if isinstance(spec, str) else "matrix"
 
 
+def _numbers_only(value: Any, key: str, where: str) -> None:
+    """Entries must be TOML numbers: ``"1.0"`` and ``true`` are not (no silent coercion)."""
+    rows = value if isinstance(value, list) else [value]
+    for i, row in enumerate(rows):
+        for j, v in enumerate(row if isinstance(row, list) else [row]):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ParameterError(f"{where}matrix {key} entry [{i}, {j}] must be a number, "
+                                     f"got {type(v).__name__} {str(v)[:20]!r}")
+
+
 def _as_matrix(value: Any, key: str, shape: tuple[int, int], where: str) -> np.ndarray:
+    if not isinstance(value, np.ndarray):
+        _numbers_only(value, key, where)
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as e:
@@ -437,6 +449,11 @@ def load_model(path: str | os.PathLike) -> StateSpaceModel:
         raise FormatError(f"{path}: no such model file") from e
     except tomllib.TOMLDecodeError as e:
         raise FormatError(f"{path}: not a valid TOML model file: {e}") from e
+    except UnicodeDecodeError as e:
+        raise FormatError(f"{path}: not a TOML model file (not UTF-8 text at byte "
+                          f"{e.start})") from e
+    except (IsADirectoryError, PermissionError) as e:
+        raise FormatError(f"{path}: cannot read the model file ({e.strerror})") from e
     return model_from_dict(doc, source=str(path))
 
 
