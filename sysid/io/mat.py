@@ -18,7 +18,11 @@ How variables become channels:
 Channels keep the order of the variables in the file (v7.3: HDF5's name
 order); sample numbers in messages are 1-based, as in MATLAB. Damaged v5
 files are checked tag by tag before scipy parses them (scipy trusts the
-tags and can crash the interpreter on a damaged one). v7.3 files store
+tags and can crash the interpreter on a damaged one), and a compressed
+variable is sized from its tag against the memory available before it is
+inflated. v7.3 files are read by h5py in a child process under a time limit
+(libhdf5 can loop or crash on a damaged attribute), and may not reach outside
+the file (external links, virtual or externally stored datasets). v7.3 files store
 arrays transposed (HDF5 is row-major, MATLAB column-major) and mark each
 variable's class in a ``MATLAB_class`` attribute; both are undone here.
 """
@@ -114,6 +118,45 @@ _MI_MATRIX, _MI_COMPRESSED = 14, 15
 _MI_ITEMSIZE = {1: 1, 2: 1, 3: 2, 4: 2, 5: 4, 6: 4, 7: 4, 9: 8, 12: 8, 13: 8, 16: 1, 17: 2, 18: 4}
 #: Largest decompressed size accepted for one compressed variable (bytes).
 MAX_VARIABLE_BYTES = 1 << 34
+#: Time allowed to read a v7.3 (HDF5) file in its child process: seconds, plus per MiB.
+V73_TIMEOUT_S = 30.0
+V73_TIMEOUT_S_PER_MIB = 0.5
+
+
+#: Copies of the decompressed bytes alive while a v5 file is read (the inflated variables,
+#: the buffer scipy parses, its arrays, the Record): the budget is available memory / this.
+_MEMORY_COPIES = 4
+#: Deflate inflates at most 1032:1 (258-byte matches coded in 2 bits).
+_ZLIB_MAX_RATIO = 1032
+
+
+def _memory_budget() -> int:
+    """Bytes this process can still allocate: available RAM, capped by an address-space limit."""
+    avail = None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+                    break
+    except (OSError, ValueError, IndexError):
+        pass
+    if avail is None:
+        try:
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            avail = 1 << 33
+    try:
+        import resource
+
+        soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+        if soft != resource.RLIM_INFINITY:
+            with open("/proc/self/statm") as f:
+                used = int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+            avail = min(avail, soft - used)
+    except (ImportError, OSError, ValueError):
+        pass
+    return max(int(avail), 0)
 
 
 class _V5Walk:
@@ -129,6 +172,8 @@ class _V5Walk:
         self.source = source
         self.e = "<" if little else ">"
         self.within = ""  # where offsets count from, when inside a compressed variable
+        #: Bytes the decompressed variables may still take (their tags are checked first).
+        self.budget = min(MAX_VARIABLE_BYTES, _memory_budget() // _MEMORY_COPIES)
 
     def fail(self, pos: int, what: str) -> None:
         raise FormatError(
@@ -173,15 +218,35 @@ class _V5Walk:
             pos = nxt
 
     def decompress(self, blob: bytes, pos: int) -> bytes:
+        """The variable inside a compressed element, refused before it is inflated when the
+        size its tag declares exceeds what this process can afford."""
+        import struct
         import zlib
 
         try:
             d = zlib.decompressobj()
-            inner = d.decompress(blob, MAX_VARIABLE_BYTES)
+            head = d.decompress(blob, 8)
+            while len(head) < 8 and d.unconsumed_tail:
+                head += d.decompress(d.unconsumed_tail, 8 - len(head))
+            if len(head) < 8:
+                self.fail(pos, "compressed variable shorter than an element tag")
+            first, second = struct.unpack(self.e + "II", head)
+            declared = 8 + (first >> 16 if first >> 16 else second)
+            if declared > _ZLIB_MAX_RATIO * len(blob) + 64:
+                self.fail(pos, f"compressed variable declares {declared} bytes, more than its "
+                          f"{len(blob)} compressed bytes can hold")
+            self.budget -= declared
+            if self.budget < 0:
+                limit = min(MAX_VARIABLE_BYTES, _memory_budget() // _MEMORY_COPIES)
+                self.fail(pos, f"compressed variable declares {declared} bytes, beyond the "
+                          f"{limit} this reader can hold for the file's variables (1/"
+                          f"{_MEMORY_COPIES} of the available memory, MAX_VARIABLE_BYTES at most)")
+            inner = head + d.decompress(d.unconsumed_tail, declared - 8)
+            extra = d.decompress(d.unconsumed_tail, 64) if d.unconsumed_tail else b""
         except zlib.error as e:
             self.fail(pos, f"compressed variable does not decompress ({e})")
-        if d.unconsumed_tail:
-            self.fail(pos, "compressed variable larger than MAX_VARIABLE_BYTES")
+        if extra.strip(b"\x00"):
+            self.fail(pos, f"compressed variable holds more than the {declared} bytes it declares")
         return inner
 
     def matrix(self, buf: bytes, pos: int, end: int, depth: int) -> None:
@@ -366,11 +431,82 @@ def _from_h5(obj, f, depth: int = 0) -> Any:
     return np.atleast_2d(data).T if data.ndim <= 2 else data.transpose()
 
 
-def _load_v73(path: Path) -> dict[str, Any]:
+def _walk_v73(path: Path) -> dict[str, Any]:
     import h5py
 
     with h5py.File(path, "r") as f:
         return {k: _from_h5(_member(f, k), f) for k in f.keys() if not k.startswith("#")}
+
+
+def _v73_child(path: str, conn) -> None:
+    """Body of the child process of :func:`_load_v73`: the variables, or what went wrong."""
+    import faulthandler
+
+    faulthandler.disable()  # a crash here is reported by the parent, in one line
+    try:
+        out = ("ok", _walk_v73(Path(path)))
+    except SysidError as e:
+        out = ("sysid", e)
+    except MemoryError:
+        out = ("error", "a variable claims more memory than is available")
+    except Exception as e:  # h5py raises many types on corrupt input
+        out = ("error", str(e).splitlines()[0] if str(e) else type(e).__name__)
+    try:
+        conn.send(out)
+    except Exception as e:  # an exception object that does not pickle
+        conn.send(("error", f"{type(e).__name__}: {e}"))
+    conn.close()
+
+
+class _V73Error(Exception):
+    """Damage reported by the child process (turned into a FormatError by :func:`read`)."""
+
+
+def _load_v73(path: Path) -> dict[str, Any]:
+    """The variables of a v7.3 file, read by h5py in a child process under a time limit.
+
+    libhdf5 trusts the file's structure: a damaged attribute message or heap makes
+    it loop forever or crash the interpreter inside ``attrs.get`` (found by
+    fuzzing). In a child, silence past :data:`V73_TIMEOUT_S` (plus
+    :data:`V73_TIMEOUT_S_PER_MIB` per MiB) or death is a clean error here.
+    """
+    import multiprocessing
+    import threading
+
+    # fork is cheap and safe while this is the only thread; else a fresh interpreter
+    method = "fork" if ("fork" in multiprocessing.get_all_start_methods()
+                        and threading.active_count() == 1) else "spawn"
+    ctx = multiprocessing.get_context(method)
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_v73_child, args=(str(path), send), daemon=True)
+    try:
+        proc.start()
+    except (AssertionError, OSError):  # a daemonic worker may not start children
+        recv.close()
+        send.close()
+        return _walk_v73(path)
+    send.close()
+    timeout = V73_TIMEOUT_S + V73_TIMEOUT_S_PER_MIB * path.stat().st_size / 2**20
+    try:
+        if not recv.poll(timeout):
+            raise FormatError(f"corrupt MAT v7.3 file: reading its HDF5 structure did not finish "
+                              f"within {timeout:.3g} s (damaged attribute or heap)")
+        try:
+            status, payload = recv.recv()
+        except EOFError:
+            proc.join(5)
+            raise FormatError(f"corrupt MAT v7.3 file: the HDF5 library crashed reading it "
+                              f"(child exit code {proc.exitcode})") from None
+    finally:
+        recv.close()
+        if proc.is_alive():
+            proc.kill()
+        proc.join()
+    if status == "ok":
+        return payload
+    if status == "sysid":
+        raise payload
+    raise _V73Error(payload)
 
 
 # -- interpreting the variables ---------------------------------------------

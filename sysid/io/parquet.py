@@ -112,9 +112,12 @@ def read(path, *, fs: float | None = None, allow_nan: bool = False) -> Record:
                               f"channels {names} but the columns are {columns}")
         data = _columns_as_array(path, pf, names)
         check_finite(data, names, str(path), allow_nan=allow_nan, what="sample")
-        return Record(data, rec_fs, channels, kind=meta.get("kind", "other"),
-                      tags=meta.get("tags", {}), provenance=prov, t0=meta.get("t0", 0.0),
-                      id=meta.get("id") or Path(path).stem)
+        try:
+            return Record(data, rec_fs, channels, kind=meta.get("kind", "other"),
+                          tags=meta.get("tags", {}), provenance=prov, t0=meta.get("t0", 0.0),
+                          id=meta.get("id") or Path(path).stem)
+        except (SysidError, TypeError, ValueError) as exc:  # a damaged kind, t0, tags ...
+            raise FormatError(f"{path}: corrupt sysid metadata in Parquet footer ({exc})") from exc
     if FRF_META_KEY in md:
         from . import FrfFileError
 

@@ -11,6 +11,11 @@ The MAT and TDMS files are written with the format libraries directly, in
 the layouts MATLAB, Simulink and LabVIEW produce, not with sysid's own
 writers, so the readers are tested on files sysid did not make. The UFF
 FRF file holds a known SDOF receptance with its coherence.
+
+Not rebuilt here: ``mat/damaged_attribute_hang.mat`` and
+``mat/damaged_attribute_crash.mat``, v7.3 files (``sysid.io.mat.write``) with
+two or three bytes changed in a ``MATLAB_fields`` attribute, found by fuzzing:
+reading that attribute makes libhdf5 loop forever or crash the interpreter.
 """
 
 from __future__ import annotations

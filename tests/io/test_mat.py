@@ -298,3 +298,68 @@ def test_v73_virtual_and_external_storage_datasets_are_refused(tmp_path, other_h
     _v73_with(tmp_path / "ext.mat", external)
     with pytest.raises(FormatError, match=r"ext\.mat: variable 'u' is stored in external raw files"):
         sysid.read(tmp_path / "ext.mat")
+
+
+# -- v7.3: libhdf5 must not hang or crash the reader (issue 11) ------------------------------
+
+
+@pytest.mark.parametrize("name", ["damaged_attribute_hang.mat", "damaged_attribute_crash.mat"])
+def test_v73_damage_that_hangs_or_crashes_libhdf5_is_a_format_error(data_dir, monkeypatch, name):
+    import time
+
+    monkeypatch.setattr(mat, "V73_TIMEOUT_S", 2.0)
+    start = time.monotonic()
+    with pytest.raises(FormatError, match=rf"{name.replace('.', '[.]')}: corrupt "):
+        sysid.read(data_dir / "mat" / name)
+    assert time.monotonic() - start < 10.0
+
+
+# -- v5: a compressed variable is sized before it is inflated (issue 11) -----------------------
+
+
+def test_compressed_variable_beyond_the_memory_budget_is_refused_before_inflating(
+        tmp_path, monkeypatch):
+    import zlib
+
+    n = 5_000_000                                        # 40 MB of zeros, ~40 kB compressed
+    savemat(tmp_path / "bomb.mat", {"u": np.zeros((n, 1)), "fs": 100.0}, do_compression=True)
+    assert (tmp_path / "bomb.mat").stat().st_size < 200_000
+    monkeypatch.setattr(mat, "_memory_budget", lambda: 4 * (16 << 20))   # 16 MiB for variables
+    inflated = []
+    real = zlib.decompressobj
+
+    class Spy:
+        def __init__(self):
+            self.d = real()
+
+        def decompress(self, data, max_length=0):
+            out = self.d.decompress(data, max_length)
+            inflated.append(len(out))
+            return out
+
+        def __getattr__(self, name):
+            return getattr(self.d, name)
+
+    monkeypatch.setattr(zlib, "decompressobj", Spy)
+    with pytest.raises(FormatError, match=r"bomb\.mat: corrupt or truncated MAT v5 file: "
+                                          r"compressed variable declares 40000\d+ bytes, beyond "
+                                          r"the 16777216 this reader can hold"):
+        sysid.read(tmp_path / "bomb.mat")
+    assert sum(inflated) < 1 << 20                       # refused from its tag, not inflated
+
+
+def test_compressed_tag_declaring_more_than_deflate_can_hold(tmp_path):
+    import struct
+    import zlib
+
+    savemat(tmp_path / "ok.mat", {"u": np.arange(10.0), "fs": 100.0}, do_compression=True)
+    raw = (tmp_path / "ok.mat").read_bytes()
+    n = struct.unpack("<I", raw[132:136])[0]             # the first compressed element
+    inner = bytearray(zlib.decompress(raw[136:136 + n]))
+    inner[4:8] = struct.pack("<I", 3 << 30)              # its matrix claims 3 GiB
+    blob = zlib.compress(bytes(inner))
+    (tmp_path / "lie.mat").write_bytes(raw[:128] + struct.pack("<II", 15, len(blob)) + blob
+                                       + raw[136 + n:])
+    with pytest.raises(FormatError, match=r"lie\.mat: .*compressed variable declares 3221225480 "
+                                          r"bytes, more than its \d+ compressed bytes can hold"):
+        sysid.read(tmp_path / "lie.mat")

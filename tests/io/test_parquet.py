@@ -38,3 +38,14 @@ def test_metadata_listing_fewer_channels_than_columns_is_refused(tmp_path):
     with pytest.raises(FormatError, match=r"bad\.parquet: .*lists channels \['cmd'\] but the "
                                           r"columns are \['cmd', 'pos'\]"):
         sysid.read(tmp_path / "bad.parquet")
+
+
+def test_damaged_kind_in_the_metadata_names_the_file(tmp_path):
+    rec = sysid.Record(np.c_[np.arange(8.0)], fs=8.0, channels=[sysid.Channel("cmd")], id="r")
+    meta = dict(rec.metadata(), kind="oteer")
+    table = pa.Table.from_arrays([pa.array(rec.data[:, 0])], names=["cmd"])
+    pq.write_table(table.replace_schema_metadata({parquet.META_KEY: json.dumps(meta)}),
+                   tmp_path / "bad.parquet")
+    with pytest.raises(FormatError, match=r"bad\.parquet: corrupt sysid metadata in Parquet "
+                                          r"footer \(invalid kind 'oteer'"):
+        sysid.read(tmp_path / "bad.parquet")
