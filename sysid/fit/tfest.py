@@ -566,7 +566,8 @@ def tfest(
         if rhp or (fit_pct < 95.0 and not weak):
             why = (f"right-half-plane zero at {rhp[0].real:.4g} rad/s" if rhp
                    else f"fit only {fit_pct:.1f}%")
-            notes.append(f"{why}: an input delay would do this, try delay='auto'")
+            notes.append(f"{why}: an input delay would do this: estimate one "
+                         "(--delay auto; delay='auto' in Python)")
     if (isinstance(data, Record) and input_psd is None and data.kind in ("sweep", "step")):
         notes.append(f"Welch-averaged FRF of a {data.kind} run: each segment sees a transient, "
                      f"which biases the coefficients by up to several percent beyond their "

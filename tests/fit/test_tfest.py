@@ -295,7 +295,7 @@ def test_fixed_delay_and_estimated_delay():
     none = tfest(frf, 2, 0)                      # ignoring the delay biases the model
     assert abs(none.den[1] / den[1] - 1) > 0.05
     pade = tfest(frf, 2, 1)                      # ... or gives a right-half-plane zero
-    assert "try delay='auto'" in pade.message and np.any(pade.zeros.real > 0)
+    assert "--delay auto" in pade.message and np.any(pade.zeros.real > 0)
 
 
 def test_estimated_delay_on_noisy_sweep():
