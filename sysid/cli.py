@@ -66,7 +66,7 @@ class _Group(click.Group):
                 raise
             msg = str(exc).replace("\n", " ").strip()
             click.echo(f"error: internal error {type(exc).__name__}: {msg} "
-                       "(rerun with --debug for the traceback)", err=True)
+                       "(rerun as `sysid --debug COMMAND ...` for the traceback)", err=True)
             ctx.exit(EXIT_INTERNAL)
 
 
@@ -103,6 +103,11 @@ def cli(ctx: click.Context, debug: bool) -> None:
 
 def main() -> None:
     """Console-script entry point."""
+    import warnings
+
+    # numpy's floating-point RuntimeWarnings are not messages for a user: every bad
+    # input ends in one error: line, and results carry their own warnings
+    warnings.simplefilter("ignore", RuntimeWarning)
     cli(prog_name="sysid")
 
 
@@ -380,6 +385,53 @@ def _welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax) -> 
             "overlap": overlap, "detrend": detrend, "fmin": fmin, "fmax": fmax}
 
 
+def _check_table(out: Path | None) -> None:
+    from .files import check_output
+    from .io.results import TABLE_EXTENSIONS
+
+    if out is not None:
+        check_output(out, "--out table", TABLE_EXTENSIONS)
+
+
+def _write_table(result, out: Path | None, summary: dict) -> None:
+    if out is not None:
+        from .io.results import write_table
+
+        write_table(result, out)
+        summary["out"] = str(out)
+
+
+_PLOT = click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
+                     help="Save the command's figure (PNG), written atomically.")
+
+
+def _check_plot(plot_path: Path | None) -> None:
+    from .files import check_output
+
+    if plot_path is not None:
+        check_output(plot_path, "--plot figure", (".png",))
+
+
+def _save_plot(result, plot_path: Path | None, out: dict) -> None:
+    """Draw ``result.plot()`` into ``plot_path`` (checked beforehand by _check_plot)."""
+    if plot_path is None:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .files import atomic_path
+
+    drawn = result.plot()
+    try:
+        with atomic_path(plot_path) as tmp:
+            drawn.figure.savefig(tmp, format="png", dpi=120)
+    finally:
+        plt.close(drawn.figure)
+    out["plot"] = str(plot_path)
+
+
 def _params_line(p: dict) -> str:
     return (f"nperseg {p['nperseg']} ({p['nperseg_rule']}), {p['window']} window, "
             f"overlap {p['overlap']:.2g}, {p['n_averages']} averages, "
@@ -396,9 +448,11 @@ def _params_line(p: dict) -> str:
 @_spectral_options
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
               help="Write the FRF table (.parquet, .csv, or .uff) atomically.")
+@_PLOT
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def frf(file: Path, input_: str, outputs: tuple[str, ...], estimator: str, nperseg, resolution,
-        window, overlap, detrend, fmin, fmax, kind, out: Path | None, as_json: bool) -> None:
+        window, overlap, detrend, fmin, fmax, kind, out: Path | None, plot_path: Path | None,
+        as_json: bool) -> None:
     """Welch-averaged FRF (H1/H2/Hv) and coherence from --input to each --output.
 
     Example: sysid frf sweep.csv --input force --output acc1 --output acc2 --fmax 50 --json
@@ -412,6 +466,7 @@ def frf(file: Path, input_: str, outputs: tuple[str, ...], estimator: str, npers
 
     if out is not None:
         check_output(out, "--out table", FRF_EXTENSIONS)
+    _check_plot(plot_path)
     rec = read(file, kind=kind)
     with _NamesFile(file):
         h = analyse("frf", rec, {"input": input_, "output": list(outputs), "estimator": estimator,
@@ -422,6 +477,7 @@ def frf(file: Path, input_: str, outputs: tuple[str, ...], estimator: str, npers
     result = {"file": str(file), **h.summary()}
     if out is not None:
         result["out"] = str(out)
+    _save_plot(h, plot_path, result)
     if as_json:
         emit_json(result)
         return
@@ -458,36 +514,25 @@ def psd(file: Path, channels: tuple[str, ...], nperseg, resolution, window, over
     import numpy as np
 
     from .campaign.analyses import analyse
-    from .files import atomic_path, check_output
+    from .files import check_output
     from .io import read
     from .io.results import SPECTRUM_EXTENSIONS
 
     # every output is checked before anything is computed: all are written or none
     if out is not None:
         check_output(out, "--out table", SPECTRUM_EXTENSIONS)
-    if plot_path is not None:
-        check_output(plot_path, "--plot figure", (".png",))
+    _check_plot(plot_path)
     rec = read(file, kind=kind)
     with _NamesFile(file):
         sp = analyse("psd", rec, {"channel": list(channels) or None,
                                   **_welch_kwargs(nperseg, resolution, window, overlap, detrend,
                                                   fmin, fmax)})
-    drawn = None
-    if plot_path is not None:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        drawn = sp.plot()
     if out is not None:
         sp.write(out)
-    if drawn is not None:
-        with atomic_path(plot_path) as tmp:
-            drawn.figure.savefig(tmp, format="png", dpi=120)
     result = {"file": str(file), **sp.summary()}
     if out is not None:
         result["out"] = str(out)
-    if plot_path is not None:
-        result["plot"] = str(plot_path)
+    _save_plot(sp, plot_path, result)
     if as_json:
         emit_json(result)
         return
@@ -510,9 +555,12 @@ def psd(file: Path, channels: tuple[str, ...], nperseg, resolution, window, over
 @click.option("--count", type=int, default=5, show_default=True,
               help="Number of most prominent peaks.")
 @_spectral_options
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the peaks table (.parquet or .csv) atomically.")
+@_PLOT
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def peaks(file: Path, channel: str, count: int, nperseg, resolution, window, overlap, detrend,
-          fmin, fmax, kind, as_json: bool) -> None:
+          fmin, fmax, kind, out: Path | None, plot_path: Path | None, as_json: bool) -> None:
     """The COUNT most prominent PSD peaks of a channel, sorted by frequency.
 
     Frequencies are resonant (PSD-peak) frequencies, interpolated between bins.
@@ -522,13 +570,18 @@ def peaks(file: Path, channel: str, count: int, nperseg, resolution, window, ove
     from .campaign.analyses import analyse
     from .io import read
 
+    _check_table(out)
+    _check_plot(plot_path)
     rec = read(file, kind=kind)
     with _NamesFile(file):  # the band limits the peak search, not the PSD
         pk = analyse("peaks", rec, {"channel": channel, "count": count,
                                     **_welch_kwargs(nperseg, resolution, window, overlap,
                                                     detrend, fmin, fmax)})
+    result = {"file": str(file), **pk.summary()}
+    _write_table(pk, out, result)
+    _save_plot(pk, plot_path, result)
     if as_json:
-        emit_json({"file": str(file), **pk.summary()})
+        emit_json(result)
         return
     click.echo(f"{file}: {len(pk)} PSD peaks of {channel!r} ({pk.which})")
     click.echo("  " + _params_line(pk.params["psd"]))
@@ -567,9 +620,13 @@ def _fmt(x: Any, spec: str) -> str:
 @click.option("--frf-type", type=click.Choice(["accelerance", "mobility", "receptance"]),
               default="accelerance", show_default=True,
               help="What the responses measure: acceleration, velocity or displacement.")
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the averaged FRF (.parquet, .csv or .uff) atomically.")
+@_PLOT
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_modes, estimator,
-           record_length, tau, frf_type, as_json: bool) -> None:
+           record_length, tau, frf_type, out: Path | None, plot_path: Path | None,
+           as_json: bool) -> None:
     """Impact-hammer test: hits, double-hit/overload rejection, averaged FRF, modes.
 
     Finds every hit on the --force channel, rejects double hits and clipped
@@ -582,13 +639,24 @@ def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_mod
     from .campaign.analyses import analyse
     from .io import read
 
+    if out is not None:
+        from .files import check_output
+        from .io.results import FRF_EXTENSIONS
+
+        check_output(out, "--out FRF", FRF_EXTENSIONS)
+    _check_plot(plot_path)
     rec = read(file, kind="impact")
     with _NamesFile(file):
         res = analyse("hammer", rec, {"force": force, "response": list(responses),
                                       "fmin": fmin, "fmax": fmax, "modes": n_modes,
                                       "estimator": estimator, "record_length": record_length,
                                       "tau": tau, "frf_type": frf_type})
-    out = {"file": str(file), **res.summary()}
+    summary = {"file": str(file), **res.summary()}
+    if out is not None:
+        res.frf.write(out)
+        summary["out"] = str(out)
+    _save_plot(res, plot_path, summary)
+    out = summary
     if as_json:
         emit_json(out)
         return
@@ -634,9 +702,12 @@ def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_mod
               "(default: the file's input-role channel, of several the one that stops, "
               "else the response envelope).")
 @click.option("--no-filter", "no_filter", is_flag=True, help="Use the raw signal (no band-pass).")
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the peaks-used table (.parquet or .csv) atomically.")
+@_PLOT
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
-           as_json: bool) -> None:
+           out: Path | None, plot_path: Path | None, as_json: bool) -> None:
     """Damping of a free decay by logarithmic decrement.
 
     Finds where the dwell stops, band-passes around the mode, and regresses
@@ -648,12 +719,17 @@ def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
     from . import read
     from .campaign.analyses import analyse
 
+    _check_table(out)
+    _check_plot(plot_path)
     with _NamesFile(file):
         res = analyse("logdec", read(file), {"channel": channel, "input": input_,
                                              "start": start, "fmin": fmin, "fmax": fmax,
                                              "filter": not no_filter})
+    summary = {"file": str(file), **res.summary()}
+    _write_table(res, out, summary)
+    _save_plot(res, plot_path, summary)
     if as_json:
-        emit_json({"file": str(file), **res.summary()})
+        emit_json(summary)
         return
     band = ("none" if res.band is None else
             f"{res.band[0]:.4g}..{res.band[1]:.4g} Hz" if res.band[0] is not None
@@ -706,10 +782,12 @@ def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
               help="Write the model (--poles/--zeros) to MODEL.toml or MODEL.json (atomically).")
 @click.option("--fs", type=FS, help="Sample rate in Hz for files with no time base (FILE "
               "and the --validate run); checked against a file's own time base.")
+@_PLOT
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: float | None,
           fmax: float | None, delay: str | None, spectrum: str, validate: Path | None,
-          compare: list, save: Path | None, fs: float | None, as_json: bool) -> None:
+          compare: list, save: Path | None, fs: float | None, plot_path: Path | None,
+          as_json: bool) -> None:
     """Fit a continuous-time transfer function from INPUT to OUTPUT of a log FILE.
 
     The model is num(s)/den(s) exp(-s delay) with a monic denominator; the
@@ -728,6 +806,7 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
 
     if save:
         check_output(save, "--save model", (".toml", ".json"))
+    _check_plot(plot_path)
     rec = read(file, fs=fs)
     val_rec = read(validate, fs=fs) if validate else None
     with _NamesFile(file):
@@ -741,11 +820,8 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
         ident.save(save)
     if not est.converged:
         click.echo(f"warning: {file}: {est.message}", err=True)
-    out = est.summary()
-    out["file"] = str(file)
-    out["validation"] = val.summary() if val is not None else None
-    out["model_file"] = str(save) if save else None
-    out["comparison"] = cmp_.summary() if cmp_ is not None else None
+    out = {**ident.summary(), "file": str(file), "model_file": str(save) if save else None}
+    _save_plot(ident, plot_path, out)
     if as_json:
         emit_json(out)
         return
@@ -808,9 +884,11 @@ def _candidate(text: str) -> dict:
 @click.option("--hold", type=click.Choice(["foh", "zoh"]), default="foh", show_default=True,
               help="Input between samples: linear (measured deflections) or held (commands).")
 @click.option("--fs", type=FS, help="Sample rate in Hz for runs with no time base.")
+@_PLOT
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: float | None,
-            fmax: float | None, hold: str, fs: float | None, as_json: bool) -> None:
+            fmax: float | None, hold: str, fs: float | None, plot_path: Path | None,
+            as_json: bool) -> None:
     """Adjust the free entries of a grey-box state-space MODEL.toml to sweep RUNs.
 
     Each run excites one model input; the FRFs of every output are fitted
@@ -828,6 +906,7 @@ def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: fl
 
     if out:
         check_output(out, "--out model", (".toml",))
+    _check_plot(plot_path)
     recs = [read(p, fs=fs) for p in runs]
     try:
         res = analyse("greybox", recs, {"model": str(model_file), "fmin": fmin, "fmax": fmax,
@@ -846,6 +925,7 @@ def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: fl
     summary["model_file"] = str(model_file)
     summary["runs"] = [str(p) for p in runs]
     summary["out"] = str(out) if out else None
+    _save_plot(res, plot_path, summary)
     if as_json:
         emit_json(summary)
         return

@@ -300,7 +300,15 @@ def ingest_files(paths: Iterable[str | os.PathLike], store_dir: str | os.PathLik
     entries: list[RunEntry] = []
     try:
         for p in it:
-            entries.append(ingest_file(p, store_dir, **options))
+            try:
+                entries.append(ingest_file(p, store_dir, **options))
+            except (FormatError, ValueError, OSError) as exc:
+                if entries and exc.args and isinstance(exc.args[0], str):
+                    # say what did happen: the files before this one are in the store
+                    exc.args = (f"{exc.args[0]} ({len(entries)} file"
+                                f"{'s' if len(entries) > 1 else ''} before it were ingested "
+                                f"and stay in {store_dir})",) + exc.args[1:]
+                raise
     finally:
         # runs written before a bad file stay (each is complete); the catalog must list them
         if entries:

@@ -101,7 +101,8 @@ def test_demo_refuses_to_overwrite_edited_files(tmp_path):
     manifest.write_text(manifest.read_text() + "\n# my notes\n")
     raw_bytes = raw.read_bytes()
     raw.write_bytes(raw_bytes.replace(b"\n", b"\r\n", 1))
-    with pytest.raises(ParameterError, match=r"differs from the demo's own file \(and 1 more\)"):
+    with pytest.raises(ParameterError,
+                       match=r"differs from the demo's own file \(and 1 more: raw/servo_step.csv\)"):
         write_demo(tmp_path)
     assert manifest.read_text().endswith("# my notes\n")        # nothing was overwritten
     assert not list(folder.parent.glob(".demo.*"))             # nor half-written

@@ -182,7 +182,7 @@ def test_peaks_errors(sweep_csv):
     r = run("peaks", sweep_csv, "--channel", "disp", "--fmin", "60")
     assert r.exit_code == 2 and "must lie inside 0..50 Hz" in r.stderr
     r = run("peaks", sweep_csv, "--channel", "disp", "--count", "0")
-    assert r.exit_code == 2 and "invalid count 0" in r.stderr
+    assert r.exit_code == 2 and "key 'count' (--count) must be >= 1" in r.stderr
 
 
 @pytest.mark.parametrize("command", ["frf", "psd", "peaks"])

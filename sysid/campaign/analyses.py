@@ -41,6 +41,8 @@ class Key:
     choices: tuple = ()
     many: bool = False            # a list of ``types`` is accepted too
     doc: str = ""
+    #: ``(low, high)``: low <= value < high (None: no bound on that side).
+    bounds: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -71,10 +73,10 @@ class AnalysisType:
 # --------------------------------------------------------------------------
 _BAND = (Key("fmin", _NUM, doc="lower band edge, Hz"), Key("fmax", _NUM, doc="upper band edge, Hz"))
 _WELCH = (
-    Key("nperseg", (int,), doc="segment length in samples"),
+    Key("nperseg", (int,), doc="segment length in samples", bounds=(4, None)),
     Key("resolution", _NUM, doc="target frequency resolution, Hz"),
     Key("window", (str,), "hann"),
-    Key("overlap", _NUM, 0.5),
+    Key("overlap", _NUM, 0.5, bounds=(0.0, 1.0)),
     Key("detrend", (str,), "constant", choices=("constant", "linear", "none")),
 )
 _OF = Key("of", (str,), required=True, kind="analysis",
@@ -212,7 +214,8 @@ ANALYSES: dict[str, AnalysisType] = {a.name: a for a in (
         *_WELCH, *_BAND), _psd, "Welch power spectral density"),
     AnalysisType("peaks", True, (
         Key("channel", (str,), required=True, kind="channel"),
-        Key("count", (int,), 5), *_WELCH, *_BAND), _peaks, "most prominent PSD peaks"),
+        Key("count", (int,), 5, bounds=(1, None)), *_WELCH, *_BAND), _peaks,
+        "most prominent PSD peaks"),
     AnalysisType("logdec", True, (
         Key("channel", (str,), required=True, kind="channel"),
         Key("start", _NUM, doc="time the free decay starts, s"),
@@ -222,7 +225,8 @@ ANALYSES: dict[str, AnalysisType] = {a.name: a for a in (
     AnalysisType("hammer", True, (
         Key("force", (str,), required=True, kind="channel"),
         Key("response", (str,), required=True, kind="channel", many=True),
-        Key("modes", (int,)), Key("estimator", (str,), "H1", choices=("H1", "H2", "Hv")),
+        Key("modes", (int,), bounds=(1, None)),
+        Key("estimator", (str,), "H1", choices=("H1", "H2", "Hv")),
         Key("record_length", _NUM), Key("tau", _NUM),
         Key("frf_type", (str,), "accelerance",
             choices=("accelerance", "mobility", "receptance")),
@@ -242,20 +246,21 @@ ANALYSES: dict[str, AnalysisType] = {a.name: a for a in (
         *_BAND), _greybox, "grey-box state-space fit to sweeps"),
     AnalysisType("trends", False, (
         _OF, _QUANTITY, Key("against", (str,), required=True, doc="the tag on the x axis"),
-        _NEAR, Key("confidence", _NUM, 0.95)), _trends,
+        _NEAR, Key("confidence", _NUM, 0.95, bounds=(0.5, 1.0))), _trends,
         "a quantity of another analysis against a tag", uses="results",
         of_types=("logdec", "hammer", "peaks", "tfest")),
     AnalysisType("compare", False, (
         _OF, _QUANTITY, Key("groups", (dict,), required=True,
                             doc="two groups, each a table of tag criteria"),
-        _NEAR, Key("alpha", _NUM, 0.05)), _compare,
+        _NEAR, Key("alpha", _NUM, 0.05, bounds=(1e-6, 0.5))), _compare,
         "one quantity in two groups of runs (Welch's t-test)", uses="results",
         of_types=("logdec", "hammer", "peaks", "tfest")),
     AnalysisType("linearity", False, (
         Key("input", (str,), required=True, kind="channel"),
         Key("output", (str,), required=True, kind="channel"),
         Key("against", (str,), required=True, doc="the amplitude tag"),
-        Key("nperseg", (int,)), Key("confidence", _NUM, 0.95), *_BAND), _linearity,
+        Key("nperseg", (int,), bounds=(4, None)),
+        Key("confidence", _NUM, 0.95, bounds=(0.5, 1.0)), *_BAND), _linearity,
         "FRFs at several amplitudes: does the peak move?"),
     AnalysisType("correlate", False, (
         _OF, Key("reference", (dict,), doc="handbook values, {name = freq_hz}"),
@@ -286,6 +291,10 @@ def options(type_: str, given: Mapping[str, Any] | None = None, *,
                 or not all(isinstance(b, _NUM) and not isinstance(b, bool) for b in band)):
             raise ManifestError(f"{prefix}key 'band' must be [fmin, fmax] in Hz, got {band!r}")
         given["fmin"], given["fmax"] = float(band[0]), float(band[1])
+    unknown = sorted(set(given) - set(spec.key_names))
+    if unknown:  # before "required": a misspelt key is named as what it is
+        raise ManifestError(f"{prefix}unknown key {unknown[0]!r} for {type_}; allowed: "
+                            f"{', '.join(sorted(_COMMON | set(spec.key_names) - {'fmin', 'fmax'}))}")
     out = {}
     for k in spec.keys:
         v = given.pop(k.name, None)
@@ -295,10 +304,6 @@ def options(type_: str, given: Mapping[str, Any] | None = None, *,
             out[k.name] = k.default
             continue
         out[k.name] = _check_value(k, v, prefix)
-    if given:
-        bad = sorted(given)[0]
-        raise ManifestError(f"{prefix}unknown key {bad!r} for {type_}; allowed: "
-                            f"{', '.join(sorted(_COMMON | set(spec.key_names) - {'fmin', 'fmax'}))}")
     if out.get("input") is not None and out.get("output") is not None:
         outs = _as_list(out["output"])
         if out["input"] in outs:
@@ -326,6 +331,12 @@ def _check_value(k: Key, v: Any, prefix: str) -> Any:
         if isinstance(x, _NUM) and not isinstance(x, bool) and k.name not in ("delay",) \
                 and x < 0:
             raise ManifestError(f"{prefix}{name} must not be negative, got {x!r}")
+        if k.bounds and isinstance(x, _NUM) and not isinstance(x, bool):
+            lo, hi = k.bounds
+            if (lo is not None and x < lo) or (hi is not None and x >= hi):
+                span = (f"{lo:g} <= value < {hi:g}" if lo is not None and hi is not None
+                        else f">= {lo:g}" if lo is not None else f"< {hi:g}")
+                raise ManifestError(f"{prefix}{name} must be {span}, got {x!r}")
         if k.choices and x not in k.choices:
             raise ManifestError(f"{prefix}{name} is {x!r}, not one of "
                                 f"{', '.join(map(str, k.choices))}")

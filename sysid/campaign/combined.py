@@ -113,6 +113,7 @@ class TrendsResult:
     trend: Any                   # sysid.estimate.trends.TrendResult
     statement: str
     skipped: list = field(default_factory=list)
+    extra_scatter: float = 0.0   # added in quadrature to each run's sigma (see trends)
 
     def summary(self) -> dict:
         t = self.trend
@@ -123,6 +124,7 @@ class TrendsResult:
                 "intercept": t.intercept, "intercept_std": t.intercept_std,
                 "p_value": t.p_value, "significant": t.significant,
                 "confidence": t.confidence, "weighted": t.weighted, "n": t.n,
+                "extra_scatter": self.extra_scatter,
                 "statement": self.statement, "skipped": list(self.skipped)}
 
     def to_pandas(self):
@@ -145,9 +147,12 @@ def trends(upstream: Sequence[Mapping], tags: Mapping, *, quantity: str = "zeta"
     from ..estimate.trends import linear_trend
 
     pts, skipped = _points(upstream, tags, quantity, near_hz, of, against)
-    sig = [p["y_std"] for p in pts]
-    t = linear_trend([p["x"] for p in pts], [p["y"] for p in pts],
-                     sig if all(math.isfinite(s) and s > 0 for s in sig) else None,
+    x = np.array([p["x"] for p in pts])
+    y = np.array([p["y"] for p in pts])
+    sig = np.array([p["y_std"] for p in pts], dtype=float)
+    weighted = bool(np.all(np.isfinite(sig) & (sig > 0)))
+    tau = _extra_scatter(x, y, sig) if weighted else 0.0
+    t = linear_trend(x, y, np.sqrt(sig ** 2 + tau ** 2) if weighted else None,
                      confidence=confidence, x_name=against, y_name=quantity,
                      labels=[p["run"] for p in pts])
     word = _WORD.get(quantity, quantity)
@@ -161,7 +166,42 @@ def trends(upstream: Sequence[Mapping], tags: Mapping, *, quantity: str = "zeta"
         statement = (f"no significant trend of the {word} with {against}: slope "
                      f"{t.slope:.3g} per unit ({level} CI {lo:.3g} to {hi:.3g}, "
                      f"p = {t.p_value:.2g})")
-    return TrendsResult(of, quantity, against, pts, t, statement, skipped)
+    if tau > 0:
+        statement += (f"; the runs scatter about the line more than their own uncertainties "
+                      f"allow, so a scatter of {tau:.2g} was added to each before weighting")
+    return TrendsResult(of, quantity, against, pts, t, statement, skipped, tau)
+
+
+def _extra_scatter(x: np.ndarray, y: np.ndarray, sigma: np.ndarray) -> float:
+    """Scatter ``tau`` to add to each run's sigma when the line does not fit within them.
+
+    Weighting by the runs' own sigmas alone lets the most precise run pin the
+    line when the points scatter about it by more than those sigmas (a
+    slightly curved trend, an unmodelled condition). As in a random-effects
+    meta-analysis, ``tau`` is then chosen so the weighted residuals have their
+    expected size (reduced chi-square 1); it is 0 when the chi-square test
+    (5%) finds no excess scatter.
+    """
+    from scipy import stats
+
+    n = x.size
+    if n < 3:
+        return 0.0
+    X = np.column_stack([np.ones_like(x), x])
+
+    def chi2(tau: float) -> float:
+        w = 1.0 / (sigma ** 2 + tau ** 2)
+        beta = np.linalg.solve((X.T * w) @ X, (X.T * w) @ y)
+        return float(np.sum(w * (y - X @ beta) ** 2))
+
+    dof = n - 2
+    if dof < 1 or stats.chi2.sf(chi2(0.0), dof) > 0.05:
+        return 0.0
+    lo, hi = 0.0, float(np.ptp(y)) + float(sigma.max())
+    for _ in range(100):                     # chi2(tau) falls monotonically with tau
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if chi2(mid) > dof else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 # --------------------------------------------------------------------------

@@ -93,31 +93,6 @@ def _figures(type_: str, result: Any) -> list[tuple[str, Any]]:
     return figs
 
 
-def _table(result: Any):
-    """The result's natural table, with complex columns split so Parquet can hold it."""
-    import numpy as np
-    import pandas as pd
-
-    df = result.to_pandas()
-    if isinstance(df, pd.Series):
-        df = df.to_frame()
-    df = df.copy()
-    df.attrs = {}
-    if df.index.name is not None or not isinstance(df.index, pd.RangeIndex):
-        df = df.reset_index()
-    for c in list(df.columns):
-        col = df[c]
-        if np.iscomplexobj(col.to_numpy()):
-            pos = df.columns.get_loc(c)
-            df.insert(pos + 1, f"{c}.im", np.imag(col.to_numpy()))
-            df[c] = np.real(col.to_numpy())
-            df = df.rename(columns={c: f"{c}.re"})
-        elif col.dtype == object:
-            df[c] = col.map(lambda v: v if v is None or isinstance(v, str) else str(v))
-    df.columns = [str(c) for c in df.columns]
-    return df
-
-
 def _read_inputs(task: dict, type_spec) -> Any:
     from ..io import read
     from .cache import read_summary
@@ -147,10 +122,14 @@ def execute_task(task: dict) -> dict:
     from .. import __version__
     from ..core import json_default
     from ..errors import SysidError
+    from ..io.results import write_table
     from .analyses import ANALYSES, Context, analyse
     from .cache import SUMMARY, atomic_folder
 
+    import warnings
+
     os.environ.setdefault("MPLBACKEND", "Agg")
+    warnings.simplefilter("ignore", RuntimeWarning)  # as the CLI: errors are errors, not warnings
     t0 = time.perf_counter()
     spec = ANALYSES[task["type"]]
     out = {"analysis": task["analysis"], "type": task["type"], "run": task["run"],
@@ -182,7 +161,7 @@ def execute_task(task: dict) -> dict:
                 for _, fig in figs:
                     plt.close(fig)
             try:
-                _table(result).to_parquet(tmp / "table.parquet", index=False)
+                write_table(result, tmp / "table.parquet")
                 out["tables"].append("table.parquet")
             except (ValueError, TypeError, ImportError) as exc:  # a table Parquet cannot hold
                 out["table_note"] = f"no table: {exc}"

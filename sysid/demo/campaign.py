@@ -703,9 +703,10 @@ def write_demo(root: str | Path, *, seed: int = 2026, force: bool = False) -> Pa
         changed = [rel for rel in files if (folder / rel).exists()
                    and (folder / rel).read_bytes() != (stage / rel).read_bytes()]
         if changed and not force:
+            more = ", ".join(str(r) for r in changed[1:4]) + (", ..." if len(changed) > 4 else "")
             raise ParameterError(
                 f"{folder / changed[0]}: exists and differs from the demo's own file"
-                + (f" (and {len(changed) - 1} more)" if len(changed) > 1 else "")
+                + (f" (and {len(changed) - 1} more: {more})" if len(changed) > 1 else "")
                 + "; it may hold your edits: use another --root, or --force to overwrite")
         for rel in files:
             target = folder / rel

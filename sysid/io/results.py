@@ -18,16 +18,21 @@ from ..core import FRF, METADATA_VERSION, Provenance, check_option, json_default
 from ..errors import FormatError
 from ..files import atomic_path
 
-__all__ = ["FRF_KEY", "SPECTRUM_KEY", "write_frf", "write_frf_parquet", "read_frf_parquet",
-           "write_spectrum"]
+__all__ = ["FRF_KEY", "SPECTRUM_KEY", "RESULT_KEY", "write_frf", "write_frf_parquet",
+           "read_frf_parquet", "write_spectrum", "result_table", "write_table",
+           "TABLE_EXTENSIONS"]
 
 #: Parquet schema-metadata key of an FRF table.
 FRF_KEY = b"sysid.frf"
 #: Parquet schema-metadata key of a PSD table.
 SPECTRUM_KEY = b"sysid.spectrum"
 
+#: Parquet schema-metadata key of a result table (its summary JSON).
+RESULT_KEY = b"sysid.result"
+
 FRF_EXTENSIONS = (".parquet", ".csv", ".uff", ".unv")
 SPECTRUM_EXTENSIONS = (".parquet", ".csv")
+TABLE_EXTENSIONS = (".parquet", ".csv")
 
 
 def write_frf(frf: FRF, path: str | os.PathLike) -> None:
@@ -141,4 +146,50 @@ def write_spectrum(spectrum: Any, path: str | os.PathLike) -> None:
                     "params": spectrum.params, "provenance": spectrum.provenance.to_dict()}
             table = table.replace_schema_metadata(
                 {SPECTRUM_KEY: json.dumps(meta, default=json_default).encode()})
+            pq.write_table(table, tmp)
+
+
+def result_table(result: Any):
+    """A result's natural table (``to_pandas()``) in a shape Parquet and CSV hold.
+
+    Complex columns become ``NAME.re`` / ``NAME.im``, objects become text, an
+    index becomes columns.
+    """
+    import pandas as pd
+
+    df = result.to_pandas()
+    if isinstance(df, pd.Series):
+        df = df.to_frame()
+    df = df.copy()
+    df.attrs = {}
+    if df.index.name is not None or not isinstance(df.index, pd.RangeIndex):
+        df = df.reset_index()
+    for c in list(df.columns):
+        col = df[c].to_numpy()
+        if np.iscomplexobj(col):
+            pos = df.columns.get_loc(c)
+            df.insert(pos + 1, f"{c}.im", np.imag(col))
+            df[c] = np.real(col)
+            df = df.rename(columns={c: f"{c}.re"})
+        elif df[c].dtype == object:
+            df[c] = df[c].map(lambda v: v if v is None or isinstance(v, str) else str(v))
+    df.columns = [str(c) for c in df.columns]
+    return df
+
+
+def write_table(result: Any, path: str | os.PathLike) -> None:
+    """Write a result's table atomically: ``.parquet`` (with the summary JSON) or ``.csv``."""
+    ext = Path(path).suffix.lower()
+    check_option("table file extension", ext, TABLE_EXTENSIONS)
+    df = result_table(result)
+    with atomic_path(path) as tmp:
+        if ext == ".csv":
+            df.to_csv(tmp, index=False)
+        else:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            table = pa.Table.from_pandas(df, preserve_index=False)
+            meta = json.dumps(result.summary(), default=json_default)
+            table = table.replace_schema_metadata({RESULT_KEY: meta.encode()})
             pq.write_table(table, tmp)

@@ -170,7 +170,12 @@ class _Pages:
                     hi = cap
                 else:
                     lo = cap
-            widths = [min(w, lo) for w in widths]
+            # a column is never narrower than its longest header word (up to 10 characters)
+            floor = [min(max(len(w) for w in str(h).split() or [""]), 10) * char_w + pad
+                     for h in cols]
+            widths = [max(min(w, lo), f) for w, f in zip(widths, floor)]
+            if sum(widths) > self.width:
+                widths = [w * self.width / sum(widths) for w in widths]
         wrap_at = [max(int((w - pad) / char_w), 3) for w in widths]
         line_h = size / 72 * 1.25
 

@@ -158,6 +158,24 @@ def _rows(type_: str, o: dict, tags: dict) -> list[dict]:
     return []
 
 
+#: What each figure the workers draw shows, by (analysis type, figure name).
+_CAPTIONS = {
+    ("frf", "figure"): "FRF magnitude, phase and coherence",
+    ("psd", "figure"): "power spectral density",
+    ("peaks", "figure"): "PSD with the peaks found",
+    ("logdec", "figure"): "free decay, the peaks used and their envelope",
+    ("hammer", "figure"): "hits (used and rejected), force and response",
+    ("hammer", "stabilization"): "stabilization diagram with the modes kept",
+    ("tfest", "figure"): "measured FRF with the fitted model(s), and the time fit",
+    ("tfest", "validation"): "validation run: measured and simulated output",
+    ("greybox", "figure"): "measured, prior and adjusted FRFs",
+    ("trends", "figure"): "quantity against the tag, with its line and confidence band",
+    ("compare", "figure"): "group means with ±1σ and the values",
+    ("linearity", "figure"): "FRF magnitude at each amplitude, peaks marked",
+    ("correlate", "figure"): "test against reference",
+}
+
+
 def _statement(o: dict) -> str:
     r = o.get("result") or {}
     return r.get("statement", "")
@@ -167,8 +185,10 @@ def _statement(o: dict) -> str:
 # sections
 # --------------------------------------------------------------------------
 def _summary_section(camp, outcomes: list, tags: dict) -> Section:
-    sec = Section("Summary", f"{len(camp.runs)} runs, {len(camp.analyses)} analyses, "
-                             f"{sum(o['error'] is not None for o in outcomes)} failed.")
+    n_failed = sum(o["error"] is not None for o in outcomes)
+    sec = Section("Summary", f"{len(camp.runs)} runs, {len(camp.analyses)} analyses in "
+                             f"{len(outcomes)} tasks (an analysis on one run, or on all its "
+                             f"runs), {n_failed} failed.")
     ok = [o for o in outcomes if o["error"] is None]
     servo = []
     for o in ok:
@@ -248,7 +268,8 @@ def _analysis_sections(camp, outcomes: list, tags: dict) -> list[Section]:
                 sec.paragraphs.append(f"FAILED on {o['run'] or 'all'}: {o['error']}")
             for name, png in o.get("figure_png", {}).items():
                 sec.figures.append(png)
-                sec.captions.append(f"{a.id}, {o['run'] or 'all runs'}: {name}")
+                sec.captions.append(f"{a.id}, {o['run'] or 'all runs'}: "
+                                    f"{_CAPTIONS.get((a.type, name), name)}")
         if any(o["error"] is not None for o in mine):
             sec.error = f"{sum(o['error'] is not None for o in mine)} of {len(mine)} failed"
         out.append(sec)
