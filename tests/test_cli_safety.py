@@ -109,3 +109,13 @@ def test_demo_refuses_to_overwrite_edited_files(tmp_path):
     write_demo(tmp_path, force=True)
     assert not manifest.read_text().endswith("# my notes\n") and raw.read_bytes() == raw_bytes
     write_demo(tmp_path)                                      # unchanged: nothing to refuse
+
+
+def test_hammer_on_a_record_without_hits_is_a_clear_error(tmp_path):
+    t = np.arange(4000) / 200.0
+    (tmp_path / "dwell.csv").write_text("time,cmd,strain\n" + "".join(
+        f"{a:.4f},{np.sin(2 * np.pi * 1.4 * a):.6f},{0.5 * np.sin(2 * np.pi * 1.4 * a - 1):.6f}\n"
+        for a in t))
+    res = run("hammer", tmp_path / "dwell.csv", "--force", "cmd", "--response", "strain")
+    one_error(res, str(tmp_path / "dwell.csv"))
+    assert "internal error" not in res.stderr

@@ -620,6 +620,10 @@ def _process(
     from .spectral import frf_from_spectra
 
     n_hits, n = force_cuts.shape
+    if n < 16 or resp_cuts.size == 0:
+        raise EstimationError(
+            f"the {n_hits} pulses found on channel {force!r} leave records of {n} samples: "
+            "this does not look like hammer hits (a smooth or periodic force signal?)")
     # overloads on the cut records
     for k, hit in enumerate(hits):
         if not hit.accepted:
