@@ -25,6 +25,7 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -103,8 +104,12 @@ def _label(k: int, d: dict) -> str:
     return f"record {k} ({name!r})" if name else f"record {k}"
 
 
-def _load_58(path: Path, source: str) -> list[tuple[int, dict]]:
-    """All dataset-58 records as ``(1-based record number, pyuff dict)``."""
+def _load_58(path: Path, source: str, skip_bad_records: bool = False) -> list[tuple[int, dict]]:
+    """All dataset-58 records as ``(1-based record number, pyuff dict)``.
+
+    A record that cannot be read is a FormatError naming it, or with
+    ``skip_bad_records`` left out with a warning that lists it.
+    """
     import pyuff
 
     if path.stat().st_size == 0:
@@ -129,34 +134,50 @@ def _load_58(path: Path, source: str) -> list[tuple[int, dict]]:
         uff.get_set_types()
     except Exception as e:  # pyuff raises bare Exception on anything malformed
         raise FormatError(f"{source}: corrupt UFF file ({e})") from e
-    records, types = [], []
+    records, types, skipped = [], [], []
     for k, start in enumerate(delims[::2], start=1):
-        # pyuff reads an unparsable dataset number as type 0 and skips the block, so a
-        # damaged record would vanish with its channel: read and check every block here
-        where = f"{source}: record {k} at byte {start}"
-        block = raw[start:delims[2 * k - 1]]
-        line = (block.split(b"\n", 2) + [b""])[1].rstrip(b"\r")
-        if not _DATASET_LINE.match(line[:80]):
-            raise FormatError(f"{where}: unreadable dataset number line "
-                              f"{line[:20].decode('latin-1').rstrip()!r}")
-        t = int(line.split()[0].rstrip(b"b"))
-        types.append(t)
-        if t != 58:
-            if t not in _OTHER_DATASETS and _reads_as_58(block):
-                raise FormatError(f"{where}: dataset number {t} on a block laid out as dataset 58 "
-                                  "(damaged dataset number line?)")
-            continue
         try:
-            d = uff.read_sets(k - 1)
-        except Exception as e:
-            raise FormatError(f"{source}: corrupt UFF file: record {k} at byte {start} does not "
-                              f"parse as dataset 58 ({e})") from e
-        _check_58(d, f"{source}: {_label(k, d)} at byte {start}")
-        records.append((k, d))
+            d = _block_58(uff, raw[start:delims[2 * k - 1]], k, start, source, types)
+        except FormatError as e:
+            if not skip_bad_records:
+                raise
+            skipped.append(str(e).removeprefix(f"{source}: "))
+            continue
+        if d is not None:
+            records.append((k, d))
+    if skipped:
+        warnings.warn(f"{source}: skipped {len(skipped)} unreadable record(s) "
+                      f"(skip_bad_records=True): {'; '.join(skipped)}", UserWarning, stacklevel=3)
     if not records:
         found = ", ".join(str(t) for t in sorted(set(types))) or "none"
         raise FormatError(f"{source}: no dataset 58 (function) records; datasets found: {found}")
     return records
+
+
+def _block_58(uff, block: bytes, k: int, start: int, source: str, types: list) -> dict | None:
+    """Block ``k`` (1-based, at byte ``start``) as a checked dataset 58, or None for another
+    dataset; appends its dataset number to ``types``."""
+    # pyuff reads an unparsable dataset number as type 0 and skips the block, so a
+    # damaged record would vanish with its channel: read and check every block here
+    where = f"{source}: record {k} at byte {start}"
+    line = (block.split(b"\n", 2) + [b""])[1].rstrip(b"\r")
+    if not _DATASET_LINE.match(line[:80]):
+        raise FormatError(f"{where}: unreadable dataset number line "
+                          f"{line[:20].decode('latin-1').rstrip()!r}")
+    t = int(line.split()[0].rstrip(b"b"))
+    types.append(t)
+    if t != 58:
+        if t not in _OTHER_DATASETS and _reads_as_58(block):
+            raise FormatError(f"{where}: dataset number {t} on a block laid out as dataset 58 "
+                              "(damaged dataset number line?)")
+        return None
+    try:
+        d = uff.read_sets(k - 1)
+    except Exception as e:
+        raise FormatError(f"{source}: corrupt UFF file: record {k} at byte {start} does not "
+                          f"parse as dataset 58 ({e})") from e
+    _check_58(d, f"{source}: {_label(k, d)} at byte {start}")
+    return d
 
 
 def _reads_as_58(block: bytes) -> bool:
@@ -251,7 +272,7 @@ def _is_time_record(d: dict) -> bool:
 
 
 def read(path: str | os.PathLike, *, fs: float | None = None,
-         allow_nan: bool = False) -> Record:
+         allow_nan: bool = False, skip_bad_records: bool = False) -> Record:
     """Read the time records (function type 1) of a UFF 58/58b file into a Record.
 
     Every time record becomes one channel, named by its ID line 1 (or, where
@@ -265,17 +286,21 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
         Checked against the records' abscissa increment.
     allow_nan : bool
         Accept NaN samples (refused by default).
+    skip_bad_records : bool
+        Leave out records that cannot be read (a damaged dataset line, header or
+        data), with a warning naming each, instead of refusing the file.
 
     Raises
     ------
     FormatError
-        Not UFF, truncated or corrupt, or holding only FRFs (use :func:`read_frf`).
+        Not UFF, truncated or corrupt (naming the record and its byte offset), or
+        holding only FRFs (use :func:`read_frf`).
     DataError
         Records with different abscissas, NaN samples, a contradicting ``fs``.
     """
     p = Path(path)
     source = str(path)
-    records = _load_58(p, source)
+    records = _load_58(p, source, skip_bad_records)
     times = [(k, d) for k, d in records if _is_time_record(d)]
     if not times:
         if any(int(d.get("func_type", -1)) == _FUNC_FRF for _, d in records):
@@ -318,14 +343,15 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
     return Record(data, fs_used, channels, provenance=prov, t0=t00, id=p.stem)
 
 
-def read_frf(path: str | os.PathLike) -> FRF:
+def read_frf(path: str | os.PathLike, *, skip_bad_records: bool = False) -> FRF:
     """Read the FRF records (function type 4) of a UFF 58/58b file as a measured FRF.
 
     Outputs are the response DOFs, inputs the reference DOFs, named by entity
     name (with ``:node+dir`` where entity names collide, or ``node+dir``
     alone where there is none). Coherence records (function type 6) with the
     same response and reference fill :attr:`FRF.coherence` (NaN for pairs
-    without one); without any, coherence is None.
+    without one); without any, coherence is None. ``skip_bad_records`` as in
+    :func:`read`.
 
     Raises
     ------
@@ -338,7 +364,7 @@ def read_frf(path: str | os.PathLike) -> FRF:
     """
     p = Path(path)
     source = str(path)
-    records = _load_58(p, source)
+    records = _load_58(p, source, skip_bad_records)
     frfs = [(k, d) for k, d in records if int(d.get("func_type", -1)) == _FUNC_FRF]
     cohs = [(k, d) for k, d in records if int(d.get("func_type", -1)) == _FUNC_COHERENCE]
     if not frfs:

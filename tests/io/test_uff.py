@@ -244,3 +244,14 @@ def test_function_type_that_contradicts_the_abscissa_is_refused(data_dir, tmp_pa
     with pytest.raises(FormatError, match=rf"bad\.uff: record 2 \('acc'\) at byte {start}: "
                                           r"function type 5 does not go with its time abscissa"):
         sysid.read(path)
+
+
+def test_skip_bad_records_warns_with_each_record_left_out(data_dir, tmp_path):
+    path, start = _damage_second_record(data_dir, tmp_path, 7, "   77")
+    with pytest.warns(UserWarning, match=rf"bad\.uff: skipped 1 unreadable record\(s\) "
+                                         rf"\(skip_bad_records=True\): record 2 \('acc'\) at byte "
+                                         rf"{start}: function type 77"):
+        rec = uff.read(path, skip_bad_records=True)
+    assert rec.names == ["force"]
+    with pytest.raises(FormatError, match=r"record 2 \('acc'\)"):
+        uff.read(path)
