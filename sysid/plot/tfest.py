@@ -126,7 +126,7 @@ def plot_comparison(comparison, ax=None) -> Plot:
     n = 3 if val else 2
     axes = ax
     if axes is None:
-        fig, axes = plt.subplots(n, 1, figsize=(7, 2.6 * n + 1))
+        fig, axes = plt.subplots(n, 1, figsize=(7, 2.4 * n + 0.6), layout="constrained")
     else:
         fig = axes[0].figure
     lines: dict[str, Any] = {}
