@@ -61,7 +61,8 @@ def plan(camp, runs: Mapping[str, Mapping[str, Any]]) -> list[Task]:
         for f in a.files:
             rel = str(f.relative_to(camp.root))
             files[rel] = str(f)
-            digests.setdefault(str(f), file_digest(f))
+            if str(f) not in digests:  # a model file named by several analyses is hashed once
+                digests[str(f)] = file_digest(f)
         file_keys = {rel: digests[p] for rel, p in files.items()}
         out: list[Task] = []
         if spec.uses == "results":
