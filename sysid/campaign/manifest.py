@@ -286,17 +286,25 @@ def ingest(path: str | os.PathLike | Campaign, *,
     """
     from ..store import ingest_file, prune, write_catalog
 
+    from ..store import CATALOG
+
     camp = path if isinstance(path, Campaign) else load(path)
     runs = progress(camp.runs) if progress else camp.runs
     entries: list = []
+    removed: list = []
     try:
         for r in runs:
             entries.append(ingest_file(r.file, camp.store_dir, id=r.id, fs=r.fs, kind=r.kind,
                                        tags=r.tags, channels=r.channels,
                                        allow_nan=r.allow_nan, format=r.format, replace=True))
-        prune(camp.store_dir, keep={r.id for r in camp.runs})
+        removed = prune(camp.store_dir, keep={r.id for r in camp.runs})
     finally:
-        # the runs before a bad one are complete and stay; the catalog must list them
-        if entries or camp.store_dir.is_dir():
+        # the runs before a bad one are complete and stay; the catalog must list them.
+        # An unchanged store keeps its catalog (rebuilding it costs more than the rest).
+        cat = camp.store_dir / CATALOG
+        unchanged = (len(entries) == len(camp.runs) and all(e.cached for e in entries)
+                     and not removed and cat.is_file()
+                     and all(cat.stat().st_mtime >= e.path.stat().st_mtime for e in entries))
+        if (entries or camp.store_dir.is_dir()) and not unchanged:
             write_catalog(camp.store_dir)
     return entries
