@@ -32,10 +32,10 @@ from ..errors import FormatError, UnknownFormatError
 from ..files import file_sha256
 
 __all__ = ["read", "describe", "detect_format", "reader", "file_sha256", "FORMATS",
-           "FrfFileError"]
+           "FrfFileError", "SpectrumFileError"]
 
 #: Format name -> module, in probing order.
-FORMATS = ("parquet", "mat", "tdms", "uff", "csv")
+FORMATS = ("parquet", "mat", "tdms", "uff", "lvm", "csv")
 
 
 class FrfFileError(FormatError):
@@ -44,6 +44,13 @@ class FrfFileError(FormatError):
     Raised by the readers of formats that can hold either (UFF 58, Parquet);
     read such files with :func:`sysid.io.uff.read_frf` or
     :meth:`sysid.core.FRF.from_parquet`.
+    """
+
+
+class SpectrumFileError(FormatError):
+    """A file that holds a spectrum (its X axis is frequency), not time signals.
+
+    Raised by the LVM reader; read such files with :func:`sysid.io.lvm.read_spectrum`.
     """
 
 
@@ -201,6 +208,8 @@ def describe(path: str | os.PathLike, *, fs: float | None = None,
         }
     try:
         rec = read(path, format=fmt, fs=fs, allow_nan=allow_nan)
+    except SpectrumFileError:
+        return _describe_spectrum(path, fmt)
     except FrfFileError:
         if fmt == "parquet":
             from ..core import FRF
@@ -233,4 +242,23 @@ def describe(path: str | os.PathLike, *, fs: float | None = None,
         "nan_samples": {c.name: int(n) for c, n in
                         zip(rec.channels, (~np.isfinite(rec.data)).sum(axis=0)) if n},
         "sha256": rec.provenance.sha256, "source": str(path),
+    }
+
+
+def _describe_spectrum(path: str | os.PathLike, fmt: str) -> dict:
+    """:func:`describe` of a spectrum file (LVM with a frequency axis)."""
+    from .lvm import read_spectrum
+
+    spec = read_spectrum(path)
+    f = spec.freq
+    return {
+        "format": fmt, "content": "spectrum", "fs": None, "n_samples": None,
+        "duration_s": None, "t0": None, "kind": "other", "tags": {},
+        "channels": [{"name": n, "unit": u, "role": "output"}
+                     for n, u in zip(spec.channels, spec.units)],
+        "spectrum": {"n_lines": int(f.size), "fmin_hz": float(f[0]), "fmax_hz": float(f[-1]),
+                     "df_hz": float(spec.params["df_hz"]), "scale": spec.params["scale"],
+                     "peaks": {c: float(f[int(np.argmax(spec.psd[k]))])
+                               for k, c in enumerate(spec.channels)}},
+        "sha256": spec.provenance.sha256, "source": str(path),
     }

@@ -36,7 +36,7 @@ TIMEOUT_S = 10.0
 MEMORY_BYTES = 1 << 30
 WORKER = Path(__file__).with_name("fuzz_worker.py")
 #: Formats that declare how many samples they hold (a CSV cut at a line end is still valid).
-DECLARED_LENGTH = {"mat", "uff", "tdms", "parquet"}
+DECLARED_LENGTH = {"mat", "uff", "tdms", "parquet", "lvm"}
 
 
 # -- the valid files ----------------------------------------------------------------
@@ -84,6 +84,7 @@ BASES = [
     ("tdms", ".tdms", _copy("tdms/waveform.tdms")),
     ("tdms-groups", ".tdms", _copy("tdms/two_groups.tdms")),
     ("parquet", ".parquet", _own_writer("parquet")),
+    ("lvm", ".lvm", _own_writer("lvm")),
 ]
 
 
