@@ -34,7 +34,7 @@ import numpy as np
 
 from ..core import Provenance, Record, power_unit, summary_html
 from ..errors import EstimationError, ParameterError
-from .spectral import Spectrum, _check_band, psd
+from .spectral import EXCITED_DB, Spectrum, _check_band, psd
 
 __all__ = [
     "PEAK_KIND",
@@ -172,7 +172,8 @@ class PeakResult:
         ``which``, ``unit``, ``resolution_hz``, ``params``."""
         return {
             "channel": self.channel, "peaks": self.to_records(), "which": self.which,
-            "unit": self.unit, "resolution_hz": self.resolution_hz, "params": self.params,
+            "unit": self.unit, "resolution_hz": self.resolution_hz,
+            "kind_detected": self.params.get("kind_detected"), "params": self.params,
         }
 
     @property
@@ -293,6 +294,12 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
     p = spec.of(channel)
     f = spec.freq
     fs = float(spec.params.get("fs", 2 * f[-1]))
+    band_rule = "given" if fmin is not None or fmax is not None else "0..fs/2"
+    if fmin is None and fmax is None and isinstance(source, Record) and spec.params.get("sweep"):
+        # a sweep excites only its band: peaks outside it are noise or mains
+        fmin, fmax, by = _sweep_band(source, spec.params["sweep"])
+        band_rule = (f"excited band: {by!r} (the widest sweep) within "
+                     f"{EXCITED_DB:g} dB of its maximum")
     lo, hi = _check_band(fmin, fmax, fs)
     inband = np.flatnonzero((f >= lo) & (f <= hi))
     if spec.params.get("detrend", "constant") is not False:
@@ -321,8 +328,10 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
         raise EstimationError(
             f"no PSD peak of channel {channel!r} in {band} (the PSD is monotonic there)"
         )
-    params = {"count": count, "fmin": lo, "fmax": hi, "min_prominence_db": min_prominence_db,
-              "n_found": found["n_found"], "psd": dict(spec.params)}
+    params = {"count": count, "fmin": lo, "fmax": hi, "band_rule": band_rule,
+              "min_prominence_db": min_prominence_db,
+              "n_found": found["n_found"], "psd": dict(spec.params),
+              "kind_detected": spec.params.get("kind_detected")}
     return PeakResult(
         channel=channel, freq_hz=found["freq_hz"], psd=found["value"],
         prominence_db=found["prominence_db"], bin_hz=found["bin_hz"],
@@ -331,6 +340,26 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
         unit=unit, params=params, spectrum=spec, run=run,
         provenance=spec.provenance,
     )
+
+
+def _sweep_band(record: Record, sweep: dict) -> tuple[float, float, str]:
+    """The excited band of the record's widest sweep (the input sweeps the
+    whole band; a response follows it mostly near its modes): where that
+    channel's full-record spectrum is within ``EXCITED_DB`` of its maximum."""
+    from .spectral import detect_sweep, excited_band
+
+    best = (sweep["fmax"] - sweep["fmin"], sweep["channel"])
+    for name in record.names:
+        if name == sweep["channel"]:
+            continue
+        d = detect_sweep(record[name], record.fs)
+        if d is not None and d["fmax"] - d["fmin"] > best[0]:
+            best = (d["fmax"] - d["fmin"], name)
+    u = record[best[1]]
+    g = np.abs(np.fft.rfft(u - u.mean())) ** 2
+    f = np.fft.rfftfreq(u.size, 1.0 / record.fs)
+    lo, hi = excited_band(f[1:], g[1:])
+    return lo, hi, best[1]
 
 
 def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None = None, *,

@@ -37,6 +37,9 @@ __all__ = [
     "ESTIMATORS",
     "Spectrum",
     "choose_nperseg",
+    "detect_sweep",
+    "excited_band",
+    "record_kind",
     "cross_spectral_matrix",
     "frf_from_spectra",
     "multiple_coherence",
@@ -202,6 +205,146 @@ def _check_band(fmin: float | None, fmax: float | None, fs: float) -> tuple[floa
     return lo, hi
 
 
+#: Smallest |Spearman rho| between time and the short-time peak frequency
+#: that makes a channel a sweep (a random or multisine input gives ~0).
+SWEEP_MIN_RHO = 0.8
+#: An input line counts as excited within this many dB of the input's maximum.
+EXCITED_DB = 40.0
+#: Fewest lines the excited band of a full-record sweep FRF must hold.
+MIN_SWEEP_LINES = 16
+
+
+def detect_sweep(x: Any, fs: float) -> dict | None:
+    """Whether a signal is a sweep: its frequency moves monotonically through a band.
+
+    The peak frequency of each window of a short-time spectrum (about 64
+    windows of the record, Hann, 50% overlap, interpolated between bins)
+    is followed over the windows that carry power (within 20 dB of the
+    strongest); the signal is a sweep when that frequency rises or falls
+    with time (``|Spearman rho| >= SWEEP_MIN_RHO``) over at least one bin.
+
+    Parameters
+    ----------
+    x : array_like (n,)
+    fs : float
+
+    Returns
+    -------
+    dict or None
+        None when not a sweep, else ``f_start``, ``f_end`` (Hz, peak
+        frequency of the first and last powered windows), ``fmin``,
+        ``fmax``, ``rho`` and ``direction`` (``"up"``/``"down"``).
+    """
+    from scipy.signal import spectrogram
+    from scipy.stats import spearmanr
+
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    if n < 512 or not np.all(np.isfinite(x)):
+        return None
+    nper = max(64, _largest_pow2(max(n // 32, 64)))
+    f, _, S = spectrogram(x, fs, window="hann", nperseg=nper, noverlap=nper // 2,
+                          detrend="constant")
+    if f.size < 4 or not np.any(S > 0):
+        return None
+    p = S.max(axis=0)
+    keep = np.flatnonzero(p >= p.max() * 1e-2)
+    if keep.size < 8 or np.median(np.argmax(S[:, keep], axis=0)) < 3:
+        # a short or slow sweep stays in the lowest bins of short windows:
+        # follow the analytic signal's phase instead
+        return _sweep_from_phase(x, fs)
+    L = np.log(np.maximum(S[:, keep], S.max() * 1e-30))
+    k = np.clip(np.argmax(L, axis=0), 1, f.size - 2)
+    j = np.arange(keep.size)
+    a, b, c = L[k - 1, j], L[k, j], L[k + 1, j]
+    den = a - 2.0 * b + c
+    d = np.where(den < 0, 0.5 * (a - c) / np.where(den < 0, den, -1.0), 0.0)
+    fk = f[k] + np.clip(d, -0.5, 0.5) * (f[1] - f[0])
+    if np.ptp(fk) < (f[1] - f[0]):
+        return None
+    rho = float(spearmanr(np.arange(fk.size), fk)[0])
+    if not (np.isfinite(rho) and abs(rho) >= SWEEP_MIN_RHO):
+        return None
+    return {"f_start": float(fk[0]), "f_end": float(fk[-1]), "fmin": float(fk.min()),
+            "fmax": float(fk.max()), "rho": rho, "direction": "up" if rho > 0 else "down"}
+
+
+def _sweep_from_phase(x: np.ndarray, fs: float) -> dict | None:
+    """:func:`detect_sweep` from the analytic signal's instantaneous frequency."""
+    from scipy.ndimage import median_filter
+    from scipy.signal import hilbert
+    from scipy.stats import spearmanr
+
+    z = hilbert(x - x.mean())
+    amp = np.abs(z)
+    inst = np.diff(np.unwrap(np.angle(z))) * fs / (2 * np.pi)
+    m = max(3, x.size // 32) | 1
+    smooth = median_filter(inst, m, mode="nearest")
+    idx = np.linspace(m, x.size - 2 - m, 64).astype(int)
+    powered = idx[amp[idx] >= 0.1 * amp.max()]
+    if powered.size < 16:
+        return None
+    fk = smooth[powered]
+    rho = float(spearmanr(np.arange(fk.size), fk)[0])
+    lo, hi = float(np.percentile(fk, 2)), float(np.percentile(fk, 98))
+    if not (np.isfinite(rho) and abs(rho) >= SWEEP_MIN_RHO and lo > 0 and hi > 1.5 * lo):
+        return None
+    return {"f_start": float(fk[0]), "f_end": float(fk[-1]), "fmin": lo, "fmax": hi,
+            "rho": rho, "direction": "up" if rho > 0 else "down"}
+
+
+def record_kind(record: Record, channels: Sequence[str] = ()) -> tuple[str, dict | None]:
+    """The test kind to use for defaults, and the sweep found in the data.
+
+    A record of kind ``"other"`` (unknown) is checked with
+    :func:`detect_sweep`: its input-role channels first, then
+    ``channels``, then the others; the first that sweeps makes it a
+    ``"sweep"`` (a lightly damped response rings at its mode, so the
+    record's input is the surer witness). A record
+    that says ``"sweep"`` is checked the same way, so a run labelled a
+    sweep whose input is not one (random data called sweep) keeps the
+    Welch defaults. Returns ``(kind, sweep)`` with ``sweep`` the
+    :func:`detect_sweep` dict plus ``channel`` (None when none sweeps).
+    """
+    if record.kind not in ("other", "sweep"):
+        return record.kind, None
+    names = list(dict.fromkeys([*record.by_role("input"), *channels, *record.names]))
+    for name in names:
+        found = detect_sweep(record.data[:, record.index(name)], record.fs)
+        if found is not None:
+            return "sweep", {**found, "channel": name}
+    return record.kind, None
+
+
+def _sweep_label(given: str, kind: str) -> str | None:
+    """How a sweep's default segment rule is labelled (None: not a sweep)."""
+    if kind != "sweep":
+        return None
+    return "sweep" if given == "sweep" else f"{given}, detected as a sweep"
+
+
+def excited_band(freq: np.ndarray, gxx: np.ndarray, db: float = EXCITED_DB) -> tuple[float, float]:
+    """The band where an input auto-spectrum is within ``db`` of its maximum.
+
+    The spectrum is smoothed over about 0.2% of its lines first, so the
+    ripple of a sweep's spectrum does not cut the band short; returns the
+    edges of the contiguous run of lines above the threshold that holds
+    the maximum.
+    """
+    from scipy.ndimage import uniform_filter1d
+
+    g = np.asarray(gxx, dtype=float)
+    m = max(1, g.size // 500) | 1
+    gs = uniform_filter1d(g, m, mode="nearest") if m > 1 else g
+    # the contiguous band around the maximum: mains lines and harmonics far
+    # outside it do not stretch it
+    above = gs >= gs.max() * 10.0 ** (-db / 10.0)
+    k = int(np.argmax(gs))
+    lo = k - int(np.argmin(above[k::-1])) + 1 if not above[:k + 1].all() else 0
+    hi = k + int(np.argmin(above[k:])) - 1 if not above[k:].all() else g.size - 1
+    return float(freq[lo]), float(freq[hi])
+
+
 def _channel_rows(record: Record, idx: Sequence[int]) -> np.ndarray:
     """Channels ``idx`` as rows of a C-contiguous array, copying at most once."""
     if list(idx) == list(range(record.n_channels)) and record.data.flags.f_contiguous:
@@ -270,14 +413,27 @@ class _Setup:
 
 
 def _setup(n: int, fs: float, *, window: Any, nperseg: int | None, overlap: float,
-           detrend: Any, resolution: float | None, kind: str = "other") -> _Setup:
+           detrend: Any, resolution: float | None, kind: str = "other",
+           sweep_psd: str | None = None) -> _Setup:
     fs = float(fs)
     if not (np.isfinite(fs) and fs > 0):
         raise ParameterError(f"invalid sample rate {fs!r}: expected a positive number of Hz")
     if detrend is None:
         detrend = False
     check_option("detrend", detrend, DETRENDS)
-    if nperseg is None:
+    if (sweep_psd is not None and nperseg is None and resolution is None and n >= 512
+            and isinstance(window, str) and window.lower() in ("hann", "hanning")
+            and overlap is not None and float(overlap) == 0.5):
+        # A sweep's PSD maps time to frequency: Hann segments at 50% overlap
+        # weigh the sweep by sum(w^2), which ripples, and tilt a broad peak
+        # by up to 1.4% at 6% damping. The sine window's square (a Hann)
+        # sums flat at 50% overlap, and 3 segments of n/2 cover the record.
+        nperseg = (n // 2) & ~1
+        window = "cosine"
+        rule = (f"{sweep_psd}: 3 sine-window segments of n/2 at 50% overlap covering the "
+                "whole record (the squared window sums flat, so every part of the sweep "
+                "weighs alike)")
+    elif nperseg is None:
         if not isinstance(window, (str, tuple)):
             nperseg, rule = int(np.asarray(window).size), "length of the window array"
         else:
@@ -612,11 +768,19 @@ def _estimate_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[str
                   detrend: Any, resolution: float | None, fmin: float | None,
                   fmax: float | None, kind: str, source: str = "",
                   input_units: Sequence[str] = (), output_units: Sequence[str] = (),
-                  provenance: Provenance | None = None) -> FRF:
+                  provenance: Provenance | None = None, kind_given: str | None = None,
+                  sweep: dict | None = None) -> FRF:
     check_option("estimator", estimator, ESTIMATORS)
     n_in = len(inputs)
     _check_finite(x, inputs + outputs, source)
     lo, hi = _check_band(fmin, fmax, fs)
+    kind_given = kind if kind_given is None else kind_given
+    if (sweep is not None and kind == "sweep" and nperseg is None and resolution is None
+            and n_in == 1):
+        return _full_record_frf(x, fs, inputs, outputs, estimator=estimator, detrend=detrend,
+                                fmin=fmin, fmax=fmax, kind_given=kind_given, sweep=sweep,
+                                source=source, input_units=input_units,
+                                output_units=output_units, provenance=provenance)
     s = _setup(x.shape[1], fs, window=window, nperseg=nperseg, overlap=overlap,
                detrend=detrend, resolution=resolution, kind=kind)
     if estimator == "H2" and n_in != 1:
@@ -638,7 +802,13 @@ def _estimate_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[str
         mcoh = multiple_coherence(Gxx, gyy, Gyx)
     params = s.params()
     params.update({"estimator": estimator, "fmin": float(f[0]), "fmax": float(f[-1]),
-                   "n_samples": int(x.shape[1]), "kind": kind})
+                   "n_samples": int(x.shape[1]), "kind": kind, "kind_given": kind_given,
+                   "kind_detected": "sweep" if sweep is not None else None})
+    if s.n_segments == 1:
+        # one segment: |Gyx|^2 = Gxx Gyy exactly, a coherence of 1 that says nothing
+        coh = np.full_like(coh, np.nan)
+        params["notes"] = ["one segment: coherence is undefined (reported as None); "
+                           "use a shorter nperseg for averages"]
     prov = provenance or Provenance()
     prov = dataclasses.replace(prov, history=prov.history + (
         {"step": "frf", "inputs": list(inputs), "outputs": list(outputs), **params},))
@@ -648,11 +818,81 @@ def _estimate_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[str
                multiple_coherence=mcoh)
 
 
+def _full_record_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[str], *,
+                     estimator: str, detrend: Any, fmin: float | None, fmax: float | None,
+                     kind_given: str, sweep: dict, source: str, input_units: Sequence[str],
+                     output_units: Sequence[str], provenance: Provenance | None) -> FRF:
+    """FRF of a sweep as the ratio of full-record spectra, ``Y / U``.
+
+    Every sample is used (Welch segments of a power of two leave the tail
+    out, and each segment sees the sweep cut at full amplitude). The band
+    defaults to the excited band (:func:`excited_band`); a sweep too short
+    to resolve that band with ``MIN_SWEEP_LINES`` lines is an error.
+    One segment carries no coherence: it is NaN (None in JSON), with a note.
+    """
+    import scipy.signal as sig
+
+    n = x.shape[1]
+    xd = sig.detrend(x, axis=-1, type=detrend) if detrend in ("constant", "linear") else x
+    X = np.fft.rfft(xd, axis=-1)
+    freq = np.fft.rfftfreq(n, 1.0 / fs)
+    U, Y = X[0], X[1:]
+    gxx = (np.abs(U) ** 2) / (fs * n)
+    df = fs / n
+    ex_lo, ex_hi = excited_band(freq[1:], gxx[1:])
+    lo = ex_lo if fmin is None else float(fmin)
+    hi = ex_hi if fmax is None else float(fmax)
+    band_rule = ("given" if fmin is not None and fmax is not None else
+                 f"excited band: input within {EXCITED_DB:g} dB of its maximum "
+                 f"({ex_lo:.4g}..{ex_hi:.4g} Hz)")
+    keep = _band_slice(freq, lo, hi, drop_dc=detrend is not False)
+    where = f" of {source}" if source else ""
+    s_lo, s_hi = max(lo, sweep["fmin"]), min(hi, sweep["fmax"])
+    n_swept = int(np.count_nonzero((freq[keep] >= s_lo) & (freq[keep] <= s_hi)))
+    if n_swept < MIN_SWEEP_LINES:
+        raise EstimationError(
+            f"sweep{where} is too short to resolve its band: {n / fs:g} s gives a resolution "
+            f"of {df:.4g} Hz, so the swept {s_lo:.4g}..{s_hi:.4g} Hz holds {n_swept} lines; "
+            f"expected at least {MIN_SWEEP_LINES} — record a sweep of at least "
+            f"{MIN_SWEEP_LINES / max(s_hi - s_lo, df):.3g} s"
+        )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        H = (Y[:, keep] / U[keep])[:, None, :]
+    coh = np.full(H.shape, np.nan)
+    f = freq[keep]
+    bad = ~np.isfinite(H)
+    if bad.any():
+        o, _, k = np.argwhere(bad)[0]
+        raise EstimationError(
+            f"FRF {inputs[0]!r} -> {outputs[o]!r} is undefined at {f[k]:g} Hz (no input "
+            "there); restrict the band with fmin/fmax")
+    label = "sweep" if kind_given == "sweep" else f"{kind_given}, detected as a sweep"
+    params = {
+        "fs": float(fs), "nperseg": int(n), "noverlap": 0, "overlap": 0.0, "window": "boxcar",
+        "detrend": detrend, "n_averages": 1, "n_averages_effective": 1.0,
+        "resolution_hz": df,
+        "nperseg_rule": f"{label}: the full record as one segment, H = Y/U (every sample used)",
+        "spectrum": "full record", "estimator": estimator, "fmin": float(f[0]),
+        "fmax": float(f[-1]), "band_rule": band_rule, "n_samples": int(n), "kind": "sweep",
+        "kind_given": kind_given, "kind_detected": "sweep", "sweep": sweep,
+        "notes": ["full-record spectrum of a sweep (one segment): coherence is undefined "
+                  "(reported as None); give nperseg for a Welch estimate with coherence"],
+    }
+    prov = provenance or Provenance()
+    prov = dataclasses.replace(prov, history=prov.history + (
+        {"step": "frf", "inputs": list(inputs), "outputs": list(outputs), **params},))
+    return FRF(freq=f, data=H, inputs=list(inputs), outputs=list(outputs), coherence=coh,
+               estimator=estimator, input_units=list(input_units),
+               output_units=list(output_units), params=params, provenance=prov)
+
+
 def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str], *,
         estimator: str = "H1", nperseg: int | None = None, window: Any = "hann",
         overlap: float = 0.5, detrend: Any = "constant", resolution: float | None = None,
-        fmin: float | None = None, fmax: float | None = None) -> FRF:
-    """Welch-averaged FRFs from reference (input) to response (output) channels.
+        fmin: float | None = None, fmax: float | None = None,
+        spectrum: str = "auto") -> FRF:
+    """Welch-averaged FRFs from reference (input) to response (output) channels,
+    or for a sweep the ratio of full-record spectra.
 
     Parameters
     ----------
@@ -668,7 +908,15 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
         As in :func:`cross_spectral_matrix`.
     fmin, fmax : float, optional
         Band kept in the result (within 0..fs/2). The DC line is dropped
-        when segments are detrended (the FRF is undefined there).
+        when segments are detrended (the FRF is undefined there). For the
+        full-record estimate of a sweep an open edge defaults to the edge
+        of the excited band (:func:`excited_band`).
+    spectrum : {"auto", "welch", "full"}
+        ``"auto"``: for a sweep (its kind, or a record of kind ``"other"``
+        whose reference sweeps, :func:`record_kind`) with one reference and
+        neither ``nperseg`` nor ``resolution`` given, ``Y / U`` of the full
+        record (every sample used, finest resolution; no coherence, which
+        one segment cannot give), else Welch. ``"welch"``/``"full"`` force one.
 
     Returns
     -------
@@ -693,10 +941,24 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
     ins = _channel_list(inputs, "input")
     outs = _channel_list(outputs, "output")
     x = _channel_rows(record, [record.index(n) for n in ins + outs])
+    check_option("spectrum", spectrum, ("auto", "welch", "full"))
+    kind, sweep = record_kind(record, ins)
+    if sweep is not None and sweep["channel"] not in ins:
+        sweep = None  # only a sweeping reference makes a sweep FRF
+    if spectrum == "welch":
+        sweep = None
+    elif spectrum == "full":
+        if len(ins) != 1:
+            raise ParameterError(f"spectrum 'full' needs one input, got {len(ins)} ({', '.join(ins)})")
+        if nperseg is not None or resolution is not None:
+            raise ParameterError("spectrum 'full' takes the whole record: give no nperseg or resolution")
+        sweep = sweep or detect_sweep(record[ins[0]], record.fs) or {
+            "fmin": 0.0, "fmax": record.fs / 2, "channel": ins[0]}
+        kind = "sweep"
     return _estimate_frf(
         x, record.fs, ins, outs, estimator=estimator, nperseg=nperseg, window=window,
         overlap=overlap, detrend=detrend, resolution=resolution, fmin=fmin, fmax=fmax,
-        kind=record.kind, source=record.provenance.source,
+        kind=kind, kind_given=record.kind, sweep=sweep, source=record.provenance.source,
         input_units=[record.unit(n) for n in ins], output_units=[record.unit(n) for n in outs],
         provenance=record.provenance)
 
@@ -748,10 +1010,16 @@ def frf_arrays(x: Any, y: Any, fs: float, *, fs_output: float | None = None,
             f"reference {ins[0]!r} has {xa.shape[1]} samples but response {outs[0]!r} has "
             f"{ya.shape[1]}; expected the same length (cut both to the common time span)"
         )
+    sweep = None
+    if kind in ("other", "sweep"):
+        sweep = detect_sweep(xa[0], fs) if xa.shape[0] == 1 else None
+        if sweep is not None:
+            sweep = {**sweep, "channel": ins[0]}
     return _estimate_frf(
         np.vstack([xa, ya]), fs, ins, outs, estimator=estimator, nperseg=nperseg,
         window=window, overlap=overlap, detrend=detrend, resolution=resolution,
-        fmin=fmin, fmax=fmax, kind=kind)
+        fmin=fmin, fmax=fmax, kind="sweep" if sweep is not None else kind,
+        kind_given=kind, sweep=sweep)
 
 
 # --------------------------------------------------------------------------
@@ -915,13 +1183,17 @@ def psd(record: Record, channels: str | Sequence[str] | None = None, *,
     x = _channel_rows(record, [record.index(n) for n in names])
     _check_finite(x, names, record.provenance.source)
     lo, hi = _check_band(fmin, fmax, record.fs)
+    kind, sweep = record_kind(record, names)
     s = _setup(x.shape[1], record.fs, window=window, nperseg=nperseg, overlap=overlap,
-               detrend=detrend, resolution=resolution, kind=record.kind)
+               detrend=detrend, resolution=resolution, kind=kind,
+               sweep_psd=_sweep_label(record.kind, kind))
     freq, auto, _ = _welch_engine(x, s, None)
     keep = _band_slice(freq, lo, hi, drop_dc=False)
     params = s.params()
     params.update({"fmin": float(freq[keep][0]), "fmax": float(freq[keep][-1]),
-                   "n_samples": int(x.shape[1]), "kind": record.kind})
+                   "n_samples": int(x.shape[1]), "kind": kind, "kind_given": record.kind,
+                   "kind_detected": "sweep" if sweep is not None else None,
+                   "sweep": sweep})
     prov = record.provenance
     prov = dataclasses.replace(prov, history=prov.history + (
         {"step": "psd", "channels": names, **params},))

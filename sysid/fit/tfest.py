@@ -652,7 +652,7 @@ def _as_frf(data, input, output, spectrum, frf_options):
         opts = dict(frf_options or {})
         src = data.provenance.source or data.id
         try:
-            welch = _frf(data, inp, out, **opts)
+            welch = _frf(data, inp, out, **{"spectrum": "welch", **opts})
         except EstimationError as exc:      # name the file, as every CLI message must
             if src and str(src) not in str(exc):
                 raise EstimationError(f"{src}: {exc}") from exc

@@ -187,7 +187,7 @@ def test_bad_inputs():
     with pytest.raises(ChannelError, match="no channel 'acc'.*available: force, disp"):
         psd_peaks(rec, "acc")
     with pytest.raises(ParameterError, match="holds 1 PSD lines"):
-        psd_peaks(rec, "disp", fmin=3.0, fmax=3.02)
+        psd_peaks(rec, "disp", fmin=3.0, fmax=3.01)
     sp = psd(rec, "disp")
     with pytest.raises(ParameterError, match="PSD options.*nperseg"):
         psd_peaks(sp, "disp", nperseg=256)

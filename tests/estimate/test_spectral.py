@@ -338,9 +338,10 @@ def test_sixty_second_sweep_resolves_a_1p4_hz_mode():
     rec = sysid.Record(np.c_[u, y], fs, ["u", "y"], kind="sweep")
     h = frf(rec, "u", "y", fmax=5.0)
     p = h.params
-    assert p["nperseg"] == 2048 and p["n_averages"] == 4
-    assert p["resolution_hz"] == pytest.approx(fs / 2048)
-    assert "sweep" in p["nperseg_rule"]
+    assert p["nperseg"] == u.size and p["n_averages"] == 1          # the full record
+    assert p["resolution_hz"] == pytest.approx(fs / u.size)
+    assert "sweep" in p["nperseg_rule"] and p["spectrum"] == "full record"
+    assert np.isnan(h.coherence).all() and "coherence is undefined" in p["notes"][0]
     from sysid.estimate.peaks import interpolate_peak
 
     mag = np.abs(h.pair("y"))
@@ -484,21 +485,24 @@ def test_f16_gvt_sweep_frf_peaks_at_published_modes(shared_data):
 
     rec = sysid.read(shared_data / "f16-gvt" / "F16Data_SineSw_Level1.mat", kind="sweep")
     h = frf(rec, "Force", "Acceleration_2", fmin=2.0, fmax=15.0)
-    assert h.params["nperseg"] == 32768 and h.params["n_averages"] == 5
+    assert h.params["nperseg"] == rec.n_samples and h.params["n_averages"] == 1
     pk = spectral_peaks(h.freq, np.abs(h.pair("Acceleration_2")) ** 2, count=2)
     # the two most prominent resonances in 2-15 Hz: wing bending and wing torsion
     np.testing.assert_allclose(pk["freq_hz"], [5.2, 7.3], atol=0.05)
-    coh = h.coherence_of("Acceleration_2")[np.searchsorted(h.freq, pk["freq_hz"])]
+    hw = frf(rec, "Force", "Acceleration_2", fmin=2.0, fmax=15.0, nperseg=32768)
+    assert hw.params["n_averages"] == 5
+    coh = hw.coherence_of("Acceleration_2")[np.searchsorted(hw.freq, pk["freq_hz"])]
     assert np.all(coh > 0.99)
 
 
-@pytest.mark.parametrize("fs, bin_hz", [(200.0, 200.0 / 4096), (1000.0, 1000.0 / 16384)])
+@pytest.mark.parametrize("fs, bin_hz", [(200.0, 1 / 60.0), (1000.0, 1 / 60.0)])
 @pytest.mark.parametrize("fn", [1.37, 1.42])
 def test_sixty_second_sweep_places_a_light_1p4_hz_mode(fs, bin_hz, fn):
     """The issue's case with the demo's 0.5 % bending damping, at the sample rate
-    where the power-of-two rule gives its finest (200 Hz: 0.049 Hz) and its
-    coarsest (1 kHz: 0.061 Hz) bins: the FRF peak (interpolated) is within
-    0.02 Hz of the resonance, the PSD peak within 0.005 Hz."""
+    where the old power-of-two rule gave its finest (200 Hz: 0.049 Hz) and its
+    coarsest (1 kHz: 0.061 Hz) bins; the full-record FRF has 1/60 Hz bins at
+    both: its peak (interpolated) is within 0.02 Hz of the resonance, the PSD
+    peak within 0.005 Hz."""
     from sysid.estimate.peaks import interpolate_peak, psd_peaks
 
     T, zeta = 60.0, 0.005
@@ -510,7 +514,7 @@ def test_sixty_second_sweep_places_a_light_1p4_hz_mode(fs, bin_hz, fn):
     rec = sysid.Record(np.c_[u, y], fs, ["u", "y"], kind="sweep")
     h = frf(rec, "u", "y", fmin=0.5, fmax=3.0)
     assert h.params["resolution_hz"] == pytest.approx(bin_hz)
-    assert h.params["n_averages"] >= 3 and "sweep" in h.params["nperseg_rule"]
+    assert h.params["n_averages"] == 1 and "sweep" in h.params["nperseg_rule"]
     mag = np.abs(h.pair("y"))
     k = int(np.argmax(mag))
     f_peak, _ = interpolate_peak(h.freq, mag, k)

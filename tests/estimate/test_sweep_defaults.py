@@ -1,0 +1,174 @@
+"""Swept-sine runs with default settings (issue 10): the sweep is recognised
+from the data, PSD peaks land on the resonance, the FRF uses every sample
+over the excited band, and a sweep too short for its band says so."""
+
+import numpy as np
+import pytest
+import scipy.signal as ss
+
+import sysid
+from sysid.errors import EstimationError
+from sysid.estimate.peaks import psd_peaks, spectral_peaks
+from sysid.estimate.spectral import detect_sweep, excited_band, frf, psd, record_kind
+
+
+def sdof(u, fs, fn, zeta, gain=None):
+    """Displacement-like (receptance) response of an SDOF mode, unit static gain."""
+    w = 2 * np.pi * fn
+    b, a, _ = ss.cont2discrete(([w * w], [1.0, 2 * zeta * w, w * w]), 1 / fs, method="foh")
+    return ss.lfilter(np.ravel(b), a, u)
+
+
+def sweep_run(fn, zeta, T, fs, f0, f1, amp=1.0, kind="other"):
+    t = np.arange(int(T * fs)) / fs
+    u = amp * ss.chirp(t, f0, T, f1)
+    return sysid.Record(np.c_[u, sdof(u, fs, fn, zeta)], fs, ["force", "disp"], kind=kind)
+
+
+# -- recognising a sweep ----------------------------------------------------------
+
+def test_sweep_detected_from_data_and_reported():
+    rec = sweep_run(1.4, 0.02, 60.0, 100.0, 0.2, 5.0)
+    kind, found = record_kind(rec, ["force"])
+    assert kind == "sweep" and found["channel"] == "force" and found["direction"] == "up"
+    assert 0.1 < found["fmin"] < 1.0 and 4.0 < found["fmax"] < 5.5
+    down = detect_sweep(ss.chirp(np.arange(6000) / 100.0, 5.0, 60.0, 0.2), 100.0)
+    assert down["direction"] == "down"
+    pk = psd_peaks(rec, "disp")
+    assert pk.summary()["kind_detected"] == "sweep"
+    assert pk.params["psd"]["nperseg_rule"].startswith("other, detected as a sweep")
+    h = frf(rec, "force", "disp")
+    assert h.summary()["params"]["kind_detected"] == "sweep"
+
+
+def test_random_multisine_and_dwell_are_not_sweeps(shared_data):
+    rng = np.random.default_rng(0)
+    assert detect_sweep(rng.standard_normal(20000), 100.0) is None
+    t = np.arange(20000) / 100.0
+    assert detect_sweep(np.sin(2 * np.pi * 3 * t) + 0.01 * rng.standard_normal(t.size),
+                        100.0) is None
+    rec = sysid.read(shared_data / "f16-gvt" / "F16Data_FullMSine_Level1.mat")
+    assert record_kind(rec, ["Force"]) == ("other", None)
+    pk = psd_peaks(rec, "Acceleration_2")
+    assert pk.summary()["kind_detected"] is None
+
+
+def test_random_data_called_a_sweep_keeps_welch():
+    rng = np.random.default_rng(1)
+    u = rng.standard_normal(30000)
+    rec = sysid.Record(np.c_[u, sdof(u, 100.0, 5.0, 0.03)], 100.0, ["u", "y"], kind="sweep")
+    h = frf(rec, "u", "y")
+    assert h.params["n_averages"] >= 3 and h.params["kind_detected"] is None
+    assert np.all(np.isfinite(h.coherence))
+
+
+# -- PSD peak of a sweep ------------------------------------------------------------
+
+@pytest.mark.parametrize("zeta", [0.01, 0.03, 0.06])
+@pytest.mark.parametrize("fn, T, fs, f0, f1", [
+    (1.4, 60.0, 100.0, 0.2, 5.0),        # slow tunnel sweep
+    (7.0, 60.0, 400.0, 2.0, 15.0),       # GVT shaker sweep
+    (5.2, 271.0, 400.0, 15.0, 2.0),      # F-16-like, downwards
+    (2.25, 10.0, 1000.0, 0.5, 20.0),     # short servo sweep
+])
+@pytest.mark.parametrize("amp", [0.01, 100.0])
+def test_sweep_psd_peak_within_half_percent(zeta, fn, T, fs, f0, f1, amp):
+    """No kind, no nperseg: the PSD peak of a displacement-like response is its
+    resonant frequency within 0.5% (the Hann/50% Welch PSD gave -1.4%, the
+    half-power top fit of an unrecognised sweep -2.1%)."""
+    rec = sweep_run(fn, zeta, T, fs, f0, f1, amp)
+    pk = psd_peaks(rec, "disp", count=1)
+    f_res = fn * np.sqrt(1 - 2 * zeta**2)
+    assert abs(pk.freq_hz[0] / f_res - 1) < 0.005
+
+
+# -- FRF of a sweep -------------------------------------------------------------------
+
+def test_sweep_frf_uses_every_sample_over_the_excited_band():
+    fs, T = 100.0, 60.0
+    rec = sweep_run(1.4, 0.02, T, fs, 0.5, 5.0)
+    h = frf(rec, "force", "disp")
+    p = h.params
+    assert p["nperseg"] == rec.n_samples and p["spectrum"] == "full record"
+    # 40 dB down: the splatter of a sweep cut at full amplitude reaches past 5 Hz
+    assert h.freq[0] < 0.5 and 5.0 < h.freq[-1] < 8.0 and "excited band" in p["band_rule"]
+    # one segment: no coherence of 1.000 pretending to mean something
+    js = h.summary()
+    assert all(c is None or np.isnan(c) for c in js["outputs"]["disp"]["coherence"])
+    assert "coherence is undefined" in p["notes"][0]
+    mag = np.abs(h.pair("disp"))
+    f_res = 1.4 * np.sqrt(1 - 2 * 0.02**2)
+    assert abs(h.freq[np.argmax(mag)] / f_res - 1) < 0.005
+    s = 2j * np.pi * h.freq
+    w = 2 * np.pi * 1.4
+    true = w * w / (s * s + 2 * 0.02 * w * s + w * w)
+    mid = (h.freq > 1.0) & (h.freq < 4.0)
+    assert np.median(np.abs(h.pair("disp")[mid] / true[mid] - 1)) < 0.03
+    # nperseg given: Welch as asked, with coherence
+    hw = frf(rec, "force", "disp", nperseg=1024)
+    assert hw.params["n_averages"] > 1 and np.all(np.isfinite(hw.coherence))
+
+
+def test_single_welch_segment_reports_no_coherence():
+    rng = np.random.default_rng(2)
+    u = rng.standard_normal(4096)
+    rec = sysid.Record(np.c_[u, sdof(u, 100.0, 5.0, 0.03)], 100.0, ["u", "y"], kind="random")
+    h = frf(rec, "u", "y", nperseg=4096)
+    assert h.params["n_averages"] == 1 and np.isnan(h.coherence).all()
+    assert "coherence is undefined" in h.params["notes"][0]
+
+
+def test_short_servo_sweep_resolves_its_band():
+    """10 s servo sweep: 0.1 Hz bins (the old default gave 1.95 Hz bins and put
+    a 2.25 Hz peak at 7.81 Hz)."""
+    fs, T = 1000.0, 10.0
+    rec = sweep_run(2.25, 0.05, T, fs, 0.5, 20.0)
+    h = frf(rec, "force", "disp")
+    assert h.params["resolution_hz"] == pytest.approx(0.1)
+    k = int(np.argmax(np.abs(h.pair("disp"))))
+    f_res = 2.25 * np.sqrt(1 - 2 * 0.05**2)
+    assert abs(h.freq[k] - f_res) <= 0.1
+    pk = psd_peaks(rec, "disp", count=1)
+    assert abs(pk.freq_hz[0] / f_res - 1) < 0.005
+
+
+def test_sweep_too_short_for_its_band_is_an_error():
+    rec = sweep_run(3.0, 0.05, 4.0, 200.0, 1.0, 4.0)      # 0.25 Hz bins over 3 Hz
+    with pytest.raises(EstimationError, match=r"too short to resolve its band: 4 s gives "
+                       r"a resolution of 0\.25 Hz, so the swept .* holds \d+ lines"):
+        frf(rec, "force", "disp")
+
+
+def test_excited_band_ignores_lines_far_outside():
+    f = np.linspace(0, 100, 1001)
+    g = np.where((f > 2) & (f < 15), 1.0, 1e-7)
+    g[500] = 1e-2                                          # a mains line at 50 Hz
+    lo, hi = excited_band(f, g)
+    assert 1.5 < lo <= 2.2 and 14.8 <= hi < 15.5
+
+
+# -- real data: F-16 GVT Level 1 sweep ------------------------------------------------
+
+def test_f16_level1_sweep_defaults(shared_data):
+    """Force -> Acceleration_2/3 with no kind and default settings: wing bending
+    5.20 Hz and torsion 7.32 Hz (the acceleration PSD peaks at 7.36: the force
+    dips at the torsion mode, so the PSD peak sits above the FRF's)."""
+    rec = sysid.read(shared_data / "f16-gvt" / "F16Data_SineSw_Level1.mat")
+    assert rec.kind == "other"
+    for ch in ("Acceleration_2", "Acceleration_3"):
+        pk = psd_peaks(rec, ch)
+        assert pk.summary()["kind_detected"] == "sweep"
+        assert 1.0 < pk.params["fmin"] < 2.0 and 15.0 < pk.params["fmax"] < 16.0
+        for ref in (5.20, 7.32):
+            assert np.min(np.abs(pk.freq_hz - ref)) < 0.05
+    h = frf(rec, "Force", ["Acceleration_2", "Acceleration_3"])
+    assert h.params["nperseg"] == rec.n_samples
+    assert 1.0 < h.freq[0] < 2.0 and 15.0 < h.freq[-1] < 16.0
+    for ch in ("Acceleration_2", "Acceleration_3"):
+        mag = np.abs(h.pair(ch))
+        assert abs(h.freq[np.argmax(mag)] - 7.32) < 0.02      # peak |H| is the torsion mode
+        pk = spectral_peaks(h.freq, mag**2, count=5)
+        for ref in (5.20, 7.32):
+            assert np.min(np.abs(pk["freq_hz"] - ref)) < 0.02
+    sp = psd(rec, "Acceleration_2")
+    assert sp.params["kind_detected"] == "sweep" and sp.params["window"] == "cosine"
