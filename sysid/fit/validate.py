@@ -413,10 +413,16 @@ def _detect_step(t, u, where):
     window in which the input stays at the new level (the next step or the
     end of the run)."""
     n = u.size
-    head = u[: max(n // 20, 2)]
+    # The initial level from the first samples only and the noise from the
+    # sample-to-sample differences (a step is one difference among many):
+    # a baseline over the first 5% of the run took in a step made there.
+    head = u[: max(n // 1000, 3)]
     u0 = float(np.median(head))
+    d = np.diff(u)
+    noise = 1.4826 * float(np.median(np.abs(d - np.median(d)))) / np.sqrt(2.0) if d.size else 0.0
+    spread = max(noise, float(np.std(head)) if head.size > 2 else 0.0,
+                 1e-12 * max(abs(u0), 1.0))
     dev = np.abs(u - u0)
-    spread = max(float(np.std(head)), 1e-12 * max(abs(u0), 1.0))
     big = float(np.max(dev))
     if big < 10 * spread or big == 0:
         raise DataError(

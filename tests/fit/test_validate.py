@@ -168,6 +168,21 @@ def test_measured_step_metrics_match_the_true_servo():
     assert mod.overshoot_percent == pytest.approx(meas.overshoot_percent, abs=0.4)
 
 
+@pytest.mark.parametrize("t_step", [0.005, 0.01, 0.06, 0.1, 0.14, 1.5])
+def test_step_found_wherever_it_is(t_step):
+    """A step in the first 5 % of the run (0.15 s of 3 s) took the baseline
+    window with it and was not found; it is found wherever it is, with the
+    same figures as a step at 1 s."""
+    rng = np.random.default_rng(7)
+    rec = step_run(*DEMO, rng, t_step=t_step, T=3.0 + t_step)
+    meas = step_metrics(rec, "cmd", "pos")
+    truth = step_metrics(DEMO)
+    assert meas.step_time_s == pytest.approx(t_step, abs=1 / FS)
+    assert meas.final == pytest.approx(10 * 1394 / 1461, rel=3e-3)
+    assert meas.rise_time_s == pytest.approx(truth.rise_time_s, rel=0.05)
+    assert meas.overshoot_percent == pytest.approx(truth.overshoot_percent, abs=0.6)
+
+
 def test_step_metrics_without_a_step_is_refused():
     rng = np.random.default_rng(3)
     u = 0.01 * rng.standard_normal(1000)
