@@ -1176,7 +1176,96 @@ def hammer_test(
             if h.reason.startswith("overload"):
                 h.accepted, h.reason = True, ""
         res = run(limit, tau2, rule2, fmax)
+    if (res.modes is not None and res.modes.n_modes and res.warnings
+            and not any(h.reason.startswith("overload") for h in hits)):
+        # the force is the pulses, zero between them (the force window of the
+        # whole record): sensor noise there would bias the fit (noise in the
+        # regressor) and carries no excitation
+        f_win = np.zeros_like(f)
+        margin = max(2, int(round(0.002 * fs)))
+        for ev, s in zip(events, starts):
+            a, b = max(s + ev.start - margin, 0), min(s + ev.end + margin + 1, f.size)
+            f_win[a:b] = f[a:b]
+        _refine_in_time(res, f_win * polarity, y_all, fs)
     return res
+
+
+def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) -> None:
+    """Refine the poles against the whole record when hits ring into each other.
+
+    A record that starts while the previous hit still rings is not a free
+    decay from rest, and its FRF (force windowed to the pulse) carries the
+    previous response: the damping of a mode still at 18% of its start came
+    out 6-14% low. Across the whole record ``Y = H F`` still holds, every hit
+    and every overlap included. Force and responses are band-passed alike
+    (zero phase, so the relation is kept), and the response is fitted in the
+    time domain by the modes found (each a complex first-order filter of
+    the force with its pole ``lambda`` discretised exactly, ``exp(lambda/fs)``),
+    a direct term and an offset: residues linear (solved at each step),
+    poles by least squares from the frequency-domain estimate. The refined
+    frequency and damping replace the frequency-domain ones when the fit
+    explains the record better (``params["time_refinement"]``).
+    """
+    import scipy.signal as sig
+    from scipy.optimize import least_squares
+
+    m = res.modes
+    fn0 = np.asarray(m.freq_hz, dtype=float)
+    z0 = np.clip(np.asarray(m.zeta, dtype=float), 1e-4, 0.5)
+    lo = max(0.5 * fn0.min(), 2.0 * fs / f.size)
+    hi = min(2.0 * fn0.max(), 0.45 * fs)
+    if not lo < hi:
+        return
+    # causal filtering of both channels keeps Y = H F exactly from the first
+    # sample (a zero-phase filter would not: its end padding is not H F)
+    sos = sig.butter(4, [lo, hi], btype="bandpass", fs=fs, output="sos")
+    ff = sig.sosfilt(sos, f)
+    yf = sig.sosfilt(sos, y - np.median(y, axis=1, keepdims=True), axis=-1)
+    # band-limited now: 10 samples per period of the band edge are plenty,
+    # and each pole is discretised exactly at the lower rate
+    q = max(1, int(fs // (10.0 * hi)))
+    ff, yf, fs = ff[::q], yf[:, ::q], fs / q
+    edge = int(min(ff.size // 10, 3 * fs / lo))    # the filters' start-up
+    keep = slice(edge, ff.size)
+    scale = np.linalg.norm(yf[:, keep]) or 1.0
+    n_idx = np.arange(ff.size)
+
+    def basis(theta):
+        fn, z = theta[:fn0.size], theta[fn0.size:]
+        w = 2 * np.pi * fn
+        lam = -z * w + 1j * w * np.sqrt(np.clip(1 - z * z, 1e-12, None))
+        cols = [ff, np.ones_like(ff)]
+        for p in np.exp(lam / fs):
+            x = sig.lfilter([1.0], [1.0, -p], ff.astype(complex))
+            free = p ** n_idx            # a record that does not start at rest
+            cols += [x.real, x.imag, free.real, free.imag]
+        return np.array(cols).T[keep]
+
+    def resid(theta):
+        A = basis(theta)
+        coef, *_ = np.linalg.lstsq(A, yf[:, keep].T, rcond=None)
+        return ((A @ coef).T - yf[:, keep]).ravel() / scale
+
+    theta0 = np.r_[fn0, z0]
+    r0 = resid(theta0)
+    try:
+        sol = least_squares(resid, theta0, x_scale=np.r_[fn0 * 1e-3, z0 * 0.1],
+                            bounds=(np.r_[fn0 * 0.9, np.full(fn0.size, 1e-5)],
+                                    np.r_[fn0 * 1.1, np.full(fn0.size, 0.5)]),
+                            max_nfev=60 * theta0.size)
+    except (ValueError, np.linalg.LinAlgError):
+        return
+    before, after = float(np.sqrt(np.mean(r0**2))), float(np.sqrt(np.mean(sol.fun**2)))
+    info = {"band_hz": [float(lo), float(hi)], "decimation": q,
+            "freq_hz_frequency_domain": fn0.tolist(),
+            "zeta_frequency_domain": [float(v) for v in m.zeta],
+            "rms_residual_before": before, "rms_residual_after": after,
+            "nfev": int(sol.nfev), "applied": bool(sol.success and after < before)}
+    if info["applied"]:
+        m.freq_hz = sol.x[:fn0.size].copy()
+        m.zeta = sol.x[fn0.size:].copy()
+    m.params["time_refinement"] = info
+    res.params["time_refinement"] = info
 
 
 def hammer_test_from_hits(
