@@ -35,7 +35,7 @@ __all__ = ["read", "describe", "detect_format", "reader", "file_sha256", "FORMAT
            "FrfFileError", "SpectrumFileError"]
 
 #: Format name -> module, in probing order.
-FORMATS = ("parquet", "mat", "tdms", "uff", "lvm", "csv")
+FORMATS = ("parquet", "mat", "tdms", "uff", "lvm", "wav", "csv")
 
 
 class FrfFileError(FormatError):

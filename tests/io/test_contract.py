@@ -35,6 +35,8 @@ CASES = [
     ("tdms", "tdms", {}, ".tdms", 0.0, True),
     ("parquet", "parquet", {}, ".parquet", 0.0, True),
     ("lvm", "lvm", {}, ".lvm", 0.0, True),
+    ("wav-float64", "wav", {"dtype": "float64"}, ".wav", 0.0, True),
+    ("wav-float32", "wav", {"dtype": "float32"}, ".wav", 1e-6, True),  # float32 samples
 ]
 IDS = [c[0] for c in CASES]
 FS, T0, N = 256.0, 0.5, 300
@@ -130,7 +132,8 @@ def test_detected_by_content(written, name):
     _assert_same(back, rec, tol, exact)
 
 
-@pytest.mark.parametrize("ext", [".mat", ".uff", ".tdms", ".parquet", ".lvm"])
+@pytest.mark.parametrize("ext", [".mat", ".uff", ".tdms", ".parquet", ".lvm",
+                                 ".wav"])
 def test_text_named_like_another_format_is_refused(tmp_path, ext):
     bad = tmp_path / f"log{ext}"
     bad.write_text("time,u,y\n0.0,1,2\n0.1,3,4\n")
@@ -229,7 +232,7 @@ def test_random_bytes_raise_only_sysid_errors(data, ext):
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.binary(min_size=1, max_size=256))
-@pytest.mark.parametrize("fmt", ["mat", "uff", "tdms", "lvm"])
+@pytest.mark.parametrize("fmt", ["mat", "uff", "tdms", "lvm", "wav"])
 def test_random_bytes_given_to_a_reader_raise_only_sysid_errors(fmt, data):
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "random.bin"

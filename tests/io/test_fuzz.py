@@ -36,7 +36,7 @@ TIMEOUT_S = 10.0
 MEMORY_BYTES = 1 << 30
 WORKER = Path(__file__).with_name("fuzz_worker.py")
 #: Formats that declare how many samples they hold (a CSV cut at a line end is still valid).
-DECLARED_LENGTH = {"mat", "uff", "tdms", "parquet", "lvm"}
+DECLARED_LENGTH = {"mat", "uff", "tdms", "parquet", "lvm", "wav"}
 
 
 # -- the valid files ----------------------------------------------------------------
@@ -56,6 +56,13 @@ def _mat_v5_compressed(path: Path) -> None:
     rec = _small_record()
     savemat(path, {"t": rec.time[:, None], "u": rec.data[:, :1], "m": rec.data[:, 1:].T},
             do_compression=True)
+
+
+def _wav_int16(path: Path) -> None:
+    """A sound card's file: int16 counts, no channel names (scipy, not sysid, writes it)."""
+    from scipy.io import wavfile
+
+    wavfile.write(path, 128, np.round(_small_record().data * 10000).astype(np.int16))
 
 
 def _own_writer(fmt: str, **opts):
@@ -85,6 +92,8 @@ BASES = [
     ("tdms-groups", ".tdms", _copy("tdms/two_groups.tdms")),
     ("parquet", ".parquet", _own_writer("parquet")),
     ("lvm", ".lvm", _own_writer("lvm")),
+    ("wav-float32", ".wav", _own_writer("wav", dtype="float32")),
+    ("wav-int16", ".wav", _wav_int16),
 ]
 
 
