@@ -113,6 +113,20 @@ def _read_head(path: str | os.PathLike) -> bytes:
     return raw
 
 
+def _delimiter(*lines: str) -> str:
+    """Tab, semicolon or comma, whichever the first line holds most; a single space when the
+    lines (a header and a data row) hold none of them but split on single spaces into the
+    same number (> 1) of fields, as ``numpy.savetxt`` writes by default."""
+    counts = {d: lines[0].count(d) for d in ("\t", ";", ",")}
+    if max(counts.values()):
+        return max(counts, key=counts.get)
+    if len(lines) > 1 and all(ln == ln.strip() for ln in lines):
+        widths = {len(ln.split(" ")) for ln in lines}
+        if len(widths) == 1 and min(widths) > 1:
+            return " "
+    return ","
+
+
 def _sniff(path: str | os.PathLike) -> _Layout:
     raw = _read_head(path)
     if not raw.strip():
@@ -120,18 +134,30 @@ def _sniff(path: str | os.PathLike) -> _Layout:
     text, enc = _decode_probe(raw, path)
     lines = text.splitlines()
     skip = 0
+    last_comment = None
     while skip < len(lines) and (not lines[skip].strip() or lines[skip].lstrip().startswith("#")):
+        if lines[skip].strip():
+            last_comment = skip
         skip += 1
     if skip >= len(lines):
         raise FormatError(f"{path}: no header row (only comments or blank lines)")
     header = lines[skip]
-    counts = {d: header.count(d) for d in ("\t", ";", ",")}
-    delim = max(counts, key=counts.get) if max(counts.values()) else ","
-    headers = next(_pycsv.reader([header], delimiter=delim))
-    headers = [h.strip() for h in headers]
+    hline = skip + 1           # 1-based line of the header, for messages
+    first_row = next((ln for ln in lines[skip + 1:] if ln.strip()), None)
+    delim = _delimiter(header, *([first_row] if first_row is not None else []))
+    headers = [h.strip() for h in next(_pycsv.reader([header], delimiter=delim))]
+    if all(_is_number(h) for h in headers if h) and last_comment is not None:
+        # numpy.savetxt(header=...) and many loggers write the header as the last comment
+        # line ("# t u y"): it names the columns when it has as many fields as the data
+        comment_header = lines[last_comment].lstrip().lstrip("#").strip()
+        delim = _delimiter(header, comment_header)
+        fields = [h.strip() for h in next(_pycsv.reader([comment_header], delimiter=delim))]
+        data = next(_pycsv.reader([header], delimiter=delim))
+        if len(fields) == len(data) and not all(_is_number(h) for h in fields if h):
+            headers, hline, skip = fields, last_comment + 1, skip - 1
     if all(_is_number(h) for h in headers if h):
         raise FormatError(
-            f"{path}: line {skip + 1}: expected a header row of channel names, found numbers"
+            f"{path}: line {hline}: expected a header row of channel names, found numbers"
         )
     # loggers that print "value," per field end every line with the delimiter: the
     # unnamed last column is allowed, and checked to be empty on every row
@@ -139,7 +165,7 @@ def _sniff(path: str | os.PathLike) -> _Layout:
     named = headers[:-1] if unnamed_last else headers
     if any(not h for h in named):
         k = next(i for i, h in enumerate(named) if not h)
-        raise FormatError(f"{path}: line {skip + 1}: column {k + 1} has an empty header")
+        raise FormatError(f"{path}: line {hline}: column {k + 1} has an empty header")
     split = [split_unit(h) for h in named]
     all_names = [n for n, _ in split]
     all_units = [u for _, u in split]
@@ -150,7 +176,7 @@ def _sniff(path: str | os.PathLike) -> _Layout:
     seen: set[str] = set()
     for n in names:
         if n in seen:
-            raise ChannelError(f"{path}: line {skip + 1}: duplicate channel name {n!r}")
+            raise ChannelError(f"{path}: line {hline}: duplicate channel name {n!r}")
         seen.add(n)
     if not names:
         raise FormatError(f"{path}: no data channels besides the time column")
