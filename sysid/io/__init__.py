@@ -123,6 +123,7 @@ def read(
     channels: Mapping[str, Mapping[str, Any]] | None = None,
     id: str | None = None,
     allow_nan: bool = False,
+    **reader_options: Any,
 ) -> Record:
     """Read a raw log or a stored run into a :class:`~sysid.core.Record`.
 
@@ -144,6 +145,10 @@ def read(
         Run id; defaults to the stored id or the file stem.
     allow_nan : bool
         Accept NaN samples (they are refused by default).
+    **reader_options
+        Options of the format's reader: ``variables=`` (MAT: variables or
+        struct paths to read, e.g. ``"Fe.Out"``), ``segment=`` (LVM: one
+        segment, 1-based), ``name=`` (WAV: channels ``NAME_1..NAME_n``).
 
     Examples
     --------
@@ -152,8 +157,26 @@ def read(
     (400.0, ['Force', 'Voltage'])
     """
     fmt = format or detect_format(path)
-    rec = reader(fmt).read(path, fs=fs, allow_nan=allow_nan)
+    rec = _read_with(fmt, path, fs=fs, allow_nan=allow_nan, **reader_options)
     return apply_run_metadata(rec, path=path, kind=kind, tags=tags, channels=channels, id=id)
+
+
+def _read_with(fmt: str, path, **options: Any) -> Record:
+    """``reader(fmt).read(path, **options)``; an option that reader lacks is a ParameterError."""
+    import inspect
+
+    from ..errors import ParameterError
+
+    mod = reader(fmt)
+    known = inspect.signature(mod.read).parameters
+    extra = sorted(k for k in options if k not in known)
+    if extra:
+        allowed = [k for k in known if k not in ("path", "fs", "allow_nan")]
+        raise ParameterError(
+            f"{path}: the {fmt} reader has no option {', '.join(extra)} (its options: "
+            f"{', '.join(allowed) or 'none'})"
+        )
+    return mod.read(path, **options)
 
 
 def apply_run_metadata(
@@ -177,7 +200,7 @@ def apply_run_metadata(
 
 
 def describe(path: str | os.PathLike, *, fs: float | None = None,
-             allow_nan: bool = False) -> dict:
+             allow_nan: bool = False, **reader_options: Any) -> dict:
     """What a log file holds, as the JSON-ready dict ``sysid info --json`` prints.
 
     Keys: ``format``, ``content`` (``"record"`` for time signals, ``"frf"``
@@ -193,7 +216,7 @@ def describe(path: str | os.PathLike, *, fs: float | None = None,
     (``"measured"`` for UFF, else ``"H1"``, ``"H2"``, ``"Hv"``).
     """
     fmt = detect_format(path)
-    if fmt == "csv":  # one streaming pass, memory bounded however large the log
+    if fmt == "csv" and not reader_options:  # one streaming pass, memory bounded however large the log
         from . import csv
 
         s = csv.scan(path, fs=fs, allow_nan=allow_nan)
@@ -207,7 +230,7 @@ def describe(path: str | os.PathLike, *, fs: float | None = None,
             "sha256": s.sha256, "source": str(path),
         }
     try:
-        rec = read(path, format=fmt, fs=fs, allow_nan=allow_nan)
+        rec = read(path, format=fmt, fs=fs, allow_nan=allow_nan, **reader_options)
     except SpectrumFileError:
         return _describe_spectrum(path, fmt)
     except FrfFileError:

@@ -12,7 +12,10 @@ How variables become channels:
 - a Simulink "structure with time" (``S.time``, ``S.signals(k).values``, with
   optional ``label`` and ``unit`` fields) gives one channel per signal,
   named by its label (else ``S_k``);
-- strings, cells, other structs and other scalars are not samples and are
+- other structs are read field by field, named by the dotted path
+  (``Fe.Out.Acc_1``); a ``Time``/``time``/``t`` field is their time base and
+  ``Fs``/``dt`` fields their rate; ``read(..., variables="Fe")`` picks one;
+- strings, cells, struct arrays and other scalars are not samples and are
   skipped; complex or N-D arrays are refused.
 
 Channels keep the order of the variables in the file (v7.3: HDF5's name
@@ -397,6 +400,11 @@ def _from_h5(obj, f, depth: int = 0) -> Any:
             return _Skipped(f"MATLAB {cls}")
         keys = [k for k in obj.keys() if not k.startswith("#")]
         order = _field_order(obj)
+        lost = [k for k in order if k not in keys]
+        if lost:
+            # a damaged group that lost a field would otherwise read as a smaller struct
+            raise FormatError(f"corrupt MAT v7.3 file: struct {obj.name.lstrip('/')!r} lists "
+                              f"field {lost[0]!r} in MATLAB_fields but holds no such field")
         keys = [k for k in order if k in keys] + [k for k in keys if k not in order]
         fields = {k: _member(obj, k) for k in keys}
         ref_fields = [isinstance(d, h5py.Dataset) and d.dtype == h5py.ref_dtype
@@ -614,20 +622,21 @@ def _interpret(variables: dict[str, Any], source: str):
             continue
         if not _is_numeric(v):
             continue  # strings, cells, objects, plain structs: not samples
+        leaf = name.rsplit(".", 1)[-1]   # struct fields: Fe.Out.Time is a time base
         sc = _scalar(v)
         if sc is not None:
-            if name in _FS_NAMES:
+            if leaf in _FS_NAMES:
                 fs_vars.append((name, sc))
-            elif name in _TS_NAMES:
+            elif leaf in _TS_NAMES:
                 if not sc > 0:
                     raise DataError(f"{source}: variable {name!r} (sample interval) is {sc}")
                 fs_vars.append((name, rate_from_increment(sc, 1e-12)))
-            elif name in _T0_NAMES:
+            elif leaf in _T0_NAMES:
                 t0 = sc
             continue
         if v.size == 0:
             continue
-        if name in _TIME_NAMES:
+        if leaf in _TIME_NAMES:
             tv = _vector(v)
             if tv is None:
                 raise DataError(
@@ -638,6 +647,76 @@ def _interpret(variables: dict[str, Any], source: str):
             continue
         candidates.append((name, v))
     return fs_vars, t0, times, candidates
+
+
+def _flatten(name: str, v: Any, out: dict[str, Any], depth: int = 0) -> None:
+    """Plain structs become their fields, named by the dotted path (``Fe.Out.Acc``);
+    Simulink structures with time and everything else stay as they are."""
+    if isinstance(v, dict) and "signals" not in v and depth < 32:
+        for k, f in v.items():
+            _flatten(f"{name}.{k}", f, out, depth + 1)
+    else:
+        out[name] = v
+
+
+def _paths(variables: dict[str, Any]) -> list[str]:
+    """Every variable and struct field path of the file, for messages."""
+    out: list[str] = []
+
+    def walk(name: str, v: Any, depth: int) -> None:
+        out.append(name)
+        if isinstance(v, dict) and depth < 32:
+            for k, f in v.items():
+                walk(f"{name}.{k}", f, depth + 1)
+
+    for k, v in variables.items():
+        walk(k, v, 0)
+    return out
+
+
+def _select(variables: dict[str, Any], pick: str | list[str] | tuple[str, ...] | None,
+            source: str) -> dict[str, Any]:
+    """The variables the Record is made of, structs flattened; ``pick`` narrows them to
+    some variables or struct paths (plus the file's top-level rate and start-time scalars,
+    and its top-level time vector when the picked ones carry none)."""
+    if pick is None:
+        flat: dict[str, Any] = {}
+        for k, v in variables.items():
+            _flatten(k, v, flat)
+        return flat
+    picks = [pick] if isinstance(pick, str) else list(pick)
+    if not picks or not all(isinstance(p, str) and p for p in picks):
+        raise FormatError(f"{source}: variables= must name variables or struct paths "
+                          f"(e.g. 'Fe.Out'), got {pick!r}")
+    flat = {}
+    for path in picks:
+        node: Any = variables
+        for part in path.split("."):
+            if not isinstance(node, dict) or part not in node or (
+                    node is not variables and "signals" in node):
+                held = _paths(variables)
+                shown = ", ".join(held[:40]) + (f", ... ({len(held)} in all)"
+                                                if len(held) > 40 else "")
+                raise FormatError(f"{source}: no variable or struct field {path!r}; the file "
+                                  f"holds {shown or 'no variables'}")
+            node = node[part]
+        _flatten(path, node, flat)
+        if not isinstance(node, dict) and "." in path:
+            # a field picked alone keeps the time base beside it
+            parent = path.rsplit(".", 1)[0]
+            sib: Any = variables
+            for part in parent.split("."):
+                sib = sib[part]
+            for t in _TIME_NAMES:
+                if t in sib and f"{parent}.{t}" not in flat:
+                    flat[f"{parent}.{t}"] = sib[t]
+                    break
+    has_time = any(k.rsplit(".", 1)[-1] in _TIME_NAMES for k in flat)
+    for k, v in variables.items():
+        keep = k in _FS_NAMES + _TS_NAMES + _T0_NAMES or (k in _TIME_NAMES and not has_time)
+        if keep and k not in flat:
+            flat[k] = v
+    return flat
 
 
 def _build(variables: dict[str, Any], source: str, fs_given: float | None,
@@ -730,8 +809,12 @@ def _build(variables: dict[str, Any], source: str, fs_given: float | None,
 
 
 def read(path: str | os.PathLike, *, fs: float | None = None,
-         allow_nan: bool = False) -> Record:
+         allow_nan: bool = False, variables: str | list[str] | None = None) -> Record:
     """Read a MATLAB v5/v7 or v7.3 file into a Record.
+
+    Struct fields are channels named by their dotted path: ``Fe.Out.Acc``
+    (2 x N) gives ``Fe.Out.Acc_1`` and ``Fe.Out.Acc_2``, with the time base
+    from a ``Time``/``time``/``t`` field beside it.
 
     Parameters
     ----------
@@ -741,6 +824,10 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
         vector; checked against them when it has.
     allow_nan : bool
         Accept NaN samples (refused by default).
+    variables : str or list of str, optional
+        Read only these variables or struct paths (``"Fe"``, ``"Fe.Out"``,
+        ``"Fe.Out.Acc"``); a path the file does not hold is a FormatError
+        listing what it holds.
 
     Returns
     -------
@@ -772,7 +859,7 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
             f"{source}: not a MAT file (no 'MATLAB 5.0 MAT-file' header and no HDF5 signature)"
         )
     try:
-        variables = _load_v73(p) if version == "7.3" else _load_v5(p)
+        loaded = _load_v73(p) if version == "7.3" else _load_v5(p)
     except SysidError as e:
         if str(e).startswith(source):
             raise
@@ -783,7 +870,15 @@ def read(path: str | os.PathLike, *, fs: float | None = None,
     except Exception as e:  # scipy/h5py raise many types on corrupt input
         detail = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise FormatError(f"{source}: corrupt or truncated MAT v{version} file ({detail})") from e
-    data, channels, fs_used, t0 = _build(variables, source, fs, allow_nan)
+    structs = [k for k, v in loaded.items() if isinstance(v, dict) and "signals" not in v]
+    try:
+        data, channels, fs_used, t0 = _build(_select(loaded, variables, source), source, fs,
+                                             allow_nan)
+    except DataError as e:
+        if variables is None and len(structs) > 1:
+            raise DataError(f"{e}; the file holds structs {', '.join(structs)}: read one "
+                            "with variables=NAME (--var)") from e
+        raise
     prov = Provenance(source=source, sha256=file_sha256(p), reader=FORMAT)
     return Record(data, fs_used, channels, provenance=prov, t0=t0, id=p.stem)
 

@@ -58,6 +58,47 @@ def _mat_v5_compressed(path: Path) -> None:
             do_compression=True)
 
 
+def _mat_structs(version: str):
+    """Nested structs (``Fe.Out.acc`` beside ``Fe.Out.Time``), as scipy's savemat of nested
+    dicts (v5, with a second struct ``Al``) or MATLAB's HDF5 groups (v7.3) hold them."""
+    def make(path: Path) -> None:
+        rec = _small_record()
+        t, d = rec.time[None, :], rec.data.T
+        if version == "5":
+            tree = {"Fe": {"Out": {"acc": d[:1], "Time": t}, "Mass": np.array([[2.0]])},
+                    "Al": {"Out": {"vel": d[1:2], "Time": t}}}
+        else:
+            # one top-level struct: HDF5 keeps no list of a file's variables, so a zeroed
+            # root entry drops a variable unseen (as in any v7.3 file); MATLAB_fields lists
+            # a struct's fields, so a field that vanishes is seen
+            tree = {"Fe": {"Out": {"acc": d[:1], "vel": d[1:2], "Time": t},
+                           "Mass": np.array([[2.0]])}}
+        if version == "5":
+            from scipy.io import savemat
+
+            savemat(path, tree)
+            return
+        import h5py
+
+        def put(parent, name, v):
+            if isinstance(v, dict):
+                g = parent.create_group(name)
+                g.attrs["MATLAB_class"] = np.bytes_("struct")
+                fields = np.empty(len(v), dtype=object)
+                for j, k in enumerate(v):
+                    fields[j] = np.array([c.encode() for c in k], dtype="S1")
+                g.attrs.create("MATLAB_fields", fields, dtype=h5py.vlen_dtype(np.dtype("S1")))
+                for k, x in v.items():
+                    put(g, k, x)
+            else:
+                parent.create_dataset(name, data=v.T).attrs["MATLAB_class"] = np.bytes_("double")
+
+        with h5py.File(path, "w", userblock_size=512) as f:
+            for k, v in tree.items():
+                put(f, k, v)
+    return make
+
+
 def _wav_int16(path: Path) -> None:
     """A sound card's file: int16 counts, no channel names (scipy, not sysid, writes it)."""
     from scipy.io import wavfile
@@ -86,6 +127,8 @@ BASES = [
     ("mat-v5-compressed", ".mat", _mat_v5_compressed),
     ("mat-v7.3", ".mat", _own_writer("mat", version="7.3")),
     ("mat-v7.3-plain", ".mat", _copy("mat/v73_plain.mat")),
+    ("mat-v5-structs", ".mat", _mat_structs("5")),
+    ("mat-v7.3-structs", ".mat", _mat_structs("7.3")),
     ("uff-ascii", ".uff", _copy("uff/time_ascii.uff")),
     ("uff-binary", ".uff", _copy("uff/time_binary.uff")),
     ("tdms", ".tdms", _copy("tdms/waveform.tdms")),
