@@ -443,6 +443,12 @@ def _walk_v73(path: Path) -> dict[str, Any]:
     import h5py
 
     with h5py.File(path, "r") as f:
+        for k in f.keys():
+            if "#" in k[1:] and not k.startswith("#"):
+                # MATLAB's own groups are #refs#, #subsystem#: one with a damaged first byte
+                # would otherwise read as a variable of extra channels
+                raise FormatError(f"corrupt MAT v7.3 file: variable name {k!r} is not a MATLAB "
+                                  "name (a damaged '#refs#' group?)")
         return {k: _from_h5(_member(f, k), f) for k in f.keys() if not k.startswith("#")}
 
 

@@ -363,3 +363,15 @@ def test_compressed_tag_declaring_more_than_deflate_can_hold(tmp_path):
     with pytest.raises(FormatError, match=r"lie\.mat: .*compressed variable declares 3221225480 "
                                           r"bytes, more than its \d+ compressed bytes can hold"):
         sysid.read(tmp_path / "lie.mat")
+
+
+def test_v73_damaged_refs_group_name_is_refused(tmp_path):
+    rec = sysid.Record(np.c_[np.arange(5.0), np.ones(5)], fs=10.0,
+                       channels=[sysid.Channel("a"), sysid.Channel("b")], id="run")
+    mat.write(rec, tmp_path / "ok.mat", version="7.3")
+    raw = (tmp_path / "ok.mat").read_bytes()
+    assert sysid.read(tmp_path / "ok.mat").names == ["a", "b"]
+    (tmp_path / "bad.mat").write_bytes(raw.replace(b"#refs#", b"3refs#"))   # one bit
+    with pytest.raises(FormatError, match=r"bad\.mat: corrupt MAT v7\.3 file: variable name "
+                                          r"'3refs#' is not a MATLAB name"):
+        sysid.read(tmp_path / "bad.mat")
