@@ -94,7 +94,17 @@ def _where(record: Record, channel: str) -> str:
 
 
 def _dominant_frequency(x: np.ndarray, fs: float, fmin: float, fmax: float) -> float:
-    """Frequency of the largest periodogram peak in [fmin, fmax], interpolated."""
+    """Frequency of the dominant mode of a decay in [fmin, fmax], interpolated.
+
+    The dominant mode is the one with the largest amplitude in the decay,
+    not the tallest periodogram peak: a decaying sine of amplitude ``A`` and
+    decay rate ``sigma`` peaks at ``A / (2 sigma)``, so a weaker, lightly
+    damped higher mode can stand taller. Each peak (10% of the tallest or
+    more) is scored by its height times its half-power width (``sigma /
+    pi``), i.e. by its amplitude.
+    """
+    from scipy.signal import find_peaks
+
     n = x.size
     nfft = 1 << int(math.ceil(math.log2(max(8 * n, 256))))
     spec = np.abs(np.fft.rfft(x - np.mean(x), nfft))
@@ -103,6 +113,25 @@ def _dominant_frequency(x: np.ndarray, fs: float, fmin: float, fmax: float) -> f
     if sel.size < 3:
         return float("nan")
     k = sel[np.argmax(spec[sel])]
+    pk, _ = find_peaks(spec[sel], prominence=0.1 * spec[k])
+    if pk.size > 1:
+        def amplitude(j):
+            lvl = spec[j] / math.sqrt(2.0)
+            lo = j
+            while lo > 0 and spec[lo - 1] >= lvl:
+                lo -= 1
+            hi = j
+            while hi < spec.size - 1 and spec[hi + 1] >= lvl:
+                hi += 1
+            return spec[j] * (hi - lo + 1)
+
+        # switch only to a clear winner standing well out of the noise
+        floor = 6.0 * float(np.median(spec[sel]))
+        ref = 1.5 * amplitude(k)
+        cands = [(amplitude(j), j) for j in sel[pk] if j != k and spec[j] > floor]
+        cands = [c for c in cands if c[0] > ref]
+        if cands:
+            k = max(cands)[1]
     if 0 < k < spec.size - 1:
         y0, y1, y2 = np.log(spec[k - 1 : k + 2] + 1e-300)
         den = y0 - 2 * y1 + y2
@@ -1036,6 +1065,12 @@ class DecayResult:
     peak_ln_fit: np.ndarray = field(repr=False, default_factory=lambda: np.empty(0))
     params: dict = field(default_factory=dict)
     provenance: Provenance = field(default_factory=Provenance)
+    #: ``{amplitude, zeta, freq_hz}`` (lists, one entry per amplitude window,
+    #: largest amplitude first) and ``statement``; see :func:`amplitude_dependence`.
+    amplitude_dependence: dict = field(default_factory=dict)
+    #: What is doubtful about the estimate (negative damping, decrement and
+    #: damped-sine fit disagreeing, damping that changes with amplitude).
+    warnings: list = field(default_factory=list)
 
     @property
     def peak_ln_amplitudes(self) -> np.ndarray:
@@ -1086,6 +1121,8 @@ class DecayResult:
             "noise_level": self.noise_level,
             "peaks": [{"t": float(a), "amplitude": float(b)}
                       for a, b in zip(self.peak_times, self.peak_amplitudes)],
+            "amplitude_dependence": dict(self.amplitude_dependence),
+            "warnings": list(self.warnings),
             "params": {k: v for k, v in self.params.items() if k != "cycles"},
         }
 
@@ -1291,7 +1328,10 @@ def log_decrement(
         "disturbance_noise_rms": dist.noise_rms if dist else None,
         "cycles": pk.cycles.tolist(),
     }
+    amp_dep = amplitude_dependence(pt, pa, f0)
+    warns = _decay_warnings(zeta, zeta_std, fit, amp_dep)
     return DecayResult(
+        amplitude_dependence=amp_dep, warnings=warns,
         zeta=zeta, zeta_std=zeta_std, zeta_each=each,
         zeta_each_mean=float(np.mean(each)) if each.size else float("nan"),
         zeta_each_std=float(np.std(each, ddof=1)) if each.size > 1 else float("nan"),
@@ -1307,6 +1347,99 @@ def log_decrement(
         peak_ln_fit=pk.ln_fit,
         params=params, provenance=record.provenance,
     )
+
+
+#: Fewest peaks (both signs) in one amplitude window of amplitude_dependence.
+AMPLITUDE_WINDOW_PEAKS = 8
+
+
+def amplitude_dependence(peak_times: Any, peak_amplitudes: Any, f0: float) -> dict:
+    """Damping and frequency of a decay by amplitude window, from its envelope.
+
+    The alternating peaks (the envelope of the decay) are cut into windows
+    over which the envelope halves (at least ``AMPLITUDE_WINDOW_PEAKS``
+    peaks each); in each the decrement regression of :func:`log_decrement`
+    gives ``zeta`` and the peak spacing ``freq_hz``, at the window's
+    geometric-mean ``amplitude``. One exponential has the same ``zeta`` in
+    every window; a damping that falls (friction, clearance) or rises with
+    amplitude shows as a trend, stated in ``statement``.
+
+    Returns
+    -------
+    dict
+        ``amplitude``, ``zeta``, ``freq_hz``, ``zeta_std`` (lists, largest
+        amplitude first), ``one_exponential`` (bool or None with fewer than
+        two windows) and ``statement``.
+    """
+    t = np.asarray(peak_times, dtype=float)
+    a = np.asarray(peak_amplitudes, dtype=float)
+    out = {"amplitude": [], "zeta": [], "freq_hz": [], "zeta_std": [],
+           "one_exponential": None, "statement": ""}
+    if a.size < AMPLITUDE_WINDOW_PEAKS:
+        out["statement"] = (f"{a.size} peaks: too few for amplitude windows "
+                            f"(at least {AMPLITUDE_WINDOW_PEAKS} per window)")
+        return out
+    env = np.maximum.accumulate(np.abs(a)[::-1])[::-1]   # monotone envelope
+    start = 0
+    while start < a.size:
+        stop = start + AMPLITUDE_WINDOW_PEAKS
+        while stop < a.size and env[stop] > 0.5 * env[start]:
+            stop += 1
+        if a.size - stop < AMPLITUDE_WINDOW_PEAKS:   # the rest joins this window
+            stop = a.size
+        pk = _peak_decrement(t[start:stop], a[start:stop], f0)
+        out["amplitude"].append(float(np.exp(np.mean(np.log(np.abs(a[start:stop]))))))
+        out["zeta"].append(float(pk.zeta))
+        out["zeta_std"].append(float(pk.zeta_std))
+        out["freq_hz"].append(float(pk.freq_hz))
+        start = stop
+    z = np.array(out["zeta"])
+    zs = np.array(out["zeta_std"])
+    amp = np.array(out["amplitude"])
+    if z.size < 2:
+        out["statement"] = "one amplitude window (the envelope halves less than twice)"
+        return out
+    spread = float(np.max(z) - np.min(z))
+    sig = 3.0 * float(np.sqrt(np.nanmax(zs) ** 2 + np.nanmin(zs) ** 2)) if np.all(
+        np.isfinite(zs)) else 0.0
+    varies = spread > max(sig, 0.1 * float(np.mean(np.abs(z))))
+    out["one_exponential"] = not varies
+    if varies:
+        trend = "falls" if z[-1] < z[0] else "rises"
+        out["statement"] = (f"the decay is not one exponential: damping {trend} with amplitude "
+                            f"from zeta {z[0]:.4g} at {amp[0]:.4g} to {z[-1]:.4g} at "
+                            f"{amp[-1]:.4g} (amplitude-dependent damping, e.g. friction)")
+        if trend == "falls":
+            out["statement"] = (f"the decay is not one exponential: damping falls as the "
+                                f"amplitude falls, from zeta {z[0]:.4g} at {amp[0]:.4g} to "
+                                f"{z[-1]:.4g} at {amp[-1]:.4g} (amplitude-dependent damping)")
+        else:
+            out["statement"] = (f"the decay is not one exponential: damping rises as the "
+                                f"amplitude falls, from zeta {z[0]:.4g} at {amp[0]:.4g} to "
+                                f"{z[-1]:.4g} at {amp[-1]:.4g} (amplitude-dependent damping)")
+    else:
+        out["statement"] = (f"one exponential: zeta {np.min(z):.4g}..{np.max(z):.4g} over "
+                            f"amplitudes {amp[0]:.4g}..{amp[-1]:.4g}, within its uncertainty")
+    return out
+
+
+def _decay_warnings(zeta: float, zeta_std: float, fit: Any, amp_dep: dict) -> list[str]:
+    """Doubts about a decay estimate, in words (empty when there are none)."""
+    out = []
+    if not zeta > 0:
+        out.append(f"negative damping (zeta {zeta:.4g}): the response grows, this is no "
+                   "free decay (still excited, or unstable)")
+    zf = fit.zeta if fit is not None else float("nan")
+    if np.isfinite(zf) and np.isfinite(zeta):
+        sd = math.hypot(zeta_std if np.isfinite(zeta_std) else 0.0,
+                        fit.zeta_std if np.isfinite(fit.zeta_std) else 0.0)
+        if abs(zf - zeta) > max(3.0 * sd, 0.1 * abs(zeta)):
+            out.append(f"decrement (zeta {zeta:.4g}) and damped-sine fit (zeta {zf:.4g}) "
+                       f"disagree by more than 3 sigma and 10%: check the band and the "
+                       "start of the decay")
+    if amp_dep.get("one_exponential") is False:
+        out.append(amp_dep["statement"])
+    return out
 
 
 # ---------------------------------------------------------------------------
