@@ -73,10 +73,44 @@ def make_executor(jobs: int = 1, scheduler: str | None = None):
         return client.get_executor(pure=False), close
     if jobs == 1:
         return InlineExecutor(), lambda: None
+    return _process_pool(jobs)
+
+
+#: Imported once by the fork server, so each worker starts in milliseconds, not seconds.
+_PRELOAD = ["numpy", "scipy.signal", "scipy.optimize", "pandas", "pyarrow.parquet",
+            "matplotlib.pyplot", "sysid.campaign.analyses", "sysid.estimate", "sysid.fit",
+            "sysid.io"]
+
+
+def _process_pool(jobs: int):
+    """A pool of ``jobs`` workers forked from a server that has the libraries loaded.
+
+    The fork server is a fresh interpreter started with BLAS pinned to one
+    thread and the Agg backend (set in the environment it starts with), so
+    the workers it forks inherit both; where fork servers are not available,
+    workers are spawned and pinned by their initializer.
+    """
     import multiprocessing
 
-    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_init_worker)
+    try:
+        ctx = multiprocessing.get_context("forkserver")
+    except ValueError:  # no fork server on this platform
+        ctx = multiprocessing.get_context("spawn")
+    else:
+        from multiprocessing import forkserver
+
+        ctx.set_forkserver_preload(_PRELOAD)
+        saved = {k: os.environ.get(k) for k in _ONE_THREAD}
+        os.environ.update(_ONE_THREAD)
+        try:
+            forkserver.ensure_running()
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker)
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
 
 
