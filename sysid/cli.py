@@ -134,8 +134,11 @@ def _progress(as_json: bool, label: str):
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--fs", type=FS, help="Sample rate in Hz for files with no time base.")
 @click.option("--allow-nan", is_flag=True, help="Accept NaN/empty samples.")
+@click.option("--var", "variables", multiple=True,
+              help="MAT files: the variable or struct path to read (e.g. Fe.Out); repeatable.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def info(file: Path, fs: float | None, allow_nan: bool, as_json: bool) -> None:
+def info(file: Path, fs: float | None, allow_nan: bool, variables: tuple[str, ...],
+         as_json: bool) -> None:
     """Show the format, sample rate, length and channels of a log FILE.
 
     Example: sysid info ../shared/data/f16-gvt/F16Data_SineSw_Level1.mat --json
@@ -158,12 +161,17 @@ def info(file: Path, fs: float | None, allow_nan: bool, as_json: bool) -> None:
             click.echo(f"  leftover temporary {t['path']} ({t['bytes']} bytes, from a killed "
                        "write; the next ingest of that run removes it)")
         return
-    out = describe(file, fs=fs, allow_nan=allow_nan)
+    opts = {"variables": list(variables)} if variables else {}
+    out = describe(file, fs=fs, allow_nan=allow_nan, **opts)
     if as_json:
         emit_json(out)
         return
     chans = out["channels"]
-    if out["content"] == "frf":
+    if out["content"] == "spectrum":
+        sp = out["spectrum"]
+        click.echo(f"{file}: {out['format']}, spectrum ({sp['scale']}), {sp['n_lines']} lines "
+                   f"{sp['fmin_hz']:g}..{sp['fmax_hz']:g} Hz, df {sp['df_hz']:g} Hz")
+    elif out["content"] == "frf":
         f = out["frf"]
         what = "measured" if f["estimator"] == "measured" else f"{f['estimator']}-estimated"
         click.echo(f"{file}: {out['format']}, {what} FRF, {f['n_lines']} lines "
@@ -189,9 +197,11 @@ def info(file: Path, fs: float | None, allow_nan: bool, as_json: bool) -> None:
 @click.option("--allow-nan", is_flag=True, help="Accept NaN/empty samples.")
 @click.option("--replace", is_flag=True,
               help="Replace stored runs of the same id that were made from another file.")
+@click.option("--var", "variables", multiple=True,
+              help="MAT files: the variable or struct path to read (e.g. Fe.Out); repeatable.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def ingest(paths: tuple[Path, ...], out: Path | None, fs: float | None, kind: str | None,
-           allow_nan: bool, replace: bool, as_json: bool) -> None:
+           allow_nan: bool, replace: bool, variables: tuple[str, ...], as_json: bool) -> None:
     """Ingest raw logs into Parquet runs, or a whole campaign folder.
 
     Examples: sysid ingest raw/*.csv --out store/ --kind sweep;
@@ -200,9 +210,9 @@ def ingest(paths: tuple[Path, ...], out: Path | None, fs: float | None, kind: st
     from . import campaign, store
 
     if len(paths) == 1 and paths[0].is_dir():
-        if out or fs or kind or allow_nan or replace:
-            raise click.UsageError("--out/--fs/--kind/--allow-nan/--replace do not apply to a "
-                                   "campaign folder; set them in its campaign.toml")
+        if out or fs or kind or allow_nan or replace or variables:
+            raise click.UsageError("--out/--fs/--kind/--allow-nan/--replace/--var do not apply "
+                                   "to a campaign folder; set them in its campaign.toml")
         camp = campaign.load(paths[0])
         entries = campaign.ingest(camp, progress=_progress(as_json, "ingesting"))
         out = camp.store_dir
@@ -213,7 +223,8 @@ def ingest(paths: tuple[Path, ...], out: Path | None, fs: float | None, kind: st
             if p.is_dir():
                 raise click.UsageError(f"{p} is a folder; ingest one campaign folder on its own")
         entries = store.ingest_files(paths, out, fs=fs, kind=kind, allow_nan=allow_nan,
-                                     replace=replace, progress=_progress(as_json, "ingesting"))
+                                     replace=replace, variables=list(variables) or None,
+                                     progress=_progress(as_json, "ingesting"))
     stale = store.stale_runs(out)
     runs = [{"id": e.id, "path": str(e.path), "fs": e.fs, "n_samples": e.n_samples,
              "kind": e.kind, "sha256": e.sha256, "cached": e.cached,

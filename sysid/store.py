@@ -167,6 +167,7 @@ def ingest_file(
     allow_nan: bool = False,
     format: str | None = None,
     replace: bool = False,
+    variables: str | list | None = None,
 ) -> RunEntry:
     """Ingest one raw log into ``store_dir/<id>.parquet``.
 
@@ -198,6 +199,8 @@ def ingest_file(
         raise FormatError(f"{src}: is already this store's run file and would overwrite "
                           "itself; to change its fs, kind, tags or channels re-ingest its raw file")
     step = _ingest_step(fmt, fs, kind, tags, channels, allow_nan, src.stat().st_size)
+    if variables is not None:  # which MAT variables or struct paths were read
+        step["variables"] = variables
     if fmt == "parquet":  # a stored run's provenance hash is its raw file's, not its own
         from .io import file_sha256
 
@@ -213,7 +216,8 @@ def ingest_file(
     else:
         from .io.parquet import write
 
-        rec = io_read(src, format=fmt, fs=fs, allow_nan=allow_nan)
+        opts = {} if variables is None else {"variables": variables}
+        rec = io_read(src, format=fmt, fs=fs, allow_nan=allow_nan, **opts)
         rec = apply_run_metadata(rec, path=src, kind=kind, tags=tags, channels=channels, id=rid)
         nan = _nan_step(rec.names, (~np.isfinite(rec.data)).sum(axis=0)) if allow_nan else ()
         prov = _dc.replace(rec.provenance,

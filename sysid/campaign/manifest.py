@@ -29,7 +29,7 @@ RESULTS = "results"
 
 _TOP_KEYS = {"name", "description", "runs", "analyses", "reference"}
 _RUN_KEYS = {"id", "file", "kind", "fs", "channels", "tags", "description", "format",
-             "allow_nan", "allow_outside"}
+             "allow_nan", "allow_outside", "variables"}
 _CHANNEL_KEYS = {"unit", "role", "rename", "description"}
 
 
@@ -57,6 +57,7 @@ class RunSpec:
     description: str = ""
     format: str | None = None
     allow_nan: bool = False
+    variables: Any = None          # MAT variables / struct paths to read (``--var``)
 
 
 @dataclass(frozen=True)
@@ -235,9 +236,17 @@ def _load_run(r: Any, k: int, root: Path, src: Path, seen: set[str]) -> RunSpec:
         if fmt not in FORMATS:
             raise ManifestError(f"{src}: {where}: format {fmt!r} is not one of "
                                 f"{', '.join(FORMATS)}")
+    variables = r.get("variables")
+    if variables is not None and not (
+            isinstance(variables, str) or (isinstance(variables, list) and variables
+                                           and all(isinstance(v, str) for v in variables))):
+        raise ManifestError(f"{src}: {where}: variables must be a name or a list of names "
+                            f"(MAT variables or struct paths such as \"Fe.Out\"), got "
+                            f"{str(variables)[:40]!r}")
     return RunSpec(rid, file, kind, None if fs is None else float(fs), clean, tags,
                    _typed(r.get("description", ""), (str,), f"{where}: description", src),
-                   fmt, _typed(r.get("allow_nan", False), (bool,), f"{where}: allow_nan", src))
+                   fmt, _typed(r.get("allow_nan", False), (bool,), f"{where}: allow_nan", src),
+                   variables)
 
 
 def load(path: str | os.PathLike) -> Campaign:
@@ -296,7 +305,8 @@ def ingest(path: str | os.PathLike | Campaign, *,
         for r in runs:
             entries.append(ingest_file(r.file, camp.store_dir, id=r.id, fs=r.fs, kind=r.kind,
                                        tags=r.tags, channels=r.channels,
-                                       allow_nan=r.allow_nan, format=r.format, replace=True))
+                                       allow_nan=r.allow_nan, format=r.format, replace=True,
+                                       variables=r.variables))
         removed = prune(camp.store_dir, keep={r.id for r in camp.runs})
     finally:
         # the runs before a bad one are complete and stay; the catalog must list them.
