@@ -413,15 +413,22 @@ def _detect_step(t, u, where):
     window in which the input stays at the new level (the next step or the
     end of the run)."""
     n = u.size
-    # The initial level from the first samples only and the noise from the
-    # sample-to-sample differences (a step is one difference among many):
-    # a baseline over the first 5% of the run took in a step made there.
-    head = u[: max(n // 1000, 3)]
+    head = u[: max(n // 20, 2)]
     u0 = float(np.median(head))
+    spread = max(float(np.std(head)), 1e-12 * max(abs(u0), 1.0))
+    # A step inside the first 5% would be taken into that baseline: the
+    # head then holds a jump (within 3 samples) of most of its range, far
+    # above the noise of the sample differences (a sweep or noise does not).
     d = np.diff(u)
     noise = 1.4826 * float(np.median(np.abs(d - np.median(d)))) / np.sqrt(2.0) if d.size else 0.0
-    spread = max(noise, float(np.std(head)) if head.size > 2 else 0.0,
-                 1e-12 * max(abs(u0), 1.0))
+    if head.size > 4 and np.ptp(head) > max(10.0 * noise, 1e-12 * max(abs(u0), 1.0)):
+        jump = np.abs(head[3:] - head[:-3])
+        j = int(np.argmax(jump))
+        if jump[j] >= 0.5 * float(np.ptp(head)):
+            before = u[: j + 1]
+            u0 = float(np.median(before))
+            spread = max(noise, float(np.std(before)) if before.size > 2 else 0.0,
+                         1e-12 * max(abs(u0), 1.0))
     dev = np.abs(u - u0)
     big = float(np.max(dev))
     if big < 10 * spread or big == 0:
