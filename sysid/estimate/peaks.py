@@ -449,6 +449,12 @@ def _fit_peak_top(freq: np.ndarray, logp: np.ndarray, lines: np.ndarray, j: int,
         hi += 1
     if hi - lo + 1 < 4:
         return None
+    if m > 1 and hi - lo + 1 <= m + 2:
+        # the smoothed top is no wider than the smoothing itself: the peak is
+        # narrower than the averaging can follow (not resolved), and a parabola
+        # over the smoothed skirts would be pulled off it; the caller then
+        # interpolates the highest lines instead
+        return None
     top = np.arange(lo, hi + 1)
     f0 = freq[lines[js]]
     x = freq[lines[top]] - f0

@@ -49,3 +49,24 @@ def test_noisy_peak_top_fit_is_unbiased_on_an_asymmetric_peak():
     assert abs(np.mean(err)) < np.mean(std)
     # and the stated std is honest: the scatter over seeds is of its size
     assert 0.4 < np.std(err, ddof=1) / np.mean(std) < 2.5
+
+
+def test_unresolved_random_peak_claims_no_false_precision():
+    """A lightly damped mode whose half-power band is narrower than a line (the demo's
+    gust runs: 1.4 Hz at zeta 0.027, 0.1 Hz lines): the peak is interpolated from its
+    highest lines, within one line of the resonance, and no small freq_std is claimed."""
+    fn, zeta, fs = 1.4, 0.027, 200.0
+    w = 2 * np.pi * fn
+    b, a, _ = ss.cont2discrete(([w * w], [1.0, 2 * zeta * w, w * w]), 1 / fs, method="foh")
+    f_res = fn * np.sqrt(1 - 2 * zeta**2)
+    err = []
+    for seed in range(8):
+        u = np.random.default_rng(seed).standard_normal(int(60 * fs))
+        y = ss.lfilter(np.ravel(b), a, u)
+        pk = psd_peaks(sysid.Record(y[:, None], fs, ["y"], kind="gust"), "y", count=1)
+        e, s = pk.freq_hz[0] - f_res, pk.freq_std_hz[0]
+        assert abs(e) < pk.resolution_hz
+        assert not np.isfinite(s) or abs(e) < 3 * s      # a stated std must be honest
+        err.append(e)
+    # the half-power fit over smoothed skirts read -0.015 Hz on average (-1.1%), at 4 sigma
+    assert abs(np.mean(err)) < 0.006
