@@ -444,9 +444,16 @@ def _save_plot(result, plot_path: Path | None, out: dict) -> None:
 
 
 def _params_line(p: dict) -> str:
-    return (f"nperseg {p['nperseg']} ({p['nperseg_rule']}), {p['window']} window, "
+    line = (f"nperseg {p['nperseg']} ({p['nperseg_rule']}), {p['window']} window, "
             f"overlap {p['overlap']:.2g}, {p['n_averages']} averages, "
             f"resolution {p['resolution_hz']:.4g} Hz")
+    if p.get("kind_detected") and p.get("kind_detected") != p.get("kind_given"):
+        line += f"; recognised as a {p['kind_detected']} from the data"
+    if p.get("band_rule"):
+        line += f"\n  band: {p['band_rule']}"
+    for note in p.get("notes", ()) or ():
+        line += f"\n  note: {note}"
+    return line
 
 
 @cli.command()
@@ -500,8 +507,10 @@ def frf(file: Path, input_: str, outputs: tuple[str, ...], estimator: str, npers
         mag = np.abs(h.pair(name, input_))
         coh = h.coherence_of(name, input_)
         k = int(np.argmax(mag))
+        known = coh is not None and np.isfinite(coh).any()
         click.echo(f"  {name:<16} {mag[k]:>11.4g} {h.freq[k]:>9.4g} "
-                   f"{np.median(coh):>11.3f} {coh.min():>8.3f}")
+                   + (f"{np.nanmedian(coh):>11.3f} {np.nanmin(coh):>8.3f}" if known
+                      else f"{'n/a':>11} {'n/a':>8}"))
     if out is not None:
         click.echo(f"  table written to {out}")
 
@@ -684,6 +693,10 @@ def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_mod
                    f"{h.pulse_width_s * 1e3:>8.3f}  {'used' if h.accepted else h.reason}")
     for wn in res.warnings:
         click.echo(f"  warning: hit {wn['hit']}: {wn['warning']}")
+    refined = res.params.get("time_refinement")
+    if refined:
+        click.echo("  poles refined in time against the whole record (Y = H F across hits "
+                   "that overlap)" + (f": {refined}" if isinstance(refined, str) else ""))
     click.echo(f"  {'mode':>4} {'freq Hz':>10} {'zeta':>9} {'zeta std':>9} "
                f"{'half-power':>10} {'circle':>9}")
     coarse = False
@@ -765,6 +778,11 @@ def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
                                                 "  GROWING OSCILLATION (negative damping)"))
     for k, v in rows:
         click.echo(f"  {k:<24} {v}")
+    amp = summary.get("amplitude_dependence") or {}
+    if amp.get("statement"):
+        click.echo(f"  amplitude dependence: {amp['statement']}")
+    for wn in summary.get("warnings") or ():
+        click.echo(f"  warning: {wn if isinstance(wn, str) else wn.get('warning', wn)}")
 
 
 # == tfest ==

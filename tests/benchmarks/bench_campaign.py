@@ -79,6 +79,19 @@ def measure(folder: Path, jobs: int, scheduler=None, fresh=True) -> dict:
     return out
 
 
+def _first_diff(x, y, path=""):
+    """Where two JSON values first differ (for the report of a mismatch)."""
+    if isinstance(x, dict) and isinstance(y, dict):
+        for k in x:
+            if k not in y or x[k] != y[k]:
+                return _first_diff(x[k], y.get(k), f"{path}.{k}")
+    if isinstance(x, list) and isinstance(y, list) and len(x) == len(y):
+        for i, (u, v) in enumerate(zip(x, y)):
+            if u != v:
+                return _first_diff(u, v, f"{path}[{i}]")
+    return None if x == y else f"{path}: {str(x)[:60]} != {str(y)[:60]}"
+
+
 def main(n_runs: int = 200) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = build(Path(tmp), n_runs)
@@ -88,6 +101,12 @@ def main(n_runs: int = 200) -> None:
         dask = measure(folder, 2, "local")
         rerun = measure(folder, 2, fresh=False)
         same = base["results"] == two["results"] == dask["results"]
+        if not same:
+            a, b2, c = (json.loads(r["results"]) for r in (base, two, dask))
+            for k in a:
+                if not (a[k] == b2[k] == c[k]):
+                    print(f"differs: {k}: {_first_diff(a[k], b2[k])} / {_first_diff(a[k], c[k])}")
+                    break
         print(f"{n_runs} runs, {n_runs * 2 + 1} tasks, on {mp.cpu_count()} cores")
         print(f"{'configuration':28} {'seconds':>8} {'vs jobs 1':>10} {'peak MiB':>9}")
         for name, r in (("--jobs 1 (baseline)", base), ("--jobs 2", two),
