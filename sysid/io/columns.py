@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 
-__all__ = ["split_unit", "time_scale", "find_time_column", "TIME_NAMES"]
+__all__ = ["split_unit", "time_scale", "find_time_column", "is_number", "TIME_NAMES"]
 
 _UNIT_RE = re.compile(r"^\s*(?P<name>.*?)\s*[\[(](?P<unit>[^\])]*)[\])]\s*$")
 
@@ -58,3 +58,12 @@ def find_time_column(names: list[str], units: list[str]) -> tuple[int, float] | 
         if scale is not None:
             return k, scale
     return None
+
+
+def is_number(tok: str) -> bool:
+    """True when a header or cell token parses as a number (so it is data, not a name)."""
+    try:
+        float(tok)
+    except ValueError:
+        return False
+    return True

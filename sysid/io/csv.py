@@ -28,7 +28,7 @@ import pyarrow.csv as pacsv
 
 from ..core import Channel, Provenance, Record
 from ..errors import ChannelError, DataError, FormatError
-from .columns import find_time_column, split_unit
+from .columns import find_time_column, is_number, split_unit
 from .timebase import JITTER_TOL, check_fs, tidy_rate
 
 FORMAT = "csv"
@@ -78,14 +78,6 @@ def _decode_probe(raw: bytes, path) -> tuple[str, str]:
         # pyarrow transcodes through Python codecs unless the name is exactly "utf8"
         return text, ("utf8" if enc == "utf-8-sig" else enc)
     raise FormatError(f"{path}: not a text file (undecodable bytes)")
-
-
-def _is_number(tok: str) -> bool:
-    try:
-        float(tok)
-    except ValueError:
-        return False
-    return True
 
 
 def _header_complete(raw: bytes) -> bool:
@@ -146,16 +138,16 @@ def _sniff(path: str | os.PathLike) -> _Layout:
     first_row = next((ln for ln in lines[skip + 1:] if ln.strip()), None)
     delim = _delimiter(header, *([first_row] if first_row is not None else []))
     headers = [h.strip() for h in next(_pycsv.reader([header], delimiter=delim))]
-    if all(_is_number(h) for h in headers if h) and last_comment is not None:
+    if all(is_number(h) for h in headers if h) and last_comment is not None:
         # numpy.savetxt(header=...) and many loggers write the header as the last comment
         # line ("# t u y"): it names the columns when it has as many fields as the data
         comment_header = lines[last_comment].lstrip().lstrip("#").strip()
         delim = _delimiter(header, comment_header)
         fields = [h.strip() for h in next(_pycsv.reader([comment_header], delimiter=delim))]
         data = next(_pycsv.reader([header], delimiter=delim))
-        if len(fields) == len(data) and not all(_is_number(h) for h in fields if h):
+        if len(fields) == len(data) and not all(is_number(h) for h in fields if h):
             headers, hline, skip = fields, last_comment + 1, skip - 1
-    if all(_is_number(h) for h in headers if h):
+    if all(is_number(h) for h in headers if h):
         raise FormatError(
             f"{path}: line {hline}: expected a header row of channel names, found numbers"
         )
@@ -436,7 +428,7 @@ class CsvScan:
                                 f"{self.path}: {self._row(k, line)}: value {v[:40]!r} in "
                                 f"column {ncol}, which has no header"
                             ) from exc
-                        if v and not _is_number(v):
+                        if v and not is_number(v):
                             name = lay.headers[c]
                             raise DataError(
                                 f"{self.path}: channel {split_unit(name)[0]!r}, "

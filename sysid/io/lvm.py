@@ -40,6 +40,7 @@ import numpy as np
 from ..core import Channel, Provenance, Record
 from ..errors import ChannelError, DataError, FormatError
 from . import SpectrumFileError, file_sha256
+from .columns import is_number
 from .timebase import FS_TOL, check_finite, check_fs, fs_from_time, rate_from_increment
 
 FORMAT = "lvm"
@@ -84,14 +85,6 @@ def is_format(path: str | os.PathLike) -> bool:
     except OSError:
         return False
     return head.removeprefix(b"\xef\xbb\xbf").lstrip(b" \t").startswith(_MAGIC)
-
-
-def _is_number(tok: str) -> bool:
-    try:
-        float(tok)
-    except ValueError:
-        return False
-    return True
 
 
 def _values(line: str, sep: str) -> list[str]:
@@ -183,7 +176,7 @@ def _parse(path: str | os.PathLike) -> _Lvm:
             k += 1
             continue
         if seg is None or first == "Channels" or (
-                not _is_number(first.replace(",", ".") if decimal == "," else first)
+                not is_number(first.replace(",", ".") if decimal == "," else first)
                 and seg.first_data_line and rows and _TAG.fullmatch(first)):
             # a new segment header (after the data of the one before)
             close()
@@ -201,7 +194,7 @@ def _parse(path: str | os.PathLike) -> _Lvm:
             k += 1
             continue
         num = first.replace(",", ".") if decimal == "," else first
-        if not seg.first_data_line and not _is_number(num):
+        if not seg.first_data_line and not is_number(num):
             if seg.names:
                 raise FormatError(f"{source}: line {k + 1}: segment {seg.number}: expected "
                                   f"a data row, found {ln[:40]!r}")
@@ -316,7 +309,7 @@ def _finish(seg: _Segment, rows: list[list[str]], row_lines: list[int], sep: str
     except ValueError:
         for r, line in zip(cells, row_lines):
             for c, v in enumerate(r):
-                if not _is_number(v):
+                if not is_number(v):
                     raise FormatError(f"{source}: line {line}: {where}, column {c + 1}: "
                                       f"non-numeric value {v.strip()[:40]!r}") from None
         raise FormatError(f"{source}: {where}: malformed data rows") from None
