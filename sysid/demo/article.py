@@ -12,8 +12,24 @@ modes. Each mode is one 2x2 block ``[[0, 1], [-w^2, -2 zeta w]]`` of ``A``,
 so the modal truth (natural frequency, damping) is exactly what the
 eigenvalues of ``A`` give; inputs and sensors couple the modes through
 ``B``, ``C`` and ``D``. Aerodynamic forces scale with the dynamic pressure
-fraction ``q_frac`` (0 wind-off, 1 maximum); the pitch stiffness and the
-bending damping grow with it.
+fraction ``q_frac`` (0 wind-off, 1 the tunnel's maximum); the pitch
+stiffness and the damping of every mode grow with it.
+
+Body-freedom flutter: the article is free in pitch, and the pitch (short-
+period-like) frequency rises with ``q_frac`` towards the first bending
+frequency. Quasi-steady aerodynamics couple the two through the stiffness
+terms ``A[q, eta1]`` (pitching moment from bending) and ``A[eta1_dot,
+theta]`` (lift on the bending mode from pitch), both proportional to
+``q_frac`` and of opposite sign, so the modes attract: the first-bending
+("hump") mode's damping first rises with ``q_frac`` (aerodynamic damping),
+then falls and crosses zero at the flutter onset, above the tunnel's maximum
+(:meth:`AeroelasticArticle.flutter_onset`). Every entry of ``A`` and ``B``
+is a polynomial of at most second degree in ``q_frac`` (frequencies and
+damping ratios linear in it), which is the form ``A(q) = A0 + q A1 + q^2 A2``
+a model-based flutter prediction assumes. The natural frequencies and
+damping ratios the truth gives are those of the coupled eigenvalues, each
+followed from wind-off by continuity and named after the uncoupled mode it
+starts as.
 
 The inputs of the plant are the surface deflections (deg) as the
 potentiometers see them; the commands reach the surfaces through the servo
@@ -232,13 +248,15 @@ class AeroelasticArticle:
     """
 
     q_max_pa: float = 450.0
-    #: pitch (short-period-like) frequency wind-off and at q_frac 0.6 (Hz)
+    #: pitch (short-period-like) frequency wind-off and at q_frac 0.6 (Hz),
+    #: uncoupled: the pitch stiffness is affine in q_frac
     pitch_freq0_hz: float = 0.30
     pitch_freq06_hz: float = 0.85
-    #: pitch damping wind-off (pivot friction) and at q_frac 0.6
+    #: pitch damping wind-off (pivot friction) and at q_frac 0.6, uncoupled;
+    #: the damping coefficient is affine in q_frac
     pitch_zeta0: float = 0.03
     pitch_zeta06: float = 0.20
-    #: first bending: f = f0 + df * q_frac; zeta = z0 + dz * sqrt(q_frac)
+    #: first bending, uncoupled: f = f0 + df * q_frac; zeta = z0 + dz * q_frac
     bend1_freq0_hz: float = 1.42
     bend1_dfreq_hz: float = -0.06
     bend1_zeta0: float = 0.005
@@ -247,6 +265,12 @@ class AeroelasticArticle:
     bend2_dfreq_hz: float = -0.05
     bend2_zeta0: float = 0.010
     bend2_dzeta: float = 0.004
+    #: aerodynamic pitch/bending coupling at q_frac 1: pitch acceleration per
+    #: mm of first-bending deflection (deg/s^2/mm, A[q, eta1]) and bending
+    #: acceleration per degree of pitch (mm/s^2/deg, A[eta1_dot, theta]) as a
+    #: multiple of minus the first; both scale with q_frac
+    coupling: float = 13.5
+    coupling_ratio: float = 1.0
     #: static modal response per degree of each input at q_frac 0.6
     #: (rows theta [deg], eta1 [mm], eta2 [mm]; columns as INPUTS)
     static_gain06: tuple = (
@@ -271,40 +295,144 @@ class AeroelasticArticle:
     INPUTS = ("elevator", "aileron_in", "aileron_out", "gust_vane")
     OUTPUTS = ("pitch", "strain", "acc_fwd", "acc_aft", "laser")
 
+    #: highest q_frac the model is defined for (runs stay at q_frac <= 1;
+    #: the truth follows the modes beyond, to the flutter onset)
+    Q_LIMIT = 3.0
+
     def _check_q(self, q_frac: float) -> float:
         q = float(q_frac)
-        if not 0.0 <= q <= 1.0:
-            raise ParameterError(f"q_frac must be in [0, 1], got {q_frac!r}")
+        if not 0.0 <= q <= self.Q_LIMIT:
+            raise ParameterError(f"q_frac must be in [0, {self.Q_LIMIT:g}], got {q_frac!r}")
         return q
 
     def _pitch_omega(self, q: float) -> float:
         f0, f6 = self.pitch_freq0_hz, self.pitch_freq06_hz
         return 2 * np.pi * np.sqrt(f0 ** 2 + (f6 ** 2 - f0 ** 2) * q / 0.6)
 
-    def modes(self, q_frac: float) -> list[Mode]:
-        """Pitch, first and second bending modes at ``q_frac``."""
+    def uncoupled_modes(self, q_frac: float) -> list[Mode]:
+        """The three modal blocks of ``A`` at ``q_frac`` without the coupling."""
         q = self._check_q(q_frac)
-        # pitch damping coefficient: pivot friction + aerodynamic (~ rho V ~ sqrt(q))
+        # pitch damping coefficient: pivot friction + aerodynamic, affine in q
         w0, w6 = self._pitch_omega(0.0), self._pitch_omega(0.6)
         c0 = 2 * self.pitch_zeta0 * w0
-        ca = (2 * self.pitch_zeta06 * w6 - c0) / np.sqrt(0.6)
+        ca = (2 * self.pitch_zeta06 * w6 - c0) / 0.6
         wp = self._pitch_omega(q)
         return [
-            Mode("pitch", wp / (2 * np.pi), (c0 + ca * np.sqrt(q)) / (2 * wp)),
+            Mode("pitch", wp / (2 * np.pi), (c0 + ca * q) / (2 * wp)),
             Mode("bending1", self.bend1_freq0_hz + self.bend1_dfreq_hz * q,
-                 self.bend1_zeta0 + self.bend1_dzeta * np.sqrt(q)),
+                 self.bend1_zeta0 + self.bend1_dzeta * q),
             Mode("bending2", self.bend2_freq0_hz + self.bend2_dfreq_hz * q,
-                 self.bend2_zeta0 + self.bend2_dzeta * np.sqrt(q)),
+                 self.bend2_zeta0 + self.bend2_dzeta * q),
         ]
 
+    def state_matrix(self, q_frac: float) -> np.ndarray:
+        """``A`` at ``q_frac``: the modal blocks plus the aerodynamic coupling."""
+        q = self._check_q(q_frac)
+        A = np.zeros((6, 6))
+        for k, m in enumerate(self.uncoupled_modes(q)):
+            A[2 * k:2 * k + 2, 2 * k:2 * k + 2] = _block(m)
+        A[1, 2] = self.coupling * q
+        A[3, 0] = -self.coupling * self.coupling_ratio * q
+        return A
+
+    def _eigen_tracked(self, q: float) -> np.ndarray:
+        """Upper-half-plane eigenvalues at ``q``, in the order of the modes at
+        wind-off (pitch, bending 1, bending 2), followed by continuity."""
+        def upper(qq):
+            lam = np.linalg.eigvals(self.state_matrix(qq))
+            return lam[lam.imag > 0]
+
+        lam0 = upper(0.0)
+        names = [2 * np.pi * m.freq_hz for m in self.uncoupled_modes(0.0)]
+        cur = lam0[[int(np.argmin(np.abs(lam0.imag - w))) for w in names]]
+        steps = max(int(np.ceil(q / 0.01)), 1)
+        for qq in np.linspace(0.0, q, steps + 1)[1:]:
+            lam = upper(qq)
+            # predicted from the last step; each mode takes its nearest eigenvalue
+            order = []
+            free = list(range(lam.size))
+            for c in cur:
+                k = min(free, key=lambda i: abs(lam[i] - c))
+                free.remove(k)
+                order.append(k)
+            cur = lam[order]
+        return cur
+
+    def modes(self, q_frac: float) -> list[Mode]:
+        """Pitch, first and second bending modes at ``q_frac``: the coupled
+        eigenvalues of :meth:`state_matrix`, followed from wind-off by
+        continuity (a negative ``zeta`` is an unstable mode: past the flutter
+        onset)."""
+        q = self._check_q(q_frac)
+        lam = self._eigen_tracked(q)
+        return [Mode(n, float(abs(l) / (2 * np.pi)), float(-l.real / abs(l)))
+                for n, l in zip(("pitch", "bending1", "bending2"), lam)]
+
+    def _growth(self, q: float) -> float:
+        """Largest real part of the eigenvalues at ``q`` (1/s): > 0 is unstable."""
+        return float(np.linalg.eigvals(self.state_matrix(q)).real.max())
+
+    def flutter_onset(self, *, q_max: float | None = None) -> tuple[float, str]:
+        """The lowest ``q_frac`` where a mode's damping crosses zero, and the mode.
+
+        The first sign change of the largest eigenvalue real part on a 0.01
+        grid, refined by Brent's method to 1e-10. Raises
+        :class:`ParameterError` when every mode stays stable up to ``q_max``
+        (default :attr:`Q_LIMIT`).
+        """
+        import scipy.optimize
+
+        q_max = self.Q_LIMIT if q_max is None else float(q_max)
+        grid = np.linspace(0.0, q_max, int(round(q_max / 0.01)) + 1)
+        g = np.array([self._growth(q) for q in grid])
+        up = np.flatnonzero(g >= 0)
+        if not up.size:
+            raise ParameterError(f"no flutter onset below q_frac {q_max:g}")
+        k = int(up[0])
+        if k == 0:
+            raise ParameterError("the article is unstable wind-off")
+        q = float(scipy.optimize.brentq(self._growth, grid[k - 1], grid[k], xtol=1e-10))
+        mode = min(self.modes(min(q + 1e-6, q_max)), key=lambda m: m.zeta)
+        return q, mode.name
+
+    @classmethod
+    def with_onset(cls, onset_q_frac: float, **fields) -> "AeroelasticArticle":
+        """The article whose pitch/bending coupling puts the flutter onset at
+        ``onset_q_frac`` (Brent's method on :attr:`coupling`)."""
+        import dataclasses
+
+        import scipy.optimize
+
+        base = cls(**fields)
+
+        def miss(c):
+            art = dataclasses.replace(base, coupling=c)
+            try:
+                return art.flutter_onset()[0] - onset_q_frac
+            except ParameterError:
+                return cls.Q_LIMIT - onset_q_frac
+
+        lo, hi = 1.0, 60.0        # weak coupling: late onset; strong: early
+        if not (miss(lo) > 0 > miss(hi)):
+            raise ParameterError(f"no coupling gives a flutter onset at q_frac {onset_q_frac:g}")
+        c = scipy.optimize.brentq(miss, lo, hi, xtol=1e-9)
+        return dataclasses.replace(base, coupling=float(c))
+
     def _forcing(self, q: float) -> np.ndarray:
-        """Modal forcing per degree (3 modes x 4 inputs), on the rate states."""
-        w6 = np.array([2 * np.pi * m.freq_hz for m in self.modes(0.6)])
+        """Modal forcing per degree (3 modes x 4 inputs), on the rate states.
+
+        Scaled so the static modal response at q_frac 0.6 is
+        :attr:`static_gain06` (with the coupling), each column affine in q.
+        """
+        A6 = self.state_matrix(0.6)
+        # x_static = -A^-1 B  =>  B = -A x_static, x_static on the displacement states
+        x = np.zeros((6, 4))
+        x[[0, 2, 4], :] = np.asarray(self.static_gain06)
+        b6 = (-A6 @ x)[[1, 3, 5], :]
         frac = np.repeat(np.asarray(self.inertial_fraction, dtype=float)[:, None], 4, axis=1)
         frac[:, 3] = 0.0
-        # forcing(q) = aero * (frac + q), scaled so the static gains hold at q_frac 0.6
-        aero = np.asarray(self.static_gain06) * (w6 ** 2)[:, None] / (frac + 0.6)
-        return aero * (frac + q)
+        # forcing(q) = aero * (frac + q): inertial (wind-off) plus aerodynamic
+        return b6 / (frac + 0.6) * (frac + q)
 
     def plant(self, q_frac: float) -> control.StateSpace:
         """State-space plant at ``q_frac``: surface deflections (deg) to sensors.
@@ -314,10 +442,7 @@ class AeroelasticArticle:
         offsets) and the laser displacement (mm, without its stand-off).
         """
         q = self._check_q(q_frac)
-        modes = self.modes(q)
-        A = np.zeros((6, 6))
-        for k, m in enumerate(modes):
-            A[2 * k:2 * k + 2, 2 * k:2 * k + 2] = _block(m)
+        A = self.state_matrix(q)
         B = np.zeros((6, 4))
         B[[1, 3, 5], :] = self._forcing(q)
         deg = np.pi / 180

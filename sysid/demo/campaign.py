@@ -43,7 +43,7 @@ from .article import (
     WingStructure,
 )
 
-__all__ = ["write_demo", "CAMPAIGN_NAME", "TUNNEL_FS", "BENCH_FS", "HAMMER_FS"]
+__all__ = ["write_demo", "demo_article", "ONSET_RANGE", "CAMPAIGN_NAME", "TUNNEL_FS", "BENCH_FS", "HAMMER_FS"]
 
 CAMPAIGN_NAME = "demo"
 TUNNEL_FS = 200.0
@@ -238,6 +238,13 @@ def _tunnel_runs(article: AeroelasticArticle, seed: int) -> list[_Run]:
         runs.append(_sweep_run(article, seed, f"elev-sweep-q{int(round(q * 10)):02d}",
                                f"raw/elevator_sweep_q{int(round(q * 10)):02d}.mat", "mat-t",
                                "elevator", 3.0, q))
+    # the flutter-clearance series: at each dynamic pressure an aileron sweep
+    # (first bending) beside the elevator sweep (pitch)
+    for k in range(6):
+        q = round(0.2 * k, 1)
+        runs.append(_sweep_run(article, seed, f"ail-sweep-q{int(round(q * 10)):02d}",
+                               f"raw/aileron_sweep_q{int(round(q * 10)):02d}.mat", "mat-t",
+                               "aileron_out", 5.0, q, purpose="flutter clearance"))
     for surface, fmt, ext, amp in (("elevator", "csv", "csv", 3.0),
                                    ("aileron_in", "tdms", "tdms", 5.0),
                                    ("aileron_out", "mat-fs", "mat", 5.0)):
@@ -478,6 +485,16 @@ ANALYSES = [
      "output": "strain", "against": "amplitude_deg", "band": [0.8, 3.0], "nperseg": 4096},
     {"id": "model-vs-test", "type": "correlate", "of": "model-adjustment",
      "model": "models/aeroelastic_initial.toml", "reference_name": "the prior model"},
+    {"id": "pitch-modes", "type": "tfest",
+     "runs": [f"elev-sweep-q{k:02d}" for k in (0, 2, 4, 6, 8, 10)],
+     "input": "elevator", "output": "pitch", "poles": 4, "zeros": 2, "band": [0.2, 4.0]},
+    {"id": "bending-modes", "type": "tfest",
+     "runs": [f"ail-sweep-q{k:02d}" for k in (0, 2, 4, 6, 8, 10)],
+     "input": "aileron_out", "output": "strain", "poles": 4, "zeros": 2, "band": [0.2, 4.0]},
+    {"id": "envelope", "type": "flutter", "of": ["pitch-modes", "bending-modes"],
+     "against": "q_frac", "pair": {"pitch": 0.3, "bending1": 1.42},
+     "runs": [f"{s}-sweep-q{k:02d}" for k in (0, 2, 4, 6, 8, 10) for s in ("elev", "ail")],
+     "model": "models/aeroelastic_initial.toml", "band": [0.2, 12.0]},
 ]
 
 
@@ -537,10 +554,13 @@ def _greybox_models(article: AeroelasticArticle) -> tuple[dict, dict]:
         bend1_zeta0=0.0032, bend1_dzeta=0.0, bend2_freq0_hz=9.0, bend2_dfreq_hz=0.0,
         bend2_zeta0=0.0013, bend2_dzeta=0.0,
         static_gain06=tuple(tuple(1.35 * g for g in row) for row in article.static_gain06),
+        coupling=0.7 * article.coupling, coupling_ratio=article.coupling_ratio,
     )
     start = reduce(guess)
     free_a = np.zeros((6, 6), dtype=int)
     free_a[[1, 1, 3, 3, 5, 5], [0, 1, 2, 3, 4, 5]] = 1
+    # the aerodynamic pitch/bending coupling (body-freedom flutter) is free too
+    free_a[1, 2] = free_a[3, 0] = 1
     start["free_A"] = free_a
     return truth, {"inputs": inputs, "outputs": outputs, "q_frac": q, **start}
 
@@ -548,7 +568,8 @@ def _greybox_models(article: AeroelasticArticle) -> tuple[dict, dict]:
 def _greybox_toml(model: dict) -> str:
     lines = [
         "# Starting grey-box model for the model-adjustment sweeps (q_frac 0.6).",
-        "# Modal form: one [[0, 1], [-w^2, -2 zeta w]] block per mode (pitch, bending 1, 2);",
+        "# Modal form: one [[0, 1], [-w^2, -2 zeta w]] block per mode (pitch, bending 1, 2)",
+        "# plus the aerodynamic pitch/bending coupling A[q, eta1], A[eta1_dot, theta];",
         "# only those physical entries of A and the forcing rows of B are free.",
         'states  = ["theta", "q", "eta1", "eta1_dot", "eta2", "eta2_dot"]',
         f"inputs  = {_toml_value(model['inputs'])}",
@@ -634,8 +655,37 @@ def _truth(seed: int, article: AeroelasticArticle, structure: WingStructure,
     }
 
 
+#: Range of the true flutter onset (q_frac) the seed draws from: above the
+#: tunnel's maximum (1), never reached by a run.
+ONSET_RANGE = (1.25, 1.55)
+
+
+def demo_article(seed: int) -> AeroelasticArticle:
+    """The article of the demo for ``seed``: its flutter onset is drawn
+    uniformly from :data:`ONSET_RANGE` and the coupling solved for it."""
+    u = _rng(seed, "article").uniform()
+    lo, hi = ONSET_RANGE
+    return AeroelasticArticle.with_onset(round(lo + (hi - lo) * u, 4))
+
+
+def _flutter_truth(article: AeroelasticArticle) -> dict:
+    onset, mode = article.flutter_onset()
+    qs = np.round(np.arange(0.0, min(onset * 1.15, article.Q_LIMIT) + 1e-9, 0.05), 2)
+    return {
+        "onset_q_frac": onset, "mode": mode, "pair": ["pitch", "bending1"],
+        "mechanism": "body-freedom flutter: the pitch frequency rises with q_frac towards "
+                     "the first bending frequency; the aerodynamic stiffness coupling "
+                     "A[q, eta1] = coupling q_frac, A[eta1_dot, theta] = -coupling "
+                     "coupling_ratio q_frac drives the bending mode unstable",
+        "coupling": article.coupling, "coupling_ratio": article.coupling_ratio,
+        "a_of_q": "every A and B entry is a polynomial of degree <= 2 in q_frac",
+        "modes_vs_q": [{"q_frac": float(q), "modes": [m.to_dict() for m in article.modes(q)]}
+                       for q in qs],
+    }
+
+
 def _write_campaign(folder: Path, seed: int) -> None:
-    article = AeroelasticArticle()
+    article = demo_article(seed)
     structure = WingStructure()
     hammer, double = _hammer_runs(structure, seed)
     runs = _bench_runs(seed) + _tunnel_runs(article, seed) + hammer
@@ -645,6 +695,7 @@ def _write_campaign(folder: Path, seed: int) -> None:
     with _output(folder / "models" / "aeroelastic_initial.toml") as tmp:
         tmp.write_text(_greybox_toml(gb_start), encoding="utf-8")
     truth = _truth(seed, article, structure, runs, double, gb_truth, gb_start)
+    truth["flutter"] = _flutter_truth(article)
     with _output(folder / "truth.json") as tmp:
         tmp.write_text(json.dumps(truth, indent=1, default=json_default) + "\n",
                        encoding="utf-8")

@@ -1,0 +1,569 @@
+"""A grey-box model against dynamic pressure, and the flutter onset it predicts.
+
+An aeroelastic model's matrices depend on the dynamic pressure ``q``: with
+quasi-steady aerodynamics the stiffness and damping terms grow with ``q``
+and the modal frequencies and damping ratios move with it. Written as
+
+``A(q) = A0 + q A1 + q^2 A2``,   ``B(q) = B0 + q B1``
+
+with the structure (free entries) of a grey-box model file, the model of
+every run of a clearance series is one parametric model, fitted jointly to
+the FRFs of all runs (:func:`fit_parametric`). Its eigenvalues, followed
+against ``q`` by continuity, give the flutter onset: the first ``q`` above
+the runs where a mode of the chosen pair crosses into the right half-plane
+(:meth:`ParametricFit.onset`). The interval comes from the coefficients'
+covariance, by Monte Carlo over it (the onset is a strongly non-linear
+function of the coefficients, so the delta method would be symmetric where
+the truth is not).
+
+The fit, in three steps:
+
+1. one model per dynamic pressure (only constant coefficients), the runs at
+   that ``q`` only, first on log-magnitudes then on complex logarithms
+   (``log(H_model / H_measured)``), starting from the prior at the ``q``
+   nearest the model file's and continuing outwards from the nearest fitted
+   ``q`` (each neighbour is a good start for the next);
+2. a polynomial through those models, per entry, as the joint start;
+3. every coefficient of every entry at once on all runs (the joint fit).
+
+Residuals are weighted by the inverse of the FRF's random error: the
+standard deviation of ``log|H|`` (and of the phase, radians) of a Welch
+estimate is ``sqrt((1 - g) / (2 n_d g))`` with ``g`` the coherence and
+``n_d`` the effective number of averages (Bendat & Piersol). The
+coefficient covariance is the sandwich ``N^-1 M N^-1`` whose middle term
+sums the lines' scores with Newey-West weights within each run (neighbouring
+Welch lines are correlated through the window), so it holds when the
+weights are not exact.
+
+Polynomial degrees: ``order`` (1 or 2) for the free entries of ``A``, 1 for
+those of ``B`` (the forcing of a surface is inertial plus aerodynamic, affine
+in ``q``), 0 for ``C`` and ``D``; never more than the number of distinct
+``q`` that see the entry, minus one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+import scipy.optimize
+
+from ..core import Record
+from ..errors import DataError, EstimationError, ParameterError
+from .greybox import (
+    _default_nperseg,
+    _measured_frf,
+    _prepare_runs,
+    _select_lines,
+    sampled_frf,
+)
+from .ssmodel import StateSpaceModel
+
+__all__ = ["ParametricFit", "fit_parametric", "coupling_entries"]
+
+#: Coherence cap of the weights (a line with coherence 0.999 is not 100x better).
+_COHERENCE_CAP = 0.99
+
+
+@dataclass
+class _QRun:
+    id: str
+    q: float
+    fs: float
+    excited: int                  # model input index
+    freq: np.ndarray              # (L,)
+    H: np.ndarray                 # (p, L) measured
+    w: np.ndarray                 # (p, L) 1 / std of log H
+    hold: Any = None              # (L,) the hold's factor on the sampled FRF
+    s: Any = None                 # (L,) j omega
+
+
+def coupling_entries(model: StateSpaceModel, blocks: Sequence[Sequence[str]]) -> list[str]:
+    """Free entries of ``A`` that couple two groups of states (``A[row, col]``
+    names), e.g. ``blocks = [["theta", "q"], ["eta1", "eta1_dot"]]``."""
+    a, b = (set(x) for x in blocks)
+    out = []
+    for i, j in zip(*np.nonzero(model.free["A"])):
+        si, sj = model.states[i], model.states[j]
+        if (si in a and sj in b) or (si in b and sj in a):
+            out.append(f"A[{si},{sj}]")
+    return out
+
+
+def _prepare(model, runs, q_values, fmin, fmax, nperseg, min_coherence) -> list[_QRun]:
+    prepared = _prepare_runs(model, runs, None)
+    out = []
+    for rec, run, q in zip(runs, prepared, q_values):
+        nps = nperseg or _default_nperseg(rec)
+        fr, excited = _measured_frf(rec, run, model.outputs, nps, "H1")
+        lines, _ = _select_lines(fr, excited, fmin, fmax, run.fs, min_coherence)
+        if lines.size < 5:
+            raise DataError(f"{run.id}: only {lines.size} FRF lines in the band with coherence "
+                            f">= {min_coherence}; the run cannot inform the model")
+        n_d = float(fr.params.get("n_averages_effective") or fr.params.get("n_averages") or 1)
+        H = fr.data[:, 0][:, lines]
+        g = np.clip(fr.coherence[:, 0][:, lines], 0.0, _COHERENCE_CAP)
+        w = np.where(g >= min_coherence, np.sqrt(2 * n_d * g / (1 - g)), 0.0)
+        out.append(_QRun(run.id, float(q), run.fs, model.inputs.index(run.excited),
+                         fr.freq[lines], H, w))
+    return out
+
+
+@dataclass(eq=False)
+class ParametricFit:
+    """A grey-box model whose free entries are polynomials in the dynamic pressure.
+
+    Attributes
+    ----------
+    model : StateSpaceModel
+        The prior (the model file), whose fixed entries hold at every ``q``.
+    names : list of str
+        The free entries (``A[row,col]``, ``B[row,input]``).
+    degree : list of int
+        Polynomial degree of each entry in ``q``.
+    coefficients : list of list of float
+        Per entry, the coefficients of ``1, q, q^2, ...`` (raw powers of q).
+    covariance : ndarray
+        Covariance of all coefficients, in the order of ``coefficients``
+        flattened (entries with degree -1 are held at the prior).
+    q_runs : dict
+        ``run id -> q`` of the runs fitted.
+    per_q : list of dict
+        The step-1 models: ``{q, runs, values}`` (entry -> value).
+    fit : dict
+        ``{cost, nfev, n_lines, n_parameters, runs: {id: fit_percent}}``.
+    """
+
+    model: StateSpaceModel
+    names: list[str]
+    degree: list[int]
+    coefficients: list[list[float]]
+    covariance: np.ndarray
+    q_runs: dict
+    per_q: list[dict]
+    fit: dict = field(default_factory=dict)
+    _par: Any = None
+
+    @property
+    def q_measured(self) -> list[float]:
+        return sorted(set(self.q_runs.values()))
+
+    def _theta(self, q, coef_flat=None) -> np.ndarray:
+        """Entry values at ``q`` (scalar) from flat coefficients."""
+        flat = self._flat() if coef_flat is None else coef_flat
+        vals = self._par.prior.copy()
+        k = 0
+        for e, d in enumerate(self.degree):
+            if d < 0:
+                continue
+            c = flat[k:k + d + 1]
+            vals[e] = float(np.polyval(c[::-1], q))
+            k += d + 1
+        return vals
+
+    def _flat(self) -> np.ndarray:
+        return np.concatenate([np.asarray(c, float) for c, d in zip(self.coefficients, self.degree)
+                               if d >= 0]) if self.coefficients else np.zeros(0)
+
+    def matrices(self, q: float, coef_flat=None) -> tuple[np.ndarray, ...]:
+        """(A, B, C, D) at dynamic pressure ``q``."""
+        return self._par.matrices(self._theta(float(q), coef_flat))
+
+    def state_matrices(self, q_grid, coef_flat=None) -> np.ndarray:
+        """``A(q)`` stacked over ``q_grid``: shape (len(q_grid), n, n)."""
+        q_grid = np.atleast_1d(np.asarray(q_grid, float))
+        flat = self._flat() if coef_flat is None else np.asarray(coef_flat, float)
+        vals = np.repeat(self._par.prior[None, :], q_grid.size, axis=0)     # (G, K)
+        k = 0
+        for e, d in enumerate(self.degree):
+            if d < 0:
+                continue
+            vals[:, e] = np.vander(q_grid, d + 1, increasing=True) @ flat[k:k + d + 1]
+            k += d + 1
+        return self._par.fixed["A"][None] + np.einsum("gk,kij->gij", vals, self._par.G["A"])
+
+    def eigen_tracks(self, q_grid, coef_flat=None) -> np.ndarray:
+        """Upper-half-plane eigenvalues of ``A(q)`` over ``q_grid`` (ascending),
+        each column one mode followed by continuity: shape (len(q_grid), modes)."""
+        return _tracks(self.state_matrices(q_grid, coef_flat))
+
+    def summary(self) -> dict:
+        return {
+            "entries": [{"entry": n, "degree": d, "coefficients": c}
+                        for n, d, c in zip(self.names, self.degree, self.coefficients)],
+            "q_runs": self.q_runs, "per_q": self.per_q, "fit": self.fit,
+        }
+
+
+def _tracks(As: np.ndarray) -> np.ndarray:
+    lam = np.linalg.eigvals(As)
+    out = np.empty((As.shape[0], 0), complex)
+    for g in range(As.shape[0]):
+        up = lam[g][lam[g].imag > 1e-9]
+        up = up[np.argsort(up.imag)]
+        if g == 0:
+            out = np.empty((As.shape[0], up.size), complex)
+            out[0] = up
+            continue
+        prev = out[g - 1]
+        if up.size != prev.size:     # a pair turned real (or back): keep the nearest
+            up = np.concatenate([up, np.full(max(prev.size - up.size, 0), np.nan + 0j)])
+        cost = np.abs(up[None, :] - prev[:, None])
+        cost = np.where(np.isfinite(cost), cost, 1e9)
+        rows, cols = scipy.optimize.linear_sum_assignment(cost)
+        nxt = np.empty(prev.size, complex)
+        nxt[rows] = up[cols]
+        out[g] = nxt
+    return out
+
+
+def fit_parametric(
+    model: StateSpaceModel,
+    runs: Sequence[Record],
+    q: Sequence[float],
+    *,
+    order: int = 2,
+    fmin: float | None = None,
+    fmax: float | None = None,
+    nperseg: int | None = None,
+    min_coherence: float = 0.6,
+    hold: str = "foh",
+    q_model: float | None = None,
+    max_nfev: int = 200,
+) -> ParametricFit:
+    """Fit ``A(q) = A0 + q A1 (+ q^2 A2)``, ``B(q) = B0 + q B1`` jointly to sweeps at several ``q``.
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+        The grey-box structure (free entries) and the prior values, as a
+        model file gives them (for one dynamic pressure, ``q_model``).
+    runs : sequence of Record
+        Sweeps, each exciting one model input; every model output present.
+    q : sequence of float
+        The dynamic pressure of each run (any unit: the onset comes in it).
+    order : {1, 2}
+        Degree in ``q`` of the free entries of ``A``.
+    fmin, fmax : float, optional
+        Band of the FRF lines, Hz.
+    nperseg : int, optional
+        Welch segment length (default: about 20 s, tiling the run).
+    min_coherence : float
+        Lines below it get no weight.
+    hold : {"foh", "zoh"}
+        Inter-sample behaviour of the inputs in the sampled model.
+    q_model : float, optional
+        The dynamic pressure the prior describes (default: the median ``q``).
+    max_nfev : int
+        Evaluations of the joint fit.
+
+    Returns
+    -------
+    ParametricFit
+
+    Raises
+    ------
+    ParameterError
+        ``order`` not 1 or 2, ``q`` not one per run, fewer than three distinct ``q``.
+    DataError
+        A run without coherent lines in the band.
+    EstimationError
+        The fit cannot be evaluated.
+    """
+    if order not in (1, 2):
+        raise ParameterError(f"order must be 1 or 2, got {order!r}")
+    runs = list(runs)
+    qv = [float(x) for x in q]
+    if len(qv) != len(runs):
+        raise ParameterError(f"got {len(qv)} dynamic pressures for {len(runs)} runs")
+    if any(not math.isfinite(x) for x in qv):
+        raise ParameterError("a dynamic pressure is not a finite number")
+    distinct = sorted(set(qv))
+    if len(distinct) < 3:
+        raise DataError(f"the runs span {len(distinct)} dynamic pressure(s) "
+                        f"({', '.join(f'{x:g}' for x in distinct)}); a model in q needs at "
+                        "least 3")
+    par = model.parametrisation()
+    data = _prepare(model, runs, qv, fmin, fmax, nperseg, min_coherence)
+    K = len(par)
+    # which runs see each entry: A/C/D always, a B entry through its input's runs
+    sees = np.zeros((K, len(data)), bool)
+    for k, p in enumerate(par.parameters):
+        for r, d in enumerate(data):
+            sees[k, r] = any(key in ("A", "C", "D") or j == d.excited
+                             for key, _, j, _ in p.entries)
+    degree = []
+    for k, p in enumerate(par.parameters):
+        nq = len({data[r].q for r in np.nonzero(sees[k])[0]})
+        key = p.entries[0][0]
+        want = order if key == "A" else (1 if key == "B" else 0)
+        degree.append(min(want, nq - 1) if nq else -1)
+    degree = np.array(degree)
+    qc = float(np.mean(distinct))
+    qs = float(max(distinct) - min(distinct)) / 2 or 1.0
+
+    def values(theta_flat, qq):
+        vals = par.prior.copy()
+        t = (qq - qc) / qs
+        k = 0
+        for e, d in enumerate(degree):
+            if d < 0:
+                continue
+            vals[e] = np.polyval(theta_flat[k:k + d + 1][::-1], t)
+            k += d + 1
+        return vals
+
+    GA, GB, GC, GD = (par.G[k] for k in ("A", "B", "C", "D"))
+    for d in data:
+        x = np.pi * d.freq / d.fs
+        sinc = np.sinc(x / np.pi)
+        # the inputs' hold between samples, as the sampled FRF sees it (images
+        # of the modes above fs/2 are left out: the band lies far below it)
+        d.hold = sinc ** 2 if hold == "foh" else sinc * np.exp(-1j * x)
+        d.s = 2j * np.pi * d.freq
+
+    def model_frf(vals, d: _QRun, jac: bool = False):
+        """(p, L) model FRF of the run's excited input and, with ``jac``, its
+        derivative w.r.t. every entry parameter, (K, p, L)."""
+        A, B, C, D = par.matrices(vals)
+        j = d.excited
+        n = A.shape[0]
+        R = np.linalg.inv(d.s[:, None, None] * np.eye(n) - A)        # (L, n, n)
+        X = R @ B[:, j]                                               # (L, n)
+        H = (np.einsum("pi,li->pl", C, X) + D[:, [j]]) * d.hold
+        if not jac:
+            return H, None
+        Y = np.einsum("pi,lij->lpj", C, R)                            # (L, p, n) = C R
+        dH = (np.einsum("lpi,kij,lj->kpl", Y, GA, X, optimize=True)
+              + np.einsum("lpi,ki->kpl", Y, GB[:, :, j])
+              + np.einsum("kpi,li->kpl", GC, X)
+              + GD[:, :, j][:, :, None])
+        return H, dH * d.hold
+
+    def resid(vals_of_run, idx, stage, dvals_of_run=None):
+        """Weighted residuals of the runs ``idx``; with ``dvals_of_run`` (run ->
+        (K, P) derivative of the entry values w.r.t. the fitted vector) also
+        the Jacobian."""
+        parts, jparts = [], []
+        for r in idx:
+            d = data[r]
+            Hm, dH = model_frf(vals_of_run(r), d, dvals_of_run is not None)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                e = np.log(Hm / d.H)
+            bad = ~np.isfinite(e)
+            e = np.where(bad, 0.0, e)
+            parts.append((d.w * e.real).ravel())
+            if stage == "log":
+                parts.append((d.w * e.imag).ravel())
+            if dvals_of_run is not None:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    de = dH / Hm[None]                                # d log H, (K, p, L)
+                de = np.where(bad[None] | ~np.isfinite(de), 0.0, de)
+                dP = dvals_of_run(r)                                  # (K, P)
+                jr = np.einsum("kpl,kq->plq", de.real * d.w, dP).reshape(-1, dP.shape[1])
+                jparts.append(jr)
+                if stage == "log":
+                    ji = np.einsum("kpl,kq->plq", de.imag * d.w, dP).reshape(-1, dP.shape[1])
+                    jparts.append(ji)
+        r_all = np.concatenate(parts)
+        if dvals_of_run is None:
+            return r_all
+        return r_all, np.vstack(jparts)
+
+    # step 1: one model per q, outwards from the prior's q
+    q0 = float(np.median(qv)) if q_model is None else float(q_model)
+    order_q = sorted(distinct, key=lambda x: (abs(x - q0), x))
+    fitted: dict[float, np.ndarray] = {}
+    per_q = []
+    for qq in order_q:
+        idx = [r for r, d in enumerate(data) if d.q == qq]
+        act = np.any(sees[:, idx], axis=1)
+        start_q = min(fitted, key=lambda x: abs(x - qq)) if fitted else None
+        x0 = (fitted[start_q] if start_q is not None else par.prior).copy()
+        sub = np.nonzero(act)[0]
+
+        def full(x, x0=x0, sub=sub):
+            v = x0.copy()
+            v[sub] = x
+            return v
+
+        x = x0[sub]
+        E = np.eye(K)[:, sub]                   # entry values w.r.t. the fitted subset
+        # the first model starts from the prior (magnitudes first: its modes may
+        # be far off); each next one from its fitted neighbour, already close
+        stages = (("mag", 40), ("log", 80)) if start_q is None else (("log", 80),)
+        for stage, nfev in stages:
+            fun = lambda xx, stage=stage: resid(lambda r: full(xx), idx, stage)
+            jac = lambda xx, stage=stage: resid(lambda r: full(xx), idx, stage,
+                                                lambda r: E)[1]
+            try:
+                sol = scipy.optimize.least_squares(fun, x, jac=jac, x_scale=par.scales[sub],
+                                                   method="trf", max_nfev=nfev, xtol=1e-8,
+                                                   ftol=1e-8)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                raise EstimationError(f"model at q = {qq:g}: cannot be fitted ({exc})") from exc
+            x = sol.x
+        fitted[qq] = full(x)
+        per_q.append({"q": qq, "runs": [data[r].id for r in idx],
+                      "values": {n: float(v) for n, v, a in zip(par.names, fitted[qq], act) if a}})
+    per_q.sort(key=lambda e: e["q"])
+    # step 2: polynomial start per entry (over the q that see it)
+    theta0 = []
+    for k, d in enumerate(degree):
+        if d < 0:
+            continue
+        qk = sorted({data[r].q for r in np.nonzero(sees[k])[0]})
+        t = (np.array(qk) - qc) / qs
+        yk = np.array([fitted[x][k] for x in qk])
+        c = np.polynomial.polynomial.polyfit(t, yk, int(d))
+        theta0.extend(c)
+    theta0 = np.array(theta0, float)
+    scales = np.concatenate([np.full(d + 1, par.scales[k]) for k, d in enumerate(degree) if d >= 0])
+    all_idx = list(range(len(data)))
+    # d(entry values)/d(theta) at each run's q: the powers of t on the entry's rows
+    dvals = {}
+    for r, d in enumerate(data):
+        t = (d.q - qc) / qs
+        Dm = np.zeros((K, theta0.size))
+        k = 0
+        for e, dg in enumerate(degree):
+            if dg < 0:
+                continue
+            Dm[e, k:k + dg + 1] = t ** np.arange(dg + 1)
+            k += dg + 1
+        dvals[r] = Dm
+    fun = lambda th: resid(lambda r: values(th, data[r].q), all_idx, "log")
+    jac = lambda th: resid(lambda r: values(th, data[r].q), all_idx, "log", dvals.get)[1]
+    try:
+        sol = scipy.optimize.least_squares(fun, theta0, jac=jac, x_scale=scales, method="trf",
+                                           max_nfev=max_nfev, xtol=1e-10, ftol=1e-10)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise EstimationError(f"joint fit in q cannot be evaluated ({exc})") from exc
+    theta = sol.x
+    cov_t = _sandwich(np.asarray(sol.jac), np.asarray(sol.fun), data)
+    # from the centred/scaled basis t = (q - qc) / qs to raw powers of q
+    T_blocks, coefs = [], []
+    k = 0
+    for e, d in enumerate(degree):
+        if d < 0:
+            coefs.append([])
+            continue
+        M = _basis_change(int(d), qc, qs)
+        T_blocks.append(M)
+        coefs.append([float(v) for v in M @ theta[k:k + d + 1]])
+        k += d + 1
+    T = _block_diag(T_blocks)
+    cov = T @ cov_t @ T.T
+    fit_pct = {}
+    for d in data:
+        Hm, _ = model_frf(values(theta, d.q), d)
+        ok = d.w > 0
+        num = np.sum(np.abs(Hm - d.H)[ok] ** 2)
+        den = np.sum(np.abs(d.H)[ok] ** 2)
+        fit_pct[d.id] = float(100 * (1 - np.sqrt(num / den))) if den > 0 else math.nan
+    res = ParametricFit(
+        model=model, names=list(par.names), degree=[int(d) for d in degree],
+        coefficients=coefs, covariance=cov,
+        q_runs={d.id: d.q for d in data}, per_q=per_q,
+        fit={"cost": float(sol.cost), "nfev": int(sol.nfev), "converged": bool(sol.status > 0),
+             "n_lines": int(sum(d.freq.size for d in data)), "n_parameters": int(theta.size),
+             "order": order, "fit_percent": fit_pct,
+             "not_identified": [n for n, d in zip(par.names, degree) if d < 0]},
+        _par=par,
+    )
+    return res
+
+
+def _basis_change(d: int, qc: float, qs: float) -> np.ndarray:
+    """Matrix M with raw coefficients (of q^i) = M @ coefficients of t^j, t = (q - qc)/qs."""
+    M = np.zeros((d + 1, d + 1))
+    for j in range(d + 1):
+        # t^j = ((q - qc)/qs)^j = sum_i binom(j, i) q^i (-qc)^(j-i) / qs^j
+        for i in range(j + 1):
+            M[i, j] = math.comb(j, i) * (-qc) ** (j - i) / qs ** j
+    return M
+
+
+def _block_diag(blocks: list[np.ndarray]) -> np.ndarray:
+    n = sum(b.shape[0] for b in blocks)
+    out = np.zeros((n, n))
+    k = 0
+    for b in blocks:
+        m = b.shape[0]
+        out[k:k + m, k:k + m] = b
+        k += m
+    return out
+
+
+def _sandwich(J: np.ndarray, r: np.ndarray, data: list[_QRun]) -> np.ndarray:
+    """``N^-1 M N^-1``: the lines' scores summed with Newey-West weights per run.
+
+    The residual vector holds, per run, the real parts (outputs x lines) then
+    the imaginary parts; a line's score adds all of its outputs' parts.
+    """
+    n_obs, P = J.shape
+    N = J.T @ J
+    d = np.sqrt(np.diag(N))
+    d[d == 0] = 1.0
+    Ninv = np.linalg.pinv(N / np.outer(d, d), rcond=1e-12) / np.outer(d, d)
+    M = np.zeros((P, P))
+    start = 0
+    for run in data:
+        p, L = run.H.shape
+        size = 2 * p * L
+        Jr = J[start:start + size].reshape(2, p, L, P)
+        rr = r[start:start + size].reshape(2, p, L)
+        g = np.einsum("aolk,aol->lk", Jr, rr)               # (L, P) score of each line
+        lags = max(2, int(np.floor(4 * (L / 100.0) ** (2 / 9))))
+        Mr = g.T @ g
+        for lag in range(1, min(lags, L - 1) + 1):
+            gam = g[lag:].T @ g[:-lag]
+            Mr += (1 - lag / (lags + 1)) * (gam + gam.T)
+        M += Mr
+        start += size
+    dof = max(n_obs - P, 1)
+    return Ninv @ M @ Ninv * (n_obs / dof)
+
+
+def onset_draws(fit: ParametricFit, q_grid: np.ndarray, pair_idx: Sequence[int] | None,
+                n_draws: int, seed: int = 0) -> tuple[float, np.ndarray]:
+    """The onset of the fitted model and of ``n_draws`` coefficient draws.
+
+    ``pair_idx`` are the columns of :meth:`ParametricFit.eigen_tracks` (modes
+    by frequency at the first grid point) whose crossing counts. Returns
+    (onset, draws), ``inf`` where no crossing lies on the grid.
+    """
+    flat = fit._flat()
+    best = _first_crossing(fit.eigen_tracks(q_grid, flat), q_grid, pair_idx)
+    cov = np.asarray(fit.covariance, float)
+    if not np.all(np.isfinite(cov)):
+        return best, np.full(n_draws, np.nan)
+    rng = np.random.default_rng(seed)
+    # symmetric square root: robust to a semi-definite covariance
+    lam, V = np.linalg.eigh(0.5 * (cov + cov.T))
+    S = V * np.sqrt(np.clip(lam, 0, None))
+    draws = np.empty(n_draws)
+    for k in range(n_draws):
+        th = flat + S @ rng.standard_normal(flat.size)
+        if pair_idx is None:     # any mode: the largest real part, no tracking needed
+            g = np.linalg.eigvals(fit.state_matrices(q_grid, th)).real.max(axis=1)
+            draws[k] = _first_crossing(g[:, None] + 0j, q_grid, None)
+        else:
+            draws[k] = _first_crossing(fit.eigen_tracks(q_grid, th), q_grid, pair_idx)
+    return best, draws
+
+
+def _first_crossing(tracks: np.ndarray, q_grid: np.ndarray, cols) -> float:
+    re = tracks.real if cols is None else tracks.real[:, list(cols)]
+    re = np.where(np.isfinite(re), re, -np.inf)
+    g = re.max(axis=1)
+    up = np.flatnonzero(g >= 0)
+    if not up.size:
+        return math.inf
+    k = int(up[0])
+    if k == 0:
+        return float(q_grid[0])
+    g0, g1 = g[k - 1], g[k]
+    return float(q_grid[k - 1] + (q_grid[k] - q_grid[k - 1]) * (-g0) / (g1 - g0))
