@@ -203,6 +203,23 @@ def _correlate(upstream, p, ctx):
                            of=p["of"])
 
 
+def _flutter(upstream, p, ctx):
+    from .envelope import flutter
+
+    model = None
+    records = []
+    if p["model"]:
+        from ..fit.ssmodel import load_model
+
+        model = load_model(ctx.file(p["model"]))
+        records = [ctx.record(r) for r in ctx.runs]
+        for r, rid in zip(records, ctx.runs):
+            if not r.id:
+                r.id = rid
+    return flutter(upstream, ctx.tags, against=p["against"], pair=p["pair"], records=records,
+                   model=model, params=p)
+
+
 ANALYSES: dict[str, AnalysisType] = {a.name: a for a in (
     AnalysisType("frf", True, (
         Key("input", (str,), required=True, kind="channel"),
@@ -268,6 +285,22 @@ ANALYSES: dict[str, AnalysisType] = {a.name: a for a in (
         Key("reference_name", (str,), "model")), _correlate,
         "test against model or handbook values", uses="results",
         of_types=("hammer", "greybox", "peaks", "logdec", "tfest")),
+    AnalysisType("flutter", False, (
+        Key("of", (str,), required=True, kind="analysis", many=True,
+            doc="the analyses giving modes per run (tfest, logdec, hammer)"),
+        Key("against", (str,), required=True, doc="the tag that is the dynamic pressure"),
+        Key("pair", (dict,), required=True,
+            doc="the two modes, {name = frequency at the lowest q (Hz)}"),
+        Key("model", (str,), kind="file",
+            doc="grey-box model file: its structure as A(q) for the model-based predictor"),
+        Key("order", (int,), 2, choices=(1, 2), doc="degree of A(q) in q"),
+        Key("next", _NUM, doc="the next step's dynamic pressure (default: last + last step)"),
+        Key("q_max", _NUM, doc="search limit of the onset (default: 3x the highest q)"),
+        Key("draws", (int,), 400, bounds=(50, 100001), doc="Monte Carlo draws (model-based)"),
+        Key("confidence", _NUM, 0.9, bounds=(0.5, 1.0)), *_BAND), _flutter,
+        "flutter onset from subcritical runs: damping extrapolation, flutter margin, "
+        "model-based; is the next step safe?", uses="results",
+        of_types=("tfest", "logdec", "hammer")),
 )}
 
 #: Analysis types the manifest may name (see DESIGN.md).
@@ -390,15 +423,26 @@ def resolve_analyses(camp, docs: Sequence[Any], src: Path) -> list:
         params = options(t, given, where=where)
         of = ()
         if spec.uses == "results":
-            of = (params["of"],)
-            if params["of"] not in ids:
-                raise ManifestError(f"{where}: key 'of' names unknown analysis "
-                                    f"{params['of']!r}; analyses: {', '.join(ids)}")
-            up_t = next(x[1]["type"] for x in raw if x[0] == params["of"])
-            if up_t not in spec.of_types:
-                raise ManifestError(f"{where}: key 'of' names {params['of']!r}, a {up_t} "
-                                    f"analysis; {t} uses one of {', '.join(spec.of_types)}")
+            of = tuple(params["of"]) if isinstance(params["of"], list) else (params["of"],)
+            for up in of:
+                if up not in ids:
+                    raise ManifestError(f"{where}: key 'of' names unknown analysis "
+                                        f"{up!r}; analyses: {', '.join(ids)}")
+                up_t = next(x[1]["type"] for x in raw if x[0] == up)
+                if up_t not in spec.of_types:
+                    raise ManifestError(f"{where}: key 'of' names {up!r}, a {up_t} "
+                                        f"analysis; {t} uses one of {', '.join(spec.of_types)}")
+        if t == "flutter":
+            pair = params["pair"]
+            if len(pair) != 2 or not all(isinstance(v, _NUM) and not isinstance(v, bool)
+                                         and v > 0 for v in pair.values()):
+                raise ManifestError(f"{where}: key 'pair' must name two modes with their "
+                                    "frequency at the lowest q in Hz, e.g. "
+                                    "{ pitch = 0.3, bending1 = 1.42 }")
         runs = _resolve_runs(camp, a, where, run_ids, required=spec.uses == "runs")
+        if t == "flutter" and params["model"] and not runs:
+            raise ManifestError(f"{where}: a 'model' needs 'runs' (or 'select'): the sweeps "
+                                "its A(q) is fitted to")
         for k in spec.keys:
             if k.kind == "run" and params[k.name] is not None and params[k.name] not in run_ids:
                 raise ManifestError(f"{where}: key {k.name!r} names unknown run "
@@ -432,7 +476,8 @@ def resolve_analyses(camp, docs: Sequence[Any], src: Path) -> list:
         if s.of and not s.runs:
             import dataclasses
 
-            s = dataclasses.replace(s, runs=by_id[s.of[0]].runs)
+            union = [r for up in s.of for r in by_id[up].runs]
+            s = dataclasses.replace(s, runs=tuple(dict.fromkeys(union)))
         out.append(s)
     return out
 
@@ -560,6 +605,7 @@ class Context:
     files: Mapping[str, Path] = field(default_factory=dict)
     tags: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     root: Path | None = None
+    runs: Sequence[str] = ()
 
     def record(self, run_id: str):
         if self.records is None:

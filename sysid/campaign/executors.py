@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import os
+from pathlib import Path
 import time
 from typing import Any, Callable
 
@@ -135,7 +136,8 @@ def _read_inputs(task: dict, type_spec) -> Any:
         ups = []
         for run, folder in task["upstream"]:
             s = read_summary(folder)
-            ups.append({"run": run, "result": None if s is None else s.get("result")})
+            ups.append({"run": run, "analysis": Path(folder).parent.name,
+                        "result": None if s is None else s.get("result")})
         return ups
     if type_spec.per_run:
         r = task["run"]
@@ -175,7 +177,7 @@ def execute_task(task: dict) -> dict:
         inputs = _read_inputs(task, spec)
         ctx = Context(records=lambda r: read(task["run_paths"][r], allow_nan=task["allow_nan"][r]),
                       files={k: v for k, v in task["files"].items()}, tags=task["tags"],
-                      root=None)
+                      root=None, runs=tuple(task["runs"]))
         result = analyse(task["type"], inputs, task["params"], context=ctx)
         summary = result.summary()
         summary = json.loads(json.dumps(summary, default=json_default))

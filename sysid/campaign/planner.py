@@ -66,8 +66,9 @@ def plan(camp, runs: Mapping[str, Mapping[str, Any]]) -> list[Task]:
         file_keys = {rel: digests[p] for rel, p in files.items()}
         out: list[Task] = []
         if spec.uses == "results":
-            ups = by_analysis[a.of[0]]
-            ups = [u for u in ups if u.run is None or u.run in a.runs]
+            ups = [u for up in a.of for u in by_analysis[up]]
+            if len(a.of) == 1:
+                ups = [u for u in ups if u.run is None or u.run in a.runs]
             inputs = sorted({r for u in ups for r in u.runs} | set(a.runs))
             key = task_key(a.type, a.params, [runs[r] for r in inputs], file_keys,
                            [u.key for u in ups])

@@ -1,0 +1,351 @@
+"""The campaign's ``flutter`` analysis: is the next dynamic pressure safe?
+
+From a clearance series (runs at increasing dynamic pressure, each with its
+modal estimates from other analyses, and sweeps for a grey-box model), three
+predictions of the flutter onset with their 90% intervals, side by side:
+
+* **damping extrapolation** per mode of the pair
+  (:func:`sysid.estimate.flutter.damping_extrapolation`);
+* **flutter margin** of the pair (Zimmerman-Weissenburger,
+  :func:`sysid.estimate.flutter.flutter_margin`);
+* **model-based**: the model file's structure fitted jointly as
+  ``A(q) = A0 + q A1 + q^2 A2`` (:func:`sysid.fit.envelope.fit_parametric`),
+  its eigenvalues followed to the first zero crossing, the interval by Monte
+  Carlo over the coefficients' covariance.
+
+The statement compares the next step with the lowest lower bound of the
+predictions that found an onset (the most cautious): a step at or beyond it
+is inside a 90% interval: stop.
+
+The pair is followed across the runs by frequency: at the lowest ``q`` from
+the frequencies the manifest gives, then from the line through the last two
+points; of the estimates within the tolerance the most precise one (smallest
+damping std) is taken, so a mode seen weakly in another run's FRF does not
+replace its own run's estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..core import summary_html
+from ..errors import DataError, ParameterError
+
+__all__ = ["FlutterResult", "flutter", "follow_pair"]
+
+#: Relative frequency tolerance when following a mode from one q to the next
+#: (first step, from the manifest's frequency: a factor of 2 either way).
+_FOLLOW_TOL = 0.35
+_FIRST_RATIO = 2.0
+
+
+def _modes_of(result: Mapping) -> list[dict]:
+    """``{freq_hz, zeta, freq_std, zeta_std}`` of a per-run result's modes."""
+    if result is None:
+        return []
+    if "modes" in result and isinstance(result["modes"], list):
+        out = []
+        for m in result["modes"]:
+            f = m.get("freq_hz")
+            z = m.get("zeta")
+            if f is None or z is None:
+                continue
+            out.append({"freq_hz": float(f), "zeta": float(z),
+                        "freq_std": m.get("freq_std_hz", m.get("freq_std")),
+                        "zeta_std": m.get("zeta_std")})
+        return out
+    if "zeta" in result and ("freq_natural_hz" in result or "freq_hz" in result):
+        return [{"freq_hz": float(result.get("freq_natural_hz") or result["freq_hz"]),
+                 "zeta": float(result["zeta"]), "freq_std": result.get("freq_std_hz"),
+                 "zeta_std": result.get("zeta_std")}]
+    return []
+
+
+def follow_pair(upstream: Sequence[Mapping], tags: Mapping, against: str,
+                pair: Mapping[str, float]) -> dict[str, list[dict]]:
+    """Each mode of ``pair`` (name -> frequency at the lowest q, Hz) followed up in q.
+
+    Returns name -> points ``{run, analysis, q, freq_hz, zeta, freq_std, zeta_std}``.
+    Raises DataError naming the runs where a mode jumps out of the tolerance.
+    """
+    by_q: dict[float, list[dict]] = {}
+    for u in upstream:
+        run = u["run"]
+        q = (tags.get(run) or {}).get(against)
+        if not isinstance(q, (int, float)) or isinstance(q, bool):
+            raise DataError(f"run {run!r} has no numeric tag {against!r} (tags: "
+                            f"{', '.join(sorted(tags.get(run) or {})) or 'none'})")
+        for m in _modes_of(u.get("result")):
+            by_q.setdefault(float(q), []).append({"run": run, "analysis": u.get("analysis", ""),
+                                                  "q": float(q), **m})
+    out: dict[str, list[dict]] = {}
+    for name, f0 in pair.items():
+        pts: list[dict] = []
+        for q in sorted(by_q):
+            if len(pts) >= 2:
+                (qa, fa), (qb, fb) = [(p["q"], p["freq_hz"]) for p in pts[-2:]]
+                pred = fb + (fb - fa) / (qb - qa) * (q - qb) if qb != qa else fb
+                ok = lambda f: abs(f - pred) <= _FOLLOW_TOL * pred
+            else:
+                pred = pts[-1]["freq_hz"] if pts else float(f0)
+                ok = lambda f: pred / _FIRST_RATIO <= f <= pred * _FIRST_RATIO
+            cands = [c for c in by_q[q] if ok(c["freq_hz"])]
+            # the other pair mode's estimates are not candidates when nearer it
+            others = [v for k, v in pair.items() if k != name]
+            if not pts and others:
+                cands = [c for c in cands if all(abs(math.log(c["freq_hz"] / f0))
+                                                 <= abs(math.log(c["freq_hz"] / o))
+                                                 for o in others)]
+            if not cands:
+                if pts and by_q[q]:
+                    seen = ", ".join(f"{c['freq_hz']:.3g} Hz ({c['run']})" for c in by_q[q])
+                    raise DataError(
+                        f"mode {name!r} cannot be followed to {against} = {q:g}: expected near "
+                        f"{pred:.3g} Hz (from runs {', '.join(p['run'] for p in pts[-2:])}), "
+                        f"the runs there give {seen}")
+                continue
+            near = min(cands, key=lambda c: abs(c["freq_hz"] - pred))
+            close = [c for c in cands if abs(c["freq_hz"] - near["freq_hz"])
+                     <= 0.03 * near["freq_hz"]]
+            best = min(close, key=lambda c: (c["zeta_std"] if c["zeta_std"] else math.inf))
+            pts.append(best)
+        out[name] = pts
+    return out
+
+
+@dataclass(eq=False)
+class FlutterResult:
+    """The three onset predictions, the margin points and the go/stop statement."""
+
+    against: str
+    pair: dict
+    tracks: dict                       # mode -> points
+    damping: dict                      # mode -> OnsetPrediction
+    margin: Any                        # OnsetPrediction or None
+    model: dict | None                 # {q, q_low, q_high, ..., locus}
+    next_q: float
+    statement: str
+    stop: bool
+    notes: list = field(default_factory=list)
+
+    def onset(self) -> dict:
+        out = {}
+        found = [p for p in self.damping.values() if p.found]
+        if self.damping:
+            best = min(found, key=lambda p: p.q) if found else next(iter(self.damping.values()))
+            out["damping"] = _onset_dict(best)
+        if self.margin is not None:
+            out["margin"] = _onset_dict(self.margin)
+        if self.model is not None:
+            out["model"] = {k: self.model[k] for k in ("q", "q_low", "q_high", "method", "found",
+                                                       "note")}
+        return out
+
+    def summary(self) -> dict:
+        return {
+            "against": self.against, "pair": self.pair, "onset": self.onset(),
+            "margin_points": list(self.margin.points) if self.margin is not None else [],
+            "damping": {k: v.summary() for k, v in self.damping.items()},
+            "margin": self.margin.summary() if self.margin is not None else None,
+            "model": self.model, "tracks": self.tracks,
+            "next_q": self.next_q, "stop": self.stop, "statement": self.statement,
+            "notes": list(self.notes),
+        }
+
+    def to_pandas(self):
+        import pandas as pd
+
+        rows = [{"predictor": k, **v} for k, v in self.onset().items()]
+        return pd.DataFrame(rows)
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        from ..plot.flutter import plot_flutter
+
+        return plot_flutter(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows = {k: f"{_fmt(v['q'])} ({_fmt(v['q_low'])}–{_fmt(v['q_high'])})"
+                for k, v in self.onset().items()}
+        return summary_html("Flutter onset (90% intervals)", {**rows,
+                                                               "statement": self.statement})
+
+
+def _fmt(v: Any) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "∞" if v == math.inf else "—"
+    return f"{v:.3g}"
+
+
+def _num(v: float) -> float | None:
+    return float(v) if v is not None and math.isfinite(v) else None
+
+
+def _onset_dict(p) -> dict:
+    return {"q": _num(p.q), "q_low": _num(p.q_low),
+            "q_high": _num(p.q_high) if math.isfinite(p.q_high) else None,
+            "method": p.method + (f" ({p.mode})" if p.mode else ""), "found": bool(p.found),
+            "note": p.note}
+
+
+def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
+    from ..fit.envelope import coupling_entries, fit_parametric, onset_draws
+
+    _check_structure(model)
+    fit = fit_parametric(model, records, q_of, order=p["order"], fmin=p["fmin"],
+                         fmax=p["fmax"])
+    qs = fit.q_measured
+    grid = np.linspace(qs[0], q_max, int(round((q_max - qs[0]) / 0.005)) + 1)
+    best, draws = onset_draws(fit, grid, None, p["draws"], seed=0)
+    alpha = (1 - confidence) / 2
+    finite = np.isfinite(draws)
+    lo = float(np.quantile(np.where(finite, draws, np.inf), alpha)) if draws.size else math.nan
+    hi = float(np.quantile(np.where(finite, draws, np.inf), 1 - alpha)) if draws.size else math.nan
+    locus_q = np.round(np.linspace(qs[0], min(max(best if math.isfinite(best) else q_max,
+                                                  qs[-1]) * 1.1, q_max), 41), 4)
+    tracks = fit.eigen_tracks(locus_q)
+    found = math.isfinite(best)
+    crossing = ""
+    if found:
+        k = int(np.argmin(np.abs(grid - best)))
+        re = fit.eigen_tracks(grid[:k + 2]).real[-1]
+        col = int(np.nanargmax(re))
+        crossing = f"{abs(fit.eigen_tracks(grid[:1])[0, col]) / (2 * np.pi):.3g} Hz at {qs[0]:g}"
+    note = (f"A(q) of degree {p['order']} in q, {fit.fit['n_parameters']} coefficients fitted "
+            f"jointly to {len(fit.q_runs)} runs at {len(qs)} dynamic pressures; interval from "
+            f"{p['draws']} Monte Carlo draws over the coefficient covariance")
+    if found:
+        note += f"; the mode that crosses is the one at {crossing}"
+    else:
+        note = "no eigenvalue of A(q) crosses zero up to q = " + f"{q_max:g}; " + note
+    if not math.isfinite(hi):
+        note += (f"; over {100 * alpha:.0f}% of the draws do not cross below q = {q_max:g}: "
+                 "no upper bound")
+    return {
+        "q": _num(best), "q_low": _num(lo), "q_high": _num(hi), "method": "model-based",
+        "found": found, "note": note, "confidence": confidence,
+        "draws_without_onset": int(np.sum(~finite)), "n_draws": int(draws.size),
+        "coupling_entries": coupling_entries_all(model),
+        "fit": fit.fit, "entries": fit.summary()["entries"], "per_q": fit.per_q,
+        "locus": [{"q": float(q), "eigenvalues": [{"re": float(l.real), "im": float(l.imag)}
+                                                 for l in row if np.isfinite(l)]}
+                  for q, row in zip(locus_q, tracks)],
+    }
+
+
+def _blocks(model) -> list[int]:
+    """Modal block of each state: a kinematic row ``x_i' = x_j`` joins i and j."""
+    n = model.n_states
+    block = list(range(n))
+    A = np.asarray(model.A)
+    for i in range(n):
+        nz = np.flatnonzero(A[i])
+        if nz.size == 1 and A[i, nz[0]] == 1.0 and not model.free["A"][i].any():
+            a, b = block[i], block[int(nz[0])]
+            block = [a if x == b else x for x in block]
+    return block
+
+
+def coupling_entries_all(model) -> list[str]:
+    blk = _blocks(model)
+    return [f"A[{model.states[i]},{model.states[j]}]"
+            for i, j in zip(*np.nonzero(model.free["A"])) if blk[i] != blk[j]]
+
+
+def _check_structure(model) -> None:
+    if not coupling_entries_all(model):
+        free = [f"A[{model.states[i]},{model.states[j]}]"
+                for i, j in zip(*np.nonzero(model.free["A"]))]
+        raise ParameterError(
+            f"{model.source or 'model'}: no free entry of A couples two modes (free: "
+            f"{', '.join(free) or 'none'}); A(q) built on it keeps the modes apart and cannot "
+            "flutter: free an aerodynamic coupling entry between the pair's states")
+
+
+def _statement(next_q: float, preds: list[tuple[str, float, float, float]], against: str,
+               last_q: float) -> tuple[str, bool]:
+    if not preds:
+        return (f"no predictor finds an onset from runs up to {against} = {last_q:g}: the "
+                f"next step to {next_q:g} is not cleared by a prediction; proceed only with "
+                "other evidence", False)
+    name, q, lo, hi = min(preds, key=lambda x: x[2])
+    span = f"{q:.3g} ({lo:.3g}–{'∞' if not math.isfinite(hi) else f'{hi:.3g}'})"
+    if next_q >= lo:
+        return (f"the next step to {against} = {next_q:g} is inside the 90% interval of the "
+                f"{name} prediction, onset {span}: stop", True)
+    return (f"{name} prediction: onset {span}; the next step to {next_q:g} keeps a margin of "
+            f"{100 * (lo / next_q - 1):.0f}% to its lower bound", False)
+
+
+def flutter(upstream: Sequence[Mapping], tags: Mapping, *, against: str, pair: Mapping,
+            records: Sequence = (), model=None, params: Mapping | None = None) -> FlutterResult:
+    """The ``flutter`` campaign analysis (see the module docstring)."""
+    from ..estimate.flutter import damping_extrapolation, flutter_margin
+
+    p = dict(params or {})
+    confidence = float(p.get("confidence", 0.9))
+    if len(pair) != 2:
+        raise ParameterError(f"pair must name two modes with their frequencies, got "
+                             f"{dict(pair)!r}")
+    tracks = follow_pair(upstream, tags, against, pair)
+    qs_all = sorted({p_["q"] for pts in tracks.values() for p_ in pts}
+                    | {float((tags.get(r.id if hasattr(r, "id") else r) or {}).get(against, math.nan))
+                       for r in records} - {math.nan})
+    qs_all = [q for q in qs_all if math.isfinite(q)]
+    if len(qs_all) < 3:
+        raise DataError(f"the runs span {len(qs_all)} values of {against} "
+                        f"({', '.join(f'{q:g}' for q in qs_all) or 'none'}); an onset "
+                        "prediction needs at least 3 (4 for a quadratic damping or margin)")
+    last_q = max(qs_all)
+    steps = np.diff(qs_all)
+    next_q = float(p["next"]) if p.get("next") is not None else float(last_q + steps[-1])
+    q_max = float(p.get("q_max") or 3 * last_q)
+    notes = []
+    damping = {}
+    for name, pts in tracks.items():
+        if len({x["q"] for x in pts}) < 3:
+            notes.append(f"mode {name!r}: estimates at only {len(pts)} values of {against}; "
+                         "no damping extrapolation")
+            continue
+        std = [x["zeta_std"] if x["zeta_std"] else math.nan for x in pts]
+        if not all(s > 0 for s in std):
+            miss = [x["run"] for x, s in zip(pts, std) if not s > 0]
+            raise DataError(f"mode {name!r}: runs {', '.join(miss)} give no damping std")
+        damping[name] = damping_extrapolation(
+            [x["q"] for x in pts], [x["zeta"] for x in pts], std,
+            [x["freq_hz"] for x in pts], mode=name, confidence=confidence, q_max=q_max)
+    names = list(pair)
+    a = {x["q"]: x for x in tracks[names[0]]}
+    b = {x["q"]: x for x in tracks[names[1]]}
+    common = sorted(set(a) & set(b))
+    margin = None
+    if len(common) >= 3:
+        def col(d, k):
+            return [float(d[q][k]) if d[q][k] is not None else 0.0 for q in common]
+        margin = flutter_margin(common, col(a, "freq_hz"), col(a, "zeta"), col(b, "freq_hz"),
+                                col(b, "zeta"), freq1_std=col(a, "freq_std"),
+                                zeta1_std=col(a, "zeta_std"), freq2_std=col(b, "freq_std"),
+                                zeta2_std=col(b, "zeta_std"), confidence=confidence,
+                                q_max=q_max)
+        for pt, q in zip(margin.points, common):
+            pt["runs"] = [a[q]["run"], b[q]["run"]]
+    else:
+        notes.append(f"both modes at only {len(common)} values of {against}: no flutter margin")
+    model_pred = None
+    if model is not None and records:
+        q_of = [float(tags[r.id][against]) for r in records]
+        model_pred = _model_prediction(records, q_of, model, p, q_max, confidence)
+    preds = []
+    for pr in [*damping.values(), margin]:
+        if pr is not None and pr.found:
+            preds.append((pr.method + (f" ({pr.mode})" if pr.mode else ""), pr.q, pr.q_low,
+                          pr.q_high))
+    if model_pred is not None and model_pred["found"] and model_pred["q_low"] is not None:
+        preds.append(("model-based", model_pred["q"], model_pred["q_low"],
+                      model_pred["q_high"] if model_pred["q_high"] is not None else math.inf))
+    statement, stop = _statement(next_q, preds, against, last_q)
+    return FlutterResult(against, dict(pair), tracks, damping, margin, model_pred, next_q,
+                         statement, stop, notes)
