@@ -52,10 +52,11 @@ def _modes_of(result: Mapping) -> list[dict]:
         for m in result["modes"]:
             f = m.get("freq_hz")
             z = m.get("zeta")
-            if f is None or z is None:
+            if f is None or z is None or m.get("real"):
                 continue
             out.append({"freq_hz": float(f), "zeta": float(z),
-                        "freq_std": m.get("freq_std_hz", m.get("freq_std")),
+                        "freq_std": m.get("freq_hz_std", m.get("freq_std_hz",
+                                                              m.get("freq_std"))),
                         "zeta_std": m.get("zeta_std")})
         return out
     if "zeta" in result and ("freq_natural_hz" in result or "freq_hz" in result):
@@ -265,6 +266,13 @@ def _check_structure(model) -> None:
             "flutter: free an aerodynamic coupling entry between the pair's states")
 
 
+def _g3(v: float) -> str:
+    """Three significant digits, trailing zeros kept (1.30, 0.950, 585)."""
+    if not math.isfinite(v):
+        return "∞"
+    return format(v, "#.3g").rstrip(".")
+
+
 def _statement(next_q: float, preds: list[tuple[str, float, float, float]], against: str,
                last_q: float) -> tuple[str, bool]:
     if not preds:
@@ -272,7 +280,7 @@ def _statement(next_q: float, preds: list[tuple[str, float, float, float]], agai
                 f"next step to {next_q:g} is not cleared by a prediction; proceed only with "
                 "other evidence", False)
     name, q, lo, hi = min(preds, key=lambda x: x[2])
-    span = f"{q:.3g} ({lo:.3g}–{'∞' if not math.isfinite(hi) else f'{hi:.3g}'})"
+    span = f"{_g3(q)} ({_g3(lo)}–{_g3(hi)})"
     if next_q >= lo:
         return (f"the next step to {against} = {next_q:g} is inside the 90% interval of the "
                 f"{name} prediction, onset {span}: stop", True)

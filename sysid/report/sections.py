@@ -150,12 +150,38 @@ def _rows(type_: str, o: dict, tags: dict) -> list[dict]:
         return [{"run": p["run"], r["against"]: _num(p["x"]),
                  "peak Hz": _num(p["peak_freq_hz"], ".5g"), "peak |H|": _num(p["peak_mag"])}
                 for p in r.get("points", [])]
+    if type_ == "flutter":
+        return _onset_rows(r)
     if type_ == "correlate":
         return [{"quantity": x["quantity"], "test": _num(x["test"], ".5g"),
                  "reference": _num(x["reference"], ".5g"),
                  "difference %": _num(x["difference_percent"], "+.1f"),
                  "statement": x["statement"]} for x in r.get("rows", [])]
     return []
+
+
+def _interval(v: dict) -> str:
+    lo, hi = v.get("q_low"), v.get("q_high")
+    if v.get("q") is None:
+        return "—"
+    return f"{_num(lo, '.3g')} – {'∞' if hi is None else _num(hi, '.3g')}"
+
+
+def _onset_rows(r: dict) -> list[dict]:
+    """The three predictions side by side."""
+    names = {"model": "model-based (A(q) fitted jointly)", "margin": "flutter margin (Z-W)",
+             "damping": "damping extrapolation"}
+    rows = []
+    for k in ("model", "margin", "damping"):
+        v = (r.get("onset") or {}).get(k)
+        if v is None:
+            continue
+        rows.append({"predictor": names[k] + (f": {v['method'].split('(')[-1].rstrip(')')}"
+                                              if k == "damping" and "(" in v["method"] else ""),
+                     "onset": _num(v.get("q"), ".3g") if v.get("found") else "none predicted",
+                     "90% interval": _interval(v) if v.get("found") else "—",
+                     "basis": v.get("note", "")})
+    return rows
 
 
 #: What each figure the workers draw shows, by (analysis type, figure name).
@@ -173,6 +199,9 @@ _CAPTIONS = {
     ("compare", "figure"): "group means with ±1σ and the values",
     ("linearity", "figure"): "FRF magnitude at each amplitude, peaks marked",
     ("correlate", "figure"): "test against reference",
+    ("flutter", "figure"): "damping against the dynamic pressure with the extrapolations "
+                           "(90% bands), the flutter margin, and the root locus of the "
+                           "identified A(q); dotted red: the next step",
 }
 
 
@@ -190,9 +219,11 @@ def _summary_section(camp, outcomes: list, tags: dict) -> Section:
                              f"{len(outcomes)} tasks (an analysis on one run, or on all its "
                              f"runs), {n_failed} failed.")
     ok = [o for o in outcomes if o["error"] is None]
+    # tfest analyses that feed a flutter analysis are modal fits, not actuator models
+    modal_fits = {up for a in camp.analyses if a.type == "flutter" for up in a.of}
     servo = []
     for o in ok:
-        if o["type"] == "tfest":
+        if o["type"] == "tfest" and o["analysis"] not in modal_fits:
             r = o["result"]
             servo.append({"analysis": o["analysis"], "run": o["run"],
                           "model": f"({_poly(r['num'], r.get('num_std'))}) / "
@@ -213,6 +244,14 @@ def _summary_section(camp, outcomes: list, tags: dict) -> Section:
                               "configuration": where, "mode": k + 1,
                               "freq Hz": _pm(m["freq_hz"], m.get("freq_std_hz", m.get("freq_std")),
                                              ".5g"),
+                              "zeta": _pm(m.get("zeta"), m.get("zeta_std"))})
+        elif o["type"] == "tfest" and o["analysis"] in modal_fits:
+            for k, m in enumerate(o["result"].get("modes", [])):
+                modes.append({"analysis": o["analysis"], "run": o["run"],
+                              "configuration": _tags(o["run"], tags,
+                                                     camp.analysis(o["analysis"]).runs),
+                              "mode": k + 1,
+                              "freq Hz": _pm(m["freq_hz"], m.get("freq_hz_std"), ".5g"),
                               "zeta": _pm(m.get("zeta"), m.get("zeta_std"))})
         elif o["type"] == "logdec":
             r = o["result"]
@@ -239,6 +278,12 @@ def _summary_section(camp, outcomes: list, tags: dict) -> Section:
                              "statement": x["statement"]})
     if corr:
         sec.tables.append(_df(corr, "Test against model"))
+    for o in ok:
+        if o["type"] == "flutter":
+            r = o["result"]
+            sec.tables.append(_df(_onset_rows(r), f"Envelope ({o['analysis']}): predicted "
+                                                  f"flutter onset in {r['against']}"))
+            sec.paragraphs.append(f"Envelope ({o['analysis']}): {r['statement']}.")
     failed = [{"analysis": o["analysis"], "run": o["run"] or "all", "error": o["error"]}
               for o in outcomes if o["error"] is not None]
     if failed:
@@ -251,6 +296,8 @@ def _summary_section(camp, outcomes: list, tags: dict) -> Section:
 def _analysis_sections(camp, outcomes: list, tags: dict) -> list[Section]:
     out = []
     for a in camp.analyses:
+        if a.type == "flutter":      # in the Envelope section
+            continue
         mine = [o for o in outcomes if o["analysis"] == a.id]
         params = {k: v for k, v in a.params.items() if v is not None}
         text = (f"{a.description + ' ' if a.description else ''}{a.type} on "
@@ -274,6 +321,42 @@ def _analysis_sections(camp, outcomes: list, tags: dict) -> list[Section]:
             sec.error = f"{sum(o['error'] is not None for o in mine)} of {len(mine)} failed"
         out.append(sec)
     return out
+
+
+def _envelope_section(camp, outcomes: list) -> Section | None:
+    """Envelope expansion: the flutter analyses' predictions, statement and figures."""
+    mine = [o for o in outcomes if o["type"] == "flutter"]
+    if not mine:
+        return None
+    sec = Section("Envelope", "Is the next dynamic pressure safe? Three predictions of the "
+                  "flutter onset from the subcritical runs, each with its 90% interval: the "
+                  "damping of each mode extrapolated to zero, the Zimmerman-Weissenburger "
+                  "flutter margin of the mode pair, and the model file's structure fitted "
+                  "jointly as A(q) with its eigenvalues followed to the first zero crossing. "
+                  "A next step at or beyond the lowest lower bound is inside a 90% interval.")
+    for o in mine:
+        if o["error"] is not None:
+            sec.paragraphs.append(f"FAILED ({o['analysis']}): {o['error']}")
+            sec.error = "failed"
+            continue
+        r = o["result"]
+        sec.paragraphs.append(f"{o['analysis']}: {r['statement']}.")
+        sec.tables.append(_df(_onset_rows(r), f"{o['analysis']}: predicted onset "
+                                              f"({r['against']})"))
+        pts = []
+        for name, track in (r.get("tracks") or {}).items():
+            for p in track:
+                pts.append({"mode": name, r["against"]: _num(p["q"]), "run": p["run"],
+                            "freq Hz": _pm(p["freq_hz"], p.get("freq_std"), ".4g"),
+                            "zeta": _pm(p["zeta"], p.get("zeta_std"))})
+        if pts:
+            sec.tables.append(_df(pts, "The mode pair across the runs (±1σ)"))
+        for note in r.get("notes", []):
+            sec.paragraphs.append(note + ".")
+        for name, png in o.get("figure_png", {}).items():
+            sec.figures.append(png)
+            sec.captions.append(f"{o['analysis']}: {_CAPTIONS.get(('flutter', name), name)}")
+    return sec
 
 
 def _runs_section(camp, runs: list) -> Section:
@@ -318,7 +401,9 @@ def campaign_sections(camp, result) -> list[Section]:
     """Summary, one section per analysis, the runs, and a provenance appendix."""
     tags = {r.id: dict(r.tags) for r in camp.runs}
     outcomes = result.outcomes
-    return [_summary_section(camp, outcomes, tags), *_analysis_sections(camp, outcomes, tags),
+    envelope = _envelope_section(camp, outcomes)
+    return [_summary_section(camp, outcomes, tags), *([envelope] if envelope else []),
+            *_analysis_sections(camp, outcomes, tags),
             _runs_section(camp, result.runs), _provenance_section(camp, result.runs, outcomes)]
 
 
