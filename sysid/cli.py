@@ -694,9 +694,11 @@ def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_mod
     for wn in res.warnings:
         click.echo(f"  warning: hit {wn['hit']}: {wn['warning']}")
     refined = res.params.get("time_refinement")
-    if refined:
+    if isinstance(refined, dict) and refined.get("applied"):
         click.echo("  poles refined in time against the whole record (Y = H F across hits "
-                   "that overlap)" + (f": {refined}" if isinstance(refined, str) else ""))
+                   "that overlap)")
+    elif isinstance(refined, dict):
+        click.echo(f"  time refinement (hits overlap) not applied: {refined.get('reason', '')}")
     click.echo(f"  {'mode':>4} {'freq Hz':>10} {'zeta':>9} {'zeta std':>9} "
                f"{'half-power':>10} {'circle':>9}")
     coarse = False

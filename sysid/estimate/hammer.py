@@ -88,6 +88,10 @@ MAX_ZETA_CV = 0.5
 #: the pre-trigger above PRETRIGGER_LIMIT of the record's peak response.
 RINGING_LIMIT = 0.1
 PRETRIGGER_LIMIT = 0.05
+#: The time-domain refinement of hits that ring into each other replaces
+#: the frequency-domain poles only when it cuts the RMS time residual by at
+#: least this fraction (see _refine_in_time).
+TIME_REFINE_MIN_GAIN = 0.05
 
 
 @dataclass
@@ -1203,8 +1207,14 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) 
     the force with its pole ``lambda`` discretised exactly, ``exp(lambda/fs)``),
     a direct term and an offset: residues linear (solved at each step),
     poles by least squares from the frequency-domain estimate. The refined
-    frequency and damping replace the frequency-domain ones when the fit
-    explains the record better (``params["time_refinement"]``).
+    frequency and damping replace the frequency-domain ones only when they
+    reduce the RMS time residual by at least ``TIME_REFINE_MIN_GAIN``
+    (``params["time_refinement"]``): poles that are wrong because the
+    previous hit rang into the records leave a residual the refinement cuts
+    by 11-80 % (simulated, 18-28 % ringing); poles already consistent with
+    the record gain well under 1 % (the demo GVT "-Foam,+Tip", 48 % ringing
+    on a 0.45 % mode: 0.4 %), and replacing them would only trade the
+    frequency-domain fit for the time fit's own bias (there +4 % on zeta).
     """
     import scipy.signal as sig
     from scipy.optimize import least_squares
@@ -1256,11 +1266,18 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) 
     except (ValueError, np.linalg.LinAlgError):
         return
     before, after = float(np.sqrt(np.mean(r0**2))), float(np.sqrt(np.mean(sol.fun**2)))
+    gain = 1.0 - after / before if before > 0 else 0.0
+    applied = bool(sol.success and gain >= TIME_REFINE_MIN_GAIN)
     info = {"band_hz": [float(lo), float(hi)], "decimation": q,
             "freq_hz_frequency_domain": fn0.tolist(),
             "zeta_frequency_domain": [float(v) for v in m.zeta],
             "rms_residual_before": before, "rms_residual_after": after,
-            "nfev": int(sol.nfev), "applied": bool(sol.success and after < before)}
+            "residual_reduction": gain, "min_reduction": TIME_REFINE_MIN_GAIN,
+            "nfev": int(sol.nfev), "applied": applied}
+    if not applied:
+        info["reason"] = (
+            f"kept the frequency-domain poles: the refinement reduced the time residual by "
+            f"{gain:.1%} (needs {TIME_REFINE_MIN_GAIN:.0%}), so they already explain the record")
     if info["applied"]:
         m.freq_hz = sol.x[:fn0.size].copy()
         m.zeta = sol.x[fn0.size:].copy()
