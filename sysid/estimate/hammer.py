@@ -707,6 +707,10 @@ def _process(
 
     # band: where the hammer puts energy (force spectrum within 20 dB), and
     # no wider than the resonances need
+    # a band the user gave may cut through a mode's skirt: LSCF fits the
+    # neighbours just outside it too (the default band ends where the force
+    # no longer excites, so there is nothing beyond it to fit)
+    band_given = fmin is not None or fmax is not None
     if fmax is None:
         fmax, rule = _default_fmax(freq, Gxx[0, 0], H[:, 0], coh[:, 0], fs)
         params["fmax_rule"] = rule
@@ -744,6 +748,7 @@ def _process(
         order = min(max_order, n_lines - 2)
         params["lscf_max_order"] = order
         modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=order, tau=tau,
+                     neighbours=0.2 if band_given else 0.0,
                      frf_type=frf_type)
         # The envelope test above sees the modes that dominate the response;
         # a weak, lightly damped mode (a low mode in acceleration) can still
@@ -889,16 +894,24 @@ def _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type) -> list[d
 
     if len(used) < 2:
         return []
+    # the neighbours LSCF fitted just outside the band are fitted here too
+    fmin, fmax = modes.params.get("fit_band_hz", (fmin, fmax))
     sel = (freq >= fmin) & (freq <= fmax) & (freq > 0)
+    nb = modes.params.get("neighbours_fitted", [])
     start = np.array([_pole(f, z) for f, z in zip(modes.params["freq_measured_hz"],
                                                    modes.params["zeta_measured"])])
+    n_rep = start.size
+    start = np.r_[start, [_pole(d["freq_hz"], d["zeta"]) for d in nb]]
+    order = np.argsort(start.imag)
+    back = np.argsort(order)
     out = []
     for j, k in enumerate(used):
         with np.errstate(divide="ignore", invalid="ignore"):
             h = Y[j][:, sel] / X[j][None, sel]
         if not np.all(np.isfinite(h)):
             continue
-        fk, zk = _pole_params(refine_poles(freq[sel], h, start, frf_type=frf_type))
+        fitted = refine_poles(freq[sel], h, start[order], frf_type=frf_type)[back]
+        fk, zk = _pole_params(fitted[:n_rep])
         fk, zk = remove_window_damping(fk, zk, tau)
         out += [{"hit": int(k), "mode": m, "freq_hz": float(fk[m]), "zeta": float(zk[m])}
                 for m in range(fk.size)]

@@ -2,9 +2,10 @@
 
 Three estimators, from the most general to the simplest cross-check:
 
-:func:`lscf`
-    Least-squares complex-frequency (LSCF, the pole estimator inside
-    PolyMAX): a common-denominator rational model in the z-domain basis
+:func:`lscf` (and :func:`polymax`, the same on every reference)
+    Least-squares complex-frequency (LSCF; with several references the
+    poly-reference form, PolyMAX, a right matrix-fraction model with a
+    matrix denominator): a common-denominator rational model in the z-domain basis
     ``Omega_k = exp(j omega_k dt)`` with real coefficients, fitted by the
     real-valued normal equations reduced to the denominator, for model
     orders 2..N. Poles are tracked across orders in a stabilization diagram
@@ -46,6 +47,7 @@ from .correlate import mac
 __all__ = [
     "ModalResult",
     "lscf",
+    "polymax",
     "lsfd",
     "refine_poles",
     "half_power_bandwidth",
@@ -505,49 +507,89 @@ def refine_poles(freq, H, poles, *, frf_type="accelerance", lines=5.0, max_shift
 def _lscf_normal_equations(omega, h, dt, max_order, weights=None):
     """Reduced normal matrix blocks for the highest order.
 
-    Returns ``R, S, T`` summed the way the reduction needs them: a list of
-    per-output ``(R_o, S_o, T_o)``; leading sub-blocks give lower orders.
+    ``h`` is ``(n_out, n_in, F)``: per output the right matrix-fraction
+    equations ``N_o(z) - H_o(z) D(z) = 0`` (``H_o`` the row of its FRFs to
+    every input, ``D`` an ``n_in x n_in`` matrix polynomial; one input is
+    the scalar common-denominator LSCF). Returns a list of per-output
+    ``(R_o, S_o, T_o)`` with the denominator unknowns ordered by power,
+    then input (``(j, i)``), so leading sub-blocks give lower orders.
     """
     # Every block is Toeplitz: X^H diag(c) X [a, b] = sum_k c_k z_k^(b - a),
     # so only the 2n+1 power sums are needed (O(F n) instead of O(F n^2)).
     n = max_order
+    m = h.shape[1]
+    n1 = n + 1
     Zd = np.exp(1j * np.outer(omega * dt, np.arange(-n, n + 1)))  # z_k^d, (F, 2n+1)
-    lag = np.arange(n + 1)[None, :] - np.arange(n + 1)[:, None] + n  # b - a + n
+    lag = np.arange(n1)[None, :] - np.arange(n1)[:, None] + n  # b - a + n
     blocks = []
-    for o, ho in enumerate(h):
+    for o, ho in enumerate(h):  # ho: (m, F)
         if weights is None:
-            w2 = np.full(ho.shape, 1.0 / max(np.mean(np.abs(ho) ** 2), 1e-300))
+            w2 = np.full(ho.shape[-1], 1.0 / max(np.mean(np.abs(ho) ** 2), 1e-300))
         else:
             w2 = weights[o] ** 2
         pR = w2.astype(complex) @ Zd
-        pS = -(w2 * ho) @ Zd
-        pT = (w2 * np.abs(ho) ** 2) @ Zd
-        blocks.append((pR.real[lag], pS.real[lag], pT.real[lag]))
+        pS = -(w2 * ho) @ Zd                                          # (m, 2n+1)
+        pT = (w2 * np.conj(ho)[:, None, :] * ho[None, :, :]) @ Zd     # (m, m, 2n+1)
+        S = pS.real[:, lag].transpose(1, 2, 0).reshape(n1, n1 * m)   # [a, (b, i)]
+        T = pT.real[:, :, lag].transpose(2, 0, 3, 1).reshape(n1 * m, n1 * m)  # [(a,i),(b,j)]
+        blocks.append((pR.real[lag], S, T))
     return blocks
 
 
-def _lscf_poles(blocks, order, dt):
+def _lscf_poles(blocks, order, dt, m=1):
+    """Poles and participation vectors of the order-``order`` model.
+
+    The denominator ``D(z) = sum_j alpha_j z^j`` (``alpha_order = I``) is
+    solved from the reduced normal equations; its poles are the eigenvalues
+    of the block companion matrix of ``D(z)^T`` and the first block of each
+    eigenvector is the mode's participation vector (left null vector of
+    ``D``), one entry per input.
+    """
     n1 = order + 1
-    M = np.zeros((n1, n1))
+    k = m * n1
+    M = np.zeros((k, k))
     for R, S, T in blocks:
-        Rn, Sn, Tn = R[:n1, :n1], S[:n1, :n1], T[:n1, :n1]
-        M += Tn - Sn.T @ np.linalg.solve(Rn, Sn)
-    # monic denominator: alpha_n = 1
+        Sn = S[:n1, :k]
+        M += T[:k, :k] - Sn.T @ np.linalg.solve(R[:n1, :n1], Sn)
+    mn = m * order
     try:
-        alpha = np.linalg.solve(M[:order, :order], -M[:order, order])
+        alpha = np.linalg.solve(M[:mn, :mn], -M[:mn, mn:])
     except np.linalg.LinAlgError:
-        alpha = np.linalg.lstsq(M[:order, :order], -M[:order, order], rcond=None)[0]
-    coeffs = np.r_[alpha, 1.0]  # ascending powers of z
-    zr = np.roots(coeffs[::-1])
-    zr = zr[np.abs(zr) > 0]
-    return np.log(zr.astype(complex)) / dt
+        alpha = np.linalg.lstsq(M[:mn, :mn], -M[:mn, mn:], rcond=None)[0]
+    C = np.zeros((mn, mn))
+    C[:-m, m:] = np.eye(mn - m)
+    C[-m:, :] = -np.hstack([a.T for a in alpha.reshape(order, m, m)])  # -alpha_j^T
+    zr, V = np.linalg.eig(C)
+    ok = np.abs(zr) > 0
+    return np.log(zr[ok].astype(complex)) / dt, V[:m, ok]
 
 
 def _physical_poles(poles, fmin, fmax, max_zeta):
+    """Indices of the physical poles in ``fmin..fmax``, by frequency."""
     f, z = _pole_params(poles)
-    keep = (poles.imag > 0) & (z > 0) & (z < max_zeta) & (f >= fmin) & (f <= fmax)
-    p = poles[keep]
-    return p[np.argsort(p.imag)]
+    keep = np.flatnonzero((poles.imag > 0) & (z > 0) & (z < max_zeta) & (f >= fmin) & (f <= fmax))
+    return keep[np.argsort(poles[keep].imag)]
+
+
+def _rank_one(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mode shape and participation of residue matrices ``(n_out, n_in, M)``.
+
+    ``R_m ~ psi_m l_m^T`` (first singular pair), with ``l_m`` scaled to 1 at
+    the reference that excites the mode most, so ``psi_m`` is that
+    reference's residue column; one input gives ``psi = R[:, 0]``, ``l = 1``.
+    """
+    n_out, n_in, M = R.shape
+    if n_in == 1:
+        return R[:, 0, :].copy(), np.ones((1, M), dtype=complex)
+    psi = np.zeros((n_out, M), dtype=complex)
+    part = np.zeros((n_in, M), dtype=complex)
+    for m in range(M):
+        u, sv, vh = np.linalg.svd(R[:, :, m])
+        l = vh[0]
+        c = l[int(np.argmax(np.abs(l)))]
+        part[:, m] = l / c
+        psi[:, m] = sv[0] * u[:, 0] * c
+    return psi, part
 
 
 @dataclass(eq=False)
@@ -569,7 +611,13 @@ class ModalResult:
         Number of model orders in which the mode was stable.
     residues : ndarray, complex, shape (n_outputs, n_modes)
         Receptance residues per response (mode shapes scaled by the
-        driving-point participation).
+        driving-point participation); with several references, the mode
+        shape of the rank-one factor ``R = psi l^T`` scaled to the
+        reference that excites the mode most.
+    participation : ndarray, complex, shape (n_inputs, n_modes) or None
+        Modal participation of each reference (1 at the strongest).
+    residues_by_input : ndarray, complex, shape (n_outputs, n_inputs, n_modes) or None
+        The LSFD residues of every output/reference pair.
     half_power, circle : list of dict
         Cross-check estimates per mode (``freq_hz``, ``zeta`` corrected for
         the window, ``resolution_limited`` when fewer than 3 lines lie in the
@@ -581,8 +629,9 @@ class ModalResult:
         ``"d"`` + damping, ``"v"`` + vector, ``"s"`` all stable).
     outputs, inputs : list of str
     freq, frf : ndarray
-        The fitted lines and FRFs ``(n_outputs, F)``.
-    synthesis : ndarray, complex, shape (n_outputs, F)
+        The fitted lines and FRFs ``(n_outputs * n_inputs, F)`` (one row per
+        output, output-major over the references when several).
+    synthesis : ndarray, complex, shape (n_outputs * n_inputs, F)
         The LSFD model evaluated at ``freq`` (windowed poles, as fitted).
     params : dict
         Band, orders, tolerances, window tau, frf type.
@@ -608,6 +657,8 @@ class ModalResult:
     synthesis: np.ndarray | None = None
     params: dict = field(default_factory=dict)
     unit: str = ""
+    participation: np.ndarray | None = None
+    residues_by_input: np.ndarray | None = None
 
     @property
     def n_modes(self) -> int:
@@ -649,6 +700,11 @@ class ModalResult:
                     for k, o in enumerate(self.outputs)
                 },
             })
+            if self.participation is not None and len(self.inputs) > 1:
+                out[-1]["participation"] = {
+                    i: {"re": float(self.participation[j, m].real),
+                        "im": float(self.participation[j, m].imag)}
+                    for j, i in enumerate(self.inputs)}
         return out
 
     def to_pandas(self):
@@ -691,6 +747,9 @@ class ModalResult:
             freq_std_hz=self.freq_std_hz[idx], zeta_spread=self.zeta_spread[idx],
             freq_spread_hz=self.freq_spread_hz[idx], n_stable=self.n_stable[idx],
             residues=self.residues[:, idx],
+            participation=None if self.participation is None else self.participation[:, idx],
+            residues_by_input=(None if self.residues_by_input is None
+                               else self.residues_by_input[:, :, idx]),
             half_power=[self.half_power[k] for k in keep if k < len(self.half_power)],
             circle=[self.circle[k] for k in keep if k < len(self.circle)],
             params=params,
@@ -812,20 +871,30 @@ def lscf(
     max_zeta: float = 0.2,
     tau: float | None = None,
     frf_type: str = "accelerance",
-    input: str | None = None,
+    input: str | Sequence[str] | None = None,
     outputs: Sequence[str] | None = None,
     weights: Any = None,
     refine: bool = True,
     min_contribution: float = 0.1,
+    neighbours: float | None = 0.2,
 ) -> ModalResult:
     """Modal parameters by LSCF (PolyMAX-style poles) with a stabilization diagram.
 
     Parameters
     ----------
     frf : FRF
-        Measured FRFs; one input is used (``input``), all or the named outputs.
+        Measured FRFs: all or the named outputs, to one input or to several
+        (references). With several, the model is a right matrix fraction
+        ``H = N D^-1`` with an ``n_in x n_in`` matrix denominator
+        (poly-reference LSCF, PolyMAX): poles and participation vectors come
+        from its block companion matrix, the stabilization's vector
+        criterion compares participation vectors, and LSFD gives residues
+        per reference (``residues_by_input``), factored into mode shapes
+        (``residues``) and participation (``participation``).
     fmin, fmax : float, optional
         Band in Hz (default: the FRF's first non-zero line to its last line).
+        Modes are reported inside it; poles are found and fitted in the band
+        widened by ``neighbours`` (see there).
     max_order, min_order : int
         Denominator orders fitted (number of poles incl. conjugates).
     n_modes : int, optional
@@ -844,7 +913,8 @@ def lscf(
         response; removed from every damping estimate.
     frf_type : {"accelerance", "mobility", "receptance"}
         Used by the residual terms and the circle fit.
-    input : str, optional
+    input : str or sequence of str, optional
+        The reference(s); default: the FRF's only input, or all its inputs.
     outputs : sequence of str, optional
     weights : array_like, shape (n_freq,) or (n_outputs, n_freq), optional
         Per-line weights on the FRF's lines, ideally ``1 / std(H)`` (the
@@ -858,6 +928,12 @@ def lscf(
         A stable pole is kept as a mode only if its modal term explains at
         least this share of ``|H|`` at its natural frequency on some
         response (noise and computational poles explain almost nothing).
+    neighbours : float or None
+        A given band edge is moved out by this fraction of the band's width
+        (within the FRF's lines) for finding and fitting poles, so a mode
+        just outside, whose skirt reaches into the band, is fitted with the
+        rest (listed in ``params["neighbours_fitted"]`` and a note, not
+        reported as a mode). 0 or None: the band as given.
 
     Returns
     -------
@@ -883,7 +959,18 @@ def lscf(
         raise ParameterError(
             f"model orders must satisfy 1 <= min_order <= max_order, got {min_order}..{max_order}"
         )
-    i_in = frf._in(input)
+    if not (neighbours is None or 0 <= float(neighbours) <= 1):
+        raise ParameterError(f"neighbours must be a fraction of the band in 0..1, got {neighbours!r}")
+    if isinstance(input, str) or (input is None and len(frf.inputs) == 1):
+        i_idx = [frf._in(input)]
+    elif input is None:  # several references: poly-reference LSCF (PolyMAX)
+        i_idx = list(range(len(frf.inputs)))
+    else:
+        i_idx = [frf._in(i) for i in input]
+        if not i_idx or len(set(i_idx)) != len(i_idx):
+            raise ParameterError(f"inputs must be distinct names of the FRF's inputs, got {input!r}")
+    ins = [frf.inputs[i] for i in i_idx]
+    n_in = len(i_idx)
     outs = list(outputs) if outputs is not None else list(frf.outputs)
     o_idx = [frf._out(o) for o in outs]
     f_all = frf.freq
@@ -896,14 +983,25 @@ def lscf(
         raise ParameterError(
             f"band {lo:g}..{hi:g} Hz is not inside the FRF's lines {f_all[0]:g}..{f_all[-1]:g} Hz"
         )
-    sel = (f_all >= lo) & (f_all <= hi) & (f_all > 0)
+    # A band edge that cuts through the skirt of a mode just outside leaves
+    # that mode's share in the band: fitted without its pole it biases the
+    # modes inside (the residual terms are flat, a skirt is not). Poles are
+    # found in the band widened by ``neighbours`` of its width each side
+    # (within the FRF's lines), fitted together, and only those inside the
+    # band are reported.
+    pad = (hi - lo) * float(neighbours or 0.0)
+    wlo = max(lo - pad, float(pos[0])) if fmin is not None else lo
+    whi = min(hi + pad, float(f_all[-1])) if fmax is not None else hi
+    sel = (f_all >= wlo) & (f_all <= whi) & (f_all > 0)
     freq = f_all[sel]
-    h = frf.data[o_idx, i_in][:, sel]
+    h3 = frf.data[o_idx][:, i_idx][:, :, sel]  # (n_out, n_in, F)
+    h = h3.reshape(len(outs) * n_in, freq.size)  # one row per pair, output-major
+    pairs = outs if n_in == 1 else [f"{o}/{i}" for o in outs for i in ins]
     if not np.all(np.isfinite(h)):
         raise EstimationError("LSCF: the FRF holds NaN or inf lines in the band")
     if freq.size < max_order + 2:
         raise EstimationError(
-            f"LSCF: {freq.size} lines in {lo:g}..{hi:g} Hz are too few for model order {max_order}"
+            f"LSCF: {freq.size} lines in {wlo:g}..{whi:g} Hz are too few for model order {max_order}"
         )
     wts = None
     if weights is not None:
@@ -912,8 +1010,8 @@ def lscf(
         if not np.all(np.isfinite(wts)) or np.any(wts < 0) or not np.any(wts > 0):
             raise ParameterError("LSCF weights must be finite, >= 0 and not all zero")
     omega = 2 * np.pi * freq
-    dt = 1.0 / (2.0 * hi)  # the band's top maps to the Nyquist point z = -1
-    blocks = _lscf_normal_equations(omega, h, dt, max_order, wts)
+    dt = 1.0 / (2.0 * whi)  # the band's top maps to the Nyquist point z = -1
+    blocks = _lscf_normal_equations(omega, h3, dt, max_order, wts)
 
     orders = list(range(min_order, max_order + 1))
     if min_stable is None:
@@ -921,9 +1019,16 @@ def lscf(
     stab: list[dict] = []
     prev: list[dict] = []
     stable_pts: list[dict] = []
+    # the vector criterion: participation vectors with several references
+    # (PolyMAX), LSFD residues with one reference and several responses
+    multi = n_in > 1 or h.shape[0] > 1
     for n in orders:
-        poles = _physical_poles(_lscf_poles(blocks, n, dt), lo, hi, max_zeta)
-        if poles.size and h.shape[0] > 1:
+        all_poles, part = _lscf_poles(blocks, n, dt, n_in)
+        idx = _physical_poles(all_poles, wlo, whi, max_zeta)
+        poles = all_poles[idx]
+        if n_in > 1:
+            res = part[:, idx]
+        elif poles.size and h.shape[0] > 1:
             res, *_ = lsfd(freq, h, poles, frf_type=frf_type, _fast=True)
         else:  # one response: the vector criterion is void
             res = np.ones((h.shape[0], poles.size), dtype=complex)
@@ -938,8 +1043,7 @@ def lscf(
                     status = "f"
                     dz = abs(q["zeta"] - zm) <= zeta_tol * abs(zm)
                     dv = 1 - mac(q["shape"], res[:, m])[0, 0] <= mac_tol
-                    # one response: no vector to compare, "v" would say nothing
-                    multi = h.shape[0] > 1
+                    # one response, one reference: no vector, "v" would say nothing
                     status = ("s" if dz and dv else "d" if dz else "v" if dv and multi else "f")
             d = {"order": n, "freq_hz": fm, "zeta": zm, "status": status,
                  "pole": complex(p), "shape": res[:, m]}
@@ -953,7 +1057,7 @@ def lscf(
     if not clusters:
         raise EstimationError(
             f"LSCF: no pole stable in at least {min_stable} of orders {min_order}..{max_order} "
-            f"in {lo:g}..{hi:g} Hz (tolerances: frequency {freq_tol:.0%}, damping {zeta_tol:.0%})"
+            f"in {wlo:g}..{whi:g} Hz (tolerances: frequency {freq_tol:.0%}, damping {zeta_tol:.0%})"
         )
     reps = []
     for c in clusters:
@@ -973,42 +1077,63 @@ def lscf(
     keep = np.flatnonzero(contrib >= min_contribution)
     dropped = [{"freq_hz": float(_pole_params(poles[m:m + 1])[0][0]),
                 "contribution": float(contrib[m])} for m in range(poles.size) if m not in keep]
+    reps = [reps[m] for m in keep]
+    poles = poles[keep]
+    contrib = contrib[keep]
+    # every resonance found is fitted; those outside the band are neighbours
+    f_fit = _pole_params(poles)[0]
+    inside = np.flatnonzero((f_fit >= lo) & (f_fit <= hi))
     if n_modes is not None:
-        keep = np.array(sorted(sorted(keep, key=lambda m: -reps[m][4])[:n_modes]), dtype=int)
-    if keep.size == 0:
+        inside = np.array(sorted(sorted(inside, key=lambda m: -reps[m][4])[:n_modes]), dtype=int)
+    if inside.size == 0:
         raise EstimationError(
             f"LSCF: the stable poles in {lo:g}..{hi:g} Hz explain less than "
             f"{min_contribution:.0%} of the FRF at their frequencies (no resonance found)"
         )
-    reps = [reps[m] for m in keep]
-    poles = poles[keep]
-    contrib = contrib[keep]
+    nb = [m for m in range(poles.size) if m not in inside and not lo <= f_fit[m] <= hi]
+    neighbours_fitted = [{"freq_hz": float(f_fit[m]), "zeta": float(_pole_params(poles[m:m + 1])[1][0]),
+                          "contribution": float(contrib[m])} for m in nb]
+    fitted = np.r_[inside, nb].astype(int)  # reported modes first, then the neighbours
+    res_all, _, _, synthesis = lsfd(freq, h, poles[fitted], frf_type=frf_type)
+    k_in = inside.size
+    reps = [reps[m] for m in inside]
+    poles = poles[inside]
+    contrib = contrib[inside]
+    residues = res_all[:, :k_in]
     f_meas, z_meas = _pole_params(poles)
-    residues, _, _, synthesis = lsfd(freq, h, poles, frf_type=frf_type)
     f_true, z_true = remove_window_damping(f_meas, z_meas, tau)
+    shapes, participation = _rank_one(residues.reshape(len(outs), n_in, k_in))
+    notes = []
+    if neighbours_fitted:
+        notes.append("fitted with the neighbouring mode(s) just outside the band at "
+                     + ", ".join(f"{d['freq_hz']:.5g} Hz" for d in neighbours_fitted)
+                     + f" (poles from {wlo:.5g}..{whi:.5g} Hz; not reported)")
 
     # cross-checks on the response with the largest residue, in the band
     # between the neighbouring modes
-    edges = np.r_[lo, 0.5 * (f_meas[1:] + f_meas[:-1]), hi]
+    f_edges = np.sort(np.r_[f_meas, [d["freq_hz"] for d in neighbours_fitted]])
     hp_list, cf_list, rejected_checks = [], [], []
+    df_line = float(np.median(np.diff(freq))) if freq.size > 1 else np.inf
     for m in range(f_meas.size):
         k = int(np.argmax(np.abs(residues[:, m])))
+        below, above = f_edges[f_edges < f_meas[m]], f_edges[f_edges > f_meas[m]]
+        e_lo = 0.5 * (below.max() + f_meas[m]) if below.size else wlo
+        e_hi = 0.5 * (above.min() + f_meas[m]) if above.size else whi
         bw = max(2 * z_meas[m] * f_meas[m], 2 * (freq[1] - freq[0]) if freq.size > 1 else 0)
-        a, b = max(edges[m], f_meas[m] - 6 * bw), min(edges[m + 1], f_meas[m] + 6 * bw)
+        a, b = max(e_lo, f_meas[m] - 6 * bw), min(e_hi, f_meas[m] + 6 * bw)
         try:
             hp = half_power_bandwidth(freq, h[k], a, b)
             hf, hz = remove_window_damping(hp["freq_hz"], hp["zeta"], tau)
-            hp.update(freq_hz=float(hf), zeta=float(hz), zeta_measured=hp["zeta"], output=outs[k])
+            hp.update(freq_hz=float(hf), zeta=float(hz), zeta_measured=hp["zeta"], output=pairs[k])
         except EstimationError:
             hp = {}
         try:
-            a2, b2 = max(edges[m], f_meas[m] - 2 * bw), min(edges[m + 1], f_meas[m] + 2 * bw)
+            a2, b2 = max(e_lo, f_meas[m] - 2 * bw), min(e_hi, f_meas[m] + 2 * bw)
             cf = circle_fit(freq, h[k], a2, b2, frf_type=frf_type)
             cfz, czz = remove_window_damping(cf["freq_hz"], cf["zeta"], tau)
-            cf.update(freq_hz=float(cfz), zeta=float(czz), zeta_measured=cf["zeta"], output=outs[k])
+            cf.update(freq_hz=float(cfz), zeta=float(czz), zeta_measured=cf["zeta"], output=pairs[k])
         except EstimationError:
             cf = {}
-        df_line = float(np.median(np.diff(freq))) if freq.size > 1 else np.inf
         for name, est, out in (("half-power", hp, hp_list), ("circle fit", cf, cf_list)):
             est, why = _checked_cross(est, f_meas[m], z_meas[m], df_line, max_zeta)
             out.append(est)
@@ -1016,21 +1141,28 @@ def lscf(
                 rejected_checks.append({"mode": m, "method": name, "reason": why})
 
     nan = np.full(f_meas.size, np.nan)
+    method = "LSCF" if n_in == 1 else "PolyMAX"
     return ModalResult(
         freq_hz=np.asarray(f_true), zeta=np.asarray(z_true),
         zeta_std=nan.copy(), freq_std_hz=nan.copy(),
         zeta_spread=np.array([r[3] for r in reps]),
         freq_spread_hz=np.array([r[2] for r in reps]),
         n_stable=np.array([r[4] for r in reps]),
-        residues=residues, half_power=hp_list, circle=cf_list, stabilization=stab,
-        outputs=outs, inputs=[frf.inputs[i_in]], freq=freq, frf=h, synthesis=synthesis,
-        unit=_common(frf.units_of(o, frf.inputs[i_in]) for o in outs),
+        residues=shapes, half_power=hp_list, circle=cf_list, stabilization=stab,
+        outputs=outs, inputs=ins, freq=freq, frf=h, synthesis=synthesis,
+        unit=_common(frf.units_of(o, i) for o in outs for i in ins),
+        participation=participation,
+        residues_by_input=residues.reshape(len(outs), n_in, k_in),
         params={
-            "method": "LSCF", "fmin_hz": lo, "fmax_hz": hi, "min_order": min_order,
+            "method": method, "fmin_hz": lo, "fmax_hz": hi, "min_order": min_order,
             "max_order": max_order, "freq_tol": freq_tol, "zeta_tol": zeta_tol,
             "mac_tol": mac_tol, "min_stable": min_stable, "max_zeta": max_zeta,
             "tau_s": tau, "window_correction": "pole shift 1/tau" if tau else None,
-            "frf_type": frf_type, "dt_s": dt,
+            "frf_type": frf_type, "dt_s": dt, "n_references": n_in,
+            "fit_band_hz": [wlo, whi], "neighbours": neighbours,
+            "neighbours_fitted": neighbours_fitted, "notes": notes,
+            "stability_vector": ("participation vectors" if n_in > 1 else
+                                 "LSFD residues" if h.shape[0] > 1 else None),
             "refined": bool(refine), "min_contribution": min_contribution,
             "contribution": contrib.tolist(), "dropped_poles": dropped,
             "freq_lscf_hz": [r[0] for r in reps], "zeta_lscf": [r[1] for r in reps],
@@ -1039,3 +1171,12 @@ def lscf(
             "cross_checks_rejected": rejected_checks,
         },
     )
+
+
+def polymax(frf: FRF, fmin: float | None = None, fmax: float | None = None,
+            **kwargs: Any) -> ModalResult:
+    """Poly-reference LSCF (PolyMAX) on every input of ``frf``: :func:`lscf`
+    with ``input`` set to all of the FRF's references (the same estimator,
+    stabilization and result; one input gives single-reference LSCF)."""
+    kwargs.setdefault("input", list(frf.inputs))
+    return lscf(frf, fmin, fmax, **kwargs)
