@@ -92,6 +92,11 @@ PRETRIGGER_LIMIT = 0.05
 #: the frequency-domain poles only when it cuts the RMS time residual by at
 #: least this fraction (see _refine_in_time).
 TIME_REFINE_MIN_GAIN = 0.05
+#: Default record length (continuous record): at least RESOLVE_LINES lines
+#: per RESOLVE_SPACING of the lowest mode found, so two modes that close
+#: are separated by the line spacing (as far as the spacing of the hits allows).
+RESOLVE_SPACING = 0.04
+RESOLVE_LINES = 4
 
 
 @dataclass
@@ -875,9 +880,14 @@ def _default_fmax(freq, gxx, H, coh, fs) -> tuple[float, str]:
     pk = pk[np.max(coh[:, k][:, pk], axis=0) > 0.95] if pk.size else pk
     # with few hits and long records (tens of thousands of lines) noise
     # spikes reach 10 dB prominence and 0.95 coherence by chance
-    # (P = 0.05^(hits-1) per line); a resonance also stands 10 dB above the
-    # median level of the band
-    pk = pk[logm[pk] > np.median(logm) + math.log(10 ** 0.5)] if pk.size else pk
+    # (P = 0.05^(hits-1) per line); a resonance is coherent on the lines
+    # either side too. (A level test against the band's median, used
+    # before, hid weak modes above a strong one in accelerance, whose
+    # mass line lifts the median: the tool-holder's 2610/2729 Hz pair.)
+    if pk.size:
+        c = np.max(coh[:, k], axis=0)
+        side = np.minimum(c[np.clip(pk - 1, 0, c.size - 1)], c[np.clip(pk + 1, 0, c.size - 1)])
+        pk = pk[side > 0.95]
     if pk.size == 0:
         return f_force, "force autospectrum 20 dB below its low-frequency level (max 0.4 fs)"
     top = 1.25 * float(freq[k][pk[-1]])
@@ -1174,6 +1184,31 @@ def hammer_test(
         )
 
     res = run(n, exp_window, rule, fmax)
+
+    def reset_overloads():  # the overload check runs again on the new records
+        for h in hits:
+            if h.reason.startswith("overload"):
+                h.accepted, h.reason = True, ""
+
+    if record_length is None and res.modes is not None and res.modes.n_modes and n < limit:
+        # The decay rule knows nothing of line spacing: a heavily damped
+        # dominant mode makes short records whose lines merge close modes
+        # (the tool-holder's 0.026 s, 38.6 Hz, took 2610/2729 Hz as one).
+        # Lines RESOLVE_LINES per RESOLVE_SPACING of the lowest mode found
+        # resolve two modes that close anywhere in the band. When the decay
+        # rule's records are too short for that, they grow to the spacing
+        # of the hits (between the two, a lightly damped mode would be cut
+        # while still ringing: residue off by its remaining amplitude); the
+        # exponential window, removed as a pole shift, handles the decay.
+        f_low = float(np.min(res.modes.params["freq_measured_hz"]))
+        n_res = int(math.ceil(fs * RESOLVE_LINES / (RESOLVE_SPACING * f_low)))
+        if n_res > n:
+            rule = (f"spacing of the hits: {RESOLVE_LINES} lines per {RESOLVE_SPACING:.0%} of the "
+                    f"lowest mode ({f_low:.4g} Hz) need {fs / n_res:.3g} Hz lines; {rule} gave "
+                    f"{n / fs:.3g} s ({fs / n:.3g} Hz)")
+            n = limit
+            reset_overloads()
+            res = run(n, exp_window, rule, fmax)
     ends = res.window.get("mode_end_level") or []
     if (record_length is None and isinstance(exp_window, str) and exp_window == "auto"
             and ends and max(ends) > MODE_END_LIMIT):
@@ -1189,9 +1224,7 @@ def hammer_test(
         rule2 = (f"spacing of the hits, with tau from the slowest mode ({m.freq_hz[k]:.4g} Hz): "
                  f"it still rang at {max(ends):.2g} of its start at the end of the "
                  f"{n / fs:g} s record ({rule})")
-        for h in hits:  # the overload check runs again on the longer records
-            if h.reason.startswith("overload"):
-                h.accepted, h.reason = True, ""
+        reset_overloads()
         res = run(limit, tau2, rule2, fmax)
     if (res.modes is not None and res.modes.n_modes and res.warnings
             and not any(h.reason.startswith("overload") for h in hits)):

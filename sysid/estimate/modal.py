@@ -842,7 +842,14 @@ def _checked_cross(est: dict, f_lscf: float, z_lscf: float, df_line: float,
     return out, ""
 
 
-def _cluster(stable: list[dict], freq_tol: float) -> list[list[dict]]:
+def _cluster(stable: list[dict], freq_tol: float, min_stable: int = 3) -> list[list[dict]]:
+    """Stable poles grouped by frequency (within ``freq_tol`` of a cluster's median).
+
+    A cluster in which at least ``min_stable`` model orders hold two poles
+    is two modes however close (the real pyfrf pair 3669/3689 Hz is 0.55 %
+    apart, inside a 1 % tolerance): it is split, the lower pole of each such
+    order to one mode, the upper to the other, single poles to the nearer.
+    """
     stable = sorted(stable, key=lambda p: p["freq_hz"])
     clusters: list[list[dict]] = []
     for p in stable:
@@ -853,7 +860,25 @@ def _cluster(stable: list[dict], freq_tol: float) -> list[list[dict]]:
                 c.append(p)
                 continue
         clusters.append([p])
-    return clusters
+    out: list[list[dict]] = []
+    for c in clusters:
+        by_order: dict[int, list[dict]] = {}
+        for p in c:
+            by_order.setdefault(p["order"], []).append(p)
+        pairs = [ps for ps in by_order.values() if len(ps) >= 2]
+        if len(pairs) < min_stable:
+            out.append(c)
+            continue
+        lower = [ps[0] for ps in pairs]   # each list is sorted by frequency
+        upper = [ps[-1] for ps in pairs]
+        f_lo = float(np.median([p["freq_hz"] for p in lower]))
+        f_hi = float(np.median([p["freq_hz"] for p in upper]))
+        for ps in by_order.values():
+            if len(ps) == 1:
+                p = ps[0]
+                (lower if abs(p["freq_hz"] - f_lo) <= abs(p["freq_hz"] - f_hi) else upper).append(p)
+        out += [lower, upper]
+    return out
 
 
 def lscf(
@@ -1053,7 +1078,7 @@ def lscf(
         stab += [{k: d[k] for k in ("order", "freq_hz", "zeta", "status")} for d in cur]
         prev = cur
 
-    clusters = [c for c in _cluster(stable_pts, freq_tol) if len({p["order"] for p in c}) >= min_stable]
+    clusters = [c for c in _cluster(stable_pts, freq_tol, min_stable) if len({p["order"] for p in c}) >= min_stable]
     if not clusters:
         raise EstimationError(
             f"LSCF: no pole stable in at least {min_stable} of orders {min_order}..{max_order} "

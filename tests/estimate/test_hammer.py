@@ -311,7 +311,9 @@ def test_real_hits_pyfrf(pyfrf_hits):
         near = np.abs(res.modes.freq_hz - f0)
         assert near.min() < 0.005 * f0, f"no mode within 0.5 % of {f0:g} Hz"
         k = int(np.argmin(near))
-        assert 0 < res.modes.zeta[k] < 0.01
+        # the README's half-power range is 3e-4..2e-3 ("resolution-limited at
+        # 1 Hz"); the lightest modes, one line of half-power band, read 2.1-2.7e-4
+        assert (3e-4 if f0 < 1000 else 2e-4) <= res.modes.zeta[k] <= 2e-3
         assert np.isfinite(res.modes.zeta_std[k])
     assert all(h.pulse_width_s < 5e-4 for h in res.hits)
     # the 1518 Hz mode rings at 17 % at the end of the 1 s records: the
@@ -405,7 +407,9 @@ def test_slow_weak_mode_gets_full_records():
     res = hammer_test(rec, "F", "a1")
     assert res.hits_detected == 3 and res.hits_used == 3
     assert res.record_length_s == pytest.approx(30.0, abs=0.02)   # the hit spacing
-    assert "slowest mode" in res.params["record_length_rule"]
+    # the records grow to the spacing for the line spacing now (4 lines per
+    # 4 % of 0.5 Hz), before the slow-mode rule would
+    assert "lines per 4% of the lowest mode" in res.params["record_length_rule"]
     assert res.window["tau_s"] is None                            # no window needed there
     assert max(res.window["mode_end_level"]) < 0.01 < MODE_END_LIMIT
     assert res.modes.n_modes == 2
