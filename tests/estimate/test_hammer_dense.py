@@ -3,7 +3,6 @@ reaches what the force excites, the default record resolves modes 4 % apart."""
 
 import numpy as np
 import pytest
-from scipy import signal
 
 import sysid
 from sysid.estimate.hammer import RESOLVE_LINES, RESOLVE_SPACING, hammer_test
@@ -13,30 +12,17 @@ FS = 25600.0
 MODES = [(1070.0, 0.034, 1.0), (1255.0, 0.02, 0.6), (2610.0, 0.01, 0.1), (2729.0, 0.01, 0.1)]
 
 
-def _record(contact=0.3e-3, spacing=0.5, n_hits=5, noise=1e-3, seed=0):
-    """Accelerance (FOH) of MODES to 0.3 ms half-sine hits (force band ~4.4 kHz)."""
-    rng = np.random.default_rng(seed)
-    hits = [0.05 + spacing * k for k in range(n_hits)]
-    t = np.arange(int((hits[-1] + spacing) * FS)) / FS
-    f = np.zeros_like(t)
-    for th in hits:
-        m = (t >= th) & (t <= th + contact)
-        f[m] += 100 * (1 + 0.1 * rng.standard_normal()) * np.sin(np.pi * (t[m] - th) / contact)
-    y = np.zeros_like(t)
-    for fn, z, a in MODES:
-        w = 2 * np.pi * fn
-        b, den, _ = signal.cont2discrete(([a, 0, 0], [1, 2 * z * w, w * w]), 1 / FS, method="foh")
-        y += signal.lfilter(np.ravel(b), np.ravel(den), f)
-    fm = f + noise * 100 * rng.standard_normal(t.size)
-    y = y + noise * np.abs(y).max() * rng.standard_normal(t.size)
-    return sysid.Record(np.c_[fm, y], FS, ["F", "a1"], kind="impact")
+@pytest.fixture
+def dense_record(impact_record):
+    """0.3 ms half-sine hits 0.5 s apart (force band ~4.4 kHz)."""
+    return impact_record(MODES, 0.5, 1e-3, 0, fs=FS, contact=0.3e-3, first=0.05, n_hits=5)
 
 
-def test_defaults_find_the_weak_close_pair():
+def test_defaults_find_the_weak_close_pair(dense_record):
     """Before: the band stopped at 1.25 x 1264 Hz (the pair, 20 dB down in
     accelerance, failed a test against the band's median level) and the
     pair was missed. Now all four within 0.002 % / 0.5 %."""
-    res = hammer_test(_record(), "F", "a1")
+    res = hammer_test(dense_record, "F", "a1")
     assert res.params["fmax_hz"] > 2729 * 1.1
     df = res.frf.params["resolution_hz"]
     assert df <= RESOLVE_SPACING * 1070 / RESOLVE_LINES
@@ -50,8 +36,8 @@ def test_defaults_find_the_weak_close_pair():
         assert np.isfinite(res.modes.zeta_std[k])
 
 
-def test_user_band_through_a_skirt_fits_the_neighbour():
-    res = hammer_test(_record(), "F", "a1", fmax=1200.0)
+def test_user_band_through_a_skirt_fits_the_neighbour(dense_record):
+    res = hammer_test(dense_record, "F", "a1", fmax=1200.0)
     assert res.modes.n_modes == 1
     assert res.modes.freq_hz[0] == pytest.approx(1070.0, rel=3e-3)
     assert res.modes.zeta[0] == pytest.approx(0.034, rel=0.05)

@@ -3,9 +3,6 @@
 
 import numpy as np
 import pytest
-from scipy import signal
-
-import sysid
 from sysid.estimate.hammer import RINGING_LIMIT, hammer_test
 
 LOW = (1.35, 0.0254, 1.0)
@@ -13,23 +10,11 @@ HIGH = (6.1, 0.015, 0.8)
 FS = 512.0
 
 
-def _overlapping(modes, spacing, noise=1e-3, seed=0):
-    """Accelerance response (FOH) of the modes to four 5 ms half-sine hits."""
-    rng = np.random.default_rng(seed)
-    hits = [1.0 + spacing * k for k in range(4)]
-    t = np.arange(int((hits[-1] + spacing) * FS)) / FS
-    f = np.zeros_like(t)
-    for th in hits:
-        m = (t >= th) & (t <= th + 5e-3)
-        f[m] += 100 * (1 + 0.1 * rng.standard_normal()) * np.sin(np.pi * (t[m] - th) / 5e-3)
-    y = np.zeros_like(t)
-    for fn, z, a in modes:
-        w = 2 * np.pi * fn
-        b, den, _ = signal.cont2discrete(([a, 0, 0], [1, 2 * z * w, w * w]), 1 / FS, method="foh")
-        y += signal.lfilter(np.ravel(b), np.ravel(den), f)
-    fm = f + noise * 100 * rng.standard_normal(t.size)
-    y = y + noise * np.abs(y).max() * rng.standard_normal(t.size)
-    return sysid.Record(np.c_[fm, y], FS, ["F", "a1"], kind="impact")
+@pytest.fixture
+def overlapping(impact_record):
+    """Accelerance response of modes to half-sine hits (see tests/estimate/conftest.py)."""
+    return lambda modes, spacing, noise=1e-3, seed=0: impact_record(modes, spacing, noise, seed,
+                                                                    fs=FS)
 
 
 def match(res, modes):
@@ -42,12 +27,12 @@ def match(res, modes):
 
 @pytest.mark.parametrize("spacing", [8.0, 6.0])     # the low mode at 18-20 % and 28 %
 @pytest.mark.parametrize("modes", [[LOW], [LOW, HIGH]], ids=["1mode", "2modes"])
-def test_damping_within_5_percent_when_hits_overlap(modes, spacing):
+def test_damping_within_5_percent_when_hits_overlap(modes, spacing, overlapping):
     """Hits 8 s apart: the 1.35 Hz mode still rings at 18-20 % of its start when
     the next hit comes. The windowed-force FRF gave zeta -6.3 % (two modes,
     8 s), -0.8 % / -1.0 % (one mode, 8 s / 6 s); the time-domain refinement
     against the measured force gives 0.0-0.1 %."""
-    rec = _overlapping(modes, spacing)
+    rec = overlapping(modes, spacing)
     res = hammer_test(rec, "F", "a1")
     assert res.hits_used == 4
     lvl = max(h.ringing_level for h in res.hits[1:])
@@ -60,16 +45,16 @@ def test_damping_within_5_percent_when_hits_overlap(modes, spacing):
     assert res.summary()["modes"][0]["zeta"] == pytest.approx(res.modes.zeta[0])
 
 
-def test_time_refinement_is_nearly_exact_without_noise():
+def test_time_refinement_is_nearly_exact_without_noise(overlapping):
     """What is left is the decimation to 10 samples per period of the band edge."""
-    rec = _overlapping([LOW, HIGH], 8.0, noise=0.0)
+    rec = overlapping([LOW, HIGH], 8.0, noise=0.0)
     res = hammer_test(rec, "F", "a1")
     for (f, z, k), m in zip(match(res, [LOW, HIGH]), [LOW, HIGH]):
         assert f == pytest.approx(m[0], rel=1e-5)
         assert z == pytest.approx(m[1], rel=2e-3)
 
 
-def test_well_spaced_hits_are_not_refined():
-    rec = _overlapping([HIGH], 8.0)                  # 6.1 Hz at 1.5 %: gone in 8 s
+def test_well_spaced_hits_are_not_refined(overlapping):
+    rec = overlapping([HIGH], 8.0)                  # 6.1 Hz at 1.5 %: gone in 8 s
     res = hammer_test(rec, "F", "a1")
     assert res.warnings == [] and "time_refinement" not in res.params
