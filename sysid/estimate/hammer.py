@@ -88,6 +88,15 @@ MAX_ZETA_CV = 0.5
 #: the pre-trigger above PRETRIGGER_LIMIT of the record's peak response.
 RINGING_LIMIT = 0.1
 PRETRIGGER_LIMIT = 0.05
+#: The time-domain refinement of hits that ring into each other replaces
+#: the frequency-domain poles only when it cuts the RMS time residual by at
+#: least this fraction (see _refine_in_time).
+TIME_REFINE_MIN_GAIN = 0.05
+#: Default record length (continuous record): at least RESOLVE_LINES lines
+#: per RESOLVE_SPACING of the lowest mode found, so two modes that close
+#: are separated by the line spacing (as far as the spacing of the hits allows).
+RESOLVE_SPACING = 0.04
+RESOLVE_LINES = 4
 
 
 @dataclass
@@ -703,6 +712,10 @@ def _process(
 
     # band: where the hammer puts energy (force spectrum within 20 dB), and
     # no wider than the resonances need
+    # a band the user gave may cut through a mode's skirt: LSCF fits the
+    # neighbours just outside it too (the default band ends where the force
+    # no longer excites, so there is nothing beyond it to fit)
+    band_given = fmin is not None or fmax is not None
     if fmax is None:
         fmax, rule = _default_fmax(freq, Gxx[0, 0], H[:, 0], coh[:, 0], fs)
         params["fmax_rule"] = rule
@@ -740,6 +753,7 @@ def _process(
         order = min(max_order, n_lines - 2)
         params["lscf_max_order"] = order
         modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=order, tau=tau,
+                     neighbours=0.2 if band_given else 0.0,
                      frf_type=frf_type)
         # The envelope test above sees the modes that dominate the response;
         # a weak, lightly damped mode (a low mode in acceleration) can still
@@ -866,9 +880,14 @@ def _default_fmax(freq, gxx, H, coh, fs) -> tuple[float, str]:
     pk = pk[np.max(coh[:, k][:, pk], axis=0) > 0.95] if pk.size else pk
     # with few hits and long records (tens of thousands of lines) noise
     # spikes reach 10 dB prominence and 0.95 coherence by chance
-    # (P = 0.05^(hits-1) per line); a resonance also stands 10 dB above the
-    # median level of the band
-    pk = pk[logm[pk] > np.median(logm) + math.log(10 ** 0.5)] if pk.size else pk
+    # (P = 0.05^(hits-1) per line); a resonance is coherent on the lines
+    # either side too. (A level test against the band's median, used
+    # before, hid weak modes above a strong one in accelerance, whose
+    # mass line lifts the median: the tool-holder's 2610/2729 Hz pair.)
+    if pk.size:
+        c = np.max(coh[:, k], axis=0)
+        side = np.minimum(c[np.clip(pk - 1, 0, c.size - 1)], c[np.clip(pk + 1, 0, c.size - 1)])
+        pk = pk[side > 0.95]
     if pk.size == 0:
         return f_force, "force autospectrum 20 dB below its low-frequency level (max 0.4 fs)"
     top = 1.25 * float(freq[k][pk[-1]])
@@ -885,16 +904,24 @@ def _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type) -> list[d
 
     if len(used) < 2:
         return []
+    # the neighbours LSCF fitted just outside the band are fitted here too
+    fmin, fmax = modes.params.get("fit_band_hz", (fmin, fmax))
     sel = (freq >= fmin) & (freq <= fmax) & (freq > 0)
+    nb = modes.params.get("neighbours_fitted", [])
     start = np.array([_pole(f, z) for f, z in zip(modes.params["freq_measured_hz"],
                                                    modes.params["zeta_measured"])])
+    n_rep = start.size
+    start = np.r_[start, [_pole(d["freq_hz"], d["zeta"]) for d in nb]]
+    order = np.argsort(start.imag)
+    back = np.argsort(order)
     out = []
     for j, k in enumerate(used):
         with np.errstate(divide="ignore", invalid="ignore"):
             h = Y[j][:, sel] / X[j][None, sel]
         if not np.all(np.isfinite(h)):
             continue
-        fk, zk = _pole_params(refine_poles(freq[sel], h, start, frf_type=frf_type))
+        fitted = refine_poles(freq[sel], h, start[order], frf_type=frf_type)[back]
+        fk, zk = _pole_params(fitted[:n_rep])
         fk, zk = remove_window_damping(fk, zk, tau)
         out += [{"hit": int(k), "mode": m, "freq_hz": float(fk[m]), "zeta": float(zk[m])}
                 for m in range(fk.size)]
@@ -1157,6 +1184,31 @@ def hammer_test(
         )
 
     res = run(n, exp_window, rule, fmax)
+
+    def reset_overloads():  # the overload check runs again on the new records
+        for h in hits:
+            if h.reason.startswith("overload"):
+                h.accepted, h.reason = True, ""
+
+    if record_length is None and res.modes is not None and res.modes.n_modes and n < limit:
+        # The decay rule knows nothing of line spacing: a heavily damped
+        # dominant mode makes short records whose lines merge close modes
+        # (the tool-holder's 0.026 s, 38.6 Hz, took 2610/2729 Hz as one).
+        # Lines RESOLVE_LINES per RESOLVE_SPACING of the lowest mode found
+        # resolve two modes that close anywhere in the band. When the decay
+        # rule's records are too short for that, they grow to the spacing
+        # of the hits (between the two, a lightly damped mode would be cut
+        # while still ringing: residue off by its remaining amplitude); the
+        # exponential window, removed as a pole shift, handles the decay.
+        f_low = float(np.min(res.modes.params["freq_measured_hz"]))
+        n_res = int(math.ceil(fs * RESOLVE_LINES / (RESOLVE_SPACING * f_low)))
+        if n_res > n:
+            rule = (f"spacing of the hits: {RESOLVE_LINES} lines per {RESOLVE_SPACING:.0%} of the "
+                    f"lowest mode ({f_low:.4g} Hz) need {fs / n_res:.3g} Hz lines; {rule} gave "
+                    f"{n / fs:.3g} s ({fs / n:.3g} Hz)")
+            n = limit
+            reset_overloads()
+            res = run(n, exp_window, rule, fmax)
     ends = res.window.get("mode_end_level") or []
     if (record_length is None and isinstance(exp_window, str) and exp_window == "auto"
             and ends and max(ends) > MODE_END_LIMIT):
@@ -1172,9 +1224,7 @@ def hammer_test(
         rule2 = (f"spacing of the hits, with tau from the slowest mode ({m.freq_hz[k]:.4g} Hz): "
                  f"it still rang at {max(ends):.2g} of its start at the end of the "
                  f"{n / fs:g} s record ({rule})")
-        for h in hits:  # the overload check runs again on the longer records
-            if h.reason.startswith("overload"):
-                h.accepted, h.reason = True, ""
+        reset_overloads()
         res = run(limit, tau2, rule2, fmax)
     if (res.modes is not None and res.modes.n_modes and res.warnings
             and not any(h.reason.startswith("overload") for h in hits)):
@@ -1203,8 +1253,14 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) 
     the force with its pole ``lambda`` discretised exactly, ``exp(lambda/fs)``),
     a direct term and an offset: residues linear (solved at each step),
     poles by least squares from the frequency-domain estimate. The refined
-    frequency and damping replace the frequency-domain ones when the fit
-    explains the record better (``params["time_refinement"]``).
+    frequency and damping replace the frequency-domain ones only when they
+    reduce the RMS time residual by at least ``TIME_REFINE_MIN_GAIN``
+    (``params["time_refinement"]``): poles that are wrong because the
+    previous hit rang into the records leave a residual the refinement cuts
+    by 11-80 % (simulated, 18-28 % ringing); poles already consistent with
+    the record gain well under 1 % (the demo GVT "-Foam,+Tip", 48 % ringing
+    on a 0.45 % mode: 0.4 %), and replacing them would only trade the
+    frequency-domain fit for the time fit's own bias (there +4 % on zeta).
     """
     import scipy.signal as sig
     from scipy.optimize import least_squares
@@ -1256,11 +1312,18 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) 
     except (ValueError, np.linalg.LinAlgError):
         return
     before, after = float(np.sqrt(np.mean(r0**2))), float(np.sqrt(np.mean(sol.fun**2)))
+    gain = 1.0 - after / before if before > 0 else 0.0
+    applied = bool(sol.success and gain >= TIME_REFINE_MIN_GAIN)
     info = {"band_hz": [float(lo), float(hi)], "decimation": q,
             "freq_hz_frequency_domain": fn0.tolist(),
             "zeta_frequency_domain": [float(v) for v in m.zeta],
             "rms_residual_before": before, "rms_residual_after": after,
-            "nfev": int(sol.nfev), "applied": bool(sol.success and after < before)}
+            "residual_reduction": gain, "min_reduction": TIME_REFINE_MIN_GAIN,
+            "nfev": int(sol.nfev), "applied": applied}
+    if not applied:
+        info["reason"] = (
+            f"kept the frequency-domain poles: the refinement reduced the time residual by "
+            f"{gain:.1%} (needs {TIME_REFINE_MIN_GAIN:.0%}), so they already explain the record")
     if info["applied"]:
         m.freq_hz = sol.x[:fn0.size].copy()
         m.zeta = sol.x[fn0.size:].copy()
