@@ -12,6 +12,7 @@ import contextlib
 import json
 import math
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -303,6 +304,48 @@ def _print_run(result, as_json: bool) -> int:
     return 0
 
 
+def _watch_line(cycle) -> str:
+    """One status line of ``sysid run --watch`` for a finished cycle."""
+    when = time.strftime("%H:%M:%S", time.localtime(cycle.started))
+    what = ", ".join(cycle.changes) if cycle.changes else "first run"
+    head = f"[{when}] #{cycle.number} {what}:"
+    if cycle.result is None:
+        return f"{head} error: {cycle.message}"
+    out = cycle.result.summary()
+    n_cached = sum(a["cached"] for a in out["analyses"])
+    line = (f"{head} {len(out['runs'])} runs ({sum(not r['cached'] for r in out['runs'])} "
+            f"ingested), {len(out['analyses'])} analyses "
+            f"({len(out['analyses']) - n_cached} run, {n_cached} cached)")
+    if out["report"]:
+        line += (f", report {out['report']['html']}"
+                 + (" (unchanged)" if out["report_cached"] else " (rebuilt)"))
+    failed = [f"{a['id']}/{a['run'] or 'all'}" for a in out["analyses"] if "error" in a]
+    line += f", {len(failed)} failed" + (f" ({', '.join(failed[:3])}"
+                                         + (", ..." if len(failed) > 3 else "") + ")"
+                                         if failed else "")
+    return line + f" in {cycle.seconds:.1f} s"
+
+
+def _watch_run(campaign_dir: Path, as_json: bool, **kwargs) -> int:
+    """``sysid run --watch``: status lines on stderr (JSON Lines on stdout with --json)."""
+    from .campaign.watch import watch
+
+    def on_cycle(cycle) -> None:
+        if as_json:
+            emit_json(cycle.summary())
+        else:
+            click.echo(_watch_line(cycle), err=True)
+
+    def on_wait(names: list) -> None:
+        if not as_json:
+            click.echo(f"waiting for {', '.join(names)} (being written)", err=True)
+
+    click.echo(f"watching {campaign_dir} (Ctrl-C stops)", err=True)
+    watch(campaign_dir, on_cycle=on_cycle, on_wait=on_wait, **kwargs)
+    click.echo(f"stopped watching {campaign_dir}", err=True)
+    return 0
+
+
 @cli.command()
 @click.argument("campaign_dir", metavar="CAMPAIGN_DIR",
                 type=click.Path(file_okay=False, path_type=Path))
@@ -312,20 +355,44 @@ def _print_run(result, as_json: bool) -> int:
               help="Run the tasks on a Dask cluster (scheduler address, or 'local' for a "
                    "LocalCluster of --jobs workers); needs the 'dask' extra.")
 @click.option("--no-report", is_flag=True, help="Run the analyses only.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--watch", "watch_", is_flag=True,
+              help="Keep watching the manifest, the files it names and raw/: rerun what "
+                   "changed and rebuild the report, until Ctrl-C (exit 0). One status line "
+                   "per run on stderr; with --json, one JSON object per run on stdout, one "
+                   "per line (JSON Lines).")
+@click.option("--interval", type=click.FloatRange(min=0, min_open=True), metavar="S",
+              help="With --watch: seconds between two looks at the files  [default: 0.5]")
+@click.option("--settle", type=click.FloatRange(min=0), metavar="S",
+              help="With --watch: seconds a file must stay unchanged before it is read "
+                   "(a run file still being written is waited for)  [default: 1.0]")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print one JSON object (with --watch: one per run, JSON Lines).")
 @click.pass_context
 def run(ctx: click.Context, campaign_dir: Path, jobs: int, scheduler: str | None,
-        no_report: bool, as_json: bool) -> None:
+        no_report: bool, watch_: bool, interval: float | None, settle: float | None,
+        as_json: bool) -> None:
     """Run a campaign: ingest what changed, every analysis not cached, the report.
 
     Results go to CAMPAIGN_DIR/results/<analysis>/<run>/ and the report to
     reports/<name>/report.{html,pdf}; an unchanged rerun recomputes nothing.
     Exit 1 when an analysis failed (the others complete; the report lists it).
 
+    With --watch, it runs again whenever campaign.toml, a file it names or a
+    file under raw/ changes, so the report follows the test while it runs; a
+    run file still being written is waited for; Ctrl-C stops it (exit 0).
+
     Example: sysid run experiments/demo --jobs 2 --json
+
+    Example: sysid run experiments/demo --watch
     """
     from .campaign.runner import run as run_campaign
 
+    if not watch_ and (interval is not None or settle is not None):
+        raise click.UsageError("--interval and --settle need --watch")
+    if watch_:
+        timing = {k: v for k, v in (("interval", interval), ("settle", settle)) if v is not None}
+        ctx.exit(_watch_run(campaign_dir, as_json, jobs=jobs, scheduler=scheduler,
+                            report=not no_report, **timing))
     result = run_campaign(campaign_dir, jobs=jobs, scheduler=scheduler,
                           progress=_StageProgress(as_json), report=not no_report)
     ctx.exit(_print_run(result, as_json))

@@ -79,19 +79,23 @@ def atomic_folder(folder: str | os.PathLike) -> Iterator[Path]:
     target = Path(folder)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    old = None
     try:
         yield tmp
-        old = None
         if target.exists():
             old = target.parent / f".{target.name}.{os.getpid()}.old"
             shutil.rmtree(old, ignore_errors=True)
             os.replace(target, old)
         os.replace(tmp, target)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
     except BaseException:
+        # interrupted between the two renames (Ctrl-C): the previous result goes back
+        if old is not None and old.exists() and not target.exists():
+            with contextlib.suppress(OSError):
+                os.replace(old, target)
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def prune_results(results_dir: str | os.PathLike, keep: set[Path]) -> list[Path]:

@@ -15,6 +15,7 @@ draw, write the result folder atomically, return the outcome.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import os
 import time
 from typing import Any, Callable
@@ -27,6 +28,16 @@ _ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THR
 
 def _init_worker() -> None:
     os.environ.update(_ONE_THREAD)
+    _ignore_interrupts()
+
+
+def _ignore_interrupts() -> None:
+    """Ctrl-C is the parent's to handle: it cancels the queued tasks and lets the running
+    ones finish (each writes its result folder whole), rather than every worker dying
+    with a traceback of its own."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class InlineExecutor(cf.Executor):
@@ -82,6 +93,63 @@ _PRELOAD = ["numpy", "scipy.signal", "scipy.optimize", "pandas", "pyarrow.parque
             "sysid.io"]
 
 
+@contextlib.contextmanager
+def _interrupts_held():
+    """SIGINT ignored while child processes are started, and held back here meanwhile.
+
+    The children keep the ignored SIGINT (through fork and exec; a blocked one they
+    would not), so they never see a Ctrl-C; in this process it is blocked as well,
+    so one that arrives meanwhile is delivered when the block ends, not lost.
+    """
+    import signal
+    import threading
+
+    blocked = hasattr(signal, "pthread_sigmask")
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if blocked else None
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        yield
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
+        if blocked:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+
+
+@contextlib.contextmanager
+def _interrupts_deferred():
+    """A Ctrl-C that arrives inside is raised when the block is done (main thread only).
+
+    Starting a worker is two steps (fork it, hand it the pool's queues and locks); a
+    ``KeyboardInterrupt`` between them leaves a worker the pool does not know, which
+    outlives the shutdown and dies with a traceback when it finds the locks gone.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending = []
+    old = signal.signal(signal.SIGINT, lambda sig, frame: pending.append(sig))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if pending:
+        signal.raise_signal(signal.SIGINT)  # to the handler that was there before
+
+
+class _Pool(cf.ProcessPoolExecutor):
+    """A process pool that starts its workers out of reach of Ctrl-C (see
+    :func:`_interrupts_deferred`)."""
+
+    def submit(self, fn: Callable, /, *args: Any, **kwargs: Any) -> cf.Future:
+        with _interrupts_deferred():
+            return super().submit(fn, *args, **kwargs)
+
+
 def _process_pool(jobs: int):
     """A pool of ``jobs`` workers forked from a server that has the libraries loaded.
 
@@ -102,15 +170,18 @@ def _process_pool(jobs: int):
         ctx.set_forkserver_preload(_PRELOAD)
         saved = {k: os.environ.get(k) for k in _ONE_THREAD}
         os.environ.update(_ONE_THREAD)
-        try:
-            forkserver.ensure_running()
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
-    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker)
+        # started with SIGINT ignored, so a Ctrl-C while it imports the preload does
+        # not print its traceback, and the workers it forks never see one
+        with _interrupts_held():
+            try:
+                forkserver.ensure_running()
+            finally:
+                for k, v in saved.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
+    pool = _Pool(max_workers=jobs, mp_context=ctx, initializer=_init_worker)
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
 
 
