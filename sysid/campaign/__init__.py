@@ -9,13 +9,15 @@
 - :mod:`~sysid.campaign.planner`: tasks and their dependencies, with cache keys;
 - :mod:`~sysid.campaign.cache`: the results folder, written atomically;
 - :mod:`~sysid.campaign.executors`: local process pools and Dask;
-- :mod:`~sysid.campaign.runner`: :func:`run`, the whole pipeline.
+- :mod:`~sysid.campaign.runner`: :func:`run`, the whole pipeline;
+- :mod:`~sysid.campaign.watch`: :func:`watch`, the pipeline again on every change
+  (``sysid run --watch``).
 """
 
 from .analyses import ANALYSES, ANALYSIS_TYPES, analyse, options
 from .manifest import MANIFEST, AnalysisSpec, Campaign, RunSpec, ingest, load
 
-__all__ = ["Campaign", "RunSpec", "AnalysisSpec", "load", "ingest", "run", "run_demo",
+__all__ = ["Campaign", "RunSpec", "AnalysisSpec", "load", "ingest", "run", "watch", "run_demo",
            "analyse", "options", "MANIFEST", "ANALYSES", "ANALYSIS_TYPES"]
 
 
@@ -24,6 +26,13 @@ def run(*args, **kwargs):
     from .runner import run as _run
 
     return _run(*args, **kwargs)
+
+
+def watch(*args, **kwargs):
+    """Run a campaign, then again on every change; see :func:`sysid.campaign.watch.watch`."""
+    from .watch import watch as _watch
+
+    return _watch(*args, **kwargs)
 
 
 def run_demo(*args, **kwargs):

@@ -268,7 +268,7 @@ def watch(path: str | os.PathLike, *, jobs: int = 1, scheduler: str | None = Non
     if not manifest.is_file():
         raise ManifestError(f"{manifest}: no campaign manifest ({MANIFEST}) found")
     watched = _Watched(manifest)
-    stop = stop or threading.Event()
+    stop = threading.Event() if stop is None else stop
     interrupted = threading.Event()
     seen: dict | None = None          # the states the last cycle started from
     since: dict = {}                  # path -> (state, monotonic time it was first seen so)
