@@ -28,6 +28,7 @@ from sysid.demo import (
     simulate,
     write_demo,
 )
+from sysid.demo.campaign import ONSET_RANGE, demo_article
 from sysid.errors import ParameterError
 
 SEED = 2026
@@ -134,7 +135,7 @@ def _read_raw(campaign: Path, run: dict) -> tuple[dict, float]:
 def test_manifest_parses_and_every_file_exists(campaign, manifest):
     assert manifest["name"] == "demo"
     ids = [r["id"] for r in manifest["runs"]]
-    assert len(ids) == len(set(ids)) == 25
+    assert len(ids) == len(set(ids)) == 31
     for r in manifest["runs"]:
         assert re.fullmatch(r"[a-z0-9]+(-[a-z0-9]+)*", r["id"]), r["id"]
         assert set(r) <= {"id", "file", "kind", "fs", "channels", "tags", "description"}, r["id"]
@@ -157,12 +158,13 @@ def test_analyses_name_existing_runs_channels_and_model(campaign, manifest):
     runs = {r["id"]: r for r in manifest["runs"]}
     types = [a["type"] for a in manifest["analyses"]]
     assert {"tfest", "peaks", "logdec", "hammer", "greybox", "trends", "compare", "linearity",
-            "correlate"} <= set(types)
+            "correlate", "flutter"} <= set(types)
     ids = [a["id"] for a in manifest["analyses"]]
     for a in manifest["analyses"]:
         if "of" in a:  # analyses of other analyses' results
-            assert a["of"] in ids, a
-            continue
+            assert set(a["of"] if isinstance(a["of"], list) else [a["of"]]) <= set(ids), a
+            if "runs" not in a:
+                continue
         if "runs" in a:
             chosen = [runs[i] for i in a["runs"]]
         else:
@@ -233,7 +235,13 @@ def test_same_seed_same_bytes_other_seed_other_noise(campaign, tmp_path):
     t_a = json.loads((campaign / "truth.json").read_text())
     t_c = json.loads((other / "truth.json").read_text())
     assert t_c["seed"] == SEED + 1
-    assert t_a["plant"]["conditions"] == t_c["plant"]["conditions"]
+    # the seed draws the flutter onset (the aerodynamic coupling): wind-off is the same
+    # article, every condition with wind differs
+    ca, cc = t_a["plant"]["conditions"], t_c["plant"]["conditions"]
+    assert ca[0]["A"] == cc[0]["A"] and ca[0]["modes"] == cc[0]["modes"]
+    assert all(a["A"] != c["A"] for a, c in zip(ca[1:], cc[1:]))
+    on_a, on_c = t_a["flutter"]["onset_q_frac"], t_c["flutter"]["onset_q_frac"]
+    assert on_a != on_c and all(ONSET_RANGE[0] <= x <= ONSET_RANGE[1] for x in (on_a, on_c))
 
 
 def test_write_demo_refuses_bad_seed(tmp_path):
@@ -245,8 +253,10 @@ def test_write_demo_refuses_bad_seed(tmp_path):
 
 
 def test_article_refuses_bad_condition():
-    with pytest.raises(ParameterError, match=r"q_frac must be in \[0, 1\], got 1.5"):
-        AeroelasticArticle().plant(1.5)
+    with pytest.raises(ParameterError, match=r"q_frac must be in \[0, 3\], got 3.5"):
+        AeroelasticArticle().plant(3.5)
+    with pytest.raises(ParameterError, match=r"q_frac must be in \[0, 3\], got -0.1"):
+        AeroelasticArticle().modes(-0.1)
     with pytest.raises(ParameterError, match="unknown configuration 'foam'"):
         WingStructure().modes("foam")
 
@@ -298,7 +308,7 @@ def test_servo_truth(truth):
 
 
 def test_plant_static_gains_and_trends(truth):
-    art = AeroelasticArticle()
+    art = demo_article(SEED)
     conds = truth["plant"]["conditions"]
     c06 = next(c for c in conds if c["q_frac"] == 0.6)
     sys06 = control.ss(c06["A"], c06["B"], c06["C"], c06["D"])
@@ -312,11 +322,17 @@ def test_plant_static_gains_and_trends(truth):
     qs = sorted(modes)
     pitch_f = [modes[q]["pitch"]["freq_hz"] for q in qs]
     bend1_z = [modes[q]["bending1"]["zeta"] for q in qs]
-    assert np.all(np.diff(pitch_f) > 0) and np.all(np.diff(bend1_z) > 0)
-    assert modes[0.6]["pitch"]["freq_hz"] == pytest.approx(0.85, abs=1e-12)
-    assert modes[0.6]["pitch"]["zeta"] == pytest.approx(0.20, abs=1e-12)
+    # the pitch frequency rises towards the first bending one; the coupled bending
+    # ("hump") mode's damping rises with q, then falls towards the flutter onset
+    assert np.all(np.diff(pitch_f) > 0) and np.all(np.diff(bend1_z)[:3] > 0)
+    assert bend1_z[-1] < bend1_z[-2] and bend1_z[-1] > 0
+    unc = {m.name: m for m in art.uncoupled_modes(0.6)}
+    assert unc["pitch"].freq_hz == pytest.approx(0.85, abs=1e-12)
+    assert unc["pitch"].zeta == pytest.approx(0.20, abs=1e-12)
+    assert modes[0.6]["pitch"]["freq_hz"] == pytest.approx(0.85, rel=0.03)
+    assert modes[0.6]["pitch"]["zeta"] == pytest.approx(0.20, rel=0.03)
     assert modes[0.0]["bending1"]["zeta"] == pytest.approx(0.005, abs=1e-12)
-    assert modes[1.0]["bending1"]["zeta"] >= 0.03
+    assert 0.01 < modes[1.0]["bending1"]["zeta"] < modes[0.8]["bending1"]["zeta"]
     assert 1.3 < modes[0.6]["bending1"]["freq_hz"] < 1.45
     assert modes[0.6]["bending2"]["freq_hz"] == pytest.approx(10.3, abs=0.1)
     assert modes[0.6]["bending2"]["zeta"] < 0.02

@@ -199,7 +199,10 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
     fit = fit_parametric(model, records, q_of, order=p["order"], fmin=p["fmin"],
                          fmax=p["fmax"])
     qs = fit.q_measured
-    grid = np.linspace(qs[0], q_max, int(round((q_max - qs[0]) / 0.005)) + 1)
+    growth = np.linalg.eigvals(fit.state_matrices(qs)).real.max(axis=1)
+    unstable = [q for q, g in zip(qs, growth) if g >= 0]
+    # the onset is searched above the runs: below, the runs were flown stable
+    grid = np.linspace(qs[-1], q_max, int(round((q_max - qs[-1]) / 0.005)) + 1)
     best, draws = onset_draws(fit, grid, None, p["draws"], seed=0)
     alpha = (1 - confidence) / 2
     finite = np.isfinite(draws)
@@ -208,7 +211,7 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
     locus_q = np.round(np.linspace(qs[0], min(max(best if math.isfinite(best) else q_max,
                                                   qs[-1]) * 1.1, q_max), 41), 4)
     tracks = fit.eigen_tracks(locus_q)
-    found = math.isfinite(best)
+    found = math.isfinite(best) and not unstable
     crossing = ""
     if found:
         k = int(np.argmin(np.abs(grid - best)))
@@ -218,7 +221,12 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
     note = (f"A(q) of degree {p['order']} in q, {fit.fit['n_parameters']} coefficients fitted "
             f"jointly to {len(fit.q_runs)} runs at {len(qs)} dynamic pressures; interval from "
             f"{p['draws']} Monte Carlo draws over the coefficient covariance")
-    if found:
+    if unstable:
+        best = lo = hi = math.nan
+        note = (f"the fitted A(q) is unstable at {', '.join(f'{q:g}' for q in unstable)}, where "
+                f"the runs were stable: the joint fit did not follow the runs there, no "
+                f"model-based prediction; " + note)
+    elif found:
         note += f"; the mode that crosses is the one at {crossing}"
     else:
         note = "no eigenvalue of A(q) crosses zero up to q = " + f"{q_max:g}; " + note

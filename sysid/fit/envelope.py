@@ -304,17 +304,6 @@ def fit_parametric(
     qc = float(np.mean(distinct))
     qs = float(max(distinct) - min(distinct)) / 2 or 1.0
 
-    def values(theta_flat, qq):
-        vals = par.prior.copy()
-        t = (qq - qc) / qs
-        k = 0
-        for e, d in enumerate(degree):
-            if d < 0:
-                continue
-            vals[e] = np.polyval(theta_flat[k:k + d + 1][::-1], t)
-            k += d + 1
-        return vals
-
     GA, GB, GC, GD = (par.G[k] for k in ("A", "B", "C", "D"))
     for d in data:
         x = np.pi * d.freq / d.fs
@@ -372,76 +361,87 @@ def fit_parametric(
             return r_all
         return r_all, np.vstack(jparts)
 
-    # step 1: one model per q, outwards from the prior's q
-    q0 = float(np.median(qv)) if q_model is None else float(q_model)
-    order_q = sorted(distinct, key=lambda x: (abs(x - q0), x))
-    fitted: dict[float, np.ndarray] = {}
-    per_q = []
-    for qq in order_q:
-        idx = [r for r, d in enumerate(data) if d.q == qq]
-        act = np.any(sees[:, idx], axis=1)
-        start_q = min(fitted, key=lambda x: abs(x - qq)) if fitted else None
-        x0 = (fitted[start_q] if start_q is not None else par.prior).copy()
-        sub = np.nonzero(act)[0]
-
-        def full(x, x0=x0, sub=sub):
-            v = x0.copy()
-            v[sub] = x
-            return v
-
-        x = x0[sub]
-        E = np.eye(K)[:, sub]                   # entry values w.r.t. the fitted subset
-        # the first model starts from the prior (magnitudes first: its modes may
-        # be far off); each next one from its fitted neighbour, already close
-        stages = (("mag", 40), ("log", 80)) if start_q is None else (("log", 80),)
-        for stage, nfev in stages:
-            fun = lambda xx, stage=stage: resid(lambda r: full(xx), idx, stage)
-            jac = lambda xx, stage=stage: resid(lambda r: full(xx), idx, stage,
-                                                lambda r: E)[1]
-            try:
-                sol = scipy.optimize.least_squares(fun, x, jac=jac, x_scale=par.scales[sub],
-                                                   method="trf", max_nfev=nfev, xtol=1e-8,
-                                                   ftol=1e-8)
-            except (ValueError, np.linalg.LinAlgError) as exc:
-                raise EstimationError(f"model at q = {qq:g}: cannot be fitted ({exc})") from exc
-            x = sol.x
-        fitted[qq] = full(x)
-        per_q.append({"q": qq, "runs": [data[r].id for r in idx],
-                      "values": {n: float(v) for n, v, a in zip(par.names, fitted[qq], act) if a}})
-    per_q.sort(key=lambda e: e["q"])
-    # step 2: polynomial start per entry (over the q that see it)
-    theta0 = []
-    for k, d in enumerate(degree):
-        if d < 0:
-            continue
-        qk = sorted({data[r].q for r in np.nonzero(sees[k])[0]})
-        t = (np.array(qk) - qc) / qs
-        yk = np.array([fitted[x][k] for x in qk])
-        c = np.polynomial.polynomial.polyfit(t, yk, int(d))
-        theta0.extend(c)
-    theta0 = np.array(theta0, float)
-    scales = np.concatenate([np.full(d + 1, par.scales[k]) for k, d in enumerate(degree) if d >= 0])
-    all_idx = list(range(len(data)))
-    # d(entry values)/d(theta) at each run's q: the powers of t on the entry's rows
+    # the coefficient vector: per entry of degree d >= 0, d + 1 coefficients of
+    # t^0..t^d, t = (q - qc) / qs; entry values at each run's q are linear in it
+    layout = [(e, j) for e, dg in enumerate(degree) if dg >= 0 for j in range(dg + 1)]
+    P = len(layout)
     dvals = {}
     for r, d in enumerate(data):
         t = (d.q - qc) / qs
-        Dm = np.zeros((K, theta0.size))
-        k = 0
-        for e, dg in enumerate(degree):
-            if dg < 0:
-                continue
-            Dm[e, k:k + dg + 1] = t ** np.arange(dg + 1)
-            k += dg + 1
+        Dm = np.zeros((K, P))
+        for col, (e, j) in enumerate(layout):
+            Dm[e, col] = t ** j
         dvals[r] = Dm
-    fun = lambda th: resid(lambda r: values(th, data[r].q), all_idx, "log")
-    jac = lambda th: resid(lambda r: values(th, data[r].q), all_idx, "log", dvals.get)[1]
-    try:
-        sol = scipy.optimize.least_squares(fun, theta0, jac=jac, x_scale=scales, method="trf",
-                                           max_nfev=max_nfev, xtol=1e-10, ftol=1e-10)
-    except (ValueError, np.linalg.LinAlgError) as exc:
-        raise EstimationError(f"joint fit in q cannot be evaluated ({exc})") from exc
-    theta = sol.x
+    theta = np.array([par.prior[e] if j == 0 else 0.0 for e, j in layout])
+    scales = np.array([par.scales[e] for e, _ in layout])
+    base = par.prior.copy()
+
+    def values(th, qq):
+        """Entry values at ``qq``: the prior where an entry is not fitted."""
+        vals = base.copy()
+        t = (qq - qc) / qs
+        fitted = {e for e, _ in layout}
+        vals[list(fitted)] = 0.0
+        for col, (e, j) in enumerate(layout):
+            vals[e] += th[col] * t ** j
+        return vals
+
+    # continuation in the data: start with the runs at the q nearest the prior's,
+    # then add one dynamic pressure at a time, each stage starting from the last
+    # (the polynomial ties a weakly excited run, e.g. wind-off, to its neighbours);
+    # an entry's polynomial is allowed the degree the q seen so far support
+    q0 = float(np.median(qv)) if q_model is None else float(q_model)
+    order_q = sorted(distinct, key=lambda x: (abs(x - q0), x))
+    stages = []
+    for n_in in range(1, len(order_q) + 1):
+        qin = set(order_q[:n_in])
+        idx = [r for r, d in enumerate(data) if d.q in qin]
+        free = np.array([j <= min(degree[e], n_in - 1)
+                         and any(sees[e, r] for r in idx) for e, j in layout])
+        if not free.any():
+            continue
+        sub = np.flatnonzero(free)
+        kinds = (("mag", 40), ("log", 80)) if n_in == 1 else (("log", 60),)
+        last = n_in == len(order_q)
+        for kind, nfev in kinds:
+            if last:
+                nfev = max_nfev
+
+            def full(x, th=theta, sub=sub):
+                v = th.copy()
+                v[sub] = x
+                return v
+
+            fun = lambda x, kind=kind: resid(lambda r: values(full(x), data[r].q), idx, kind)
+            jac = lambda x, kind=kind: resid(lambda r: values(full(x), data[r].q), idx, kind,
+                                             lambda r: dvals[r][:, sub])[1]
+            try:
+                sol = scipy.optimize.least_squares(fun, theta[sub], jac=jac, x_scale=scales[sub],
+                                                   method="trf", max_nfev=nfev, xtol=1e-10,
+                                                   ftol=1e-10)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                raise EstimationError(f"fit in q (runs at {', '.join(f'{x:g}' for x in sorted(qin))})"
+                                      f" cannot be evaluated ({exc})") from exc
+            theta = full(sol.x)
+        stages.append({"q": sorted(qin), "cost": float(sol.cost), "nfev": int(sol.nfev),
+                       "free": int(sub.size)})
+    # the final Jacobian over every coefficient (entries of degree -1 stay out)
+    idx_all = list(range(len(data)))
+    r_fin, J_fin = resid(lambda r: values(theta, data[r].q), idx_all, "log", dvals.get)
+    per_q = []
+    for qq in distinct:
+        v = values(theta, qq)
+        per_q.append({"q": qq, "runs": [d.id for d in data if d.q == qq],
+                      "values": {n: float(x) for n, x, dg in zip(par.names, v, degree)
+                                 if dg >= 0}})
+
+    class _Sol:
+        pass
+
+    sol = _Sol()
+    sol.jac, sol.fun, sol.cost, sol.nfev = J_fin, r_fin, 0.5 * float(r_fin @ r_fin), \
+        sum(st["nfev"] for st in stages)
+    sol.status = 1
     cov_t = _sandwich(np.asarray(sol.jac), np.asarray(sol.fun), data)
     # from the centred/scaled basis t = (q - qc) / qs to raw powers of q
     T_blocks, coefs = [], []
@@ -469,7 +469,7 @@ def fit_parametric(
         q_runs={d.id: d.q for d in data}, per_q=per_q,
         fit={"cost": float(sol.cost), "nfev": int(sol.nfev), "converged": bool(sol.status > 0),
              "n_lines": int(sum(d.freq.size for d in data)), "n_parameters": int(theta.size),
-             "order": order, "fit_percent": fit_pct,
+             "order": order, "fit_percent": fit_pct, "stages": stages,
              "not_identified": [n for n, d in zip(par.names, degree) if d < 0]},
         _par=par,
     )
