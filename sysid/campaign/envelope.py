@@ -37,9 +37,10 @@ from ..errors import DataError, ParameterError
 
 __all__ = ["FlutterResult", "flutter", "follow_pair"]
 
-#: Relative frequency tolerance when following a mode from one q to the next
-#: (first step, from the manifest's frequency: a factor of 2 either way).
-_FOLLOW_TOL = 0.35
+#: Relative frequency tolerance when following a mode from one q to the next,
+#: around the line through its last two points (before that, from the
+#: manifest's frequency or the first point: a factor of 2 either way).
+_FOLLOW_TOL = 0.2
 _FIRST_RATIO = 2.0
 
 
@@ -83,30 +84,33 @@ def follow_pair(upstream: Sequence[Mapping], tags: Mapping, against: str,
         for m in _modes_of(u.get("result")):
             by_q.setdefault(float(q), []).append({"run": run, "analysis": u.get("analysis", ""),
                                                   "q": float(q), **m})
-    out: dict[str, list[dict]] = {}
-    for name, f0 in pair.items():
-        pts: list[dict] = []
-        for q in sorted(by_q):
-            if len(pts) >= 2:
-                (qa, fa), (qb, fb) = [(p["q"], p["freq_hz"]) for p in pts[-2:]]
-                pred = fb + (fb - fa) / (qb - qa) * (q - qb) if qb != qa else fb
-                ok = lambda f: abs(f - pred) <= _FOLLOW_TOL * pred
-            else:
-                pred = pts[-1]["freq_hz"] if pts else float(f0)
-                ok = lambda f: pred / _FIRST_RATIO <= f <= pred * _FIRST_RATIO
-            cands = [c for c in by_q[q] if ok(c["freq_hz"])]
-            # the other pair mode's estimates are not candidates when nearer it
-            others = [v for k, v in pair.items() if k != name]
-            if not pts and others:
-                cands = [c for c in cands if all(abs(math.log(c["freq_hz"] / f0))
-                                                 <= abs(math.log(c["freq_hz"] / o))
-                                                 for o in others)]
+    out: dict[str, list[dict]] = {name: [] for name in pair}
+
+    def predicted(pts: list[dict], f0: float, q: float) -> tuple[float, float]:
+        """Expected frequency at ``q`` and the relative tolerance around it."""
+        if len(pts) >= 2:
+            (qa, fa), (qb, fb) = [(x["q"], x["freq_hz"]) for x in pts[-2:]]
+            pred = fb + (fb - fa) / (qb - qa) * (q - qb) if qb != qa else fb
+            return max(pred, 1e-9), _FOLLOW_TOL
+        return (pts[-1]["freq_hz"] if pts else float(f0)), _FIRST_RATIO - 1.0
+
+    for q in sorted(by_q):
+        preds = {name: predicted(out[name], f0, q) for name, f0 in pair.items()}
+        for name in pair:
+            pred, tol = preds[name]
+            pts = out[name]
+            # a candidate belongs to the mode whose expected frequency it is nearest
+            cands = [c for c in by_q[q]
+                     if abs(c["freq_hz"] - pred) <= tol * pred
+                     and all(abs(math.log(c["freq_hz"] / pred))
+                             <= abs(math.log(c["freq_hz"] / preds[o][0]))
+                             for o in pair if o != name)]
             if not cands:
-                if pts and by_q[q]:
+                if len(pts) >= 2 and by_q[q]:
                     seen = ", ".join(f"{c['freq_hz']:.3g} Hz ({c['run']})" for c in by_q[q])
                     raise DataError(
                         f"mode {name!r} cannot be followed to {against} = {q:g}: expected near "
-                        f"{pred:.3g} Hz (from runs {', '.join(p['run'] for p in pts[-2:])}), "
+                        f"{pred:.3g} Hz (from runs {', '.join(x['run'] for x in pts[-2:])}), "
                         f"the runs there give {seen}")
                 continue
             near = min(cands, key=lambda c: abs(c["freq_hz"] - pred))
@@ -114,7 +118,6 @@ def follow_pair(upstream: Sequence[Mapping], tags: Mapping, against: str,
                      <= 0.03 * near["freq_hz"]]
             best = min(close, key=lambda c: (c["zeta_std"] if c["zeta_std"] else math.inf))
             pts.append(best)
-        out[name] = pts
     return out
 
 
@@ -137,7 +140,10 @@ class FlutterResult:
         out = {}
         found = [p for p in self.damping.values() if p.found]
         if self.damping:
-            best = min(found, key=lambda p: p.q) if found else next(iter(self.damping.values()))
+            # none found: the mode whose damping is lowest at the top of the series
+            best = (min(found, key=lambda p: p.q) if found else
+                    min(self.damping.values(), key=lambda p: p.points[-1]["y"]
+                        if p.points else math.inf))
             out["damping"] = _onset_dict(best)
         if self.margin is not None:
             out["margin"] = _onset_dict(self.margin)
@@ -282,15 +288,18 @@ def _g3(v: float) -> str:
 
 
 def _statement(next_q: float, preds: list[tuple[str, float, float, float]], against: str,
-               last_q: float) -> tuple[str, bool]:
+               last_q: float, confidence: float = 0.9) -> tuple[str, bool]:
     if not preds:
         return (f"no predictor finds an onset from runs up to {against} = {last_q:g}: the "
                 f"next step to {next_q:g} is not cleared by a prediction; proceed only with "
                 "other evidence", False)
     name, q, lo, hi = min(preds, key=lambda x: x[2])
-    span = f"{_g3(q)} ({_g3(lo)}–{_g3(hi)})"
+    span = (f"{_g3(q)} ({_g3(lo)}–{_g3(hi)})" if math.isfinite(q) else
+            f"none for the best estimate, but {100 * (1 - confidence) / 2:.0f}% of the models "
+            f"its uncertainty allows flutter below {_g3(lo)}")
     if next_q >= lo:
-        return (f"the next step to {against} = {next_q:g} is inside the 90% interval of the "
+        return (f"the next step to {against} = {next_q:g} is inside the "
+                f"{100 * confidence:.0f}% interval of the "
                 f"{name} prediction, onset {span}: stop", True)
     return (f"{name} prediction: onset {span}; the next step to {next_q:g} keeps a margin of "
             f"{100 * (lo / next_q - 1):.0f}% to its lower bound", False)
@@ -359,9 +368,12 @@ def flutter(upstream: Sequence[Mapping], tags: Mapping, *, against: str, pair: M
         if pr is not None and pr.found:
             preds.append((pr.method + (f" ({pr.mode})" if pr.mode else ""), pr.q, pr.q_low,
                           pr.q_high))
-    if model_pred is not None and model_pred["found"] and model_pred["q_low"] is not None:
-        preds.append(("model-based", model_pred["q"], model_pred["q_low"],
+    # the model's draws bound the onset even when its best estimate does not cross
+    # within the search range: 5% of equally likely models flutter below q_low
+    if model_pred is not None and model_pred["q_low"] is not None:
+        preds.append(("model-based", model_pred["q"] if model_pred["found"] else math.nan,
+                      model_pred["q_low"],
                       model_pred["q_high"] if model_pred["q_high"] is not None else math.inf))
-    statement, stop = _statement(next_q, preds, against, last_q)
+    statement, stop = _statement(next_q, preds, against, last_q, confidence)
     return FlutterResult(against, dict(pair), tracks, damping, margin, model_pred, next_q,
                          statement, stop, notes)
