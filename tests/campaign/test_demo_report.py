@@ -50,7 +50,7 @@ def test_demo_runs_every_analysis_under_90_s(demo):
     assert {a["id"] for a in out["analyses"]} == ids
     assert {a["type"] for a in manifest["analyses"]} >= {
         "tfest", "peaks", "frf", "logdec", "hammer", "greybox", "trends", "compare",
-        "linearity", "correlate"}
+        "linearity", "correlate", "flutter"}
     assert demo["seconds"] < 90, demo["seconds"]
     assert "error" not in demo["stderr"]
 
@@ -62,7 +62,17 @@ def test_html_report_holds_every_analysis_with_figure_and_numbers(demo):
     assert "Modal frequencies and damping" in html and "Test against model" in html
     assert "Provenance" in html and "Package versions" in html
     sections = re.split(r"<section id=", html)
-    for aid in {a["id"] for a in out["analyses"]}:
+    flutter = {a["id"] for a in out["analyses"] if a["type"] == "flutter"}
+    assert flutter
+    [env] = [s for s in sections if "<h2>Envelope</h2>" in s]
+    for aid in flutter:   # the envelope analyses have the Envelope section
+        res = next(a for a in out["analyses"] if a["id"] == aid)["result"]
+        assert res["statement"].split(";")[0] in env
+        for name in ("model-based (A(q) fitted jointly)", "flutter margin (Z-W)",
+                     "damping extrapolation"):
+            assert name in env
+        assert "data:image/png;base64," in env and "The mode pair across the runs" in env
+    for aid in {a["id"] for a in out["analyses"]} - flutter:
         [sec] = [s for s in sections if re.search(rf"<h2>{re.escape(aid)} \(", s)]
         assert "data:image/png;base64," in sec, aid       # its figure
         assert "<td>" in sec, aid                          # its numbers
@@ -121,11 +131,13 @@ def test_pdf_pages_are_a4_with_headings(demo, tmp_path):
     aids = {a["id"] for a in demo["out"]["analyses"]}
     for k, page in enumerate(pages):
         assert "sysid report: demo" in page and f"page {k + 1}" in page, k
-        heads = {"Summary", "Runs", "Provenance", "Test campaign: demo"} | {
+        heads = {"Summary", "Envelope", "Runs", "Provenance", "Test campaign: demo"} | {
             f"{a} (" for a in aids}
         assert any(h in page for h in heads), (k, page[:300])
-    for aid in aids:
+    flutter = {a["id"] for a in demo["out"]["analyses"] if a["type"] == "flutter"}
+    for aid in aids - flutter:
         assert f"{aid} (" in text
+    assert "Envelope" in text and all(f"{aid}: predicted onset" in text for aid in flutter)
     first = subprocess.run(["pdftoppm", "-png", "-r", "50", "-f", "1", "-l", "2", str(pdf),
                             str(tmp_path / "page")], capture_output=True)
     assert first.returncode == 0 and len(list(tmp_path.glob("page*.png"))) == 2
