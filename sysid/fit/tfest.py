@@ -674,9 +674,16 @@ def _as_frf(data, input, output, spectrum, frf_options):
                   "n_averages": 1, "detrend": detrend, "resolution_hz": data.fs / data.n_samples,
                   "coherence_from": {k: welch.params.get(k) for k in
                                      ("nperseg", "window", "overlap", "n_averages")}}
+        # the history names the FRF the fit uses (the Welch one only lends its coherence)
+        import dataclasses
+
+        step = {"step": "frf", "inputs": [inp], "outputs": [out], "fs": float(data.fs),
+                "estimator": "H1", **params, "kind": welch.params.get("kind", data.kind)}
+        prov = dataclasses.replace(data.provenance,
+                                   history=tuple(data.provenance.history) + (step,))
         frf = FRF(f, H, [inp], [out], coherence=coh, estimator="H1",
                   input_units=[data.unit(inp)], output_units=[data.unit(out)],
-                  params=params, provenance=welch.provenance)
+                  params=params, provenance=prov)
         return frf, inp, out, gxx, _input_dft(data[inp], detrend, f.size)
     if not isinstance(data, FRF):
         raise ParameterError(

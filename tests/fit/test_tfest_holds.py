@@ -33,3 +33,29 @@ def test_sanathanan_koerner_reweighting_sets_the_start():
     est = tfest(two_mode_frf(), poles=4, zeros=2, max_iter=3, weight="uniform")
     assert est.params["sk_iterations"] > 1
     assert np.max(pole_errors(est)) < 0.01
+
+
+def test_saved_model_history_names_the_frf_the_fit_used(tmp_path):
+    """A sweep is fitted on its full-record FRF: the saved model's history says so (it
+    listed the Welch FRF that only lends its coherence)."""
+    import tomllib
+
+    from sysid.fit.identify import identify_tf
+
+    fs, n = 200.0, 12000
+    t = np.arange(n) / fs
+    u = np.sin(2 * np.pi * (0.2 * t + (5.0 - 0.2) / (2 * t[-1]) * t ** 2))
+    wn, z = 2 * np.pi * 2.0, 0.1
+    import scipy.signal
+
+    _, y, _ = scipy.signal.lsim(([wn ** 2], [1, 2 * z * wn, wn ** 2]), u, t)
+    rec = sysid.Record(np.column_stack([u, y]), fs, channels=["u", "y"], kind="sweep")
+    res = identify_tf(rec, input="u", output="y", poles=2, zeros=0)
+    path = tmp_path / "m.toml"
+    res.save(path)
+    doc = tomllib.loads(path.read_text())
+    frf_steps = [h for h in doc["source"]["history"] if h["step"] == "frf"]
+    assert [h["spectrum"] for h in frf_steps] == ["full record"]
+    assert frf_steps[0]["nperseg"] == n and frf_steps[0]["window"] == "boxcar"
+    assert frf_steps[0]["coherence_from"]["window"] == "hann"
+    assert doc["fit"]["frf_params"]["spectrum"] == "full record"
