@@ -297,6 +297,8 @@ ANALYSES: dict[str, AnalysisType] = {a.name: a for a in (
         Key("next", _NUM, doc="the next step's dynamic pressure (default: last + last step)"),
         Key("q_max", _NUM, doc="search limit of the onset (default: 3x the highest q)"),
         Key("draws", (int,), 400, bounds=(50, 100001), doc="Monte Carlo draws (model-based)"),
+        Key("margin_points", (int,), 3, bounds=(3, None),
+            doc="the flutter margin is extrapolated from the last N dynamic pressures"),
         Key("confidence", _NUM, 0.9, bounds=(0.5, 1.0)), *_BAND), _flutter,
         "flutter onset from subcritical runs: damping extrapolation, flutter margin, "
         "model-based; is the next step safe?", uses="results",

@@ -346,8 +346,13 @@ def flutter(upstream: Sequence[Mapping], tags: Mapping, *, against: str, pair: M
     a = {x["q"]: x for x in tracks[names[0]]}
     b = {x["q"]: x for x in tracks[names[1]]}
     common = sorted(set(a) & set(b))
+    # F(q) is quadratic in q only for the quasi-steady binary of the theory: like
+    # the flight-test practice, the margin is extrapolated from the last points
+    n_margin = int(p.get("margin_points") or 3)
+    used = common[-n_margin:]
     margin = None
     if len(common) >= 3:
+        common = used
         def col(d, k):
             return [float(d[q][k]) if d[q][k] is not None else 0.0 for q in common]
         margin = flutter_margin(common, col(a, "freq_hz"), col(a, "zeta"), col(b, "freq_hz"),
@@ -357,6 +362,8 @@ def flutter(upstream: Sequence[Mapping], tags: Mapping, *, against: str, pair: M
                                 q_max=q_max)
         for pt, q in zip(margin.points, common):
             pt["runs"] = [a[q]["run"], b[q]["run"]]
+        margin.note = (f"from the last {len(common)} values of {against} "
+                       f"({', '.join(f'{q:g}' for q in common)}); " + margin.note)
     else:
         notes.append(f"both modes at only {len(common)} values of {against}: no flutter margin")
     model_pred = None
