@@ -551,7 +551,7 @@ def _greybox_models(article: AeroelasticArticle) -> tuple[dict, dict]:
     # off, damping an order of magnitude too low, control effectiveness 35% too high
     guess = AeroelasticArticle(
         pitch_freq06_hz=0.75, pitch_zeta06=0.02, bend1_freq0_hz=1.58, bend1_dfreq_hz=0.0,
-        bend1_zeta0=0.0032, bend1_dzeta=0.0, bend2_freq0_hz=9.0, bend2_dfreq_hz=0.0,
+        bend1_zeta0=0.0026, bend1_dzeta=0.0, bend2_freq0_hz=9.0, bend2_dfreq_hz=0.0,
         bend2_zeta0=0.0013, bend2_dzeta=0.0,
         static_gain06=tuple(tuple(1.35 * g for g in row) for row in article.static_gain06),
         coupling=0.7 * article.coupling, coupling_ratio=article.coupling_ratio,

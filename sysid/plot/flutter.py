@@ -98,10 +98,14 @@ def plot_flutter(result: Any, ax=None) -> Plot:
         locus = mod["locus"]
         qv = np.array([pt["q"] for pt in locus])
         n = min(len(pt["eigenvalues"]) for pt in locus)
+        # the modes near the pair (a stiff higher mode would squash the plot)
+        f_top = 2.5 * max(max(result.pair.values()),
+                          max((p["freq_hz"] for pts in result.tracks.values() for p in pts),
+                              default=0.0))
         for j in range(n):
             re = np.array([pt["eigenvalues"][j]["re"] for pt in locus])
             im = np.array([pt["eigenvalues"][j]["im"] for pt in locus]) / (2 * np.pi)
-            keep = im < 5.0 * max(1.0, np.median(im[:1]))    # the low modes
+            keep = im < f_top
             if not keep.any():
                 continue
             line = a2.scatter(re[keep], im[keep], c=qv[keep], cmap="viridis", s=12)
