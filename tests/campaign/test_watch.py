@@ -292,3 +292,43 @@ def test_watch_options_are_checked(dwells, tmp_path):
         watch(dwells, settle=-1)
     res = CliRunner().invoke(cli, ["run", "--help"])
     assert "--watch" in res.output and "JSON Lines" in res.output
+
+
+def test_watch_updates_the_flutter_prediction_with_a_new_dynamic_pressure(demo_folder,
+                                                                          tmp_path):
+    """The tunnel adds the q_frac 0.8 sweeps while the campaign is watched: they are picked
+    up within 5 s of being complete and the report's Envelope then shows the prediction
+    from five dynamic pressures instead of four (issue 12)."""
+    keep = (0, 2, 4, 6)
+    analyses = [
+        {"id": "pitch-modes", "type": "tfest", "select": {"surface": "elevator"},
+         "input": "elevator", "output": "pitch", "poles": 4, "zeros": 2, "band": [0.2, 4.0]},
+        {"id": "bending-modes", "type": "tfest", "select": {"surface": "aileron_out"},
+         "input": "aileron_out", "output": "strain", "poles": 4, "zeros": 2,
+         "band": [0.2, 4.0]},
+        {"id": "envelope", "type": "flutter", "of": ["pitch-modes", "bending-modes"],
+         "against": "q_frac", "pair": {"pitch": 0.3, "bending1": 1.42}},
+    ]
+    runs = [f"{s}-sweep-q{k:02d}" for k in keep for s in ("elev", "ail")]
+    folder = make_campaign(demo_folder, tmp_path, analyses=analyses, runs=runs)
+    report = folder.parent.parent / "reports" / "small" / "report.html"
+
+    def envelope(cycle) -> dict:
+        return next(o for o in cycle.result.outcomes if o["type"] == "flutter")["result"]
+
+    with Watcher(folder) as w:
+        _, first = w.until(ok, timeout=120)
+        before = envelope(first)
+        assert before["next_q"] == pytest.approx(0.8)
+        for s, fn in (("elev", "elevator_sweep"), ("ail", "aileron_sweep")):
+            add_run(folder, demo_run(demo_folder, f"{s}-sweep-q08"))
+        for fn in ("elevator_sweep_q08.mat", "aileron_sweep_q08.mat"):
+            shutil.copy2(demo_folder / "raw" / fn, folder / "raw" / fn)
+        t_complete = time.time()
+        t_seen, cycle = w.until(has_run("ail-sweep-q08"), timeout=120)
+    assert cycle.started - t_complete < 5.0
+    after = envelope(cycle)
+    assert [p["q"] for p in after["tracks"]["bending1"]] == [0.0, 0.2, 0.4, 0.6, 0.8]
+    assert after["next_q"] == pytest.approx(1.0) and after["statement"] != before["statement"]
+    html = report.read_text()
+    assert after["statement"].split(";")[0].split(":")[0] in html
