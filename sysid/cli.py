@@ -687,8 +687,9 @@ def _fmt(x: Any, spec: str) -> str:
 
 
 @cli.command()
-@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--force", "force", required=True, help="Force (hammer) channel.")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--force", "force", required=True,
+              help="Force (hammer) channel; with several files, its name in each.")
 @click.option("--response", "responses", required=True, multiple=True,
               help="Response channel; repeat for several.")
 @click.option("--fmin", type=float, help="Low end of the modal band in Hz.")
@@ -711,17 +712,21 @@ def _fmt(x: Any, spec: str) -> str:
               help="Write the averaged FRF (.parquet, .csv or .uff) atomically.")
 @_PLOT
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_modes, estimator,
-           record_length, tau, frf_type, out: Path | None, plot_path: Path | None,
+def hammer(files: tuple[Path, ...], force: str, responses: tuple[str, ...], fmin, fmax, n_modes,
+           estimator, record_length, tau, frf_type, out: Path | None, plot_path: Path | None,
            as_json: bool) -> None:
     """Impact-hammer test: hits, double-hit/overload rejection, averaged FRF, modes.
 
     Finds every hit on the --force channel, rejects double hits and clipped
     records (with the reason), averages the rest into an FRF with coherence
     and extracts modal frequencies, damping (window damping removed) and
-    their spread over the hits.
+    their spread over the hits. Several files are several references (one
+    run per reference point, the same responses): their FRFs are stacked
+    and the modes come from poly-reference LSCF, with participation.
 
     Example: sysid hammer impact.csv --force hammer --response acc1 --fmax 400 --json
+
+    Example: sysid hammer ref1.uff ref2.uff --force F --response a1 --response a2 --json
     """
     from .campaign.analyses import analyse
     from .io import read
@@ -732,12 +737,16 @@ def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_mod
 
         check_output(out, "--out FRF", FRF_EXTENSIONS)
     _check_plot(plot_path)
+    params = {"force": force, "response": list(responses), "fmin": fmin, "fmax": fmax,
+              "modes": n_modes, "estimator": estimator, "record_length": record_length,
+              "tau": tau, "frf_type": frf_type}
+    if len(files) > 1:
+        _hammer_multi(files, params, out, plot_path, as_json)
+        return
+    file = files[0]
     rec = read(file, kind="impact")
     with _NamesFile(file):
-        res = analyse("hammer", rec, {"force": force, "response": list(responses),
-                                      "fmin": fmin, "fmax": fmax, "modes": n_modes,
-                                      "estimator": estimator, "record_length": record_length,
-                                      "tau": tau, "frf_type": frf_type})
+        res = analyse("hammer", rec, params)
     summary = {"file": str(file), **res.summary()}
     if out is not None:
         res.frf.write(out)
@@ -782,6 +791,48 @@ def hammer(file: Path, force: str, responses: tuple[str, ...], fmin, fmax, n_mod
                    f"{_fmt(m['zeta_std'], '9.2e'):>9} {hp:>10} {cf:>9}")
     if coarse:
         click.echo("  * fewer than 3 lines in the half-power band: an order of magnitude only")
+
+
+def _hammer_multi(files: tuple[Path, ...], params: dict, out: Path | None,
+                  plot_path: Path | None, as_json: bool) -> None:
+    """``sysid hammer A B ...``: one reference per file (see :func:`hammer`)."""
+    from .campaign.analyses import analyse
+    from .io import read
+
+    recs = []
+    for file in files:
+        with _NamesFile(file):
+            recs.append(read(file, kind="impact"))
+    res = analyse("hammer-multi", recs, params)
+    summary = {"files": [str(f) for f in files], **res.summary()}
+    if out is not None:
+        res.frf.write(out)
+        summary["out"] = str(out)
+    _save_plot(res, plot_path, summary)
+    if as_json:
+        emit_json(summary)
+        return
+    click.echo(f"{len(res.references)} references: " + ", ".join(
+        f"{ref} ({x['source']}, {x['hits_used']}/{x['hits_detected']} hits)"
+        for ref, x in zip(res.references, summary["references"])))
+    tau = summary["window"]["tau_s"]
+    click.echo(f"  records {summary['record_length_s']:g} s, {summary['estimator']}, band "
+               f"{summary['fmin_hz']:.4g}..{summary['fmax_hz']:.4g} Hz, "
+               + (f"exponential tau = {tau:.4g} s (damping corrected)" if tau
+                  else "no exponential window"))
+    for r in summary["rejected"]:
+        click.echo(f"  rejected: {r['reference']} hit {r['hit']}: {r['reason']}")
+    for w in summary["warnings"]:
+        click.echo(f"  warning: {w['reference']} hit {w['hit']}: {w['warning']}")
+    click.echo(f"  {'mode':>4} {'freq Hz':>10} {'zeta':>9} {'zeta std':>9}  participation")
+    for k, m in enumerate(summary["modes"]):
+        part = summary["participation"][k] if k < len(summary["participation"]) else {}
+        click.echo(f"  {k:>4} {m['freq_hz']:>10.5g} {m['zeta']:>9.5f} "
+                   f"{_fmt(m['zeta_std'], '9.2e'):>9}  "
+                   + ", ".join(f"{n} {v:.2f}" for n, v in part.items()))
+    for x in summary["references"]:
+        click.echo(f"  {x['reference']} alone: {len(x['modes_alone'])} modes ("
+                   + ", ".join(f"{m['freq_hz']:.5g} Hz" for m in x["modes_alone"]) + ")")
 
 
 # == logdec ==

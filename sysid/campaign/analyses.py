@@ -79,6 +79,14 @@ _WELCH = (
     Key("overlap", _NUM, 0.5, bounds=(0.0, 1.0)),
     Key("detrend", (str,), "constant", choices=("constant", "linear", "none")),
 )
+_HAMMER = (
+    Key("force", (str,), required=True, kind="channel"),
+    Key("response", (str,), required=True, kind="channel", many=True),
+    Key("modes", (int,), bounds=(1, None)),
+    Key("estimator", (str,), "H1", choices=("H1", "H2", "Hv")),
+    Key("record_length", _NUM), Key("tau", _NUM),
+    Key("frf_type", (str,), "accelerance", choices=("accelerance", "mobility", "receptance")),
+    *_BAND)
 _OF = Key("of", (str,), required=True, kind="analysis",
           doc="the analysis whose per-run results are used")
 _QUANTITY = Key("quantity", (str,), "zeta", choices=("zeta", "freq_hz"))
@@ -126,14 +134,18 @@ def _logdec(rec, p, ctx):
                          fmin=p["fmin"], fmax=p["fmax"], filter=p["filter"])
 
 
+def _hammer_options(p):
+    from ..estimate.hammer import HammerOptions
+
+    return HammerOptions(fmin=p["fmin"], fmax=p["fmax"], modes=p["modes"],
+                         estimator=p["estimator"], record_length=p["record_length"],
+                         tau="auto" if p["tau"] is None else p["tau"], frf_type=p["frf_type"])
+
+
 def _hammer(rec, p, ctx):
     from ..estimate.hammer import hammer_test
 
-    return hammer_test(rec, p["force"], _as_list(p["response"]), fmin=p["fmin"],
-                       fmax=p["fmax"], n_modes=p["modes"], estimator=p["estimator"],
-                       record_length=p["record_length"],
-                       exp_window="auto" if p["tau"] is None else p["tau"],
-                       frf_type=p["frf_type"])
+    return hammer_test(rec, p["force"], _as_list(p["response"]), _hammer_options(p))
 
 
 def _delay(v: Any) -> Any:
@@ -167,6 +179,16 @@ def _greybox(recs, p, ctx):
 
     return fit_greybox(load_model(ctx.file(p["model"])), list(recs), fmin=p["fmin"],
                        fmax=p["fmax"], hold=p["hold"])
+
+
+def _hammer_multi(recs, p, ctx):
+    from ..estimate.hammer import hammer_test_multi
+
+    recs = list(recs)
+    for r, rid in zip(recs, ctx.runs or ()):
+        if not r.id:
+            r.id = rid
+    return hammer_test_multi(recs, p["force"], _as_list(p["response"]), _hammer_options(p))
 
 
 def _trends(upstream, p, ctx):
@@ -239,15 +261,10 @@ ANALYSES: dict[str, AnalysisType] = {a.name: a for a in (
         Key("input", (str,), kind="channel", doc="excitation whose stop starts the decay"),
         Key("filter", (bool,), True, doc="band-pass around the mode"),
         *_BAND), _logdec, "free-decay damping by logarithmic decrement"),
-    AnalysisType("hammer", True, (
-        Key("force", (str,), required=True, kind="channel"),
-        Key("response", (str,), required=True, kind="channel", many=True),
-        Key("modes", (int,), bounds=(1, None)),
-        Key("estimator", (str,), "H1", choices=("H1", "H2", "Hv")),
-        Key("record_length", _NUM), Key("tau", _NUM),
-        Key("frf_type", (str,), "accelerance",
-            choices=("accelerance", "mobility", "receptance")),
-        *_BAND), _hammer, "impact-hammer test: hits, FRF, modes"),
+    AnalysisType("hammer", True, _HAMMER, _hammer, "impact-hammer test: hits, FRF, modes"),
+    AnalysisType("hammer-multi", False, _HAMMER, _hammer_multi,
+                 "multi-reference impact test: one run per reference point, poly-reference "
+                 "modes with participation"),
     AnalysisType("tfest", True, (
         Key("input", (str,), required=True, kind="channel"),
         Key("output", (str,), required=True, kind="channel"),

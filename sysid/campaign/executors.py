@@ -192,7 +192,7 @@ def _process_pool(jobs: int):
 def _figures(type_: str, result: Any) -> list[tuple[str, Any]]:
     """``(name, figure)`` pairs to save for a result (each drawn by sysid.plot)."""
     figs = [("figure", result.plot().figure)]
-    if type_ == "hammer" and getattr(result, "modes", None) is not None:
+    if type_ in ("hammer", "hammer-multi") and getattr(result, "modes", None) is not None:
         figs.append(("stabilization", result.modes.plot().figure))
     if type_ == "tfest" and result.validation is not None and result.comparison is None:
         figs.append(("validation", result.validation.plot().figure))

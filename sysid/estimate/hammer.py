@@ -65,8 +65,8 @@ from ..core import FRF, Provenance, Record, check_option, summary_html
 from ..errors import DataError, EstimationError, ParameterError
 from .modal import FRF_TYPES, ModalResult, lscf
 
-__all__ = ["Hit", "HammerResult", "HammerOptions", "hammer_test", "hammer_test_from_hits",
-           "detect_hits"]
+__all__ = ["Hit", "HammerResult", "HammerOptions", "MultiHammerResult", "hammer_test",
+           "hammer_test_from_hits", "hammer_test_multi", "detect_hits"]
 
 #: Relative height of the pulse edges (start and end of contact).
 _EDGE_LEVEL = 0.02
@@ -218,6 +218,10 @@ class HammerResult:
         Time axis of ``pulses``, 0 at the force peak.
     params : dict
         Every parameter used, for traceability.
+    spectra : tuple or None
+        ``(used, X, Y)``: the accepted hits' indices and their windowed
+        force ``(h, F)`` and response ``(h, o, F)`` spectra on ``frf.freq``
+        (what :func:`hammer_test_multi` refits per hit).
     """
 
     hits: list
@@ -230,6 +234,7 @@ class HammerResult:
     pulses: np.ndarray | None = None
     pulse_time_s: np.ndarray | None = None
     params: dict = field(default_factory=dict)
+    spectra: tuple | None = field(default=None, repr=False)
 
     @property
     def hits_detected(self) -> int:
@@ -744,13 +749,7 @@ def _process(
     per_hit: list[dict] = []
     mode_end = None
     if modal:
-        n_lines = int(np.sum((freq >= fmin) & (freq <= fmax) & (freq > 0)))
-        if n_lines < 8:
-            raise EstimationError(
-                f"band {fmin:g}..{fmax:g} Hz holds {n_lines} lines at {fs / n:g} Hz resolution; "
-                "need at least 8 for modal parameters"
-            )
-        order = min(max_order, n_lines - 2)
+        order = min(max_order, _lines_in_band(freq, fmin, fmax) - 2)
         params["lscf_max_order"] = order
         modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=order, tau=tau,
                      neighbours=0.2 if band_given else 0.0,
@@ -801,10 +800,21 @@ def _process(
     return HammerResult(
         hits=hits, frf=frf, modes=modes, window=window, record_length_s=length,
         pretrigger_s=pretrigger / fs, per_hit=per_hit, pulses=pulses, pulse_time_s=pt / fs,
+        spectra=(list(used), X, Y),
         params={**params, "estimator": estimator, "exp_window": exp_window,
                 "end_level": end_level, "n_modes": n_modes, "max_order": max_order,
                 "frf_type": frf_type, "clip_samples": clip_samples},
     )
+
+
+def _lines_in_band(freq: np.ndarray, fmin: float, fmax: float) -> int:
+    """Lines of ``freq`` in the modal band; at least 8 are needed for modal parameters."""
+    n_lines = int(np.sum((freq >= fmin) & (freq <= fmax) & (freq > 0)))
+    if n_lines < 8:
+        raise EstimationError(
+            f"band {fmin:g}..{fmax:g} Hz holds {n_lines} lines at {freq[1] - freq[0]:g} Hz "
+            "resolution; need at least 8 for modal parameters")
+    return n_lines
 
 
 def _ringing_warnings(hits: list[Hit], modes: ModalResult | None,
@@ -900,10 +910,22 @@ def _default_fmax(freq, gxx, H, coh, fs) -> tuple[float, str]:
 def _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type) -> list[dict]:
     """Modal estimates of each accepted hit: the averaged poles refined on
     each hit's own FRF (same local output-error fit), window removed."""
-    from .modal import _pole, _pole_params, refine_poles, remove_window_damping
-
     if len(used) < 2:
         return []
+
+    def each():
+        for j, k in enumerate(used):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                yield int(k), Y[j] / X[j][None, :]
+    return _refined_estimates(freq, each(), modes, fmin, fmax, tau, frf_type, "hit")
+
+
+def _refined_estimates(freq, frfs, modes, fmin, fmax, tau, frf_type, label) -> list[dict]:
+    """The poles of ``modes`` refined on each of ``frfs`` (``(index, H (rows, F))``,
+    rows sharing the poles), window removed: one ``{label, mode, freq_hz, zeta}``
+    per mode and FRF."""
+    from .modal import _pole, _pole_params, refine_poles, remove_window_damping
+
     # the neighbours LSCF fitted just outside the band are fitted here too
     fmin, fmax = modes.params.get("fit_band_hz", (fmin, fmax))
     sel = (freq >= fmin) & (freq <= fmax) & (freq > 0)
@@ -915,15 +937,14 @@ def _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type) -> list[d
     order = np.argsort(start.imag)
     back = np.argsort(order)
     out = []
-    for j, k in enumerate(used):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            h = Y[j][:, sel] / X[j][None, sel]
+    for k, h_all in frfs:
+        h = h_all[:, sel]
         if not np.all(np.isfinite(h)):
             continue
         fitted = refine_poles(freq[sel], h, start[order], frf_type=frf_type)[back]
         fk, zk = _pole_params(fitted[:n_rep])
         fk, zk = remove_window_damping(fk, zk, tau)
-        out += [{"hit": int(k), "mode": m, "freq_hz": float(fk[m]), "zeta": float(zk[m])}
+        out += [{label: k, "mode": m, "freq_hz": float(fk[m]), "zeta": float(zk[m])}
                 for m in range(fk.size)]
     return out
 
@@ -1445,3 +1466,287 @@ def hammer_test_from_hits(
             res = run(tau2, {"tau_rule": rule})
             res.params["exp_window"] = "auto"
     return res
+
+
+# ---------------------------------------------------------------------------
+# several references: one run per reference point
+# ---------------------------------------------------------------------------
+@dataclass(eq=False)
+class MultiHammerResult:
+    """Result of a multi-reference (roving-hammer) test: one run per reference.
+
+    Attributes
+    ----------
+    references : list of str
+        The FRF's inputs, one per run: ``<run id>:<force>``.
+    runs : list of HammerResult
+        Each reference's own test at the common record length and window
+        (hits, rejects, its single-input FRF; no modes).
+    single : list of ModalResult or None
+        Each reference's single-reference modes (its own record length and
+        window), for comparison: a reference near a node of a mode misses it.
+    frf : FRF
+        The references' H1 FRFs on one frequency axis: responses x references.
+    modes : ModalResult or None
+        Poly-reference LSCF (PolyMAX) on ``frf``, window damping removed:
+        participation per reference, ``zeta_std``/``freq_std_hz`` from the
+        per-hit replicates (see ``params["std_source"]``).
+    per_hit : list of dict
+        ``{replicate, mode, freq_hz, zeta}``: replicate ``j`` is the FRF
+        made of the ``j``-th accepted hit of every reference.
+    params : dict
+    """
+
+    references: list
+    runs: list
+    single: list
+    frf: FRF
+    modes: ModalResult | None
+    per_hit: list = field(default_factory=list)
+    params: dict = field(default_factory=dict)
+
+    @property
+    def hits_detected(self) -> int:
+        return sum(r.hits_detected for r in self.runs)
+
+    @property
+    def hits_used(self) -> int:
+        return sum(r.hits_used for r in self.runs)
+
+    def _each(self, key: str) -> list[dict]:
+        return [{"run": self.params["run_ids"][k], "reference": ref, **d}
+                for k, (ref, r) in enumerate(zip(self.references, self.runs))
+                for d in getattr(r, key)]
+
+    @property
+    def rejected(self) -> list[dict]:
+        """``{run, reference, hit, reason}``; ``hit`` counts within its run."""
+        return self._each("rejected")
+
+    @property
+    def warnings(self) -> list[dict]:
+        return self._each("warnings")
+
+    @property
+    def participation(self) -> list[dict]:
+        """Per mode, ``|participation|`` of each reference (1 at the strongest)."""
+        if self.modes is None or self.modes.participation is None:
+            return []
+        p = np.abs(self.modes.participation)
+        return [{ref: float(p[j, m]) for j, ref in enumerate(self.references)}
+                for m in range(self.modes.n_modes)]
+
+    def summary(self) -> dict:
+        """JSON-ready summary (the ``sysid hammer A B ... --json`` object)."""
+        refs = []
+        for k, (ref, r, one) in enumerate(zip(self.references, self.runs, self.single)):
+            refs.append({
+                "reference": ref, "run": self.params["run_ids"][k],
+                "source": self.params["sources"][k], "hits_detected": r.hits_detected,
+                "hits_used": r.hits_used, "tau_s_alone": self.params["tau_s_alone"][k],
+                "record_length_s_alone": self.params["record_length_s_alone"][k],
+                "modes_alone": [] if one is None else
+                [{"freq_hz": m["freq_hz"], "zeta": m["zeta"]} for m in one.modes()],
+            })
+        return {
+            "hits_detected": self.hits_detected,
+            "hits_used": self.hits_used,
+            "rejected": self.rejected,
+            "warnings": self.warnings,
+            "modes": self.modes.modes() if self.modes is not None else [],
+            "references": refs,
+            "participation": self.participation,
+            "record_length_s": self.params["record_length_s"],
+            "window": {"tau_s": self.params["tau_s"], "exponential": self.params["tau_s"] is not None},
+            "estimator": self.frf.estimator,
+            "fmin_hz": self.params.get("fmin_hz"),
+            "fmax_hz": self.params.get("fmax_hz"),
+            "force": self.params["force"],
+            "responses": list(self.frf.outputs),
+        }
+
+    def to_pandas(self, table: str | None = None):
+        """``"modes"`` (default), ``"rejected"``, ``"per_hit"`` or ``"frf"``."""
+        import pandas as pd
+
+        table = table or "modes"
+        check_option("table", table, ("modes", "rejected", "per_hit", "frf"))
+        if table == "modes":
+            if self.modes is None:
+                raise EstimationError("no modal parameters were estimated for this hammer test")
+            return self.modes.to_pandas()
+        if table == "rejected":
+            return pd.DataFrame(self.rejected, columns=["run", "reference", "hit", "reason"])
+        if table == "per_hit":
+            return pd.DataFrame(self.per_hit, columns=["replicate", "mode", "freq_hz", "zeta"])
+        return self.frf.to_pandas()
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """The stacked FRF (every response to every reference); see :meth:`FRF.plot`."""
+        return self.frf.plot(ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows: dict[str, Any] = {
+            "references": ", ".join(self.references),
+            "hits used": f"{self.hits_used} of {self.hits_detected}",
+            "record (s)": self.params["record_length_s"],
+            "exponential window tau (s)": self.params["tau_s"],
+        }
+        for k, m in enumerate(self.modes.modes() if self.modes is not None else []):
+            rows[f"mode {k}"] = f"{m['freq_hz']:.5g} Hz, zeta {m['zeta']:.4g}"
+        return summary_html(f"Multi-reference hammer test -> {', '.join(self.frf.outputs)}", rows)
+
+    def __repr__(self) -> str:
+        return (f"<MultiHammerResult {len(self.references)} references, "
+                f"{self.hits_used}/{self.hits_detected} hits used, "
+                f"{0 if self.modes is None else self.modes.n_modes} modes>")
+
+
+def _naming_source(record: Record, fn, *args, **kwargs):
+    """``fn(*args)``, its error prefixed by the record's file (or run id) where it lacks it."""
+    from ..errors import SysidError
+
+    name = record.provenance.source or record.id
+    try:
+        return fn(*args, **kwargs)
+    except SysidError as e:
+        if name and e.args and name not in str(e):
+            e.args = (f"{name}: {e}",) + e.args[1:]
+        raise
+
+
+def hammer_test_multi(
+    records: Sequence[Record],
+    force: str,
+    responses: str | Sequence[str],
+    options: HammerOptions | None = None,
+    **kwargs: Any,
+) -> MultiHammerResult:
+    """Multi-reference impact test: one continuous record (run) per reference point.
+
+    Each record is processed as by :func:`hammer_test` (hits, double hits,
+    overloads, windows); its accepted hits give that reference's H1 column.
+    The columns share one frequency axis: the same ``fs`` is required; the
+    record length is the given one or the shortest each run chose alone,
+    and the exponential window the strongest any run needs at that length
+    (so one ``tau`` is removed from the poles). Poly-reference LSCF on the
+    stacked FRF (responses x references) gives the modes, with participation
+    per reference. Each mode's spread: replicate ``j`` stacks the ``j``-th
+    accepted hit of every reference; the poles are refined on each
+    replicate (as :func:`hammer_test` does per hit) and ``zeta_std``,
+    ``freq_std_hz`` are their sample standard deviation (NaN with fewer
+    than 2 replicates, i.e. a reference with a single accepted hit).
+
+    Parameters
+    ----------
+    records : sequence of Record
+        One per reference; ``record.id`` (else the file's stem, else
+        ``ref<k>``) names the reference ``<id>:<force>``.
+    force, responses, options, **kwargs
+        As in :func:`hammer_test`; the force channel has the same name in
+        every record.
+
+    Returns
+    -------
+    MultiHammerResult
+
+    Raises
+    ------
+    DataError
+        A record sampled at another rate than the first (named).
+    ChannelError, EstimationError, ParameterError
+        As :func:`hammer_test`, prefixed by the file (or run) concerned.
+    """
+    from pathlib import PurePath
+
+    opt = HammerOptions.build(options, caller="hammer_test_multi", **kwargs)
+    records = list(records)
+    if not records:
+        raise ParameterError("hammer_test_multi needs at least one record (one per reference)")
+    fs = records[0].fs
+    resp: list[str] = []
+    for k, r in enumerate(records):
+        resp = _naming_source(r, _channels, r, force, responses)
+        if r.fs != fs:
+            raise DataError(
+                f"{r.provenance.source or r.id or f'record {k}'}: sampled at {r.fs:g} Hz, the "
+                f"first reference ({records[0].provenance.source or records[0].id or 'record 0'}) "
+                f"at {fs:g} Hz: the references need one frequency axis")
+    ids = [r.id or (PurePath(r.provenance.source).stem if r.provenance.source else f"ref{k}")
+           for k, r in enumerate(records)]
+    if len(set(ids)) != len(ids):
+        ids = [f"{i}#{k + 1}" for k, i in enumerate(ids)]
+    refs = [f"{i}:{force}" for i in ids]
+
+    # each reference alone: its record length, window and modes
+    alone = [_naming_source(r, hammer_test, r, force, resp, opt) for r in records]
+    n = (int(round(opt.record_length * fs)) if opt.record_length is not None
+         else min(int(round(a.record_length_s * fs)) for a in alone))
+    length = n / fs
+
+    def cut(tau):
+        o = dataclasses.replace(opt, record_length=length, tau=tau, modal=False,
+                                fmin=opt.fmin, fmax=opt.fmax)
+        return [_naming_source(r, hammer_test, r, force, resp, o) for r in records]
+
+    if isinstance(opt.tau, str) and opt.tau == "auto":
+        taus = [r.window["tau_s"] for r in cut("auto")]
+        taus = [t for t in taus if t]
+        tau = min(taus) if taus else None
+    elif opt.tau is None or isinstance(opt.tau, str):
+        tau = None
+    else:
+        tau = float(opt.tau)
+    runs = cut("none" if tau is None else tau)
+    freq = runs[0].frf.freq
+    data = np.concatenate([r.frf.data for r in runs], axis=1)
+    coh = np.concatenate([r.frf.coherence for r in runs], axis=1)
+    band_given = opt.fmin is not None or opt.fmax is not None
+    fmin = opt.fmin if opt.fmin is not None else min(a.params["fmin_hz"] for a in alone)
+    fmax = opt.fmax if opt.fmax is not None else max(a.params["fmax_hz"] for a in alone)
+    sources = [r.provenance.source for r in records]
+    params = {
+        "method": "impact hammer, several references (one run each)", "run_ids": ids,
+        "sources": sources, "force": force, "record_length_s": length,
+        "record_length_rule": ("given" if opt.record_length is not None else
+                               "the shortest of the runs' own record lengths"),
+        "tau_s": tau, "tau_rule": ("the strongest window any run needs at that length"
+                                   if opt.tau == "auto" else "given"),
+        "tau_s_alone": [a.window["tau_s"] for a in alone],
+        "record_length_s_alone": [a.record_length_s for a in alone],
+        "fmin_hz": fmin, "fmax_hz": fmax, "estimator": opt.estimator,
+        "hits_used": [r.spectra[0] for r in runs],
+    }
+    frf = FRF(freq=freq, data=data, inputs=refs, outputs=list(resp), coherence=coh,
+              estimator=opt.estimator, input_units=[r.frf.input_units[0] for r in runs],
+              output_units=list(runs[0].frf.output_units),
+              params={**params, "resolution_hz": fs / n, "amplitude_scaling":
+                      "none (H = Y/X of windowed records)"},
+              provenance=records[0].provenance)
+    modes, per_hit = None, []
+    if opt.modal:
+        n_lines = _lines_in_band(freq, fmin, fmax)
+        # a matrix denominator of order p has p x n_refs poles: the same
+        # highest number of poles as one reference needs (and an eig of the
+        # same size, not n_refs times larger)
+        order = min(-(-opt.max_order // len(records)), n_lines - 2)
+        params["lscf_max_order"] = order
+        modes = lscf(frf, fmin, fmax, n_modes=opt.modes, max_order=order, tau=tau,
+                     neighbours=0.2 if band_given else 0.0, frf_type=opt.frf_type)
+        n_rep = min(len(r.spectra[0]) for r in runs)
+
+        def replicates():
+            for j in range(n_rep):
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    yield j, np.concatenate([r.spectra[2][j] / r.spectra[1][j][None, :]
+                                             for r in runs], axis=0)
+        per_hit = (_refined_estimates(freq, replicates(), modes, fmin, fmax, tau,
+                                      opt.frf_type, "replicate") if n_rep >= 2 else [])
+        _fill_std(modes, per_hit)
+        modes, per_hit, _ = _drop_unrepeatable(modes, per_hit, None, n_rep)
+        modes.params["std_source"] = (
+            f"sample standard deviation over {n_rep} replicates, replicate j made of the j-th "
+            "accepted hit of every reference (the poles refined on it)" if n_rep >= 2 else
+            "none: a reference has a single accepted hit, so no replicates (NaN)")
+    return MultiHammerResult(references=refs, runs=runs, single=[a.modes for a in alone],
+                             frf=frf, modes=modes, per_hit=per_hit, params=params)

@@ -120,6 +120,16 @@ def _rows(type_: str, o: dict, tags: dict) -> list[dict]:
                          "mode": k + 1, "freq Hz": _pm(m["freq_hz"], m.get("freq_std_hz"), ".5g"),
                          "zeta": _pm(m.get("zeta"), m.get("zeta_std"))})
         return rows or [{"run": run, "conditions": _tags(run, tags), "mode": "none found"}]
+    if type_ == "hammer-multi":
+        refs = ", ".join(x["reference"] for x in r.get("references", []))
+        part = r.get("participation", [])
+        return [{"references": refs, "hits used": f"{r.get('hits_used')}/{r.get('hits_detected')}",
+                 "mode": k + 1, "freq Hz": _pm(m["freq_hz"], m.get("freq_std_hz"), ".5g"),
+                 "zeta": _pm(m.get("zeta"), m.get("zeta_std")),
+                 "participation": ", ".join(f"{n} {v:.2f}" for n, v in
+                                            (part[k] if k < len(part) else {}).items())}
+                for k, m in enumerate(r.get("modes", []))] or [{"references": refs,
+                                                                "mode": "none found"}]
     if type_ == "tfest":
         v = r.get("validation") or {}
         c = r.get("comparison") or {}
@@ -192,6 +202,8 @@ _CAPTIONS = {
     ("logdec", "figure"): "free decay, the peaks used and their envelope",
     ("hammer", "figure"): "hits (used and rejected), force and response",
     ("hammer", "stabilization"): "stabilization diagram with the modes kept",
+    ("hammer-multi", "figure"): "FRFs of every response to every reference",
+    ("hammer-multi", "stabilization"): "poly-reference stabilization diagram with the modes kept",
     ("tfest", "figure"): "measured FRF with the fitted model(s), and the time fit",
     ("tfest", "validation"): "validation run: measured and simulated output",
     ("greybox", "figure"): "measured, prior and adjusted FRFs",
@@ -236,9 +248,10 @@ def _summary_section(camp, outcomes: list, tags: dict) -> Section:
         sec.tables.append(_df(servo, "Servo models (±1σ), fit in MATLAB's sense"))
     modes = []
     for o in ok:
-        if o["type"] in ("hammer", "greybox"):
+        if o["type"] in ("hammer", "hammer-multi", "greybox"):
             runs_of = camp.analysis(o["analysis"]).runs
-            where = _tags(o["run"], tags, runs_of) if o["run"] else "model adjustment"
+            where = (_tags(o["run"], tags, runs_of) if o["run"] else "multi-reference"
+                     if o["type"] == "hammer-multi" else "model adjustment")
             for k, m in enumerate(o["result"].get("modes", [])):
                 modes.append({"analysis": o["analysis"], "run": o["run"] or "all",
                               "configuration": where, "mode": k + 1,
