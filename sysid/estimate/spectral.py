@@ -45,6 +45,7 @@ __all__ = [
     "multiple_coherence",
     "frf",
     "frf_arrays",
+    "local_rational",
     "psd",
 ]
 
@@ -818,11 +819,88 @@ def _estimate_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[str
                multiple_coherence=mcoh)
 
 
+#: Local rational method: half-width of the window of lines and the floor (dB
+#: below the input's in-band median |U|) under which a window cannot tell the
+#: FRF from the transient, so the line keeps ``Y / U``.
+LRM_HALF_WIDTH = 7
+LRM_FLOOR_DB = 20.0
+
+
+def local_rational(U: np.ndarray, Y: np.ndarray, band: np.ndarray, *,
+                   half_width: int = LRM_HALF_WIDTH,
+                   floor_db: float = LRM_FLOOR_DB) -> tuple[np.ndarray, np.ndarray]:
+    """FRF from full-record spectra with the transient removed (local rational method).
+
+    A record that does not start or end at rest (a sweep stopped while the
+    structure still rings, a run started in turbulence) adds to ``Y`` a
+    transient ``T(f)`` that is smooth in frequency and shares the system's
+    poles: ``Y = H U + T``, so ``Y / U`` is wrong wherever ``|T|`` is not
+    small against ``|H U|`` (by tens of percent across the whole band for a
+    lightly damped mode cut at half its amplitude). Around each line ``k``
+    the local model ``Y(k+r) = N(r)/D(r) U(k+r) + M(r)/D(r)``, ``r = -R..R``,
+    with first-order ``N``, ``M``, ``D`` and ``D(0) = 1`` is fitted by
+    linear least squares, and ``H(k) = N(0)`` (McKelvey & Guerin 2012; the
+    rational form keeps a resonance narrower than the window unbiased,
+    which the local polynomial method does not).
+
+    Parameters
+    ----------
+    U : ndarray, shape (F,)
+        Input DFT.
+    Y : ndarray, shape (n_out, F)
+        Output DFTs.
+    band : ndarray of bool, shape (F,)
+        The lines of interest (the input's median |U| is taken over them).
+    half_width : int
+        ``R``: 2R + 1 lines per window.
+    floor_db : float
+        A window holding a line whose |U| is this far below the band's
+        median keeps ``Y / U`` at its centre.
+
+    Returns
+    -------
+    H : ndarray, shape (n_out, F)
+    used : ndarray of bool, shape (F,)
+        Where the local rational estimate replaced ``Y / U``.
+    """
+    F = U.size
+    R = int(half_width)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        H = Y / U[None, :]
+    used = np.zeros(F, bool)
+    if F < 2 * R + 1 or not band.any():
+        return H, used
+    floor = np.median(np.abs(U[band])) * 10 ** (-floor_db / 20)
+    low = np.abs(U) < floor
+    # a window with a weak line anywhere in it cannot separate H from T there
+    win = np.lib.stride_tricks.sliding_window_view(low, 2 * R + 1).any(axis=1)
+    centre = np.arange(R, F - R)
+    ok = band[centre] & ~win
+    k = centre[ok]
+    used[k] = True
+    if not k.size:
+        return H, used
+    r = np.arange(-R, R + 1)
+    rs = r / R
+    idx = k[:, None] + r[None, :]
+    Uk = U[idx]                                                  # (K, W)
+    ones = np.ones_like(Uk)
+    for o in range(Y.shape[0]):
+        Yk = Y[o][idx]
+        A = np.stack([Uk, Uk * rs, ones, ones * rs, -Yk * rs], axis=-1)    # (K, W, 5)
+        Q, Rm = np.linalg.qr(A)
+        rhs = np.einsum("kwi,kw->ki", Q.conj(), Yk)[..., None]
+        x = np.linalg.solve(Rm, rhs)[..., 0]
+        H[o, k] = x[:, 0]
+    return H, used
+
+
 def _full_record_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[str], *,
                      estimator: str, detrend: Any, fmin: float | None, fmax: float | None,
                      kind_given: str, sweep: dict, source: str, input_units: Sequence[str],
                      output_units: Sequence[str], provenance: Provenance | None) -> FRF:
-    """FRF of a sweep as the ratio of full-record spectra, ``Y / U``.
+    """FRF of a sweep from full-record spectra, the transient removed
+    (:func:`local_rational`; ``Y / U`` where the input is too weak for it).
 
     Every sample is used (Welch segments of a power of two leave the tail
     out, and each segment sees the sweep cut at full amplitude). The band
@@ -856,8 +934,10 @@ def _full_record_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[
             f"expected at least {MIN_SWEEP_LINES} — record a sweep of at least "
             f"{MIN_SWEEP_LINES / max(s_hi - s_lo, df):.3g} s"
         )
-    with np.errstate(divide="ignore", invalid="ignore"):
-        H = (Y[:, keep] / U[keep])[:, None, :]
+    band_mask = np.zeros(freq.size, bool)
+    band_mask[keep] = True
+    H_all, lrm_used = local_rational(U, Y, band_mask)
+    H = H_all[:, keep][:, None, :]
     coh = np.full(H.shape, np.nan)
     f = freq[keep]
     bad = ~np.isfinite(H)
@@ -871,7 +951,14 @@ def _full_record_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[
         "fs": float(fs), "nperseg": int(n), "noverlap": 0, "overlap": 0.0, "window": "boxcar",
         "detrend": detrend, "n_averages": 1, "n_averages_effective": 1.0,
         "resolution_hz": df,
-        "nperseg_rule": f"{label}: the full record as one segment, H = Y/U (every sample used)",
+        "nperseg_rule": f"{label}: the full record as one segment (every sample used), "
+                        "transient removed by the local rational method",
+        "transient": {"method": "local rational (McKelvey & Guerin 2012): Y = N/D U + M/D "
+                                "over 2R+1 lines, first-order N, M, D",
+                      "half_width_lines": LRM_HALF_WIDTH,
+                      "lines_estimated": int(lrm_used[keep].sum()),
+                      "lines_kept_as_Y_over_U": int((~lrm_used[keep]).sum()),
+                      "floor_db": LRM_FLOOR_DB},
         "spectrum": "full record", "estimator": estimator, "fmin": float(f[0]),
         "fmax": float(f[-1]), "band_rule": band_rule, "n_samples": int(n), "kind": "sweep",
         "kind_given": kind_given, "kind_detected": "sweep", "sweep": sweep,

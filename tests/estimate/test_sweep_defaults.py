@@ -172,3 +172,54 @@ def test_f16_level1_sweep_defaults(shared_data):
             assert np.min(np.abs(pk["freq_hz"] - ref)) < 0.02
     sp = psd(rec, "Acceleration_2")
     assert sp.params["kind_detected"] == "sweep" and sp.params["window"] == "cosine"
+
+
+# -- the full-record FRF's transient term (local rational method) ------------------
+
+def _ringing_sweep(start_ringing: bool = False):
+    """A 2-8 Hz sweep on a 7.3 Hz mode (zeta 0.005) cut 3 s after the resonance, so the
+    record ends ringing at about half its amplitude; optionally starting from a free
+    vibration too (a record that does not start from rest)."""
+    import scipy.signal as ss
+
+    fs, T = 200.0, 30.0
+    n = int(T * fs)
+    t = np.arange(n) / fs
+    k = np.log(8.0 / 2.0) / T
+    u = np.sin(2 * np.pi * 2.0 * (np.exp(k * t) - 1) / k)
+    wn, z = 2 * np.pi * 7.3, 0.005
+    sysd = ss.lti([wn ** 2], [1, 2 * z * wn, wn ** 2]).to_discrete(1 / fs, method="bilinear")
+    A, B, C, D, _ = ss.cont2discrete(ss.tf2ss([wn ** 2], [1, 2 * z * wn, wn ** 2]),
+                                     1 / fs, method="bilinear")
+    y = ss.dlsim((A, B, C, D, 1 / fs), u)[1][:, 0]
+    if start_ringing:   # a free vibration at the start, as large as the resonance itself
+        free = ss.dlsim((A, B, C, D, 1 / fs), 0 * u, x0=np.array([1.0, 0.0]))[1][:, 0]
+        y = y + free * (np.abs(y).max() / np.abs(free).max())
+    rng = np.random.default_rng(0)
+    y = y + 0.01 * np.std(y) * rng.standard_normal(n)
+    rec = sysid.Record(np.column_stack([u, y]), fs, channels=["u", "y"], kind="sweep")
+    zf = lambda f: np.exp(2j * np.pi * f / fs)
+    truth = lambda f: np.polyval(np.ravel(sysd.num), zf(f)) / np.polyval(sysd.den, zf(f))
+    return rec, truth
+
+
+@pytest.mark.parametrize("start_ringing", [False, True])
+def test_sweep_frf_removes_the_transient(start_ringing):
+    """Y/U is 40-50% off across the band when the record ends (or starts) ringing; with
+    the local rational transient term the median error is below 1% and the resonance
+    within 5%."""
+    rec, truth = _ringing_sweep(start_ringing)
+    h = frf(rec, "u", "y", fmin=2.5, fmax=7.6)
+    assert h.params["spectrum"] == "full record"
+    assert h.params["transient"]["lines_estimated"] > 0.9 * h.freq.size
+    e = np.abs(h.pair("y") - truth(h.freq)) / np.abs(truth(h.freq))
+    assert np.median(e) < 0.01
+    near = (h.freq > 7.0) & (h.freq < 7.6)
+    assert np.median(e[near]) < 0.05
+    # the plain ratio of spectra, for comparison
+    U = np.fft.rfft(rec["u"] - rec["u"].mean())
+    Y = np.fft.rfft(rec["y"] - rec["y"].mean())
+    f = np.fft.rfftfreq(rec.n_samples, 1 / rec.fs)
+    band = (f >= 2.5) & (f <= 7.6)
+    e0 = np.abs(Y[band] / U[band] - truth(f[band])) / np.abs(truth(f[band]))
+    assert np.median(e0) > 0.2
