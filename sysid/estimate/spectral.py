@@ -1001,9 +1001,10 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
     spectrum : {"auto", "welch", "full"}
         ``"auto"``: for a sweep (its kind, or a record of kind ``"other"``
         whose reference sweeps, :func:`record_kind`) with one reference and
-        neither ``nperseg`` nor ``resolution`` given, ``Y / U`` of the full
-        record (every sample used, finest resolution; no coherence, which
-        one segment cannot give), else Welch. ``"welch"``/``"full"`` force one.
+        neither ``nperseg`` nor ``resolution`` given, the full-record FRF
+        with its transient removed (:func:`local_rational`; every sample
+        used, finest resolution; no coherence, which one segment cannot
+        give), else Welch. ``"welch"``/``"full"`` force one.
 
     Returns
     -------
