@@ -219,11 +219,11 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
     tracks = fit.eigen_tracks(locus_q)
     found = math.isfinite(best) and not unstable
     crossing = ""
+    flutter_hz = math.nan
     if found:
-        k = int(np.argmin(np.abs(grid - best)))
-        re = fit.eigen_tracks(grid[:k + 2]).real[-1]
-        col = int(np.nanargmax(re))
-        crossing = f"{abs(fit.eigen_tracks(grid[:1])[0, col]) / (2 * np.pi):.3g} Hz at {qs[0]:g}"
+        lam = np.linalg.eigvals(fit.state_matrices([best])[0])
+        flutter_hz = float(abs(lam[np.argmax(lam.real)].imag) / (2 * np.pi))
+        crossing = f"{flutter_hz:.3g} Hz"
     note = (f"A(q) of degree {p['order']} in q, {fit.fit['n_parameters']} coefficients fitted "
             f"jointly to {len(fit.q_runs)} runs at {len(qs)} dynamic pressures; interval from "
             f"{p['draws']} Monte Carlo draws over the coefficient covariance")
@@ -233,7 +233,7 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
                 f"the runs were stable: the joint fit did not follow the runs there, no "
                 f"model-based prediction; " + note)
     elif found:
-        note += f"; the mode that crosses is the one at {crossing}"
+        note += f"; the flutter frequency at the onset is {crossing}"
     else:
         note = "no eigenvalue of A(q) crosses zero up to q = " + f"{q_max:g}; " + note
     if not math.isfinite(hi):
@@ -242,6 +242,7 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
     return {
         "q": _num(best), "q_low": _num(lo), "q_high": _num(hi), "method": "model-based",
         "found": found, "note": note, "confidence": confidence,
+        "flutter_hz": _num(flutter_hz),
         "draws_without_onset": int(np.sum(~finite)), "n_draws": int(draws.size),
         "coupling_entries": coupling_entries_all(model),
         "fit": fit.fit, "entries": fit.summary()["entries"], "per_q": fit.per_q,

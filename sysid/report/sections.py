@@ -170,11 +170,18 @@ def _rows(type_: str, o: dict, tags: dict) -> list[dict]:
     return []
 
 
+def _g3(v: Any) -> str:
+    """Three significant digits, trailing zeros kept (1.30, 0.950)."""
+    if v is None or not math.isfinite(v):
+        return "—"
+    return format(v, "#.3g").rstrip(".")
+
+
 def _interval(v: dict) -> str:
     lo, hi = v.get("q_low"), v.get("q_high")
-    if v.get("q") is None:
+    if lo is None:
         return "—"
-    return f"{_num(lo, '.3g')} – {'∞' if hi is None else _num(hi, '.3g')}"
+    return f"{_g3(lo)} – {'∞' if hi is None else _g3(hi)}"
 
 
 def _onset_rows(r: dict) -> list[dict]:
@@ -188,8 +195,8 @@ def _onset_rows(r: dict) -> list[dict]:
             continue
         rows.append({"predictor": names[k] + (f": {v['method'].split('(')[-1].rstrip(')')}"
                                               if k == "damping" and "(" in v["method"] else ""),
-                     "onset": _num(v.get("q"), ".3g") if v.get("found") else "none predicted",
-                     "90% interval": _interval(v) if v.get("found") else "—",
+                     "onset": _g3(v.get("q")) if v.get("found") else "none predicted",
+                     "90% interval": _interval(v),
                      "basis": v.get("note", "")})
     return rows
 
@@ -231,7 +238,8 @@ def _summary_section(camp, outcomes: list, tags: dict) -> Section:
                              f"{len(outcomes)} tasks (an analysis on one run, or on all its "
                              f"runs), {n_failed} failed.")
     ok = [o for o in outcomes if o["error"] is None]
-    # tfest analyses that feed a flutter analysis are modal fits, not actuator models
+    # tfest analyses that feed a flutter analysis are modal fits, not actuator models:
+    # their pair of modes is in the Envelope section
     modal_fits = {up for a in camp.analyses if a.type == "flutter" for up in a.of}
     servo = []
     for o in ok:
@@ -257,14 +265,6 @@ def _summary_section(camp, outcomes: list, tags: dict) -> Section:
                               "configuration": where, "mode": k + 1,
                               "freq Hz": _pm(m["freq_hz"], m.get("freq_std_hz", m.get("freq_std")),
                                              ".5g"),
-                              "zeta": _pm(m.get("zeta"), m.get("zeta_std"))})
-        elif o["type"] == "tfest" and o["analysis"] in modal_fits:
-            for k, m in enumerate(o["result"].get("modes", [])):
-                modes.append({"analysis": o["analysis"], "run": o["run"],
-                              "configuration": _tags(o["run"], tags,
-                                                     camp.analysis(o["analysis"]).runs),
-                              "mode": k + 1,
-                              "freq Hz": _pm(m["freq_hz"], m.get("freq_hz_std"), ".5g"),
                               "zeta": _pm(m.get("zeta"), m.get("zeta_std"))})
         elif o["type"] == "logdec":
             r = o["result"]
