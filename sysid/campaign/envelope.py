@@ -67,6 +67,15 @@ def _modes_of(result: Mapping) -> list[dict]:
     return []
 
 
+def _tag_q(tags: Mapping, run: str, against: str) -> float:
+    """The dynamic pressure of ``run`` (its numeric tag ``against``)."""
+    q = (tags.get(run) or {}).get(against)
+    if not isinstance(q, (int, float)) or isinstance(q, bool) or not math.isfinite(q):
+        raise DataError(f"run {run!r} has no numeric tag {against!r} (tags: "
+                        f"{', '.join(sorted(tags.get(run) or {})) or 'none'})")
+    return float(q)
+
+
 def follow_pair(upstream: Sequence[Mapping], tags: Mapping, against: str,
                 pair: Mapping[str, float]) -> dict[str, list[dict]]:
     """Each mode of ``pair`` (name -> frequency at the lowest q, Hz) followed up in q.
@@ -77,13 +86,10 @@ def follow_pair(upstream: Sequence[Mapping], tags: Mapping, against: str,
     by_q: dict[float, list[dict]] = {}
     for u in upstream:
         run = u["run"]
-        q = (tags.get(run) or {}).get(against)
-        if not isinstance(q, (int, float)) or isinstance(q, bool):
-            raise DataError(f"run {run!r} has no numeric tag {against!r} (tags: "
-                            f"{', '.join(sorted(tags.get(run) or {})) or 'none'})")
+        q = _tag_q(tags, run, against)
         for m in _modes_of(u.get("result")):
-            by_q.setdefault(float(q), []).append({"run": run, "analysis": u.get("analysis", ""),
-                                                  "q": float(q), **m})
+            by_q.setdefault(q, []).append({"run": run, "analysis": u.get("analysis", ""),
+                                           "q": q, **m})
     out: dict[str, list[dict]] = {name: [] for name in pair}
 
     def predicted(pts: list[dict], f0: float, q: float) -> tuple[float, float]:
@@ -205,11 +211,10 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
     fit = fit_parametric(model, records, q_of, order=p["order"], fmin=p["fmin"],
                          fmax=p["fmax"])
     qs = fit.q_measured
-    growth = np.linalg.eigvals(fit.state_matrices(qs)).real.max(axis=1)
-    unstable = [q for q, g in zip(qs, growth) if g >= 0]
+    unstable = [q for q, g in zip(qs, fit.growth(qs)) if g >= 0]
     # the onset is searched above the runs: below, the runs were flown stable
     grid = np.linspace(qs[-1], q_max, int(round((q_max - qs[-1]) / 0.005)) + 1)
-    best, draws = onset_draws(fit, grid, None, p["draws"], seed=0)
+    best, draws = onset_draws(fit, grid, p["draws"], seed=0)
     alpha = (1 - confidence) / 2
     finite = np.isfinite(draws)
     lo = float(np.quantile(np.where(finite, draws, np.inf), alpha)) if draws.size else math.nan
@@ -244,7 +249,7 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
         "found": found, "note": note, "confidence": confidence,
         "flutter_hz": _num(flutter_hz),
         "draws_without_onset": int(np.sum(~finite)), "n_draws": int(draws.size),
-        "coupling_entries": coupling_entries_all(model),
+        "coupling_entries": coupling_entries(model),
         "fit": fit.fit, "entries": fit.summary()["entries"], "per_q": fit.per_q,
         "locus": [{"q": float(q), "eigenvalues": [{"re": float(l.real), "im": float(l.imag)}
                                                  for l in row if np.isfinite(l)]}
@@ -252,27 +257,10 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
     }
 
 
-def _blocks(model) -> list[int]:
-    """Modal block of each state: a kinematic row ``x_i' = x_j`` joins i and j."""
-    n = model.n_states
-    block = list(range(n))
-    A = np.asarray(model.A)
-    for i in range(n):
-        nz = np.flatnonzero(A[i])
-        if nz.size == 1 and A[i, nz[0]] == 1.0 and not model.free["A"][i].any():
-            a, b = block[i], block[int(nz[0])]
-            block = [a if x == b else x for x in block]
-    return block
-
-
-def coupling_entries_all(model) -> list[str]:
-    blk = _blocks(model)
-    return [f"A[{model.states[i]},{model.states[j]}]"
-            for i, j in zip(*np.nonzero(model.free["A"])) if blk[i] != blk[j]]
-
-
 def _check_structure(model) -> None:
-    if not coupling_entries_all(model):
+    from ..fit.envelope import coupling_entries
+
+    if not coupling_entries(model):
         free = [f"A[{model.states[i]},{model.states[j]}]"
                 for i, j in zip(*np.nonzero(model.free["A"]))]
         raise ParameterError(
@@ -317,10 +305,8 @@ def flutter(upstream: Sequence[Mapping], tags: Mapping, *, against: str, pair: M
         raise ParameterError(f"pair must name two modes with their frequencies, got "
                              f"{dict(pair)!r}")
     tracks = follow_pair(upstream, tags, against, pair)
-    qs_all = sorted({p_["q"] for pts in tracks.values() for p_ in pts}
-                    | {float((tags.get(r.id if hasattr(r, "id") else r) or {}).get(against, math.nan))
-                       for r in records} - {math.nan})
-    qs_all = [q for q in qs_all if math.isfinite(q)]
+    q_of = [_tag_q(tags, r.id, against) for r in records]
+    qs_all = sorted({x["q"] for pts in tracks.values() for x in pts} | set(q_of))
     if len(qs_all) < 3:
         raise DataError(f"the runs span {len(qs_all)} values of {against} "
                         f"({', '.join(f'{q:g}' for q in qs_all) or 'none'}); an onset "
@@ -350,10 +336,10 @@ def flutter(upstream: Sequence[Mapping], tags: Mapping, *, against: str, pair: M
     # F(q) is quadratic in q only for the quasi-steady binary of the theory: like
     # the flight-test practice, the margin is extrapolated from the last points
     n_margin = int(p.get("margin_points") or 3)
-    used = common[-n_margin:]
     margin = None
     if len(common) >= 3:
-        common = used
+        common = common[-n_margin:]
+
         def col(d, k):
             return [float(d[q][k]) if d[q][k] is not None else 0.0 for q in common]
         margin = flutter_margin(common, col(a, "freq_hz"), col(a, "zeta"), col(b, "freq_hz"),
@@ -369,7 +355,6 @@ def flutter(upstream: Sequence[Mapping], tags: Mapping, *, against: str, pair: M
         notes.append(f"both modes at only {len(common)} values of {against}: no flutter margin")
     model_pred = None
     if model is not None and records:
-        q_of = [float(tags[r.id][against]) for r in records]
         model_pred = _model_prediction(records, q_of, model, p, q_max, confidence)
     preds = []
     for pr in [*damping.values(), margin]:

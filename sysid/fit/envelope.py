@@ -9,22 +9,19 @@ and the modal frequencies and damping ratios move with it. Written as
 with the structure (free entries) of a grey-box model file, the model of
 every run of a clearance series is one parametric model, fitted jointly to
 the FRFs of all runs (:func:`fit_parametric`). Its eigenvalues, followed
-against ``q`` by continuity, give the flutter onset: the first ``q`` above
-the runs where a mode of the chosen pair crosses into the right half-plane
-(:meth:`ParametricFit.onset`). The interval comes from the coefficients'
-covariance, by Monte Carlo over it (the onset is a strongly non-linear
-function of the coefficients, so the delta method would be symmetric where
-the truth is not).
+against ``q``, give the flutter onset: the first ``q`` above the runs where
+an eigenvalue crosses into the right half-plane (:func:`onset_draws`). The
+interval comes from the coefficients' covariance, by Monte Carlo over it
+(the onset is a strongly non-linear function of the coefficients, so the
+delta method would be symmetric where the truth is not).
 
-The fit, in three steps:
-
-1. one model per dynamic pressure (only constant coefficients), the runs at
-   that ``q`` only, first on log-magnitudes then on complex logarithms
-   (``log(H_model / H_measured)``), starting from the prior at the ``q``
-   nearest the model file's and continuing outwards from the nearest fitted
-   ``q`` (each neighbour is a good start for the next);
-2. a polynomial through those models, per entry, as the joint start;
-3. every coefficient of every entry at once on all runs (the joint fit).
+The fit is a continuation in the data: first the runs at the ``q`` nearest
+the model file's (log-magnitudes, then complex logarithms
+``log(H_model / H_measured)``), then one more dynamic pressure at a time,
+each stage starting from the last and each entry allowed the polynomial
+degree the ``q`` seen so far support. The polynomial ties a weakly excited
+run (wind-off, where a surface barely moves the pitch mode) to its
+neighbours, where a model of that run alone would wander off.
 
 Residuals are weighted by the inverse of the FRF's random error: the
 standard deviation of ``log|H|`` (and of the phase, radians) of a Welch
@@ -48,6 +45,7 @@ from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 
 from ..core import Record
@@ -57,7 +55,6 @@ from .greybox import (
     _measured_frf,
     _prepare_runs,
     _select_lines,
-    sampled_frf,
 )
 from .ssmodel import StateSpaceModel
 
@@ -80,16 +77,25 @@ class _QRun:
     s: Any = None                 # (L,) j omega
 
 
-def coupling_entries(model: StateSpaceModel, blocks: Sequence[Sequence[str]]) -> list[str]:
-    """Free entries of ``A`` that couple two groups of states (``A[row, col]``
-    names), e.g. ``blocks = [["theta", "q"], ["eta1", "eta1_dot"]]``."""
-    a, b = (set(x) for x in blocks)
-    out = []
-    for i, j in zip(*np.nonzero(model.free["A"])):
-        si, sj = model.states[i], model.states[j]
-        if (si in a and sj in b) or (si in b and sj in a):
-            out.append(f"A[{si},{sj}]")
-    return out
+def _blocks(model: StateSpaceModel) -> list[int]:
+    """Modal block of each state: a fixed kinematic row ``x_i' = x_j`` joins i and j."""
+    n = model.n_states
+    block = list(range(n))
+    A = np.asarray(model.A)
+    for i in range(n):
+        nz = np.flatnonzero(A[i])
+        if nz.size == 1 and A[i, nz[0]] == 1.0 and not model.free["A"][i].any():
+            a, b = block[i], block[int(nz[0])]
+            block = [a if x == b else x for x in block]
+    return block
+
+
+def coupling_entries(model: StateSpaceModel) -> list[str]:
+    """Free entries of ``A`` that couple two modal blocks (``A[row,col]`` names):
+    without one, ``A(q)`` keeps the modes apart and cannot flutter."""
+    blk = _blocks(model)
+    return [f"A[{model.states[i]},{model.states[j]}]"
+            for i, j in zip(*np.nonzero(model.free["A"])) if blk[i] != blk[j]]
 
 
 def _prepare(model, runs, q_values, fmin, fmax, nperseg, min_coherence) -> list[_QRun]:
@@ -131,9 +137,10 @@ class ParametricFit:
     q_runs : dict
         ``run id -> q`` of the runs fitted.
     per_q : list of dict
-        The step-1 models: ``{q, runs, values}`` (entry -> value).
+        The fitted model at each measured ``q``: ``{q, runs, values}`` (entry -> value).
     fit : dict
-        ``{cost, nfev, n_lines, n_parameters, runs: {id: fit_percent}}``.
+        ``{cost, nfev, converged, n_lines, n_parameters, order, fit_percent (per run),
+        stages, not_identified}``.
     """
 
     model: StateSpaceModel
@@ -150,16 +157,16 @@ class ParametricFit:
     def q_measured(self) -> list[float]:
         return sorted(set(self.q_runs.values()))
 
-    def _theta(self, q, coef_flat=None) -> np.ndarray:
-        """Entry values at ``q`` (scalar) from flat coefficients."""
-        flat = self._flat() if coef_flat is None else coef_flat
-        vals = self._par.prior.copy()
+    def _values(self, q_grid, coef_flat=None) -> np.ndarray:
+        """Entry values (G, K) over ``q_grid``: the polynomials, the prior elsewhere."""
+        q_grid = np.atleast_1d(np.asarray(q_grid, float))
+        flat = self._flat() if coef_flat is None else np.asarray(coef_flat, float)
+        vals = np.repeat(self._par.prior[None, :], q_grid.size, axis=0)
         k = 0
         for e, d in enumerate(self.degree):
             if d < 0:
                 continue
-            c = flat[k:k + d + 1]
-            vals[e] = float(np.polyval(c[::-1], q))
+            vals[:, e] = np.vander(q_grid, d + 1, increasing=True) @ flat[k:k + d + 1]
             k += d + 1
         return vals
 
@@ -169,20 +176,16 @@ class ParametricFit:
 
     def matrices(self, q: float, coef_flat=None) -> tuple[np.ndarray, ...]:
         """(A, B, C, D) at dynamic pressure ``q``."""
-        return self._par.matrices(self._theta(float(q), coef_flat))
+        return self._par.matrices(self._values([float(q)], coef_flat)[0])
 
     def state_matrices(self, q_grid, coef_flat=None) -> np.ndarray:
         """``A(q)`` stacked over ``q_grid``: shape (len(q_grid), n, n)."""
-        q_grid = np.atleast_1d(np.asarray(q_grid, float))
-        flat = self._flat() if coef_flat is None else np.asarray(coef_flat, float)
-        vals = np.repeat(self._par.prior[None, :], q_grid.size, axis=0)     # (G, K)
-        k = 0
-        for e, d in enumerate(self.degree):
-            if d < 0:
-                continue
-            vals[:, e] = np.vander(q_grid, d + 1, increasing=True) @ flat[k:k + d + 1]
-            k += d + 1
+        vals = self._values(q_grid, coef_flat)
         return self._par.fixed["A"][None] + np.einsum("gk,kij->gij", vals, self._par.G["A"])
+
+    def growth(self, q_grid, coef_flat=None) -> np.ndarray:
+        """Largest eigenvalue real part of ``A(q)`` over ``q_grid`` (1/s): >= 0 is unstable."""
+        return np.linalg.eigvals(self.state_matrices(q_grid, coef_flat)).real.max(axis=1)
 
     def eigen_tracks(self, q_grid, coef_flat=None) -> np.ndarray:
         """Upper-half-plane eigenvalues of ``A(q)`` over ``q_grid`` (ascending),
@@ -365,26 +368,25 @@ def fit_parametric(
     # t^0..t^d, t = (q - qc) / qs; entry values at each run's q are linear in it
     layout = [(e, j) for e, dg in enumerate(degree) if dg >= 0 for j in range(dg + 1)]
     P = len(layout)
-    dvals = {}
-    for r, d in enumerate(data):
-        t = (d.q - qc) / qs
+    # entry values are affine in theta: values(q) = base + design(q) @ theta, with the
+    # prior in ``base`` for entries that are not fitted; design(q) is also d(values)/d(theta)
+    base = par.prior.copy()
+    base[[e for e, _ in layout]] = 0.0
+
+    def design(qq: float) -> np.ndarray:
+        t = (qq - qc) / qs
         Dm = np.zeros((K, P))
         for col, (e, j) in enumerate(layout):
             Dm[e, col] = t ** j
-        dvals[r] = Dm
+        return Dm
+
+    dvals = {r: design(d.q) for r, d in enumerate(data)}
     theta = np.array([par.prior[e] if j == 0 else 0.0 for e, j in layout])
     scales = np.array([par.scales[e] for e, _ in layout])
-    base = par.prior.copy()
 
-    def values(th, qq):
-        """Entry values at ``qq``: the prior where an entry is not fitted."""
-        vals = base.copy()
-        t = (qq - qc) / qs
-        fitted = {e for e, _ in layout}
-        vals[list(fitted)] = 0.0
-        for col, (e, j) in enumerate(layout):
-            vals[e] += th[col] * t ** j
-        return vals
+    def at(th, r: int) -> np.ndarray:
+        """Entry values at run ``r``'s dynamic pressure."""
+        return base + dvals[r] @ th
 
     # continuation in the data: start with the runs at the q nearest the prior's,
     # then add one dynamic pressure at a time, each stage starting from the last
@@ -412,8 +414,8 @@ def fit_parametric(
                 v[sub] = x
                 return v
 
-            fun = lambda x, kind=kind: resid(lambda r: values(full(x), data[r].q), idx, kind)
-            jac = lambda x, kind=kind: resid(lambda r: values(full(x), data[r].q), idx, kind,
+            fun = lambda x, kind=kind: resid(lambda r: at(full(x), r), idx, kind)
+            jac = lambda x, kind=kind: resid(lambda r: at(full(x), r), idx, kind,
                                              lambda r: dvals[r][:, sub])[1]
             try:
                 sol = scipy.optimize.least_squares(fun, theta[sub], jac=jac, x_scale=scales[sub],
@@ -424,25 +426,17 @@ def fit_parametric(
                                       f" cannot be evaluated ({exc})") from exc
             theta = full(sol.x)
         stages.append({"q": sorted(qin), "cost": float(sol.cost), "nfev": int(sol.nfev),
-                       "free": int(sub.size)})
+                       "free": int(sub.size), "converged": bool(sol.status > 0)})
     # the final Jacobian over every coefficient (entries of degree -1 stay out)
     idx_all = list(range(len(data)))
-    r_fin, J_fin = resid(lambda r: values(theta, data[r].q), idx_all, "log", dvals.get)
+    r_fin, J_fin = resid(lambda r: at(theta, r), idx_all, "log", dvals.get)
     per_q = []
     for qq in distinct:
-        v = values(theta, qq)
+        v = base + design(qq) @ theta
         per_q.append({"q": qq, "runs": [d.id for d in data if d.q == qq],
                       "values": {n: float(x) for n, x, dg in zip(par.names, v, degree)
                                  if dg >= 0}})
-
-    class _Sol:
-        pass
-
-    sol = _Sol()
-    sol.jac, sol.fun, sol.cost, sol.nfev = J_fin, r_fin, 0.5 * float(r_fin @ r_fin), \
-        sum(st["nfev"] for st in stages)
-    sol.status = 1
-    cov_t = _sandwich(np.asarray(sol.jac), np.asarray(sol.fun), data)
+    cov_t = _sandwich(J_fin, r_fin, data)
     # from the centred/scaled basis t = (q - qc) / qs to raw powers of q
     T_blocks, coefs = [], []
     k = 0
@@ -454,11 +448,11 @@ def fit_parametric(
         T_blocks.append(M)
         coefs.append([float(v) for v in M @ theta[k:k + d + 1]])
         k += d + 1
-    T = _block_diag(T_blocks)
+    T = scipy.linalg.block_diag(*T_blocks)
     cov = T @ cov_t @ T.T
     fit_pct = {}
     for d in data:
-        Hm, _ = model_frf(values(theta, d.q), d)
+        Hm, _ = model_frf(at(theta, data.index(d)), d)
         ok = d.w > 0
         num = np.sum(np.abs(Hm - d.H)[ok] ** 2)
         den = np.sum(np.abs(d.H)[ok] ** 2)
@@ -467,7 +461,8 @@ def fit_parametric(
         model=model, names=list(par.names), degree=[int(d) for d in degree],
         coefficients=coefs, covariance=cov,
         q_runs={d.id: d.q for d in data}, per_q=per_q,
-        fit={"cost": float(sol.cost), "nfev": int(sol.nfev), "converged": bool(sol.status > 0),
+        fit={"cost": 0.5 * float(r_fin @ r_fin), "nfev": sum(st["nfev"] for st in stages),
+             "converged": stages[-1]["converged"],
              "n_lines": int(sum(d.freq.size for d in data)), "n_parameters": int(theta.size),
              "order": order, "fit_percent": fit_pct, "stages": stages,
              "not_identified": [n for n, d in zip(par.names, degree) if d < 0]},
@@ -484,17 +479,6 @@ def _basis_change(d: int, qc: float, qs: float) -> np.ndarray:
         for i in range(j + 1):
             M[i, j] = math.comb(j, i) * (-qc) ** (j - i) / qs ** j
     return M
-
-
-def _block_diag(blocks: list[np.ndarray]) -> np.ndarray:
-    n = sum(b.shape[0] for b in blocks)
-    out = np.zeros((n, n))
-    k = 0
-    for b in blocks:
-        m = b.shape[0]
-        out[k:k + m, k:k + m] = b
-        k += m
-    return out
 
 
 def _sandwich(J: np.ndarray, r: np.ndarray, data: list[_QRun]) -> np.ndarray:
@@ -527,16 +511,17 @@ def _sandwich(J: np.ndarray, r: np.ndarray, data: list[_QRun]) -> np.ndarray:
     return Ninv @ M @ Ninv * (n_obs / dof)
 
 
-def onset_draws(fit: ParametricFit, q_grid: np.ndarray, pair_idx: Sequence[int] | None,
-                n_draws: int, seed: int = 0) -> tuple[float, np.ndarray]:
+def onset_draws(fit: ParametricFit, q_grid: np.ndarray, n_draws: int,
+                seed: int = 0) -> tuple[float, np.ndarray]:
     """The onset of the fitted model and of ``n_draws`` coefficient draws.
 
-    ``pair_idx`` are the columns of :meth:`ParametricFit.eigen_tracks` (modes
-    by frequency at the first grid point) whose crossing counts. Returns
-    (onset, draws), ``inf`` where no crossing lies on the grid.
+    The onset is the first ``q`` of ``q_grid`` (ascending) where an eigenvalue
+    of ``A(q)`` reaches the imaginary axis, linearly interpolated between grid
+    points. Returns (onset, draws), ``inf`` where no crossing lies on the
+    grid, NaN draws when the covariance is not finite.
     """
     flat = fit._flat()
-    best = _first_crossing(fit.eigen_tracks(q_grid, flat), q_grid, pair_idx)
+    best = _first_crossing(fit.growth(q_grid, flat), q_grid)
     cov = np.asarray(fit.covariance, float)
     if not np.all(np.isfinite(cov)):
         return best, np.full(n_draws, np.nan)
@@ -544,21 +529,12 @@ def onset_draws(fit: ParametricFit, q_grid: np.ndarray, pair_idx: Sequence[int] 
     # symmetric square root: robust to a semi-definite covariance
     lam, V = np.linalg.eigh(0.5 * (cov + cov.T))
     S = V * np.sqrt(np.clip(lam, 0, None))
-    draws = np.empty(n_draws)
-    for k in range(n_draws):
-        th = flat + S @ rng.standard_normal(flat.size)
-        if pair_idx is None:     # any mode: the largest real part, no tracking needed
-            g = np.linalg.eigvals(fit.state_matrices(q_grid, th)).real.max(axis=1)
-            draws[k] = _first_crossing(g[:, None] + 0j, q_grid, None)
-        else:
-            draws[k] = _first_crossing(fit.eigen_tracks(q_grid, th), q_grid, pair_idx)
+    draws = np.array([_first_crossing(fit.growth(q_grid, flat + S @ rng.standard_normal(flat.size)),
+                                      q_grid) for _ in range(n_draws)])
     return best, draws
 
 
-def _first_crossing(tracks: np.ndarray, q_grid: np.ndarray, cols) -> float:
-    re = tracks.real if cols is None else tracks.real[:, list(cols)]
-    re = np.where(np.isfinite(re), re, -np.inf)
-    g = re.max(axis=1)
+def _first_crossing(g: np.ndarray, q_grid: np.ndarray) -> float:
     up = np.flatnonzero(g >= 0)
     if not up.size:
         return math.inf

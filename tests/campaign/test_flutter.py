@@ -103,11 +103,11 @@ def test_truth_json_carries_the_onset_and_the_modes_against_q(truth):
 
 
 def test_demo_model_file_frees_the_coupling(demo_folder):
-    from sysid.campaign.envelope import coupling_entries_all
+    from sysid.fit.envelope import coupling_entries
     from sysid.fit.ssmodel import load_model
 
     model = load_model(demo_folder / MODEL)
-    assert coupling_entries_all(model) == ["A[q,eta1]", "A[eta1_dot,theta]"]
+    assert coupling_entries(model) == ["A[q,eta1]", "A[eta1_dot,theta]"]
 
 
 def test_article_refuses_a_condition_beyond_its_model():
@@ -214,15 +214,19 @@ def test_a_mode_that_jumps_names_its_runs():
 
 def test_damping_that_rises_predicts_no_onset():
     qs = (0.0, 0.2, 0.4, 0.6, 0.8)
-    ups = [_up(f"r{k}", [0.3 + k * 0.1, 1.4 - 0.01 * k], [0.03 + 0.03 * k, 0.005 + 0.004 * k])
+    # the modes draw apart and both damp more: nothing to extrapolate to zero
+    ups = [_up(f"r{k}", [0.3 - k * 0.02, 1.4 + 0.01 * k], [0.03 + 0.03 * k, 0.005 + 0.004 * k])
            for k in range(5)]
     tags = {f"r{k}": {"q": q} for k, q in enumerate(qs)}
     res = flutter(ups, tags, against="q", pair=PAIR)
-    d = res.summary()["onset"]["damping"]
+    onset = res.summary()["onset"]
+    d = onset["damping"]
     assert d["found"] is False and d["q"] is None and "rises with q" in d["note"]
+    assert onset["margin"]["found"] is False and "rises with q" in onset["margin"]["note"]
     assert res.stop is False
-    assert res.statement.startswith("no predictor finds an onset from runs up to q = 0.8") or \
-        "margin" in res.statement
+    assert res.statement == ("no predictor finds an onset from runs up to q = 0.8: the next "
+                             "step to 1 is not cleared by a prediction; proceed only with "
+                             "other evidence")
 
 
 def test_model_without_coupling_names_its_entries(demo_folder, tmp_path):
