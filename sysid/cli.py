@@ -45,6 +45,11 @@ class _Group(click.Group):
             sys.exit(exc.exit_code)
         sys.exit(rv if isinstance(rv, int) else 0)
 
+    def get_command(self, ctx: click.Context, name: str):
+        """Analysis types registered after start-up get their command too."""
+        _add_analysis_commands()
+        return super().get_command(ctx, name)
+
     def invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
@@ -420,78 +425,118 @@ def demo(ctx: click.Context, root: Path, jobs: int, force: bool, as_json: bool) 
     result = run_demo(root, jobs=jobs, force=force, progress=_StageProgress(as_json))
     ctx.exit(_print_run(result, as_json))
 
-# == spectral: frf, psd, peaks ==
-class _NamesFile:
-    """Prefix ``FILE: `` to a library error that does not name the file."""
-
-    def __init__(self, file: Path) -> None:
-        self.file = str(file)
-
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, typ, exc, tb) -> bool:
-        if isinstance(exc, SysidError) and exc.args and self.file not in str(exc):
-            exc.args = (f"{self.file}: {str(exc)}",) + exc.args[1:]
-        return False
+# == analyses: one command per analysis type (sysid.analyses), built from its key table ==
+_PATH = click.Path(dir_okay=False, path_type=Path)
 
 
-def _spectral_options(f):
-    """Welch options shared by frf, psd and peaks."""
-    for opt in reversed([
-        click.option("--nperseg", type=int, help="Segment length in samples (default: chosen "
-                     "from the record length and kind; the rule is reported)."),
-        click.option("--resolution", type=float, help="Target frequency resolution in Hz "
-                     "(instead of --nperseg)."),
-        click.option("--window", default="hann", show_default=True,
-                     help="Any scipy.signal.get_window name."),
-        click.option("--overlap", type=float, default=0.5, show_default=True,
-                     help="Segment overlap fraction."),
-        click.option("--detrend", type=click.Choice(["constant", "linear", "none"]),
-                     default="constant", show_default=True, help="Per-segment detrending."),
-        click.option("--fmin", type=float, help="Lower band edge in Hz."),
-        click.option("--fmax", type=float, help="Upper band edge in Hz."),
-        click.option("--kind", type=click.Choice(KINDS),
-                     help="Test kind (sets the default segment rule); default: the file's."),
-    ]):
-        f = opt(f)
-    return f
+def _key_option(k) -> click.Option:
+    """The ``--flag`` of an analysis key."""
+    kw: dict[str, Any] = {"help": k.doc or None}
+    if bool in k.types:
+        kw.update(is_flag=True, default=False)
+    else:
+        if k.choices:
+            kw["type"] = click.Choice([str(c) for c in k.choices])
+        elif k.types == (int,):
+            kw["type"] = int
+        elif all(t in (int, float) for t in k.types):
+            kw["type"] = float
+        if k.many:
+            kw["multiple"] = True
+        elif k.default is not None:
+            kw.update(default=k.default, show_default=True)
+        kw["required"] = bool(k.required or k.cli_required)
+        if k.metavar:
+            kw["metavar"] = k.metavar
+    return click.Option([k.option, k.name], **kw)
 
 
-def _welch_kwargs(nperseg, resolution, window, overlap, detrend, fmin, fmax) -> dict:
-    return {"nperseg": nperseg, "resolution": resolution, "window": window,
-            "overlap": overlap, "detrend": detrend, "fmin": fmin, "fmax": fmax}
+def _extra_option(o) -> click.Option:
+    """A command's own option (not an analysis key)."""
+    types = {"str": None, "int": int, "float": float, "path": _PATH, "rate": FS}
+    kw: dict[str, Any] = {"help": o.doc or None, "multiple": o.multiple}
+    if o.type == "flag":
+        kw.update(is_flag=True, default=False)
+    elif isinstance(o.type, tuple):
+        kw["type"] = click.Choice(list(o.type))
+    elif types[o.type] is not None:
+        kw["type"] = types[o.type]
+    if o.default is not None:
+        kw.update(default=o.default, show_default=o.show_default)
+    if o.metavar:
+        kw["metavar"] = o.metavar
+    return click.Option([o.flag, o.name], **kw)
 
 
-def _check_table(out: Path | None) -> None:
+def _analysis_command(atype) -> click.Command:
+    """``sysid NAME ...`` for an analysis type with a command."""
+    spec = atype.command
+    params: list[click.Parameter] = [
+        click.Argument([name], metavar=metavar, nargs=nargs, required=True, type=_PATH)
+        for name, metavar, nargs in spec.arguments]
+    params += [_key_option(k) for k in atype.keys if k.cli]
+    params += [_extra_option(o) for o in spec.options]
+    if spec.out:
+        params.append(click.Option(["--out", "out"], type=_PATH, help=spec.out_help))
+    params.append(click.Option(["--plot", "plot_path"], type=_PATH,
+                               help="Save the command's figure (PNG), written atomically."))
+    params.append(click.Option(["--json", "as_json"], is_flag=True,
+                               help="Print one JSON object."))
+    return click.Command(spec.name, params=params, help=spec.help,
+                         callback=lambda **values: _run_analysis(atype, values))
+
+
+def _run_analysis(atype, values: dict) -> None:
+    """The one path of every analysis command: check the outputs, read, analyse, write,
+    plot, emit."""
+    from .analyses import analyse
     from .files import check_output
-    from .io.results import TABLE_EXTENSIONS
 
+    spec = atype.command
+    paths = {name: values.pop(name) for name, _, _ in spec.arguments}
+    out, plot_path, as_json = values.pop("out", None), values.pop("plot_path"), values.pop("as_json")
+    atype = atype.dispatch(paths)
+    # every output is checked before anything is computed: all are written or none
     if out is not None:
-        check_output(out, "--out table", TABLE_EXTENSIONS)
-
-
-def _write_table(result, out: Path | None, summary: dict) -> None:
-    if out is not None:
-        from .io.results import write_table
-
-        write_table(result, out)
-        summary["out"] = str(out)
-
-
-_PLOT = click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
-                     help="Save the command's figure (PNG), written atomically.")
-
-
-def _check_plot(plot_path: Path | None) -> None:
-    from .files import check_output
-
+        check_output(out, spec.out_what, spec.out)
     if plot_path is not None:
         check_output(plot_path, "--plot figure", (".png",))
+    atype.check_extra(values)
+    params = atype.cli_params(values, paths)
+    inputs = atype.read_inputs(paths, values)
+    try:
+        result = analyse(atype.name, inputs, params, context=atype.context(paths, values))
+    except SysidError as exc:
+        atype.name_error(exc, paths, inputs)
+        raise
+    summary = atype.cli_summary(result, paths, values)
+    if out is not None:
+        _write(atype.out_object(result), out)
+        summary["out"] = str(out)
+    atype.write_extra(result, values, summary)
+    for line in atype.notices(result, paths):
+        click.echo(line, err=True)
+    _save_plot(result, plot_path, summary)
+    if as_json:
+        emit_json(summary)
+        return
+    for line in atype.text(result, summary, paths, values):
+        click.echo(line)
+
+
+def _write(obj, path: Path) -> None:
+    from .io.results import write_table
+
+    if hasattr(obj, "write"):
+        obj.write(path)
+    elif hasattr(obj, "save"):
+        obj.save(path)
+    else:
+        write_table(obj, path)
 
 
 def _save_plot(result, plot_path: Path | None, out: dict) -> None:
-    """Draw ``result.plot()`` into ``plot_path`` (checked beforehand by _check_plot)."""
+    """Draw ``result.plot()`` into ``plot_path`` (checked beforehand)."""
     if plot_path is None:
         return
     import matplotlib
@@ -510,597 +555,12 @@ def _save_plot(result, plot_path: Path | None, out: dict) -> None:
     out["plot"] = str(plot_path)
 
 
-def _params_line(p: dict) -> str:
-    line = (f"nperseg {p['nperseg']} ({p['nperseg_rule']}), {p['window']} window, "
-            f"overlap {p['overlap']:.2g}, {p['n_averages']} averages, "
-            f"resolution {p['resolution_hz']:.4g} Hz")
-    if p.get("kind_detected") and p.get("kind_detected") != p.get("kind_given"):
-        line += f"; recognised as a {p['kind_detected']} from the data"
-    if p.get("band_rule"):
-        line += f"\n  band: {p['band_rule']}"
-    for note in p.get("notes", ()) or ():
-        line += f"\n  note: {note}"
-    return line
+def _add_analysis_commands() -> None:
+    from .analyses import registry
+
+    for atype in registry().values():
+        if atype.command is not None and atype.command.name not in cli.commands:
+            cli.add_command(_analysis_command(atype))
 
 
-@cli.command()
-@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--input", "input_", required=True, help="Reference (input) channel.")
-@click.option("--output", "outputs", required=True, multiple=True,
-              help="Response channel; repeat for several.")
-@click.option("--estimator", type=click.Choice(["H1", "H2", "Hv"]), default="H1",
-              show_default=True, help="H1 (output noise), H2 (input noise), Hv (both).")
-@_spectral_options
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
-              help="Write the FRF table (.parquet, .csv, or .uff) atomically.")
-@_PLOT
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def frf(file: Path, input_: str, outputs: tuple[str, ...], estimator: str, nperseg, resolution,
-        window, overlap, detrend, fmin, fmax, kind, out: Path | None, plot_path: Path | None,
-        as_json: bool) -> None:
-    """Welch-averaged FRF (H1/H2/Hv) and coherence from --input to each --output.
-
-    Example: sysid frf sweep.csv --input force --output acc1 --output acc2 --fmax 50 --json
-    """
-    import numpy as np
-
-    from .campaign.analyses import analyse
-    from .files import check_output
-    from .io import read
-    from .io.results import FRF_EXTENSIONS
-
-    if out is not None:
-        check_output(out, "--out table", FRF_EXTENSIONS)
-    _check_plot(plot_path)
-    rec = read(file, kind=kind)
-    with _NamesFile(file):
-        h = analyse("frf", rec, {"input": input_, "output": list(outputs), "estimator": estimator,
-                                 **_welch_kwargs(nperseg, resolution, window, overlap, detrend,
-                                                 fmin, fmax)})
-        if out is not None:
-            h.write(out)
-    result = {"file": str(file), **h.summary()}
-    if out is not None:
-        result["out"] = str(out)
-    _save_plot(h, plot_path, result)
-    if as_json:
-        emit_json(result)
-        return
-    click.echo(f"{file}: {estimator} FRF from {input_!r}, {h.freq.size} lines "
-               f"{h.freq[0]:g}..{h.freq[-1]:g} Hz")
-    click.echo("  " + _params_line(h.params))
-    click.echo(f"  {'output':<16} {'peak |H|':>11} {'at Hz':>9} {'coh median':>11} {'coh min':>8}")
-    for name in h.outputs:
-        mag = np.abs(h.pair(name, input_))
-        coh = h.coherence_of(name, input_)
-        k = int(np.argmax(mag))
-        known = coh is not None and np.isfinite(coh).any()
-        click.echo(f"  {name:<16} {mag[k]:>11.4g} {h.freq[k]:>9.4g} "
-                   + (f"{np.nanmedian(coh):>11.3f} {np.nanmin(coh):>8.3f}" if known
-                      else f"{'n/a':>11} {'n/a':>8}"))
-    if out is not None:
-        click.echo(f"  table written to {out}")
-
-
-@cli.command()
-@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--channel", "channels", multiple=True,
-              help="Channel to analyse; repeat for several (default: all).")
-@_spectral_options
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
-              help="Write the PSD table (.parquet or .csv) atomically.")
-@click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="Save a log-log PSD figure (PNG).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def psd(file: Path, channels: tuple[str, ...], nperseg, resolution, window, overlap, detrend,
-        fmin, fmax, kind, out: Path | None, plot_path: Path | None, as_json: bool) -> None:
-    """Welch power spectral density (unit^2/Hz) of channels of FILE.
-
-    Example: sysid psd gust.parquet --channel acc_tip --fmax 40 --out psd.csv --plot psd.png
-    """
-    import numpy as np
-
-    from .campaign.analyses import analyse
-    from .files import check_output
-    from .io import read
-    from .io.results import SPECTRUM_EXTENSIONS
-
-    # every output is checked before anything is computed: all are written or none
-    if out is not None:
-        check_output(out, "--out table", SPECTRUM_EXTENSIONS)
-    _check_plot(plot_path)
-    rec = read(file, kind=kind)
-    with _NamesFile(file):
-        sp = analyse("psd", rec, {"channel": list(channels) or None,
-                                  **_welch_kwargs(nperseg, resolution, window, overlap, detrend,
-                                                  fmin, fmax)})
-    if out is not None:
-        sp.write(out)
-    result = {"file": str(file), **sp.summary()}
-    if out is not None:
-        result["out"] = str(out)
-    _save_plot(sp, plot_path, result)
-    if as_json:
-        emit_json(result)
-        return
-    click.echo(f"{file}: PSD, {sp.freq.size} lines {sp.freq[0]:g}..{sp.freq[-1]:g} Hz")
-    click.echo("  " + _params_line(sp.params))
-    click.echo(f"  {'channel':<16} {'rms':>11} {'peak PSD':>11} {'at Hz':>9}")
-    for name, unit in zip(sp.channels, sp.units):
-        p = sp.of(name)
-        k = int(np.argmax(p))
-        click.echo(f"  {name:<16} {sp.rms(name):>11.4g} {p[k]:>11.4g} {sp.freq[k]:>9.4g}"
-                   f"  {unit + '^2/Hz' if unit else ''}")
-    for label, path in (("table", out), ("figure", plot_path)):
-        if path is not None:
-            click.echo(f"  {label} written to {path}")
-
-
-@cli.command()
-@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--channel", required=True, help="Channel whose PSD is searched.")
-@click.option("--count", type=int, default=5, show_default=True,
-              help="Number of most prominent peaks.")
-@_spectral_options
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
-              help="Write the peaks table (.parquet or .csv) atomically.")
-@_PLOT
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def peaks(file: Path, channel: str, count: int, nperseg, resolution, window, overlap, detrend,
-          fmin, fmax, kind, out: Path | None, plot_path: Path | None, as_json: bool) -> None:
-    """The COUNT most prominent PSD peaks of a channel, sorted by frequency.
-
-    Frequencies are resonant (PSD-peak) frequencies, interpolated between bins.
-
-    Example: sysid peaks sweep.csv --channel acc_tip --count 3 --fmin 2 --fmax 15 --json
-    """
-    from .campaign.analyses import analyse
-    from .io import read
-
-    _check_table(out)
-    _check_plot(plot_path)
-    rec = read(file, kind=kind)
-    with _NamesFile(file):  # the band limits the peak search, not the PSD
-        pk = analyse("peaks", rec, {"channel": channel, "count": count,
-                                    **_welch_kwargs(nperseg, resolution, window, overlap,
-                                                    detrend, fmin, fmax)})
-    result = {"file": str(file), **pk.summary()}
-    _write_table(pk, out, result)
-    _save_plot(pk, plot_path, result)
-    if as_json:
-        emit_json(result)
-        return
-    click.echo(f"{file}: {len(pk)} PSD peaks of {channel!r} ({pk.which})")
-    click.echo("  " + _params_line(pk.params["psd"]))
-    unit = f" [{pk.unit}^2/Hz]" if pk.unit else ""
-    click.echo(f"  {'freq Hz':>10} {'PSD' + unit:>16} {'prominence dB':>14}")
-    for row in pk.to_records():
-        click.echo(f"  {row['freq_hz']:>10.4f} {row['psd']:>16.4g} {row['prominence']:>14.1f}")
-
-
-# == hammer ==
-def _fmt(x: Any, spec: str) -> str:
-    """A number for the table, or 'n/a' where it was not computed (NaN/None)."""
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "n/a"
-    return format(x, spec)
-
-
-@cli.command()
-@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--force", "force", required=True,
-              help="Force (hammer) channel; with several files, its name in each.")
-@click.option("--response", "responses", required=True, multiple=True,
-              help="Response channel; repeat for several.")
-@click.option("--fmin", type=float, help="Low end of the modal band in Hz.")
-@click.option("--fmax", type=float,
-              help="High end of the modal band in Hz (default: from the force spectrum "
-                   "and the resonances).")
-@click.option("--modes", "n_modes", type=click.IntRange(min=1),
-              help="Number of modes to keep (default: every stable one).")
-@click.option("--estimator", type=click.Choice(["H1", "H2", "Hv"]), default="H1",
-              show_default=True, help="FRF estimator over the accepted hits.")
-@click.option("--record-length", type=float,
-              help="Seconds per hit record (default: from the hit spacing and the decay).")
-@click.option("--tau", type=float,
-              help="Exponential window time constant in s (default: automatic, so the "
-                   "response ends at 1 %); its damping is removed from every estimate.")
-@click.option("--frf-type", type=click.Choice(["accelerance", "mobility", "receptance"]),
-              default="accelerance", show_default=True,
-              help="What the responses measure: acceleration, velocity or displacement.")
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
-              help="Write the averaged FRF (.parquet, .csv or .uff) atomically.")
-@_PLOT
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def hammer(files: tuple[Path, ...], force: str, responses: tuple[str, ...], fmin, fmax, n_modes,
-           estimator, record_length, tau, frf_type, out: Path | None, plot_path: Path | None,
-           as_json: bool) -> None:
-    """Impact-hammer test: hits, double-hit/overload rejection, averaged FRF, modes.
-
-    Finds every hit on the --force channel, rejects double hits and clipped
-    records (with the reason), averages the rest into an FRF with coherence
-    and extracts modal frequencies, damping (window damping removed) and
-    their spread over the hits. Several files are several references (one
-    run per reference point, the same responses): their FRFs are stacked
-    and the modes come from poly-reference LSCF, with participation.
-
-    Example: sysid hammer impact.csv --force hammer --response acc1 --fmax 400 --json
-
-    Example: sysid hammer ref1.uff ref2.uff --force F --response a1 --response a2 --json
-    """
-    from .campaign.analyses import analyse
-    from .io import read
-
-    if out is not None:
-        from .files import check_output
-        from .io.results import FRF_EXTENSIONS
-
-        check_output(out, "--out FRF", FRF_EXTENSIONS)
-    _check_plot(plot_path)
-    params = {"force": force, "response": list(responses), "fmin": fmin, "fmax": fmax,
-              "modes": n_modes, "estimator": estimator, "record_length": record_length,
-              "tau": tau, "frf_type": frf_type}
-    if len(files) > 1:
-        _hammer_multi(files, params, out, plot_path, as_json)
-        return
-    file = files[0]
-    rec = read(file, kind="impact")
-    with _NamesFile(file):
-        res = analyse("hammer", rec, params)
-    summary = {"file": str(file), **res.summary()}
-    if out is not None:
-        res.frf.write(out)
-        summary["out"] = str(out)
-    _save_plot(res, plot_path, summary)
-    out = summary
-    if as_json:
-        emit_json(out)
-        return
-    w = res.window
-    click.echo(f"{file}: {res.hits_detected} hits detected, {res.hits_used} used; "
-               f"records {res.record_length_s:g} s, {estimator}, "
-               f"band {out['fmin_hz']:.4g}..{out['fmax_hz']:.4g} Hz")
-    click.echo("  window: " + (f"exponential tau = {w['tau_s']:.4g} s (damping corrected)"
-                               if w["exponential"] else "no exponential window needed")
-               + f", force window {w['force_window_s'] * 1e3:.3g} ms")
-    click.echo(f"  {'hit':>3} {'time s':>9} {'peak':>9} {'FWHM ms':>8}  verdict")
-    for h in res.hits:
-        click.echo(f"  {h.hit:>3} {h.time_s:>9.4f} {h.peak_force:>9.4g} "
-                   f"{h.pulse_width_s * 1e3:>8.3f}  {'used' if h.accepted else h.reason}")
-    for wn in res.warnings:
-        click.echo(f"  warning: hit {wn['hit']}: {wn['warning']}")
-    refined = res.params.get("time_refinement")
-    if isinstance(refined, dict) and refined.get("applied"):
-        click.echo("  poles refined in time against the whole record (Y = H F across hits "
-                   "that overlap)")
-    elif isinstance(refined, dict):
-        click.echo(f"  time refinement (hits overlap) not applied: {refined.get('reason', '')}")
-    click.echo(f"  {'mode':>4} {'freq Hz':>10} {'zeta':>9} {'zeta std':>9} "
-               f"{'half-power':>10} {'circle':>9}")
-    coarse = False
-    for k, m in enumerate(out["modes"]):
-        hp, cf = _fmt(m['half_power_zeta'], '.5f'), _fmt(m['circle_zeta'], '.5f')
-        for key, txt in (("half_power_resolution_limited", "hp"), ("circle_resolution_limited", "cf")):
-            if m.get(key) and (hp if txt == "hp" else cf) != "n/a":
-                coarse = True
-                if txt == "hp":
-                    hp += "*"
-                else:
-                    cf += "*"
-        click.echo(f"  {k:>4} {m['freq_hz']:>10.5g} {m['zeta']:>9.5f} "
-                   f"{_fmt(m['zeta_std'], '9.2e'):>9} {hp:>10} {cf:>9}")
-    if coarse:
-        click.echo("  * fewer than 3 lines in the half-power band: an order of magnitude only")
-
-
-def _hammer_multi(files: tuple[Path, ...], params: dict, out: Path | None,
-                  plot_path: Path | None, as_json: bool) -> None:
-    """``sysid hammer A B ...``: one reference per file (see :func:`hammer`)."""
-    from .campaign.analyses import analyse
-    from .io import read
-
-    recs = []
-    for file in files:
-        with _NamesFile(file):
-            recs.append(read(file, kind="impact"))
-    res = analyse("hammer-multi", recs, params)
-    summary = {"files": [str(f) for f in files], **res.summary()}
-    if out is not None:
-        res.frf.write(out)
-        summary["out"] = str(out)
-    _save_plot(res, plot_path, summary)
-    if as_json:
-        emit_json(summary)
-        return
-    click.echo(f"{len(res.references)} references: " + ", ".join(
-        f"{ref} ({x['source']}, {x['hits_used']}/{x['hits_detected']} hits)"
-        for ref, x in zip(res.references, summary["references"])))
-    tau = summary["window"]["tau_s"]
-    click.echo(f"  records {summary['record_length_s']:g} s, {summary['estimator']}, band "
-               f"{summary['fmin_hz']:.4g}..{summary['fmax_hz']:.4g} Hz, "
-               + (f"exponential tau = {tau:.4g} s (damping corrected)" if tau
-                  else "no exponential window"))
-    for r in summary["rejected"]:
-        click.echo(f"  rejected: {r['reference']} hit {r['hit']}: {r['reason']}")
-    for w in summary["warnings"]:
-        click.echo(f"  warning: {w['reference']} hit {w['hit']}: {w['warning']}")
-    click.echo(f"  {'mode':>4} {'freq Hz':>10} {'zeta':>9} {'zeta std':>9}  participation")
-    for k, m in enumerate(summary["modes"]):
-        part = summary["participation"][k] if k < len(summary["participation"]) else {}
-        click.echo(f"  {k:>4} {m['freq_hz']:>10.5g} {m['zeta']:>9.5f} "
-                   f"{_fmt(m['zeta_std'], '9.2e'):>9}  "
-                   + ", ".join(f"{n} {v:.2f}" for n, v in part.items()))
-    for x in summary["references"]:
-        click.echo(f"  {x['reference']} alone: {len(x['modes_alone'])} modes ("
-                   + ", ".join(f"{m['freq_hz']:.5g} Hz" for m in x["modes_alone"]) + ")")
-
-
-# == logdec ==
-@cli.command()
-@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--channel", required=True, help="Response channel that rings down.")
-@click.option("--start", type=float, help="Time (s) the free decay starts (default: detected).")
-@click.option("--fmin", type=float, help="Band-pass lower edge in Hz (default: none, offset removed).")
-@click.option("--fmax", type=float, help="Band-pass upper edge in Hz (default: 2.5 x the decay frequency).")
-@click.option("--input", "input_", help="Excitation channel whose stop starts the decay "
-              "(default: the file's input-role channel, of several the one that stops, "
-              "else the response envelope).")
-@click.option("--no-filter", "no_filter", is_flag=True, help="Use the raw signal (no band-pass).")
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
-              help="Write the peaks-used table (.parquet or .csv) atomically.")
-@_PLOT
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def logdec(file: Path, channel: str, start, fmin, fmax, input_, no_filter: bool,
-           out: Path | None, plot_path: Path | None, as_json: bool) -> None:
-    """Damping of a free decay by logarithmic decrement.
-
-    Finds where the dwell stops, band-passes around the mode, and regresses
-    ln|peak| on cycle index; a damped-sine fit and the unfiltered decrement
-    are given alongside.
-
-    Example: sysid logdec dwell.csv --channel strain --input cmd --json
-    """
-    from . import read
-    from .campaign.analyses import analyse
-
-    _check_table(out)
-    _check_plot(plot_path)
-    with _NamesFile(file):
-        res = analyse("logdec", read(file), {"channel": channel, "input": input_,
-                                             "start": start, "fmin": fmin, "fmax": fmax,
-                                             "filter": not no_filter})
-    summary = {"file": str(file), **res.summary()}
-    _write_table(res, out, summary)
-    _save_plot(res, plot_path, summary)
-    if as_json:
-        emit_json(summary)
-        return
-    band = ("none" if res.band is None else
-            f"{res.band[0]:.4g}..{res.band[1]:.4g} Hz" if res.band[0] is not None
-            else f"low-pass {res.band[1]:.4g} Hz")
-    fit = res.fit
-    rows = [
-        ("zeta (log decrement)", f"{res.zeta:.5g} ± {res.zeta_std:.2g}"),
-        ("zeta each (mean ± std)", f"{res.zeta_each_mean:.5g} ± {res.zeta_each_std:.2g} "
-                                   f"({res.zeta_each.size} cycles)"
-         if math.isfinite(res.zeta_each_std) else "n/a (fewer than 2 cycles)"),
-        ("zeta damped-sine fit", f"{fit.zeta:.5g} ± {fit.zeta_std:.2g}" if fit else "n/a"),
-        ("zeta unfiltered", f"{res.zeta_unfiltered:.5g}" if math.isfinite(res.zeta_unfiltered)
-         else "n/a"),
-        ("damped frequency", f"{res.freq_hz:.5g} Hz"),
-        ("natural frequency", f"{res.freq_natural_hz:.5g} Hz"),
-        ("peaks used", f"{res.n_peaks}"),
-        ("segment", f"{res.t_start:.4g}..{res.t_end:.4g} s (stop at {res.t_stop:.4g} s, "
-                    f"from {res.params['stop_from']})"),
-        ("filter", band),
-    ]
-    click.echo(f"{file}  channel {channel}" + ("" if res.stable else
-                                                "  GROWING OSCILLATION (negative damping)"))
-    for k, v in rows:
-        click.echo(f"  {k:<24} {v}")
-    amp = summary.get("amplitude_dependence") or {}
-    if amp.get("statement"):
-        click.echo(f"  amplitude dependence: {amp['statement']}")
-    for wn in summary.get("warnings") or ():
-        click.echo(f"  warning: {wn if isinstance(wn, str) else wn.get('warning', wn)}")
-
-
-# == tfest ==
-@cli.command()
-@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--input", "input_", required=True, help="Input (command) channel.")
-@click.option("--output", "output", required=True, help="Output (response) channel.")
-@click.option("--poles", type=int, required=True, help="Number of poles (denominator degree).")
-@click.option("--zeros", type=int, required=True, help="Number of zeros (numerator degree).")
-@click.option("--fmin", type=float, help="Lower edge of the fitting band in Hz.")
-@click.option("--fmax", type=float, help="Upper edge of the fitting band in Hz.")
-@click.option("--delay", default=None, metavar="auto|SECONDS",
-              help="Input delay: 'auto' to estimate it, or a fixed value in seconds.")
-@click.option("--spectrum", type=click.Choice(["auto", "full", "welch"]), default="auto",
-              show_default=True, help="FRF estimate: full-record with a leakage (transient) term "
-              "(sweeps, steps, cropped logs) or Welch H1 (random excitation); auto chooses by "
-              "the run's kind.")
-@click.option("--validate", "validate", type=click.Path(dir_okay=False, path_type=Path),
-              help="A second run (e.g. a step) to check the model on: time fit and step metrics.")
-@click.option("--compare", "compare", multiple=True, metavar="[NAME=]POLES/ZEROS",
-              callback=lambda ctx, param, v: [_candidate(x) for x in v],
-              help="Also fit this candidate structure (repeatable) and print a comparison "
-              "table with the preferred model and why (judged on the --validate run, else on "
-              "FILE).")
-@click.option("--save", "save", type=click.Path(dir_okay=False, path_type=Path),
-              help="Write the model (--poles/--zeros) to MODEL.toml or MODEL.json (atomically).")
-@click.option("--fs", type=FS, help="Sample rate in Hz for files with no time base (FILE "
-              "and the --validate run); checked against a file's own time base.")
-@_PLOT
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: float | None,
-          fmax: float | None, delay: str | None, spectrum: str, validate: Path | None,
-          compare: list, save: Path | None, fs: float | None, plot_path: Path | None,
-          as_json: bool) -> None:
-    """Fit a continuous-time transfer function from INPUT to OUTPUT of a log FILE.
-
-    The model is num(s)/den(s) exp(-s delay) with a monic denominator; the
-    coefficients are printed in descending powers of s with their standard
-    deviations, and the fit in MATLAB's sense over the band.
-
-    Example: sysid tfest sweep.csv --input cmd --output pos --poles 2 --zeros 0
-    --fmin 0.5 --fmax 8 --delay auto --validate step.csv --save servo.toml --json
-
-    Model comparison: sysid tfest sweep.csv --input cmd --output pos --poles 2
-    --zeros 0 --compare "with zero=2/1" --validate step.csv --json
-    """
-    from .campaign.analyses import Context, analyse
-    from .files import check_output
-    from .io import read
-
-    if save:
-        check_output(save, "--save model", (".toml", ".json"))
-    _check_plot(plot_path)
-    rec = read(file, fs=fs)
-    val_rec = read(validate, fs=fs) if validate else None
-    with _NamesFile(file):
-        ident = analyse("tfest", rec, {
-            "input": input_, "output": output, "poles": poles, "zeros": zeros,
-            "models": list(compare) or None, "validate": str(validate) if validate else None,
-            "fmin": fmin, "fmax": fmax, "delay": delay, "spectrum": spectrum,
-        }, context=Context(records=lambda _run: val_rec))
-    est, val, cmp_ = ident.estimate, ident.validation, ident.comparison
-    if save:
-        ident.save(save)
-    if not est.converged:
-        click.echo(f"warning: {file}: {est.message}", err=True)
-    out = {**ident.summary(), "file": str(file), "model_file": str(save) if save else None}
-    _save_plot(ident, plot_path, out)
-    if as_json:
-        emit_json(out)
-        return
-    click.echo(f"{file}: {input_} -> {output}, {poles} poles / {zeros} zeros, "
-               f"band {est.band[0]:.4g}..{est.band[1]:.4g} Hz ({est.freq.size} lines)")
-    for name, coef, std in (("num", est.num, est.num_std), ("den", est.den, est.den_std)):
-        deg = len(coef) - 1
-        for k, (c, s) in enumerate(zip(coef, std)):
-            click.echo(f"  {name} s^{deg - k}: {c:14.6g} +- {s:.3g}")
-    if delay is not None:
-        click.echo(f"  delay: {est.delay:.6g} s +- {est.delay_std:.3g}")
-    for m in est.modes:
-        click.echo(f"  mode: {m['freq_hz']:.4g} Hz +- {m['freq_hz_std']:.2g}, "
-                   f"zeta {m['zeta']:.4g} +- {m['zeta_std']:.2g}")
-    click.echo(f"  DC gain: {est.dc_gain:.6g}")
-    click.echo(f"  fit: {est.fit_percent:.2f} %  ({'converged' if est.converged else 'NOT CONVERGED'})")
-    click.echo(f"  optimiser: {est.message}")
-    if val is not None:
-        click.echo(f"validation on {validate}: time fit {val.time_fit.fit_percent:.2f} %")
-        if val.measured_step is not None:
-            for label, m in (("measured", val.measured_step), ("model", val.model_step)):
-                rise = "-" if m.rise_time_s is None else f"{m.rise_time_s:.4g} s"
-                sett = "-" if m.settling_time_s is None else f"{m.settling_time_s:.4g} s"
-                click.echo(f"  step {label:8}: overshoot {m.overshoot_percent:.2f} %, "
-                           f"rise {rise}, settling {sett}")
-        elif val.step_note:
-            click.echo(f"  {val.step_note}")
-    if cmp_ is not None:
-        click.echo("model comparison:")
-        for row in cmp_.summary()["table"]:
-            click.echo("  " + "  ".join(
-                f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
-                for k, v in row.items() if v is not None and k not in ("num", "den")))
-        click.echo(f"  {cmp_.reason}")
-    if save:
-        click.echo(f"model written to {save}")
-
-
-def _candidate(text: str) -> dict:
-    """``[NAME=]POLES/ZEROS`` of ``--compare`` as a candidate mapping."""
-    name, _, spec = text.rpartition("=")
-    p, sep, z = spec.partition("/")
-    if not sep or not p.strip().isdigit() or not z.strip().isdigit():
-        from .errors import ParameterError
-
-        raise ParameterError(f"invalid --compare {text!r}: expected [NAME=]POLES/ZEROS "
-                             f"such as 2/1 or 'with zero=2/1'")
-    return {"name": name.strip() or f"{int(p)}p{int(z)}z", "poles": int(p), "zeros": int(z)}
-
-
-# == greybox ==
-@cli.command()
-@click.argument("model_file", metavar="MODEL.toml", type=click.Path(dir_okay=False, path_type=Path))
-@click.argument("runs", metavar="RUN...", nargs=-1, required=True,
-                type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path),
-              help="Write the fitted model to FITTED.toml (same format, atomically).")
-@click.option("--fmin", type=float, help="Lower edge of the band in Hz.")
-@click.option("--fmax", type=float, help="Upper edge of the band in Hz.")
-@click.option("--hold", type=click.Choice(["foh", "zoh"]), default="foh", show_default=True,
-              help="Input between samples: linear (measured deflections) or held (commands).")
-@click.option("--fs", type=FS, help="Sample rate in Hz for runs with no time base.")
-@_PLOT
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: float | None,
-            fmax: float | None, hold: str, fs: float | None, plot_path: Path | None,
-            as_json: bool) -> None:
-    """Adjust the free entries of a grey-box state-space MODEL.toml to sweep RUNs.
-
-    Each run excites one model input; the FRFs of every output are fitted
-    (log-magnitude, then log-magnitude and phase), then the time histories
-    (output error, exact discretisation). Prints the fitted A, B, C, D, the
-    fit per output/input pair before and after, the modes and the parameter
-    table with standard deviations.
-
-    Example: sysid greybox wing.toml elevator.parquet aileron_in.parquet
-    aileron_out.parquet --out wing_fitted.toml --json
-    """
-    from .campaign.analyses import analyse
-    from .files import check_output
-    from .io import read
-
-    if out:
-        check_output(out, "--out model", (".toml",))
-    _check_plot(plot_path)
-    recs = [read(p, fs=fs) for p in runs]
-    try:
-        res = analyse("greybox", recs, {"model": str(model_file), "fmin": fmin, "fmax": fmax,
-                                        "hold": hold})
-    except SysidError as exc:  # the library names runs by id; the user gave files
-        msg = str(exc)
-        for p, r in zip(runs, recs):
-            if msg.startswith(f"{r.id}: ") and str(p) not in msg:
-                msg = f"{p}: {msg[len(r.id) + 2:]}"
-                break
-        exc.args = (msg,)
-        raise
-    if out:
-        res.save(out)
-    summary = res.summary()
-    summary["model_file"] = str(model_file)
-    summary["runs"] = [str(p) for p in runs]
-    summary["out"] = str(out) if out else None
-    _save_plot(res, plot_path, summary)
-    if as_json:
-        emit_json(summary)
-        return
-    click.echo(f"{model_file}: {len(res.parameters)} free parameters, {len(recs)} runs, "
-               f"hold {hold}")
-    click.echo(f"  {'pair':28} {'prior FRF %':>12} {'fitted FRF %':>13} {'fitted time %':>14}")
-    for pair, v in res.fit_percent.items():
-        click.echo(f"  {pair:28} {res.fit_percent_prior[pair]:12.2f} {v:13.2f} "
-                   f"{res.fit_percent_time.get(pair, math.nan):14.2f}")
-    click.echo(f"  {'mode':4} {'prior Hz':>9} {'zeta':>7} {'fitted Hz':>10} {'+-':>8} "
-               f"{'zeta':>7} {'+-':>8}  states (participation > 0.2)")
-    for k, m in enumerate(res.modes):
-        pri = res.modes_prior[k] if k < len(res.modes_prior) else {}
-        states = ", ".join(s for s, p in m["participation"].items() if p > 0.2)
-        click.echo(f"  {k:4d} {pri.get('freq_hz', math.nan):9.4f} {pri.get('zeta', math.nan):7.4f} "
-                   f"{m['freq_hz']:10.4f} {m.get('freq_std', math.nan):8.2g} {m['zeta']:7.4f} "
-                   f"{m.get('zeta_std', math.nan):8.2g}  {states}")
-    click.echo(f"  {'parameter':24} {'prior':>12} {'fitted':>12} {'change %':>9} {'std':>10}")
-    for p in res.parameters:
-        click.echo(f"  {p['entry']:24} {p['prior']:12.5g} {p['fitted']:12.5g} "
-                   f"{p['change_pct']:9.1f} {p['std']:10.3g}")
-    if res.params.get("not_identified"):
-        click.echo("  kept at the prior (no run moves their input): "
-                   + ", ".join(res.params["not_identified"]))
-    for s in res.stages:
-        if not s["converged"]:
-            click.echo(f"  stage {s['stage']} stopped at its evaluation limit ({s['nfev']})")
-    if out:
-        click.echo(f"fitted model written to {out}")
+_add_analysis_commands()

@@ -7,7 +7,8 @@ import re
 import numpy as np
 
 from sysid import campaign
-from sysid.report import Section, build_report
+from sysid.campaign.report import store_report as build_report
+from sysid.report import Section
 
 
 def _campaign(tmp_path):

@@ -1,24 +1,22 @@
 """Test campaigns: the manifest, the analyses it names, and ``sysid run``.
 
 - :mod:`~sysid.campaign.manifest`: ``experiments/<name>/campaign.toml``, checked whole
-  before anything runs;
-- :mod:`~sysid.campaign.analyses`: the closed registry of analysis types, one key
-  table each, shared with the single-file commands;
-- :mod:`~sysid.campaign.combined`: the analyses that combine runs (trends, compare,
-  linearity, correlate);
+  before anything runs (each analysis entry by its type in :mod:`sysid.analyses`);
 - :mod:`~sysid.campaign.planner`: tasks and their dependencies, with cache keys;
 - :mod:`~sysid.campaign.cache`: the results folder, written atomically;
 - :mod:`~sysid.campaign.executors`: local process pools and Dask;
 - :mod:`~sysid.campaign.runner`: :func:`run`, the whole pipeline;
+- :mod:`~sysid.campaign.report`: the report's sections from the results;
+- :mod:`~sysid.campaign.results`: :func:`load_results`, a results folder back as objects;
 - :mod:`~sysid.campaign.watch`: :func:`watch`, the pipeline again on every change
   (``sysid run --watch``).
 """
 
-from .analyses import ANALYSES, ANALYSIS_TYPES, analyse, options
+from ..analyses import analyse, options, types
 from .manifest import MANIFEST, AnalysisSpec, Campaign, RunSpec, ingest, load
 
-__all__ = ["Campaign", "RunSpec", "AnalysisSpec", "load", "ingest", "run", "watch", "run_demo",
-           "analyse", "options", "MANIFEST", "ANALYSES", "ANALYSIS_TYPES"]
+__all__ = ["Campaign", "RunSpec", "AnalysisSpec", "load", "ingest", "run", "watch",
+           "load_results", "analyse", "options", "types", "MANIFEST"]
 
 
 def run(*args, **kwargs):
@@ -35,8 +33,9 @@ def watch(*args, **kwargs):
     return _watch(*args, **kwargs)
 
 
-def run_demo(*args, **kwargs):
-    """Write and run the demo campaign; see :func:`sysid.demo.run_demo`."""
-    from ..demo.run import run_demo as _run_demo
+def load_results(*args, **kwargs):
+    """A campaign's stored results as objects and one table of modes; see
+    :func:`sysid.campaign.results.load_results`."""
+    from .results import load_results as _load
 
-    return _run_demo(*args, **kwargs)
+    return _load(*args, **kwargs)

@@ -261,13 +261,13 @@ def compare(upstream: Sequence[Mapping], tags: Mapping, *, groups: Mapping[str, 
     """
     from scipy import stats
 
-    from .manifest import _matches
+    from .manifest import matches
 
     pts, _ = _points(upstream, tags, quantity, near_hz, of)
     (name_a, crit_a), (name_b, crit_b) = list(groups.items())
     g = {}
     for name, crit in ((name_a, crit_a), (name_b, crit_b)):
-        sel = [p for p in pts if all(_matches(tags.get(p["run"], {}).get(k), v)
+        sel = [p for p in pts if all(matches(tags.get(p["run"], {}).get(k), v)
                                      for k, v in crit.items())]
         if not sel:
             raise DataError(f"group {name!r} ({crit!r}) matches no run with a result")

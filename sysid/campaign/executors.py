@@ -8,7 +8,7 @@ imported in the worker); ``scheduler=ADDRESS`` the executor of a Dask
 paths, not arrays: each worker reads its runs from the store and writes its
 result folder itself, so only small JSON comes back.
 
-:func:`execute_task` is the worker: read, compute (:func:`~sysid.campaign.analyses.analyse`),
+:func:`execute_task` is the worker: read, compute (:func:`sysid.analyses.analyse`),
 draw, write the result folder atomically, return the outcome.
 """
 
@@ -90,7 +90,7 @@ def make_executor(jobs: int = 1, scheduler: str | None = None):
 
 #: Imported once by the fork server, so each worker starts in milliseconds, not seconds.
 _PRELOAD = ["numpy", "scipy.signal", "scipy.optimize", "pandas", "pyarrow.parquet",
-            "matplotlib.pyplot", "sysid.campaign.analyses", "sysid.estimate", "sysid.fit",
+            "matplotlib.pyplot", "sysid.analyses", "sysid.estimate", "sysid.fit",
             "sysid.io"]
 
 
@@ -189,16 +189,6 @@ def _process_pool(jobs: int):
 # --------------------------------------------------------------------------
 # the worker
 # --------------------------------------------------------------------------
-def _figures(type_: str, result: Any) -> list[tuple[str, Any]]:
-    """``(name, figure)`` pairs to save for a result (each drawn by sysid.plot)."""
-    figs = [("figure", result.plot().figure)]
-    if type_ in ("hammer", "hammer-multi") and getattr(result, "modes", None) is not None:
-        figs.append(("stabilization", result.modes.plot().figure))
-    if type_ == "tfest" and result.validation is not None and result.comparison is None:
-        figs.append(("validation", result.validation.plot().figure))
-    return figs
-
-
 def _read_inputs(task: dict, type_spec) -> Any:
     from ..io import read
     from .cache import read_summary
@@ -230,7 +220,7 @@ def execute_task(task: dict) -> dict:
     from ..core import json_default
     from ..errors import SysidError
     from ..io.results import write_table
-    from .analyses import ANALYSES, Context, analyse
+    from ..analyses import Context, analyse, get
     from .cache import SUMMARY, atomic_folder
 
     import warnings
@@ -238,7 +228,7 @@ def execute_task(task: dict) -> dict:
     os.environ.setdefault("MPLBACKEND", "Agg")
     warnings.simplefilter("ignore", RuntimeWarning)  # as the CLI: errors are errors, not warnings
     t0 = time.perf_counter()
-    spec = ANALYSES[task["type"]]
+    spec = get(task["type"])
     out = {"analysis": task["analysis"], "type": task["type"], "run": task["run"],
            "runs": list(task["runs"]), "key": task["key"], "folder": task["folder"],
            "cached": False, "result": None, "error": None, "figures": [], "tables": []}
@@ -260,7 +250,7 @@ def execute_task(task: dict) -> dict:
         with atomic_folder(task["folder"]) as tmp:
             figs = []
             try:
-                figs = _figures(task["type"], result)
+                figs = spec.figures(result)
                 for name, fig in figs:
                     fig.savefig(tmp / f"{name}.png", format="png", dpi=96)
                     out["figures"].append(f"{name}.png")

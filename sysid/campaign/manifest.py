@@ -10,18 +10,19 @@ unknown run, analysis or model file, or a dependency cycle is a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Mapping
 
 from ..core import KINDS, ROLES
 from ..errors import ManifestError
 
 __all__ = ["Campaign", "RunSpec", "AnalysisSpec", "load", "ingest", "MANIFEST", "STORE",
-           "RESULTS", "check_run_id"]
+           "RESULTS", "check_run_id", "check_channels", "matches"]
 
 MANIFEST = "campaign.toml"
 STORE = "store"
@@ -124,14 +125,15 @@ class Campaign:
         out = []
         for r in self.runs:
             attrs = {"kind": r.kind, "id": r.id, **r.tags}
-            if all(_matches(attrs.get(k), v) for k, v in criteria.items()):
+            if all(matches(attrs.get(k), v) for k, v in criteria.items()):
                 out.append(r)
         return out
 
 
-def _matches(value: Any, wanted: Any) -> bool:
+def matches(value: Any, wanted: Any) -> bool:
+    """Whether a run's ``value`` (kind or tag) matches a criterion (a value or a list)."""
     if isinstance(wanted, list):
-        return any(_matches(value, w) for w in wanted)
+        return any(matches(value, w) for w in wanted)
     return value == wanted and isinstance(value, bool) == isinstance(wanted, bool)
 
 
@@ -256,8 +258,6 @@ def load(path: str | os.PathLike) -> Campaign:
     and files they use, dependency cycles) before returning; nothing is
     read but the manifest and nothing is written.
     """
-    from .analyses import resolve_analyses
-
     p = Path(path)
     src = p / MANIFEST if p.is_dir() else p
     if not src.is_file():
@@ -318,3 +318,143 @@ def ingest(path: str | os.PathLike | Campaign, *,
         if (entries or camp.store_dir.is_dir()) and not unchanged:
             write_catalog(camp.store_dir)
     return entries
+
+
+# --------------------------------------------------------------------------
+# the [[analyses]] entries: each checked by its type (sysid.analyses)
+# --------------------------------------------------------------------------
+def resolve_analyses(camp: Campaign, docs: Any, src: Path) -> list[AnalysisSpec]:
+    """Check every ``[[analyses]]`` entry and resolve its runs, upstream analyses and files."""
+    from .. import analyses
+
+    run_ids = [r.id for r in camp.runs]
+    ids: list[str] = []
+    counts: dict[str, int] = {}
+    raw: list[tuple[str, dict, str]] = []
+    for k, a in enumerate(docs):
+        where = f"{src}: [[analyses]] #{k + 1}"
+        if not isinstance(a, dict):
+            raise ManifestError(f"{where} is not a table")
+        t = analyses.get(a.get("type"), where).name
+        counts[t] = counts.get(t, 0) + 1
+        aid = a.get("id", t if counts[t] == 1 else f"{t}-{counts[t]}")
+        check_run_id(aid, where)
+        if aid in ids:
+            raise ManifestError(f"{where}: duplicate analysis id {aid!r}")
+        ids.append(aid)
+        raw.append((aid, a, f"{src}: analysis {aid!r}"))
+    types = {aid: a["type"] for aid, a, _ in raw}
+    specs = []
+    for aid, a, where in raw:
+        t = a["type"]
+        atype = analyses.get(t)
+        given = {k: v for k, v in a.items() if k not in ("id", "type", "runs", "select",
+                                                          "description")}
+        params = analyses.options(t, given, where=where)
+        of: tuple = ()
+        if atype.uses == "results":
+            of = tuple(params["of"]) if isinstance(params["of"], list) else (params["of"],)
+            for up in of:
+                if up not in ids:
+                    raise ManifestError(f"{where}: key 'of' names unknown analysis "
+                                        f"{up!r}; analyses: {', '.join(ids)}")
+                if types[up] not in atype.of_types:
+                    raise ManifestError(f"{where}: key 'of' names {up!r}, a {types[up]} "
+                                        f"analysis; {t} uses one of {', '.join(atype.of_types)}")
+        runs = _resolve_runs(camp, a, where, run_ids, required=atype.uses == "runs")
+        atype.check_resolved(params, runs, where)
+        for key in atype.keys:
+            if key.kind == "run" and params[key.name] is not None \
+                    and params[key.name] not in run_ids:
+                raise ManifestError(f"{where}: key {key.name!r} names unknown run "
+                                    f"{params[key.name]!r}")
+        files = tuple(_resolve_file(camp, params[key.name], where, key.name)
+                      for key in atype.keys if key.kind == "file" and params[key.name] is not None)
+        specs.append(AnalysisSpec(aid, t, tuple(runs), params,
+                                  str(a.get("description", "")), of, files))
+    _check_cycles(specs, src)
+    # analyses of results apply to the runs of what they use (unless they select)
+    by_id = {s.id: s for s in specs}
+    out = []
+    for s in specs:
+        if s.of and not s.runs:
+            union = [r for up in s.of for r in by_id[up].runs]
+            s = dataclasses.replace(s, runs=tuple(dict.fromkeys(union)))
+        out.append(s)
+    return out
+
+
+def _resolve_runs(camp: Campaign, a: dict, where: str, run_ids: list,
+                  required: bool) -> list[str]:
+    if "runs" in a and "select" in a:
+        raise ManifestError(f"{where}: give 'runs' or 'select', not both")
+    if "runs" in a:
+        runs = a["runs"]
+        if not isinstance(runs, list) or not runs or not all(isinstance(r, str) for r in runs):
+            raise ManifestError(f"{where}: key 'runs' must be a non-empty list of run ids")
+        for r in runs:
+            if r not in run_ids:
+                raise ManifestError(f"{where}: key 'runs' names unknown run {r!r}; runs: "
+                                    f"{', '.join(run_ids)}")
+        if len(set(runs)) != len(runs):
+            raise ManifestError(f"{where}: key 'runs' lists a run twice")
+        return list(runs)
+    if "select" in a:
+        sel = a["select"]
+        if not isinstance(sel, dict) or not sel:
+            raise ManifestError(f"{where}: key 'select' must be a table such as "
+                                "{ kind = \"dwell\" }")
+        runs = [r.id for r in camp.select(**sel)]
+        if not runs:
+            raise ManifestError(f"{where}: key 'select' {sel!r} matches no run")
+        return runs
+    if required:
+        raise ManifestError(f"{where}: needs 'runs' (a list of run ids) or 'select'")
+    return []
+
+
+def _resolve_file(camp: Campaign, rel: str, where: str, key: str) -> Path:
+    p = (camp.root / rel).resolve()
+    try:
+        p.relative_to(camp.root.resolve())
+    except ValueError:
+        raise ManifestError(f"{where}: key {key!r}: file {rel!r} is outside the campaign "
+                            "folder") from None
+    if not p.is_file():
+        raise ManifestError(f"{where}: key {key!r}: file {rel!r} not found ({p})")
+    return p
+
+
+def _check_cycles(specs: list, src: Path) -> None:
+    deps = {s.id: list(s.of) for s in specs}
+    state: dict[str, int] = {}
+
+    def visit(n: str, path: list[str]) -> None:
+        if state.get(n) == 2:
+            return
+        if state.get(n) == 1:
+            cyc = path[path.index(n):] + [n]
+            raise ManifestError(f"{src}: analysis {n!r}: key 'of' makes a dependency cycle "
+                                f"({' -> '.join(cyc)})")
+        state[n] = 1
+        for d in deps[n]:
+            visit(d, path + [n])
+        state[n] = 2
+
+    for s in specs:
+        visit(s.id, [])
+
+
+def check_channels(camp: Campaign, entries: Mapping[str, Any]) -> None:
+    """Every channel an analysis names exists in each of its runs (after ingest).
+
+    ``entries`` maps run id to its :class:`~sysid.store.RunEntry`.
+    """
+    from .. import analyses
+
+    def channels_of(rid: str) -> list[str]:
+        return [c["name"] for c in entries[rid].channels]
+
+    for a in camp.analyses:
+        analyses.get(a.type).check_channels(a.params, a.runs, channels_of,
+                                            f"{camp.manifest}: analysis {a.id!r}")

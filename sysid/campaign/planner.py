@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from .analyses import ANALYSES
+from .. import analyses
 from .cache import ALL, file_digest, result_folder, task_key
 
 __all__ = ["Task", "plan"]
@@ -56,7 +56,7 @@ def plan(camp, runs: Mapping[str, Mapping[str, Any]]) -> list[Task]:
     by_analysis: dict[str, list[Task]] = {}
     digests = {}
     for a in camp.analyses:
-        spec = ANALYSES[a.type]
+        spec = analyses.get(a.type)
         files = {}
         for f in a.files:
             rel = str(f.relative_to(camp.root))
@@ -77,7 +77,7 @@ def plan(camp, runs: Mapping[str, Mapping[str, Any]]) -> list[Task]:
                              deps=tuple(u.key for u in ups)))
         elif spec.per_run:
             for rid in a.runs:
-                inputs = [rid] + ([a.params["validate"]] if a.params.get("validate") else [])
+                inputs = [rid] + spec.extra_runs(a.params)
                 key = task_key(a.type, a.params, [runs[r] for r in inputs], file_keys, [])
                 out.append(_task(camp, a, rid, inputs, key, runs, files))
         else:

@@ -126,10 +126,9 @@ def run(path: str | os.PathLike, *, jobs: int = 1, scheduler: str | None = None,
         Analyses that fail on a run are in ``failed``; the rest complete.
     """
     from ..io.parquet import read_metadata
-    from .analyses import check_channels
     from .cache import prune_results, read_summary
     from .executors import execute_task, make_executor
-    from .manifest import ingest, load
+    from .manifest import check_channels, ingest, load
     from .planner import plan
 
     t0 = time.perf_counter()
@@ -226,7 +225,7 @@ def _execute(tasks: Sequence, executor, progress: Progress, execute_task, read_s
 
 def _report(camp, result: CampaignResult, out_dir: Path, progress: Progress):
     """Build the report unless its inputs (every outcome's key and state) are unchanged."""
-    from ..report import build_campaign_report
+    from .report import build_campaign_report
 
     state = {"keys": [[o["folder"], o["key"], o["error"]] for o in result.outcomes],
              "runs": [[e.id, e.sha256] for e in result.runs],

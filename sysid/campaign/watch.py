@@ -151,7 +151,7 @@ def named_files(manifest: str | os.PathLike) -> set[Path]:
     missing file, or has other errors, still gives the files it names, so
     their arrival can be watched for; one that is not valid TOML gives none.
     """
-    from .analyses import ANALYSES
+    from ..analyses import registry
 
     src = Path(manifest)
     root = src.parent
@@ -164,9 +164,11 @@ def named_files(manifest: str | os.PathLike) -> set[Path]:
     for r in runs if isinstance(runs, list) else []:
         if isinstance(r, dict):
             names.append(r.get("file"))
-    analyses = doc.get("analyses")
-    for a in analyses if isinstance(analyses, list) else []:
-        spec = ANALYSES.get(a.get("type")) if isinstance(a, dict) else None
+    types = registry()
+    entries = doc.get("analyses")
+    for a in entries if isinstance(entries, list) else []:
+        spec = types.get(a.get("type")) if isinstance(a, dict) and isinstance(
+            a.get("type"), str) else None
         if spec is not None:
             names += [a.get(k.name) for k in spec.keys if k.kind == "file"]
     out = set()

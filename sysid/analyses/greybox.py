@@ -1,0 +1,121 @@
+"""``greybox``: the free entries of a grey-box state-space model fitted to sweep runs."""
+
+from __future__ import annotations
+
+import math
+
+from .base import BAND, AnalysisType, Command, Key, Option, format_num, format_pm
+from .logdec import MODES_TABLE
+from . import register
+
+
+class GreyboxAnalysis(AnalysisType):
+    name = "greybox"
+    doc = "grey-box state-space fit to sweeps"
+    keys = (
+        Key("model", (str,), required=True, kind="file", cli=False),
+        Key("hold", (str,), "foh", choices=("foh", "zoh"),
+            doc="Input between samples: linear (measured deflections) or held (commands)."),
+        Key("fmin", BAND[0].types, doc="Lower edge of the band in Hz."),
+        Key("fmax", BAND[1].types, doc="Upper edge of the band in Hz."))
+    per_run = False
+    captions = {"figure": "measured, prior and adjusted FRFs"}
+    command = Command(
+        "greybox", """Adjust the free entries of a grey-box state-space MODEL.toml to sweep RUNs.
+
+    Each run excites one model input; the FRFs of every output are fitted
+    (log-magnitude, then log-magnitude and phase), then the time histories
+    (output error, exact discretisation). Prints the fitted A, B, C, D, the
+    fit per output/input pair before and after, the modes and the parameter
+    table with standard deviations.
+
+    Example: sysid greybox wing.toml elevator.parquet aileron_in.parquet
+    aileron_out.parquet --out wing_fitted.toml --json
+    """, arguments=(("model_file", "MODEL.toml", 1), ("runs", "RUN...", -1)),
+        options=(Option("fs", "--fs", "rate", "Sample rate in Hz for runs with no time base."),),
+        out=(".toml",), out_help="Write the fitted model to FITTED.toml (same format, "
+                                 "atomically).", out_what="--out model")
+
+    def compute(self, recs, p, ctx):
+        from ..fit.greybox import fit_greybox
+
+        return fit_greybox(ctx.model(p["model"]), list(recs), fmin=p["fmin"],
+                           fmax=p["fmax"], hold=p["hold"])
+
+    def rows(self, res, run, where):
+        r = res.summary()
+        prior = r["modes_prior"]
+        rows = []
+        for k, m in enumerate(r["modes"]):
+            pm = prior[k] if k < len(prior) else {}
+            rows.append({"mode": k + 1, "prior Hz": format_num(pm.get("freq_hz")),
+                         "prior zeta": format_num(pm.get("zeta")),
+                         "fitted Hz": format_pm(m["freq_hz"], m["freq_std_hz"], ".5g"),
+                         "fitted zeta": format_pm(m["zeta"], m["zeta_std"])})
+        return rows
+
+    def summary_rows(self, res, outcome, where):
+        return [(*MODES_TABLE, [{"analysis": outcome["analysis"], "run": "all",
+                                 "configuration": "model adjustment", "mode": k + 1,
+                                 "freq Hz": format_pm(m["freq_hz"], m["freq_std_hz"], ".5g"),
+                                 "zeta": format_pm(m["zeta"], m["zeta_std"])}
+                                for k, m in enumerate(res.summary()["modes"])])]
+
+    # ---- the command line --------------------------------------------------
+    def cli_params(self, values, paths):
+        return {**super().cli_params(values, paths), "model": str(paths["model_file"])}
+
+    def read_inputs(self, paths, values):
+        from ..io import read
+
+        return [read(p, fs=values["fs"]) for p in paths["runs"]]
+
+    def name_error(self, exc, paths, inputs):
+        """The library names runs by id; the user gave files."""
+        msg = str(exc)
+        for p, r in zip(paths["runs"], inputs):
+            if msg.startswith(f"{r.id}: ") and str(p) not in msg:
+                exc.args = (f"{p}: {msg[len(r.id) + 2:]}",)
+                break
+
+    def cli_summary(self, res, paths, values):
+        summary = res.summary()
+        summary["model_file"] = str(paths["model_file"])
+        summary["runs"] = [str(p) for p in paths["runs"]]
+        return summary
+
+    def text(self, res, summary, paths, values):
+        lines = [f"{paths['model_file']}: {len(res.parameters)} free parameters, "
+                 f"{len(paths['runs'])} runs, hold {values['hold']}",
+                 f"  {'pair':28} {'prior FRF %':>12} {'fitted FRF %':>13} {'fitted time %':>14}"]
+        for pair, v in res.fit_percent.items():
+            lines.append(f"  {pair:28} {res.fit_percent_prior[pair]:12.2f} {v:13.2f} "
+                         f"{res.fit_percent_time.get(pair, math.nan):14.2f}")
+        lines.append(f"  {'mode':4} {'prior Hz':>9} {'zeta':>7} {'fitted Hz':>10} {'+-':>8} "
+                     f"{'zeta':>7} {'+-':>8}  states (participation > 0.2)")
+        for k, m in enumerate(res.modes):
+            pri = res.modes_prior[k] if k < len(res.modes_prior) else {}
+            states = ", ".join(s for s, p in m["participation"].items() if p > 0.2)
+            fstd, zstd = m.get("freq_std_hz"), m.get("zeta_std")  # None: no covariance
+            lines.append(f"  {k:4d} {pri.get('freq_hz', math.nan):9.4f} "
+                         f"{pri.get('zeta', math.nan):7.4f} {m['freq_hz']:10.4f} "
+                         f"{math.nan if fstd is None else fstd:8.2g} {m['zeta']:7.4f} "
+                         f"{math.nan if zstd is None else zstd:8.2g}  {states}")
+        lines.append(f"  {'parameter':24} {'prior':>12} {'fitted':>12} {'change %':>9} "
+                     f"{'std':>10}")
+        for p in res.parameters:
+            lines.append(f"  {p['entry']:24} {p['prior']:12.5g} {p['fitted']:12.5g} "
+                         f"{p['change_pct']:9.1f} {p['std']:10.3g}")
+        if res.params.get("not_identified"):
+            lines.append("  kept at the prior (no run moves their input): "
+                         + ", ".join(res.params["not_identified"]))
+        for s in res.stages:
+            if not s["converged"]:
+                lines.append(f"  stage {s['stage']} stopped at its evaluation limit "
+                             f"({s['nfev']})")
+        if summary.get("out"):
+            lines.append(f"fitted model written to {summary['out']}")
+        return lines
+
+
+register(GreyboxAnalysis())

@@ -1,0 +1,267 @@
+"""The campaign's report: sections built from its results, handed to :mod:`sysid.report`.
+
+Each analysis type says what its results contribute (its rows, its summary
+lines, its captions, its own section): this module asks the registry and never
+branches on a type's name. Numbers come from the results as stored (each
+outcome's summary loaded back through its type) and figures are the PNGs the
+workers drew; nothing is recomputed.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from ..report import Section, table, write_report
+
+__all__ = ["campaign_sections", "build_campaign_report", "store_report"]
+
+
+def _num(v: Any, fmt: str = ".4g") -> str:
+    from ..analyses.base import format_num
+
+    return format_num(v, fmt)
+
+
+def _tags(run: str | None, tags: Mapping, among: Sequence[str] | None = None) -> str:
+    """The run's conditions; with ``among`` (the runs compared), only those that vary."""
+    t = tags.get(run, {}) if run else {}
+    if among and len(among) > 1:
+        vary = {k for k in t if len({repr(tags.get(r, {}).get(k)) for r in among}) > 1}
+        t = {k: v for k, v in t.items() if k in vary}
+    return ", ".join(f"{k} = {v}" for k, v in t.items())
+
+
+def _varying(run: str | None, tags: Mapping, among: Sequence[str]) -> str:
+    """The run's conditions that vary among ``among`` (none when it is one run)."""
+    t = tags.get(run, {}) if run else {}
+    t = {k: v for k, v in t.items() if len({repr(tags.get(x, {}).get(k)) for x in among}) > 1}
+    return ", ".join(f"{k} = {v}" for k, v in t.items())
+
+
+def _loaded(outcomes: Sequence[Mapping]) -> list:
+    """Each outcome's result object (None where it failed), loaded through its type."""
+    from ..analyses import get
+
+    return [None if o["error"] is not None else get(o["type"]).load(o["result"])
+            for o in outcomes]
+
+
+# --------------------------------------------------------------------------
+# sections
+# --------------------------------------------------------------------------
+def _summary_section(camp, outcomes: list, results: list, tags: dict) -> Section:
+    from ..analyses import get
+
+    n_failed = sum(o["error"] is not None for o in outcomes)
+    sec = Section("Summary", f"{len(camp.runs)} runs, {len(camp.analyses)} analyses in "
+                             f"{len(outcomes)} tasks (an analysis on one run, or on all its "
+                             f"runs), {n_failed} failed.")
+    # the analyses a type shows in its own section (the modal fits feeding the Envelope)
+    claimed = {up for a in camp.analyses if get(a.type).claims_upstream for up in a.of}
+    tables: dict[tuple, tuple[str, list]] = {}
+    statements = []
+    for k, (o, res) in enumerate(zip(outcomes, results)):
+        if res is None:
+            continue
+        atype = get(o["type"])
+        if o["analysis"] not in claimed:
+            where = _tags(o["run"], tags, camp.analysis(o["analysis"]).runs) if o["run"] else ""
+            for order, caption, rows in atype.summary_rows(res, o, where):
+                tables.setdefault((order, caption), (caption, []))[1].extend(rows)
+        if atype.statement_label:
+            statements.append(((atype.summary_order, k),
+                               f"{atype.statement_label} ({o['analysis']}): "
+                               f"{atype.statement(res)}."))
+    for key in sorted(tables):
+        caption, rows = tables[key]
+        if rows:
+            sec.tables.append(table(rows, caption))
+    sec.paragraphs.extend(s for _, s in sorted(statements))
+    failed = [{"analysis": o["analysis"], "run": o["run"] or "all", "error": o["error"]}
+              for o in outcomes if o["error"] is not None]
+    if failed:
+        sec.tables.append(table(failed, "Failed analyses"))
+    else:
+        sec.paragraphs.append("Every analysis completed.")
+    return sec
+
+
+def _own_sections(camp, outcomes: list, results: list) -> list[Section]:
+    """The sections of the types that have one of their own (the Envelope)."""
+    from ..analyses import registry
+
+    out = []
+    for atype in registry().values():
+        if not atype.section_title:
+            continue
+        mine = [(o, r) for o, r in zip(outcomes, results) if o["type"] == atype.name]
+        if mine:
+            sec = atype.section([o for o, _ in mine], [r for _, r in mine])
+            if sec is not None:
+                out.append(sec)
+    return out
+
+
+def _analysis_sections(camp, outcomes: list, results: list, tags: dict) -> list[Section]:
+    from ..analyses import get
+
+    out = []
+    for a in camp.analyses:
+        atype = get(a.type)
+        if atype.section_title:
+            continue
+        mine = [(o, r) for o, r in zip(outcomes, results) if o["analysis"] == a.id]
+        params = {k: v for k, v in a.params.items() if v is not None}
+        text = (f"{a.description + ' ' if a.description else ''}{a.type} on "
+                f"{', '.join(a.runs) if a.runs else 'the results of ' + ', '.join(a.of)}; "
+                f"parameters: {json.dumps(params, default=str)}.")
+        sec = Section(f"{a.id} ({a.type})", text)
+        rows = [row for o, r in mine if r is not None
+                for row in atype.rows(r, o["run"], _varying(o["run"], tags, a.runs))]
+        if rows:
+            sec.tables.append(table(rows))
+        for o, r in mine:
+            statement = atype.statement(r) if r is not None else ""
+            if statement:
+                sec.paragraphs.append(statement + ".")
+            if o["error"] is not None:
+                sec.paragraphs.append(f"FAILED on {o['run'] or 'all'}: {o['error']}")
+            for name, png in o.get("figure_png", {}).items():
+                sec.figures.append(png)
+                sec.captions.append(f"{a.id}, {o['run'] or 'all runs'}: "
+                                    f"{atype.captions.get(name, name)}")
+        if any(o["error"] is not None for o, _ in mine):
+            sec.error = f"{sum(o['error'] is not None for o, _ in mine)} of {len(mine)} failed"
+        out.append(sec)
+    return out
+
+
+def _runs_section(camp, runs: list) -> Section:
+    order = {r.id: k for k, r in enumerate(camp.runs)}
+    rows = []
+    for e in sorted(runs, key=lambda e: order.get(e.id, 1 << 30)):
+        spec = camp.run(e.id)
+        rows.append({"id": e.id, "kind": e.kind, "fs Hz": _num(e.fs), "duration s":
+                     _num(e.duration_s), "channels": ", ".join(c["name"] for c in e.channels),
+                     "conditions": _tags(e.id, {e.id: e.tags}),
+                     "description": spec.description})
+    return Section("Runs", f"{len(runs)} runs ingested into {camp.store_dir}.", [table(rows)])
+
+
+def _provenance_section(camp, runs: list, outcomes: list) -> Section:
+    from importlib import metadata
+
+    from .. import __version__
+
+    files = [{"run": e.id, "raw file": str(Path(e.source).name), "sha256": e.sha256,
+              "store file": Path(e.path).name} for e in runs]
+    keys = [{"analysis": o["analysis"], "run": o["run"] or "all", "cache key": o["key"][:20],
+             "cached": o["cached"]} for o in outcomes]
+    params = [{"analysis": a.id, "type": a.type,
+               "parameters": json.dumps({k: v for k, v in a.params.items() if v is not None},
+                                        default=str)} for a in camp.analyses]
+    vers = [{"package": "sysid", "version": __version__},
+            {"package": "python", "version": platform.python_version()}]
+    for pkg in ("numpy", "scipy", "pandas", "pyarrow", "matplotlib", "control", "jinja2"):
+        try:
+            vers.append({"package": pkg, "version": metadata.version(pkg)})
+        except metadata.PackageNotFoundError:
+            pass
+    return Section("Provenance", "Every number above can be traced to these raw files "
+                   "(sha256), parameters, cache keys and package versions; everything in "
+                   "results/ and reports/ is rebuilt from raw files and the manifest.",
+                   [table(files, "Raw files"), table(params, "Analysis parameters"),
+                    table(keys, "Cache keys"), table(vers, "Package versions")])
+
+
+def campaign_sections(camp, result) -> list[Section]:
+    """Summary, the types' own sections, one section per analysis, the runs, provenance."""
+    tags = {r.id: dict(r.tags) for r in camp.runs}
+    outcomes = result.outcomes
+    results = _loaded(outcomes)
+    return [_summary_section(camp, outcomes, results, tags),
+            *_own_sections(camp, outcomes, results),
+            *_analysis_sections(camp, outcomes, results, tags),
+            _runs_section(camp, result.runs), _provenance_section(camp, result.runs, outcomes)]
+
+
+def _meta(camp) -> dict:
+    from .. import __version__
+
+    return {"name": camp.name, "description": camp.description,
+            "generated": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            "version": __version__, "manifest": str(camp.manifest)}
+
+
+def build_campaign_report(camp, result, out_dir: str | os.PathLike, *,
+                          progress: Any = None) -> dict[str, Path]:
+    """Write ``out_dir/report.html`` and ``out_dir/report.pdf`` for a campaign run.
+
+    ``result`` is a :class:`~sysid.campaign.runner.CampaignResult` whose
+    outcomes carry their figures as PNG bytes (``figure_png``).
+    """
+    return write_report(campaign_sections(camp, result), out_dir, _meta(camp),
+                        progress=progress)
+
+
+# --------------------------------------------------------------------------
+# a report of the store alone: the run catalog and each run's time history
+# --------------------------------------------------------------------------
+def _catalog_section(camp) -> Section:
+    from .. import store
+
+    cat = store.catalog(camp.store_dir)
+    order = {r.id: k for k, r in enumerate(camp.runs)}  # manifest order, not file order
+    cat = cat.assign(_o=cat["id"].map(order)).sort_values("_o", na_position="last")
+    tab = cat[["id", "kind", "fs", "duration_s", "channels", "tags", "sha256"]].copy()
+    tab["channels"] = tab["channels"].map(lambda c: ", ".join(c))
+    tab["sha256"] = tab["sha256"].str[:12]
+    tab = tab.rename(columns={"fs": "fs [Hz]", "duration_s": "duration [s]",
+                              "sha256": "sha256 (raw)"})
+    return Section("Runs", f"{len(cat)} runs ingested into {camp.store_dir}.", [tab])
+
+
+def _run_sections(camp) -> list[Section]:
+    from ..io import read
+    from ..plot.record import plot_record
+    from ..store import run_path
+
+    out = []
+    for spec in camp.runs:
+        # a run the manifest ingested with allow_nan holds NaN on purpose: draw it with its gaps
+        rec = read(run_path(camp.store_dir, spec.id), allow_nan=spec.allow_nan)
+        fig = plot_record(rec, title=f"{rec.id} ({rec.kind})").figure
+        tags = ", ".join(f"{k} = {v}" for k, v in rec.tags.items()) or "none"
+        out.append(Section(
+            f"Run {rec.id}",
+            f"{spec.description + ' ' if spec.description else ''}{rec.kind}, "
+            f"{rec.n_samples} samples at {rec.fs:g} Hz; conditions: {tags}; "
+            f"source {Path(rec.provenance.source).name} (reader {rec.provenance.reader}).",
+            figures=[fig],
+        ))
+    return out
+
+
+def store_report(camp, out_dir: str | os.PathLike, *,
+                 sections: Sequence[Section] = ()) -> dict[str, Path]:
+    """Write ``out_dir/report.{html,pdf}`` of an ingested campaign's store: the run
+    catalog, ``sections`` (from analyses), and one time-history figure per run."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    with plt.rc_context({"figure.max_open_warning": 0}):  # one open figure per run, closed below
+        all_sections = [_catalog_section(camp), *sections, *_run_sections(camp)]
+    meta = {**_meta(camp), "manifest": str(camp.root / "campaign.toml")}
+    try:
+        return write_report(all_sections, out_dir, meta)
+    finally:
+        for s in all_sections:
+            for f in s.figures:
+                plt.close(f)
