@@ -226,7 +226,7 @@ def _correlate(upstream, p, ctx):
 
 
 def _flutter(upstream, p, ctx):
-    from .envelope import flutter
+    from ..envelope import flutter
 
     model = None
     records = []

@@ -10,10 +10,10 @@ damping will reach zero, with an interval. Two classical predictors:
   extrapolated to its zero. Simple, but a "hump" mode whose damping first
   rises then drops suddenly defeats it.
 * :func:`flutter_margin` -- the Zimmerman & Weissenburger (1964) margin ``F``
-  of the two coupling modes (:func:`margin`), the Routh stability parameter of
-  their quartic, which falls smoothly to zero at the flutter point and is
-  quadratic in ``q`` for quasi-steady aerodynamics (Price & Lee 1993), so it
-  warns well before the damping does.
+  of the two coupling modes (:func:`sysid.envelope.margin.margin`), which falls
+  smoothly to zero at the flutter point and is quadratic in ``q`` for
+  quasi-steady aerodynamics (Price & Lee 1993), so it warns well before the
+  damping does.
 
 Both fit a polynomial in ``q`` by weighted least squares (weights
 ``1/sigma^2``, the covariance scaled by the reduced chi-square when that
@@ -34,13 +34,12 @@ import numpy as np
 
 from ..core import summary_html
 from ..errors import DataError, ParameterError
+from .margin import FREQ_KINDS, TWO_PI, margin, margin_std
 
-__all__ = ["OnsetPrediction", "damping_extrapolation", "flutter_margin", "margin"]
+__all__ = ["OnsetPrediction", "damping_extrapolation", "flutter_margin"]
 
-TWO_PI = 2.0 * math.pi
 _DEGREE = {"linear": 1, "quadratic": 2}
 _QUANTITIES = ("zeta", "decay_rate")
-_FREQ_KINDS = ("natural", "damped")
 #: a sigma below this fraction of the median sigma is raised to it, so that one
 #: run reporting an implausibly small std cannot dominate the fit
 SIGMA_FLOOR = 0.05
@@ -170,88 +169,6 @@ class OnsetPrediction:
         return (f"<OnsetPrediction {self.method}{' ' + self.mode if self.mode else ''}: "
                 f"q={self.q:.4g} [{self.q_low:.4g}, {self.q_high:.4g}] "
                 f"({100 * self.confidence:g}%, {self.form})>")
-
-
-# ---------------------------------------------------------------- the margin
-
-def _beta_omega(freq_hz: Any, zeta: Any, freq_kind: str) -> tuple[np.ndarray, np.ndarray]:
-    """Decay rate beta and damped frequency omega (rad/s) of the eigenvalue -beta +/- j omega."""
-    f = np.asarray(freq_hz, dtype=float)
-    z = np.asarray(zeta, dtype=float)
-    if freq_kind == "natural":
-        wn = TWO_PI * f
-        return z * wn, wn * np.sqrt(np.maximum(1.0 - z * z, 0.0))
-    wd = TWO_PI * f
-    return z * wd / np.sqrt(np.maximum(1.0 - z * z, 1e-300)), wd
-
-
-def margin(freq1_hz: Any, zeta1: Any, freq2_hz: Any, zeta2: Any, *,
-           freq_kind: str = "natural") -> Any:
-    """Zimmerman & Weissenburger flutter margin ``F`` of two modes (vectorised).
-
-    With the modes' eigenvalues ``-beta_i +/- j omega_i`` (``beta = zeta
-    omega_n``, ``omega = omega_n sqrt(1 - zeta^2)``)::
-
-        F = [(w2^2 - w1^2)/2 + (b2^2 - b1^2)/2]^2
-            + 4 b1 b2 [(w2^2 + w1^2)/2 + 2 ((b2 + b1)/2)^2]
-            - [((b2 - b1)/(b2 + b1)) (w2^2 - w1^2)/2 + 2 ((b2 + b1)/2)^2]^2
-
-    which is the Routh stability parameter of the quartic
-    ``s^4 + A3 s^3 + A2 s^2 + A1 s + A0`` with those roots,
-    ``F = -(A1/A3)^2 + A2 (A1/A3) - A0``: positive while both modes are damped,
-    zero when a pair of roots sits on the imaginary axis (flutter).
-
-    Parameters
-    ----------
-    freq1_hz, zeta1, freq2_hz, zeta2 : array_like
-        Frequency (Hz) and damping ratio of the two modes.
-    freq_kind : {"natural", "damped"}
-        Whether the frequencies are natural (``|lambda| / 2 pi``, as pole
-        estimators give) or damped (``Im lambda / 2 pi``, as a decay fit gives).
-
-    Returns
-    -------
-    float or ndarray
-        ``F`` in (rad/s)^4; nan where ``beta1 + beta2 == 0``.
-
-    Examples
-    --------
-    >>> round(float(margin(2.0, 0.0, 3.0, 0.02)), 9)    # an undamped mode: on the boundary
-    0.0
-    >>> bool(margin(2.0, 0.03, 3.0, 0.02) > 0)
-    True
-    """
-    if freq_kind not in _FREQ_KINDS:
-        raise ParameterError(f"freq_kind must be one of {_FREQ_KINDS}, got {freq_kind!r}")
-    b1, w1 = _beta_omega(freq1_hz, zeta1, freq_kind)
-    b2, w2 = _beta_omega(freq2_hz, zeta2, freq_kind)
-    s = b1 + b2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        half_diff = (w2 * w2 - w1 * w1) / 2.0
-        mean_b2 = 2.0 * (s / 2.0) ** 2
-        F = ((half_diff + (b2 * b2 - b1 * b1) / 2.0) ** 2
-             + 4.0 * b1 * b2 * ((w2 * w2 + w1 * w1) / 2.0 + mean_b2)
-             - ((b2 - b1) / s * half_diff + mean_b2) ** 2)
-        F = np.where(s == 0, np.nan, F)
-    return F if F.ndim else float(F)
-
-
-def _margin_std(f1, z1, f2, z2, sf1, sz1, sf2, sz2, freq_kind):
-    """Delta-method std of F from the four stds (central differences)."""
-    args = [f1, z1, f2, z2]
-    stds = [sf1, sz1, sf2, sz2]
-    var = np.zeros_like(f1)
-    for i, (x, sx) in enumerate(zip(args, stds)):
-        if not np.any(sx > 0):
-            continue
-        h = 1e-6 * np.maximum(np.abs(x), 1e-3 if i % 2 else 1e-2)
-        up = list(args)
-        dn = list(args)
-        up[i] = x + h
-        dn[i] = x - h
-        g = (margin(*up, freq_kind=freq_kind) - margin(*dn, freq_kind=freq_kind)) / (2 * h)
-        var = var + (g * sx) ** 2
-    return np.sqrt(var)
 
 
 # ---------------------------------------------------------------- shared engine
@@ -514,7 +431,7 @@ def damping_extrapolation(
     confidence: float = 0.9,
     forms: Sequence[str] = ("linear", "quadratic"),
     q_max: float | None = None,
-    freq_std: Any = None,
+    freq_std_hz: Any = None,
     aicc_tolerance: float = 0.0,
 ) -> OnsetPrediction:
     """Flutter onset of one mode by extrapolating its damping to zero.
@@ -548,7 +465,7 @@ def damping_extrapolation(
         Candidate forms, preferred first.
     q_max : float, optional
         End of the search for a zero (default 3x the highest ``q``).
-    freq_std : array_like, optional
+    freq_std_hz : array_like, optional
         Std of ``freq_hz``, folded into the decay rate's std.
     aicc_tolerance : float
         How far (in AICc) the first form may trail the best and still be
@@ -586,8 +503,8 @@ def damping_extrapolation(
         if freq_hz is None:
             raise ParameterError('quantity="decay_rate" needs freq_hz (one per run)')
         f = _array("freq_hz", freq_hz, n)
-        fs = np.zeros(n) if freq_std is None else _array("freq_std", freq_std, n)
-        named += [("freq_hz", f), ("freq_std", fs)]
+        fs = np.zeros(n) if freq_std_hz is None else _array("freq_std_hz", freq_std_hz, n)
+        named += [("freq_hz", f), ("freq_std_hz", fs)]
     _check_finite(qa, named)
     bad = np.flatnonzero(zs <= 0)
     if bad.size:
@@ -620,9 +537,9 @@ def flutter_margin(
     freq2_hz: Any,
     zeta2: Any,
     *,
-    freq1_std: Any = None,
+    freq1_std_hz: Any = None,
     zeta1_std: Any = None,
-    freq2_std: Any = None,
+    freq2_std_hz: Any = None,
     zeta2_std: Any = None,
     confidence: float = 0.9,
     forms: Sequence[str] = ("quadratic", "linear"),
@@ -649,7 +566,7 @@ def flutter_margin(
         Dynamic pressure of each run.
     freq1_hz, zeta1, freq2_hz, zeta2 : array_like
         Frequency (Hz) and damping ratio of the two coupling modes, per run.
-    freq1_std, zeta1_std, freq2_std, zeta2_std : array_like, optional
+    freq1_std_hz, zeta1_std, freq2_std_hz, zeta2_std : array_like, optional
         Their standard deviations (missing ones count as exact). With none at
         all the fit is unweighted and its covariance comes from the scatter.
     confidence : float
@@ -677,14 +594,14 @@ def flutter_margin(
     ParameterError
         Bad ``forms``, ``confidence``, ``q_max`` or ``freq_kind``.
     """
-    if freq_kind not in _FREQ_KINDS:
-        raise ParameterError(f"freq_kind must be one of {_FREQ_KINDS}, got {freq_kind!r}")
+    if freq_kind not in FREQ_KINDS:
+        raise ParameterError(f"freq_kind must be one of {FREQ_KINDS}, got {freq_kind!r}")
     qa = _array("q", q)
     n = qa.size
     vals = {name: _array(name, v, n) for name, v in
             (("freq1_hz", freq1_hz), ("zeta1", zeta1), ("freq2_hz", freq2_hz), ("zeta2", zeta2))}
-    given = {name: v for name, v in (("freq1_std", freq1_std), ("zeta1_std", zeta1_std),
-                                     ("freq2_std", freq2_std), ("zeta2_std", zeta2_std))
+    given = {name: v for name, v in (("freq1_std_hz", freq1_std_hz), ("zeta1_std", zeta1_std),
+                                     ("freq2_std_hz", freq2_std_hz), ("zeta2_std", zeta2_std))
              if v is not None}
     stds = {name: _array(name, v, n) for name, v in given.items()}
     _check_finite(qa, [("q", qa), *vals.items(), *stds.items()])
@@ -709,9 +626,9 @@ def flutter_margin(
     zero = np.zeros(n)
     known = bool(stds)
     if known:
-        sF = _margin_std(f1, z1, f2, z2, *(stds.get(k, zero) for k in
-                                           ("freq1_std", "zeta1_std", "freq2_std", "zeta2_std")),
-                         freq_kind)
+        sF = margin_std(f1, z1, f2, z2, *(stds.get(k, zero) for k in
+                                          ("freq1_std_hz", "zeta1_std", "freq2_std_hz",
+                                           "zeta2_std")), freq_kind)
         if not np.any(sF > 0):
             raise DataError("the given stds are all zero; positive stds are needed to weight "
                             "the margin (or give none for an unweighted fit)")

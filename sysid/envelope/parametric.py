@@ -50,13 +50,13 @@ import scipy.optimize
 
 from ..core import Record
 from ..errors import DataError, EstimationError, ParameterError
-from .greybox import (
+from ..fit.greybox import (
     _default_nperseg,
     _measured_frf,
     _prepare_runs,
     _select_lines,
 )
-from .ssmodel import StateSpaceModel
+from ..fit.ssmodel import StateSpaceModel
 
 __all__ = ["ParametricFit", "fit_parametric", "coupling_entries"]
 
@@ -275,6 +275,20 @@ def fit_parametric(
     EstimationError
         The fit cannot be evaluated.
     """
+    runs, qv, distinct = _check_series(order, runs, q)
+    par = model.parametrisation()
+    data = _prepare(model, runs, qv, fmin, fmax, nperseg, min_coherence)
+    sees, degree = _degrees(par, data, order)
+    basis = _Basis.of(par, degree, distinct)
+    _set_hold(data, hold)
+    problem = _Problem(par, data, basis, {r: basis.design(d.q) for r, d in enumerate(data)})
+    theta, stages = _continuation(problem, degree, sees, qv, distinct, q_model, max_nfev)
+    return _result(model, problem, degree, theta, stages, distinct, order)
+
+
+def _check_series(order: int, runs: Sequence[Record],
+                  q: Sequence[float]) -> tuple[list, list[float], list[float]]:
+    """The runs, one finite ``q`` each, and at least three distinct ``q``."""
     if order not in (1, 2):
         raise ParameterError(f"order must be 1 or 2, got {order!r}")
     runs = list(runs)
@@ -288,8 +302,11 @@ def fit_parametric(
         raise DataError(f"the runs span {len(distinct)} dynamic pressure(s) "
                         f"({', '.join(f'{x:g}' for x in distinct)}); a model in q needs at "
                         "least 3")
-    par = model.parametrisation()
-    data = _prepare(model, runs, qv, fmin, fmax, nperseg, min_coherence)
+    return runs, qv, distinct
+
+
+def _degrees(par, data: list[_QRun], order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Which runs see each entry, and the degree in q it may have (-1: seen by none)."""
     K = len(par)
     # which runs see each entry: A/C/D always, a B entry through its input's runs
     sees = np.zeros((K, len(data)), bool)
@@ -303,11 +320,11 @@ def fit_parametric(
         key = p.entries[0][0]
         want = order if key == "A" else (1 if key == "B" else 0)
         degree.append(min(want, nq - 1) if nq else -1)
-    degree = np.array(degree)
-    qc = float(np.mean(distinct))
-    qs = float(max(distinct) - min(distinct)) / 2 or 1.0
+    return sees, np.array(degree)
 
-    GA, GB, GC, GD = (par.G[k] for k in ("A", "B", "C", "D"))
+
+def _set_hold(data: list[_QRun], hold: str) -> None:
+    """Each run's hold factor on the sampled FRF and its ``j omega``."""
     for d in data:
         x = np.pi * d.freq / d.fs
         sinc = np.sinc(x / np.pi)
@@ -316,10 +333,55 @@ def fit_parametric(
         d.hold = sinc ** 2 if hold == "foh" else sinc * np.exp(-1j * x)
         d.s = 2j * np.pi * d.freq
 
-    def model_frf(vals, d: _QRun, jac: bool = False):
+
+@dataclass
+class _Basis:
+    """The fitted vector: per entry of degree d >= 0, d + 1 coefficients of
+    t^0..t^d, t = (q - qc) / qs; entry values at a q are affine in it."""
+
+    layout: list          # (entry, power) of each coefficient
+    base: np.ndarray      # entry values not fitted (the prior), 0 where fitted
+    qc: float
+    qs: float
+    K: int
+
+    @classmethod
+    def of(cls, par, degree: np.ndarray, distinct: list[float]) -> "_Basis":
+        """The layout of ``degree``, centred and scaled on the distinct ``q``."""
+        qc = float(np.mean(distinct))
+        qs = float(max(distinct) - min(distinct)) / 2 or 1.0
+        layout = [(e, j) for e, dg in enumerate(degree) if dg >= 0 for j in range(dg + 1)]
+        base = par.prior.copy()
+        base[[e for e, _ in layout]] = 0.0
+        return cls(layout, base, qc, qs, len(par))
+
+    def design(self, qq: float) -> np.ndarray:
+        """d(entry values)/d(theta) at ``qq``, (K, P): values(q) = base + design(q) @ theta."""
+        t = (qq - self.qc) / self.qs
+        Dm = np.zeros((self.K, len(self.layout)))
+        for col, (e, j) in enumerate(self.layout):
+            Dm[e, col] = t ** j
+        return Dm
+
+
+@dataclass
+class _Problem:
+    """What every stage of the fit evaluates: the model, the runs and the basis."""
+
+    par: Any
+    data: list[_QRun]
+    basis: _Basis
+    dvals: dict           # run index -> design at its q
+
+    def at(self, th: np.ndarray, r: int) -> np.ndarray:
+        """Entry values at run ``r``'s dynamic pressure."""
+        return self.basis.base + self.dvals[r] @ th
+
+    def model_frf(self, vals, d: _QRun, jac: bool = False):
         """(p, L) model FRF of the run's excited input and, with ``jac``, its
         derivative w.r.t. every entry parameter, (K, p, L)."""
-        A, B, C, D = par.matrices(vals)
+        GA, GB, GC, GD = (self.par.G[k] for k in ("A", "B", "C", "D"))
+        A, B, C, D = self.par.matrices(vals)
         j = d.excited
         n = A.shape[0]
         R = np.linalg.inv(d.s[:, None, None] * np.eye(n) - A)        # (L, n, n)
@@ -334,14 +396,14 @@ def fit_parametric(
               + GD[:, :, j][:, :, None])
         return H, dH * d.hold
 
-    def resid(vals_of_run, idx, stage, dvals_of_run=None):
+    def resid(self, vals_of_run, idx, stage, dvals_of_run=None):
         """Weighted residuals of the runs ``idx``; with ``dvals_of_run`` (run ->
         (K, P) derivative of the entry values w.r.t. the fitted vector) also
         the Jacobian."""
         parts, jparts = [], []
         for r in idx:
-            d = data[r]
-            Hm, dH = model_frf(vals_of_run(r), d, dvals_of_run is not None)
+            d = self.data[r]
+            Hm, dH = self.model_frf(vals_of_run(r), d, dvals_of_run is not None)
             with np.errstate(divide="ignore", invalid="ignore"):
                 e = np.log(Hm / d.H)
             bad = ~np.isfinite(e)
@@ -364,30 +426,14 @@ def fit_parametric(
             return r_all
         return r_all, np.vstack(jparts)
 
-    # the coefficient vector: per entry of degree d >= 0, d + 1 coefficients of
-    # t^0..t^d, t = (q - qc) / qs; entry values at each run's q are linear in it
-    layout = [(e, j) for e, dg in enumerate(degree) if dg >= 0 for j in range(dg + 1)]
-    P = len(layout)
-    # entry values are affine in theta: values(q) = base + design(q) @ theta, with the
-    # prior in ``base`` for entries that are not fitted; design(q) is also d(values)/d(theta)
-    base = par.prior.copy()
-    base[[e for e, _ in layout]] = 0.0
 
-    def design(qq: float) -> np.ndarray:
-        t = (qq - qc) / qs
-        Dm = np.zeros((K, P))
-        for col, (e, j) in enumerate(layout):
-            Dm[e, col] = t ** j
-        return Dm
-
-    dvals = {r: design(d.q) for r, d in enumerate(data)}
+def _continuation(problem: _Problem, degree: np.ndarray, sees: np.ndarray, qv: list[float],
+                  distinct: list[float], q_model: float | None,
+                  max_nfev: int) -> tuple[np.ndarray, list[dict]]:
+    """The fitted vector after adding one dynamic pressure at a time, and each stage's record."""
+    par, data, layout = problem.par, problem.data, problem.basis.layout
     theta = np.array([par.prior[e] if j == 0 else 0.0 for e, j in layout])
     scales = np.array([par.scales[e] for e, _ in layout])
-
-    def at(th, r: int) -> np.ndarray:
-        """Entry values at run ``r``'s dynamic pressure."""
-        return base + dvals[r] @ th
-
     # continuation in the data: start with the runs at the q nearest the prior's,
     # then add one dynamic pressure at a time, each stage starting from the last
     # (the polynomial ties a weakly excited run, e.g. wind-off, to its neighbours);
@@ -408,36 +454,74 @@ def fit_parametric(
         for kind, nfev in kinds:
             if last:
                 nfev = max_nfev
-
-            def full(x, th=theta, sub=sub):
-                v = th.copy()
-                v[sub] = x
-                return v
-
-            fun = lambda x, kind=kind: resid(lambda r: at(full(x), r), idx, kind)
-            jac = lambda x, kind=kind: resid(lambda r: at(full(x), r), idx, kind,
-                                             lambda r: dvals[r][:, sub])[1]
-            try:
-                sol = scipy.optimize.least_squares(fun, theta[sub], jac=jac, x_scale=scales[sub],
-                                                   method="trf", max_nfev=nfev, xtol=1e-10,
-                                                   ftol=1e-10)
-            except (ValueError, np.linalg.LinAlgError) as exc:
-                raise EstimationError(f"fit in q (runs at {', '.join(f'{x:g}' for x in sorted(qin))})"
-                                      f" cannot be evaluated ({exc})") from exc
-            theta = full(sol.x)
+            theta, sol = _solve_stage(problem, theta, sub, scales, idx, kind, nfev, qin)
         stages.append({"q": sorted(qin), "cost": float(sol.cost), "nfev": int(sol.nfev),
                        "free": int(sub.size), "converged": bool(sol.status > 0)})
+    return theta, stages
+
+
+def _solve_stage(problem: _Problem, theta: np.ndarray, sub: np.ndarray, scales: np.ndarray,
+                 idx: list[int], kind: str, nfev: int, qin: set):
+    """One least-squares solve of the coefficients ``sub`` from ``theta`` on the runs ``idx``."""
+    dvals = problem.dvals
+
+    def full(x, th=theta, sub=sub):
+        v = th.copy()
+        v[sub] = x
+        return v
+
+    fun = lambda x, kind=kind: problem.resid(lambda r: problem.at(full(x), r), idx, kind)
+    jac = lambda x, kind=kind: problem.resid(lambda r: problem.at(full(x), r), idx, kind,
+                                             lambda r: dvals[r][:, sub])[1]
+    try:
+        sol = scipy.optimize.least_squares(fun, theta[sub], jac=jac, x_scale=scales[sub],
+                                           method="trf", max_nfev=nfev, xtol=1e-10,
+                                           ftol=1e-10)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise EstimationError(f"fit in q (runs at {', '.join(f'{x:g}' for x in sorted(qin))})"
+                              f" cannot be evaluated ({exc})") from exc
+    return full(sol.x), sol
+
+
+def _result(model: StateSpaceModel, problem: _Problem, degree: np.ndarray, theta: np.ndarray,
+            stages: list[dict], distinct: list[float], order: int) -> ParametricFit:
+    """The fit in raw powers of q, with its sandwich covariance and per-run fit percent."""
+    par, data, basis = problem.par, problem.data, problem.basis
     # the final Jacobian over every coefficient (entries of degree -1 stay out)
     idx_all = list(range(len(data)))
-    r_fin, J_fin = resid(lambda r: at(theta, r), idx_all, "log", dvals.get)
+    r_fin, J_fin = problem.resid(lambda r: problem.at(theta, r), idx_all, "log",
+                                 problem.dvals.get)
     per_q = []
     for qq in distinct:
-        v = base + design(qq) @ theta
+        v = basis.base + basis.design(qq) @ theta
         per_q.append({"q": qq, "runs": [d.id for d in data if d.q == qq],
                       "values": {n: float(x) for n, x, dg in zip(par.names, v, degree)
                                  if dg >= 0}})
     cov_t = _sandwich(J_fin, r_fin, data)
-    # from the centred/scaled basis t = (q - qc) / qs to raw powers of q
+    coefs, cov = _raw_powers(theta, degree, basis.qc, basis.qs, cov_t)
+    fit_pct = {}
+    for d in data:
+        Hm, _ = problem.model_frf(problem.at(theta, data.index(d)), d)
+        ok = d.w > 0
+        num = np.sum(np.abs(Hm - d.H)[ok] ** 2)
+        den = np.sum(np.abs(d.H)[ok] ** 2)
+        fit_pct[d.id] = float(100 * (1 - np.sqrt(num / den))) if den > 0 else math.nan
+    return ParametricFit(
+        model=model, names=list(par.names), degree=[int(d) for d in degree],
+        coefficients=coefs, covariance=cov,
+        q_runs={d.id: d.q for d in data}, per_q=per_q,
+        fit={"cost": 0.5 * float(r_fin @ r_fin), "nfev": sum(st["nfev"] for st in stages),
+             "converged": stages[-1]["converged"],
+             "n_lines": int(sum(d.freq.size for d in data)), "n_parameters": int(theta.size),
+             "order": order, "fit_percent": fit_pct, "stages": stages,
+             "not_identified": [n for n, d in zip(par.names, degree) if d < 0]},
+        _par=par,
+    )
+
+
+def _raw_powers(theta: np.ndarray, degree: np.ndarray, qc: float, qs: float,
+                cov_t: np.ndarray) -> tuple[list[list[float]], np.ndarray]:
+    """Coefficients and covariance from the basis t = (q - qc) / qs to raw powers of q."""
     T_blocks, coefs = [], []
     k = 0
     for e, d in enumerate(degree):
@@ -450,25 +534,7 @@ def fit_parametric(
         k += d + 1
     T = scipy.linalg.block_diag(*T_blocks)
     cov = T @ cov_t @ T.T
-    fit_pct = {}
-    for d in data:
-        Hm, _ = model_frf(at(theta, data.index(d)), d)
-        ok = d.w > 0
-        num = np.sum(np.abs(Hm - d.H)[ok] ** 2)
-        den = np.sum(np.abs(d.H)[ok] ** 2)
-        fit_pct[d.id] = float(100 * (1 - np.sqrt(num / den))) if den > 0 else math.nan
-    res = ParametricFit(
-        model=model, names=list(par.names), degree=[int(d) for d in degree],
-        coefficients=coefs, covariance=cov,
-        q_runs={d.id: d.q for d in data}, per_q=per_q,
-        fit={"cost": 0.5 * float(r_fin @ r_fin), "nfev": sum(st["nfev"] for st in stages),
-             "converged": stages[-1]["converged"],
-             "n_lines": int(sum(d.freq.size for d in data)), "n_parameters": int(theta.size),
-             "order": order, "fit_percent": fit_pct, "stages": stages,
-             "not_identified": [n for n, d in zip(par.names, degree) if d < 0]},
-        _par=par,
-    )
-    return res
+    return coefs, cov
 
 
 def _basis_change(d: int, qc: float, qs: float) -> np.ndarray:

@@ -5,23 +5,19 @@ modal estimates from other analyses, and sweeps for a grey-box model), three
 predictions of the flutter onset with their 90% intervals, side by side:
 
 * **damping extrapolation** per mode of the pair
-  (:func:`sysid.estimate.flutter.damping_extrapolation`);
+  (:func:`sysid.envelope.extrapolation.damping_extrapolation`);
 * **flutter margin** of the pair (Zimmerman-Weissenburger,
-  :func:`sysid.estimate.flutter.flutter_margin`);
+  :func:`sysid.envelope.extrapolation.flutter_margin`);
 * **model-based**: the model file's structure fitted jointly as
-  ``A(q) = A0 + q A1 + q^2 A2`` (:func:`sysid.fit.envelope.fit_parametric`),
+  ``A(q) = A0 + q A1 + q^2 A2`` (:func:`sysid.envelope.parametric.fit_parametric`),
   its eigenvalues followed to the first zero crossing, the interval by Monte
   Carlo over the coefficients' covariance.
 
+The pair is followed across the runs by :func:`sysid.envelope.tracking.follow_pair`.
 The statement compares the next step with the lowest lower bound of the
 predictions that found an onset (the most cautious): a step at or beyond it
-is inside a 90% interval: stop.
-
-The pair is followed across the runs by frequency: at the lowest ``q`` from
-the frequencies the manifest gives, then from the line through the last two
-points; of the estimates within the tolerance the most precise one (smallest
-damping std) is taken, so a mode seen weakly in another run's FRF does not
-replace its own run's estimate.
+is inside a 90% interval: stop. Onsets are written to three significant
+digits (:func:`format_g3`, also the report's).
 """
 
 from __future__ import annotations
@@ -34,98 +30,11 @@ import numpy as np
 
 from ..core import summary_html
 from ..errors import DataError, ParameterError
+from .extrapolation import damping_extrapolation, flutter_margin
+from .parametric import coupling_entries, fit_parametric, onset_draws
+from .tracking import follow_pair, q_of_run
 
-__all__ = ["FlutterResult", "flutter", "follow_pair"]
-
-#: Relative frequency tolerance when following a mode from one q to the next,
-#: around the line through its last two points (before that, from the
-#: manifest's frequency or the first point: a factor of 2 either way).
-_FOLLOW_TOL = 0.2
-_FIRST_RATIO = 2.0
-
-
-def _modes_of(result: Mapping) -> list[dict]:
-    """``{freq_hz, zeta, freq_std, zeta_std}`` of a per-run result's modes."""
-    if result is None:
-        return []
-    if "modes" in result and isinstance(result["modes"], list):
-        out = []
-        for m in result["modes"]:
-            f = m.get("freq_hz")
-            z = m.get("zeta")
-            if f is None or z is None or m.get("real"):
-                continue
-            out.append({"freq_hz": float(f), "zeta": float(z),
-                        "freq_std": m.get("freq_hz_std", m.get("freq_std_hz",
-                                                              m.get("freq_std"))),
-                        "zeta_std": m.get("zeta_std")})
-        return out
-    if "zeta" in result and ("freq_natural_hz" in result or "freq_hz" in result):
-        return [{"freq_hz": float(result.get("freq_natural_hz") or result["freq_hz"]),
-                 "zeta": float(result["zeta"]), "freq_std": result.get("freq_std_hz"),
-                 "zeta_std": result.get("zeta_std")}]
-    return []
-
-
-def _tag_q(tags: Mapping, run: str, against: str) -> float:
-    """The dynamic pressure of ``run`` (its numeric tag ``against``)."""
-    q = (tags.get(run) or {}).get(against)
-    if not isinstance(q, (int, float)) or isinstance(q, bool) or not math.isfinite(q):
-        raise DataError(f"run {run!r} has no numeric tag {against!r} (tags: "
-                        f"{', '.join(sorted(tags.get(run) or {})) or 'none'})")
-    return float(q)
-
-
-def follow_pair(upstream: Sequence[Mapping], tags: Mapping, against: str,
-                pair: Mapping[str, float]) -> dict[str, list[dict]]:
-    """Each mode of ``pair`` (name -> frequency at the lowest q, Hz) followed up in q.
-
-    Returns name -> points ``{run, analysis, q, freq_hz, zeta, freq_std, zeta_std}``.
-    Raises DataError naming the runs where a mode jumps out of the tolerance.
-    """
-    by_q: dict[float, list[dict]] = {}
-    for u in upstream:
-        run = u["run"]
-        q = _tag_q(tags, run, against)
-        for m in _modes_of(u.get("result")):
-            by_q.setdefault(q, []).append({"run": run, "analysis": u.get("analysis", ""),
-                                           "q": q, **m})
-    out: dict[str, list[dict]] = {name: [] for name in pair}
-
-    def predicted(pts: list[dict], f0: float, q: float) -> tuple[float, float]:
-        """Expected frequency at ``q`` and the relative tolerance around it."""
-        if len(pts) >= 2:
-            (qa, fa), (qb, fb) = [(x["q"], x["freq_hz"]) for x in pts[-2:]]
-            pred = fb + (fb - fa) / (qb - qa) * (q - qb) if qb != qa else fb
-            return max(pred, 1e-9), _FOLLOW_TOL
-        return (pts[-1]["freq_hz"] if pts else float(f0)), _FIRST_RATIO - 1.0
-
-    for q in sorted(by_q):
-        preds = {name: predicted(out[name], f0, q) for name, f0 in pair.items()}
-        for name in pair:
-            pred, tol = preds[name]
-            pts = out[name]
-            # a candidate belongs to the mode whose expected frequency it is nearest
-            cands = [c for c in by_q[q]
-                     if abs(c["freq_hz"] - pred) <= tol * pred
-                     and all(abs(math.log(c["freq_hz"] / pred))
-                             <= abs(math.log(c["freq_hz"] / preds[o][0]))
-                             for o in pair if o != name)]
-            if not cands:
-                if len(pts) >= 2 and by_q[q]:
-                    seen = ", ".join(f"{c['freq_hz']:.3g} Hz ({c['run']})" for c in by_q[q])
-                    raise DataError(
-                        f"mode {name!r} cannot be followed to {against} = {q:g}: expected near "
-                        f"{pred:.3g} Hz (from runs {', '.join(x['run'] for x in pts[-2:])}), "
-                        f"the runs there give {seen}")
-                continue
-            near = min(cands, key=lambda c: abs(c["freq_hz"] - pred))
-            close = [c for c in cands if abs(c["freq_hz"] - near["freq_hz"])
-                     <= 0.03 * near["freq_hz"]]
-            best = min(close, key=lambda c: (c["zeta_std"] if c["zeta_std"] else math.inf))
-            pts.append(best)
-    return out
-
+__all__ = ["FlutterResult", "flutter", "format_g3"]
 
 @dataclass(eq=False)
 class FlutterResult:
@@ -181,16 +90,11 @@ class FlutterResult:
         return plot_flutter(self, ax=ax, **kwargs)
 
     def _repr_html_(self) -> str:
-        rows = {k: f"{_fmt(v['q'])} ({_fmt(v['q_low'])}–{_fmt(v['q_high'])})"
+        g3 = format_g3
+        rows = {k: f"{g3(v['q'])} ({g3(v['q_low'])}–{g3(v['q_high'])})"
                 for k, v in self.onset().items()}
         return summary_html("Flutter onset (90% intervals)", {**rows,
                                                                "statement": self.statement})
-
-
-def _fmt(v: Any) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "∞" if v == math.inf else "—"
-    return f"{v:.3g}"
 
 
 def _num(v: float) -> float | None:
@@ -205,8 +109,6 @@ def _onset_dict(p) -> dict:
 
 
 def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
-    from ..fit.envelope import coupling_entries, fit_parametric, onset_draws
-
     _check_structure(model)
     fit = fit_parametric(model, records, q_of, order=p["order"], fmin=p["fmin"],
                          fmax=p["fmax"])
@@ -258,8 +160,6 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
 
 
 def _check_structure(model) -> None:
-    from ..fit.envelope import coupling_entries
-
     if not coupling_entries(model):
         free = [f"A[{model.states[i]},{model.states[j]}]"
                 for i, j in zip(*np.nonzero(model.free["A"]))]
@@ -269,10 +169,19 @@ def _check_structure(model) -> None:
             "flutter: free an aerodynamic coupling entry between the pair's states")
 
 
-def _g3(v: float) -> str:
-    """Three significant digits, trailing zeros kept (1.30, 0.950, 585)."""
-    if not math.isfinite(v):
-        return "∞"
+def format_g3(v: float | None) -> str:
+    """Three significant digits, trailing zeros kept (1.30, 0.950, 585); ∞ for an
+    unbounded interval end, — for a missing value (None or nan).
+
+    Examples
+    --------
+    >>> [format_g3(v) for v in (1.3, 0.95, 585.2, math.inf, None)]
+    ['1.30', '0.950', '585', '∞', '—']
+    """
+    if v is None or math.isnan(v):
+        return "—"
+    if math.isinf(v):
+        return "∞" if v > 0 else "-∞"
     return format(v, "#.3g").rstrip(".")
 
 
@@ -283,9 +192,9 @@ def _statement(next_q: float, preds: list[tuple[str, float, float, float]], agai
                 f"next step to {next_q:g} is not cleared by a prediction; proceed only with "
                 "other evidence", False)
     name, q, lo, hi = min(preds, key=lambda x: x[2])
-    span = (f"{_g3(q)} ({_g3(lo)}–{_g3(hi)})" if math.isfinite(q) else
+    span = (f"{format_g3(q)} ({format_g3(lo)}–{format_g3(hi)})" if math.isfinite(q) else
             f"none for the best estimate, but {100 * (1 - confidence) / 2:.0f}% of the models "
-            f"its uncertainty allows flutter below {_g3(lo)}")
+            f"its uncertainty allows flutter below {format_g3(lo)}")
     if next_q >= lo:
         return (f"the next step to {against} = {next_q:g} is inside the "
                 f"{100 * confidence:.0f}% interval of the "
@@ -297,15 +206,13 @@ def _statement(next_q: float, preds: list[tuple[str, float, float, float]], agai
 def flutter(upstream: Sequence[Mapping], tags: Mapping, *, against: str, pair: Mapping,
             records: Sequence = (), model=None, params: Mapping | None = None) -> FlutterResult:
     """The ``flutter`` campaign analysis (see the module docstring)."""
-    from ..estimate.flutter import damping_extrapolation, flutter_margin
-
     p = dict(params or {})
     confidence = float(p.get("confidence", 0.9))
     if len(pair) != 2:
         raise ParameterError(f"pair must name two modes with their frequencies, got "
                              f"{dict(pair)!r}")
     tracks = follow_pair(upstream, tags, against, pair)
-    q_of = [_tag_q(tags, r.id, against) for r in records]
+    q_of = [q_of_run(tags, r.id, against) for r in records]
     qs_all = sorted({x["q"] for pts in tracks.values() for x in pts} | set(q_of))
     if len(qs_all) < 3:
         raise DataError(f"the runs span {len(qs_all)} values of {against} "
@@ -343,8 +250,9 @@ def flutter(upstream: Sequence[Mapping], tags: Mapping, *, against: str, pair: M
         def col(d, k):
             return [float(d[q][k]) if d[q][k] is not None else 0.0 for q in common]
         margin = flutter_margin(common, col(a, "freq_hz"), col(a, "zeta"), col(b, "freq_hz"),
-                                col(b, "zeta"), freq1_std=col(a, "freq_std"),
-                                zeta1_std=col(a, "zeta_std"), freq2_std=col(b, "freq_std"),
+                                col(b, "zeta"), freq1_std_hz=col(a, "freq_std_hz"),
+                                zeta1_std=col(a, "zeta_std"),
+                                freq2_std_hz=col(b, "freq_std_hz"),
                                 zeta2_std=col(b, "zeta_std"), confidence=confidence,
                                 q_max=q_max)
         for pt, q in zip(margin.points, common):

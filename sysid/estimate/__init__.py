@@ -6,13 +6,11 @@
 - :mod:`~sysid.estimate.modal`: LSCF poles with stabilization, LSFD shapes, half-power, circle fit
 - :mod:`~sysid.estimate.decay`: free-decay segment, log decrement, damped-sine fit
 - :mod:`~sysid.estimate.trends`: damping/frequency against test conditions, Welch's t-test
-- :mod:`~sysid.estimate.flutter`: flutter onset by damping extrapolation and the flutter margin
 - :mod:`~sysid.estimate.correlate`: test-vs-model tables; :mod:`~sysid.estimate.beam` handbook values
 """
 
 from .correlate import correlate, mac
 from .decay import compare_damping, damped_sine_fit, decay_segment, log_decrement
-from .flutter import OnsetPrediction, damping_extrapolation, flutter_margin
 from .hammer import HammerOptions, detect_hits, hammer_test, hammer_test_from_hits
 from .modal import circle_fit, half_power_bandwidth, lscf
 from .peaks import peaks_across, psd_peaks
@@ -26,5 +24,4 @@ __all__ = [
     "lscf", "half_power_bandwidth", "circle_fit",
     "log_decrement", "decay_segment", "damped_sine_fit", "compare_damping",
     "linear_trend", "trend", "welch_test", "correlate", "mac",
-    "damping_extrapolation", "flutter_margin", "OnsetPrediction",
 ]

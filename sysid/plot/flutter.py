@@ -30,7 +30,7 @@ def plot_flutter(result: Any, ax=None) -> Plot:
 
     Parameters
     ----------
-    result : sysid.campaign.envelope.FlutterResult
+    result : sysid.envelope.FlutterResult
     ax : sequence of three matplotlib Axes, optional
 
     Returns

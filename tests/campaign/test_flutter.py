@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import tomli_w
 
-from sysid.campaign.envelope import flutter, follow_pair
+from sysid.envelope import flutter, follow_pair
 from sysid.campaign.runner import run
 from sysid.demo.article import AeroelasticArticle
 from sysid.demo.campaign import ONSET_RANGE, demo_article
@@ -103,7 +103,7 @@ def test_truth_json_carries_the_onset_and_the_modes_against_q(truth):
 
 
 def test_demo_model_file_frees_the_coupling(demo_folder):
-    from sysid.fit.envelope import coupling_entries
+    from sysid.envelope import coupling_entries
     from sysid.fit.ssmodel import load_model
 
     model = load_model(demo_folder / MODEL)
@@ -187,7 +187,7 @@ def test_cli_json_of_the_flutter_entry(full_series):
 
 def _up(run, freqs, zetas, std=1e-3):
     return {"run": run, "analysis": "m",
-            "result": {"modes": [{"freq_hz": f, "zeta": z, "freq_hz_std": 1e-3, "zeta_std": std}
+            "result": {"modes": [{"freq_hz": f, "zeta": z, "freq_std_hz": 1e-3, "zeta_std": std}
                                  for f, z in zip(freqs, zetas)]}}
 
 
@@ -239,7 +239,7 @@ def test_model_without_coupling_names_its_entries(demo_folder, tmp_path):
     doc["free"]["A"] = free.tolist()
     path = tmp_path / "uncoupled.toml"
     path.write_text(tomli_w.dumps(doc))
-    from sysid.campaign.envelope import _check_structure
+    from sysid.envelope.predict import _check_structure
 
     with pytest.raises(ParameterError, match=r"uncoupled.toml: no free entry of A couples two "
                                              r"modes \(free: A\[q,theta\], A\[q,q\], "

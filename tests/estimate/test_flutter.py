@@ -10,7 +10,7 @@ import pytest
 from scipy.optimize import brentq
 
 from sysid.errors import DataError, ParameterError
-from sysid.estimate.flutter import OnsetPrediction, damping_extrapolation, flutter_margin, margin
+from sysid.envelope import OnsetPrediction, damping_extrapolation, flutter_margin, margin
 
 # ------------------------------------------------------------ the binary section
 # Plunge h and pitch alpha, mass-normalised: M x'' + (C0 + V C1) x' + (K0 + q K1) x = 0
@@ -123,8 +123,8 @@ def test_flutter_margin_error_and_coverage_over_draws():
     for _ in range(n):
         f, z = _noisy(rng)
         p = flutter_margin(Q_RUNS, f[:, 0], z[:, 0], f[:, 1], z[:, 1],
-                           freq1_std=0.002 * FREQ[:, 0], zeta1_std=0.03 * ZETA[:, 0],
-                           freq2_std=0.002 * FREQ[:, 1], zeta2_std=0.03 * ZETA[:, 1])
+                           freq1_std_hz=0.002 * FREQ[:, 0], zeta1_std=0.03 * ZETA[:, 0],
+                           freq2_std_hz=0.002 * FREQ[:, 1], zeta2_std=0.03 * ZETA[:, 1])
         assert p.found
         err.append(p.q / Q_F - 1)
         covered += p.q_low <= Q_F <= p.q_high
@@ -174,7 +174,7 @@ def test_noiseless_line_and_the_decay_rate():
     assert p.q_low < Q0 < p.q_high
     assert p.coefficients == pytest.approx([0.04, -0.004], rel=1e-9)
     d = damping_extrapolation(Q_LIN, _zeta_linear(Q_LIN), np.full(6, 1e-3), f,
-                              quantity="decay_rate", freq_std=np.full(6, 0.01))
+                              quantity="decay_rate", freq_std_hz=np.full(6, 0.01))
     assert d.quantity == "decay_rate" and d.q == pytest.approx(Q0, rel=1e-9)
     assert d.points[0]["y"] == pytest.approx(_zeta_linear(1.0) * 2 * np.pi * 3.0)
     with pytest.raises(ParameterError, match="freq_hz"):
@@ -304,7 +304,7 @@ def test_curve_summary_and_table():
     f, z = _noisy(rng)
     p = flutter_margin(Q_RUNS, f[:, 0], z[:, 0], f[:, 1], z[:, 1],
                        zeta1_std=0.03 * ZETA[:, 0], zeta2_std=0.03 * ZETA[:, 1],
-                       freq1_std=0.002 * FREQ[:, 0], freq2_std=0.002 * FREQ[:, 1])
+                       freq1_std_hz=0.002 * FREQ[:, 0], freq2_std_hz=0.002 * FREQ[:, 1])
     assert isinstance(p, OnsetPrediction) and p.quantity == "flutter_margin"
     grid = np.linspace(0, 1.5 * Q_F, 50)
     fit, lo, hi = p.curve(grid)
