@@ -28,7 +28,7 @@ from sysid.demo import (
     simulate,
     write_demo,
 )
-from sysid.demo.campaign import ONSET_RANGE, demo_article
+from sysid.demo.scenario import ONSET_RANGE, demo_article
 from sysid.errors import ParameterError
 
 SEED = 2026

@@ -3,9 +3,9 @@
 - :mod:`~sysid.campaign.manifest`: ``experiments/<name>/campaign.toml``, checked whole
   before anything runs;
 - :mod:`~sysid.campaign.analyses`: the closed registry of analysis types, one key
-  table each, shared with the single-file commands;
-- :mod:`~sysid.campaign.combined`: the analyses that combine runs (trends, compare,
-  linearity, correlate);
+  table each, shared with the single-file commands (the analyses that combine runs
+  are computed in :mod:`sysid.estimate.trends`, :mod:`sysid.estimate.correlate` and
+  :mod:`sysid.envelope`);
 - :mod:`~sysid.campaign.planner`: tasks and their dependencies, with cache keys;
 - :mod:`~sysid.campaign.cache`: the results folder, written atomically;
 - :mod:`~sysid.campaign.executors`: local process pools and Dask;

@@ -192,21 +192,21 @@ def _hammer_multi(recs, p, ctx):
 
 
 def _trends(upstream, p, ctx):
-    from .combined import trends
+    from ..estimate.trends import trends
 
     return trends(upstream, ctx.tags, quantity=p["quantity"], against=p["against"],
                   near_hz=p["near_hz"], confidence=p["confidence"], of=p["of"])
 
 
 def _compare(upstream, p, ctx):
-    from .combined import compare
+    from ..estimate.trends import compare
 
     return compare(upstream, ctx.tags, groups=p["groups"], quantity=p["quantity"],
                    near_hz=p["near_hz"], alpha=p["alpha"], of=p["of"])
 
 
 def _linearity(recs, p, ctx):
-    from .combined import linearity
+    from ..estimate.trends import linearity
 
     return linearity(list(recs), input=p["input"], output=p["output"], against=p["against"],
                      fmin=p["fmin"], fmax=p["fmax"], nperseg=p["nperseg"],
@@ -214,7 +214,7 @@ def _linearity(recs, p, ctx):
 
 
 def _correlate(upstream, p, ctx):
-    from .combined import correlate_modes
+    from ..estimate.correlate import correlate_modes
 
     reference = p["reference"]
     if p["model"]:

@@ -1,8 +1,8 @@
 """The demo campaign: a simulated aeroelastic wind-tunnel article and its tests.
 
-:func:`write_demo` writes ``experiments/demo/`` (raw lab files, the
-manifest and the true parameters) so every analysis in sysid can be run and
-checked against known answers; :mod:`sysid.demo.article` holds the article
+:func:`write_demo` (:mod:`sysid.demo.scenario`) writes ``experiments/demo/`` (raw
+lab files, the manifest and the true parameters) so every analysis in sysid can
+be run and checked against known answers; :mod:`sysid.demo.article` holds the article
 (servos, modal aeroelastic plant, GVT structure, sensors) and
 :mod:`sysid.demo.simulation` the exact LTI simulation and the excitation
 signals.
@@ -20,7 +20,7 @@ from .article import (
     WingStructure,
     modes_from_eigenvalues,
 )
-from .campaign import CAMPAIGN_NAME, write_demo
+from .scenario import CAMPAIGN_NAME, write_demo
 from .simulation import simulate
 
 __all__ = [

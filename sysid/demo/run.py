@@ -21,7 +21,7 @@ def run_demo(root: str | os.PathLike = ".", *, seed: int = 2026, jobs: int = 1,
     sysid.campaign.runner.CampaignResult
     """
     from ..campaign.runner import run
-    from .campaign import write_demo
+    from .scenario import write_demo
 
     folder = write_demo(root, seed=seed, force=force)
     return run(folder, jobs=jobs, progress=progress,

@@ -5,8 +5,9 @@
 - :mod:`~sysid.estimate.hammer`: impact-hammer hit detection, windows, averaged FRFs
 - :mod:`~sysid.estimate.modal`: LSCF poles with stabilization, LSFD shapes, half-power, circle fit
 - :mod:`~sysid.estimate.decay`: free-decay segment, log decrement, damped-sine fit
-- :mod:`~sysid.estimate.trends`: damping/frequency against test conditions, Welch's t-test
-- :mod:`~sysid.estimate.correlate`: test-vs-model tables; :mod:`~sysid.estimate.beam` handbook values
+- :mod:`~sysid.estimate.trends`: damping/frequency across runs: trends against test conditions,
+  Welch's t-test, on arrays and on per-run results
+- :mod:`~sysid.estimate.correlate`: test-vs-model tables (handbook values: :mod:`sysid.reference`)
 """
 
 from .correlate import correlate, mac

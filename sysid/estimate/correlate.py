@@ -1,27 +1,33 @@
 """Test-vs-model correlation: measured modes against a reference table.
 
-The reference is an FEM or analytic prediction (see :mod:`sysid.estimate.beam`)
+The reference is an FEM or analytic prediction (see :mod:`sysid.reference.beam`)
 given as a dict or a DataFrame; reading a CSV of it belongs to the caller
 (``pandas.read_csv`` in the campaign or the CLI), not here. Modes are paired
 by nearest frequency (one-to-one, on the log of the frequency ratio) or, when
-mode shapes are given for both, by the modal assurance criterion (MAC).
+mode shapes are given for both, by the modal assurance criterion (MAC):
+:func:`correlate`, giving a :class:`CorrelationResult`.
 
 Differences are stated relative to the measurement, the way a test report
 reads: measured 1.39 Hz vs model 1.45 Hz is "model over-predicts by 4.3%".
+
+:func:`correlate_modes` is the campaign's ``correlate`` analysis on top of it:
+the modes of another analysis's per-run results against a table or a model's
+``A``, restated as one row per quantity (:class:`ReferenceComparison`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from ..core import summary_html
 from ..errors import DataError, ParameterError
 
-__all__ = ["CorrelationResult", "correlate", "mac", "modes_table"]
+__all__ = ["CorrelationResult", "correlate", "mac", "modes_table", "correlate_modes",
+           "ReferenceComparison"]
 
 
 def mac(phi_a: Any, phi_b: Any) -> np.ndarray:
@@ -261,3 +267,94 @@ def correlate(
     return CorrelationResult(rows=rows, unmatched_measured=unmatched,
                              params={"matching": how, "max_ratio": max_ratio,
                                      "mac_min": mac_min, "reference_name": reference_name})
+
+
+# ---------------------------------------------------------------- over per-run results
+
+@dataclass(eq=False)
+class ReferenceComparison:
+    """The ``correlate`` analysis: test against model or handbook, one row per compared
+    quantity (``{quantity, test, reference, difference_percent, statement}``), from the
+    :class:`CorrelationResult` pairing of the modes (``correlation``)."""
+
+    of: str
+    reference_name: str
+    rows: list                   # {quantity, test, reference, difference_percent, statement}
+    correlation: CorrelationResult | None = None
+
+    def summary(self) -> dict:
+        return {"of": self.of, "reference_name": self.reference_name, "rows": list(self.rows),
+                "unmatched_measured": list(self.correlation.unmatched_measured)
+                if self.correlation is not None else []}
+
+    def to_pandas(self):
+        import pandas as pd
+
+        return pd.DataFrame(self.rows)
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        return self.correlation.plot(ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        return summary_html(f"Test against {self.reference_name}",
+                            {r["quantity"]: r["statement"] for r in self.rows})
+
+
+def _measured_modes(upstream: Sequence[Mapping], of: str) -> list[dict]:
+    modes = []
+    for u in upstream:
+        res = u.get("result")
+        if res is None:
+            continue
+        label = u["run"]
+        if "modes" in res:
+            for k, m in enumerate(res["modes"]):
+                modes.append({"mode": f"{label} mode {k + 1}", "freq_hz": m["freq_hz"],
+                              "zeta": m.get("zeta")})
+        elif "zeta_each" in res:
+            modes.append({"mode": f"{label}", "freq_hz": res["freq_natural_hz"],
+                          "zeta": res["zeta"]})
+        elif "peaks" in res:
+            for k, p in enumerate(res["peaks"]):
+                modes.append({"mode": f"{label} peak {k + 1}", "freq_hz": p["freq_hz"],
+                              "zeta": None})
+    if not modes:
+        raise DataError(f"{of}: no measured mode to correlate")
+    return modes
+
+
+def correlate_modes(upstream: Sequence[Mapping], reference: Any, *,
+                    reference_name: str = "model", of: str = "") -> ReferenceComparison:
+    """Pair the measured modes of ``of`` with reference modes; "model over-predicts by 4.3%".
+
+    ``reference`` is a table ``{name: freq_hz}`` or a
+    :class:`~sysid.fit.ssmodel.StateSpaceModel` (its modes from ``A``).
+    """
+    import pandas as pd
+
+    measured = pd.DataFrame(_measured_modes(upstream, of))
+    if hasattr(reference, "A"):
+        from ..fit.greybox import modal_table
+
+        ref_modes = modal_table(np.asarray(reference.A), list(reference.states))
+        ref = pd.DataFrame([{"mode": f"model mode {k + 1}", "freq_hz": m["freq_hz"],
+                             "zeta": m["zeta"]} for k, m in enumerate(ref_modes)])
+    else:
+        ref = pd.DataFrame([{"mode": str(k), "freq_hz": float(v), "zeta": np.nan}
+                            for k, v in reference.items()])
+    c = correlate(measured, ref, reference_name=reference_name)
+    rows = []
+    for r in c.rows:
+        rows.append({"quantity": f"{r['mode']} frequency (Hz)",
+                     "test": r["freq_measured_hz"], "reference": r["freq_reference_hz"],
+                     "difference_percent": r["diff_percent"], "statement": r["verdict"],
+                     "measured_mode": r["measured_mode"]})
+        if r.get("zeta_reference") is not None and r.get("zeta_measured") is not None:
+            zd = r["zeta_diff_percent"]
+            side = "over-predicts" if zd > 0 else "under-predicts"
+            rows.append({"quantity": f"{r['mode']} damping ratio",
+                         "test": r["zeta_measured"], "reference": r["zeta_reference"],
+                         "difference_percent": zd,
+                         "statement": f"{reference_name} {side} by {abs(zd):.1f}%",
+                         "measured_mode": r["measured_mode"]})
+    return ReferenceComparison(of, reference_name, rows, c)

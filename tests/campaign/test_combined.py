@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sysid.campaign.combined import compare, correlate_modes, quantity_of, trends
+from sysid.estimate.correlate import correlate_modes
+from sysid.estimate.trends import compare, quantity_of, trends
 
 
 def _decays(values, sigmas):

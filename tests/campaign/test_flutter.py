@@ -23,7 +23,7 @@ import tomli_w
 from sysid.envelope import flutter, follow_pair
 from sysid.campaign.runner import run
 from sysid.demo.article import AeroelasticArticle
-from sysid.demo.campaign import ONSET_RANGE, demo_article
+from sysid.demo.scenario import ONSET_RANGE, demo_article
 from sysid.errors import DataError, ParameterError
 
 from .conftest import make_campaign

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from sysid.errors import DataError, ParameterError
-from sysid.estimate.beam import (
+from sysid.reference.beam import (
     G_IN_PER_S2,
     cantilever_bending_frequency,
     cantilever_f1_weight_form,
