@@ -334,6 +334,8 @@ def correlate_modes(upstream: Sequence[Mapping], reference: Any, *,
 
     measured = pd.DataFrame(_measured_modes(upstream, of))
     if hasattr(reference, "A"):
+        # a model's modes by the grey-box fit's rule (its one home); the only
+        # import of sysid.fit from sysid.estimate, lazy, for model references
         from ..fit.greybox import modal_table
 
         ref_modes = modal_table(np.asarray(reference.A), list(reference.states))
