@@ -32,7 +32,7 @@ class CompareAnalysis(AnalysisType):
                                     "such as { config = \"+Foam,-Tip\" }")
 
     def compute(self, upstream, p, ctx):
-        from ..campaign.combined import compare
+        from ..estimate.trends import compare
 
         return compare(upstream, ctx.tags, groups=p["groups"], quantity=p["quantity"],
                        near_hz=p["near_hz"], alpha=p["alpha"], of=p["of"])

@@ -31,9 +31,16 @@ class CorrelateAnalysis(AnalysisType):
                                     f"frequency in Hz, got {v!r}")
 
     def compute(self, upstream, p, ctx):
-        from ..campaign.combined import correlate_modes
+        from ..estimate.correlate import correlate_modes
 
-        reference = ctx.model(p["model"]) if p["model"] else p["reference"]
+        reference = p["reference"]
+        if p["model"]:  # the model's modes, by the grey-box fit's rule
+            import numpy as np
+
+            from ..fit.greybox import modal_table
+
+            model = ctx.model(p["model"])
+            reference = modal_table(np.asarray(model.A), list(model.states))
         return correlate_modes(upstream, reference, reference_name=p["reference_name"],
                                of=p["of"])
 

@@ -3,21 +3,13 @@ dynamic pressure is safe. Its results make the report's Envelope section."""
 
 from __future__ import annotations
 
-import math
-
+from ..envelope import format_g3 as _g3
 from ..errors import ManifestError
 from .base import BAND, NUM, AnalysisType, Key, format_num, format_pm
 from . import register
 
 _PREDICTORS = {"model": "model-based (A(q) fitted jointly)", "margin": "flutter margin (Z-W)",
                "damping": "damping extrapolation"}
-
-
-def _g3(v) -> str:
-    """Three significant digits, trailing zeros kept (1.30, 0.950)."""
-    if v is None or not math.isfinite(v):
-        return "—"
-    return format(v, "#.3g").rstrip(".")
 
 
 def _interval(v: dict) -> str:
@@ -87,7 +79,7 @@ class FlutterAnalysis(AnalysisType):
                                 "its A(q) is fitted to")
 
     def compute(self, upstream, p, ctx):
-        from ..campaign.envelope import flutter
+        from ..envelope import flutter
 
         model, records = None, []
         if p["model"]:

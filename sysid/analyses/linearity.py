@@ -21,7 +21,7 @@ class LinearityAnalysis(AnalysisType):
     statement_label = "Linearity"
 
     def compute(self, recs, p, ctx):
-        from ..campaign.combined import linearity
+        from ..estimate.trends import linearity
 
         return linearity(list(recs), input=p["input"], output=p["output"],
                          against=p["against"], fmin=p["fmin"], fmax=p["fmax"],

@@ -22,7 +22,7 @@ class TrendsAnalysis(AnalysisType):
     statement_label = "Trend"
 
     def compute(self, upstream, p, ctx):
-        from ..campaign.combined import trends
+        from ..estimate.trends import trends
 
         return trends(upstream, ctx.tags, quantity=p["quantity"], against=p["against"],
                       near_hz=p["near_hz"], confidence=p["confidence"], of=p["of"])

@@ -22,7 +22,7 @@ from ..core import KINDS, ROLES
 from ..errors import ManifestError
 
 __all__ = ["Campaign", "RunSpec", "AnalysisSpec", "load", "ingest", "MANIFEST", "STORE",
-           "RESULTS", "check_run_id", "check_channels", "matches"]
+           "RESULTS", "check_run_id", "check_channels"]
 
 MANIFEST = "campaign.toml"
 STORE = "store"
@@ -122,19 +122,14 @@ class Campaign:
 
         A criterion's value may be a list: any of its values matches.
         """
+        from ..estimate.trends import tag_matches
+
         out = []
         for r in self.runs:
             attrs = {"kind": r.kind, "id": r.id, **r.tags}
-            if all(matches(attrs.get(k), v) for k, v in criteria.items()):
+            if all(tag_matches(attrs.get(k), v) for k, v in criteria.items()):
                 out.append(r)
         return out
-
-
-def matches(value: Any, wanted: Any) -> bool:
-    """Whether a run's ``value`` (kind or tag) matches a criterion (a value or a list)."""
-    if isinstance(wanted, list):
-        return any(matches(value, w) for w in wanted)
-    return value == wanted and isinstance(value, bool) == isinstance(wanted, bool)
 
 
 def _unknown(keys: Iterable[str], allowed: set[str], where: str, src: Path) -> None:
