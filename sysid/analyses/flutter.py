@@ -3,13 +3,18 @@ dynamic pressure is safe. Its results make the report's Envelope section."""
 
 from __future__ import annotations
 
-from ..envelope import format_g3 as _g3
 from ..errors import ManifestError
 from .base import BAND, NUM, AnalysisType, Key, format_num, format_pm
 from . import register
 
 _PREDICTORS = {"model": "model-based (A(q) fitted jointly)", "margin": "flutter margin (Z-W)",
                "damping": "damping extrapolation"}
+
+
+def _g3(v) -> str:
+    from ..envelope.predict import format_g3  # imported when a report is built, not at start-up
+
+    return format_g3(v)
 
 
 def _interval(v: dict) -> str:
