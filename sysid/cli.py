@@ -983,7 +983,7 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
     if delay is not None:
         click.echo(f"  delay: {est.delay:.6g} s +- {est.delay_std:.3g}")
     for m in est.modes:
-        click.echo(f"  mode: {m['freq_hz']:.4g} Hz +- {m['freq_hz_std']:.2g}, "
+        click.echo(f"  mode: {m['freq_hz']:.4g} Hz +- {m['freq_std_hz']:.2g}, "
                    f"zeta {m['zeta']:.4g} +- {m['zeta_std']:.2g}")
     click.echo(f"  DC gain: {est.dc_gain:.6g}")
     click.echo(f"  fit: {est.fit_percent:.2f} %  ({'converged' if est.converged else 'NOT CONVERGED'})")
@@ -1090,7 +1090,7 @@ def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: fl
         pri = res.modes_prior[k] if k < len(res.modes_prior) else {}
         states = ", ".join(s for s, p in m["participation"].items() if p > 0.2)
         click.echo(f"  {k:4d} {pri.get('freq_hz', math.nan):9.4f} {pri.get('zeta', math.nan):7.4f} "
-                   f"{m['freq_hz']:10.4f} {m.get('freq_std', math.nan):8.2g} {m['zeta']:7.4f} "
+                   f"{m['freq_hz']:10.4f} {m.get('freq_std_hz', math.nan):8.2g} {m['zeta']:7.4f} "
                    f"{m.get('zeta_std', math.nan):8.2g}  {states}")
     click.echo(f"  {'parameter':24} {'prior':>12} {'fitted':>12} {'change %':>9} {'std':>10}")
     for p in res.parameters:

@@ -162,7 +162,7 @@ def modal_table(A: np.ndarray, states: Sequence[str], cov: np.ndarray | None = N
     frequency. ``participation`` maps each state to the magnitude of its
     eigenvector component, normalised so the largest is 1. With a parameter
     covariance ``cov`` and the A-direction of each parameter ``GA`` (K, n, n),
-    ``freq_std`` and ``zeta_std`` are propagated to first order
+    ``freq_std_hz`` and ``zeta_std`` are propagated to first order
     (``d lambda = w^H dA v / w^H v``).
     """
     lam, W, V = scipy.linalg.eig(A, left=True, right=True)
@@ -187,7 +187,7 @@ def modal_table(A: np.ndarray, states: Sequence[str], cov: np.ndarray | None = N
             # d|l| = Re(conj(l) dl)/|l|; zeta = -Re(l)/|l|
             dwn = (np.conj(lk) * dlam).real / wn
             dzeta = -dlam.real / wn + lk.real * dwn / wn**2
-            row["freq_std"] = _propagate(dwn, cov) / (2 * np.pi)
+            row["freq_std_hz"] = _propagate(dwn, cov) / (2 * np.pi)
             row["zeta_std"] = _propagate(dzeta, cov)
         out.append(row)
     return out
@@ -805,7 +805,7 @@ class GreyboxResult:
         for label, modes in (("prior", self.modes_prior), ("fitted", self.modes)):
             for k, m in enumerate(modes):
                 row = {"model": label, "mode": k, "freq_hz": m["freq_hz"], "zeta": m["zeta"],
-                       "freq_std": m.get("freq_std", math.nan),
+                       "freq_std_hz": m.get("freq_std_hz", math.nan),
                        "zeta_std": m.get("zeta_std", math.nan)}
                 row.update({f"participation_{s}": v for s, v in m["participation"].items()})
                 rows.append(row)

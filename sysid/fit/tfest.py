@@ -216,7 +216,7 @@ class TFEstimate:
             is_real = abs(p.imag) <= 1e-12 * max(wn, 1.0)
             out.append({
                 "freq_hz": wn / (2 * np.pi),
-                "freq_hz_std": math.sqrt(max(var_wn, 0.0)) / (2 * np.pi),
+                "freq_std_hz": math.sqrt(max(var_wn, 0.0)) / (2 * np.pi),
                 "zeta": 1.0 if is_real else zeta,
                 "zeta_std": 0.0 if is_real else math.sqrt(max(var_z, 0.0)),
                 "real": bool(is_real),

@@ -254,8 +254,8 @@ def test_uncertainties_are_consistent_with_the_errors(article, result):
     assert np.max(np.abs(z)) < 5.0, z
     mt = modal_table(true[0], STATES)
     for m, t in zip(result.modes, mt):
-        assert 0 < m["freq_std"] < 1e-3 * m["freq_hz"]
-        assert abs(m["freq_hz"] - t["freq_hz"]) < 5 * m["freq_std"]
+        assert 0 < m["freq_std_hz"] < 1e-3 * m["freq_hz"]
+        assert abs(m["freq_hz"] - t["freq_hz"]) < 5 * m["freq_std_hz"]
         assert abs(m["zeta"] - t["zeta"]) < 5 * m["zeta_std"]
 
 
@@ -442,7 +442,7 @@ def test_demo_campaign_adjustment(demo_fit):
     # coloured (turbulence, pot noise through the model): before the review
     # the first bending mode was 7 std off in frequency and 10 in damping
     for m, t in zip(res.modes, mt):
-        assert abs(m["freq_hz"] - t["freq_hz"]) < 3 * m["freq_std"]      # measured <= 0.8
+        assert abs(m["freq_hz"] - t["freq_hz"]) < 3 * m["freq_std_hz"]      # measured <= 0.8
         assert abs(m["zeta"] - t["zeta"]) < 3 * m["zeta_std"]            # measured <= 1.0
     truth = dict(zip(prior.parametrisation().names,
                      prior.replace(A=true[0], B=true[1]).parametrisation().prior))
@@ -519,7 +519,7 @@ def test_std_honest_under_turbulence_and_weak_directions():
     assert np.sqrt(np.mean(z**2)) < 2.0, z                       # measured 1.0
     assert np.max(np.abs(z)) < 4.0, z                            # measured 2.5
     for m, t in zip(res.modes, modal_table(true[0], STATES)):
-        assert abs(m["freq_hz"] - t["freq_hz"]) < 3.5 * m["freq_std"]
+        assert abs(m["freq_hz"] - t["freq_hz"]) < 3.5 * m["freq_std_hz"]
         assert abs(m["zeta"] - t["zeta"]) < 3.5 * m["zeta_std"]
     df, dz = mode_errors(res.model.A, true[0])
     assert max(df) < 0.01 and max(dz) < 0.10

@@ -249,8 +249,8 @@ def test_mode_and_dc_gain_uncertainty():
     est = tfest(frf, 2, 0, fmin=0.5, fmax=8.0, weight=w)
     (mode,) = est.modes
     wn = np.sqrt(1461.0)
-    assert mode["freq_hz_std"] > 0 and mode["zeta_std"] > 0
-    assert abs(mode["freq_hz"] - wn / (2 * np.pi)) < 4 * mode["freq_hz_std"]
+    assert mode["freq_std_hz"] > 0 and mode["zeta_std"] > 0
+    assert abs(mode["freq_hz"] - wn / (2 * np.pi)) < 4 * mode["freq_std_hz"]
     assert abs(mode["zeta"] - 62.2 / (2 * wn)) < 4 * mode["zeta_std"]
     assert abs(est.dc_gain - 1394 / 1461) < 4 * est.dc_gain_std
 
