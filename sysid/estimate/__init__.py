@@ -11,20 +11,20 @@
 """
 
 from .correlate import correlate, mac
-from .decay import compare_damping, damped_sine_fit, decay_segment, log_decrement
+from .decay import DecayOptions, compare_damping, damped_sine_fit, decay_segment, log_decrement
 from .flutter import OnsetPrediction, damping_extrapolation, flutter_margin
 from .hammer import HammerOptions, detect_hits, hammer_test, hammer_test_from_hits
 from .modal import circle_fit, half_power_bandwidth, lscf
 from .peaks import peaks_across, psd_peaks
-from .spectral import cross_spectral_matrix, frf, frf_from_spectra, psd
+from .spectral import WelchOptions, cross_spectral_matrix, frf, frf_from_spectra, psd
 from .trends import linear_trend, trend, welch_test
 
 __all__ = [
-    "frf", "psd", "cross_spectral_matrix", "frf_from_spectra",
+    "frf", "psd", "cross_spectral_matrix", "frf_from_spectra", "WelchOptions",
     "psd_peaks", "peaks_across",
     "detect_hits", "hammer_test", "hammer_test_from_hits", "HammerOptions",
     "lscf", "half_power_bandwidth", "circle_fit",
-    "log_decrement", "decay_segment", "damped_sine_fit", "compare_damping",
+    "log_decrement", "decay_segment", "damped_sine_fit", "compare_damping", "DecayOptions",
     "linear_trend", "trend", "welch_test", "correlate", "mac",
     "damping_extrapolation", "flutter_margin", "OnsetPrediction",
 ]

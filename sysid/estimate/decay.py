@@ -48,8 +48,10 @@ import numpy as np
 
 from ..core import Provenance, Record, summary_html
 from ..errors import EstimationError, ParameterError
+from .options import OptionSet
 
 __all__ = [
+    "DecayOptions",
     "DecaySegment",
     "DecayResult",
     "DampedSineFit",
@@ -605,29 +607,12 @@ def _stopping_input(record: Record, names: list, where_y: str) -> str | None:
     return best
 
 
-def decay_segment(
-    record: Record,
-    channel: str,
-    *,
-    input: str | None = None,
-    start: float | None = None,
-    fmin: float | None = None,
-    fmax: float | None = None,
-    filter: bool = True,
-    order: int = 4,
-    noise_factor: float = 20.0,
-) -> DecaySegment:
-    """Find the free decay of ``channel`` in a dwell-then-stop record.
+@dataclass(frozen=True)
+class DecayOptions(OptionSet):
+    """How the free decay is found and filtered (:func:`decay_segment`).
 
-    (A high-pass edge chosen automatically -- towards a spectral peak below
-    the mode, which may be drift rather than a mode -- is dropped again when
-    its settling leaves no usable decay.)
-
-    Parameters
+    Attributes
     ----------
-    record : Record
-    channel : str
-        Response channel.
     input : str, optional
         Excitation channel; default the record's only ``input``-role channel,
         or of several the one that clearly moves and then stops (a dwell on
@@ -651,41 +636,64 @@ def decay_segment(
     noise_factor : float
         The segment ends where the smoothed envelope falls to this many times
         the in-band noise level.
+    """
+
+    input: str | None = None
+    start: float | None = None
+    fmin: float | None = None
+    fmax: float | None = None
+    filter: bool = True
+    order: int = 4
+    noise_factor: float = 20.0
+
+    _caller = "decay_segment"
+
+
+def decay_segment(record: Record, channel: str, *, options: DecayOptions | None = None,
+                  **kwargs: Any) -> DecaySegment:
+    """Find the free decay of ``channel`` in a dwell-then-stop record.
+
+    (A high-pass edge chosen automatically -- towards a spectral peak below
+    the mode, which may be drift rather than a mode -- is dropped again when
+    its settling leaves no usable decay.)
+
+    Parameters
+    ----------
+    record : Record
+    channel : str
+        Response channel.
+    options : DecayOptions, optional
+        Excitation, start, band and filter (see :class:`DecayOptions`).
+    **kwargs
+        Fields of :class:`DecayOptions` by keyword (``input``, ``start``,
+        ``fmin``, ``fmax``, ``filter``, ``order``, ``noise_factor``); they
+        override ``options``.
 
     Returns
     -------
     DecaySegment
     """
-    kw = dict(input=input, start=start, fmin=fmin, fmax=fmax, filter=filter, order=order,
-              noise_factor=noise_factor)
+    opts = DecayOptions.build(options, **kwargs)
     used: dict = {}
     try:
-        return _decay_segment(record, channel, **kw, used=used)
+        return _decay_segment(record, channel, opts, used=used)
     except EstimationError as first:
         if not used.get("auto_highpass"):
             raise
         try:
-            return _decay_segment(record, channel, **kw, used=None)
+            return _decay_segment(record, channel, opts, used=None)
         except EstimationError:
             raise first from None
 
 
-def _decay_segment(
-    record: Record,
-    channel: str,
-    *,
-    input: str | None = None,
-    start: float | None = None,
-    fmin: float | None = None,
-    fmax: float | None = None,
-    filter: bool = True,
-    order: int = 4,
-    noise_factor: float = 20.0,
-    used: dict | None = None,
-) -> DecaySegment:
+def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = None,
+                   used: dict | None = None) -> DecaySegment:
     """Body of :func:`decay_segment` (``used`` reports the automatic choices made)."""
     from scipy import signal
 
+    opts = DecayOptions() if opts is None else opts
+    input, start, fmin, fmax = opts.input, opts.start, opts.fmin, opts.fmax
+    filter, order, noise_factor = opts.filter, opts.order, opts.noise_factor
     where = _where(record, channel)
     y = record[channel]
     fs = record.fs
@@ -1172,14 +1180,9 @@ def log_decrement(
     record: Record,
     channel: str,
     *,
-    input: str | None = None,
-    start: float | None = None,
-    fmin: float | None = None,
-    fmax: float | None = None,
-    filter: bool = True,
-    order: int = 4,
-    noise_factor: float = 20.0,
     min_peaks: int = 3,
+    options: DecayOptions | None = None,
+    **kwargs: Any,
 ) -> DecayResult:
     """Damping ratio of a free decay by logarithmic decrement.
 
@@ -1195,10 +1198,12 @@ def log_decrement(
     record : Record
     channel : str
         Response channel.
-    input, start, fmin, fmax, filter, order, noise_factor
-        See :func:`decay_segment`.
     min_peaks : int
         Fewest peaks accepted (default 3).
+    options : DecayOptions, optional
+        How the decay is found and filtered; the fields of
+        :class:`DecayOptions` by keyword (``input``, ``start``, ``fmin``,
+        ``fmax``, ``filter``, ``order``, ``noise_factor``) override it.
 
     Returns
     -------
@@ -1223,46 +1228,97 @@ def log_decrement(
     >>> round(res.zeta, 4), round(res.freq_natural_hz, 3)
     (0.03, 1.5)
     """
+    opts = DecayOptions.build(options, caller="log_decrement", **kwargs)
     where = _where(record, channel)
     if min_peaks < 3:
         raise ParameterError(f"min_peaks must be at least 3, got {min_peaks}")
-    seg = decay_segment(
-        record, channel, input=input, start=start, fmin=fmin, fmax=fmax,
-        filter=filter, order=order, noise_factor=noise_factor,
-    )
+    seg = decay_segment(record, channel, options=opts)
+    filter = opts.filter
     fs = record.fs
     t = record.time
     y = record[channel]
     sel = (t >= seg.t_start) & (t <= seg.t_end)
     ts, ys, yfs = t[sel], y[sel], seg.filtered_signal[sel]
     f0 = seg.f0
+    fit, offset, yfs = _decay_fit(seg, y, sel, ts, ys, yfs, filter)
+    pt, pa, noise, _ = _usable_peaks(seg, fit, ts, yfs if filter else ys - offset,
+                                              fs, where, opts, min_peaks)
+    pk = _peak_decrement(pt, pa, f0)
+    delta_std, zeta_std, std_from, dist = _decrement_std(
+        pk, pt, pa, fit, ts, yfs if filter else ys, fs, seg, filter)
+    # unfiltered comparison on the same segment
+    ut, ua = _peaks_from(ys - offset, ts, fs, f0)
+    if filter and ut.size >= 3:
+        upk = _peak_decrement(ut, ua, f0)
+        z_unf, z_unf_std = upk.zeta, upk.zeta_std
+    elif not filter:
+        z_unf, z_unf_std = pk.zeta, zeta_std
+    else:
+        z_unf, z_unf_std = float("nan"), float("nan")
+    each = pk.zeta_each
+    zeta = pk.zeta
+    fn = pk.freq_hz / math.sqrt(1.0 - zeta**2) if abs(zeta) < 1 else float("nan")
+    ch = record.channel(channel)
+    params = _decrement_params(opts, seg, pk, fs, min_peaks, std_from, dist)
+    amp_dep = amplitude_dependence(pt, pa, f0)
+    warns = _decay_warnings(zeta, zeta_std, fit, amp_dep)
+    return DecayResult(
+        amplitude_dependence=amp_dep, warnings=warns,
+        zeta=zeta, zeta_std=zeta_std, zeta_each=each,
+        zeta_each_mean=float(np.mean(each)) if each.size else float("nan"),
+        zeta_each_std=float(np.std(each, ddof=1)) if each.size > 1 else float("nan"),
+        delta=pk.delta, delta_std=delta_std, delta_n_cycles=pk.delta_n,
+        n_cycles=pk.n_cycles, n_peaks=int(pt.size), freq_hz=pk.freq_hz,
+        freq_std_hz=pk.freq_std_hz, freq_natural_hz=float(fn), t_stop=seg.t_stop,
+        t_start=float(ts[0]), t_end=float(ts[-1]), peak_times=pt, peak_amplitudes=pa,
+        zeta_unfiltered=float(z_unf), zeta_unfiltered_std=float(z_unf_std),
+        unfiltered_peak_times=ut, unfiltered_peak_amplitudes=ua, fit=fit, band=seg.band,
+        channel=channel, unit=ch.unit, run_id=record.id, tags=dict(record.tags),
+        stable=bool(zeta >= 0), segment_time=ts, segment_signal=ys - offset,
+        segment_filtered=yfs, offset=float(offset), noise_level=float(noise),
+        peak_ln_fit=pk.ln_fit,
+        params=params, provenance=record.provenance,
+    )
 
-    # cross-check fit first: its offset serves the unfiltered estimate
-    fit: DampedSineFit | None
+
+def _one_mode_fit(ts: np.ndarray, y: np.ndarray, f0: float, zeta: float) -> DampedSineFit | None:
+    """The damped-sine fit of a segment, or None where it fails or finds another mode."""
     try:
-        fit = damped_sine_fit(ts, ys, freq_hz=f0, zeta=0.02)
+        fit = damped_sine_fit(ts, y, freq_hz=f0, zeta=zeta)
         if not (np.isfinite(fit.zeta) and abs(fit.freq_hz - f0) < 0.5 * f0):
             fit = None
     except EstimationError:
         fit = None
+    return fit
+
+
+def _decay_fit(seg: DecaySegment, y: np.ndarray, sel: np.ndarray, ts: np.ndarray,
+               ys: np.ndarray, yfs: np.ndarray, filter: bool):
+    """The cross-check fit, the offset the unfiltered estimate removes, the filtered segment."""
+    f0 = seg.f0
+    # cross-check fit first: its offset serves the unfiltered estimate
+    fit = _one_mode_fit(ts, ys, f0, 0.02)
     offset = fit.offset if fit is not None else seg.offset
     if filter and seg.band is not None and seg.band[0] is None:
         yfs = seg.filtered(y, offset)[sel]
     if filter:
         # a second mode ringing in the raw segment biases a one-mode fit;
         # fit the filtered segment (its offset term stays, near zero)
-        try:
-            fit = damped_sine_fit(ts, yfs, freq_hz=f0, zeta=fit.zeta if fit else 0.02)
-            if not (np.isfinite(fit.zeta) and abs(fit.freq_hz - f0) < 0.5 * f0):
-                fit = None
-        except EstimationError:
-            fit = None
+        fit = _one_mode_fit(ts, yfs, f0, fit.zeta if fit else 0.02)
+    return fit, offset, yfs
 
-    def peaks_of(x):
-        pt, pa = _find_peaks(x, fs, f0)
-        return pt + ts[0], pa
 
-    pt, pa = peaks_of(yfs if filter else ys - offset)
+def _peaks_from(x: np.ndarray, ts: np.ndarray, fs: float, f0: float):
+    """Peak times (on the record's clock) and amplitudes of a segment starting at ``ts[0]``."""
+    pt, pa = _find_peaks(x, fs, f0)
+    return pt + ts[0], pa
+
+
+def _usable_peaks(seg: DecaySegment, fit: DampedSineFit | None, ts: np.ndarray,
+                  x: np.ndarray, fs: float, where: str, opts: DecayOptions, min_peaks: int):
+    """The peaks above the noise floor, the noise level and what measured it."""
+    filter, noise_factor = opts.filter, opts.noise_factor
+    pt, pa = _peaks_from(x, ts, fs, seg.f0)
     if pt.size < min_peaks:
         raise EstimationError(
             f"only {pt.size} usable peaks in {where} between t={seg.t_start:.4g} and "
@@ -1288,38 +1344,37 @@ def log_decrement(
             f"only {pt.size} usable peaks in {where} above {noise_factor:g} x the "
             f"{noise_from} ({noise:.3g}) after t={seg.t_start:.4g} s; need at least {min_peaks}"
         )
-    pk = _peak_decrement(pt, pa, f0)
+    return pt, pa, noise, noise_from
+
+
+def _decrement_std(pk: _PeakFit, pt: np.ndarray, pa: np.ndarray, fit: DampedSineFit | None,
+                   ts: np.ndarray, x: np.ndarray, fs: float, seg: DecaySegment, filter: bool):
+    """The decrement's std: the regression's, or the propagated disturbance where larger."""
     # the regression's standard error misses disturbance correlated over
     # cycles (turbulence); propagate the disturbance, measured from the fit
     # residual and corrected for what the fit absorbed, where larger
     delta_std, zeta_std, std_from = pk.delta_std, pk.zeta_std, "regression"
     dist = None
     if fit is not None:
-        dist = _disturbance_model(fit, ts, (yfs if filter else ys) - fit.model(ts), fs,
+        dist = _disturbance_model(fit, ts, x - fit.model(ts), fs,
                                   seg.sos if filter else None, seg.settle_s)
         d_prop = _propagated_delta_std(pk, pt, pa, dist.cov) if dist else float("nan")
         if np.isfinite(d_prop) and d_prop > delta_std:
             delta_std, std_from = d_prop, "disturbance propagation"
             zeta_std = _dzeta_ddelta(pk.delta) * d_prop
-    # unfiltered comparison on the same segment
-    ut, ua = peaks_of(ys - offset)
-    if filter and ut.size >= 3:
-        upk = _peak_decrement(ut, ua, f0)
-        z_unf, z_unf_std = upk.zeta, upk.zeta_std
-    elif not filter:
-        z_unf, z_unf_std = pk.zeta, zeta_std
-    else:
-        z_unf, z_unf_std = float("nan"), float("nan")
-    each = pk.zeta_each
-    zeta = pk.zeta
-    fn = pk.freq_hz / math.sqrt(1.0 - zeta**2) if abs(zeta) < 1 else float("nan")
-    ch = record.channel(channel)
-    params = {
-        "input": input if input is not None else (seg.stop_from.split(":", 1)[1]
-                                                  if seg.stop_from.startswith("input:") else None),
-        "start": start, "fmin": fmin, "fmax": fmax, "filter": filter, "order": order,
-        "noise_factor": noise_factor, "min_peaks": min_peaks, "stop_from": seg.stop_from,
-        "f0_hz": seg.f0, "settle_s": seg.settle_s, "fs": fs,
+    return delta_std, zeta_std, std_from, dist
+
+
+def _decrement_params(opts: DecayOptions, seg: DecaySegment, pk: _PeakFit, fs: float,
+                      min_peaks: int, std_from: str, dist: Any) -> dict:
+    """The ``params`` of a log-decrement result: options, choices made, the std's source."""
+    filter, order = opts.filter, opts.order
+    return {
+        "input": opts.input if opts.input is not None else (
+            seg.stop_from.split(":", 1)[1] if seg.stop_from.startswith("input:") else None),
+        "start": opts.start, "fmin": opts.fmin, "fmax": opts.fmax, "filter": filter,
+        "order": order, "noise_factor": opts.noise_factor, "min_peaks": min_peaks,
+        "stop_from": seg.stop_from, "f0_hz": seg.f0, "settle_s": seg.settle_s, "fs": fs,
         "filter_design": (f"butterworth {'low-pass' if seg.band[0] is None else 'band-pass'} "
                           f"order {order}, sosfiltfilt (zero phase)" if filter else None),
         "zeta_std_from": std_from, "zeta_std_regression": pk.zeta_std,
@@ -1328,25 +1383,6 @@ def log_decrement(
         "disturbance_noise_rms": dist.noise_rms if dist else None,
         "cycles": pk.cycles.tolist(),
     }
-    amp_dep = amplitude_dependence(pt, pa, f0)
-    warns = _decay_warnings(zeta, zeta_std, fit, amp_dep)
-    return DecayResult(
-        amplitude_dependence=amp_dep, warnings=warns,
-        zeta=zeta, zeta_std=zeta_std, zeta_each=each,
-        zeta_each_mean=float(np.mean(each)) if each.size else float("nan"),
-        zeta_each_std=float(np.std(each, ddof=1)) if each.size > 1 else float("nan"),
-        delta=pk.delta, delta_std=delta_std, delta_n_cycles=pk.delta_n,
-        n_cycles=pk.n_cycles, n_peaks=int(pt.size), freq_hz=pk.freq_hz,
-        freq_std_hz=pk.freq_std_hz, freq_natural_hz=float(fn), t_stop=seg.t_stop,
-        t_start=float(ts[0]), t_end=float(ts[-1]), peak_times=pt, peak_amplitudes=pa,
-        zeta_unfiltered=float(z_unf), zeta_unfiltered_std=float(z_unf_std),
-        unfiltered_peak_times=ut, unfiltered_peak_amplitudes=ua, fit=fit, band=seg.band,
-        channel=channel, unit=ch.unit, run_id=record.id, tags=dict(record.tags),
-        stable=bool(zeta >= 0), segment_time=ts, segment_signal=ys - offset,
-        segment_filtered=yfs, offset=float(offset), noise_level=float(noise),
-        peak_ln_fit=pk.ln_fit,
-        params=params, provenance=record.provenance,
-    )
 
 
 #: Fewest peaks (both signs) in one amplitude window of amplitude_dependence.

@@ -64,6 +64,7 @@ import numpy as np
 from ..core import FRF, Provenance, Record, check_option, summary_html
 from ..errors import DataError, EstimationError, ParameterError
 from .modal import FRF_TYPES, ModalResult, lscf
+from .options import OptionSet
 
 __all__ = ["Hit", "HammerResult", "HammerOptions", "MultiHammerResult", "hammer_test",
            "hammer_test_from_hits", "hammer_test_multi", "detect_hits"]
@@ -1000,7 +1001,7 @@ _CONTINUOUS_ONLY = ("pretrigger", "min_hit_fraction", "double_hit_window")
 
 
 @dataclass(frozen=True)
-class HammerOptions:
+class HammerOptions(OptionSet):
     """Every option of an impact-hammer test, with its default (the CLI's names).
 
     One set for :func:`hammer_test` and :func:`hammer_test_from_hits`; both
@@ -1064,31 +1065,12 @@ class HammerOptions:
     double_hit_window: float | None = None
     clip_samples: int = 3
 
+    _aliases = OPTION_ALIASES
+    _caller = "hammer_test"
+
     def __post_init__(self) -> None:
         check_option("estimator", self.estimator, ("H1", "H2", "Hv"))
         check_option("frf_type", self.frf_type, FRF_TYPES)
-
-    @classmethod
-    def build(cls, options: "HammerOptions | None" = None, *, caller: str = "hammer_test",
-              **kwargs: Any) -> "HammerOptions":
-        """``options`` (default: all defaults) with the keyword arguments replaced.
-
-        Accepts the field names and the older spellings in :data:`OPTION_ALIASES`;
-        an unknown keyword is a TypeError, as for any function.
-        """
-        names = {f.name for f in dataclasses.fields(cls)}
-        changes: dict[str, Any] = {}
-        for key, value in kwargs.items():
-            name = OPTION_ALIASES.get(key, key)
-            if name not in names:
-                raise TypeError(f"{caller}() got an unexpected keyword argument {key!r}")
-            if name in changes:
-                raise TypeError(f"{caller}() got {name!r} twice (as {key!r} and its other name)")
-            changes[name] = value
-        base = cls() if options is None else options
-        if not isinstance(base, cls):
-            raise TypeError(f"{caller}() options must be a HammerOptions, got {type(base).__name__}")
-        return dataclasses.replace(base, **changes) if changes else base
 
 
 def hammer_test(

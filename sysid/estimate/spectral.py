@@ -32,10 +32,12 @@ import numpy as np
 
 from ..core import FRF, Provenance, Record, check_option, power_unit, summary_html
 from ..errors import DataError, EstimationError, ParameterError
+from .options import OptionSet
 
 __all__ = [
     "ESTIMATORS",
     "Spectrum",
+    "WelchOptions",
     "choose_nperseg",
     "detect_sweep",
     "excited_band",
@@ -130,8 +132,53 @@ def _largest_pow2(n: int) -> int:
     return 1 << (int(n).bit_length() - 1)
 
 
+@dataclass(frozen=True)
+class WelchOptions(OptionSet):
+    """How a record is cut into Welch segments: the defaults and their checks, once.
+
+    Parameters
+    ----------
+    nperseg : int, optional
+        Segment length; default from :func:`choose_nperseg`.
+    window : str, tuple or array_like
+        Any ``scipy.signal.get_window`` window (DFT-even), or its samples.
+    overlap : float
+        Overlap fraction of consecutive segments (``noverlap = floor(overlap * nperseg)``).
+    detrend : {"constant", "linear", False}
+        Detrending of each segment (None means False).
+    resolution : float, optional
+        Target bin spacing in Hz (used when ``nperseg`` is not given).
+
+    Examples
+    --------
+    >>> WelchOptions(nperseg=256).overlap
+    0.5
+    """
+
+    nperseg: int | None = None
+    window: Any = "hann"
+    overlap: float = 0.5
+    detrend: Any = "constant"
+    resolution: float | None = None
+
+    _caller = "psd"
+
+    def __post_init__(self) -> None:
+        if self.detrend is None:
+            object.__setattr__(self, "detrend", False)
+        check_option("detrend", self.detrend, DETRENDS)
+        if self.nperseg is not None:
+            if self.resolution is not None:
+                raise ParameterError(
+                    f"nperseg {self.nperseg} and resolution {self.resolution} both given; "
+                    "expected one of them"
+                )
+            if isinstance(self.nperseg, bool) or int(self.nperseg) != self.nperseg:
+                raise ParameterError(f"invalid nperseg {self.nperseg!r}: expected an integer")
+
+
 def choose_nperseg(n_samples: int, fs: float, kind: str = "other",
-                   overlap: float = 0.5, *, resolution: float | None = None
+                   overlap: float = WelchOptions.overlap, *, resolution: float | None = None
                    ) -> tuple[int, str]:
     """Segment length for Welch averaging, and the rule that chose it.
 
@@ -413,15 +460,14 @@ class _Setup:
         }
 
 
-def _setup(n: int, fs: float, *, window: Any, nperseg: int | None, overlap: float,
-           detrend: Any, resolution: float | None, kind: str = "other",
+def _setup(n: int, fs: float, opts: WelchOptions, kind: str = "other",
            sweep_psd: str | None = None) -> _Setup:
+    """The segment length, overlap and window for ``n`` samples at ``fs`` (``opts`` is checked)."""
     fs = float(fs)
     if not (np.isfinite(fs) and fs > 0):
         raise ParameterError(f"invalid sample rate {fs!r}: expected a positive number of Hz")
-    if detrend is None:
-        detrend = False
-    check_option("detrend", detrend, DETRENDS)
+    window, nperseg, overlap = opts.window, opts.nperseg, opts.overlap
+    detrend, resolution = opts.detrend, opts.resolution
     if (sweep_psd is not None and nperseg is None and resolution is None and n >= 512
             and isinstance(window, str) and window.lower() in ("hann", "hanning")
             and overlap is not None and float(overlap) == 0.5):
@@ -438,15 +484,10 @@ def _setup(n: int, fs: float, *, window: Any, nperseg: int | None, overlap: floa
         if not isinstance(window, (str, tuple)):
             nperseg, rule = int(np.asarray(window).size), "length of the window array"
         else:
-            nperseg, rule = choose_nperseg(n, fs, kind, overlap if overlap is not None else 0.5,
-                                           resolution=resolution)
+            nperseg, rule = choose_nperseg(
+                n, fs, kind, overlap if overlap is not None else WelchOptions.overlap,
+                resolution=resolution)
     else:
-        if resolution is not None:
-            raise ParameterError(
-                f"nperseg {nperseg} and resolution {resolution} both given; expected one of them"
-            )
-        if isinstance(nperseg, bool) or int(nperseg) != nperseg:
-            raise ParameterError(f"invalid nperseg {nperseg!r}: expected an integer")
         nperseg, rule = int(nperseg), "given"
     if nperseg < 2:
         raise ParameterError(f"invalid nperseg {nperseg}: expected at least 2 samples")
@@ -567,9 +608,8 @@ def _as_channels(x: Any, axis: int) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def cross_spectral_matrix(x: Any, fs: float, *, window: Any = "hann", nperseg: int | None = None,
-                          overlap: float = 0.5, detrend: Any = "constant",
-                          resolution: float | None = None, axis: int = -1
+def cross_spectral_matrix(x: Any, fs: float, *, axis: int = -1,
+                          options: WelchOptions | None = None, **welch: Any
                           ) -> tuple[np.ndarray, np.ndarray, int]:
     """All auto- and cross-spectral densities of a set of channels.
 
@@ -579,18 +619,11 @@ def cross_spectral_matrix(x: Any, fs: float, *, window: Any = "hann", nperseg: i
         Samples along ``axis``.
     fs : float
         Sample rate in Hz.
-    window : str, tuple or array_like
-        Any ``scipy.signal.get_window`` window (DFT-even), or its samples.
-    nperseg : int, optional
-        Segment length; default from :func:`choose_nperseg`.
-    overlap : float
-        Overlap fraction of consecutive segments (``noverlap = floor(overlap * nperseg)``).
-    detrend : {"constant", "linear", False}
-        Detrending of each segment.
-    resolution : float, optional
-        Target bin spacing in Hz (used when ``nperseg`` is not given).
     axis : int
         Time axis of ``x``.
+    options : WelchOptions, optional
+        Segmenting; the keywords ``nperseg``, ``window``, ``overlap``,
+        ``detrend`` and ``resolution`` (see :class:`WelchOptions`) override it.
 
     Returns
     -------
@@ -610,10 +643,10 @@ def cross_spectral_matrix(x: Any, fs: float, *, window: Any = "hann", nperseg: i
     >>> round(float(G[0, 0, 1:-1].real.mean()) * 50, 1)   # white: variance / (fs/2)
     1.0
     """
+    opts = WelchOptions.build(options, caller="cross_spectral_matrix", **welch)
     arr = _as_channels(x, axis)
     _check_finite(arr, [f"#{k}" for k in range(arr.shape[0])])
-    s = _setup(arr.shape[1], fs, window=window, nperseg=nperseg, overlap=overlap,
-               detrend=detrend, resolution=resolution)
+    s = _setup(arr.shape[1], fs, opts)
     freq, auto, cross = _welch_engine(arr, s, range(arr.shape[0]))
     idx = np.arange(arr.shape[0])
     cross[idx, idx] = auto  # exactly real on the diagonal
@@ -765,8 +798,7 @@ def _check_valid(H: np.ndarray, coh: np.ndarray, freq: np.ndarray,
 
 
 def _estimate_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[str], *,
-                  estimator: str, nperseg: int | None, window: Any, overlap: float,
-                  detrend: Any, resolution: float | None, fmin: float | None,
+                  estimator: str, opts: WelchOptions, fmin: float | None,
                   fmax: float | None, kind: str, source: str = "",
                   input_units: Sequence[str] = (), output_units: Sequence[str] = (),
                   provenance: Provenance | None = None, kind_given: str | None = None,
@@ -776,14 +808,14 @@ def _estimate_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[str
     _check_finite(x, inputs + outputs, source)
     lo, hi = _check_band(fmin, fmax, fs)
     kind_given = kind if kind_given is None else kind_given
-    if (sweep is not None and kind == "sweep" and nperseg is None and resolution is None
-            and n_in == 1):
-        return _full_record_frf(x, fs, inputs, outputs, estimator=estimator, detrend=detrend,
+    if (sweep is not None and kind == "sweep" and opts.nperseg is None
+            and opts.resolution is None and n_in == 1):
+        return _full_record_frf(x, fs, inputs, outputs, estimator=estimator,
+                                detrend=opts.detrend,
                                 fmin=fmin, fmax=fmax, kind_given=kind_given, sweep=sweep,
                                 source=source, input_units=input_units,
                                 output_units=output_units, provenance=provenance)
-    s = _setup(x.shape[1], fs, window=window, nperseg=nperseg, overlap=overlap,
-               detrend=detrend, resolution=resolution, kind=kind)
+    s = _setup(x.shape[1], fs, opts, kind=kind)
     if estimator == "H2" and n_in != 1:
         raise ParameterError(
             f"estimator 'H2' needs exactly one input, got {n_in} ({', '.join(inputs)}); use 'H1' or 'Hv'"
@@ -974,10 +1006,8 @@ def _full_record_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[
 
 
 def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str], *,
-        estimator: str = "H1", nperseg: int | None = None, window: Any = "hann",
-        overlap: float = 0.5, detrend: Any = "constant", resolution: float | None = None,
-        fmin: float | None = None, fmax: float | None = None,
-        spectrum: str = "auto") -> FRF:
+        estimator: str = "H1", fmin: float | None = None, fmax: float | None = None,
+        spectrum: str = "auto", options: WelchOptions | None = None, **welch: Any) -> FRF:
     """Welch-averaged FRFs from reference (input) to response (output) channels,
     or for a sweep the ratio of full-record spectra.
 
@@ -988,11 +1018,6 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
         Reference and response channel names.
     estimator : {"H1", "H2", "Hv"}
         See :func:`frf_from_spectra`.
-    nperseg : int, optional
-        Segment length; default chosen from the record's duration and kind
-        by :func:`choose_nperseg` (rule recorded in ``params["nperseg_rule"]``).
-    window, overlap, detrend, resolution
-        As in :func:`cross_spectral_matrix`.
     fmin, fmax : float, optional
         Band kept in the result (within 0..fs/2). The DC line is dropped
         when segments are detrended (the FRF is undefined there). For the
@@ -1005,6 +1030,11 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
         with its transient removed (:func:`local_rational`; every sample
         used, finest resolution; no coherence, which one segment cannot
         give), else Welch. ``"welch"``/``"full"`` force one.
+    options : WelchOptions, optional
+        Segmenting (:class:`WelchOptions`); the keywords ``nperseg``,
+        ``window``, ``overlap``, ``detrend`` and ``resolution`` override it.
+        The default ``nperseg`` is chosen from the record's duration and kind
+        by :func:`choose_nperseg` (rule recorded in ``params["nperseg_rule"]``).
 
     Returns
     -------
@@ -1026,6 +1056,7 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
     >>> bool(np.allclose(h.pair("y").real, 0.5))
     True
     """
+    opts = WelchOptions.build(options, caller="frf", **welch)
     ins = _channel_list(inputs, "input")
     outs = _channel_list(outputs, "output")
     x = _channel_rows(record, [record.index(n) for n in ins + outs])
@@ -1038,14 +1069,13 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
     elif spectrum == "full":
         if len(ins) != 1:
             raise ParameterError(f"spectrum 'full' needs one input, got {len(ins)} ({', '.join(ins)})")
-        if nperseg is not None or resolution is not None:
+        if opts.nperseg is not None or opts.resolution is not None:
             raise ParameterError("spectrum 'full' takes the whole record: give no nperseg or resolution")
         sweep = sweep or detect_sweep(record[ins[0]], record.fs) or {
             "fmin": 0.0, "fmax": record.fs / 2, "channel": ins[0]}
         kind = "sweep"
     return _estimate_frf(
-        x, record.fs, ins, outs, estimator=estimator, nperseg=nperseg, window=window,
-        overlap=overlap, detrend=detrend, resolution=resolution, fmin=fmin, fmax=fmax,
+        x, record.fs, ins, outs, estimator=estimator, opts=opts, fmin=fmin, fmax=fmax,
         kind=kind, kind_given=record.kind, sweep=sweep, source=record.provenance.source,
         input_units=[record.unit(n) for n in ins], output_units=[record.unit(n) for n in outs],
         provenance=record.provenance)
@@ -1054,10 +1084,8 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
 def frf_arrays(x: Any, y: Any, fs: float, *, fs_output: float | None = None,
                input_names: Sequence[str] | None = None,
                output_names: Sequence[str] | None = None, kind: str = "other",
-               estimator: str = "H1", nperseg: int | None = None, window: Any = "hann",
-               overlap: float = 0.5, detrend: Any = "constant",
-               resolution: float | None = None, fmin: float | None = None,
-               fmax: float | None = None) -> FRF:
+               estimator: str = "H1", fmin: float | None = None, fmax: float | None = None,
+               options: WelchOptions | None = None, **welch: Any) -> FRF:
     """FRFs from separate reference and response arrays.
 
     Parameters
@@ -1079,6 +1107,7 @@ def frf_arrays(x: Any, y: Any, fs: float, *, fs_output: float | None = None,
     -------
     FRF
     """
+    opts = WelchOptions.build(options, caller="frf_arrays", **welch)
     xa = _as_channels(x, -1)
     ya = _as_channels(y, -1)
     ins = list(input_names) if input_names is not None else [f"x{k}" for k in range(xa.shape[0])]
@@ -1104,8 +1133,7 @@ def frf_arrays(x: Any, y: Any, fs: float, *, fs_output: float | None = None,
         if sweep is not None:
             sweep = {**sweep, "channel": ins[0]}
     return _estimate_frf(
-        np.vstack([xa, ya]), fs, ins, outs, estimator=estimator, nperseg=nperseg,
-        window=window, overlap=overlap, detrend=detrend, resolution=resolution,
+        np.vstack([xa, ya]), fs, ins, outs, estimator=estimator, opts=opts,
         fmin=fmin, fmax=fmax, kind="sweep" if sweep is not None else kind,
         kind_given=kind, sweep=sweep)
 
@@ -1239,9 +1267,8 @@ class Spectrum:
 
 
 def psd(record: Record, channels: str | Sequence[str] | None = None, *,
-        nperseg: int | None = None, window: Any = "hann", overlap: float = 0.5,
-        detrend: Any = "constant", resolution: float | None = None,
-        fmin: float | None = None, fmax: float | None = None) -> Spectrum:
+        fmin: float | None = None, fmax: float | None = None,
+        options: WelchOptions | None = None, **welch: Any) -> Spectrum:
     """Welch power spectral density of channels of a record.
 
     Equal to ``scipy.signal.welch(..., scaling="density")`` for the same
@@ -1267,13 +1294,13 @@ def psd(record: Record, channels: str | Sequence[str] | None = None, *,
     >>> round(sp.rms("a"), 2)
     1.0
     """
+    opts = WelchOptions.build(options, caller="psd", **welch)
     names = record.names if channels is None else _channel_list(channels, "")
     x = _channel_rows(record, [record.index(n) for n in names])
     _check_finite(x, names, record.provenance.source)
     lo, hi = _check_band(fmin, fmax, record.fs)
     kind, sweep = record_kind(record, names)
-    s = _setup(x.shape[1], record.fs, window=window, nperseg=nperseg, overlap=overlap,
-               detrend=detrend, resolution=resolution, kind=kind,
+    s = _setup(x.shape[1], record.fs, opts, kind=kind,
                sweep_psd=_sweep_label(record.kind, kind))
     freq, auto, _ = _welch_engine(x, s, None)
     keep = _band_slice(freq, lo, hi, drop_dc=False)
