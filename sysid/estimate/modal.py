@@ -986,6 +986,94 @@ def lscf(
         )
     if not (neighbours is None or 0 <= float(neighbours) <= 1):
         raise ParameterError(f"neighbours must be a fraction of the band in 0..1, got {neighbours!r}")
+    b = _lscf_band(frf, fmin, fmax, input, outputs, weights, max_order, neighbours)
+    freq, h = b.freq, b.h
+    omega = 2 * np.pi * freq
+    dt = 1.0 / (2.0 * b.whi)  # the band's top maps to the Nyquist point z = -1
+    blocks = _lscf_normal_equations(omega, b.h3, dt, max_order, b.wts)
+
+    orders = list(range(min_order, max_order + 1))
+    if min_stable is None:
+        min_stable = max(3, len(orders) // 4)
+    stab, stable_pts = _stabilization(b, blocks, dt, orders, max_zeta, frf_type,
+                                      freq_tol, zeta_tol, mac_tol)
+    clusters = [c for c in _cluster(stable_pts, freq_tol, min_stable) if len({p["order"] for p in c}) >= min_stable]
+    if not clusters:
+        raise EstimationError(
+            f"LSCF: no pole stable in at least {min_stable} of orders {min_order}..{max_order} "
+            f"in {b.wlo:g}..{b.whi:g} Hz (tolerances: frequency {freq_tol:.0%}, damping {zeta_tol:.0%})"
+        )
+    sm = _select_modes(b, _representatives(clusters), refine, frf_type, min_contribution,
+                       n_modes)
+    reps, poles, contrib, residues = sm.reps, sm.poles, sm.contrib, sm.residues
+    n_in, outs, ins = b.n_in, b.outs, b.ins
+    k_in = poles.size
+    f_meas, z_meas = _pole_params(poles)
+    f_true, z_true = remove_window_damping(f_meas, z_meas, tau)
+    shapes, participation = _rank_one(residues.reshape(len(outs), n_in, k_in))
+    notes = []
+    if sm.neighbours_fitted:
+        notes.append("fitted with the neighbouring mode(s) just outside the band at "
+                     + ", ".join(f"{d['freq_hz']:.5g} Hz" for d in sm.neighbours_fitted)
+                     + f" (poles from {b.wlo:.5g}..{b.whi:.5g} Hz; not reported)")
+    hp_list, cf_list, rejected_checks = _cross_checks(b, f_meas, z_meas, residues,
+                                                      sm.neighbours_fitted, tau, frf_type,
+                                                      max_zeta)
+
+    nan = np.full(f_meas.size, np.nan)
+    method = "LSCF" if n_in == 1 else "PolyMAX"
+    return ModalResult(
+        freq_hz=np.asarray(f_true), zeta=np.asarray(z_true),
+        zeta_std=nan.copy(), freq_std_hz=nan.copy(),
+        zeta_spread=np.array([r[3] for r in reps]),
+        freq_spread_hz=np.array([r[2] for r in reps]),
+        n_stable=np.array([r[4] for r in reps]),
+        residues=shapes, half_power=hp_list, circle=cf_list, stabilization=stab,
+        outputs=outs, inputs=ins, freq=freq, frf=h, synthesis=sm.synthesis,
+        unit=_common(frf.units_of(o, i) for o in outs for i in ins),
+        participation=participation,
+        residues_by_input=residues.reshape(len(outs), n_in, k_in),
+        params={
+            "method": method, "fmin_hz": b.lo, "fmax_hz": b.hi, "min_order": min_order,
+            "max_order": max_order, "freq_tol": freq_tol, "zeta_tol": zeta_tol,
+            "mac_tol": mac_tol, "min_stable": min_stable, "max_zeta": max_zeta,
+            "tau_s": tau, "window_correction": "pole shift 1/tau" if tau else None,
+            "frf_type": frf_type, "dt_s": dt, "n_references": n_in,
+            "fit_band_hz": [b.wlo, b.whi], "neighbours": neighbours,
+            "neighbours_fitted": sm.neighbours_fitted, "notes": notes,
+            "stability_vector": ("participation vectors" if n_in > 1 else
+                                 "LSFD residues" if h.shape[0] > 1 else None),
+            "refined": bool(refine), "min_contribution": min_contribution,
+            "contribution": contrib.tolist(), "dropped_poles": sm.dropped,
+            "freq_lscf_hz": [r[0] for r in reps], "zeta_lscf": [r[1] for r in reps],
+            "weighting": "given per line" if b.wts is not None else "unit RMS per response", "n_lines": int(freq.size),
+            "freq_measured_hz": f_meas.tolist(), "zeta_measured": z_meas.tolist(),
+            "cross_checks_rejected": rejected_checks,
+        },
+    )
+
+
+@dataclass
+class _LscfBand:
+    """The FRF rows and lines one LSCF fit works on."""
+
+    ins: list[str]           # reference names
+    outs: list[str]          # response names
+    n_in: int
+    lo: float                # band reported (Hz)
+    hi: float
+    wlo: float               # band fitted: widened by the neighbours fraction (Hz)
+    whi: float
+    freq: np.ndarray         # (F,) lines of the fitted band
+    h3: np.ndarray           # (n_out, n_in, F)
+    h: np.ndarray            # (n_out * n_in, F): one row per pair, output-major
+    pairs: list[str]         # the name of each row of h
+    wts: np.ndarray | None   # (n_out, F) per-line weights, or None
+
+
+def _lscf_band(frf: FRF, fmin, fmax, input, outputs, weights, max_order: int,
+               neighbours) -> _LscfBand:
+    """Which references, responses and lines are fitted (the band widened for neighbours)."""
     if isinstance(input, str) or (input is None and len(frf.inputs) == 1):
         i_idx = [frf._in(input)]
     elif input is None:  # several references: poly-reference LSCF (PolyMAX)
@@ -1034,13 +1122,17 @@ def lscf(
         wts = wts[o_idx][:, sel]
         if not np.all(np.isfinite(wts)) or np.any(wts < 0) or not np.any(wts > 0):
             raise ParameterError("LSCF weights must be finite, >= 0 and not all zero")
-    omega = 2 * np.pi * freq
-    dt = 1.0 / (2.0 * whi)  # the band's top maps to the Nyquist point z = -1
-    blocks = _lscf_normal_equations(omega, h3, dt, max_order, wts)
+    return _LscfBand(ins, outs, n_in, lo, hi, wlo, whi, freq, h3, h, pairs, wts)
 
-    orders = list(range(min_order, max_order + 1))
-    if min_stable is None:
-        min_stable = max(3, len(orders) // 4)
+
+def _stabilization(b: _LscfBand, blocks, dt: float, orders: list[int], max_zeta: float,
+                   frf_type: str, freq_tol: float, zeta_tol: float, mac_tol: float):
+    """Each order's physical poles, marked stable or not against the order below.
+
+    Returns the stabilization diagram (rows ``{order, freq_hz, zeta, status}``)
+    and the stable points with their poles and vectors.
+    """
+    freq, h, n_in = b.freq, b.h, b.n_in
     stab: list[dict] = []
     prev: list[dict] = []
     stable_pts: list[dict] = []
@@ -1049,7 +1141,7 @@ def lscf(
     multi = n_in > 1 or h.shape[0] > 1
     for n in orders:
         all_poles, part = _lscf_poles(blocks, n, dt, n_in)
-        idx = _physical_poles(all_poles, wlo, whi, max_zeta)
+        idx = _physical_poles(all_poles, b.wlo, b.whi, max_zeta)
         poles = all_poles[idx]
         if n_in > 1:
             res = part[:, idx]
@@ -1077,13 +1169,11 @@ def lscf(
                 stable_pts.append(d)
         stab += [{k: d[k] for k in ("order", "freq_hz", "zeta", "status")} for d in cur]
         prev = cur
+    return stab, stable_pts
 
-    clusters = [c for c in _cluster(stable_pts, freq_tol, min_stable) if len({p["order"] for p in c}) >= min_stable]
-    if not clusters:
-        raise EstimationError(
-            f"LSCF: no pole stable in at least {min_stable} of orders {min_order}..{max_order} "
-            f"in {wlo:g}..{whi:g} Hz (tolerances: frequency {freq_tol:.0%}, damping {zeta_tol:.0%})"
-        )
+
+def _representatives(clusters: list[list[dict]]) -> list[tuple]:
+    """One ``(freq, zeta, freq spread, zeta spread, n orders)`` per cluster, by frequency."""
     reps = []
     for c in clusters:
         fc = np.array([p["freq_hz"] for p in c])
@@ -1091,6 +1181,26 @@ def lscf(
         reps.append((float(np.median(fc)), float(np.median(zc)), float(np.std(fc)),
                      float(np.std(zc)), len({p["order"] for p in c})))
     reps.sort()
+    return reps
+
+
+@dataclass
+class _Selected:
+    """The modes an LSCF fit reports, and what it fitted or dropped beside them."""
+
+    reps: list[tuple]            # cluster representatives of the reported modes
+    poles: np.ndarray            # their (refined) poles
+    contrib: np.ndarray          # their share of |H| at their frequency
+    residues: np.ndarray         # (n_rows, n_modes) LSFD residues fitted with the neighbours
+    synthesis: np.ndarray        # the LSFD synthesis of every fitted pole
+    dropped: list[dict]          # stable poles explaining too little
+    neighbours_fitted: list[dict]  # resonances just outside the band, fitted, not reported
+
+
+def _select_modes(b: _LscfBand, reps: list[tuple], refine: bool, frf_type: str,
+                  min_contribution: float, n_modes: int | None) -> _Selected:
+    """Which stable poles are resonances of this data, and which of those lie in the band."""
+    freq, h, lo, hi = b.freq, b.h, b.lo, b.hi
     poles = np.array([_pole(r[0], r[1]) for r in reps])
     if refine:
         poles = refine_poles(freq, h, poles, frf_type=frf_type)
@@ -1121,21 +1231,20 @@ def lscf(
     fitted = np.r_[inside, nb].astype(int)  # reported modes first, then the neighbours
     res_all, _, _, synthesis = lsfd(freq, h, poles[fitted], frf_type=frf_type)
     k_in = inside.size
-    reps = [reps[m] for m in inside]
-    poles = poles[inside]
-    contrib = contrib[inside]
-    residues = res_all[:, :k_in]
-    f_meas, z_meas = _pole_params(poles)
-    f_true, z_true = remove_window_damping(f_meas, z_meas, tau)
-    shapes, participation = _rank_one(residues.reshape(len(outs), n_in, k_in))
-    notes = []
-    if neighbours_fitted:
-        notes.append("fitted with the neighbouring mode(s) just outside the band at "
-                     + ", ".join(f"{d['freq_hz']:.5g} Hz" for d in neighbours_fitted)
-                     + f" (poles from {wlo:.5g}..{whi:.5g} Hz; not reported)")
+    return _Selected(reps=[reps[m] for m in inside], poles=poles[inside],
+                     contrib=contrib[inside], residues=res_all[:, :k_in],
+                     synthesis=synthesis, dropped=dropped,
+                     neighbours_fitted=neighbours_fitted)
 
-    # cross-checks on the response with the largest residue, in the band
-    # between the neighbouring modes
+
+def _cross_checks(b: _LscfBand, f_meas: np.ndarray, z_meas: np.ndarray, residues: np.ndarray,
+                  neighbours_fitted: list[dict], tau, frf_type: str, max_zeta: float):
+    """Half-power and circle-fit estimates of each mode, and those rejected as not credible.
+
+    Each on the response with the mode's largest residue, in the band
+    between the neighbouring modes.
+    """
+    freq, h, wlo, whi, pairs = b.freq, b.h, b.wlo, b.whi, b.pairs
     f_edges = np.sort(np.r_[f_meas, [d["freq_hz"] for d in neighbours_fitted]])
     hp_list, cf_list, rejected_checks = [], [], []
     df_line = float(np.median(np.diff(freq))) if freq.size > 1 else np.inf
@@ -1145,9 +1254,9 @@ def lscf(
         e_lo = 0.5 * (below.max() + f_meas[m]) if below.size else wlo
         e_hi = 0.5 * (above.min() + f_meas[m]) if above.size else whi
         bw = max(2 * z_meas[m] * f_meas[m], 2 * (freq[1] - freq[0]) if freq.size > 1 else 0)
-        a, b = max(e_lo, f_meas[m] - 6 * bw), min(e_hi, f_meas[m] + 6 * bw)
+        a, b_ = max(e_lo, f_meas[m] - 6 * bw), min(e_hi, f_meas[m] + 6 * bw)
         try:
-            hp = half_power_bandwidth(freq, h[k], a, b)
+            hp = half_power_bandwidth(freq, h[k], a, b_)
             hf, hz = remove_window_damping(hp["freq_hz"], hp["zeta"], tau)
             hp.update(freq_hz=float(hf), zeta=float(hz), zeta_measured=hp["zeta"], output=pairs[k])
         except EstimationError:
@@ -1164,38 +1273,7 @@ def lscf(
             out.append(est)
             if why:
                 rejected_checks.append({"mode": m, "method": name, "reason": why})
-
-    nan = np.full(f_meas.size, np.nan)
-    method = "LSCF" if n_in == 1 else "PolyMAX"
-    return ModalResult(
-        freq_hz=np.asarray(f_true), zeta=np.asarray(z_true),
-        zeta_std=nan.copy(), freq_std_hz=nan.copy(),
-        zeta_spread=np.array([r[3] for r in reps]),
-        freq_spread_hz=np.array([r[2] for r in reps]),
-        n_stable=np.array([r[4] for r in reps]),
-        residues=shapes, half_power=hp_list, circle=cf_list, stabilization=stab,
-        outputs=outs, inputs=ins, freq=freq, frf=h, synthesis=synthesis,
-        unit=_common(frf.units_of(o, i) for o in outs for i in ins),
-        participation=participation,
-        residues_by_input=residues.reshape(len(outs), n_in, k_in),
-        params={
-            "method": method, "fmin_hz": lo, "fmax_hz": hi, "min_order": min_order,
-            "max_order": max_order, "freq_tol": freq_tol, "zeta_tol": zeta_tol,
-            "mac_tol": mac_tol, "min_stable": min_stable, "max_zeta": max_zeta,
-            "tau_s": tau, "window_correction": "pole shift 1/tau" if tau else None,
-            "frf_type": frf_type, "dt_s": dt, "n_references": n_in,
-            "fit_band_hz": [wlo, whi], "neighbours": neighbours,
-            "neighbours_fitted": neighbours_fitted, "notes": notes,
-            "stability_vector": ("participation vectors" if n_in > 1 else
-                                 "LSFD residues" if h.shape[0] > 1 else None),
-            "refined": bool(refine), "min_contribution": min_contribution,
-            "contribution": contrib.tolist(), "dropped_poles": dropped,
-            "freq_lscf_hz": [r[0] for r in reps], "zeta_lscf": [r[1] for r in reps],
-            "weighting": "given per line" if wts is not None else "unit RMS per response", "n_lines": int(freq.size),
-            "freq_measured_hz": f_meas.tolist(), "zeta_measured": z_meas.tolist(),
-            "cross_checks_rejected": rejected_checks,
-        },
-    )
+    return hp_list, cf_list, rejected_checks
 
 
 def polymax(frf: FRF, fmin: float | None = None, fmax: float | None = None,
