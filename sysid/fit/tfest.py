@@ -439,6 +439,108 @@ def tfest(
         raise ParameterError(f"min_coherence must be in [0, 1), got {min_coherence!r}")
 
     spectrum = check_option("spectrum", spectrum, ("auto", "full", "welch"))
+    d = _tf_data(data, input, output, spectrum, frf_options, transient, fmin, fmax,
+                 min_coherence, weight)
+    freq, G, transient = d.freq, d.G, d.transient
+    num_fix, den_fix = _parse_fixed(fixed, poles, zeros)
+    n_free = int(np.isnan(num_fix).sum() + np.isnan(den_fix[1:]).sum()) + (delay_mode == "auto")
+    n_tr = poles if transient else 0
+    n_used = int(np.count_nonzero(d.w > 0))
+    if n_free == 0:
+        raise ParameterError("every coefficient is fixed: nothing to estimate")
+    if 2 * n_used <= n_free + n_tr:
+        raise EstimationError(
+            f"{d.where}: {n_used} usable lines in {freq[0]:g}..{freq[-1]:g} Hz cannot determine "
+            f"{n_free + n_tr} parameters; widen the band or use a finer resolution"
+        )
+
+    sc = _scaled_problem(d, num_fix, den_fix, poles, zeros)
+    num_s, den_s, tr_s, tau, sk_iter = _initial_fit(sc, G, d.w, delay_mode, delay_fixed)
+    notes = []
+    den_free = bool(np.isnan(sc.denf_s[:-1]).all())
+    if stable and den_free and _unstable(den_s):
+        den_s = _reflect(den_s)
+        notes.append("unstable initial poles reflected into the left half plane")
+    fit, parametrisation = _refine(sc, G, delay_mode, num_s, den_s, tr_s, tau, max_iter,
+                                   stable, den_free, d.where, notes)
+    num, den, taux, full_cov = _physical_coefficients(fit, sc, covariance, n_tr, delay_mode,
+                                                      zeros, poles)
+    std = np.sqrt(np.clip(np.diag(full_cov), 0, None))
+    num_std = std[:zeros + 1]
+    den_std = np.concatenate([[0.0], std[zeros + 1:zeros + 1 + poles]])
+    delay_std = float(std[-1])
+
+    omega = sc.omega
+    Ghat = np.polyval(num, 1j * omega) / np.polyval(den, 1j * omega) * np.exp(-1j * omega * taux)
+    G_raw = G
+    transient_info = None
+    if transient:
+        # leakage-corrected FRF: the measured ratio minus the fitted transient I/(D U)
+        tr_resp = sc.q * _pv(fit.transient, sc.sigma) / _pv(fit.den_s, sc.sigma)
+        G = G - tr_resp
+        transient_info = {
+            "coefficients_scaled": [float(v) for v in fit.transient],
+            "rms_relative": float(np.linalg.norm(tr_resp) / np.linalg.norm(G_raw)),
+            "fit_percent_uncorrected": fit_percent(Ghat, G_raw),
+        }
+    fit_pct = fit_percent(Ghat, G)
+    notes += _fit_notes(data, d, num, zeros, fit_pct, delay_mode)
+    message = "; ".join([fit.message] + notes)
+    frf = d.frf
+    params = {
+        "poles": poles, "zeros": zeros, "fmin": fmin, "fmax": fmax, "band_rule": d.band_rule,
+        "weight": d.weight_desc,
+        "delay": {"none": None, "auto": "auto", "fixed": delay_fixed}[delay_mode],
+        "stable": bool(stable),
+        "fixed": {k: [None if np.isnan(v) else float(v) for v in arr]
+                  for k, arr in (("num", num_fix), ("den", den_fix))},
+        "fixed_mask": {"num": list(~np.isnan(num_fix)), "den": list(~np.isnan(den_fix))},
+        "max_iter": int(max_iter), "min_coherence": float(min_coherence),
+        "covariance": covariance, "spectrum": spectrum, "scaling_rad_s": sc.w0,
+        "sk_iterations": int(sk_iter),
+        "transient": transient_info,
+        "parametrisation": parametrisation, "n_lines": int(freq.size),
+        "estimator": frf.estimator, "frf_params": dict(frf.params),
+    }
+    inp, out = d.inp, d.out
+    return TFEstimate(
+        num=num, den=den, num_std=num_std, den_std=den_std, delay=float(taux),
+        delay_std=delay_std, cov=full_cov, fit_percent=fit_pct,
+        band=(float(freq[0]), float(freq[-1])), converged=bool(fit.converged),
+        iterations=int(fit.iterations), message=message, freq=freq, measured=G,
+        coherence=d.coh, model_response=Ghat, input=inp, output=out,
+        input_unit=frf.input_units[frf.inputs.index(inp)],
+        output_unit=frf.output_units[frf.outputs.index(out)],
+        params=params, provenance=frf.provenance,
+    )
+
+
+# ---------------------------------------------------------------------------
+# the stages of tfest
+# ---------------------------------------------------------------------------
+@dataclass
+class _TfData:
+    """The measured FRF in the band to fit, and how each line is weighted."""
+
+    frf: FRF
+    inp: str
+    out: str
+    input_psd: np.ndarray | None    # input auto-spectrum of a full-record FRF (all lines)
+    input_dft: np.ndarray | None    # input DFT of a full-record FRF (all lines)
+    transient: bool                 # a transient (leakage) term is fitted
+    sel: np.ndarray                 # the FRF's lines in the band
+    band_rule: str
+    freq: np.ndarray
+    G: np.ndarray
+    coh: np.ndarray | None
+    where: str                      # names the pair and file in messages
+    w: np.ndarray                   # per-line weights
+    weight_desc: Any
+
+
+def _tf_data(data, input, output, spectrum, frf_options, transient, fmin, fmax,
+             min_coherence, weight) -> _TfData:
+    """The FRF to fit (estimated from a Record), its band and its weights."""
     frf, inp, out, input_psd, input_dft = _as_frf(data, input, output, spectrum, frf_options)
     if transient is None:
         transient = input_dft is not None
@@ -461,33 +563,48 @@ def tfest(
     w, weight_desc = _weights(weight, G, coh, freq_all, sel, min_coherence, where,
                               frf.params.get("n_averages"),
                               None if input_psd is None else input_psd[sel])
-    num_fix, den_fix = _parse_fixed(fixed, poles, zeros)
-    n_free = int(np.isnan(num_fix).sum() + np.isnan(den_fix[1:]).sum()) + (delay_mode == "auto")
-    n_tr = poles if transient else 0
-    n_used = int(np.count_nonzero(w > 0))
-    if n_free == 0:
-        raise ParameterError("every coefficient is fixed: nothing to estimate")
-    if 2 * n_used <= n_free + n_tr:
-        raise EstimationError(
-            f"{where}: {n_used} usable lines in {freq[0]:g}..{freq[-1]:g} Hz cannot determine "
-            f"{n_free + n_tr} parameters; widen the band or use a finer resolution"
-        )
+    return _TfData(frf, inp, out, input_psd, input_dft, transient, sel, band_rule, freq, G,
+                   coh, where, w, weight_desc)
 
-    omega = 2 * np.pi * freq
+
+@dataclass
+class _Scaled:
+    """The fit in the scaled frequency ``sigma = j omega / w0`` (ascending powers)."""
+
+    omega: np.ndarray
+    w0: float
+    sigma: np.ndarray
+    scale_num: np.ndarray
+    scale_den: np.ndarray
+    numf_s: np.ndarray              # fixed numerator coefficients, scaled; nan = free
+    denf_s: np.ndarray
+    sw: np.ndarray                  # sqrt of the weights
+    q: np.ndarray | None            # transient regressor, or None
+
+
+def _scaled_problem(d: _TfData, num_fix, den_fix, poles: int, zeros: int) -> _Scaled:
+    """The frequency scaling that keeps the normal equations well conditioned."""
+    omega = 2 * np.pi * d.freq
     w0 = float(np.sqrt(omega[0] * omega[-1]))
     sigma = 1j * omega / w0
     scale_num = w0 ** (np.arange(zeros + 1) - poles)          # ascending powers
     scale_den = w0 ** (np.arange(poles + 1) - poles)
     numf_s = num_fix[::-1] * scale_num                          # ascending, scaled, nan = free
     denf_s = den_fix[::-1] * scale_den
-    sw = np.sqrt(w)
+    sw = np.sqrt(d.w)
     # transient regressor 1/U, scaled so that sqrt(w)/|U| is of order one
     q = None
-    if transient:
-        U = input_dft[sel]
+    if d.transient:
+        w = d.w
+        U = d.input_dft[d.sel]
         q = np.where(w > 0, np.max(np.abs(U[w > 0])) / np.where(U == 0, 1.0, U), 0.0)
+    return _Scaled(omega, w0, sigma, scale_num, scale_den, numf_s, denf_s, sw, q)
 
-    # -- 1-2: linear initialisation, delay from the phase slope ----------------
+
+def _initial_fit(sc: _Scaled, G, w, delay_mode: str, delay_fixed: float):
+    """Steps 1-2: the linear (Levy, SK) start and, when free, the delay from the phase slope."""
+    sigma, omega, q = sc.sigma, sc.omega, sc.q
+    numf_s, denf_s = sc.numf_s, sc.denf_s
     tau = delay_fixed
     num_s, den_s, tr_s, sk_iter = _sanathanan_koerner(
         sigma, G * np.exp(1j * omega * tau), w, numf_s, denf_s, _shift(q, omega, tau))
@@ -499,21 +616,21 @@ def tfest(
             num_s, den_s, tr_s, k = _sanathanan_koerner(
                 sigma, G * np.exp(1j * omega * tau), w, numf_s, denf_s, _shift(q, omega, tau))
             sk_iter += k
-    notes = []
-    den_free = bool(np.isnan(denf_s[:-1]).all())
-    if stable and den_free and _unstable(den_s):
-        den_s = _reflect(den_s)
-        notes.append("unstable initial poles reflected into the left half plane")
+    return num_s, den_s, tr_s, tau, sk_iter
 
-    # -- 3-4: output-error refinement -------------------------------------------
-    problem = _OutputError(sigma, G, sw, numf_s, denf_s, delay_mode == "auto", w0, q)
-    fit = problem.solve_coefficients(num_s, den_s, tau * w0, max_iter, tr_s)
+
+def _refine(sc: _Scaled, G, delay_mode: str, num_s, den_s, tr_s, tau: float, max_iter: int,
+            stable: bool, den_free: bool, where: str, notes: list[str]):
+    """Steps 3-4: the output-error fit, redone in Hurwitz factors if its optimum is unstable."""
+    problem = _OutputError(sc.sigma, G, sc.sw, sc.numf_s, sc.denf_s, delay_mode == "auto",
+                           sc.w0, sc.q)
+    fit = problem.solve_coefficients(num_s, den_s, tau * sc.w0, max_iter, tr_s)
     parametrisation = "coefficients"
     if stable and _unstable(fit.den_s):
         if not den_free:
             raise EstimationError(
                 f"{where}: the best fit with the fixed denominator coefficients is unstable "
-                f"(poles {_fmt_roots(fit.den_s / scale_den)}); free them or pass stable=False"
+                f"(poles {_fmt_roots(fit.den_s / sc.scale_den)}); free them or pass stable=False"
             )
         fit = problem.solve_stable(fit.num_s, _reflect(fit.den_s), fit.taub, max_iter,
                                    fit.transient)
@@ -524,9 +641,15 @@ def tfest(
         raise EstimationError(f"{where}: stability could not be enforced")  # pragma: no cover
     if not np.all(np.isfinite(fit.resid)):
         raise EstimationError(f"{where}: the fit diverged (non-finite model response)")
+    return fit, parametrisation
 
-    # -- 5: uncertainty in physical units --------------------------------------
-    cov_s = _covariance(fit.jac, fit.resid, covariance, freq.size)
+
+def _physical_coefficients(fit: _Fit, sc: _Scaled, covariance: str, n_tr: int,
+                           delay_mode: str, zeros: int, poles: int):
+    """Step 5: coefficients, delay and their covariance in physical units (num, den, tau, cov)."""
+    w0, scale_num, scale_den = sc.w0, sc.scale_num, sc.scale_den
+    numf_s, denf_s = sc.numf_s, sc.denf_s
+    cov_s = _covariance(fit.jac, fit.resid, covariance, sc.omega.size)
     cov_s = fit.to_coefficient_cov(cov_s)             # over free [num_asc, den_asc, tau, I]
     k_coef = cov_s.shape[0] - n_tr
     cov_s = cov_s[:k_coef, :k_coef]                   # transient coefficients are nuisance
@@ -540,25 +663,14 @@ def tfest(
     cov_free = cov_s * np.outer(free_scale, free_scale)
     full_cov = _embed_cov(cov_free, np.isnan(numf_s), np.isnan(denf_s[:-1]),
                           delay_mode == "auto", zeros, poles)
-    std = np.sqrt(np.clip(np.diag(full_cov), 0, None))
-    num_std = std[:zeros + 1]
-    den_std = np.concatenate([[0.0], std[zeros + 1:zeros + 1 + poles]])
-    delay_std = float(std[-1])
+    return num, den, taux, full_cov
 
-    Ghat = np.polyval(num, 1j * omega) / np.polyval(den, 1j * omega) * np.exp(-1j * omega * taux)
-    G_raw = G
-    transient_info = None
-    if transient:
-        # leakage-corrected FRF: the measured ratio minus the fitted transient I/(D U)
-        tr_resp = q * _pv(fit.transient, sigma) / _pv(fit.den_s, sigma)
-        G = G - tr_resp
-        transient_info = {
-            "coefficients_scaled": [float(v) for v in fit.transient],
-            "rms_relative": float(np.linalg.norm(tr_resp) / np.linalg.norm(G_raw)),
-            "fit_percent_uncorrected": fit_percent(Ghat, G_raw),
-        }
-    fit_pct = fit_percent(Ghat, G)
-    weak = _weakly_excited(freq, None if input_psd is None else input_psd[sel])
+
+def _fit_notes(data, d: _TfData, num, zeros: int, fit_pct: float, delay_mode: str) -> list[str]:
+    """What the user should know about this fit: weak excitation, a missing delay, Welch bias."""
+    notes = []
+    input_psd, freq = d.input_psd, d.freq
+    weak = _weakly_excited(freq, None if input_psd is None else input_psd[d.sel])
     if weak:
         notes.append(weak)
     if delay_mode == "none":
@@ -572,32 +684,9 @@ def tfest(
         notes.append(f"Welch-averaged FRF of a {data.kind} run: each segment sees a transient, "
                      f"which biases the coefficients by up to several percent beyond their "
                      f"standard deviations; spectrum='full' is the estimate for this run")
-    message = "; ".join([fit.message] + notes)
-    params = {
-        "poles": poles, "zeros": zeros, "fmin": fmin, "fmax": fmax, "band_rule": band_rule,
-        "weight": weight_desc,
-        "delay": {"none": None, "auto": "auto", "fixed": delay_fixed}[delay_mode],
-        "stable": bool(stable),
-        "fixed": {k: [None if np.isnan(v) else float(v) for v in arr]
-                  for k, arr in (("num", num_fix), ("den", den_fix))},
-        "fixed_mask": {"num": list(~np.isnan(num_fix)), "den": list(~np.isnan(den_fix))},
-        "max_iter": int(max_iter), "min_coherence": float(min_coherence),
-        "covariance": covariance, "spectrum": spectrum, "scaling_rad_s": w0,
-        "sk_iterations": int(sk_iter),
-        "transient": transient_info,
-        "parametrisation": parametrisation, "n_lines": int(freq.size),
-        "estimator": frf.estimator, "frf_params": dict(frf.params),
-    }
-    return TFEstimate(
-        num=num, den=den, num_std=num_std, den_std=den_std, delay=float(taux),
-        delay_std=delay_std, cov=full_cov, fit_percent=fit_pct,
-        band=(float(freq[0]), float(freq[-1])), converged=bool(fit.converged),
-        iterations=int(fit.iterations), message=message, freq=freq, measured=G,
-        coherence=coh, model_response=Ghat, input=inp, output=out,
-        input_unit=frf.input_units[frf.inputs.index(inp)],
-        output_unit=frf.output_units[frf.outputs.index(out)],
-        params=params, provenance=frf.provenance,
-    )
+    return notes
+
+
 
 
 # ---------------------------------------------------------------------------
