@@ -970,22 +970,7 @@ def fit_greybox(
     >>> res.fit_percent["pitch/elevator"] > 97             # doctest: +SKIP
     True
     """
-    check_option("hold", hold, HOLDS)
-    check_option("estimator", estimator, ("H1", "H2", "Hv"))
-    stages = list(stages)
-    for s in stages:
-        check_option("stage", s, STAGES)
-    if not stages:
-        raise ParameterError("stages is empty: expected some of " + ", ".join(STAGES))
-    if not 0.0 <= min_coherence < 1.0:
-        raise ParameterError(f"min_coherence must be in [0, 1), got {min_coherence}")
-    if fmin is not None and fmax is not None and not fmin < fmax:
-        raise ParameterError(f"band: fmin {fmin} must be below fmax {fmax}")
-    if not (math.isfinite(skip_s) and skip_s >= 0):
-        raise ParameterError(f"skip_s must be a non-negative number of seconds, got {skip_s}")
-    if not isinstance(model, StateSpaceModel):
-        raise ParameterError(f"model is a {type(model).__name__}, expected a StateSpaceModel")
-    _check_stable(model, "prior")
+    stages = _checked_stages(model, stages, hold, estimator, min_coherence, fmin, fmax, skip_s)
     par = model.parametrisation()
     if isinstance(runs, Record):
         runs = [runs]
@@ -996,63 +981,11 @@ def fit_greybox(
                                  f"({run.U.shape[1] / run.fs:g} s long)")
     if frfs is not None and len(frfs) != len(prepared):
         raise ParameterError(f"got {len(frfs)} FRFs for {len(prepared)} runs; give one per run")
-    nps = []
-    for k, (rec, run) in enumerate(zip(runs, prepared)):
-        excited = None        # lines where the input is excited (known when we estimate)
-        if frfs is not None:
-            fr = frfs[k]
-            try:
-                sel = [fr._out(y) for y in model.outputs]
-                i = fr._in(run.excited)
-            except (ChannelError, ParameterError) as e:
-                raise ChannelError(f"{run.id}: FRF given does not fit the run: {e}") from e
-            coh = None if fr.coherence is None else fr.coherence[sel][:, [i]]
-            fr = FRF(fr.freq, fr.data[sel][:, [i]], [run.excited], list(model.outputs),
-                     coherence=coh, estimator=fr.estimator, params=fr.params)
-            nps.append(fr.params.get("nperseg"))
-        else:
-            n_seg = nperseg or _default_nperseg(rec)
-            fr, excited = _measured_frf(rec, run, model.outputs, n_seg, estimator)
-            nps.append(n_seg)
-        run.frf = fr
-        run.lines, run.weight = _select_lines(fr, excited, fmin, fmax, run.fs, min_coherence)
-        if frfs is None:
-            _check_excites(rec, run, nps[-1], fmin, fmax, min_coherence)
-        if run.lines.size < 3 and any(s != "time" for s in stages):
-            raise EstimationError(
-                f"{run.id}: only {run.lines.size} FRF lines in the band with coherence >= "
-                f"{min_coherence}; widen the band or lower min_coherence")
+    nps = _attach_frfs(model, runs, prepared, frfs, nperseg, estimator, fmin, fmax,
+                       min_coherence, stages)
     problem = _Problem(model, par, prepared, hold, skip_s)
-    # the frequency stages see the excited input of each run, the time stage
-    # every input a run moves: parameters of other inputs stay at the prior
-    seen = {"freq": {model.inputs.index(r.excited) for r in prepared},
-            "time": set().union(*(set(r.in_idx) for r in prepared))}
-    active = {k: np.array([_seen_by(q, v) for q in par.parameters]) for k, v in seen.items()}
-    if not active["time"].any():
-        raise ParameterError(
-            "no run moves an input with free entries: free parameters "
-            f"{', '.join(par.names)}; the runs move "
-            + ", ".join(sorted({model.inputs[i] for i in seen['time']})))
-    theta = par.prior.copy()
-    history = []
-    last = None
-    nfev = dict(_MAX_NFEV)
-    if isinstance(max_nfev, Mapping):
-        nfev.update(max_nfev)
-    elif max_nfev is not None:
-        nfev = {k: int(max_nfev) for k in STAGES}
-    for stage in stages:
-        t0 = time.perf_counter()
-        act = active["time" if stage == "time" else "freq"]
-        if not act.any():
-            continue
-        theta_new, sol = _solve_stage(problem, stage, theta, nfev[stage], act)
-        if not np.all(np.isfinite(theta_new)):
-            raise EstimationError(f"stage {stage!r} diverged (non-finite parameters)")
-        history.append({"stage": stage, "cost": float(sol.cost), "nfev": int(sol.nfev),
-                        "njev": int(sol.njev or 0), "converged": bool(sol.status > 0),
-                        "seconds": round(time.perf_counter() - t0, 3)})
-        theta, last = theta_new, (stage, sol, act)
+    active = _active_parameters(model, par, prepared)
+    theta, history, last = _run_stages(problem, par.prior.copy(), stages, active, max_nfev)
     fitted = par.to_model(theta)
     try:
         _check_stable(fitted, "fitted")
@@ -1066,14 +999,7 @@ def fit_greybox(
     cov = np.full((len(par), len(par)), np.inf)     # not identified by these runs
     cov[np.ix_(act, act)] = _covariance(sol_last, par.scales[act],
                                         problem.time_layout if stage_last == "time" else None)
-    std = np.sqrt(np.clip(np.diag(cov), 0, None))
-    parameters = []
-    for q, v, sd in zip(par.parameters, theta, std):
-        parameters.append({
-            "entry": q.name, "prior": q.prior, "fitted": float(v),
-            "change_pct": float(100 * (v / q.prior - 1)) if q.prior else math.nan,
-            "std": float(sd) if np.isfinite(sd) else math.nan,
-        })
+    parameters = _parameter_table(par, theta, cov)
     measured = [FRF(r.frf.freq[r.lines], r.frf.data[:, :, r.lines], r.frf.inputs, r.frf.outputs,
                     coherence=None if r.frf.coherence is None else r.frf.coherence[:, :, r.lines],
                     estimator=r.frf.estimator, params=r.frf.params)
@@ -1104,6 +1030,115 @@ def fit_greybox(
                 "n_parameters": len(par), "uncertainty_from": stage_last,
                 "not_identified": [q for q, a in zip(par.names, act) if not a]},
     )
+
+
+def _checked_stages(model, stages, hold, estimator, min_coherence, fmin, fmax,
+                    skip_s) -> list[str]:
+    """The options of :func:`fit_greybox` checked; the stages to run, in order."""
+    check_option("hold", hold, HOLDS)
+    check_option("estimator", estimator, ("H1", "H2", "Hv"))
+    stages = list(stages)
+    for s in stages:
+        check_option("stage", s, STAGES)
+    if not stages:
+        raise ParameterError("stages is empty: expected some of " + ", ".join(STAGES))
+    if not 0.0 <= min_coherence < 1.0:
+        raise ParameterError(f"min_coherence must be in [0, 1), got {min_coherence}")
+    if fmin is not None and fmax is not None and not fmin < fmax:
+        raise ParameterError(f"band: fmin {fmin} must be below fmax {fmax}")
+    if not (math.isfinite(skip_s) and skip_s >= 0):
+        raise ParameterError(f"skip_s must be a non-negative number of seconds, got {skip_s}")
+    if not isinstance(model, StateSpaceModel):
+        raise ParameterError(f"model is a {type(model).__name__}, expected a StateSpaceModel")
+    _check_stable(model, "prior")
+    return stages
+
+
+def _attach_frfs(model, runs, prepared, frfs, nperseg, estimator, fmin, fmax,
+                 min_coherence, stages) -> list:
+    """Each run's measured FRF (given or estimated), its lines and weights; the nperseg used."""
+    nps = []
+    for k, (rec, run) in enumerate(zip(runs, prepared)):
+        excited = None        # lines where the input is excited (known when we estimate)
+        if frfs is not None:
+            fr = frfs[k]
+            try:
+                sel = [fr._out(y) for y in model.outputs]
+                i = fr._in(run.excited)
+            except (ChannelError, ParameterError) as e:
+                raise ChannelError(f"{run.id}: FRF given does not fit the run: {e}") from e
+            coh = None if fr.coherence is None else fr.coherence[sel][:, [i]]
+            fr = FRF(fr.freq, fr.data[sel][:, [i]], [run.excited], list(model.outputs),
+                     coherence=coh, estimator=fr.estimator, params=fr.params)
+            nps.append(fr.params.get("nperseg"))
+        else:
+            n_seg = nperseg or _default_nperseg(rec)
+            fr, excited = _measured_frf(rec, run, model.outputs, n_seg, estimator)
+            nps.append(n_seg)
+        run.frf = fr
+        run.lines, run.weight = _select_lines(fr, excited, fmin, fmax, run.fs, min_coherence)
+        if frfs is None:
+            _check_excites(rec, run, nps[-1], fmin, fmax, min_coherence)
+        if run.lines.size < 3 and any(s != "time" for s in stages):
+            raise EstimationError(
+                f"{run.id}: only {run.lines.size} FRF lines in the band with coherence >= "
+                f"{min_coherence}; widen the band or lower min_coherence")
+    return nps
+
+
+def _active_parameters(model, par, prepared) -> dict[str, np.ndarray]:
+    """Which parameters the frequency stages and the time stage can see."""
+    # the frequency stages see the excited input of each run, the time stage
+    # every input a run moves: parameters of other inputs stay at the prior
+    seen = {"freq": {model.inputs.index(r.excited) for r in prepared},
+            "time": set().union(*(set(r.in_idx) for r in prepared))}
+    active = {k: np.array([_seen_by(q, v) for q in par.parameters]) for k, v in seen.items()}
+    if not active["time"].any():
+        raise ParameterError(
+            "no run moves an input with free entries: free parameters "
+            f"{', '.join(par.names)}; the runs move "
+            + ", ".join(sorted({model.inputs[i] for i in seen['time']})))
+    return active
+
+
+def _run_stages(problem: _Problem, theta: np.ndarray, stages: list[str],
+                active: dict[str, np.ndarray], max_nfev):
+    """Run the stages in order; the parameters, each stage's record, and the last stage run."""
+    history = []
+    last = None
+    nfev = dict(_MAX_NFEV)
+    if isinstance(max_nfev, Mapping):
+        nfev.update(max_nfev)
+    elif max_nfev is not None:
+        nfev = {k: int(max_nfev) for k in STAGES}
+    for stage in stages:
+        t0 = time.perf_counter()
+        act = active["time" if stage == "time" else "freq"]
+        if not act.any():
+            continue
+        theta_new, sol = _solve_stage(problem, stage, theta, nfev[stage], act)
+        if not np.all(np.isfinite(theta_new)):
+            raise EstimationError(f"stage {stage!r} diverged (non-finite parameters)")
+        history.append({"stage": stage, "cost": float(sol.cost), "nfev": int(sol.nfev),
+                        "njev": int(sol.njev or 0), "converged": bool(sol.status > 0),
+                        "seconds": round(time.perf_counter() - t0, 3)})
+        theta, last = theta_new, (stage, sol, act)
+    return theta, history, last
+
+
+def _parameter_table(par, theta: np.ndarray, cov: np.ndarray) -> list[dict]:
+    """One row per free parameter: prior, fitted, change and std."""
+    std = np.sqrt(np.clip(np.diag(cov), 0, None))
+    parameters = []
+    for q, v, sd in zip(par.parameters, theta, std):
+        parameters.append({
+            "entry": q.name, "prior": q.prior, "fitted": float(v),
+            "change_pct": float(100 * (v / q.prior - 1)) if q.prior else math.nan,
+            "std": float(sd) if np.isfinite(sd) else math.nan,
+        })
+    return parameters
+
+
 
 
 #: Half-width (bins) of the Daniell smoother of the residual spectra in the
@@ -1312,8 +1347,6 @@ def fit_input_column(
     -------
     InputColumnResult
     """
-    from .ssmodel import _kinematic_rows
-
     check_option("hold", hold, HOLDS)
     if input in model.inputs:
         raise ParameterError(f"input {input!r} is already in the model; inputs: "
@@ -1323,6 +1356,45 @@ def fit_input_column(
         runs = [runs]
     if not runs:
         raise ParameterError(f"no gust runs given to estimate the B column of {input!r}")
+    ext, free_rows = _with_free_column(model, input, rows)
+    n = model.n_states
+    par = ext.parametrisation()
+    M, y, layout, times, meas, runs_info = _column_regressors(ext, par, runs, input, hold,
+                                                              skip_s)
+    b, *_ = np.linalg.lstsq(M, y, rcond=None)
+    resid = y - M @ b
+    dof = max(y.size - b.size, 1)
+    s2 = float(resid @ resid) / dof
+    try:
+        Ninv = np.linalg.inv(M.T @ M)
+    except np.linalg.LinAlgError as e:
+        raise EstimationError(
+            f"B column of {input!r} is not identifiable from these runs "
+            "(singular normal matrix)") from e
+    # what the column does not explain is mostly the unmeasured turbulence's
+    # response: coloured, so the white-noise s^2 (M^T M)^-1 would be overconfident
+    cov = Ninv @ _coloured_noise_information(M, resid, layout, Ninv) @ Ninv
+    col = np.zeros(n)
+    std = np.full(n, np.nan)
+    for k, q in enumerate(par.parameters):
+        row = q.entries[0][1]
+        col[row] = b[k]
+        std[row] = math.sqrt(max(cov[k, k], 0.0))
+    fitted = model.with_input(input, col)
+    sims, fits = _column_fits(model, fitted, runs, input, hold, skip_s, meas)
+    return InputColumnResult(
+        model=fitted, input=input, column=col, std=std, fit_percent=fits, time=times,
+        measured=meas, simulated=sims,
+        params={"hold": hold, "skip_s": skip_s, "rows": [model.states[r] for r in free_rows],
+                "runs": runs_info, "residual_std": math.sqrt(s2),
+                "output_units": {o: runs[0].unit(o) for o in model.outputs}},
+    )
+
+
+def _with_free_column(model: StateSpaceModel, input: str, rows):
+    """The model with ``input`` added, only its B column free (in ``rows``); the free rows."""
+    from .ssmodel import _kinematic_rows
+
     if rows is None:
         free_rows = [k for k, kin in enumerate(_kinematic_rows(model.A)) if not kin]
     else:
@@ -1343,7 +1415,13 @@ def fit_input_column(
                         free_spec={}, bounds={}, ties={})
     for row in free_rows:
         ext.free["B"][row, -1] = True
-    par = ext.parametrisation()
+    return ext, free_rows
+
+
+def _column_regressors(ext: StateSpaceModel, par, runs: Sequence[Record], input: str,
+                       hold: str, skip_s: float):
+    """The weighted linear least-squares problem of the column over every run."""
+    model_outputs = ext.outputs
     sim = _Simulator(par, hold)
     theta0 = np.zeros(len(par))
     rows_all, rhs_all = [], []
@@ -1352,7 +1430,7 @@ def fit_input_column(
     layout = []
     for k, rec in enumerate(runs):
         name = _run_name(rec, k)
-        missing = [c for c in [input] + list(model.outputs) if c not in rec.names]
+        missing = [c for c in [input] + list(model_outputs) if c not in rec.names]
         if missing:
             raise ChannelError(f"{name}: channel(s) {', '.join(missing)} not in the run; "
                                f"the run has: {', '.join(rec.names)}")
@@ -1374,26 +1452,13 @@ def fit_input_column(
         runs_info.append({"id": name, "n_samples": rec.n_samples, "fs": rec.fs})
     M = np.vstack(rows_all)
     y = np.concatenate(rhs_all)
-    b, *_ = np.linalg.lstsq(M, y, rcond=None)
-    resid = y - M @ b
-    dof = max(y.size - b.size, 1)
-    s2 = float(resid @ resid) / dof
-    try:
-        Ninv = np.linalg.inv(M.T @ M)
-    except np.linalg.LinAlgError as e:
-        raise EstimationError(
-            f"B column of {input!r} is not identifiable from these runs "
-            "(singular normal matrix)") from e
-    # what the column does not explain is mostly the unmeasured turbulence's
-    # response: coloured, so the white-noise s^2 (M^T M)^-1 would be overconfident
-    cov = Ninv @ _coloured_noise_information(M, resid, layout, Ninv) @ Ninv
-    col = np.zeros(n)
-    std = np.full(n, np.nan)
-    for k, q in enumerate(par.parameters):
-        row = q.entries[0][1]
-        col[row] = b[k]
-        std[row] = math.sqrt(max(cov[k, k], 0.0))
-    fitted = model.with_input(input, col)
+    return M, y, layout, times, meas, runs_info
+
+
+def _column_fits(model: StateSpaceModel, fitted: StateSpaceModel, runs: Sequence[Record],
+                 input: str, hold: str, skip_s: float, meas: list):
+    """The fitted model's responses and fit per output (``meas`` gets the measured ones)."""
+    p = len(model.outputs)
     fit_par = fitted.replace(free={k: np.zeros_like(v) for k, v in fitted.free.items()})
     sims, fits = [], {}
     acc: dict[int, tuple[list, list]] = {}
@@ -1412,13 +1477,9 @@ def fit_input_column(
     for o, (a, c) in acc.items():
         fits[f"{model.outputs[o]}/{input}"] = round(
             fit_percent(np.concatenate(a), np.concatenate(c)), 3)
-    return InputColumnResult(
-        model=fitted, input=input, column=col, std=std, fit_percent=fits, time=times,
-        measured=meas, simulated=sims,
-        params={"hold": hold, "skip_s": skip_s, "rows": [model.states[r] for r in free_rows],
-                "runs": runs_info, "residual_std": math.sqrt(s2),
-                "output_units": {o: runs[0].unit(o) for o in model.outputs}},
-    )
+    return sims, fits
+
+
 
 
 def _simulate_model(model: StateSpaceModel, run: _Run, hold: str) -> np.ndarray:
