@@ -632,88 +632,21 @@ def _process(
     polarity: np.ndarray,
     prev_gap_s: np.ndarray | None = None,
 ) -> HammerResult:
-    from .spectral import frf_from_spectra
-
     n_hits, n = force_cuts.shape
     if n < 16 or resp_cuts.size == 0:
         raise EstimationError(
             f"the {n_hits} pulses found on channel {force!r} leave records of {n} samples: "
             "this does not look like hammer hits (a smooth or periodic force signal?)")
-    # overloads on the cut records
-    for k, hit in enumerate(hits):
-        if not hit.accepted:
-            continue
-        for name, x in [(force, force_cuts[k]), *zip(responses, resp_cuts[k])]:
-            ft = _flat_top(x, clip_samples)
-            if ft is not None:
-                hit.accepted = False
-                hit.reason = (
-                    f"overload: channel {name!r} is clipped ({ft[1]} samples at its extreme "
-                    f"{ft[0]:.6g})"
-                )
-                break
-    used = [k for k, h in enumerate(hits) if h.accepted]
-    if not used:
-        why = "; ".join(f"hit {h.hit}: {h.reason}" for h in hits)
-        raise EstimationError(f"all {len(hits)} hits rejected ({why})")
-
-    # sensor offsets of the responses: the pre-trigger mean (the median of
-    # the record where there is no usable pre-trigger)
-    if pretrigger >= 4:
-        resp_cuts = resp_cuts - np.mean(resp_cuts[:, :, :pretrigger], axis=2, keepdims=True)
-    else:
-        resp_cuts = resp_cuts - np.median(resp_cuts, axis=2, keepdims=True)
-    # the previous hit still ringing shows in the pre-trigger (modes with a
-    # period shorter than the pre-trigger; slower ones look like an offset
-    # there and are found from the poles below)
-    for k, hit in enumerate(hits):
-        hit.warning, hit.ringing_level, hit.pretrigger_level = "", None, None
-        if pretrigger >= 4:
-            peak = np.max(np.abs(resp_cuts[k]), axis=-1)
-            # amplitude of a sine with the pre-trigger's RMS: noise alone
-            # reaches PRETRIGGER_LIMIT only below ~29 dB SNR (the largest
-            # sample would at ~3x the noise, twice as often)
-            seg = resp_cuts[k, :, :pretrigger]
-            pre = math.sqrt(2) * np.sqrt(np.mean((seg - seg.mean(axis=-1, keepdims=True)) ** 2,
-                                                 axis=-1))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                hit.pretrigger_level = float(np.max(np.where(peak > 0, pre / peak, 0.0)))
+    used = _reject_overloads(hits, force_cuts, resp_cuts, force, responses, clip_samples)
+    resp_cuts = _remove_offsets(resp_cuts, hits, pretrigger)
     length = n / fs
     t = np.arange(n) / fs
     # exponential window: one tau for all hits, from the worst decaying one
     t_peak = float(np.median([events[k].main.peak for k in used])) / fs
     ratio, tau_auto = _exp_tau(resp_cuts[used], t_peak, length, end_level)
-    if isinstance(exp_window, str):
-        check_option("exp_window", exp_window, ("auto", "none"))
-        tau = tau_auto if exp_window == "auto" else None
-    elif exp_window is None:
-        tau = None
-    else:
-        tau = float(exp_window)
-        if not tau > 0:
-            raise ParameterError(f"exponential window time constant must be > 0 s, got {exp_window!r}")
-
-    def spectra(tau):
-        w_exp = np.exp(-t / tau) if tau else np.ones(n)
-        X, Y = [], []
-        f_end = taper = 0
-        for k in used:
-            ev = events[k]
-            wf, stop, taper = _force_window(n, fs, ev.end, ev.end - ev.start + 1)
-            f_end = max(f_end, stop)
-            # detection works on the pulse-positive force; the FRF on the force
-            # as measured (a sensor giving negative pulses keeps its sign)
-            X.append(np.fft.rfft(polarity[k] * force_cuts[k] * wf * w_exp))
-            Y.append(np.fft.rfft(resp_cuts[k] * w_exp, axis=-1))
-        X = np.array(X)  # (h, F)
-        Y = np.array(Y)  # (h, o, F)
-        Gxx = np.mean(np.abs(X) ** 2, axis=0)[None, None]
-        Gyy = np.mean(np.abs(Y) ** 2, axis=0)
-        Gyx = np.mean(Y * np.conj(X)[:, None, :], axis=0)[:, None, :]
-        H, coh = frf_from_spectra(Gxx, Gyy, Gyx, estimator)
-        return X, Y, Gxx, H, coh, f_end, taper
-
-    X, Y, Gxx, H, coh, f_end, taper = spectra(tau)
+    tau = _window_tau(exp_window, tau_auto)
+    X, Y, Gxx, H, coh, f_end, taper = _hit_spectra(force_cuts, resp_cuts, events, used,
+                                                   polarity, tau, t, fs, estimator)
     freq = np.fft.rfftfreq(n, 1 / fs)
 
     # band: where the hammer puts energy (force spectrum within 20 dB), and
@@ -731,43 +664,27 @@ def _process(
         raise ParameterError(f"band {fmin:g}..{fmax:g} Hz must lie inside 0..{fs / 2:g} Hz (fs/2)")
     params.update(fmin_hz=fmin, fmax_hz=fmax)
 
-    def make_frf(H, coh, tau, f_end):
-        return FRF(
-            freq=freq, data=H, inputs=[force], outputs=list(responses), coherence=coh,
-            estimator=estimator, input_units=[units[0]], output_units=list(units[1]),
-            params={
-                "method": "impact hammer", "n_averages": len(used), "hits_used": used,
-                "record_length_s": length, "resolution_hz": fs / n, "tau_s": tau,
-                "force_window_s": f_end / fs,
-                "amplitude_scaling": "none (H = Y/X of windowed records)",
-                **params,
-            },
-            provenance=provenance,
-        )
-
-    frf = make_frf(H, coh, tau, f_end)
+    frf = FRF(
+        freq=freq, data=H, inputs=[force], outputs=list(responses), coherence=coh,
+        estimator=estimator, input_units=[units[0]], output_units=list(units[1]),
+        params={
+            "method": "impact hammer", "n_averages": len(used), "hits_used": used,
+            "record_length_s": length, "resolution_hz": fs / n, "tau_s": tau,
+            "force_window_s": f_end / fs,
+            "amplitude_scaling": "none (H = Y/X of windowed records)",
+            **params,
+        },
+        provenance=provenance,
+    )
     modes = None
     per_hit: list[dict] = []
     mode_end = None
     if modal:
         order = min(max_order, _lines_in_band(freq, fmin, fmax) - 2)
         params["lscf_max_order"] = order
-        modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=order, tau=tau,
-                     neighbours=0.2 if band_given else 0.0,
-                     frf_type=frf_type)
-        # The envelope test above sees the modes that dominate the response;
-        # a weak, lightly damped mode (a low mode in acceleration) can still
-        # ring at the record end. Its pole is unaffected (the DFT of a cut
-        # free decay is rational with the same poles), but its FRF peak and
-        # residue are off by the cut factor |1 - exp(lambda T)|, up to its
-        # remaining amplitude: reported per mode from its measured pole.
-        decay_t = max(0.975 * length - t_peak, 0.0)
-        sig = (2 * np.pi * np.asarray(modes.params["freq_measured_hz"])
-               * np.asarray(modes.params["zeta_measured"]))
-        mode_end = np.exp(-sig * decay_t)
-        per_hit = _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type)
-        _fill_std(modes, per_hit)
-        modes, per_hit, mode_end = _drop_unrepeatable(modes, per_hit, mode_end, len(used))
+        modes, per_hit, mode_end = _hammer_modes(
+            frf, freq, X, Y, used, fmin, fmax, tau, frf_type, n_modes, order, band_given,
+            length, t_peak)
     _ringing_warnings(hits, modes, prev_gap_s, pretrigger / fs)
 
     env_after = ratio * math.exp(-(length * 0.975 - t_peak) / tau) if tau else ratio
@@ -789,15 +706,7 @@ def _process(
         ),
         "added_damping_at_fmax": (1.0 / (tau * 2 * np.pi * fmax)) if tau else 0.0,
     }
-
-    # pulses for the overview plot: +-3 contact times around each main peak
-    half = int(max(3 * max(events[k].end - events[k].start + 1 for k in range(n_hits)), 8))
-    pt = np.arange(-half, half + 1)
-    pulses = np.zeros((n_hits, pt.size))
-    for k, ev in enumerate(events):
-        idx = ev.main.peak + pt
-        ok = (idx >= 0) & (idx < n)
-        pulses[k, ok] = polarity[k] * force_cuts[k, idx[ok]]
+    pulses, pt = _pulses(events, polarity, force_cuts)
     return HammerResult(
         hits=hits, frf=frf, modes=modes, window=window, record_length_s=length,
         pretrigger_s=pretrigger / fs, per_hit=per_hit, pulses=pulses, pulse_time_s=pt / fs,
@@ -806,6 +715,131 @@ def _process(
                 "end_level": end_level, "n_modes": n_modes, "max_order": max_order,
                 "frf_type": frf_type, "clip_samples": clip_samples},
     )
+
+
+def _reject_overloads(hits: list[Hit], force_cuts: np.ndarray, resp_cuts: np.ndarray,
+                      force: str, responses: list[str], clip_samples: int) -> list[int]:
+    """Reject the hits with a clipped channel; the indices of the hits still accepted."""
+    for k, hit in enumerate(hits):
+        if not hit.accepted:
+            continue
+        for name, x in [(force, force_cuts[k]), *zip(responses, resp_cuts[k])]:
+            ft = _flat_top(x, clip_samples)
+            if ft is not None:
+                hit.accepted = False
+                hit.reason = (
+                    f"overload: channel {name!r} is clipped ({ft[1]} samples at its extreme "
+                    f"{ft[0]:.6g})"
+                )
+                break
+    used = [k for k, h in enumerate(hits) if h.accepted]
+    if not used:
+        why = "; ".join(f"hit {h.hit}: {h.reason}" for h in hits)
+        raise EstimationError(f"all {len(hits)} hits rejected ({why})")
+    return used
+
+
+def _remove_offsets(resp_cuts: np.ndarray, hits: list[Hit], pretrigger: int) -> np.ndarray:
+    """Responses without their sensor offsets; each hit's pre-trigger level recorded."""
+    # sensor offsets of the responses: the pre-trigger mean (the median of
+    # the record where there is no usable pre-trigger)
+    if pretrigger >= 4:
+        resp_cuts = resp_cuts - np.mean(resp_cuts[:, :, :pretrigger], axis=2, keepdims=True)
+    else:
+        resp_cuts = resp_cuts - np.median(resp_cuts, axis=2, keepdims=True)
+    # the previous hit still ringing shows in the pre-trigger (modes with a
+    # period shorter than the pre-trigger; slower ones look like an offset
+    # there and are found from the poles below)
+    for k, hit in enumerate(hits):
+        hit.warning, hit.ringing_level, hit.pretrigger_level = "", None, None
+        if pretrigger >= 4:
+            peak = np.max(np.abs(resp_cuts[k]), axis=-1)
+            # amplitude of a sine with the pre-trigger's RMS: noise alone
+            # reaches PRETRIGGER_LIMIT only below ~29 dB SNR (the largest
+            # sample would at ~3x the noise, twice as often)
+            seg = resp_cuts[k, :, :pretrigger]
+            pre = math.sqrt(2) * np.sqrt(np.mean((seg - seg.mean(axis=-1, keepdims=True)) ** 2,
+                                                 axis=-1))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                hit.pretrigger_level = float(np.max(np.where(peak > 0, pre / peak, 0.0)))
+    return resp_cuts
+
+
+def _window_tau(exp_window: Any, tau_auto: float | None) -> float | None:
+    """The exponential window's time constant: the automatic one, a given one, or none."""
+    if isinstance(exp_window, str):
+        check_option("exp_window", exp_window, ("auto", "none"))
+        tau = tau_auto if exp_window == "auto" else None
+    elif exp_window is None:
+        tau = None
+    else:
+        tau = float(exp_window)
+        if not tau > 0:
+            raise ParameterError(f"exponential window time constant must be > 0 s, got {exp_window!r}")
+    return tau
+
+
+def _hit_spectra(force_cuts: np.ndarray, resp_cuts: np.ndarray, events: list[_Event],
+                 used: list[int], polarity: np.ndarray, tau: float | None, t: np.ndarray,
+                 fs: float, estimator: str):
+    """The windowed hits' spectra averaged into the FRF (X, Y, Gxx, H, coh, force end, taper)."""
+    from .spectral import frf_from_spectra
+
+    n = force_cuts.shape[1]
+    w_exp = np.exp(-t / tau) if tau else np.ones(n)
+    X, Y = [], []
+    f_end = taper = 0
+    for k in used:
+        ev = events[k]
+        wf, stop, taper = _force_window(n, fs, ev.end, ev.end - ev.start + 1)
+        f_end = max(f_end, stop)
+        # detection works on the pulse-positive force; the FRF on the force
+        # as measured (a sensor giving negative pulses keeps its sign)
+        X.append(np.fft.rfft(polarity[k] * force_cuts[k] * wf * w_exp))
+        Y.append(np.fft.rfft(resp_cuts[k] * w_exp, axis=-1))
+    X = np.array(X)  # (h, F)
+    Y = np.array(Y)  # (h, o, F)
+    Gxx = np.mean(np.abs(X) ** 2, axis=0)[None, None]
+    Gyy = np.mean(np.abs(Y) ** 2, axis=0)
+    Gyx = np.mean(Y * np.conj(X)[:, None, :], axis=0)[:, None, :]
+    H, coh = frf_from_spectra(Gxx, Gyy, Gyx, estimator)
+    return X, Y, Gxx, H, coh, f_end, taper
+
+
+def _hammer_modes(frf: FRF, freq, X, Y, used, fmin, fmax, tau, frf_type, n_modes, order,
+                  band_given, length, t_peak):
+    """LSCF modes of the averaged FRF with their spread over hits; each mode's end level."""
+    modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=order, tau=tau,
+                 neighbours=0.2 if band_given else 0.0,
+                 frf_type=frf_type)
+    # The envelope test above sees the modes that dominate the response;
+    # a weak, lightly damped mode (a low mode in acceleration) can still
+    # ring at the record end. Its pole is unaffected (the DFT of a cut
+    # free decay is rational with the same poles), but its FRF peak and
+    # residue are off by the cut factor |1 - exp(lambda T)|, up to its
+    # remaining amplitude: reported per mode from its measured pole.
+    decay_t = max(0.975 * length - t_peak, 0.0)
+    sig = (2 * np.pi * np.asarray(modes.params["freq_measured_hz"])
+           * np.asarray(modes.params["zeta_measured"]))
+    mode_end = np.exp(-sig * decay_t)
+    per_hit = _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type)
+    _fill_std(modes, per_hit)
+    return _drop_unrepeatable(modes, per_hit, mode_end, len(used))
+
+
+def _pulses(events: list[_Event], polarity: np.ndarray, force_cuts: np.ndarray):
+    """Each hit's force pulse for the overview plot, +-3 contact times around its peak."""
+    n_hits, n = force_cuts.shape
+    half = int(max(3 * max(events[k].end - events[k].start + 1 for k in range(n_hits)), 8))
+    pt = np.arange(-half, half + 1)
+    pulses = np.zeros((n_hits, pt.size))
+    for k, ev in enumerate(events):
+        idx = ev.main.peak + pt
+        ok = (idx >= 0) & (idx < n)
+        pulses[k, ok] = polarity[k] * force_cuts[k, idx[ok]]
+    return pulses, pt
+
+
 
 
 def _lines_in_band(freq: np.ndarray, fmin: float, fmax: float) -> int:
