@@ -397,6 +397,13 @@ def _check_value(k: Key, v: Any, prefix: str) -> Any:
 # --------------------------------------------------------------------------
 # key tables shared by several types
 # --------------------------------------------------------------------------
+def _welch_default(name: str) -> Any:
+    """A Welch default from its one home, :class:`sysid.estimate.spectral.WelchOptions`."""
+    from ..estimate.spectral import WelchOptions
+
+    return WelchOptions.__dataclass_fields__[name].default
+
+
 BAND = (Key("fmin", NUM, doc="Lower band edge in Hz."),
         Key("fmax", NUM, doc="Upper band edge in Hz."))
 WELCH = (
@@ -404,9 +411,10 @@ WELCH = (
         doc="Segment length in samples (default: chosen from the record length and kind; "
             "the rule is reported)."),
     Key("resolution", NUM, doc="Target frequency resolution in Hz (instead of --nperseg)."),
-    Key("window", (str,), "hann", doc="Any scipy.signal.get_window name."),
-    Key("overlap", NUM, 0.5, bounds=(0.0, 1.0), doc="Segment overlap fraction."),
-    Key("detrend", (str,), "constant", choices=("constant", "linear", "none"),
+    Key("window", (str,), _welch_default("window"), doc="Any scipy.signal.get_window name."),
+    Key("overlap", NUM, _welch_default("overlap"), bounds=(0.0, 1.0),
+        doc="Segment overlap fraction."),
+    Key("detrend", (str,), _welch_default("detrend"), choices=("constant", "linear", "none"),
         doc="Per-segment detrending."),
 )
 OF = Key("of", (str,), required=True, kind="analysis",
