@@ -51,10 +51,10 @@ import scipy.optimize
 from ..core import Record
 from ..errors import DataError, EstimationError, ParameterError
 from ..fit.greybox import (
-    _default_nperseg,
-    _measured_frf,
-    _prepare_runs,
-    _select_lines,
+    default_nperseg,
+    measured_frf,
+    prepare_runs,
+    select_lines,
 )
 from ..fit.ssmodel import StateSpaceModel
 
@@ -99,12 +99,12 @@ def coupling_entries(model: StateSpaceModel) -> list[str]:
 
 
 def _prepare(model, runs, q_values, fmin, fmax, nperseg, min_coherence) -> list[_QRun]:
-    prepared = _prepare_runs(model, runs, None)
+    prepared = prepare_runs(model, runs, None)
     out = []
     for rec, run, q in zip(runs, prepared, q_values):
-        nps = nperseg or _default_nperseg(rec)
-        fr, excited = _measured_frf(rec, run, model.outputs, nps, "H1")
-        lines, _ = _select_lines(fr, excited, fmin, fmax, run.fs, min_coherence)
+        nps = nperseg or default_nperseg(rec)
+        fr, excited = measured_frf(rec, run, model.outputs, nps, "H1")
+        lines, _ = select_lines(fr, excited, fmin, fmax, run.fs, min_coherence)
         if lines.size < 5:
             raise DataError(f"{run.id}: only {lines.size} FRF lines in the band with coherence "
                             f">= {min_coherence}; the run cannot inform the model")

@@ -550,7 +550,7 @@ class DecaySegment:
         return signal.sosfiltfilt(self.sos, x) if self.sos is not None else x
 
 
-def _check_band(fmin: float, fmax: float, fs: float, where: str) -> None:
+def check_band(fmin: float, fmax: float, fs: float, where: str) -> None:
     nyq = fs / 2.0
     if not (np.isfinite(fmin) and np.isfinite(fmax)) or fmin <= 0 or fmax >= nyq or fmin >= fmax:
         raise ParameterError(
@@ -713,7 +713,7 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
                 f"expected 0 < {name} < Nyquist = {nyq:g} Hz"
             )
     if fmin is not None and fmax is not None:
-        _check_band(fmin, fmax, fs, where)
+        check_band(fmin, fmax, fs, where)
     # excitation
     if input is None and start is None:
         ins = [c for c in record.by_role("input") if c != channel]
@@ -758,7 +758,7 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
         band = (fmin if fmin is not None else auto_lo,
                 fmax if fmax is not None else min(auto_hi, 0.9 * nyq))
         if band[0] is not None:
-            _check_band(band[0], band[1], fs, where)
+            check_band(band[0], band[1], fs, where)
         sos = _filter_sos(band, fs, order)
         settle = _settling_time(sos, fs)
         yf = signal.sosfiltfilt(sos, y - offset)

@@ -34,7 +34,7 @@ import numpy as np
 
 from ..core import Provenance, Record, power_unit, summary_html
 from ..errors import EstimationError, ParameterError
-from .spectral import EXCITED_DB, Spectrum, _check_band, psd
+from .spectral import EXCITED_DB, Spectrum, check_band, psd
 
 __all__ = [
     "PEAK_KIND",
@@ -300,7 +300,7 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
         fmin, fmax, by = _sweep_band(source, spec.params["sweep"])
         band_rule = (f"excited band: {by!r} (the widest sweep) within "
                      f"{EXCITED_DB:g} dB of its maximum")
-    lo, hi = _check_band(fmin, fmax, fs)
+    lo, hi = check_band(fmin, fmax, fs)
     inband = np.flatnonzero((f >= lo) & (f <= hi))
     if spec.params.get("detrend", "constant") is not False:
         # Detrending empties the DC line, so the first lines would rise to

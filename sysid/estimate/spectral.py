@@ -241,7 +241,7 @@ def choose_nperseg(n_samples: int, fs: float, kind: str = "other",
     return nperseg, f"{label}: largest power of two giving >= {min_avg} averages at {pct} overlap"
 
 
-def _check_band(fmin: float | None, fmax: float | None, fs: float) -> tuple[float, float]:
+def check_band(fmin: float | None, fmax: float | None, fs: float) -> tuple[float, float]:
     nyq = fs / 2.0
     lo = 0.0 if fmin is None else float(fmin)
     hi = nyq if fmax is None else float(fmax)
@@ -806,7 +806,7 @@ def _estimate_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[str
     check_option("estimator", estimator, ESTIMATORS)
     n_in = len(inputs)
     _check_finite(x, inputs + outputs, source)
-    lo, hi = _check_band(fmin, fmax, fs)
+    lo, hi = check_band(fmin, fmax, fs)
     kind_given = kind if kind_given is None else kind_given
     if (sweep is not None and kind == "sweep" and opts.nperseg is None
             and opts.resolution is None and n_in == 1):
@@ -1298,7 +1298,7 @@ def psd(record: Record, channels: str | Sequence[str] | None = None, *,
     names = record.names if channels is None else _channel_list(channels, "")
     x = _channel_rows(record, [record.index(n) for n in names])
     _check_finite(x, names, record.provenance.source)
-    lo, hi = _check_band(fmin, fmax, record.fs)
+    lo, hi = check_band(fmin, fmax, record.fs)
     kind, sweep = record_kind(record, names)
     s = _setup(x.shape[1], record.fs, opts, kind=kind,
                sweep_psd=_sweep_label(record.kind, kind))

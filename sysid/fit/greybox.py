@@ -241,7 +241,7 @@ def _excited_input(model: StateSpaceModel, rec: Record, name: str) -> tuple[str,
     return best, present
 
 
-def _prepare_runs(model: StateSpaceModel, runs: Sequence[Record], excitation) -> list[_Run]:
+def prepare_runs(model: StateSpaceModel, runs: Sequence[Record], excitation) -> list[_Run]:
     if isinstance(runs, Record):
         runs = [runs]
     if not runs:
@@ -617,7 +617,7 @@ def _solve_stage(problem: _Problem, stage: str, theta0: np.ndarray, max_nfev: in
 # ---------------------------------------------------------------------------
 # measured FRFs
 # ---------------------------------------------------------------------------
-def _measured_frf(rec: Record, run: _Run, outputs, nperseg, estimator) -> tuple[FRF, np.ndarray]:
+def measured_frf(rec: Record, run: _Run, outputs, nperseg, estimator) -> tuple[FRF, np.ndarray]:
     """FRF of the outputs w.r.t. the excited input, and where the input is excited.
 
     A line counts as excited where the input autospectrum is within
@@ -674,7 +674,7 @@ def _check_excites(rec: Record, run: _Run, nperseg: int, fmin, fmax, min_coheren
             "a run with the surfaces at rest (gust, ambient) cannot adjust the model")
 
 
-def _default_nperseg(rec: Record) -> int:
+def default_nperseg(rec: Record) -> int:
     """Segment length whose 50%-overlapped segments tile the whole run.
 
     A sweep excites its top frequencies only in the last seconds; the usual
@@ -687,7 +687,7 @@ def _default_nperseg(rec: Record) -> int:
     return int(nps - nps % 2) if k > 1 else n
 
 
-def _select_lines(frf: FRF, excited, fmin, fmax, fs, min_coherence):
+def select_lines(frf: FRF, excited, fmin, fmax, fs, min_coherence):
     f = frf.freq
     keep = (f > 0) & (f < 0.45 * fs)
     if excited is not None:
@@ -974,7 +974,7 @@ def fit_greybox(
     par = model.parametrisation()
     if isinstance(runs, Record):
         runs = [runs]
-    prepared = _prepare_runs(model, runs, excitation)
+    prepared = prepare_runs(model, runs, excitation)
     for run in prepared:
         if skip_s * run.fs >= run.U.shape[1] - 10:
             raise ParameterError(f"{run.id}: skip_s {skip_s} s leaves nothing of the run "
@@ -1072,11 +1072,11 @@ def _attach_frfs(model, runs, prepared, frfs, nperseg, estimator, fmin, fmax,
                      coherence=coh, estimator=fr.estimator, params=fr.params)
             nps.append(fr.params.get("nperseg"))
         else:
-            n_seg = nperseg or _default_nperseg(rec)
-            fr, excited = _measured_frf(rec, run, model.outputs, n_seg, estimator)
+            n_seg = nperseg or default_nperseg(rec)
+            fr, excited = measured_frf(rec, run, model.outputs, n_seg, estimator)
             nps.append(n_seg)
         run.frf = fr
-        run.lines, run.weight = _select_lines(fr, excited, fmin, fmax, run.fs, min_coherence)
+        run.lines, run.weight = select_lines(fr, excited, fmin, fmax, run.fs, min_coherence)
         if frfs is None:
             _check_excites(rec, run, nps[-1], fmin, fmax, min_coherence)
         if run.lines.size < 3 and any(s != "time" for s in stages):
@@ -1434,7 +1434,7 @@ def _column_regressors(ext: StateSpaceModel, par, runs: Sequence[Record], input:
         if missing:
             raise ChannelError(f"{name}: channel(s) {', '.join(missing)} not in the run; "
                                f"the run has: {', '.join(rec.names)}")
-        prepared = _prepare_runs(ext, [rec], [input])[0]
+        prepared = prepare_runs(ext, [rec], [input])[0]
         skip = int(round(skip_s * rec.fs))
         # With theta = 0 the new input contributes nothing: Yhat is the known
         # inputs' response; the sensitivities are the regressors (linear model).
@@ -1463,7 +1463,7 @@ def _column_fits(model: StateSpaceModel, fitted: StateSpaceModel, runs: Sequence
     sims, fits = [], {}
     acc: dict[int, tuple[list, list]] = {}
     for k, rec in enumerate(runs):
-        prepared = _prepare_runs(fitted, [rec], [input])[0]
+        prepared = prepare_runs(fitted, [rec], [input])[0]
         skip = int(round(skip_s * rec.fs))
         Yhat = _simulate_model(fit_par, prepared, hold)[:, skip:]
         Yhat = Yhat - Yhat.mean(axis=1, keepdims=True)

@@ -161,7 +161,7 @@ def test_simulation_matches_scipy_lsim():
     rec = sysid.Record(np.c_[u, np.zeros((t.size, 2)), np.ones((t.size, 2)) * t[:, None]], 200.0,
                        INPUTS + OUTPUTS)
     m = model_of(true)
-    run = gb._prepare_runs(m, [rec], None)[0]
+    run = gb.prepare_runs(m, [rec], None)[0]
     # inputs are taken relative to their trim (mean of the first 10 samples)
     _, y_ref, _ = scipy.signal.lsim(scipy.signal.StateSpace(A, B[:, [0]], C, D[:, [0]]),
                                     u - u[:10].mean(), t)
@@ -173,10 +173,10 @@ def test_analytic_jacobians_match_finite_differences(article):
     true, prior, recs = article
     m = model_of(prior)
     par = m.parametrisation()
-    runs = gb._prepare_runs(m, recs[:2], None)
+    runs = gb.prepare_runs(m, recs[:2], None)
     for rec, run in zip(recs, runs):
-        run.frf, excited = gb._measured_frf(rec, run, OUTPUTS, gb._default_nperseg(rec), "H1")
-        run.lines, run.weight = gb._select_lines(run.frf, excited, None, None, run.fs, 0.6)
+        run.frf, excited = gb.measured_frf(rec, run, OUTPUTS, gb.default_nperseg(rec), "H1")
+        run.lines, run.weight = gb.select_lines(run.frf, excited, None, None, run.fs, 0.6)
     prob = gb._Problem(m, par, runs, "foh", 0.0)
     rng = np.random.default_rng(0)
     for kind in ("logmag", "log", "time"):
@@ -566,9 +566,9 @@ def test_run_with_surfaces_at_rest_is_refused(article):
     # a sweep measured by the same noisy pots (20 dB below it) is still an excitation
     noisy = recs[0].replace(data=np.c_[recs[0].data[:, :3] + 0.1 * recs[0].data[:, :1].std()
                                        * rng.standard_normal((n, 3)), recs[0].data[:, 3:]])
-    run = gb._prepare_runs(model_of(prior), [noisy], None)[0]
-    nps = gb._default_nperseg(noisy)
-    run.frf, excited = gb._measured_frf(noisy, run, OUTPUTS, nps, "H1")
+    run = gb.prepare_runs(model_of(prior), [noisy], None)[0]
+    nps = gb.default_nperseg(noisy)
+    run.frf, excited = gb.measured_frf(noisy, run, OUTPUTS, nps, "H1")
     gb._check_excites(noisy, run, nps, None, None, 0.6)
 
 
