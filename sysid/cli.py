@@ -546,7 +546,7 @@ def frf(file: Path, input_: str, outputs: tuple[str, ...], estimator: str, npers
 
     from .campaign.analyses import analyse
     from .files import check_output
-    from .io import read
+    from .io import read, write
     from .io.results import FRF_EXTENSIONS
 
     if out is not None:
@@ -558,7 +558,7 @@ def frf(file: Path, input_: str, outputs: tuple[str, ...], estimator: str, npers
                                  **_welch_kwargs(nperseg, resolution, window, overlap, detrend,
                                                  fmin, fmax)})
         if out is not None:
-            h.write(out)
+            write(h, out)
     result = {"file": str(file), **h.summary()}
     if out is not None:
         result["out"] = str(out)
@@ -602,7 +602,7 @@ def psd(file: Path, channels: tuple[str, ...], nperseg, resolution, window, over
 
     from .campaign.analyses import analyse
     from .files import check_output
-    from .io import read
+    from .io import read, write
     from .io.results import SPECTRUM_EXTENSIONS
 
     # every output is checked before anything is computed: all are written or none
@@ -615,7 +615,7 @@ def psd(file: Path, channels: tuple[str, ...], nperseg, resolution, window, over
                                   **_welch_kwargs(nperseg, resolution, window, overlap, detrend,
                                                   fmin, fmax)})
     if out is not None:
-        sp.write(out)
+        write(sp, out)
     result = {"file": str(file), **sp.summary()}
     if out is not None:
         result["out"] = str(out)
@@ -729,7 +729,7 @@ def hammer(files: tuple[Path, ...], force: str, responses: tuple[str, ...], fmin
     Example: sysid hammer ref1.uff ref2.uff --force F --response a1 --response a2 --json
     """
     from .campaign.analyses import analyse
-    from .io import read
+    from .io import read, write
 
     if out is not None:
         from .files import check_output
@@ -749,7 +749,7 @@ def hammer(files: tuple[Path, ...], force: str, responses: tuple[str, ...], fmin
         res = analyse("hammer", rec, params)
     summary = {"file": str(file), **res.summary()}
     if out is not None:
-        res.frf.write(out)
+        write(res.frf, out)
         summary["out"] = str(out)
     _save_plot(res, plot_path, summary)
     out = summary
@@ -797,7 +797,7 @@ def _hammer_multi(files: tuple[Path, ...], params: dict, out: Path | None,
                   plot_path: Path | None, as_json: bool) -> None:
     """``sysid hammer A B ...``: one reference per file (see :func:`hammer`)."""
     from .campaign.analyses import analyse
-    from .io import read
+    from .io import read, write
 
     recs = []
     for file in files:
@@ -806,7 +806,7 @@ def _hammer_multi(files: tuple[Path, ...], params: dict, out: Path | None,
     res = analyse("hammer-multi", recs, params)
     summary = {"files": [str(f) for f in files], **res.summary()}
     if out is not None:
-        res.frf.write(out)
+        write(res.frf, out)
         summary["out"] = str(out)
     _save_plot(res, plot_path, summary)
     if as_json:
@@ -951,7 +951,7 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
     """
     from .campaign.analyses import Context, analyse
     from .files import check_output
-    from .io import read
+    from .io import read, write_model
 
     if save:
         check_output(save, "--save model", (".toml", ".json"))
@@ -966,7 +966,7 @@ def tfest(file: Path, input_: str, output: str, poles: int, zeros: int, fmin: fl
         }, context=Context(records=lambda _run: val_rec))
     est, val, cmp_ = ident.estimate, ident.validation, ident.comparison
     if save:
-        ident.save(save)
+        write_model(ident.estimate, save)
     if not est.converged:
         click.echo(f"warning: {file}: {est.message}", err=True)
     out = {**ident.summary(), "file": str(file), "model_file": str(save) if save else None}
@@ -1051,7 +1051,7 @@ def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: fl
     """
     from .campaign.analyses import analyse
     from .files import check_output
-    from .io import read
+    from .io import read, write_model
 
     if out:
         check_output(out, "--out model", (".toml",))
@@ -1069,7 +1069,7 @@ def greybox(model_file: Path, runs: tuple[Path, ...], out: Path | None, fmin: fl
         exc.args = (msg,)
         raise
     if out:
-        res.save(out)
+        write_model(res.model, out)
     summary = res.summary()
     summary["model_file"] = str(model_file)
     summary["runs"] = [str(p) for p in runs]

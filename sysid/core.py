@@ -1,4 +1,4 @@
-"""The core objects every layer passes along: :class:`Record` and :class:`FRF`.
+"""The core objects every layer passes along: :class:`Record`, :class:`FRF` and :class:`Spectrum`.
 
 A :class:`Record` is what every reader returns: uniformly sampled channels as
 one 2-D float array (``data[:, k]`` is channel ``k``), the sample rate, one
@@ -9,6 +9,9 @@ history of processing applied since).
 Records are immutable in spirit: processing returns a new Record whose
 provenance history has one more entry, so every derived number can be traced
 back to the raw file and the parameters used.
+
+Core objects open no files: :mod:`sysid.io` reads and writes them
+(``sysid.io.write(obj, path)``, ``sysid.io.read_frf``, ``sysid.io.read_spectrum``).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import dataclasses
 import hashlib
 import html
 import json
+import math
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -31,6 +35,7 @@ __all__ = [
     "Provenance",
     "Record",
     "FRF",
+    "Spectrum",
     "check_option",
     "json_default",
     "apply_channel_meta",
@@ -595,32 +600,6 @@ class FRF:
             "params": self.params,
         }
 
-    def to_parquet(self, path: Any) -> None:
-        """Write :meth:`to_pandas` atomically; see :func:`sysid.io.results.write_frf_parquet`."""
-        from .io.results import write_frf_parquet
-
-        write_frf_parquet(self, path)
-
-    @classmethod
-    def from_parquet(cls, path: Any) -> "FRF":
-        """Read a file written by :meth:`to_parquet`; see :func:`sysid.io.results.read_frf_parquet`."""
-        from .io.results import read_frf_parquet
-
-        return read_frf_parquet(path)
-
-    def to_uff(self, path: Any) -> None:
-        """Write UFF-58 records; delegates to :func:`sysid.io.uff.write_frf`."""
-        from .io.uff import write_frf
-
-        write_frf(self, path)
-
-    def write(self, path: Any) -> None:
-        """Write the FRF table atomically: ``.parquet``, ``.csv`` or ``.uff`` by extension
-        (:func:`sysid.io.results.write_frf`)."""
-        from .io.results import write_frf
-
-        write_frf(self, path)
-
     def plot(self, ax: Any = None, **kwargs: Any):
         """Bode magnitude/phase with coherence; see :func:`sysid.plot.frf.plot_frf`.
 
@@ -647,6 +626,121 @@ class FRF:
             f"{self.freq.size} lines, {self.freq[0]:g}..{self.freq[-1]:g} Hz>"
             if self.freq.size else "<FRF (empty)>"
         )
+
+
+@dataclass(eq=False)
+class Spectrum:
+    """One-sided power spectral densities of channels.
+
+    Parameters
+    ----------
+    freq : ndarray (F,)
+        Hz.
+    psd : ndarray (n_channels, F)
+        Density in ``unit**2 / Hz``.
+    channels : list of str
+    units : list of str
+        Unit of each channel (the PSD is in unit^2/Hz).
+    params : dict
+        nperseg, window, n_averages, resolution_hz, nperseg_rule, ...
+    provenance : Provenance
+    """
+
+    freq: np.ndarray
+    psd: np.ndarray
+    channels: list[str]
+    units: list[str] = field(default_factory=list)
+    params: dict = field(default_factory=dict)
+    provenance: Provenance = field(default_factory=Provenance)
+
+    def __post_init__(self) -> None:
+        self.freq = np.asarray(self.freq, dtype=float)
+        self.psd = np.atleast_2d(np.asarray(self.psd, dtype=float))
+        if self.psd.shape != (len(self.channels), self.freq.size):
+            raise DataError(
+                f"PSD shape {self.psd.shape} does not match ({len(self.channels)} channels, "
+                f"{self.freq.size} freqs)"
+            )
+        if not self.units:
+            self.units = [""] * len(self.channels)
+
+    def of(self, channel: str) -> np.ndarray:
+        """PSD of one channel."""
+        if channel not in self.channels:
+            raise ChannelError(
+                f"no channel {channel!r} in spectrum; available: {', '.join(self.channels)}"
+            )
+        return self.psd[self.channels.index(channel)]
+
+    def random_error(self) -> float:
+        """Normalised 1-sigma random error of each PSD line, ``1 / sqrt(n_d)``.
+
+        ``n_d`` is the effective number of independent averages of the
+        overlapped segments (``params["n_averages_effective"]``).
+        """
+        n_d = self.params.get("n_averages_effective") or self.params.get("n_averages")
+        if not n_d:
+            raise ParameterError("spectrum params carry no n_averages; its random error is unknown")
+        return 1.0 / math.sqrt(float(n_d))
+
+    def rms(self, channel: str, fmin: float | None = None, fmax: float | None = None) -> float:
+        """RMS in a band, from the integral of the PSD (Parseval)."""
+        p = self.of(channel)
+        lo = self.freq[0] if fmin is None else fmin
+        hi = self.freq[-1] if fmax is None else fmax
+        keep = (self.freq >= lo) & (self.freq <= hi)
+        df = self.params.get("resolution_hz", float(self.freq[1] - self.freq[0]))
+        return float(np.sqrt(np.sum(p[keep]) * df))
+
+    def summary(self) -> dict:
+        """The JSON summary ``sysid psd --json`` prints: ``channels``, ``freq``,
+        ``psd`` ({channel: list}), ``units`` ({channel: unit^2/Hz}),
+        ``random_error`` (normalised 1-sigma of a line, None if unknown), ``params``."""
+        n_d = self.params.get("n_averages_effective") or self.params.get("n_averages")
+        return {
+            "channels": list(self.channels), "freq": self.freq.tolist(),
+            "psd": {c: self.psd[k].tolist() for k, c in enumerate(self.channels)},
+            "units": {c: power_unit(u) for c, u in zip(self.channels, self.units)},
+            "random_error": self.random_error() if n_d else None,
+            "params": self.params,
+        }
+
+    def to_pandas(self):
+        """DataFrame indexed by ``freq_hz``, one column per channel (unit^2/Hz)."""
+        import pandas as pd
+
+        df = pd.DataFrame(self.psd.T, columns=self.channels,
+                          index=pd.Index(self.freq, name="freq_hz"))
+        df.attrs.update({"units": dict(zip(self.channels, self.units)), "params": self.params})
+        return df
+
+    def unit_of(self, channel: str) -> str:
+        """Unit of the PSD of ``channel``: ``(m/s^2)^2/Hz`` for a channel in ``m/s^2``."""
+        self.of(channel)  # a ChannelError naming the channels there are
+        return power_unit(self.units[self.channels.index(channel)])
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """Log-log PSD plot; see :func:`sysid.plot.spectrum.plot_spectrum`.
+
+        Returns a :class:`sysid.plot.Plot`.
+        """
+        from .plot.spectrum import plot_spectrum
+
+        return plot_spectrum(self, ax=ax, **kwargs)
+
+    def _repr_html_(self) -> str:
+        rows: dict[str, Any] = {
+            "lines": int(self.freq.size),
+            "band (Hz)": [float(self.freq[0]), float(self.freq[-1])] if self.freq.size else None,
+            "averages": self.params.get("n_averages"),
+        }
+        for c in self.channels:
+            rows[f"rms {c}"] = self.rms(c) if self.freq.size > 1 else None
+        return summary_html(f"PSD of {', '.join(self.channels)}", rows)
+
+    def __repr__(self) -> str:
+        return (f"<Spectrum {', '.join(self.channels)}: {self.freq.size} lines, "
+                f"{self.freq[0]:g}..{self.freq[-1]:g} Hz>")
 
 
 def summary_html(title: str, rows: Mapping[str, Any]) -> str:

@@ -189,7 +189,7 @@ def test_info_describes_an_frf_table_and_ingest_refuses_it(tmp_path):
     frf = sysid.FRF(f, h, inputs=["cmd"], outputs=["pos"], coherence=np.full(40, 0.99),
                     estimator="H1", input_units=["deg"], output_units=["deg"])
     p = tmp_path / "h.parquet"
-    frf.to_parquet(p)
+    sysid.io.write(frf, p)
     r = run("info", p, "--json")
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)

@@ -12,7 +12,7 @@ from click.testing import CliRunner
 
 from sysid.cli import cli
 from sysid.fit.greybox import modal_table
-from sysid.fit.ssmodel import load_model, save_model
+from sysid.io.model import read_ss_model as load_model, write_ss_model as save_model
 from sysid.io import parquet
 
 

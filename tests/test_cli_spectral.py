@@ -93,7 +93,7 @@ def test_frf_out_parquet_and_csv(filter_csv, tmp_path):
             "--nperseg", "512", "--fmin", "1", "--fmax", "20", "--out", out_pq, "--json")
     assert r.exit_code == 0, r.output
     js = json.loads(r.stdout)
-    back = sysid.FRF.from_parquet(out_pq)
+    back = sysid.io.read_frf(out_pq)
     assert back.estimator == "H2" and back.params["nperseg"] == 512
     np.testing.assert_allclose(back.pair("y").real, js["outputs"]["y"]["re"], rtol=1e-12)
     assert back.freq[0] >= 1.0 and back.freq[-1] <= 20.0

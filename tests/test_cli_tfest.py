@@ -11,7 +11,7 @@ import scipy.signal as sig
 from click.testing import CliRunner
 
 from sysid.cli import cli
-from sysid.fit.tfmodel import load_model
+from sysid.io.model import read_tf_model as load_model
 
 FS = 500.0
 NUM, DEN = [1394.0], [1.0, 62.2, 1461.0]

@@ -6,9 +6,9 @@ import importlib
 
 
 def test_fit_face():
-    from sysid.fit import load_ss_model, load_tf_model, tfest
-    from sysid.fit.ssmodel import load_model as ss_load
-    from sysid.fit.tfmodel import load_model as tf_load
+    from sysid.fit import tfest
+    from sysid.io import read_ss_model as load_ss_model, read_tf_model as load_tf_model
+    from sysid.io.model import read_ss_model as ss_load, read_tf_model as tf_load
 
     assert callable(tfest) and tfest.__name__ == "tfest"
     assert load_tf_model is tf_load and load_ss_model is ss_load and load_tf_model is not load_ss_model

@@ -236,12 +236,12 @@ def test_frf_and_spectrum_files_are_written_by_io(results, tmp_path):
     from sysid.io import results as io_results
 
     h, sp = results["FRF"], results["Spectrum"]
-    h.write(tmp_path / "h.parquet")
-    back = sysid.FRF.from_parquet(tmp_path / "h.parquet")
+    sysid.io.write(h, tmp_path / "h.parquet")
+    back = sysid.io.read_frf(tmp_path / "h.parquet")
     np.testing.assert_array_equal(back.data, h.data)
     io_results.write_frf(h, tmp_path / "h.csv")
     assert pd.read_csv(tmp_path / "h.csv").shape[0] == h.data.size
-    sp.write(tmp_path / "p.csv")
+    sysid.io.write(sp, tmp_path / "p.csv")
     np.testing.assert_allclose(pd.read_csv(tmp_path / "p.csv")["y"], sp.of("y"), rtol=1e-12)
     with pytest.raises(sysid.SysidError, match="invalid spectrum file extension '.txt'"):
-        sp.write(tmp_path / "p.txt")
+        sysid.io.write(sp, tmp_path / "p.txt")

@@ -187,7 +187,7 @@ def test_huge_but_finite_samples_are_refused_not_overflowed(tmp_path):
 
 
 def test_greybox_model_values_are_not_coerced(tmp_path):
-    from sysid.fit.ssmodel import load_model
+    from sysid.io.model import read_ss_model as load_model
     from sysid.errors import FormatError
 
     base = ('states = ["x"]\ninputs = ["u"]\noutputs = ["y"]\nA = [[-1.0]]\nB = [[{b}]]\n'

@@ -175,7 +175,7 @@ def _tfest(rec, p, ctx):
 # --------------------------------------------------------------------------
 def _greybox(recs, p, ctx):
     from ..fit.greybox import fit_greybox
-    from ..fit.ssmodel import load_model
+    from ..io.model import read_ss_model as load_model
 
     return fit_greybox(load_model(ctx.file(p["model"])), list(recs), fmin=p["fmin"],
                        fmax=p["fmax"], hold=p["hold"])
@@ -218,7 +218,7 @@ def _correlate(upstream, p, ctx):
 
     reference = p["reference"]
     if p["model"]:
-        from ..fit.ssmodel import load_model
+        from ..io.model import read_ss_model as load_model
 
         reference = load_model(ctx.file(p["model"]))
     return correlate_modes(upstream, reference, reference_name=p["reference_name"],
@@ -231,7 +231,7 @@ def _flutter(upstream, p, ctx):
     model = None
     records = []
     if p["model"]:
-        from ..fit.ssmodel import load_model
+        from ..io.model import read_ss_model as load_model
 
         model = load_model(ctx.file(p["model"]))
         records = [ctx.record(r) for r in ctx.runs]

@@ -451,7 +451,7 @@ def correlate_modes(upstream: Sequence[Mapping], reference: Any, *,
     """Pair the measured modes of ``of`` with reference modes; "model over-predicts by 4.3%".
 
     ``reference`` is a table ``{name: freq_hz}`` or a
-    :class:`~sysid.fit.ssmodel.StateSpaceModel` (its modes from ``A``).
+    :class:`~sysid.models.StateSpaceModel` (its modes from ``A``).
     """
     import pandas as pd
 

@@ -31,6 +31,7 @@ import scipy.io
 
 from ..core import json_default
 from ..errors import ParameterError
+from ..io.toml import InlineTable, dumps
 from ..store import atomic_path
 from . import simulation as sim
 from .notebook import notebook_json
@@ -435,26 +436,6 @@ def _write_run(folder: Path, run: _Run) -> None:
 
 # -- manifest, grey-box starting model, truth ------------------------------
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        return repr(float(v))
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise ParameterError(f"cannot write {type(v).__name__} to TOML")
-
-
-def _toml_key(k: str) -> str:
-    return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
-
-
 ANALYSES = [
     {"id": "servo-tf", "type": "tfest", "runs": ["servo-sweep"], "input": "cmd",
      "output": "pos",
@@ -499,38 +480,29 @@ ANALYSES = [
 
 
 def _manifest(runs: list[_Run]) -> str:
-    out = [
-        "# Demo campaign: simulated aeroelastic wind-tunnel model (see truth.json).",
-        "# Written by sysid.demo.write_demo; raw files are never modified.",
-        f'name = "{CAMPAIGN_NAME}"',
-        'description = "Simulated low-cost aeroelastic wind-tunnel model: servo bench, GVT '
-        'with an impact hammer, sweeps, dwells and gust runs at several dynamic pressures"',
-        "",
-    ]
+    doc: dict[str, Any] = {
+        "name": CAMPAIGN_NAME,
+        "description": "Simulated low-cost aeroelastic wind-tunnel model: servo bench, GVT "
+                       "with an impact hammer, sweeps, dwells and gust runs at several dynamic "
+                       "pressures",
+        "runs": [], "analyses": [],
+    }
     for r in runs:
-        out += ["[[runs]]", f"id = {_toml_value(r.id)}", f"file = {_toml_value(r.file)}",
-                f"kind = {_toml_value(r.kind)}", f"description = {_toml_value(r.description)}"]
+        run: dict[str, Any] = {"id": r.id, "file": r.file, "kind": r.kind,
+                               "description": r.description}
         if r.manifest_fs is not None:
-            out.append(f"fs = {_toml_value(float(r.manifest_fs))}")
-        for name in r.channels:
-            out += [f"[runs.channels.{_toml_key(name)}]",
-                    f"unit = {_toml_value(r.units[name])}",
-                    f"role = {_toml_value(r.roles[name])}"]
-        out.append("[runs.tags]")
-        out += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in r.tags.items()]
-        out.append("")
-    for a in ANALYSES:
-        out.append("[[analyses]]")
-        out += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in a.items()]
-        out.append("")
-    return "\n".join(out)
-
-
-def _matrix_toml(name: str, M: np.ndarray) -> str:
-    M = np.asarray(M)
-    conv = int if M.dtype.kind in "iub" else float
-    rows = ",\n".join("    " + _toml_value([conv(x) for x in row]) for row in M)
-    return f"{name} = [\n{rows},\n]"
+            run["fs"] = float(r.manifest_fs)
+        run["channels"] = {name: {"unit": r.units[name], "role": r.roles[name]}
+                           for name in r.channels}
+        run["tags"] = dict(r.tags)
+        doc["runs"].append(run)
+    for a in ANALYSES:  # an analysis's tables (select, groups, pair) stay on its own lines
+        doc["analyses"].append({k: InlineTable(v) if isinstance(v, dict) else v
+                                for k, v in a.items()})
+    return dumps(doc, comments=(
+        "Demo campaign: simulated aeroelastic wind-tunnel model (see truth.json).",
+        "Written by sysid.demo.write_demo; raw files are never modified."),
+        inline_arrays=True, nested_blank_lines=False)
 
 
 def _greybox_models(article: AeroelasticArticle) -> tuple[dict, dict]:
@@ -566,27 +538,19 @@ def _greybox_models(article: AeroelasticArticle) -> tuple[dict, dict]:
 
 
 def _greybox_toml(model: dict) -> str:
-    lines = [
-        "# Starting grey-box model for the model-adjustment sweeps (q_frac 0.6).",
-        "# Modal form: one [[0, 1], [-w^2, -2 zeta w]] block per mode (pitch, bending 1, 2)",
-        "# plus the aerodynamic pitch/bending coupling A[q, eta1], A[eta1_dot, theta];",
-        "# only those physical entries of A and the forcing rows of B are free.",
-        'states  = ["theta", "q", "eta1", "eta1_dot", "eta2", "eta2_dot"]',
-        f"inputs  = {_toml_value(model['inputs'])}",
-        f"outputs = {_toml_value(model['outputs'])}",
-        _matrix_toml("A", model["A"]),
-        _matrix_toml("B", model["B"]),
-        _matrix_toml("C", model["C"]),
-        _matrix_toml("D", model["D"]),
-        "",
-        "[free]",
-        _matrix_toml("A", model["free_A"]),
-        'B = "nonzero"',
-        'C = "fixed"',
-        'D = "fixed"',
-        "",
-    ]
-    return "\n".join(lines)
+    doc = {
+        "states": ["theta", "q", "eta1", "eta1_dot", "eta2", "eta2_dot"],
+        "inputs": model["inputs"], "outputs": model["outputs"],
+        **{k: np.asarray(model[k]).tolist() for k in ("A", "B", "C", "D")},
+        "free": {"A": np.asarray(model["free_A"]).tolist(), "B": "nonzero", "C": "fixed",
+                 "D": "fixed"},
+    }
+    return dumps(doc, comments=(
+        "Starting grey-box model for the model-adjustment sweeps (q_frac 0.6).",
+        "Modal form: one [[0, 1], [-w^2, -2 zeta w]] block per mode (pitch, bending 1, 2)",
+        "plus the aerodynamic pitch/bending coupling A[q, eta1], A[eta1_dot, theta];",
+        "only those physical entries of A and the forcing rows of B are free."),
+        inline_arrays=True, align=("states", "inputs", "outputs"))
 
 
 def _truth(seed: int, article: AeroelasticArticle, structure: WingStructure,

@@ -48,6 +48,7 @@ import numpy as np
 
 from ..core import Provenance, Record, summary_html
 from ..errors import EstimationError, ParameterError
+from ..goodness import fit_percent
 
 __all__ = [
     "DecaySegment",
@@ -944,8 +945,7 @@ def damped_sine_fit(
     cov = np.where(np.diag(cov_c) > np.diag(cov), np.diag(cov_c), np.diag(cov)) * np.eye(5)
     amp = math.hypot(a, b) * scale
     phase = math.atan2(-b, a)
-    ss_tot = float(np.sum((yn - yn.mean()) ** 2))
-    fitp = 100.0 * (1.0 - math.sqrt(float(r @ r) / ss_tot)) if ss_tot > 0 else float("nan")
+    fitp = fit_percent(yn + r, yn)  # r = model - yn
     return DampedSineFit(
         zeta=float(z), zeta_std=math.sqrt(max(z_var, 0.0)),
         freq_hz=float(wd / TWO_PI), freq_std_hz=float(math.sqrt(max(cov[1, 1], 0.0)) / TWO_PI),

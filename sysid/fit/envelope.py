@@ -56,7 +56,7 @@ from .greybox import (
     _prepare_runs,
     _select_lines,
 )
-from .ssmodel import StateSpaceModel
+from ..models import StateSpaceModel
 
 __all__ = ["ParametricFit", "fit_parametric", "coupling_entries"]
 

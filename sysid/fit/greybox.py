@@ -51,8 +51,8 @@ import scipy.signal
 
 from ..core import FRF, Record, check_option, summary_html
 from ..errors import ChannelError, DataError, EstimationError, ParameterError
-from .goodness import fit_percent
-from .ssmodel import StateSpaceModel
+from ..goodness import fit_percent
+from ..models import StateSpaceModel
 
 __all__ = [
     "GreyboxResult",
@@ -769,10 +769,6 @@ class GreyboxResult:
         """Fitted model as a python-control ``StateSpace`` (named states, inputs, outputs)."""
         return self.model.to_control()
 
-    def save(self, path) -> None:
-        """Write the fitted model as a model file (same TOML layout as the prior)."""
-        self.model.save(path)
-
     def summary(self) -> dict:
         """JSON-ready summary: ``A``, ``B``, ``C``, ``D``, ``fit_percent``, ``modes``, ..."""
         return {
@@ -913,7 +909,7 @@ def fit_greybox(
     ----------
     model : StateSpaceModel
         Prior model with its free-entry masks, bounds and ties (see
-        :mod:`sysid.fit.ssmodel`). Must be stable.
+        :mod:`sysid.models`). Must be stable.
     runs : sequence of Record
         One or more runs, each exciting one model input; each must carry
         every model output. Other model inputs that move in a run (std at
@@ -965,7 +961,7 @@ def fit_greybox(
 
     Examples
     --------
-    >>> from sysid.fit.ssmodel import load_model          # doctest: +SKIP
+    >>> from sysid.io import read_model as load_model     # doctest: +SKIP
     >>> res = fit_greybox(load_model("wing.toml"), [rec_elev, rec_ail])  # doctest: +SKIP
     >>> res.fit_percent["pitch/elevator"] > 97             # doctest: +SKIP
     True
@@ -1312,7 +1308,7 @@ def fit_input_column(
     -------
     InputColumnResult
     """
-    from .ssmodel import _kinematic_rows
+    from ..models import kinematic_rows as _kinematic_rows
 
     check_option("hold", hold, HOLDS)
     if input in model.inputs:

@@ -9,7 +9,6 @@ returns one result whose :meth:`TFIdentification.summary` is the JSON of
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ..core import Record, summary_html
@@ -52,12 +51,6 @@ class TFIdentification:
         if self.comparison is not None:
             return self.comparison.plot(**kwargs)
         return self.estimate.plot(**kwargs)
-
-    def save(self, path: str | Path) -> Path:
-        """Write the main model to TOML/JSON (see :func:`sysid.fit.tfmodel.save_model`)."""
-        from .tfmodel import save_model
-
-        return save_model(self.estimate, path)
 
     def _repr_html_(self) -> str:
         s = self.summary()

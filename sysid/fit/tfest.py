@@ -61,7 +61,7 @@ import numpy as np
 
 from ..core import FRF, Provenance, Record, check_option, ratio_unit, summary_html
 from ..errors import ChannelError, EstimationError, ParameterError
-from .goodness import fit_percent
+from ..goodness import fit_percent
 
 __all__ = ["TFEstimate", "tfest"]
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..core import FRF, Record, check_option, summary_html
 from ..errors import DataError, EstimationError, ParameterError, SysidError
-from .goodness import fit_percent
+from ..goodness import fit_percent
 
 __all__ = [
     "TimeFit", "StepMetrics", "Validation", "ModelComparison",

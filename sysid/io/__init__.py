@@ -1,4 +1,5 @@
-"""Readers for the log formats labs really have, one module per format.
+"""Every file format: readers for the log formats labs really have (one module per format),
+and the readers and writers of results, spectra, FRFs and model files.
 
 Every format module exposes the same small interface (ObsPy's plugin idea):
 
@@ -15,6 +16,27 @@ Every format module exposes the same small interface (ObsPy's plugin idea):
 
 :func:`read` finds the reader by extension first, then by probing content,
 and applies the run-level metadata (id, kind, tags, channel units/roles).
+
+Core objects, estimators and fitters open no files; everything they produce
+is written here, through one format table (:data:`WRITERS`):
+
+:func:`write` ``(obj, path)``
+    by the object's type, then the path's extension: an
+    :class:`~sysid.core.FRF` to ``.parquet``/``.csv``/``.uff``/``.unv``, a
+    :class:`~sysid.core.Spectrum` to ``.parquet``/``.csv``, a grey-box
+    :class:`~sysid.models.StateSpaceModel` to ``.toml``, a
+    :class:`~sysid.models.TFModel` (or a ``TFEstimate``) to ``.toml``/``.json``,
+    any other result (``summary()`` and ``to_pandas()``) as its table to
+    ``.parquet``/``.csv`` (:func:`sysid.io.results.write_table`).
+:func:`read_frf`, :func:`read_spectrum`
+    the FRF and spectrum files back as core objects (also UFF 58 FRFs and
+    LabVIEW spectra).
+:func:`read_model`, :func:`write_model`
+    model files (:mod:`sysid.io.model`): a grey-box ``StateSpaceModel`` or a
+    ``TFModel``, told apart by the file's ``kind``; :func:`read_ss_model`,
+    :func:`read_tf_model` (and their ``write_``) when the kind is known.
+
+Every writer is atomic: a failure never leaves a partial file.
 """
 
 from __future__ import annotations
@@ -27,31 +49,80 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..core import Record
-from ..errors import FormatError, UnknownFormatError
+from ..core import FRF, Record, Spectrum
+from ..errors import FormatError, ParameterError, UnknownFormatError
 from ..files import file_sha256
+from ..models import StateSpaceModel, TFModel
+from . import model, results
+from .errors import FrfFileError, SpectrumFileError
+from .model import read_ss_model, read_tf_model, write_ss_model, write_tf_model
 
 __all__ = ["read", "describe", "detect_format", "reader", "file_sha256", "FORMATS",
-           "FrfFileError", "SpectrumFileError"]
+           "FrfFileError", "SpectrumFileError", "write", "WRITERS", "read_frf",
+           "read_spectrum", "read_model", "write_model", "read_ss_model", "write_ss_model",
+           "read_tf_model", "write_tf_model"]
 
 #: Format name -> module, in probing order.
 FORMATS = ("parquet", "mat", "tdms", "uff", "lvm", "wav", "csv")
 
 
-class FrfFileError(FormatError):
-    """A file that holds measured or estimated FRFs, not time signals (not a Record).
+#: The format table of :func:`write`: ``(type, writer)`` pairs, the first whose type
+#: the object has writes it; each writer checks the extension and says which it takes.
+WRITERS = (
+    (FRF, results.write_frf),
+    (Spectrum, results.write_spectrum),
+    (StateSpaceModel, model.write_model),
+    (TFModel, model.write_tf_model),
+)
 
-    Raised by the readers of formats that can hold either (UFF 58, Parquet);
-    read such files with :func:`sysid.io.uff.read_frf` or
-    :meth:`sysid.core.FRF.from_parquet`.
+
+def write(obj: Any, path: str | os.PathLike) -> Path:
+    """Write a core object, a model or a result to ``path``, atomically; return the path.
+
+    The object's type picks the writer (:data:`WRITERS`), the path's extension
+    the format; an object of none of those types is written as a model file
+    (``.toml``/``.json``: an estimate with ``num``/``den``) or as its result
+    table (``.parquet``/``.csv``: anything with ``to_pandas()``).
+
+    Examples
+    --------
+    >>> sysid.io.write(sysid.estimate.frf(rec, input="u", output="y"), "h.parquet")  # doctest: +SKIP
+    >>> sysid.io.read_frf("h.parquet").estimator                                      # doctest: +SKIP
+    'H1'
     """
+    for cls, writer in WRITERS:
+        if isinstance(obj, cls):
+            writer(obj, path)
+            return Path(path)
+    ext = Path(path).suffix.lower()
+    if ext in model.MODEL_EXTENSIONS:
+        return model.write_tf_model(obj, path)
+    if hasattr(obj, "to_pandas"):
+        results.write_table(obj, path)
+        return Path(path)
+    raise ParameterError(
+        f"{path}: cannot write a {type(obj).__name__} (expected an FRF, a Spectrum, a model, "
+        f"or a result with to_pandas() for a {'/'.join(results.TABLE_EXTENSIONS)} table)")
 
 
-class SpectrumFileError(FormatError):
-    """A file that holds a spectrum (its X axis is frequency), not time signals.
+def read_frf(path: str | os.PathLike) -> FRF:
+    """An FRF file (``.parquet``/``.csv`` written by :func:`write`, UFF 58) as an FRF."""
+    return results.read_frf(path)
 
-    Raised by the LVM reader; read such files with :func:`sysid.io.lvm.read_spectrum`.
-    """
+
+def read_spectrum(path: str | os.PathLike) -> Spectrum:
+    """A spectrum file (``.parquet``/``.csv`` written by :func:`write`, LVM) as a Spectrum."""
+    return results.read_spectrum(path)
+
+
+def read_model(path: str | os.PathLike) -> StateSpaceModel | TFModel:
+    """A model file; see :func:`sysid.io.model.read_model`."""
+    return model.read_model(path)
+
+
+def write_model(obj: Any, path: str | os.PathLike) -> Path:
+    """Write a model file; see :func:`sysid.io.model.write_model`."""
+    return model.write_model(obj, path)
 
 
 def reader(fmt: str) -> ModuleType:
@@ -205,7 +276,7 @@ def describe(path: str | os.PathLike, *, fs: float | None = None,
 
     Keys: ``format``, ``content`` (``"record"`` for time signals, ``"frf"``
     for a UFF file of measured FRFs or an FRF table written by
-    :meth:`~sysid.core.FRF.to_parquet`), ``fs``, ``n_samples``, ``duration_s``,
+    :func:`write`), ``fs``, ``n_samples``, ``duration_s``,
     ``t0``, ``kind``, ``tags``, ``channels`` (``{name, unit, role}``),
     ``nan_samples`` (``{channel: count}`` of NaN samples let through by
     ``allow_nan``), ``sha256``, ``source``. An FRF file has no time base: ``fs``,
@@ -235,9 +306,7 @@ def describe(path: str | os.PathLike, *, fs: float | None = None,
         return _describe_spectrum(path, fmt)
     except FrfFileError:
         if fmt == "parquet":
-            from ..core import FRF
-
-            h = FRF.from_parquet(path)
+            h = results.read_frf_parquet(path)
         else:
             from .uff import read_frf
 

@@ -24,7 +24,7 @@ How the file becomes a Record:
 A spectrum (the X axis is frequency: ``X_Dimension`` Frequency, or the
 channel names say FFT, spectrum, PSD) is not a Record: :func:`read` raises
 :class:`~sysid.io.SpectrumFileError` and :func:`read_spectrum` returns a
-:class:`~sysid.estimate.spectral.Spectrum`.
+:class:`~sysid.core.Spectrum`.
 """
 
 from __future__ import annotations
@@ -37,9 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import Channel, Provenance, Record
+from ..core import Channel, Provenance, Record, Spectrum
 from ..errors import ChannelError, DataError, FormatError
-from . import SpectrumFileError, file_sha256
+from ..files import file_sha256
+from .errors import SpectrumFileError
 from .columns import is_number
 from .timebase import FS_TOL, check_finite, check_fs, fs_from_time, rate_from_increment
 
@@ -489,12 +490,10 @@ def read_spectrum(path: str | os.PathLike):
 
     Returns
     -------
-    sysid.estimate.spectral.Spectrum
+    sysid.core.Spectrum
         ``params`` holds ``scale`` (``"dB"`` or ``"linear"``), ``df_hz``,
         ``quantity`` (the column names as written), ``detrend`` False.
     """
-    from ..estimate.spectral import Spectrum
-
     lvm = _parse(path)
     source = lvm.source
     seg = lvm.segments[0]

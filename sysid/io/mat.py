@@ -44,7 +44,7 @@ import numpy as np
 
 from ..core import Channel, Provenance, Record
 from ..errors import ChannelError, DataError, FormatError, SysidError
-from . import file_sha256
+from ..files import file_sha256
 from .timebase import FS_TOL, check_finite, check_fs, fs_from_time, rate_from_increment
 
 FORMAT = "mat"

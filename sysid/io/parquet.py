@@ -26,7 +26,7 @@ from .timebase import check_finite, check_fs, fs_from_time
 FORMAT = "parquet"
 EXTENSIONS = (".parquet", ".pq")
 META_KEY = b"sysid"
-#: Key of the metadata :meth:`sysid.core.FRF.to_parquet` writes.
+#: Key of the metadata :func:`sysid.io.results.write_frf_parquet` writes.
 FRF_META_KEY = b"sysid.frf"
 MAGIC = b"PAR1"
 
@@ -119,10 +119,10 @@ def read(path, *, fs: float | None = None, allow_nan: bool = False) -> Record:
         except (SysidError, TypeError, ValueError) as exc:  # a damaged kind, t0, tags ...
             raise FormatError(f"{path}: corrupt sysid metadata in Parquet footer ({exc})") from exc
     if FRF_META_KEY in md:
-        from . import FrfFileError
+        from .errors import FrfFileError
 
-        raise FrfFileError(f"{path}: holds an FRF table (written by FRF.to_parquet), not time "
-                           "signals; read it with sysid.FRF.from_parquet")
+        raise FrfFileError(f"{path}: holds an FRF table (written by sysid.io.write), not time "
+                           "signals; read it with sysid.io.read_frf")
     return _read_foreign(path, pf, fs, allow_nan)
 
 
@@ -170,7 +170,7 @@ def _read_foreign(path, pf: pq.ParquetFile, fs, allow_nan) -> Record:
         rec_fs, t0 = float(fs), 0.0
     else:
         raise DataError(f"{path}: no time column and no sample rate; pass --fs")
-    from . import file_sha256
+    from ..files import file_sha256
 
     return Record(data, rec_fs, chans, t0=t0, id=Path(path).stem,
                   provenance=Provenance(str(path), file_sha256(path), FORMAT))

@@ -1,4 +1,5 @@
-"""Files of estimated results: FRF tables (Parquet, CSV, UFF 58) and PSD tables (Parquet, CSV).
+"""Files of estimated results: FRF tables (Parquet, CSV, UFF 58), PSD tables (Parquet, CSV)
+and the tables of result objects.
 
 Core objects and estimators hand their data here; they never open files.
 Every writer is atomic (:func:`sysid.files.atomic_path`), so a failure never
@@ -14,13 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from ..core import FRF, METADATA_VERSION, Provenance, check_option, json_default
+from ..core import FRF, METADATA_VERSION, Provenance, Spectrum, check_option, json_default
 from ..errors import FormatError
 from ..files import atomic_path
 
 __all__ = ["FRF_KEY", "SPECTRUM_KEY", "RESULT_KEY", "write_frf", "write_frf_parquet",
-           "read_frf_parquet", "write_spectrum", "result_table", "write_table",
-           "TABLE_EXTENSIONS"]
+           "read_frf", "read_frf_parquet", "read_frf_csv", "write_spectrum", "read_spectrum",
+           "read_spectrum_parquet", "read_spectrum_csv", "result_table", "write_table",
+           "FRF_EXTENSIONS", "SPECTRUM_EXTENSIONS", "TABLE_EXTENSIONS"]
 
 #: Parquet schema-metadata key of an FRF table.
 FRF_KEY = b"sysid.frf"
@@ -82,6 +84,20 @@ def write_frf_parquet(frf: FRF, path: str | os.PathLike) -> None:
         pq.write_table(table, tmp)
 
 
+def read_frf(path: str | os.PathLike) -> FRF:
+    """Read an FRF file: ``.parquet`` or ``.csv`` (as :func:`write_frf` writes them) or
+    UFF 58 (``.uff``/``.unv``, measured FRFs)."""
+    ext = Path(path).suffix.lower()
+    check_option("FRF file extension", ext, FRF_EXTENSIONS)
+    if ext == ".parquet":
+        return read_frf_parquet(path)
+    if ext == ".csv":
+        return read_frf_csv(path)
+    from .uff import read_frf as read_uff
+
+    return read_uff(path)
+
+
 def read_frf_parquet(path: str | os.PathLike) -> FRF:
     """Read a file written by :func:`write_frf_parquet`."""
     import pyarrow as pa
@@ -93,9 +109,29 @@ def read_frf_parquet(path: str | os.PathLike) -> FRF:
         raise FormatError(f"{path}: not a readable Parquet file ({e})") from e
     raw = (table.schema.metadata or {}).get(FRF_KEY)
     if raw is None:
-        raise FormatError(f"{path}: no sysid FRF metadata (not written by FRF.to_parquet)")
-    meta = json.loads(raw)
-    df = table.to_pandas()
+        raise FormatError(f"{path}: no sysid FRF metadata (not written by sysid.io.write)")
+    return _frf_from_table(table.to_pandas(), json.loads(raw), path)
+
+
+def read_frf_csv(path: str | os.PathLike) -> FRF:
+    """Read an FRF table written as CSV by :func:`write_frf` (no units, estimator unknown)."""
+    import pandas as pd
+
+    try:
+        df = pd.read_csv(path)
+    except (OSError, ValueError) as e:
+        raise FormatError(f"{path}: not a readable CSV table ({e})") from e
+    missing = [c for c in ("output", "input", "freq_hz", "re", "im") if c not in df]
+    if missing:
+        raise FormatError(f"{path}: not an FRF table (no column {', '.join(missing)})")
+    df["output"], df["input"] = df["output"].astype(str), df["input"].astype(str)
+    meta = {"inputs": list(dict.fromkeys(df["input"])),
+            "outputs": list(dict.fromkeys(df["output"]))}
+    return _frf_from_table(df, meta, path)
+
+
+def _frf_from_table(df, meta: dict, path) -> FRF:
+    """The FRF of a long table (one row per output, input, line) and its metadata."""
     ins, outs = meta["inputs"], meta["outputs"]
     first = df[(df["output"] == outs[0]) & (df["input"] == ins[0])]
     freq = first["freq_hz"].to_numpy()
@@ -125,7 +161,7 @@ def read_frf_parquet(path: str | os.PathLike) -> FRF:
     )
 
 
-def write_spectrum(spectrum: Any, path: str | os.PathLike) -> None:
+def write_spectrum(spectrum: Spectrum, path: str | os.PathLike) -> None:
     """Write a PSD table atomically: ``.parquet`` or ``.csv`` by extension.
 
     One row per line (``freq_hz``), one column per channel; the Parquet file
@@ -147,6 +183,63 @@ def write_spectrum(spectrum: Any, path: str | os.PathLike) -> None:
             table = table.replace_schema_metadata(
                 {SPECTRUM_KEY: json.dumps(meta, default=json_default).encode()})
             pq.write_table(table, tmp)
+
+
+def read_spectrum(path: str | os.PathLike) -> Spectrum:
+    """Read a spectrum file: a PSD table (``.parquet``/``.csv``, as :func:`write_spectrum`
+    writes them) or a LabVIEW spectrum (``.lvm`` with a frequency axis)."""
+    ext = Path(path).suffix.lower()
+    check_option("spectrum file extension", ext, SPECTRUM_EXTENSIONS + (".lvm",))
+    if ext == ".parquet":
+        return read_spectrum_parquet(path)
+    if ext == ".csv":
+        return read_spectrum_csv(path)
+    from .lvm import read_spectrum as read_lvm
+
+    return read_lvm(path)
+
+
+def read_spectrum_parquet(path: str | os.PathLike) -> Spectrum:
+    """Read a PSD table written by :func:`write_spectrum` as Parquet."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError) as e:
+        raise FormatError(f"{path}: not a readable Parquet file ({e})") from e
+    raw = (table.schema.metadata or {}).get(SPECTRUM_KEY)
+    if raw is None:
+        raise FormatError(f"{path}: no sysid spectrum metadata (not written by sysid.io.write)")
+    meta = json.loads(raw)
+    spec = _spectrum_from_table(table.to_pandas(), path)
+    prov = meta.get("provenance") or {}
+    units = meta.get("units") or {}
+    spec.units = [str(units.get(c, "")) for c in spec.channels]
+    spec.params = meta.get("params") or {}
+    spec.provenance = Provenance(prov.get("source", ""), prov.get("sha256", ""),
+                                 prov.get("reader", ""), tuple(prov.get("history", ())))
+    return spec
+
+
+def read_spectrum_csv(path: str | os.PathLike) -> Spectrum:
+    """Read a PSD table written as CSV by :func:`write_spectrum` (no units, no parameters)."""
+    import pandas as pd
+
+    try:
+        df = pd.read_csv(path)
+    except (OSError, ValueError) as e:
+        raise FormatError(f"{path}: not a readable CSV table ({e})") from e
+    return _spectrum_from_table(df, path)
+
+
+def _spectrum_from_table(df, path) -> Spectrum:
+    if "freq_hz" not in df or df.shape[1] < 2:
+        raise FormatError(f"{path}: not a PSD table (a freq_hz column and one per channel)")
+    chans = [str(c) for c in df.columns if c != "freq_hz"]
+    return Spectrum(freq=df["freq_hz"].to_numpy(dtype=float),
+                    psd=df[[c for c in df.columns if c != "freq_hz"]].to_numpy(dtype=float).T,
+                    channels=chans)
 
 
 def result_table(result: Any):

@@ -33,7 +33,8 @@ import numpy as np
 
 from ..core import FRF, Channel, Provenance, Record
 from ..errors import ChannelError, DataError, FormatError, ParameterError
-from . import FrfFileError, file_sha256
+from ..files import file_sha256
+from .errors import FrfFileError
 from .timebase import check_finite, check_fs, fs_from_time, rate_from_increment
 
 FORMAT = "uff"

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..core import Channel, Provenance, Record
 from ..errors import ChannelError, DataError, FormatError
-from . import file_sha256
+from ..files import file_sha256
 from .timebase import check_finite, check_fs
 
 FORMAT = "wav"

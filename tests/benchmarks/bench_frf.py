@@ -110,9 +110,9 @@ def main() -> None:
         for _ in range(args.repeat):          # interleaved: same machine load for both
             ours.append(timed(ours_cmd))
             base.append(timed(scipy_cmd))
-        from sysid.core import FRF
+        from sysid.io import read_frf
 
-        h = FRF.from_parquet(tmp / "h1.parquet")
+        h = read_frf(tmp / "h1.parquet")
         ref = np.load(tmp / "scipy.npz")
         # sysid drops the DC line (undefined after detrending)
         Href = ref["H"][:, 1:]

@@ -104,7 +104,7 @@ def test_truth_json_carries_the_onset_and_the_modes_against_q(truth):
 
 def test_demo_model_file_frees_the_coupling(demo_folder):
     from sysid.fit.envelope import coupling_entries
-    from sysid.fit.ssmodel import load_model
+    from sysid.io.model import read_ss_model as load_model
 
     model = load_model(demo_folder / MODEL)
     assert coupling_entries(model) == ["A[q,eta1]", "A[eta1_dot,theta]"]
@@ -230,7 +230,7 @@ def test_damping_that_rises_predicts_no_onset():
 
 
 def test_model_without_coupling_names_its_entries(demo_folder, tmp_path):
-    from sysid.fit.ssmodel import load_model
+    from sysid.io.model import read_ss_model as load_model
 
     text = (demo_folder / MODEL).read_text()
     doc = tomllib.loads(text)

@@ -366,20 +366,20 @@ def test_frf_params_provenance_and_parquet_round_trip(tmp_path, two_dof_run):
     assert h.params["n_averages"] == (20000 - 2048) // 1024 + 1
     assert h.provenance.source == "run.csv" and h.provenance.history[-1]["step"] == "frf"
     path = tmp_path / "h.parquet"
-    h.to_parquet(path)
-    back = sysid.FRF.from_parquet(path)
+    sysid.io.write(h, path)
+    back = sysid.io.read_frf(path)
     np.testing.assert_array_equal(back.data, h.data)
     np.testing.assert_array_equal(back.coherence, h.coherence)
     np.testing.assert_array_equal(back.freq, h.freq)
     assert back.params["nperseg"] == 2048 and back.output_units == ["m"]
     assert back.provenance.sha256 == "ab" * 32
-    h.write(tmp_path / "h.csv")
+    sysid.io.write(h, tmp_path / "h.csv")
     import pandas as pd
 
     df = pd.read_csv(tmp_path / "h.csv")
     np.testing.assert_allclose(df["re"], h.data[0, 0].real, rtol=1e-12)
     with pytest.raises(ParameterError, match="FRF file extension"):
-        h.write(tmp_path / "h.xlsx")
+        sysid.io.write(h, tmp_path / "h.xlsx")
 
 
 def test_plots_return_artists(two_dof_run):

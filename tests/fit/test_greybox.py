@@ -19,7 +19,8 @@ from sysid.errors import ChannelError, DataError, ParameterError
 from sysid.fit import greybox as gb
 from sysid.fit.greybox import (continuous_frf, fit_greybox, fit_input_column, fit_percent,
                                modal_table, sampled_frf)
-from sysid.fit.ssmodel import StateSpaceModel, load_model
+from sysid.io.model import read_ss_model as load_model
+from sysid.models import StateSpaceModel
 
 STATES = ["theta", "q", "eta1", "eta1_dot", "eta2", "eta2_dot"]
 INPUTS = ["elevator", "aileron_in", "aileron_out"]
@@ -276,7 +277,7 @@ def test_result_tables_plot_and_save(result, tmp_path):
     line = out.artists["lines"][("sweep-elevator", "pitch", "fitted")]
     np.testing.assert_array_equal(line.get_ydata(), np.abs(result.frf_fitted[0].data[0, 0]))
     path = tmp_path / "fitted.toml"
-    result.save(path)
+    sysid.io.write(result.model, path)
     back = load_model(path)
     np.testing.assert_allclose(back.A, result.model.A, rtol=1e-15)
     np.testing.assert_array_equal(back.free["A"], result.prior.free["A"])

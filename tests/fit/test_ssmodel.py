@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from sysid.errors import FormatError, ParameterError
-from sysid.fit.ssmodel import StateSpaceModel, load_model, model_from_dict, save_model
+from sysid.io.model import read_ss_model as load_model, write_ss_model as save_model
+from sysid.models import StateSpaceModel, model_from_dict
 
 MODEL_TOML = """
 states  = ["theta", "q", "eta1", "eta1_dot"]

@@ -436,7 +436,7 @@ def test_to_pandas_to_dict_and_plot():
 # --------------------------------------------------------------------------
 @pytest.mark.parametrize("ext", ["toml", "json"])
 def test_save_load_round_trip_is_exact(tmp_path, ext):
-    from sysid.fit.tfmodel import load_model, save_model
+    from sysid.io.model import read_tf_model as load_model, write_tf_model as save_model
     from sysid.fit.validate import simulate
 
     num, den = SERVOS["6Hz-0.7-zero40"]
@@ -466,7 +466,7 @@ def test_save_load_round_trip_is_exact(tmp_path, ext):
 
 def test_load_model_bad_files(tmp_path):
     from sysid.errors import FormatError
-    from sysid.fit.tfmodel import load_model, save_model
+    from sysid.io.model import read_tf_model as load_model, write_tf_model as save_model
 
     with pytest.raises(FormatError, match="absent.toml: no such model file"):
         load_model(tmp_path / "absent.toml")

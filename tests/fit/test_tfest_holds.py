@@ -52,7 +52,7 @@ def test_saved_model_history_names_the_frf_the_fit_used(tmp_path):
     rec = sysid.Record(np.column_stack([u, y]), fs, channels=["u", "y"], kind="sweep")
     res = identify_tf(rec, input="u", output="y", poles=2, zeros=0)
     path = tmp_path / "m.toml"
-    res.save(path)
+    sysid.io.write(res.estimate, path)
     doc = tomllib.loads(path.read_text())
     frf_steps = [h for h in doc["source"]["history"] if h["step"] == "frf"]
     assert [h["spectrum"] for h in frf_steps] == ["full record"]

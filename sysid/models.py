@@ -1,6 +1,10 @@
-"""Grey-box state-space model file: load, check, parametrise, save.
+"""Linear models the fitters start from and return: grey-box state space and transfer functions.
 
-The file is TOML, as fixed in DESIGN.md ("Grey-box model file")::
+:class:`StateSpaceModel` is the grey-box model of DESIGN.md ("Grey-box model
+file"); :class:`TFModel` a transfer function ``tfest`` identified. Both are
+plain data: :mod:`sysid.io.model` reads and writes their files.
+
+The grey-box model file is TOML::
 
     states  = ["theta", "q", "eta1", "eta1_dot", "eta2", "eta2_dot"]
     inputs  = ["elevator", "aileron_in", "aileron_out"]
@@ -31,14 +35,12 @@ is one parameter ``scale[B:input]`` multiplying the prior column.
 from __future__ import annotations
 
 import math
-import os
-import tomllib
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import FormatError, ParameterError
+from .errors import FormatError, ParameterError
 
 __all__ = [
     "MATRICES",
@@ -46,10 +48,11 @@ __all__ = [
     "StateSpaceModel",
     "Parameter",
     "Parametrisation",
-    "load_model",
     "model_from_dict",
-    "save_model",
-    "dumps_model",
+    "kinematic_rows",
+    "TFModel",
+    "TF_MODEL_KIND",
+    "TF_MODEL_VERSION",
 ]
 
 MATRICES = ("A", "B", "C", "D")
@@ -229,10 +232,6 @@ class StateSpaceModel:
             doc["ties"] = {k: list(v) for k, v in self.ties.items()}
         return doc
 
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the model file atomically; see :func:`save_model`."""
-        save_model(self, path)
-
     def parametrisation(self) -> "Parametrisation":
         """The free parameters of this model (see :class:`Parametrisation`)."""
         return Parametrisation(self)
@@ -396,7 +395,7 @@ def _shape_reason(key: str) -> str:
             "D": "outputs x inputs"}[key]
 
 
-def _kinematic_rows(A: np.ndarray) -> np.ndarray:
+def kinematic_rows(A: np.ndarray) -> np.ndarray:
     """Rows of A that only say ``dx_i/dt = x_j`` (one non-zero entry, equal to 1)."""
     nz = A != 0
     return (nz.sum(axis=1) == 1) & np.isclose(np.where(nz, A, 0).sum(axis=1), 1.0)
@@ -415,7 +414,7 @@ def _free_mask(key: str, spec: Any, mat: np.ndarray, where: str) -> np.ndarray:
             return np.ones(mat.shape, dtype=bool)
         mask = mat != 0
         if key == "A":
-            mask[_kinematic_rows(mat)] = False
+            mask[kinematic_rows(mat)] = False
         return mask
     try:
         arr = np.array(spec, dtype=float)
@@ -429,32 +428,6 @@ def _free_mask(key: str, spec: Any, mat: np.ndarray, where: str) -> np.ndarray:
     if not np.all((arr == 0) | (arr == 1)):
         raise ParameterError(f"{where}free.{key} mask must contain only 0 and 1")
     return arr.astype(bool)
-
-
-# -- file I/O ---------------------------------------------------------------
-def load_model(path: str | os.PathLike) -> StateSpaceModel:
-    """Read a grey-box model file (TOML).
-
-    Raises
-    ------
-    FormatError
-        The file is not valid TOML or lacks a required key.
-    ParameterError
-        Matrix sizes disagree with the names, or a mask/bound/tie is invalid.
-    """
-    try:
-        with open(path, "rb") as f:
-            doc = tomllib.load(f)
-    except FileNotFoundError as e:
-        raise FormatError(f"{path}: no such model file") from e
-    except tomllib.TOMLDecodeError as e:
-        raise FormatError(f"{path}: not a valid TOML model file: {e}") from e
-    except UnicodeDecodeError as e:
-        raise FormatError(f"{path}: not a TOML model file (not UTF-8 text at byte "
-                          f"{e.start})") from e
-    except (IsADirectoryError, PermissionError) as e:
-        raise FormatError(f"{path}: cannot read the model file ({e.strerror})") from e
-    return model_from_dict(doc, source=str(path))
 
 
 def model_from_dict(doc: Mapping[str, Any], *, source: str = "") -> StateSpaceModel:
@@ -492,56 +465,99 @@ def model_from_dict(doc: Mapping[str, Any], *, source: str = "") -> StateSpaceMo
     )
 
 
-def save_model(model: StateSpaceModel, path: str | os.PathLike) -> None:
-    """Write ``model`` as a TOML model file, atomically (the layout :func:`load_model` reads)."""
-    from ..files import atomic_path
-
-    text = dumps_model(model)
-    with atomic_path(path) as tmp:
-        tmp.write_text(text)
+# -- transfer functions -------------------------------------------------------
+#: ``kind`` and layout version of a transfer-function model file.
+TF_MODEL_KIND = "transfer_function"
+TF_MODEL_VERSION = 1
 
 
-def dumps_model(model: StateSpaceModel) -> str:
-    """The model file's text: one matrix row per line, as in DESIGN.md."""
-    doc = model.to_dict()
-    lines = []
-    if "name" in doc:
-        lines.append(f"name = {_toml_str(doc['name'])}")
-    for key in ("states", "inputs", "outputs"):
-        lines.append(f"{key:<7} = [{', '.join(_toml_str(v) for v in doc[key])}]")
-    for key in MATRICES:
-        lines.append(f"{key} = {_toml_matrix(doc[key])}")
-    lines += ["", "[free]"]
-    for key, spec in doc["free"].items():
-        value = (_toml_str(spec) if isinstance(spec, str)
-                 else _toml_matrix(spec, fmt=lambda v: str(int(v))))   # a 0/1 mask
-        lines.append(f"{key} = {value}")
-    if doc.get("bounds"):
-        lines += ["", "[bounds]"]
-        lines += [f"{_toml_str(k)} = [{_toml_num(lo)}, {_toml_num(hi)}]"
-                  for k, (lo, hi) in doc["bounds"].items()]
-    if doc.get("ties"):
-        lines += ["", "[ties]"]
-        lines += [f"{k} = [{', '.join(_toml_str(c) for c in v)}]" for k, v in doc["ties"].items()]
-    return "\n".join(lines) + "\n"
+@dataclass(eq=False)
+class TFModel:
+    """A saved transfer function ``num(s)/den(s) * exp(-s delay)``.
 
+    Accepted wherever a model is (``simulate``, ``time_fit``,
+    ``step_metrics``); ``num``/``den`` in descending powers of s. The file
+    layout is :meth:`to_dict`; :func:`sysid.io.model.write_tf_model` writes it.
+    """
 
-def _toml_str(s: str) -> str:
-    import json
+    num: np.ndarray
+    den: np.ndarray
+    num_std: np.ndarray
+    den_std: np.ndarray
+    delay: float = 0.0
+    delay_std: float = 0.0
+    band: tuple = (math.nan, math.nan)
+    fit_percent: float = math.nan
+    converged: bool = True
+    input: str = ""
+    output: str = ""
+    input_unit: str = ""
+    output_unit: str = ""
+    cov: np.ndarray | None = None
+    source: dict = field(default_factory=dict)
+    params: dict = field(default_factory=dict)
 
-    return json.dumps(str(s))   # a JSON string is a valid TOML basic string
+    @classmethod
+    def from_estimate(cls, est: Any) -> "TFModel":
+        """The model of a ``TFEstimate`` (or anything with its attributes); a TFModel as is."""
+        if isinstance(est, TFModel):
+            return est
+        if not all(hasattr(est, a) for a in ("num", "den", "num_std", "den_std", "delay")):
+            raise ParameterError(
+                f"save_model needs a TFEstimate or TFModel, got {type(est).__name__}"
+            )
+        prov = (est.provenance.to_dict() if hasattr(est.provenance, "to_dict")
+                else dict(est.provenance))
+        source = {"path": prov.get("source", ""), "sha256": prov.get("sha256", ""),
+                  "reader": prov.get("reader", ""), "history": prov.get("history", [])}
+        params = {k: v for k, v in est.params.items() if k not in ("fixed_mask",)}
+        return cls(
+            num=np.asarray(est.num, float), den=np.asarray(est.den, float),
+            num_std=np.asarray(est.num_std, float), den_std=np.asarray(est.den_std, float),
+            delay=float(est.delay), delay_std=float(est.delay_std), band=tuple(est.band),
+            fit_percent=float(est.fit_percent), converged=bool(est.converged),
+            input=est.input, output=est.output, input_unit=est.input_unit,
+            output_unit=est.output_unit, cov=np.asarray(est.cov, float), source=source,
+            params=params,
+        )
 
+    @property
+    def sys(self):
+        """Rational part as a python-control ``TransferFunction`` (delay kept apart)."""
+        import control
 
-def _toml_num(v: float) -> str:
-    v = float(v)
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return repr(v)
+        return control.tf(self.num, self.den)
 
+    @property
+    def poles(self) -> np.ndarray:
+        return np.roots(self.den)
 
-def _toml_matrix(rows, fmt=None) -> str:
-    if not rows:
-        return "[]"
-    fmt = fmt or _toml_num
-    body = ",\n".join("  [" + ", ".join(fmt(v) for v in row) + "]" for row in rows)
-    return "[\n" + body + ",\n]"
+    @property
+    def zeros(self) -> np.ndarray:
+        return np.roots(self.num) if len(self.num) > 1 else np.zeros(0, complex)
+
+    @property
+    def dc_gain(self) -> float:
+        return float(self.num[-1] / self.den[-1]) if self.den[-1] != 0 else math.inf
+
+    def response(self, freq_hz) -> np.ndarray:
+        s = 2j * np.pi * np.asarray(freq_hz, dtype=float)
+        return np.polyval(self.num, s) / np.polyval(self.den, s) * np.exp(-s * self.delay)
+
+    def to_dict(self) -> dict:
+        """The model file's document (the layout :func:`sysid.io.model.read_tf_model` reads)."""
+        d = {
+            "kind": TF_MODEL_KIND, "version": TF_MODEL_VERSION,
+            "input": self.input, "output": self.output,
+            "input_unit": self.input_unit, "output_unit": self.output_unit,
+            "num": [float(v) for v in self.num], "den": [float(v) for v in self.den],
+            "num_std": [float(v) for v in self.num_std],
+            "den_std": [float(v) for v in self.den_std],
+            "delay_s": float(self.delay), "delay_std_s": float(self.delay_std),
+            "band_hz": [float(v) for v in self.band], "fit_percent": float(self.fit_percent),
+            "converged": bool(self.converged),
+            "source": dict(self.source), "fit": dict(self.params),
+        }
+        if self.cov is not None:
+            d["covariance"] = [[float(v) for v in row] for row in np.asarray(self.cov)]
+        return d

@@ -1,4 +1,4 @@
-"""Goodness of fit: the one normalised-fit rule every fitter and validator reports."""
+"""Goodness of fit: the one normalised-fit rule every estimator, fitter and validator reports."""
 
 from __future__ import annotations
 
