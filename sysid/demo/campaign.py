@@ -496,13 +496,18 @@ def _manifest(runs: list[_Run]) -> str:
                            for name in r.channels}
         run["tags"] = dict(r.tags)
         doc["runs"].append(run)
-    for a in ANALYSES:  # an analysis's tables (select, groups, pair) stay on its own lines
-        doc["analyses"].append({k: InlineTable(v) if isinstance(v, dict) else v
-                                for k, v in a.items()})
+    for a in ANALYSES:  # an analysis's tables (select, groups, models) stay on its lines
+        doc["analyses"].append({k: _inline(v) for k, v in a.items()})
     return dumps(doc, comments=(
         "Demo campaign: simulated aeroelastic wind-tunnel model (see truth.json).",
         "Written by sysid.demo.write_demo; raw files are never modified."),
         inline_arrays=True, nested_blank_lines=False)
+
+
+def _inline(v: Any) -> Any:
+    if isinstance(v, dict):
+        return InlineTable({k: _inline(x) for k, x in v.items()})
+    return [_inline(x) for x in v] if isinstance(v, list) else v
 
 
 def _greybox_models(article: AeroelasticArticle) -> tuple[dict, dict]:

@@ -45,9 +45,11 @@ def dumps(doc: Mapping[str, Any], *, comments: Sequence[str] = (), indent: int =
     indent : int
         Spaces per nesting level of a multi-line array.
     inline_arrays : bool
-        Write an array of plain values on one line, an array of arrays one
-        item per line (a matrix: one row per line). Default: every non-empty
-        array one item per line, as tomli_w does.
+        The hand layout: an array of plain values on one line, an array of
+        arrays one item per line (a matrix: one row per line), an array of
+        mappings always as ``[[sections]]`` (wrap them in :class:`InlineTable`
+        to keep them on the line). Default: tomli_w's, every non-empty array one
+        item per line and an array of short mappings inline.
     align : sequence of str
         Keys whose ``=`` line up within a table (``states  = [...]``).
     nested_blank_lines : bool
@@ -80,7 +82,7 @@ class _Writer:
         for k, v in table.items():
             if isinstance(v, Mapping) and not isinstance(v, InlineTable):
                 tables.append((k, v, False))
-            elif _is_aot(v) and not all(self._fits_inline(t) for t in v):
+            elif _is_aot(v) and (self.inline_arrays or not all(map(self._fits_inline, v))):
                 tables.extend((k, t, True) for t in v)
             else:
                 literals.append((k, v))
