@@ -504,7 +504,7 @@ class TFModel:
             return est
         if not all(hasattr(est, a) for a in ("num", "den", "num_std", "den_std", "delay")):
             raise ParameterError(
-                f"save_model needs a TFEstimate or TFModel, got {type(est).__name__}"
+                f"a transfer-function model needs a TFEstimate or TFModel, got {type(est).__name__}"
             )
         prov = (est.provenance.to_dict() if hasattr(est.provenance, "to_dict")
                 else dict(est.provenance))

@@ -101,7 +101,7 @@ def write(obj: Any, path: str | os.PathLike) -> Path:
         results.write_table(obj, path)
         return Path(path)
     raise ParameterError(
-        f"{path}: cannot write a {type(obj).__name__} (expected an FRF, a Spectrum, a model, "
+        f"{path}: cannot write {type(obj).__name__!r} (expected an FRF, a Spectrum, a model, "
         f"or a result with to_pandas() for a {'/'.join(results.TABLE_EXTENSIONS)} table)")
 
 

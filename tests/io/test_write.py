@@ -96,8 +96,10 @@ def test_what_io_cannot_write_is_refused_by_name(frf, spectrum, tmp_path):
         sysid.io.write(frf, tmp_path / "h.xlsx")
     with pytest.raises(ParameterError, match="invalid spectrum file extension '.uff'"):
         sysid.io.write(spectrum, tmp_path / "p.uff")
-    with pytest.raises(ParameterError, match=r"x\.parquet: cannot write a object"):
+    with pytest.raises(ParameterError, match=r"x\.parquet: cannot write 'object'"):
         sysid.io.write(object(), tmp_path / "x.parquet")
+    with pytest.raises(ParameterError, match="model needs a TFEstimate or TFModel, got dict"):
+        sysid.io.write({}, tmp_path / "m.toml")
     assert not list(tmp_path.iterdir())        # nothing partial left behind
 
 
