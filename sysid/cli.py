@@ -491,6 +491,7 @@ def _run_analysis(atype, values: dict) -> None:
     plot, emit."""
     from .analyses import analyse
     from .files import check_output
+    from .io import write
 
     spec = atype.command
     paths = {name: values.pop(name) for name, _, _ in spec.arguments}
@@ -511,7 +512,7 @@ def _run_analysis(atype, values: dict) -> None:
         raise
     summary = atype.cli_summary(result, paths, values)
     if out is not None:
-        _write(atype.out_object(result), out)
+        write(atype.out_object(result), out)
         summary["out"] = str(out)
     atype.write_extra(result, values, summary)
     for line in atype.notices(result, paths):
@@ -522,17 +523,6 @@ def _run_analysis(atype, values: dict) -> None:
         return
     for line in atype.text(result, summary, paths, values):
         click.echo(line)
-
-
-def _write(obj, path: Path) -> None:
-    from .io.results import write_table
-
-    if hasattr(obj, "write"):
-        obj.write(path)
-    elif hasattr(obj, "save"):
-        obj.save(path)
-    else:
-        write_table(obj, path)
 
 
 def _save_plot(result, plot_path: Path | None, out: dict) -> None:

@@ -455,9 +455,9 @@ class Context:
 
     def model(self, rel: str):
         """The grey-box model file ``rel`` (read by sysid.io)."""
-        from ..fit.ssmodel import load_model
+        from ..io import read_model
 
-        return load_model(self.file(rel))
+        return read_model(self.file(rel))
 
     def run_records(self) -> list:
         """The records of every run, each with its run id."""

@@ -78,6 +78,9 @@ class GreyboxAnalysis(AnalysisType):
                 exc.args = (f"{p}: {msg[len(r.id) + 2:]}",)
                 break
 
+    def out_object(self, res):
+        return res.model
+
     def cli_summary(self, res, paths, values):
         summary = res.summary()
         summary["model_file"] = str(paths["model_file"])

@@ -196,7 +196,9 @@ class TfestAnalysis(AnalysisType):
 
     def write_extra(self, ident, values, summary):
         if values["save"]:
-            ident.save(values["save"])
+            from ..io import write_model
+
+            write_model(ident.estimate, values["save"])
         summary["model_file"] = str(values["save"]) if values["save"] else None
 
     def notices(self, ident, paths):

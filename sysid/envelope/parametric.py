@@ -56,7 +56,7 @@ from ..fit.greybox import (
     prepare_runs,
     select_lines,
 )
-from ..fit.ssmodel import StateSpaceModel
+from ..models import StateSpaceModel
 
 __all__ = ["ParametricFit", "fit_parametric", "coupling_entries"]
 
