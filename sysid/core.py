@@ -448,8 +448,118 @@ class Record:
         )
 
 
+# --------------------------------------------------------------------------
+# the one result schema: mode rows, and the protocol every result follows
+# --------------------------------------------------------------------------
+#: The keys of a mode row, in every estimator, result table, JSON and report
+#: (DESIGN.md, "Uncertainty"); a method adds its own keys after these.
+MODE_KEYS = ("freq_hz", "freq_std_hz", "zeta", "zeta_std")
+
+
+def mode_row(freq_hz: float, zeta: float, freq_std_hz: float | None = None,
+             zeta_std: float | None = None, **extra: Any) -> dict:
+    """One mode as every result spells it: ``{freq_hz, freq_std_hz, zeta, zeta_std, ...}``."""
+    return {"freq_hz": freq_hz, "freq_std_hz": freq_std_hz, "zeta": zeta, "zeta_std": zeta_std,
+            **extra}
+
+
+def modes_frame(modes: Sequence[Mapping[str, Any]]):
+    """A tidy DataFrame of mode rows: the :data:`MODE_KEYS` first, then the method's own
+    scalar keys (nested values such as shapes are left out)."""
+    import pandas as pd
+
+    rows = [{k: v for k, v in m.items() if not isinstance(v, (dict, list, tuple))}
+            for m in modes]
+    extra = [k for r in rows for k in r if k not in MODE_KEYS]
+    cols = list(MODE_KEYS) + list(dict.fromkeys(extra))
+    return pd.DataFrame(rows, columns=cols)
+
+
+class Result:
+    """The protocol every result follows (python-control's ``ControlPlot`` habit).
+
+    ``summary()`` is the JSON its command prints and the campaign stores,
+    ``to_pandas()`` its natural table, ``plot(ax=None)`` one
+    :class:`sysid.plot.Plot`, ``_repr_html_()`` its notebook view, and
+    :meth:`from_summary` brings a stored summary back as a result.
+    """
+
+    def summary(self) -> dict:
+        raise NotImplementedError(f"{type(self).__name__} has no summary()")
+
+    def to_pandas(self):
+        """The mode rows of the summary (results without modes override this)."""
+        return modes_frame(self.summary().get("modes") or [])
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        raise NotImplementedError(f"{type(self).__name__} has no plot()")
+
+    def _repr_html_(self) -> str:
+        s = self.summary()
+        return summary_html(type(self).__name__, {k: v for k, v in s.items()
+                                                   if isinstance(v, (str, int, float))})
+
+    @classmethod
+    def from_summary(cls, summary: Mapping[str, Any], table: Any = None) -> "Result":
+        """A result loaded back from its stored summary (and table).
+
+        What a summary holds in full comes back in full (its numbers, mode
+        rows, statements, warnings); arrays a summary does not keep (time
+        histories, spectra of every hit) do not, so such a result reads but
+        does not plot: its figure is the PNG beside its summary.
+        """
+        return StoredResult(cls.__name__, summary, table)
+
+
+class StoredResult(Result):
+    """A result read back from a results folder: its summary, its table, its modes."""
+
+    def __init__(self, kind: str, summary: Mapping[str, Any], table: Any = None) -> None:
+        self.kind = kind
+        self._summary = dict(summary)
+        self.table = table
+
+    def summary(self) -> dict:
+        return dict(self._summary)
+
+    def __getitem__(self, key: str) -> Any:
+        return self._summary[key]
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self._summary.get(key, default)
+
+    @property
+    def modes(self) -> list[dict]:
+        """Its mode rows (``[]`` for a result without modes)."""
+        return list(self._summary.get("modes") or [])
+
+    @property
+    def warnings(self) -> list:
+        return list(self._summary.get("warnings") or [])
+
+    def to_pandas(self):
+        """The stored table if there is one, else the mode rows."""
+        if self.table is not None:
+            return self.table
+        return modes_frame(self.modes)
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        raise EstimationError(f"a {self.kind} loaded from its summary keeps no arrays to plot; "
+                              "its figure is the PNG beside summary.json")
+
+    def _repr_html_(self) -> str:
+        rows = {k: v for k, v in self._summary.items() if isinstance(v, (str, int, float))}
+        for k, m in enumerate(self.modes):
+            rows[f"mode {k + 1}"] = (f"{m['freq_hz']:.5g} Hz, zeta {m['zeta']:.4g}"
+                                     if m.get("zeta") is not None else f"{m['freq_hz']:.5g} Hz")
+        return summary_html(self.kind, rows)
+
+    def __repr__(self) -> str:
+        return f"<StoredResult {self.kind}: {len(self.modes)} modes>"
+
+
 @dataclass(eq=False)
-class FRF:
+class FRF(Result):
     """Frequency response functions between input and output channels.
 
     Parameters
@@ -634,7 +744,7 @@ class FRF:
 
 
 @dataclass(eq=False)
-class Spectrum:
+class Spectrum(Result):
     """One-sided power spectral densities of channels.
 
     Parameters
@@ -760,113 +870,3 @@ def summary_html(title: str, rows: Mapping[str, Any]) -> str:
     body = "".join(f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
                    f"<td>{html.escape(cell(v))}</td></tr>" for k, v in rows.items())
     return f"<table><caption>{html.escape(title)}</caption>{body}</table>"
-
-
-# --------------------------------------------------------------------------
-# the one result schema: mode rows, and the protocol every result follows
-# --------------------------------------------------------------------------
-#: The keys of a mode row, in every estimator, result table, JSON and report
-#: (DESIGN.md, "Uncertainty"); a method adds its own keys after these.
-MODE_KEYS = ("freq_hz", "freq_std_hz", "zeta", "zeta_std")
-
-
-def mode_row(freq_hz: float, zeta: float, freq_std_hz: float | None = None,
-             zeta_std: float | None = None, **extra: Any) -> dict:
-    """One mode as every result spells it: ``{freq_hz, freq_std_hz, zeta, zeta_std, ...}``."""
-    return {"freq_hz": freq_hz, "freq_std_hz": freq_std_hz, "zeta": zeta, "zeta_std": zeta_std,
-            **extra}
-
-
-def modes_frame(modes: Sequence[Mapping[str, Any]]):
-    """A tidy DataFrame of mode rows: the :data:`MODE_KEYS` first, then the method's own
-    scalar keys (nested values such as shapes are left out)."""
-    import pandas as pd
-
-    rows = [{k: v for k, v in m.items() if not isinstance(v, (dict, list, tuple))}
-            for m in modes]
-    extra = [k for r in rows for k in r if k not in MODE_KEYS]
-    cols = list(MODE_KEYS) + list(dict.fromkeys(extra))
-    return pd.DataFrame(rows, columns=cols)
-
-
-class Result:
-    """The protocol every result follows (python-control's ``ControlPlot`` habit).
-
-    ``summary()`` is the JSON its command prints and the campaign stores,
-    ``to_pandas()`` its natural table, ``plot(ax=None)`` one
-    :class:`sysid.plot.Plot`, ``_repr_html_()`` its notebook view, and
-    :meth:`from_summary` brings a stored summary back as a result.
-    """
-
-    def summary(self) -> dict:
-        raise NotImplementedError(f"{type(self).__name__} has no summary()")
-
-    def to_pandas(self):
-        """The mode rows of the summary (results without modes override this)."""
-        return modes_frame(self.summary().get("modes") or [])
-
-    def plot(self, ax: Any = None, **kwargs: Any):
-        raise NotImplementedError(f"{type(self).__name__} has no plot()")
-
-    def _repr_html_(self) -> str:
-        s = self.summary()
-        return summary_html(type(self).__name__, {k: v for k, v in s.items()
-                                                   if isinstance(v, (str, int, float))})
-
-    @classmethod
-    def from_summary(cls, summary: Mapping[str, Any], table: Any = None) -> "Result":
-        """A result loaded back from its stored summary (and table).
-
-        What a summary holds in full comes back in full (its numbers, mode
-        rows, statements, warnings); arrays a summary does not keep (time
-        histories, spectra of every hit) do not, so such a result reads but
-        does not plot: its figure is the PNG beside its summary.
-        """
-        return StoredResult(cls.__name__, summary, table)
-
-
-class StoredResult(Result):
-    """A result read back from a results folder: its summary, its table, its modes."""
-
-    def __init__(self, kind: str, summary: Mapping[str, Any], table: Any = None) -> None:
-        self.kind = kind
-        self._summary = dict(summary)
-        self.table = table
-
-    def summary(self) -> dict:
-        return dict(self._summary)
-
-    def __getitem__(self, key: str) -> Any:
-        return self._summary[key]
-
-    def get(self, key: str, default: Any = None) -> Any:
-        return self._summary.get(key, default)
-
-    @property
-    def modes(self) -> list[dict]:
-        """Its mode rows (``[]`` for a result without modes)."""
-        return list(self._summary.get("modes") or [])
-
-    @property
-    def warnings(self) -> list:
-        return list(self._summary.get("warnings") or [])
-
-    def to_pandas(self):
-        """The stored table if there is one, else the mode rows."""
-        if self.table is not None:
-            return self.table
-        return modes_frame(self.modes)
-
-    def plot(self, ax: Any = None, **kwargs: Any):
-        raise EstimationError(f"a {self.kind} loaded from its summary keeps no arrays to plot; "
-                              "its figure is the PNG beside summary.json")
-
-    def _repr_html_(self) -> str:
-        rows = {k: v for k, v in self._summary.items() if isinstance(v, (str, int, float))}
-        for k, m in enumerate(self.modes):
-            rows[f"mode {k + 1}"] = (f"{m['freq_hz']:.5g} Hz, zeta {m['zeta']:.4g}"
-                                     if m.get("zeta") is not None else f"{m['freq_hz']:.5g} Hz")
-        return summary_html(self.kind, rows)
-
-    def __repr__(self) -> str:
-        return f"<StoredResult {self.kind}: {len(self.modes)} modes>"

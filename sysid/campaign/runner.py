@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
+from ..core import Result
 from ..errors import ManifestError
 
 __all__ = ["run", "CampaignResult", "Progress"]
@@ -37,7 +38,7 @@ class Progress:
 
 
 @dataclass
-class CampaignResult:
+class CampaignResult(Result):
     """What :func:`run` did: the runs, every analysis outcome, the report."""
 
     campaign: Any

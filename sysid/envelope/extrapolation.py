@@ -32,7 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core import summary_html
+from ..core import Result, summary_html
 from ..errors import DataError, ParameterError
 from .margin import FREQ_KINDS, TWO_PI, margin, margin_std
 
@@ -46,7 +46,7 @@ SIGMA_FLOOR = 0.05
 
 
 @dataclass(eq=False)
-class OnsetPrediction:
+class OnsetPrediction(Result):
     """A predicted flutter onset: where a fitted damping-like quantity reaches zero.
 
     Attributes

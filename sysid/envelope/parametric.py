@@ -48,7 +48,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from ..core import Record
+from ..core import Record, Result
 from ..errors import DataError, EstimationError, ParameterError
 from ..fit.greybox import (
     default_nperseg,
@@ -118,7 +118,7 @@ def _prepare(model, runs, q_values, fmin, fmax, nperseg, min_coherence) -> list[
 
 
 @dataclass(eq=False)
-class ParametricFit:
+class ParametricFit(Result):
     """A grey-box model whose free entries are polynomials in the dynamic pressure.
 
     Attributes

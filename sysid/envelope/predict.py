@@ -28,7 +28,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core import summary_html
+from ..core import Result, summary_html
 from ..errors import DataError, ParameterError
 from .extrapolation import damping_extrapolation, flutter_margin
 from .parametric import coupling_entries, fit_parametric, onset_draws
@@ -37,7 +37,7 @@ from .tracking import follow_pair, q_of_run
 __all__ = ["FlutterResult", "flutter", "format_g3"]
 
 @dataclass(eq=False)
-class FlutterResult:
+class FlutterResult(Result):
     """The three onset predictions, the margin points and the go/stop statement."""
 
     against: str

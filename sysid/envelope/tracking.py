@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from typing import Mapping, Sequence
 
+from ..core import mode_row
 from ..errors import DataError
 
 __all__ = ["follow_pair", "q_of_run"]
@@ -37,14 +38,11 @@ def _modes_of(result: Mapping) -> list[dict]:
             z = m.get("zeta")
             if f is None or z is None or m.get("real"):
                 continue
-            out.append({"freq_hz": float(f), "zeta": float(z),
-                        "freq_std_hz": m.get("freq_std_hz"),
-                        "zeta_std": m.get("zeta_std")})
+            out.append(mode_row(float(f), float(z), m["freq_std_hz"], m["zeta_std"]))
         return out
     if "zeta" in result and ("freq_natural_hz" in result or "freq_hz" in result):
-        return [{"freq_hz": float(result.get("freq_natural_hz") or result["freq_hz"]),
-                 "zeta": float(result["zeta"]), "freq_std_hz": result.get("freq_std_hz"),
-                 "zeta_std": result.get("zeta_std")}]
+        return [mode_row(float(result.get("freq_natural_hz") or result["freq_hz"]),
+                         float(result["zeta"]), result["freq_std_hz"], result["zeta_std"])]
     return []
 
 

@@ -23,7 +23,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core import summary_html
+from ..core import Result, summary_html
 from ..errors import DataError, ParameterError
 
 __all__ = ["CorrelationResult", "correlate", "mac", "modes_table", "correlate_modes",
@@ -127,7 +127,7 @@ def _verdict(diff_percent: float, what: str = "model") -> str:
 
 
 @dataclass(eq=False)
-class CorrelationResult:
+class CorrelationResult(Result):
     """Measured modes paired with reference modes.
 
     Attributes
@@ -272,7 +272,7 @@ def correlate(
 # ---------------------------------------------------------------- over per-run results
 
 @dataclass(eq=False)
-class ReferenceComparison:
+class ReferenceComparison(Result):
     """The ``correlate`` analysis: test against model or handbook, one row per compared
     quantity (``{quantity, test, reference, difference_percent, statement}``), from the
     :class:`CorrelationResult` pairing of the modes (``correlation``)."""

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Provenance, Record, summary_html
+from ..core import Provenance, Record, Result, summary_html
 from ..errors import EstimationError, ParameterError
 from ..goodness import fit_percent
 from .options import OptionSet
@@ -820,7 +820,7 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
 # ---------------------------------------------------------------------------
 
 @dataclass
-class DampedSineFit:
+class DampedSineFit(Result):
     """Least-squares fit ``y = A exp(-sigma t) cos(wd t + phi) + offset``.
 
     Attributes
@@ -969,7 +969,7 @@ def damped_sine_fit(
 # ---------------------------------------------------------------------------
 
 @dataclass(eq=False)
-class DecayResult:
+class DecayResult(Result):
     """Damping of one free decay by logarithmic decrement.
 
     Attributes
@@ -1483,7 +1483,7 @@ def _decay_warnings(zeta: float, zeta_std: float, fit: Any, amp_dep: dict) -> li
 # ---------------------------------------------------------------------------
 
 @dataclass(eq=False)
-class DampingComparison:
+class DampingComparison(Result):
     """Damping estimates of one mode by several methods, side by side.
 
     Attributes

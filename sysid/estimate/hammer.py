@@ -61,7 +61,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core import FRF, Provenance, Record, check_option, summary_html
+from ..core import check_option, FRF, Provenance, Record, Result, summary_html
 from ..errors import DataError, EstimationError, ParameterError
 from .modal import FRF_TYPES, ModalResult, lscf
 from .options import OptionSet
@@ -183,7 +183,7 @@ class Hit:
 
 
 @dataclass(eq=False)
-class HammerResult:
+class HammerResult(Result):
     """Result of an impact-hammer test.
 
     Attributes
@@ -1488,7 +1488,7 @@ def hammer_test_from_hits(
 # several references: one run per reference point
 # ---------------------------------------------------------------------------
 @dataclass(eq=False)
-class MultiHammerResult:
+class MultiHammerResult(Result):
     """Result of a multi-reference (roving-hammer) test: one run per reference.
 
     Attributes

@@ -40,7 +40,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core import FRF, check_option, summary_html
+from ..core import check_option, FRF, mode_row, Result, summary_html
 from ..errors import EstimationError, ParameterError
 from .correlate import mac
 
@@ -593,7 +593,7 @@ def _rank_one(R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(eq=False)
-class ModalResult:
+class ModalResult(Result):
     """Modal parameters identified from an FRF.
 
     Attributes
@@ -681,11 +681,9 @@ class ModalResult:
         for m in range(self.n_modes):
             hp = self.half_power[m] if m < len(self.half_power) else {}
             cf = self.circle[m] if m < len(self.circle) else {}
-            out.append({
-                "freq_hz": float(self.freq_hz[m]),
-                "zeta": float(self.zeta[m]),
-                "zeta_std": float(self.zeta_std[m]),
-                "freq_std_hz": float(self.freq_std_hz[m]),
+            out.append(mode_row(
+                float(self.freq_hz[m]), float(self.zeta[m]),
+                freq_std_hz=float(self.freq_std_hz[m]), zeta_std=float(self.zeta_std[m]), **{
                 "zeta_spread": float(self.zeta_spread[m]),
                 "freq_spread_hz": float(self.freq_spread_hz[m]),
                 "n_stable": int(self.n_stable[m]),
@@ -699,7 +697,7 @@ class ModalResult:
                     o: {"re": float(self.residues[k, m].real), "im": float(self.residues[k, m].imag)}
                     for k, o in enumerate(self.outputs)
                 },
-            })
+            }))
             if self.participation is not None and len(self.inputs) > 1:
                 out[-1]["participation"] = {
                     i: {"re": float(self.participation[j, m].real),

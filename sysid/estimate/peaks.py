@@ -32,7 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core import Provenance, Record, power_unit, summary_html
+from ..core import power_unit, Provenance, Record, Result, summary_html
 from ..errors import EstimationError, ParameterError
 from .spectral import EXCITED_DB, Spectrum, check_band, psd
 
@@ -100,7 +100,7 @@ def natural_frequency_from_peak(freq_hz: Any, zeta: Any, response: str = "displa
 
 
 @dataclass(eq=False)
-class PeakResult:
+class PeakResult(Result):
     """The most prominent PSD peaks of one channel, sorted by frequency.
 
     Attributes

@@ -31,7 +31,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core import summary_html
+from ..core import Result, summary_html
 from ..errors import DataError, ParameterError
 
 __all__ = [
@@ -82,7 +82,7 @@ def runs_table(results: Sequence[Any]):
 
 
 @dataclass(eq=False)
-class TrendResult:
+class TrendResult(Result):
     """Straight-line trend ``y = intercept + slope * x`` with its uncertainty.
 
     Attributes
@@ -304,7 +304,7 @@ def trend(data: Any, tag: str, quantity: str = "zeta", *, confidence: float = 0.
 
 
 @dataclass(eq=False)
-class WelchResult:
+class WelchResult(Result):
     """Welch's two-sample t-test of the means of two groups of runs.
 
     Attributes
@@ -578,7 +578,7 @@ def _points(upstream: Sequence[Mapping], tags: Mapping, quantity: str, near_hz, 
 
 # ---------------------------------------------------------------- over per-run results: trends
 @dataclass(eq=False)
-class TrendAcrossRuns:
+class TrendAcrossRuns(Result):
     """The ``trends`` analysis: a quantity of other analyses' per-run results against a
     run tag, as a :class:`TrendResult` line (``trend``) with the run labels and a statement."""
 
@@ -680,7 +680,7 @@ def _extra_scatter(x: np.ndarray, y: np.ndarray, sigma: np.ndarray) -> float:
 
 # ---------------------------------------------------------------- compare
 @dataclass(eq=False)
-class CompareResult:
+class CompareResult(Result):
     """One quantity in two groups of runs: Welch's t-test and a statement."""
 
     of: str
@@ -779,7 +779,7 @@ def compare(upstream: Sequence[Mapping], tags: Mapping, *, groups: Mapping[str, 
 
 # ---------------------------------------------------------------- linearity
 @dataclass(eq=False)
-class LinearityResult:
+class LinearityResult(Result):
     """FRF peaks of one input/output pair at several amplitudes."""
 
     input: str

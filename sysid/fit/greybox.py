@@ -49,7 +49,7 @@ import scipy.linalg
 import scipy.optimize
 import scipy.signal
 
-from ..core import FRF, Record, check_option, summary_html
+from ..core import check_option, FRF, mode_row, Record, Result, summary_html
 from ..errors import ChannelError, DataError, EstimationError, ParameterError
 from ..goodness import fit_percent
 from ..models import StateSpaceModel
@@ -174,13 +174,9 @@ def modal_table(A: np.ndarray, states: Sequence[str], cov: np.ndarray | None = N
         wn = abs(lk)
         v = np.abs(V[:, k])
         v = v / v.max() if v.max() > 0 else v
-        row = {
-            "freq_hz": float(wn / (2 * np.pi)),
-            "zeta": float(-lk.real / wn) if wn > 0 else math.nan,
-            "eigenvalue_re": float(lk.real),
-            "eigenvalue_im": float(abs(lk.imag)),
-            "participation": {s: float(p) for s, p in zip(states, v)},
-        }
+        row = mode_row(float(wn / (2 * np.pi)), float(-lk.real / wn) if wn > 0 else math.nan,
+                       eigenvalue_re=float(lk.real), eigenvalue_im=float(abs(lk.imag)),
+                       participation={s: float(p) for s, p in zip(states, v)})
         if cov is not None and GA is not None and wn > 0:
             w = W[:, k]
             dlam = np.einsum("i,kij,j->k", w.conj(), GA, V[:, k]) / (w.conj() @ V[:, k])
@@ -716,7 +712,7 @@ def select_lines(frf: FRF, excited, fmin, fmax, fs, min_coherence):
 # the result
 # ---------------------------------------------------------------------------
 @dataclass(eq=False)
-class GreyboxResult:
+class GreyboxResult(Result):
     """An adjusted grey-box model and everything needed to judge it.
 
     Attributes
@@ -1245,7 +1241,7 @@ def _coloured_noise_information(J: np.ndarray, r: np.ndarray, layout,
 # new input column (gust vane)
 # ---------------------------------------------------------------------------
 @dataclass(eq=False)
-class InputColumnResult:
+class InputColumnResult(Result):
     """B column of a new input estimated with A (and the rest) fixed.
 
     Attributes

@@ -11,14 +11,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-from ..core import Record, summary_html
+from ..core import Record, Result, summary_html
 from ..errors import ParameterError
 
 __all__ = ["TFIdentification", "identify_tf"]
 
 
 @dataclass(eq=False)
-class TFIdentification:
+class TFIdentification(Result):
     """The fitted model, its validation run check and the candidate comparison.
 
     Attributes

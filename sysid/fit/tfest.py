@@ -59,7 +59,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..core import FRF, Provenance, Record, check_option, ratio_unit, summary_html
+from ..core import check_option, FRF, mode_row, Provenance, ratio_unit, Record, Result, summary_html
 from ..errors import ChannelError, EstimationError, ParameterError
 from ..goodness import fit_percent
 
@@ -80,7 +80,7 @@ _U_MIN, _U_MAX = -30.0, 30.0
 # result object
 # ---------------------------------------------------------------------------
 @dataclass(eq=False)
-class TFEstimate:
+class TFEstimate(Result):
     """A continuous-time transfer function identified from a measured FRF.
 
     Attributes
@@ -214,13 +214,10 @@ class TFEstimate:
             var_wn = float(dwn @ cov_a @ dwn)
             var_z = float(dzeta @ cov_a @ dzeta)
             is_real = abs(p.imag) <= 1e-12 * max(wn, 1.0)
-            out.append({
-                "freq_hz": wn / (2 * np.pi),
-                "freq_std_hz": math.sqrt(max(var_wn, 0.0)) / (2 * np.pi),
-                "zeta": 1.0 if is_real else zeta,
-                "zeta_std": 0.0 if is_real else math.sqrt(max(var_z, 0.0)),
-                "real": bool(is_real),
-            })
+            out.append(mode_row(
+                wn / (2 * np.pi), 1.0 if is_real else zeta,
+                freq_std_hz=math.sqrt(max(var_wn, 0.0)) / (2 * np.pi),
+                zeta_std=0.0 if is_real else math.sqrt(max(var_z, 0.0)), real=bool(is_real)))
         return sorted(out, key=lambda m: m["freq_hz"])
 
     def response(self, freq_hz: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core import FRF, Record, check_option, summary_html
+from ..core import check_option, FRF, Record, Result, summary_html
 from ..errors import DataError, EstimationError, ParameterError, SysidError
 from ..goodness import fit_percent
 
@@ -211,7 +211,7 @@ def _zoh_with_delay(num, den, u, T, delay):
 
 
 @dataclass(eq=False)
-class TimeFit:
+class TimeFit(Result):
     """Measured vs simulated output of one run.
 
     Attributes
@@ -303,7 +303,7 @@ def time_fit(
 # step metrics
 # ---------------------------------------------------------------------------
 @dataclass
-class StepMetrics:
+class StepMetrics(Result):
     """Step-response figures (``None`` where the response never gets there).
 
     Attributes
@@ -555,7 +555,7 @@ def _model_step(model, duration):
 # one model on one run
 # ---------------------------------------------------------------------------
 @dataclass(eq=False)
-class Validation:
+class Validation(Result):
     """Time-domain check of one model on one run (``sysid tfest --validate``)."""
 
     time_fit: TimeFit
@@ -617,7 +617,7 @@ def validate_model(model: Any, record: Record, input: str | None = None,
 # model comparison
 # ---------------------------------------------------------------------------
 @dataclass(eq=False)
-class ModelComparison:
+class ModelComparison(Result):
     """Several candidate structures fitted to one sweep, and the preferred one.
 
     Attributes
