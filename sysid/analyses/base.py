@@ -26,7 +26,8 @@ from ..errors import ManifestError, ParameterError
 
 __all__ = ["Key", "Option", "Command", "AnalysisType", "Context", "options", "as_list",
            "NUM", "BAND", "WELCH", "welch_options", "OF", "QUANTITY", "NEAR", "COMMON_KEYS",
-           "format_num", "format_pm", "format_poly", "conditions"]
+           "format_num", "format_pm", "format_poly", "conditions", "MODES_TABLE",
+           "summary_modes"]
 
 NUM = (int, float)
 #: Keys every ``[[analyses]]`` entry may have besides its type's own.
@@ -491,6 +492,20 @@ def format_poly(c: Sequence[float], s: Sequence[float] | None = None) -> str:
         coef = format_pm(v, s[k] if s and s[k] else None, ".5g", ".2g")
         terms.append(coef + ("" if p == 0 else " s" if p == 1 else f" s^{p}"))
     return " + ".join(terms)
+
+
+#: The summary's table of modes, shared by every modal type: ``(order, caption)``.
+MODES_TABLE = ((1,), "Modal frequencies and damping (±1σ) per configuration")
+
+
+def summary_modes(modes: Sequence[Mapping[str, Any]], analysis: str, run: str,
+                  configuration: str) -> list[tuple[tuple, str, list[dict]]]:
+    """A modal result's rows of the summary's table of modes."""
+    return [(*MODES_TABLE, [{"analysis": analysis, "run": run, "configuration": configuration,
+                             "mode": k + 1,
+                             "freq Hz": format_pm(m["freq_hz"], m["freq_std_hz"], ".5g"),
+                             "zeta": format_pm(m["zeta"], m["zeta_std"])}
+                            for k, m in enumerate(modes)])]
 
 
 def conditions(tags: Mapping[str, Any]) -> str:

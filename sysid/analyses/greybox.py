@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from .base import BAND, AnalysisType, Command, Key, Option, format_num, format_pm
-from .logdec import MODES_TABLE
+from .base import BAND, AnalysisType, Command, Key, Option, format_num, format_pm, \
+    summary_modes
 from . import register
 
 
@@ -55,11 +55,8 @@ class GreyboxAnalysis(AnalysisType):
         return rows
 
     def summary_rows(self, res, outcome, where):
-        return [(*MODES_TABLE, [{"analysis": outcome["analysis"], "run": "all",
-                                 "configuration": "model adjustment", "mode": k + 1,
-                                 "freq Hz": format_pm(m["freq_hz"], m["freq_std_hz"], ".5g"),
-                                 "zeta": format_pm(m["zeta"], m["zeta_std"])}
-                                for k, m in enumerate(res.summary()["modes"])])]
+        return summary_modes(res.summary()["modes"], outcome["analysis"], "all",
+                             "model adjustment")
 
     # ---- the command line --------------------------------------------------
     def cli_params(self, values, paths):

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .base import BAND, NUM, AnalysisType, Command, Key, Option, as_list, format_pm
-from .logdec import MODES_TABLE
+from .base import BAND, NUM, AnalysisType, Command, Key, as_list, format_pm, summary_modes
 from . import register
 
 #: The keys of both impact-test types (one run, or one run per reference).
@@ -101,11 +100,7 @@ class HammerAnalysis(ModalFigures, AnalysisType):
         return rows or [{"run": run, "conditions": where, "mode": "none found"}]
 
     def summary_rows(self, res, outcome, where):
-        return [(*MODES_TABLE, [{"analysis": outcome["analysis"], "run": outcome["run"],
-                                 "configuration": where, "mode": k + 1,
-                                 "freq Hz": format_pm(m["freq_hz"], m["freq_std_hz"], ".5g"),
-                                 "zeta": format_pm(m["zeta"], m["zeta_std"])}
-                                for k, m in enumerate(res.summary()["modes"])])]
+        return summary_modes(res.summary()["modes"], outcome["analysis"], outcome["run"], where)
 
     def read_inputs(self, paths, values):
         from ..io import read

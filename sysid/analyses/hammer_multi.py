@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from .base import AnalysisType, as_list, format_pm
+from .base import AnalysisType, as_list, format_pm, summary_modes
 from .hammer import KEYS, ModalFigures, fmt, hammer_options
-from .logdec import MODES_TABLE
 from . import register
 
 
@@ -41,11 +40,8 @@ class HammerMultiAnalysis(ModalFigures, AnalysisType):
                                                         "mode": "none found"}]
 
     def summary_rows(self, res, outcome, where):
-        return [(*MODES_TABLE, [{"analysis": outcome["analysis"], "run": "all",
-                                 "configuration": "multi-reference", "mode": k + 1,
-                                 "freq Hz": format_pm(m["freq_hz"], m["freq_std_hz"], ".5g"),
-                                 "zeta": format_pm(m["zeta"], m["zeta_std"])}
-                                for k, m in enumerate(res.summary()["modes"])])]
+        return summary_modes(res.summary()["modes"], outcome["analysis"], "all",
+                             "multi-reference")
 
     def read_inputs(self, paths, values):
         from ..io import read

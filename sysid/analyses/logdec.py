@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import math
 
-from .base import NUM, AnalysisType, Command, Key, format_num, format_pm
+from .base import MODES_TABLE, NUM, AnalysisType, Command, Key, format_num, format_pm
 from . import register
 
-#: The caption of the summary's table of modes, shared by every modal type.
-MODES_TABLE = ((1,), "Modal frequencies and damping (±1σ) per configuration")
 
 
 class LogdecAnalysis(AnalysisType):

@@ -98,8 +98,8 @@ def read_frf(path: str | os.PathLike) -> FRF:
     return read_uff(path)
 
 
-def read_frf_parquet(path: str | os.PathLike) -> FRF:
-    """Read a file written by :func:`write_frf_parquet`."""
+def _sysid_parquet(path: str | os.PathLike, key: bytes, what: str):
+    """``(DataFrame, metadata)`` of a Parquet table sysid wrote with its ``key`` metadata."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -107,10 +107,16 @@ def read_frf_parquet(path: str | os.PathLike) -> FRF:
         table = pq.read_table(path)
     except (pa.ArrowException, OSError) as e:
         raise FormatError(f"{path}: not a readable Parquet file ({e})") from e
-    raw = (table.schema.metadata or {}).get(FRF_KEY)
+    raw = (table.schema.metadata or {}).get(key)
     if raw is None:
-        raise FormatError(f"{path}: no sysid FRF metadata (not written by sysid.io.write)")
-    return _frf_from_table(table.to_pandas(), json.loads(raw), path)
+        raise FormatError(f"{path}: no sysid {what} metadata (not written by sysid.io.write)")
+    return table.to_pandas(), json.loads(raw)
+
+
+def read_frf_parquet(path: str | os.PathLike) -> FRF:
+    """Read a file written by :func:`write_frf_parquet`."""
+    df, meta = _sysid_parquet(path, FRF_KEY, "FRF")
+    return _frf_from_table(df, meta, path)
 
 
 def read_frf_csv(path: str | os.PathLike) -> FRF:
@@ -201,18 +207,8 @@ def read_spectrum(path: str | os.PathLike) -> Spectrum:
 
 def read_spectrum_parquet(path: str | os.PathLike) -> Spectrum:
     """Read a PSD table written by :func:`write_spectrum` as Parquet."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    try:
-        table = pq.read_table(path)
-    except (pa.ArrowException, OSError) as e:
-        raise FormatError(f"{path}: not a readable Parquet file ({e})") from e
-    raw = (table.schema.metadata or {}).get(SPECTRUM_KEY)
-    if raw is None:
-        raise FormatError(f"{path}: no sysid spectrum metadata (not written by sysid.io.write)")
-    meta = json.loads(raw)
-    spec = _spectrum_from_table(table.to_pandas(), path)
+    df, meta = _sysid_parquet(path, SPECTRUM_KEY, "spectrum")
+    spec = _spectrum_from_table(df, path)
     prov = meta.get("provenance") or {}
     units = meta.get("units") or {}
     spec.units = [str(units.get(c, "")) for c in spec.channels]
