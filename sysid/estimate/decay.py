@@ -323,9 +323,9 @@ def _peak_decrement(t: np.ndarray, a: np.ndarray, f0: float) -> _PeakFit:
         period = 2.0 * pt[0]
         period_std = 2.0 * math.sqrt(pcov[0, 0]) if pcov is not None else float("nan")
         freq = 1.0 / period
-        freq_std = period_std / period**2
+        freq_sd = period_std / period**2
     else:
-        freq, freq_std = float("nan"), float("nan")
+        freq, freq_sd = float("nan"), float("nan")
     # decrement over the n whole cycles between the first and last same-sign peaks
     same = np.flatnonzero(np.sign(a) == np.sign(a[0]))
     n_cyc = float(cycles[same[-1]] - cycles[same[0]])
@@ -333,7 +333,7 @@ def _peak_decrement(t: np.ndarray, a: np.ndarray, f0: float) -> _PeakFit:
     return _PeakFit(
         delta=delta, delta_std=delta_std, zeta=zeta_from_decrement(delta),
         zeta_std=_dzeta_ddelta(delta) * delta_std, zeta_each=zeta_each,
-        freq_hz=float(freq), freq_std_hz=float(freq_std), cycles=cycles,
+        freq_hz=float(freq), freq_std_hz=float(freq_sd), cycles=cycles,
         delta_n=float(delta_n), n_cycles=n_cyc, ln_fit=X @ coef, design=X,
     )
 

@@ -428,7 +428,7 @@ def _fit_peak_top(freq: np.ndarray, logp: np.ndarray, lines: np.ndarray, j: int,
     The top is found on a moving average of the log-PSD (enough lines to
     bring the ripple below 0.5 dB) so one noisy line cannot narrow it; the
     parabola is fitted to the raw lines in it. Returns ``(freq, level,
-    freq_std)`` with ``freq_std`` from the fit's covariance, ``noise_db``
+    freq_std_hz)`` with ``freq_std_hz`` from the fit's covariance, ``noise_db``
     per line; None when the top has fewer than 4 lines.
     """
     from scipy.ndimage import uniform_filter1d

@@ -33,7 +33,7 @@ def test_log_decrement_ignores_a_residual_offset(offset):
 def test_noisy_peak_top_fit_is_unbiased_on_an_asymmetric_peak():
     """An SDOF displacement PSD under random excitation is asymmetric about its
     peak (the skirt falls faster above it); the half-power least-squares top
-    keeps the bias of the peak frequency below its own freq_std."""
+    keeps the bias of the peak frequency below its own freq_std_hz."""
     fn, zeta, fs = 10.0, 0.02, 200.0
     w = 2 * np.pi * fn
     b, a, _ = ss.cont2discrete(([w * w], [1.0, 2 * zeta * w, w * w]), 1 / fs, method="foh")
@@ -54,7 +54,7 @@ def test_noisy_peak_top_fit_is_unbiased_on_an_asymmetric_peak():
 def test_unresolved_random_peak_claims_no_false_precision():
     """A lightly damped mode whose half-power band is narrower than a line (the demo's
     gust runs: 1.4 Hz at zeta 0.027, 0.1 Hz lines): the peak is interpolated from its
-    highest lines, within one line of the resonance, and no small freq_std is claimed."""
+    highest lines, within one line of the resonance, and no small freq_std_hz is claimed."""
     fn, zeta, fs = 1.4, 0.027, 200.0
     w = 2 * np.pi * fn
     b, a, _ = ss.cont2discrete(([w * w], [1.0, 2 * zeta * w, w * w]), 1 / fs, method="foh")
