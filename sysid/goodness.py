@@ -9,12 +9,14 @@ import numpy as np
 __all__ = ["fit_percent"]
 
 
-def fit_percent(model: np.ndarray, reference: np.ndarray) -> float:
+def fit_percent(model: np.ndarray, reference: np.ndarray, about: str = "mean") -> float:
     """``100 (1 - ||reference - model|| / ||reference - mean(reference)||)``.
 
     The normalised root-mean-square fit of MATLAB's ``compare`` / ``tfest``:
     100 is a perfect fit, 0 no better than the mean of ``reference``. Works
-    on real time histories and on complex FRFs alike.
+    on real time histories and on complex FRFs alike. With ``about="zero"``
+    the norm of ``reference`` itself is the scale (``1 - ||r - m|| / ||r||``): the
+    relative error of FRFs pooled over runs whose mean means nothing.
 
     Parameters
     ----------
@@ -22,6 +24,8 @@ def fit_percent(model: np.ndarray, reference: np.ndarray) -> float:
         Simulated output or model FRF.
     reference : array_like
         Measured output or FRF, same shape.
+    about : {"mean", "zero"}
+        What the misfit is measured against (default: MATLAB's, the mean).
 
     Returns
     -------
@@ -34,7 +38,11 @@ def fit_percent(model: np.ndarray, reference: np.ndarray) -> float:
     100.0
     """
     reference = np.asarray(reference)
-    den = np.linalg.norm(reference - reference.mean())
+    if about not in ("mean", "zero"):
+        from .errors import ParameterError
+
+        raise ParameterError(f"invalid about {about!r}: expected 'mean' or 'zero'")
+    den = np.linalg.norm(reference - reference.mean() if about == "mean" else reference)
     if den == 0:
         return math.nan
     return float(100.0 * (1.0 - np.linalg.norm(reference - np.asarray(model)) / den))

@@ -56,6 +56,7 @@ from ..fit.greybox import (
     prepare_runs,
     select_lines,
 )
+from ..goodness import fit_percent
 from ..models import StateSpaceModel
 
 __all__ = ["ParametricFit", "fit_parametric", "coupling_entries"]
@@ -503,9 +504,7 @@ def _result(model: StateSpaceModel, problem: _Problem, degree: np.ndarray, theta
     for d in data:
         Hm, _ = problem.model_frf(problem.at(theta, data.index(d)), d)
         ok = d.w > 0
-        num = np.sum(np.abs(Hm - d.H)[ok] ** 2)
-        den = np.sum(np.abs(d.H)[ok] ** 2)
-        fit_pct[d.id] = float(100 * (1 - np.sqrt(num / den))) if den > 0 else math.nan
+        fit_pct[d.id] = fit_percent(Hm[ok], d.H[ok], about="zero")
     return ParametricFit(
         model=model, names=list(par.names), degree=[int(d) for d in degree],
         coefficients=coefs, covariance=cov,
