@@ -368,8 +368,11 @@ def _watch_run(campaign_dir: Path, as_json: bool, **kwargs) -> int:
 @click.option("--interval", type=click.FloatRange(min=0, min_open=True), metavar="S",
               help="With --watch: seconds between two looks at the files  [default: 0.5]")
 @click.option("--settle", type=click.FloatRange(min=0), metavar="S",
-              help="With --watch: seconds a file must stay unchanged before it is read "
-                   "(a run file still being written is waited for)  [default: 1.0]")
+              help="With --watch: seconds the manifest and each file it names must have "
+                   "kept their size before they are read (a run file still being written "
+                   "is waited for). A writer pausing longer than S can still be caught "
+                   "mid-write: the files are looked at again after the read, and a cycle "
+                   "that read a file which changed meanwhile is redone  [default: 1.0]")
 @click.option("--json", "as_json", is_flag=True,
               help="Print one JSON object (with --watch: one per run, JSON Lines).")
 @click.pass_context

@@ -8,15 +8,50 @@ importing each other.
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import os
 import tempfile
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["atomic_path", "file_sha256", "stale_temporaries", "check_output"]
+__all__ = ["atomic_path", "file_sha256", "stale_temporaries", "check_output", "WriteFault",
+           "writing"]
 
 _HASH_CHUNK = 1 << 22
+
+#: Errors of the disk rather than of the data: a full disk or quota, a file too large,
+#: a read-only mount. Only writes give them, so naming the file being written is right.
+_DISK_FAULTS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS}
+
+
+class WriteFault(OSError):
+    """A file could not be written because of the disk (full, quota, read-only).
+
+    ``str()`` is one line naming the file and, once a caller has set ``stage``,
+    the stage: ``writing results/frf/run1/table.parquet (analyses): no space
+    left on device``.
+    """
+
+    stage: str | None = None
+
+    def __str__(self) -> str:
+        where = f" ({self.stage})" if self.stage else ""
+        return f"writing {self.filename}{where}: {(self.strerror or '').lower()}"
+
+
+@contextlib.contextmanager
+def writing(path: str | os.PathLike) -> Iterator[None]:
+    """A disk fault (see :class:`WriteFault`) raised inside names ``path``."""
+    try:
+        yield
+    except WriteFault:
+        raise
+    except OSError as exc:
+        if exc.errno not in _DISK_FAULTS:
+            raise
+        raise WriteFault(exc.errno, exc.strerror or os.strerror(exc.errno),
+                         os.fspath(path)) from exc
 
 
 def _umask() -> int:
@@ -38,22 +73,23 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     ...     pq.write_table(table, tmp)
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    for old in stale_temporaries(target):  # left by a writer that was killed
-        with contextlib.suppress(OSError):
-            old.unlink()
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp",
-                               dir=target.parent)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs are ordinary files
-    tmp_path = Path(tmp)
-    try:
-        yield tmp_path
-        os.replace(tmp_path, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp_path.unlink()
-        raise
+    with writing(target):
+        target.parent.mkdir(parents=True, exist_ok=True)
+        for old in stale_temporaries(target):  # left by a writer that was killed
+            with contextlib.suppress(OSError):
+                old.unlink()
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp",
+                                   dir=target.parent)
+        os.close(fd)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs are ordinary files
+        tmp_path = Path(tmp)
+        try:
+            yield tmp_path
+            os.replace(tmp_path, target)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                tmp_path.unlink()
+            raise
 
 
 def check_output(path: str | os.PathLike, what: str = "output",

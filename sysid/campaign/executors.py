@@ -27,9 +27,67 @@ _ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THR
                "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
 
 
-def _init_worker() -> None:
+def _init_worker(parent: int | None = None) -> None:
     os.environ.update(_ONE_THREAD)
     _ignore_interrupts()
+    if parent is not None:
+        _die_with(parent)
+
+
+def _die_with(parent: int) -> None:
+    """End this worker when process ``parent`` (the ``sysid run``) ends, however it ends.
+
+    A pool worker blocked on its task queue never learns that a parent killed with
+    SIGKILL is gone (it holds the queue's other end itself), and a worker in the middle
+    of a task would finish it for nobody. Two guards: the kernel's parent-death signal
+    (Linux; for the worker's own parent, the fork server, which exits with ``sysid
+    run``), and a thread waiting on a pidfd of ``parent`` (or polling it where there is
+    no pidfd). The result folders are written atomically, so dying mid-task leaves the
+    previous result or none.
+    """
+    import signal
+    import sys
+    import threading
+
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL))
+
+    def gone() -> None:
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    try:
+        fd = os.pidfd_open(parent)
+    except ProcessLookupError:  # gone already, before the guard was up
+        gone()
+        return
+    except (AttributeError, OSError):  # no pidfd (not Linux >= 5.3): poll instead
+        fd = None
+
+    def watchdog() -> None:
+        if fd is not None:
+            import select
+
+            select.select([fd], [], [])  # readable once the process has ended
+        else:
+            while _alive(parent):
+                time.sleep(0.5)
+        gone()
+
+    threading.Thread(target=watchdog, name="sysid-parent-watchdog", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _ignore_interrupts() -> None:
@@ -72,6 +130,7 @@ def make_executor(jobs: int = 1, scheduler: str | None = None):
                                                env=dict(_ONE_THREAD))
             client = distributed.Client(cluster)
         else:
+            _check_address(scheduler)
             try:
                 client = distributed.Client(scheduler, timeout="10s")
                 cluster = None
@@ -86,6 +145,35 @@ def make_executor(jobs: int = 1, scheduler: str | None = None):
     if jobs == 1:
         return InlineExecutor(), lambda: None
     return _process_pool(jobs)
+
+
+def _check_address(address: str) -> None:
+    """Refuse a scheduler address Dask could not connect to, before trying for seconds."""
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+    from distributed.comm.registry import backends
+
+    from ..errors import ParameterError
+
+    schemes = sorted(set(backends) - {"inproc"})  # inproc is this process, not a cluster
+    expected = f"'local' or SCHEME://HOST:PORT with SCHEME one of {', '.join(schemes)}"
+    try:
+        scheme, location = parse_address(address, strict=False)  # no scheme: tcp, as Dask
+    except ValueError:
+        raise ParameterError(f"--scheduler {address}: not an address; expected {expected}"
+                             ) from None
+    if scheme not in schemes:
+        raise ParameterError(f"--scheduler {address}: unknown scheme {scheme!r}; expected "
+                             f"{expected}")
+    try:
+        host, port = parse_host_port(location)
+    except ValueError:
+        raise ParameterError(f"--scheduler {address}: not an address with a port number; "
+                             f"expected {expected}") from None
+    if not host:
+        raise ParameterError(f"--scheduler {address}: no host; expected {expected}")
+    if not 1 <= port <= 65535:
+        raise ParameterError(f"--scheduler {address}: port {port} is not in 1..65535")
 
 
 #: Imported once by the fork server, so each worker starts in milliseconds, not seconds.
@@ -182,7 +270,8 @@ def _process_pool(jobs: int):
                         os.environ.pop(k, None)
                     else:
                         os.environ[k] = v
-    pool = _Pool(max_workers=jobs, mp_context=ctx, initializer=_init_worker)
+    pool = _Pool(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
+                 initargs=(os.getpid(),))
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -219,6 +308,7 @@ def execute_task(task: dict) -> dict:
     from .. import __version__
     from ..core import json_default
     from ..errors import SysidError
+    from ..files import WriteFault, writing
     from ..io.results import write_table
     from ..analyses import Context, analyse, get
     from .cache import SUMMARY, atomic_folder
@@ -247,18 +337,23 @@ def execute_task(task: dict) -> dict:
         matplotlib.use("Agg", force=False)
         import matplotlib.pyplot as plt
 
-        with atomic_folder(task["folder"]) as tmp:
+        folder = Path(task["folder"])
+        # a full or read-only disk names the file of the result it was writing (the
+        # temporary folder is this process's business, not the user's)
+        with writing(folder), atomic_folder(folder) as tmp:
             figs = []
             try:
                 figs = spec.figures(result)
                 for name, fig in figs:
-                    fig.savefig(tmp / f"{name}.png", format="png", dpi=96)
+                    with writing(folder / f"{name}.png"):
+                        fig.savefig(tmp / f"{name}.png", format="png", dpi=96)
                     out["figures"].append(f"{name}.png")
             finally:
                 for _, fig in figs:
                     plt.close(fig)
             try:
-                write_table(result, tmp / "table.parquet")
+                with writing(folder / "table.parquet"):
+                    write_table(result, tmp / "table.parquet")
                 out["tables"].append("table.parquet")
             except (ValueError, TypeError, ImportError) as exc:  # a table Parquet cannot hold
                 out["table_note"] = f"no table: {exc}"
@@ -266,9 +361,12 @@ def execute_task(task: dict) -> dict:
                    "runs": list(task["runs"]), "key": task["key"], "params": task["params"],
                    "sysid": __version__, "figures": out["figures"], "tables": out["tables"],
                    "result": summary}
-            (tmp / SUMMARY).write_text(json.dumps(doc, indent=1, default=json_default,
-                                                  allow_nan=True) + "\n", encoding="utf-8")
+            with writing(folder / SUMMARY):
+                (tmp / SUMMARY).write_text(json.dumps(doc, indent=1, default=json_default,
+                                                      allow_nan=True) + "\n", encoding="utf-8")
         out["result"] = summary
+    except WriteFault:
+        raise  # the disk, not this run's data: every other task would fail the same way
     except SysidError as exc:
         out["error"] = str(exc).replace("\n", " ").strip() or type(exc).__name__
     except Exception as exc:  # noqa: BLE001 - a bug on one run must not stop the campaign

@@ -11,6 +11,7 @@ unknown run, analysis or model file, or a dependency cycle is a
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import os
 import tomllib
@@ -89,6 +90,8 @@ class Campaign:
     analyses: list[AnalysisSpec]
     description: str = ""
     reference: dict = field(default_factory=dict)
+    #: sha256 of the manifest bytes this object was parsed from (the report's stamp uses it)
+    manifest_sha256: str = ""
 
     @property
     def store_dir(self) -> Path:
@@ -258,10 +261,13 @@ def load(path: str | os.PathLike) -> Campaign:
     if not src.is_file():
         raise ManifestError(f"{src}: no campaign manifest ({MANIFEST}) found")
     root = src.parent.resolve()
+    data = src.read_bytes()  # read once: the stamp hashes what was parsed, not a later edit
     try:
-        doc = tomllib.loads(src.read_text(encoding="utf-8"))
+        doc = tomllib.loads(data.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ManifestError(f"{src}: not valid TOML ({exc})") from exc
+    except RecursionError:
+        raise ManifestError(f"{src}: not valid TOML (arrays or tables nested too deep)") from None
     _unknown(doc, _TOP_KEYS, "the manifest's top level", src)
     runs_doc = doc.get("runs", [])
     if not isinstance(runs_doc, list) or not runs_doc:
@@ -276,6 +282,7 @@ def load(path: str | os.PathLike) -> Campaign:
     if not isinstance(analyses_doc, list):
         raise ManifestError(f"{src}: analyses must be an array of tables ([[analyses]])")
     camp.analyses = resolve_analyses(camp, analyses_doc, src)
+    camp.manifest_sha256 = hashlib.sha256(data).hexdigest()
     return camp
 
 

@@ -6,13 +6,14 @@ prints :meth:`CampaignResult.summary`.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from ..core import Result
 from ..errors import ManifestError
@@ -100,9 +101,34 @@ def _check_writable(folder: Path, what: str) -> None:
         raise ManifestError(f"{folder}: the {what} folder cannot be written ({exc})") from None
 
 
+def _check_results_writable(results: Path) -> None:
+    """``results/`` and the analysis folders in it, whose result folders are renamed in."""
+    _check_writable(results, "results")
+    if results.is_dir():
+        for sub in sorted(results.iterdir()):
+            if sub.is_dir() and not sub.name.startswith("."):
+                _check_writable(sub, "results")
+
+
+@contextlib.contextmanager
+def _stage(name: str, folder: Path):
+    """A full or read-only disk says in which stage of the run it struck, and the file
+    it was writing (the stage's ``folder`` where a writer did not say)."""
+    from ..files import WriteFault, writing
+
+    try:
+        with writing(folder):
+            yield
+    except WriteFault as exc:
+        if exc.stage is None:
+            exc.stage = name
+        raise
+
+
 def run(path: str | os.PathLike, *, jobs: int = 1, scheduler: str | None = None,
         progress: Progress | None = None, report: bool = True,
-        reports_dir: str | os.PathLike | None = None) -> CampaignResult:
+        reports_dir: str | os.PathLike | None = None,
+        on_ingested: Callable[[], Any] | None = None) -> CampaignResult:
     """Run the campaign at ``path``: ingest, analyses (cached by content), report.
 
     Parameters
@@ -120,6 +146,9 @@ def run(path: str | os.PathLike, *, jobs: int = 1, scheduler: str | None = None,
     reports_dir : path-like, optional
         Default: ``<project>/reports/<name>``, where the project is the folder
         holding ``experiments/``.
+    on_ingested : callable, optional
+        Called once the run files are read, before any analysis; what it raises
+        ends the run there (the watch does when a file changed while it was read).
 
     Returns
     -------
@@ -137,24 +166,30 @@ def run(path: str | os.PathLike, *, jobs: int = 1, scheduler: str | None = None,
     camp = load(path)                              # checks the whole manifest first
     out_dir = Path(reports_dir) if reports_dir else _reports_dir(camp)
     _check_writable(camp.root, "campaign")
+    _check_results_writable(camp.results_dir)
     if report:
         _check_writable(out_dir, "report")
     executor, close = make_executor(jobs, scheduler)   # an unusable scheduler fails early
     try:
         progress.stage("ingest", len(camp.runs))
-        entries = ingest(camp, progress=lambda runs: _ticking(runs, progress))
+        with _stage("ingest", camp.store_dir):
+            entries = ingest(camp, progress=lambda runs: _ticking(runs, progress))
         progress.done()
+        if on_ingested is not None:
+            on_ingested()
         by_id = {e.id: e for e in entries}
         check_channels(camp, by_id)
         metas = {e.id: read_metadata(e.path) for e in entries}
         tasks = plan(camp, metas)
         prune_results(camp.results_dir, {Path(t.folder) for t in tasks})
-        outcomes = _execute(tasks, executor, progress, execute_task, read_summary)
+        with _stage("analyses", camp.results_dir):
+            outcomes = _execute(tasks, executor, progress, execute_task, read_summary)
     finally:
         close()
     result = CampaignResult(camp, entries, outcomes)
     if report:
-        result.report, result.report_cached = _report(camp, result, out_dir, progress)
+        with _stage("report", out_dir):
+            result.report, result.report_cached = _report(camp, result, out_dir, progress)
     result.seconds = time.perf_counter() - t0
     return result
 
@@ -230,7 +265,10 @@ def _report(camp, result: CampaignResult, out_dir: Path, progress: Progress):
 
     state = {"keys": [[o["folder"], o["key"], o["error"]] for o in result.outcomes],
              "runs": [[e.id, e.sha256] for e in result.runs],
-             "manifest": hashlib.sha256(camp.manifest.read_bytes()).hexdigest()}
+             # the manifest as loaded at the start: an edit during the run is the next
+             # run's to report, so its stamp must not claim the edited text
+             "manifest": camp.manifest_sha256
+             or hashlib.sha256(camp.manifest.read_bytes()).hexdigest()}
     from .. import __version__
 
     state["sysid"] = __version__

@@ -10,8 +10,10 @@ outcome changed.
 
 A file being written is waited for: the manifest and every file it names
 must have kept their size and modification time for ``settle`` seconds
-before a cycle starts, so a run file the data system is still writing is
-never ingested half-written. A file the manifest names that does not exist
+before a cycle starts. That cannot see a writer that pauses for longer, so
+once the cycle has read the run files they are looked at again: one that
+changed while it was read makes the cycle start over (nothing of it is
+reported, no analysis or report is made from the half-written file). A file the manifest names that does not exist
 (yet) is not waited for: the cycle reports the manifest's ``file ... not
 found`` error, and the file's arrival starts the next cycle. A manifest that
 is invalid while it is being edited gives its one-line error; the watch goes
@@ -91,6 +93,8 @@ class WatchCycle:
     error: BaseException | None = None
     started: float = 0.0
     seconds: float = 0.0
+    #: files that changed while this cycle read them: it is redone, never reported
+    changed_while_read: list = field(default_factory=list)
 
     @property
     def message(self) -> str | None:
@@ -157,7 +161,7 @@ def named_files(manifest: str | os.PathLike) -> set[Path]:
     root = src.parent
     try:
         doc = tomllib.loads(src.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):  # the cycle's load gives the error line
         return set()
     names = []
     runs = doc.get("runs")
@@ -225,9 +229,12 @@ def watch(path: str | os.PathLike, *, jobs: int = 1, scheduler: str | None = Non
     interval : float
         Seconds between two polls of the files (default 0.5).
     settle : float
-        Seconds the manifest and the files it names must stay unchanged
-        (size and modification time) before a cycle starts (default 1.0):
-        a run file still being written is waited for.
+        Seconds the manifest and the files it names must have kept their size
+        and modification time before a cycle reads them (default 1.0): a run
+        file still being written is waited for. A writer that pauses longer
+        than ``settle`` can still be caught mid-write; the files are looked at
+        again once the cycle has read them, and a cycle that read a file which
+        changed meanwhile is redone (not reported) once it has settled again.
     on_cycle : callable, optional
         Called with each :class:`WatchCycle` when it is done (its ``result``
         or its ``error``).
@@ -293,9 +300,17 @@ def watch(path: str | os.PathLike, *, jobs: int = 1, scheduler: str | None = Non
                 waiting = busy
                 if hit and not busy:
                     cycle = _cycle(run, manifest, cycles + 1, changes, jobs=jobs,
-                                   scheduler=scheduler, report=report, reports_dir=reports_dir)
+                                   scheduler=scheduler, report=report, reports_dir=reports_dir,
+                                   on_ingested=_unchanged_since(now, named, watched.show))
                     if interrupted.is_set():  # the cycle was cut short: not an outcome
                         break
+                    if cycle.changed_while_read:
+                        # read mid-write by a writer that paused longer than --settle: the
+                        # cycle is redone once the file has settled again (``seen`` is kept,
+                        # so the next scan finds the change)
+                        if on_wait is not None:
+                            on_wait(cycle.changed_while_read)
+                        continue
                     cycles += 1
                     seen = {q: st for q, st in now.items() if st is not None or q in named}
                     if on_cycle is not None:
@@ -343,11 +358,28 @@ def _settled(state: _State, seen_since: float, settle: float) -> bool:
     return age >= settle or time.monotonic() - seen_since >= settle
 
 
+class _ChangedWhileRead(Exception):
+    """The files named in ``args[0]`` changed between the scan and the end of their read."""
+
+
+def _unchanged_since(states: dict, named: set[Path], show) -> Callable[[], None]:
+    """A check for the moment the run files have been read: each named file still has
+    the state the cycle started from, or :class:`_ChangedWhileRead`."""
+    def check() -> None:
+        moved = sorted(show(q) for q in named if _stat(q) != states.get(q))
+        if moved:
+            raise _ChangedWhileRead(moved)
+    return check
+
+
 def _cycle(run, manifest: Path, number: int, changes: list, **kwargs) -> WatchCycle:
     started, t0 = time.time(), time.perf_counter()
     cycle = WatchCycle(number, changes, started=started)
     try:
         cycle.result = run(manifest, **kwargs)
+    except _ChangedWhileRead as exc:
+        cycle.changed_while_read = [f"{name} (changed while it was read)"
+                                    for name in exc.args[0]]
     except (SysidError, OSError) as exc:
         cycle.error = exc
     cycle.seconds = time.perf_counter() - t0
