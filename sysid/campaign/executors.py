@@ -129,6 +129,10 @@ def make_executor(jobs: int = 1, scheduler: str | None = None):
                                                processes=True, dashboard_address=None,
                                                env=dict(_ONE_THREAD))
             client = distributed.Client(cluster)
+            # the cluster's workers are this process's children: they die with it, not
+            # seconds later when Dask's own heartbeat notices
+            with contextlib.suppress(Exception):  # a guard only; the run works without it
+                client.run(_die_with, os.getpid())
         else:
             _check_address(scheduler)
             try:
