@@ -378,8 +378,7 @@ def _cycle(run, manifest: Path, number: int, changes: list, **kwargs) -> WatchCy
     try:
         cycle.result = run(manifest, **kwargs)
     except _ChangedWhileRead as exc:
-        cycle.changed_while_read = [f"{name} (changed while it was read)"
-                                    for name in exc.args[0]]
+        cycle.changed_while_read = list(exc.args[0])
     except (SysidError, OSError) as exc:
         cycle.error = exc
     cycle.seconds = time.perf_counter() - t0

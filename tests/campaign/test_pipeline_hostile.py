@@ -172,6 +172,18 @@ def test_full_disk_while_ingesting_names_the_run_file_being_written(dwells, monk
     assert line.endswith(".parquet (ingest): no space left on device")
 
 
+def test_full_disk_in_the_report_stage_names_the_report_folder(dwells, monkeypatch):
+    def full(camp, result, out_dir, progress=None):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # a writer that names nothing
+
+    monkeypatch.setattr(report_mod, "build_campaign_report", full)
+    res = sysid("run", dwells, "--json")
+    assert res.exit_code == 2
+    reports = dwells.parent.parent / "reports" / "small"
+    assert one_error_line(res) == f"error: writing {reports} (report): no space left on device"
+    assert not (reports / ".sysid-report.json").exists()
+
+
 # -- item 9: pool workers die with the run ------------------------------------------------------
 def _children(pid: int) -> list[int]:
     """Every descendant of ``pid`` (psutil where installed, else /proc)."""
