@@ -73,21 +73,14 @@ def _die_with(parent: int) -> None:
 
             select.select([fd], [], [])  # readable once the process has ended
         else:
-            while _alive(parent):
-                time.sleep(0.5)
+            with contextlib.suppress(ProcessLookupError):
+                while True:
+                    with contextlib.suppress(PermissionError):  # alive, someone else's
+                        os.kill(parent, 0)
+                    time.sleep(0.5)
         gone()
 
     threading.Thread(target=watchdog, name="sysid-parent-watchdog", daemon=True).start()
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _ignore_interrupts() -> None:

@@ -13,12 +13,13 @@ must have kept their size and modification time for ``settle`` seconds
 before a cycle starts. That cannot see a writer that pauses for longer, so
 once the cycle has read the run files they are looked at again: one that
 changed while it was read makes the cycle start over (nothing of it is
-reported, no analysis or report is made from the half-written file). A file the manifest names that does not exist
-(yet) is not waited for: the cycle reports the manifest's ``file ... not
-found`` error, and the file's arrival starts the next cycle. A manifest that
-is invalid while it is being edited gives its one-line error; the watch goes
-on. Files under ``raw/`` that the manifest does not name cannot change a
-result and start no cycle; they are listed with the next cycle's changes.
+reported, no analysis or report is made from the half-written file). A
+file the manifest names that does not exist (yet) is not waited for: the
+cycle reports the manifest's ``file ... not found`` error, and the file's
+arrival starts the next cycle. A manifest that is invalid while it is being
+edited gives its one-line error; the watch goes on. Files under ``raw/``
+that the manifest does not name cannot change a result and start no cycle;
+they are listed with the next cycle's changes.
 """
 
 from __future__ import annotations
