@@ -40,7 +40,7 @@ ANALYSES = [
 @pytest.fixture
 def dwells(demo_folder, tmp_path) -> Path:
     return make_campaign(demo_folder, tmp_path, analyses=ANALYSES,
-                         runs=["dwell-q00", "dwell-q04"])
+                         runs=["dwell-q00", "dwell-q04", "dwell-q06"])
 
 
 @pytest.fixture
@@ -138,6 +138,22 @@ def test_read_only_results_folder_is_refused_up_front(dwells):
     assert "dwell-damping" in one_error_line(res)
 
 
+def test_results_folder_the_system_refuses_is_refused_up_front(dwells, monkeypatch):
+    """As the read-only case, for any user (root writes into read-only folders)."""
+    assert sysid("run", dwells, "--no-report", "--json").exit_code == 0
+    analysis = dwells / "results" / "dwell-damping"
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: Path(p) != analysis
+                        and real_access(p, mode, **kw))
+    (dwells / "raw" / "dwell_q04.csv").write_text(
+        (dwells / "raw" / "dwell_q04.csv").read_text() + "\n")
+    res = sysid("run", dwells, "--no-report", "--json")
+    assert res.exit_code == 2
+    line = one_error_line(res)
+    assert f"{analysis}: the results folder cannot be written" in line
+    assert (analysis / "dwell-q04" / "summary.json").is_file()   # the old result, untouched
+
+
 def test_full_disk_names_the_file_and_the_stage(dwells, monkeypatch):
     from sysid.io import results as results_io
 
@@ -149,7 +165,7 @@ def test_full_disk_names_the_file_and_the_stage(dwells, monkeypatch):
     assert res.exit_code == 2
     line = one_error_line(res)
     analysis = dwells / "results" / "dwell-damping"
-    assert re.fullmatch(re.escape(f"error: writing {analysis}/") + r"dwell-q0[04]"
+    assert re.fullmatch(re.escape(f"error: writing {analysis}/") + r"dwell-q0[046]"
                         + re.escape("/table.parquet (analyses): no space left on device"),
                         line), line
     assert not list(analysis.glob("*/summary.json"))            # nothing half-written
