@@ -34,8 +34,10 @@ from __future__ import annotations
 
 import datetime as _dt
 import io
+import math
 import os
 import re
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -124,6 +126,7 @@ MAX_VARIABLE_BYTES = 1 << 34
 #: Time allowed to read a v7.3 (HDF5) file in its child process: seconds, plus per MiB.
 V73_TIMEOUT_S = 30.0
 V73_TIMEOUT_S_PER_MIB = 0.5
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 #: Copies of the decompressed bytes alive while a v5 file is read (the inflated variables,
@@ -131,6 +134,14 @@ V73_TIMEOUT_S_PER_MIB = 0.5
 _MEMORY_COPIES = 4
 #: Deflate inflates at most 1032:1 (258-byte matches coded in 2 bits).
 _ZLIB_MAX_RATIO = 1032
+#: What a file of measurements plausibly holds: its compressed variables inflate to at most
+#: this many times the file's size (sampled signals deflate far less; a constant channel more,
+#: hence the floor), or :data:`INFLATION_FLOOR_BYTES`, whichever is larger. A zlib bomb
+#: declares up to 1032 times its size and is refused from its tags, before it is inflated.
+MAX_INFLATION_RATIO = 64
+INFLATION_FLOOR_BYTES = 256 << 20
+#: Zero bytes tolerated after a compressed variable's declared end (padding).
+_TRAILING_PADDING = 64
 
 
 def _memory_budget() -> int:
@@ -171,12 +182,18 @@ class _V5Walk:
     damage becomes a FormatError that names the byte offset.
     """
 
-    def __init__(self, source: str, little: bool) -> None:
+    def __init__(self, source: str, little: bool, file_size: int) -> None:
         self.source = source
         self.e = "<" if little else ">"
         self.within = ""  # where offsets count from, when inside a compressed variable
-        #: Bytes the decompressed variables may still take (their tags are checked first).
-        self.budget = min(MAX_VARIABLE_BYTES, _memory_budget() // _MEMORY_COPIES)
+        self.file_size = file_size
+        #: Bytes the file's compressed variables plausibly inflate to, all together.
+        self.plausible = max(INFLATION_FLOOR_BYTES, MAX_INFLATION_RATIO * file_size)
+        #: Bytes the decompressed variables may still take (their tags are checked first):
+        #: what the file plausibly holds and what this process can afford, whichever is less.
+        self.budget = min(MAX_VARIABLE_BYTES, _memory_budget() // _MEMORY_COPIES,
+                          self.plausible)
+        self.declared = 0  # bytes declared so far by the compressed variables
 
     def fail(self, pos: int, what: str) -> None:
         raise FormatError(
@@ -239,16 +256,28 @@ class _V5Walk:
                 self.fail(pos, f"compressed variable declares {declared} bytes, more than its "
                           f"{len(blob)} compressed bytes can hold")
             self.budget -= declared
+            self.declared += declared
+            if self.declared > self.plausible:
+                # weighed before the memory: the answer must not depend on the machine
+                self.fail(pos, f"compressed variable declares {declared} bytes ({self.declared} "
+                          f"for the file's variables so far), more than a file of "
+                          f"{self.file_size} bytes plausibly holds ({MAX_INFLATION_RATIO} times "
+                          f"its size, {INFLATION_FLOOR_BYTES} bytes at least)")
             if self.budget < 0:
                 limit = min(MAX_VARIABLE_BYTES, _memory_budget() // _MEMORY_COPIES)
                 self.fail(pos, f"compressed variable declares {declared} bytes, beyond the "
                           f"{limit} this reader can hold for the file's variables (1/"
                           f"{_MEMORY_COPIES} of the available memory, MAX_VARIABLE_BYTES at most)")
             inner = head + d.decompress(d.unconsumed_tail, declared - 8)
-            extra = d.decompress(d.unconsumed_tail, 64) if d.unconsumed_tail else b""
+            # a bounded look past the declared end: padding is a few zeros, anything more
+            # is data the tags do not describe
+            extra = b"" if d.eof else d.decompress(d.unconsumed_tail, _TRAILING_PADDING + 1)
         except zlib.error as e:
             self.fail(pos, f"compressed variable does not decompress ({e})")
-        if extra.strip(b"\x00"):
+        if len(inner) < declared:
+            self.fail(pos, f"compressed variable inflates to {len(inner)} bytes, short of the "
+                      f"{declared} it declares")
+        if len(extra) > _TRAILING_PADDING or extra.strip(b"\x00"):
             self.fail(pos, f"compressed variable holds more than the {declared} bytes it declares")
         return inner
 
@@ -324,7 +353,8 @@ def _checked_v5(path: Path, source: str) -> io.BytesIO:
     if raw[126:128] not in (b"IM", b"MI"):
         raise FormatError(f"{source}: corrupt MAT v5 file: no endian indicator in the header")
     parts: list[bytes] = [raw[:128]]
-    _V5Walk(source, little=raw[126:128] == b"IM").variables(raw, 128, len(raw), parts)
+    _V5Walk(source, little=raw[126:128] == b"IM", file_size=len(raw)).variables(
+        raw, 128, len(raw), parts)
     return io.BytesIO(b"".join(parts))
 
 
@@ -452,10 +482,35 @@ def _walk_v73(path: Path) -> dict[str, Any]:
         return {k: _from_h5(_member(f, k), f) for k in f.keys() if not k.startswith("#")}
 
 
-def _v73_child(path: str, conn) -> None:
+def _die_with_parent(parent: int, timeout: float) -> None:
+    """Make this child process end when its parent does, and after ``timeout`` s anyway.
+
+    libhdf5 can spin forever on a damaged file, and a parent killed by a signal (a script's
+    timeout, kill -9) cannot kill its child: Linux sends the child SIGKILL when the parent
+    dies (``PR_SET_PDEATHSIG``), and SIGALRM, left at its default action, ends it anywhere
+    once its own time is up, even inside a C loop.
+    """
+    import signal
+
+    signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    signal.alarm(math.ceil(timeout) + 2)  # past the parent's limit: the parent reports first
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # no prctl: the alarm still bounds the child
+            pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def _v73_child(path: str, conn, parent: int, timeout: float) -> None:
     """Body of the child process of :func:`_load_v73`: the variables, or what went wrong."""
     import faulthandler
 
+    _die_with_parent(parent, timeout)
     faulthandler.disable()  # a crash here is reported by the parent, in one line
     try:
         out = ("ok", _walk_v73(Path(path)))
@@ -492,7 +547,9 @@ def _load_v73(path: Path) -> dict[str, Any]:
                         and threading.active_count() == 1) else "spawn"
     ctx = multiprocessing.get_context(method)
     recv, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_v73_child, args=(str(path), send), daemon=True)
+    timeout = V73_TIMEOUT_S + V73_TIMEOUT_S_PER_MIB * path.stat().st_size / 2**20
+    proc = ctx.Process(target=_v73_child, args=(str(path), send, os.getpid(), timeout),
+                       daemon=True)
     try:
         proc.start()
     except (AssertionError, OSError):  # a daemonic worker may not start children
@@ -500,7 +557,6 @@ def _load_v73(path: Path) -> dict[str, Any]:
         send.close()
         return _walk_v73(path)
     send.close()
-    timeout = V73_TIMEOUT_S + V73_TIMEOUT_S_PER_MIB * path.stat().st_size / 2**20
     try:
         if not recv.poll(timeout):
             raise FormatError(f"corrupt MAT v7.3 file: reading its HDF5 structure did not finish "
