@@ -32,6 +32,50 @@ def png_bytes(fig: Any, dpi: int = 96) -> bytes:
     return buf.getvalue()
 
 
+#: Unicode's explicit directional formatting characters (embeddings, overrides, isolates)
+#: and marks: in a run id or label they can make a table read other than it is (U+202E
+#: writes the rest of a cell backwards).
+BIDI_CONTROLS = frozenset("\u061c\u200e\u200f\u202a\u202b\u202c\u202d\u202e"
+                          "\u2066\u2067\u2068\u2069")
+_ISOLATE_OPEN, _ISOLATE_CLOSE = frozenset("\u2066\u2067\u2068"), "\u2069"
+
+
+def bidi_escaped(text: Any) -> str:
+    """``text`` with each bidirectional control shown as ``<U+202E>``: for the PDF and for
+    places that cannot hold markup (the HTML title, an ``alt`` text)."""
+    return "".join(f"<U+{ord(c):04X}>" if c in BIDI_CONTROLS else c for c in str(text))
+
+
+#: Bidirectional classes that can reorder the text around them: right-to-left letters,
+#: Arabic digits and the explicit controls.
+_BIDI_ACTIVE = frozenset(("R", "AL", "AN", "LRE", "LRO", "RLE", "RLO", "PDF", "LRI", "RLI",
+                          "FSI", "PDI"))
+
+
+def _bdi(text: Any):
+    """User text (ids, labels, cells, captions) escaped, and isolated in a ``<bdi>`` element
+    when it holds right-to-left letters or bidi controls, so its direction cannot spill into
+    the text around it (left-to-right text cannot, and stays plain). A PDI that closes no
+    isolate of its own is dropped: it would end the ``<bdi>``'s isolation early."""
+    import unicodedata
+
+    from markupsafe import Markup, escape
+
+    s = str(text)
+    if s.isascii() or not any(unicodedata.bidirectional(c) in _BIDI_ACTIVE for c in s):
+        return escape(s)
+    depth, kept = 0, []
+    for c in s:
+        if c in _ISOLATE_OPEN:
+            depth += 1
+        elif c == _ISOLATE_CLOSE:
+            if not depth:
+                continue
+            depth -= 1
+        kept.append(c)
+    return Markup("<bdi>%s</bdi>") % escape("".join(kept))
+
+
 def _cell(v: Any) -> str:
     if v is None:
         return "—"
@@ -50,6 +94,8 @@ def render_html(sections: Sequence, path: str | os.PathLike, meta: dict) -> Path
         loader=jinja2.PackageLoader("sysid.report", "templates"),
         autoescape=jinja2.select_autoescape(["html", "j2"]),
     )
+    env.filters["bdi"] = _bdi
+    env.filters["bidi_escaped"] = bidi_escaped
     tpl = env.get_template("report.html.j2")
     rendered = []
     for k, s in enumerate(sections):
@@ -98,8 +144,9 @@ class _Pages:
         return x / A4[0], 1.0 - y / A4[1]
 
     def _text(self, x: float, y: float, text: str, **kw):
-        # names and descriptions are text, never matplotlib mathtext ("$" is a dollar)
-        return self.fig.text(x, y, text, parse_math=False, **kw)
+        # names and descriptions are text, never matplotlib mathtext ("$" is a dollar);
+        # bidi controls are shown, not obeyed
+        return self.fig.text(x, y, bidi_escaped(text), parse_math=False, **kw)
 
     @property
     def width(self) -> float:
@@ -246,7 +293,7 @@ def render_pdf(sections: Sequence, path: str | os.PathLike, meta: dict) -> Path:
     from ..files import atomic_path
 
     with atomic_path(path) as tmp:
-        with PdfPages(tmp, metadata={"Title": f"sysid report: {meta['name']}",
+        with PdfPages(tmp, metadata={"Title": bidi_escaped(f"sysid report: {meta['name']}"),
                                      "Creator": f"sysid {meta['version']}"}) as pdf:
             pages = _Pages(pdf, meta)
             pages.heading = f"Test campaign: {meta['name']}"
