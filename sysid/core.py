@@ -26,7 +26,8 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from .errors import ChannelError, DataError, EstimationError, ParameterError
+from .errors import (ChannelError, DataError, EstimationError, InputTypeError,
+                     ParameterError)
 
 __all__ = [
     "KINDS",
@@ -69,6 +70,21 @@ def check_option(name: str, value: Any, allowed: Iterable[Any]) -> Any:
         choices = ", ".join(repr(a) for a in allowed)
         raise ParameterError(f"invalid {name} {value!r}: expected one of {choices}")
     return value
+
+
+def check_type(value: Any, expected: type | tuple, what: str, hint: str = "") -> Any:
+    """Return ``value`` if it is an ``expected`` instance, else raise InputTypeError.
+
+    The message names the argument, what was expected and what was given, so a
+    notebook passing an ndarray where a Record belongs reads what to do, not an
+    AttributeError from deep inside.
+    """
+    if isinstance(value, expected):
+        return value
+    names = " or ".join(t.__name__ for t in (expected if isinstance(expected, tuple)
+                                              else (expected,)))
+    raise InputTypeError(f"{what} must be a {names}, got {type(value).__name__}"
+                         + (f"; {hint}" if hint else ""))
 
 
 def json_default(obj: Any) -> Any:
@@ -189,6 +205,17 @@ def record_metadata(*, id: str, fs: float, t0: float, n_samples: int, kind: str,
     }
 
 
+def _finite_float(value: Any, what: str) -> float:
+    """``value`` as a float, refused when it is not a finite number."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise DataError(f"{what} must be a finite number, got {value!r}") from None
+    if not np.isfinite(out):
+        raise DataError(f"{what} must be a finite number, got {out!r}")
+    return out
+
+
 class Record:
     """Uniformly sampled multi-channel measurement of one run.
 
@@ -238,6 +265,8 @@ class Record:
             arr = arr[:, None]
         if arr.ndim != 2:
             raise DataError(f"record data must be 2-D (samples x channels), got {arr.ndim}-D")
+        if arr.shape[0] == 0:
+            raise DataError("record has no samples (0 rows of data); a run needs at least one")
         chans = tuple(c if isinstance(c, Channel) else Channel(str(c)) for c in channels)
         if len(chans) != arr.shape[1]:
             raise DataError(
@@ -248,9 +277,10 @@ class Record:
             if c.name in seen:
                 raise ChannelError(f"duplicate channel name {c.name!r}")
             seen.add(c.name)
-        fs = float(fs)
-        if not np.isfinite(fs) or fs <= 0:
+        fs = _finite_float(fs, "sample rate (Hz)")
+        if fs <= 0:
             raise DataError(f"sample rate must be a positive number, got {fs!r}")
+        t0 = _finite_float(t0, "t0 (the time of the first sample, s)")
         check_option("kind", kind, KINDS)
         self.data = np.asfortranarray(arr)
         self.fs = fs
@@ -258,7 +288,7 @@ class Record:
         self.kind = kind
         self.tags = dict(tags or {})
         self.provenance = provenance or Provenance()
-        self.t0 = float(t0)
+        self.t0 = t0
         self.id = id
 
     # -- shape and access -------------------------------------------------

@@ -17,6 +17,7 @@ __all__ = [
     "ManifestError",
     "ParameterError",
     "EstimationError",
+    "InputTypeError",
 ]
 
 
@@ -53,3 +54,7 @@ class ParameterError(SysidError, ValueError):
 
 class EstimationError(SysidError, ValueError):
     """An estimator cannot produce a valid result from this data."""
+
+
+class InputTypeError(SysidError, TypeError):
+    """An argument of the wrong kind of object (an ndarray where a Record is expected)."""

@@ -94,7 +94,6 @@ def test_html_lists_every_channel_even_without_finite_samples():
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no "All-NaN slice" RuntimeWarning in a notebook
         html = sysid.Record(data, 10.0, ["gap", "ramp"])._repr_html_()
-        empty = sysid.Record(np.zeros((0, 2)), 10.0, ["u", "y"])._repr_html_()
     assert "<td>gap</td><td></td><td>other</td><td>-</td><td>-</td>" in html
     assert "<td>ramp</td><td></td><td>other</td><td>0</td><td>4</td>" in html
-    assert "<td>u</td>" in empty and "<td>y</td>" in empty
+    # a Record of 0 samples is refused (issue 19): tests/test_library_input.py

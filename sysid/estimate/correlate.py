@@ -45,6 +45,12 @@ def mac(phi_a: Any, phi_b: Any) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n_a, n_b)
+        NaN where a shape is all zeros (the MAC is undefined there, not 0).
+
+    Raises
+    ------
+    DataError
+        Shapes with NaN or infinite entries, or of different lengths.
     """
     a, b = (np.asarray(phi, dtype=complex) for phi in (phi_a, phi_b))
     a, b = (phi.reshape(-1, 1) if phi.ndim < 2 else phi for phi in (a, b))  # one shape: a column
@@ -52,10 +58,15 @@ def mac(phi_a: Any, phi_b: Any) -> np.ndarray:
         raise DataError(
             f"mode shapes have {a.shape[0]} and {b.shape[0]} degrees of freedom; they must match"
         )
+    for what, phi in (("phi_a", a), ("phi_b", b)):
+        bad = np.flatnonzero(~np.all(np.isfinite(phi), axis=0))
+        if bad.size:
+            raise DataError(f"mode shape {bad[0] + 1} of {what} (1-based column) has NaN or "
+                            "infinite entries; the MAC of such a shape is undefined")
     num = np.abs(a.conj().T @ b) ** 2
     den = np.outer(np.sum(np.abs(a) ** 2, axis=0), np.sum(np.abs(b) ** 2, axis=0))
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(den > 0, num / den, 0.0).real
+        return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan).real
 
 
 def modes_table(modes: Any, what: str = "modes"):
@@ -232,6 +243,10 @@ def correlate(
                 f"but the tables have {len(m)} and {len(r)} modes"
             )
         M = mac(pm, pr)
+        zero = [f"{what} shape {k + 1}" for what, phi in (("measured", pm), ("reference", pr))
+                for k in np.flatnonzero(~np.any(phi != 0, axis=0))]
+        if zero:
+            raise DataError(f"{zero[0]} is all zeros: it cannot be paired by MAC")
         ii, jj = linear_sum_assignment(-M)
         pairs = {j: i for i, j in zip(ii, jj) if M[i, j] >= mac_min}
         how = "mac"

@@ -40,7 +40,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core import check_option, FRF, mode_row, Result, summary_html
+from ..core import check_option, check_type, FRF, mode_row, Result, summary_html
 from ..errors import EstimationError, ParameterError
 from .correlate import mac
 
@@ -977,6 +977,8 @@ def lscf(
     >>> round(float(res.freq_hz[0]), 3), round(float(res.zeta[0]), 5)
     (40.0, 0.01)
     """
+    check_type(frf, FRF, "lscf(frf, ...): frf", "estimate one with sysid.frf(record, input, "
+               "output) or read one with sysid.io.read_frf(path)")
     check_option("frf_type", frf_type, FRF_TYPES)
     if min_order < 1 or max_order < min_order:
         raise ParameterError(
@@ -1157,7 +1159,8 @@ def _stabilization(b: _LscfBand, blocks, dt: float, orders: list[int], max_zeta:
                 if abs(q["freq_hz"] - fm) <= freq_tol * fm:
                     status = "f"
                     dz = abs(q["zeta"] - zm) <= zeta_tol * abs(zm)
-                    dv = 1 - mac(q["shape"], res[:, m])[0, 0] <= mac_tol
+                    dv = bool(np.all(np.isfinite(res[:, m]))) and \
+                        1 - mac(q["shape"], res[:, m])[0, 0] <= mac_tol  # mac refuses NaN
                     # one response, one reference: no vector, "v" would say nothing
                     status = ("s" if dz and dv else "d" if dz else "v" if dv and multi else "f")
             d = {"order": n, "freq_hz": fm, "zeta": zm, "status": status,

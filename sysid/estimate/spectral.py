@@ -30,7 +30,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..core import FRF, Provenance, Record, Spectrum, check_option
+from ..core import FRF, Provenance, Record, Spectrum, check_option, check_type
 from ..errors import DataError, EstimationError, ParameterError
 from .options import OptionSet
 
@@ -764,6 +764,10 @@ def multiple_coherence(Gxx: Any, Gyy: Any, Gyx: Any) -> np.ndarray:
         return num / gyy
 
 
+_RECORD_HINT = ("wrap arrays in sysid.Record(data, fs, channels) (one column per channel), "
+                "or call frf_arrays(x, y, fs) / cross_spectral_matrix(x, fs)")
+
+
 def _channel_list(names: str | Sequence[str], what: str) -> list[str]:
     if isinstance(names, str):
         names = [names]
@@ -1056,9 +1060,13 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
     >>> bool(np.allclose(h.pair("y").real, 0.5))
     True
     """
+    check_type(record, Record, "frf(record, ...): record", _RECORD_HINT)
     opts = WelchOptions.build(options, caller="frf", **welch)
     ins = _channel_list(inputs, "input")
     outs = _channel_list(outputs, "output")
+    both = next((n for n in ins if n in outs), None)
+    if both is not None:  # H = 1 by construction, as the manifest's check says
+        raise ParameterError(f"channel {both!r} is both the input and an output")
     x = _channel_rows(record, [record.index(n) for n in ins + outs])
     check_option("spectrum", spectrum, ("auto", "welch", "full"))
     kind, sweep = record_kind(record, ins)
@@ -1170,6 +1178,7 @@ def psd(record: Record, channels: str | Sequence[str] | None = None, *,
     >>> round(sp.rms("a"), 2)
     1.0
     """
+    check_type(record, Record, "psd(record, ...): record", _RECORD_HINT)
     opts = WelchOptions.build(options, caller="psd", **welch)
     names = record.names if channels is None else _channel_list(channels, "")
     x = _channel_rows(record, [record.index(n) for n in names])

@@ -324,6 +324,8 @@ class WelchResult(Result):
     a, b : ndarray
         The values.
     quantity : str
+    warnings : list of str
+        Sentences on what the test did not use (non-finite values dropped).
     """
 
     labels: tuple
@@ -343,6 +345,7 @@ class WelchResult(Result):
     a: np.ndarray = field(repr=False)
     b: np.ndarray = field(repr=False)
     quantity: str = "zeta"
+    warnings: list = field(default_factory=list)
 
     @property
     def sem_a(self) -> float:
@@ -363,7 +366,7 @@ class WelchResult(Result):
             "difference": self.difference, "difference_ci": list(self.difference_ci),
             "sem_a": self.sem_a, "sem_b": self.sem_b,
             "t": self.t, "dof": self.dof, "p_value": self.p_value, "alpha": self.alpha,
-            "significant": self.significant,
+            "significant": self.significant, "warnings": list(self.warnings),
         }
 
     def to_pandas(self):
@@ -409,7 +412,8 @@ def welch_test(a: Any, b: Any, *, alpha: float = 0.05, labels: Sequence[str] = (
     Parameters
     ----------
     a, b : array_like
-        Repeat estimates in each configuration (at least 2 each).
+        Repeat estimates in each configuration (at least 2 finite ones each);
+        NaN and infinite values are left out, and ``warnings`` says how many.
     alpha : float
         Significance level (default 5%).
     labels : pair of str
@@ -431,6 +435,9 @@ def welch_test(a: Any, b: Any, *, alpha: float = 0.05, labels: Sequence[str] = (
         raise ParameterError(f"alpha must be in (0, 1), got {alpha!r}")
     a = np.asarray(a, dtype=float).ravel()
     b = np.asarray(b, dtype=float).ravel()
+    warnings = [f"group {lab!r}: {int(n)} of {v.size} {quantity} values are NaN or infinite "
+                "and were left out of the test"
+                for lab, v in zip(labels, (a, b)) if (n := np.count_nonzero(~np.isfinite(v)))]
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
     for lab, v in zip(labels, (a, b)):
         if v.size < 2:
@@ -448,7 +455,7 @@ def welch_test(a: Any, b: Any, *, alpha: float = 0.05, labels: Sequence[str] = (
         std_a=float(a.std(ddof=1)), std_b=float(b.std(ddof=1)), n_a=int(a.size), n_b=int(b.size),
         difference=diff, difference_ci=(diff - tcrit * se, diff + tcrit * se),
         t=float(res.statistic), dof=float(dof), p_value=p, alpha=float(alpha),
-        significant=bool(p < alpha), a=a, b=b, quantity=quantity,
+        significant=bool(p < alpha), a=a, b=b, quantity=quantity, warnings=warnings,
     )
 
 

@@ -459,7 +459,8 @@ def test_bad_options(small_rec):
     with pytest.raises(ParameterError, match=r"invalid overlap 1.0"):
         frf(small_rec, "u", "y", overlap=1.0)
     with pytest.raises(ParameterError, match="H2.*one input"):
-        frf(small_rec, ["u", "y"], "y", estimator="H2")
+        frf(sysid.Record(np.ones((4000, 3)), 100.0, ["u", "v", "y"]), ["u", "v"], "y",
+            estimator="H2")
     with pytest.raises(ParameterError, match="nperseg 256 and resolution 0.5 both given"):
         frf(small_rec, "u", "y", nperseg=256, resolution=0.5)
     with pytest.raises(ParameterError, match="invalid detrend 'quadratic'"):
