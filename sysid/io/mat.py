@@ -414,7 +414,7 @@ def _h5_path(group, key: str) -> str:
     return f"{group.name.rstrip('/')}/{key}".lstrip("/").replace("/", ".")
 
 
-def _from_h5(obj, f, depth: int = 0) -> Any:
+def _from_h5(obj, f, depth: int = 0, budget: list | None = None) -> Any:
     import h5py
 
     if depth > 32:
@@ -441,17 +441,19 @@ def _from_h5(obj, f, depth: int = 0) -> Any:
                       and "MATLAB_class" not in d.attrs for d in fields.values()]
         if fields and all(ref_fields):
             # struct array: each field is an array of references, one per element
-            cols = {k: [_from_h5(f[r], f, depth + 1) for r in d[()].ravel()]
+            cols = {k: [_from_h5(f[r], f, depth + 1, budget) for r in d[()].ravel()]
                     for k, d in fields.items()}
             n = {len(c) for c in cols.values()}
             if len(n) != 1:
                 raise FormatError(f"struct array {obj.name!r} has fields of different lengths")
             return [{k: c[i] for k, c in cols.items()} for i in range(n.pop())]
-        return {k: _from_h5(d, f, depth + 1) for k, d in fields.items()}
+        return {k: _from_h5(d, f, depth + 1, budget) for k, d in fields.items()}
     if obj.attrs.get("MATLAB_empty", 0):
         return np.zeros((0, 0)) if cls != "char" else ""
     if cls in ("cell", "function_handle", "sparse") or obj.dtype == h5py.ref_dtype:
         return _Skipped(f"MATLAB {cls or 'reference'}")
+    if budget is not None:
+        _spend_h5(obj, budget)
     data = obj[()]
     if cls == "char":
         codes = np.atleast_2d(data).T
@@ -469,6 +471,18 @@ def _from_h5(obj, f, depth: int = 0) -> Any:
     return np.atleast_2d(data).T if data.ndim <= 2 else data.transpose()
 
 
+def _spend_h5(obj, budget: list) -> None:
+    """Count a dataset's declared bytes against what the file plausibly holds, before reading."""
+    nbytes = int(np.prod(obj.shape or (1,), dtype=object)) * obj.dtype.itemsize
+    budget[0] -= nbytes
+    if budget[0] < 0:
+        raise FormatError(
+            f"corrupt MAT v7.3 file: variable {obj.name.lstrip('/').replace('/', '.')!r} "
+            f"declares {nbytes} bytes (shape {tuple(obj.shape)}), more than a file of "
+            f"{budget[1]} bytes plausibly holds with the variables before it "
+            f"({MAX_INFLATION_RATIO} times its size, {INFLATION_FLOOR_BYTES} bytes at least)")
+
+
 def _walk_v73(path: Path) -> dict[str, Any]:
     import h5py
 
@@ -479,7 +493,12 @@ def _walk_v73(path: Path) -> dict[str, Any]:
                 # would otherwise read as a variable of extra channels
                 raise FormatError(f"corrupt MAT v7.3 file: variable name {k!r} is not a MATLAB "
                                   "name (a damaged '#refs#' group?)")
-        return {k: _from_h5(_member(f, k), f) for k in f.keys() if not k.startswith("#")}
+        size = path.stat().st_size
+        # [bytes left, file size]: compressed chunks and unwritten (fill-value) datasets can
+        # declare far more than the file holds, as a v5 zlib bomb does
+        budget = [max(INFLATION_FLOOR_BYTES, MAX_INFLATION_RATIO * size), size]
+        return {k: _from_h5(_member(f, k), f, 0, budget) for k in f.keys()
+                if not k.startswith("#")}
 
 
 def _die_with_parent(parent: int, timeout: float) -> None:

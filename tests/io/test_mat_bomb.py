@@ -150,3 +150,28 @@ def test_the_memory_budget_is_cumulative_across_variables(tmp_path, monkeypatch)
     with pytest.raises(FormatError, match=r"two\.mat: .*compressed variable declares 10485816 "
                                           r"bytes, beyond the 16777216 this reader can hold"):
         sysid.read(path)
+
+
+def test_a_v73_dataset_declaring_gigabytes_the_file_cannot_hold_is_refused(tmp_path):
+    import h5py
+
+    path = tmp_path / "sparse.mat"
+    with h5py.File(path, "w") as f:   # chunked and never written: all fill value, a tiny file
+        d = f.create_dataset("u", shape=(1, 400_000_000), dtype="f8", chunks=(1, 1 << 20),
+                             compression="gzip")
+        d.attrs["MATLAB_class"] = np.bytes_("double")
+        f["fs"] = np.array([[100.0]])
+        f["fs"].attrs["MATLAB_class"] = np.bytes_("double")
+    size = path.stat().st_size
+    assert size < 100_000
+    run = subprocess.run([sys.executable, "-c", _MEASURE, sys.executable, "-c", _INFO,
+                          str(path)], capture_output=True, text=True, check=True)
+    out = json.loads(run.stdout)
+    print(f"v7.3: {size} bytes declaring 3.2e9 bytes; peak RSS {out['peak_rss'] / 2**20:.0f} MiB, "
+          f"{out['seconds']:.2f} s")
+    assert out["rc"] == 2, out["stderr"]
+    lines = out["stderr"].splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), out["stderr"]
+    assert f"sparse.mat: corrupt MAT v7.3 file: variable 'u' declares 3200000000 bytes (shape " \
+           f"(1, 400000000)), more than a file of {size} bytes plausibly holds" in lines[0]
+    assert out["peak_rss"] < 1 << 30
