@@ -22,10 +22,14 @@ Channels keep the order of the variables in the file (v7.3: HDF5's name
 order); sample numbers in messages are 1-based, as in MATLAB. Damaged v5
 files are checked tag by tag before scipy parses them (scipy trusts the
 tags and can crash the interpreter on a damaged one), and a compressed
-variable is sized from its tag against the memory available before it is
-inflated. v7.3 files are read by h5py in a child process under a time limit
-(libhdf5 can loop or crash on a damaged attribute), and may not reach outside
-the file (external links, virtual or externally stored datasets). v7.3 files store
+variable is sized from its tag before it is inflated: all of a file's
+variables together may declare at most :data:`MAX_INFLATION_RATIO` times the
+file's size (at least :data:`INFLATION_FLOOR_BYTES`; a zlib bomb declares up
+to 1032 times), and no more than the memory available. v7.3 files are read by
+h5py in a child process under a time limit (libhdf5 can loop or crash on a
+damaged attribute; the child dies with its parent and on its own alarm), their
+datasets are weighed the same way before they are read, and they may not reach
+outside the file (external links, virtual or externally stored datasets). v7.3 files store
 arrays transposed (HDF5 is row-major, MATLAB column-major) and mark each
 variable's class in a ``MATLAB_class`` attribute; both are undone here.
 """
@@ -139,7 +143,9 @@ _ZLIB_MAX_RATIO = 1032
 #: hence the floor), or :data:`INFLATION_FLOOR_BYTES`, whichever is larger. A zlib bomb
 #: declares up to 1032 times its size and is refused from its tags, before it is inflated.
 MAX_INFLATION_RATIO = 64
-INFLATION_FLOOR_BYTES = 256 << 20
+INFLATION_FLOOR_BYTES = 64 << 20
+#: Bytes inflated per step of a compressed variable.
+_INFLATE_CHUNK = 16 << 20
 #: Zero bytes tolerated after a compressed variable's declared end (padding).
 _TRAILING_PADDING = 64
 
@@ -232,12 +238,13 @@ class _V5Walk:
                 self.within = ""
             elif mtype == _MI_MATRIX:
                 self.matrix(buf, start, start + n, 1)
-                out.append(buf[pos:nxt] if top else buf[pos:start + n])
+                # a view, not a copy, of an inflated variable
+                out.append(buf[pos:nxt] if top else memoryview(buf)[pos:start + n])
             else:
                 self.fail(pos, f"data type {mtype} where a variable should start")
             pos = nxt
 
-    def decompress(self, blob: bytes, pos: int) -> bytes:
+    def decompress(self, blob: bytes, pos: int) -> bytearray:
         """The variable inside a compressed element, refused before it is inflated when the
         size its tag declares exceeds what this process can afford."""
         import struct
@@ -268,14 +275,24 @@ class _V5Walk:
                 self.fail(pos, f"compressed variable declares {declared} bytes, beyond the "
                           f"{limit} this reader can hold for the file's variables (1/"
                           f"{_MEMORY_COPIES} of the available memory, MAX_VARIABLE_BYTES at most)")
-            inner = head + d.decompress(d.unconsumed_tail, declared - 8)
+            # inflated in bounded chunks into one buffer of the declared size: no growing
+            # buffer, no second copy
+            inner = bytearray(declared)
+            inner[:8] = head
+            got = 8
+            while got < declared:
+                chunk = d.decompress(d.unconsumed_tail, min(declared - got, _INFLATE_CHUNK))
+                if not chunk:
+                    break
+                inner[got:got + len(chunk)] = chunk
+                got += len(chunk)
             # a bounded look past the declared end: padding is a few zeros, anything more
             # is data the tags do not describe
             extra = b"" if d.eof else d.decompress(d.unconsumed_tail, _TRAILING_PADDING + 1)
         except zlib.error as e:
             self.fail(pos, f"compressed variable does not decompress ({e})")
-        if len(inner) < declared:
-            self.fail(pos, f"compressed variable inflates to {len(inner)} bytes, short of the "
+        if got < declared:
+            self.fail(pos, f"compressed variable inflates to {got} bytes, short of the "
                       f"{declared} it declares")
         if len(extra) > _TRAILING_PADDING or extra.strip(b"\x00"):
             self.fail(pos, f"compressed variable holds more than the {declared} bytes it declares")
