@@ -1159,8 +1159,9 @@ def _stabilization(b: _LscfBand, blocks, dt: float, orders: list[int], max_zeta:
                 if abs(q["freq_hz"] - fm) <= freq_tol * fm:
                     status = "f"
                     dz = abs(q["zeta"] - zm) <= zeta_tol * abs(zm)
-                    dv = bool(np.all(np.isfinite(res[:, m]))) and \
-                        1 - mac(q["shape"], res[:, m])[0, 0] <= mac_tol  # mac refuses NaN
+                    finite = np.all(np.isfinite(q["shape"])) and np.all(np.isfinite(res[:, m]))
+                    # mac refuses NaN shapes; a NaN (zero-shape) MAC is no match
+                    dv = bool(finite) and 1 - mac(q["shape"], res[:, m])[0, 0] <= mac_tol
                     # one response, one reference: no vector, "v" would say nothing
                     status = ("s" if dz and dv else "d" if dz else "v" if dv and multi else "f")
             d = {"order": n, "freq_hz": fm, "zeta": zm, "status": status,
