@@ -13,8 +13,18 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import matplotlib  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
 
 matplotlib.use("Agg")
+
+# CI runs the same examples every time (a failure there can be rerun and bisected), no
+# time limit per example on a loaded machine, and no example database carried between runs.
+# Locally Hypothesis keeps its random search. HYPOTHESIS_PROFILE=ci reproduces CI anywhere.
+settings.register_profile("ci", derandomize=True, database=None, deadline=None,
+                          print_blob=True)
+settings.register_profile("dev", deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE",
+                                     "ci" if os.environ.get("CI") == "true" else "dev"))
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("SYSID_SHARED_DATA", ROOT.parent / "shared" / "data"))

@@ -10,7 +10,6 @@ import re
 import shutil
 import subprocess
 import sys
-import time
 import tomllib
 from pathlib import Path
 
@@ -32,16 +31,15 @@ def _tool(name: str) -> str:
 def demo(tmp_path_factory):
     root = tmp_path_factory.mktemp("demo-root")
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    t0 = time.perf_counter()
+    # how long it takes is a benchmark figure (tests/benchmarks/bench_demo.py), not a test
     proc = subprocess.run([sys.executable, "-m", "sysid", "demo", "--root", str(root),
-                           "--json"], capture_output=True, text=True, env=env, timeout=600)
-    seconds = time.perf_counter() - t0
+                           "--json"], capture_output=True, text=True, env=env,
+                          timeout=3600)                    # a hang guard only
     assert proc.returncode == 0, proc.stderr[-2000:]
-    return {"root": root, "out": json.loads(proc.stdout), "seconds": seconds,
-            "stderr": proc.stderr}
+    return {"root": root, "out": json.loads(proc.stdout), "stderr": proc.stderr}
 
 
-def test_demo_runs_every_analysis_under_90_s(demo):
+def test_demo_runs_every_analysis(demo):
     out = demo["out"]
     manifest = tomllib.loads((demo["root"] / "experiments" / "demo" / "campaign.toml")
                              .read_text())
@@ -51,7 +49,6 @@ def test_demo_runs_every_analysis_under_90_s(demo):
     assert {a["type"] for a in manifest["analyses"]} >= {
         "tfest", "peaks", "frf", "logdec", "hammer", "greybox", "trends", "compare",
         "linearity", "correlate", "flutter"}
-    assert demo["seconds"] < 90, demo["seconds"]
     assert "error" not in demo["stderr"]
 
 
@@ -144,8 +141,9 @@ def test_pdf_pages_are_a4_with_headings(demo, tmp_path):
 
 
 def test_explore_notebook_runs(demo):
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
+    import nbclient  # the test extra
+    import nbformat
+
     folder = demo["root"] / "experiments" / "demo"
     nb = nbformat.read(folder / "explore.ipynb", as_version=4)
     client = nbclient.NotebookClient(nb, timeout=120, kernel_name="python3",

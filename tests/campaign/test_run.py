@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import time
 import tomllib
 
 import numpy as np
@@ -105,19 +104,27 @@ def test_run_gives_the_single_file_commands_numbers(small, truth):
     assert "&lt;GVT&gt; &#34;subset&#34;" in html and "<GVT>" not in html   # escaped
 
 
-def test_unchanged_rerun_is_cached_and_20x_faster(small):
-    t0 = time.perf_counter()
+def test_unchanged_rerun_recomputes_nothing(small, monkeypatch):
+    # how much faster the rerun is: tests/benchmarks/bench_campaign.py ("unchanged rerun")
     first = runner.run(small)
-    t_first = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    assert not first.failed
+    from sysid.campaign import executors
+
+    def no_compute(*args, **kwargs):
+        raise AssertionError("an unchanged rerun ran an analysis")
+    monkeypatch.setattr(executors, "execute_task", no_compute)
+    report = small.parents[1] / "reports" / "small"
+    stamps = {p.name: p.stat().st_mtime_ns for p in report.iterdir()}
+    store = {p.name: p.stat().st_mtime_ns for p in (small / "store").iterdir()}
     second = runner.run(small)
-    t_second = time.perf_counter() - t0
-    assert not first.failed and not second.failed
+    assert not second.failed
     assert all(o["cached"] for o in second.outcomes)
     assert all(e.cached for e in second.runs) and second.report_cached
-    assert t_first / t_second >= 20, (t_first, t_second)
     for a, b in zip(first.outcomes, second.outcomes):
         assert a["key"] == b["key"] and a["result"] == b["result"]
+    # nothing rewritten: the store, the report
+    assert {p.name: p.stat().st_mtime_ns for p in (small / "store").iterdir()} == store
+    assert {p.name: p.stat().st_mtime_ns for p in report.iterdir()} == stamps
 
 
 def test_changed_raw_file_recomputes_only_what_depends_on_it(small):

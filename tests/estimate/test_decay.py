@@ -200,7 +200,6 @@ def test_result_views(tmp_path):
 
 
 def test_compare_damping_with_half_power_bandwidth():
-    pytest.importorskip("sysid.estimate.modal")
     z1, f1 = 0.03, 1.5
     r = log_decrement(dwell_record(f1, z1), "strain")
     f = np.linspace(0.5, 3.0, 5001)

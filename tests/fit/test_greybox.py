@@ -404,7 +404,8 @@ def demo_fit(tmp_path_factory):
     import json
     import tomllib
 
-    demo = pytest.importorskip("sysid.demo")
+    from sysid import demo
+
     folder = demo.write_demo(tmp_path_factory.mktemp("demo"))
     truth = json.loads((folder / "truth.json").read_text())["greybox"]
     manifest = tomllib.loads((folder / "campaign.toml").read_text())

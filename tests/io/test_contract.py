@@ -43,10 +43,8 @@ FS, T0, N = 256.0, 0.5, 300
 
 
 def _module(fmt: str):
-    try:
-        return importlib.import_module(f"sysid.io.{fmt}")
-    except ImportError:  # a reader another engineer has not landed yet
-        pytest.skip(f"sysid.io.{fmt} is not available")
+    # every reader is part of the package: one that does not import is broken, not skipped
+    return importlib.import_module(f"sysid.io.{fmt}")
 
 
 def _record() -> sysid.Record:
