@@ -92,14 +92,17 @@ def _nan_step(names, counts) -> tuple:
 
 #: Run ids the store keeps for itself (its catalog is ``catalog.parquet``).
 RESERVED_IDS = ("catalog",)
+#: Longest id in UTF-8 bytes: ids name files and folders (``ID.parquet``,
+#: ``results/ANALYSIS/RUN/``), and a file name must stay well under 255 bytes.
+MAX_ID_BYTES = 100
 
 
 def check_run_id(rid: Any, where: str = "") -> str:
     """``rid`` if it can name a run file in the store, else ParameterError.
 
     A plain name: a non-empty string with no path separator, no leading dot,
-    no control character and no surrounding space, and not a reserved name,
-    so a run can never be written outside the store or over its catalog.
+    no control character and no surrounding space, at most ``MAX_ID_BYTES``
+    bytes in UTF-8, and not a reserved name, so a run can never be written outside the store or over its catalog.
     """
     from .errors import ParameterError
 
@@ -111,6 +114,9 @@ def check_run_id(rid: Any, where: str = "") -> str:
             or any(ord(ch) < 32 or ord(ch) == 127 for ch in rid)):
         raise ParameterError(f"{pre}run id {rid[:40]!r} must be a plain name (no slashes, no "
                              "leading dot, no control characters, no surrounding spaces)")
+    if len(rid.encode("utf-8")) > MAX_ID_BYTES:
+        raise ParameterError(f"{pre}run id {rid[:40]!r}... is {len(rid.encode('utf-8'))} "
+                             f"bytes in UTF-8; at most {MAX_ID_BYTES} (it names files)")
     if rid.lower() in RESERVED_IDS:
         raise ParameterError(f"{pre}run id {rid!r} is reserved (the store's catalog); "
                              "give the run another id")

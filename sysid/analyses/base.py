@@ -60,6 +60,8 @@ class Key:
     #: the command requires it even where the manifest does not
     cli_required: bool = False
     metavar: str = ""
+    #: a check beyond type and bounds: the value -> what is wrong with it ("" if nothing)
+    validate: Callable[[Any], str] | None = None
 
     @property
     def option(self) -> str:
@@ -198,6 +200,7 @@ class AnalysisType:
             r for r in (inputs if isinstance(inputs, (list, tuple)) else [])
             if isinstance(r, Record)]
         for rec in recs:
+            _check_segment(rec, params)
             nyq = rec.fs / 2
             lo, hi = params.get("fmin"), params.get("fmax")
             if any(v is not None and v > nyq * (1 + 1e-12) for v in (lo, hi)):
@@ -310,6 +313,23 @@ class AnalysisType:
 # --------------------------------------------------------------------------
 # checking options
 # --------------------------------------------------------------------------
+def _check_segment(rec: Any, params: Mapping[str, Any]) -> None:
+    """The segment ``nperseg`` or ``resolution`` asks for fits in run ``rec``; the
+    error names the key the user set (the estimator only knows a segment length)."""
+    n, fs = rec.n_samples, rec.fs
+    if params.get("nperseg") is not None and params["nperseg"] > n:
+        raise ParameterError(f"{rec.id}: key 'nperseg' {params['nperseg']} is longer than "
+                             f"the run ({n} samples, {n / fs:g} s); expected nperseg <= {n}")
+    res = params.get("resolution")
+    if res is not None:
+        seg = math.ceil(fs / res - 1e-9)
+        if seg < 4 or seg > n:
+            raise ParameterError(
+                f"{rec.id}: key 'resolution' {res:g} Hz needs segments of {seg} samples at "
+                f"fs {fs:g} Hz; this run ({n} samples, {n / fs:g} s) gives resolutions from "
+                f"{fs / n:.4g} to {fs / 4:g} Hz")
+
+
 def as_list(v: Any) -> list:
     return list(v) if isinstance(v, (list, tuple)) else [v]
 
@@ -348,10 +368,16 @@ def options(spec: AnalysisType, given: Mapping[str, Any] | None = None, *,
         if out["input"] in outs:
             raise ManifestError(f"{prefix}channel {out['input']!r} is both the input and an "
                                 "output")
+    if out.get("nperseg") is not None and out.get("resolution") is not None:
+        raise ManifestError(f"{prefix}keys 'nperseg' and 'resolution' both given; give one "
+                            "(resolution sets nperseg = ceil(fs / resolution))")
     lo, hi = out.get("fmin"), out.get("fmax")
     if lo is not None and lo < 0 or hi is not None and hi <= 0 or (
             lo is not None and hi is not None and lo >= hi):
-        raise ManifestError(f"{prefix}band [{lo:g}, {hi:g}] Hz must satisfy 0 <= fmin < fmax")
+        # either edge may be unset (--fmax alone): say which one is wrong
+        shown = ", ".join("unset" if v is None else f"{v:g}" for v in (lo, hi))
+        raise ManifestError(f"{prefix}band [fmin, fmax] = [{shown}] Hz must satisfy "
+                            "0 <= fmin < fmax (and fmax > 0)")
     return out
 
 
@@ -379,6 +405,9 @@ def _check_value(k: Key, v: Any, prefix: str) -> Any:
         if k.choices and x not in k.choices:
             raise ManifestError(f"{prefix}{name} is {x!r}, not one of "
                                 f"{', '.join(map(str, k.choices))}")
+        problem = k.validate(x) if k.validate else ""
+        if problem:
+            raise ManifestError(f"{prefix}{name} {problem}")
         if k.types == NUM and not isinstance(x, bool):
             return float(x)
         return x
@@ -405,14 +434,36 @@ def _welch_default(name: str) -> Any:
     return WelchOptions.__dataclass_fields__[name].default
 
 
+def _scipy_window(name: str) -> str:
+    """What is wrong with window ``name`` ("" if scipy.signal.get_window knows it)."""
+    from scipy.signal import get_window
+
+    try:
+        get_window(name, 16)
+    except (ValueError, TypeError) as exc:
+        return (f"is {name[:40]!r}, not a window scipy.signal.get_window knows ({exc}); "
+                "e.g. hann, hamming, blackman, boxcar, flattop")
+    return ""
+
+
+#: Segment lengths in samples: at least 4; below 2**31 (8 GiB of float32 per
+#: channel and segment, beyond any run a workbench ingests).
+NPERSEG_BOUNDS = (4, 2**31)
+#: Frequency resolutions in Hz: 1e-6 Hz is a segment of 10**6 s (11.6 days);
+#: 2.5e8 Hz is 4 samples at 1 GHz, the fastest rate a manifest accepts. Whether
+#: a run is long and fast enough for the value is checked per run.
+RESOLUTION_BOUNDS = (1e-6, 2.5e8)
+
 BAND = (Key("fmin", NUM, doc="Lower band edge in Hz."),
         Key("fmax", NUM, doc="Upper band edge in Hz."))
 WELCH = (
-    Key("nperseg", (int,), bounds=(4, None),
+    Key("nperseg", (int,), bounds=NPERSEG_BOUNDS,
         doc="Segment length in samples (default: chosen from the record length and kind; "
             "the rule is reported)."),
-    Key("resolution", NUM, doc="Target frequency resolution in Hz (instead of --nperseg)."),
-    Key("window", (str,), _welch_default("window"), doc="Any scipy.signal.get_window name."),
+    Key("resolution", NUM, bounds=RESOLUTION_BOUNDS,
+        doc="Target frequency resolution in Hz (instead of --nperseg)."),
+    Key("window", (str,), _welch_default("window"), validate=_scipy_window,
+        doc="Any scipy.signal.get_window name."),
     Key("overlap", NUM, _welch_default("overlap"), bounds=(0.0, 1.0),
         doc="Segment overlap fraction."),
     Key("detrend", (str,), _welch_default("detrend"), choices=("constant", "linear", "none"),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .base import BAND, NUM, AnalysisType, Key, format_num
+from .base import BAND, NPERSEG_BOUNDS, NUM, AnalysisType, Key, format_num
 from . import register
 
 
@@ -13,7 +13,7 @@ class LinearityAnalysis(AnalysisType):
         Key("input", (str,), required=True, kind="channel"),
         Key("output", (str,), required=True, kind="channel"),
         Key("against", (str,), required=True, doc="the amplitude tag"),
-        Key("nperseg", (int,), bounds=(4, None)),
+        Key("nperseg", (int,), bounds=NPERSEG_BOUNDS),
         Key("confidence", NUM, 0.95, bounds=(0.5, 1.0)), *BAND)
     per_run = False
     captions = {"figure": "FRF magnitude at each amplitude, peaks marked"}

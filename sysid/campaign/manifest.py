@@ -34,6 +34,29 @@ _RUN_KEYS = {"id", "file", "kind", "fs", "channels", "tags", "description", "for
 _CHANNEL_KEYS = {"unit", "role", "rename", "description"}
 
 
+#: Largest free text (a ``description``) in UTF-8 bytes: it is shown in the
+#: report, and a paragraph is what it is for.
+MAX_TEXT_BYTES = 10_000
+
+
+def _text(value: Any, what: str, src: Path) -> str:
+    """A free-text field (``description``): a string of at most MAX_TEXT_BYTES."""
+    value = _typed(value, (str,), what, src)
+    size = len(value.encode("utf-8", "surrogatepass"))
+    if size > MAX_TEXT_BYTES:
+        raise ManifestError(f"{src}: {what} is {size} bytes; at most {MAX_TEXT_BYTES} "
+                            "(a paragraph; put longer notes in a file beside the manifest)")
+    return value
+
+
+def check_name(name: Any, src: Path) -> str:
+    """The campaign ``name`` if it is a plain name (it names ``reports/NAME/``), like a run id."""
+    try:
+        return check_run_id(name, f"{src}: key 'name'")
+    except ManifestError as exc:
+        raise ManifestError(str(exc).replace(": id ", ": campaign name ", 1)) from None
+
+
 def check_run_id(rid: Any, where: str) -> str:
     """``rid`` if it is a usable run or analysis id (the store's rule), else ManifestError."""
     from ..errors import ParameterError
@@ -208,9 +231,11 @@ def _load_run(r: Any, k: int, root: Path, src: Path, seen: set[str]) -> RunSpec:
         what = f"{where} channels.{cname}"
         _typed(cmeta, (dict,), what, src)
         _unknown(cmeta, _CHANNEL_KEYS, what, src)
-        for key in ("unit", "role", "rename", "description"):
+        for key in ("unit", "role", "rename"):
             if key in cmeta:
                 _typed(cmeta[key], (str,), f"{what}.{key}", src)
+        if "description" in cmeta:
+            _text(cmeta["description"], f"{what}.description", src)
         if "role" in cmeta and cmeta["role"] not in ROLES:
             raise ManifestError(f"{src}: {what}.role {cmeta['role']!r} is not one of "
                                 f"{', '.join(ROLES)}")
@@ -241,7 +266,7 @@ def _load_run(r: Any, k: int, root: Path, src: Path, seen: set[str]) -> RunSpec:
                             f"(MAT variables or struct paths such as \"Fe.Out\"), got "
                             f"{str(variables)[:40]!r}")
     return RunSpec(rid, file, kind, None if fs is None else float(fs), clean, tags,
-                   _typed(r.get("description", ""), (str,), f"{where}: description", src),
+                   _text(r.get("description", ""), f"{where}: description", src),
                    fmt, _typed(r.get("allow_nan", False), (bool,), f"{where}: allow_nan", src),
                    variables)
 
@@ -268,9 +293,9 @@ def load(path: str | os.PathLike) -> Campaign:
         raise ManifestError(f"{src}: no [[runs]] entries")
     seen: set[str] = set()
     runs = [_load_run(r, k, root, src, seen) for k, r in enumerate(runs_doc)]
-    name = _typed(doc.get("name", root.name), (str,), "name", src)
+    name = check_name(doc.get("name", root.name), src)
     camp = Campaign(root, name, runs, [],
-                    _typed(doc.get("description", ""), (str,), "description", src),
+                    _text(doc.get("description", ""), "description", src),
                     dict(_typed(doc.get("reference", {}), (dict,), "reference", src)))
     analyses_doc = doc.get("analyses", [])
     if not isinstance(analyses_doc, list):
@@ -366,7 +391,8 @@ def resolve_analyses(camp: Campaign, docs: Any, src: Path) -> list[AnalysisSpec]
         files = tuple(_resolve_file(camp, params[key.name], where, key.name)
                       for key in atype.keys if key.kind == "file" and params[key.name] is not None)
         specs.append(AnalysisSpec(aid, t, tuple(runs), params,
-                                  str(a.get("description", "")), of, files))
+                                  _text(a.get("description", ""),
+                                        f"analysis {aid!r}: description", src), of, files))
     _check_cycles(specs, src)
     # analyses of results apply to the runs of what they use (unless they select)
     by_id = {s.id: s for s in specs}

@@ -8,14 +8,15 @@ covers everything its result depends on, so it is known before anything runs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Mapping
+import graphlib
+import heapq
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
 
 from .. import analyses
 from .cache import ALL, file_digest, result_folder, task_key
 
-__all__ = ["Task", "plan"]
+__all__ = ["Task", "plan", "dependency_order"]
 
 
 @dataclass(frozen=True)
@@ -55,7 +56,7 @@ def plan(camp, runs: Mapping[str, Mapping[str, Any]]) -> list[Task]:
     tasks: list[Task] = []
     by_analysis: dict[str, list[Task]] = {}
     digests = {}
-    for a in camp.analyses:
+    for a in dependency_order(camp.analyses):
         spec = analyses.get(a.type)
         files = {}
         for f in a.files:
@@ -86,6 +87,28 @@ def plan(camp, runs: Mapping[str, Mapping[str, Any]]) -> list[Task]:
         by_analysis[a.id] = out
         tasks.extend(out)
     return tasks
+
+
+def dependency_order(specs: Sequence[Any]) -> list:
+    """``specs`` (analyses) with each after the analyses its ``of`` names, otherwise in
+    manifest order; a manifest may list a ``trends`` before what it uses.
+
+    The manifest refuses a cycle at load, naming it; here one is a bug.
+    """
+    sorter = graphlib.TopologicalSorter({s.id: s.of for s in specs})
+    by_id = {s.id: s for s in specs}
+    order = {s.id: k for k, s in enumerate(specs)}
+    sorter.prepare()
+    ready: list[int] = []
+    out: list = []
+    while sorter.is_active():
+        for n in sorter.get_ready():
+            heapq.heappush(ready, order[n])
+        # the earliest ready one first: a manifest already in order keeps it
+        n = specs[heapq.heappop(ready)].id
+        out.append(by_id[n])
+        sorter.done(n)
+    return out
 
 
 def _task(camp, a, rid, inputs, key, runs, files, upstream=(), deps=()) -> Task:

@@ -175,8 +175,10 @@ def _provenance_section(camp, runs: list, outcomes: list) -> Section:
     return Section("Provenance", "Every number above can be traced to these raw files "
                    "(sha256), parameters, cache keys and package versions; everything in "
                    "results/ and reports/ is rebuilt from raw files and the manifest.",
-                   [table(files, "Raw files"), table(params, "Analysis parameters"),
-                    table(keys, "Cache keys"), table(vers, "Package versions")])
+                   # a campaign of runs only has no parameters nor keys: no empty table
+                   [table(rows, caption) for rows, caption in (
+                       (files, "Raw files"), (params, "Analysis parameters"),
+                       (keys, "Cache keys"), (vers, "Package versions")) if rows])
 
 
 def campaign_sections(camp, result) -> list[Section]:
