@@ -318,8 +318,10 @@ def _check_segment(rec: Any, params: Mapping[str, Any]) -> None:
     error names the key the user set (the estimator only knows a segment length)."""
     n, fs = rec.n_samples, rec.fs
     if params.get("nperseg") is not None and params["nperseg"] > n:
-        raise ParameterError(f"{rec.id}: key 'nperseg' {params['nperseg']} is longer than "
-                             f"the run ({n} samples, {n / fs:g} s); expected nperseg <= {n}")
+        seg = params["nperseg"]
+        raise ParameterError(f"{rec.id}: key 'nperseg': nperseg {seg} ({seg / fs:g} s) is "
+                             f"longer than the record ({n} samples, {n / fs:g} s); expected "
+                             f"nperseg <= {n}")
     res = params.get("resolution")
     if res is not None:
         seg = math.ceil(fs / res - 1e-9)
@@ -407,7 +409,7 @@ def _check_value(k: Key, v: Any, prefix: str) -> Any:
                                 f"{', '.join(map(str, k.choices))}")
         problem = k.validate(x) if k.validate else ""
         if problem:
-            raise ManifestError(f"{prefix}{name} {problem}")
+            raise ManifestError(f"{prefix}{name}: {problem}")
         if k.types == NUM and not isinstance(x, bool):
             return float(x)
         return x
@@ -441,8 +443,8 @@ def _scipy_window(name: str) -> str:
     try:
         get_window(name, 16)
     except (ValueError, TypeError) as exc:
-        return (f"is {name[:40]!r}, not a window scipy.signal.get_window knows ({exc}); "
-                "e.g. hann, hamming, blackman, boxcar, flattop")
+        return (f"invalid window {name[:40]!r}: scipy.signal.get_window does not know it "
+                f"({exc}); e.g. hann, hamming, blackman, boxcar, flattop")
     return ""
 
 

@@ -81,8 +81,8 @@ def test_ids_and_texts_are_limited_in_size(root, manifest, match):
 
 # ---- item 6: spectral options checked at load ----------------------------
 @pytest.mark.parametrize("extra, match", [
-    ('window = "bogus"', r"analysis 'psd': key 'window' .* not a window scipy"),
-    ('window = ""', r"key 'window' .* not a window scipy"),
+    ('window = "bogus"', r"analysis 'psd': key 'window' .*: invalid window 'bogus': scipy"),
+    ('window = ""', r"key 'window' .*: invalid window '': scipy.signal.get_window does not"),
     ('resolution = 0', r"key 'resolution' .* must be 1e-06 <= value < 2.5e\+08, got 0"),
     ('resolution = 1e-12', r"key 'resolution' .* got 1e-12"),
     ('resolution = 1e12', r"key 'resolution' .* got 1000000000000.0"),
@@ -108,7 +108,7 @@ def test_a_segment_the_run_cannot_give_names_the_key_set(root, extra, key):
     res = CliRunner().invoke(cli, ["run", str(root), "--no-report", "--json"])
     assert res.exit_code == 1, res.output
     [entry] = json.loads(res.stdout)["analyses"]
-    assert f"key '{key}'" in entry["error"] and "200 samples" in entry["error"]
+    assert f"key '{key}'" in entry["error"] and "(200 samples, 2 s)" in entry["error"]
     if key == "resolution":
         assert "nperseg" not in entry["error"]
 
