@@ -463,7 +463,8 @@ WELCH = (
         doc="Segment length in samples (default: chosen from the record length and kind; "
             "the rule is reported)."),
     Key("resolution", NUM, bounds=RESOLUTION_BOUNDS,
-        doc="Target frequency resolution in Hz (instead of --nperseg)."),
+        doc="Target frequency resolution in Hz (instead of --nperseg), 1e-6 to 2.5e8 Hz "
+            "and no finer than the run gives."),
     Key("window", (str,), _welch_default("window"), validate=_scipy_window,
         doc="Any scipy.signal.get_window name."),
     Key("overlap", NUM, _welch_default("overlap"), bounds=(0.0, 1.0),

@@ -6,6 +6,9 @@ validates everything before any file is written: an unknown key, a value of
 the wrong type, a missing file, a duplicate run id, an analysis naming an
 unknown run, analysis or model file, or a dependency cycle is a
 :class:`~sysid.errors.ManifestError` naming the analysis or run and the key.
+The campaign ``name`` names ``reports/NAME/`` and is checked like a run id;
+ids are at most 100 bytes in UTF-8 (they name files), a ``description`` at
+most 10 kB.
 """
 
 from __future__ import annotations
@@ -49,10 +52,14 @@ def _text(value: Any, what: str, src: Path) -> str:
     return value
 
 
-def check_name(name: Any, src: Path) -> str:
-    """The campaign ``name`` if it is a plain name (it names ``reports/NAME/``), like a run id."""
+def check_name(name: Any, src: Path, given: bool = True) -> str:
+    """The campaign ``name`` if it is a plain name (it names ``reports/NAME/``), like a run id.
+
+    ``given=False``: the name is the folder's, the manifest has no ``name``.
+    """
+    where = "key 'name'" if given else "key 'name' (not given: the folder's name)"
     try:
-        return check_run_id(name, f"{src}: key 'name'")
+        return check_run_id(name, f"{src}: {where}")
     except ManifestError as exc:
         raise ManifestError(str(exc).replace(": id ", ": campaign name ", 1)) from None
 
@@ -293,7 +300,7 @@ def load(path: str | os.PathLike) -> Campaign:
         raise ManifestError(f"{src}: no [[runs]] entries")
     seen: set[str] = set()
     runs = [_load_run(r, k, root, src, seen) for k, r in enumerate(runs_doc)]
-    name = check_name(doc.get("name", root.name), src)
+    name = check_name(doc.get("name", root.name), src, "name" in doc)
     camp = Campaign(root, name, runs, [],
                     _text(doc.get("description", ""), "description", src),
                     dict(_typed(doc.get("reference", {}), (dict,), "reference", src)))
