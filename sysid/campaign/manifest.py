@@ -6,6 +6,9 @@ validates everything before any file is written: an unknown key, a value of
 the wrong type, a missing file, a duplicate run id, an analysis naming an
 unknown run, analysis or model file, or a dependency cycle is a
 :class:`~sysid.errors.ManifestError` naming the analysis or run and the key.
+The campaign ``name`` names ``reports/NAME/`` and is checked like a run id;
+ids are at most 100 bytes in UTF-8 (they name files), a ``description`` at
+most 10 kB.
 """
 
 from __future__ import annotations
@@ -33,6 +36,33 @@ _TOP_KEYS = {"name", "description", "runs", "analyses", "reference"}
 _RUN_KEYS = {"id", "file", "kind", "fs", "channels", "tags", "description", "format",
              "allow_nan", "allow_outside", "variables"}
 _CHANNEL_KEYS = {"unit", "role", "rename", "description"}
+
+
+#: Largest free text (a ``description``) in UTF-8 bytes: it is shown in the
+#: report, and a paragraph is what it is for.
+MAX_TEXT_BYTES = 10_000
+
+
+def _text(value: Any, what: str, src: Path) -> str:
+    """A free-text field (``description``): a string of at most MAX_TEXT_BYTES."""
+    value = _typed(value, (str,), what, src)
+    size = len(value.encode("utf-8", "surrogatepass"))
+    if size > MAX_TEXT_BYTES:
+        raise ManifestError(f"{src}: {what} is {size} bytes; at most {MAX_TEXT_BYTES} "
+                            "(a paragraph; put longer notes in a file beside the manifest)")
+    return value
+
+
+def check_name(name: Any, src: Path, given: bool = True) -> str:
+    """The campaign ``name`` if it is a plain name (it names ``reports/NAME/``), like a run id.
+
+    ``given=False``: the name is the folder's, the manifest has no ``name``.
+    """
+    where = "key 'name'" if given else "key 'name' (not given: the folder's name)"
+    try:
+        return check_run_id(name, f"{src}: {where}")
+    except ManifestError as exc:
+        raise ManifestError(str(exc).replace(": id ", ": campaign name ", 1)) from None
 
 
 def check_run_id(rid: Any, where: str) -> str:
@@ -211,9 +241,11 @@ def _load_run(r: Any, k: int, root: Path, src: Path, seen: set[str]) -> RunSpec:
         what = f"{where} channels.{cname}"
         _typed(cmeta, (dict,), what, src)
         _unknown(cmeta, _CHANNEL_KEYS, what, src)
-        for key in ("unit", "role", "rename", "description"):
+        for key in ("unit", "role", "rename"):
             if key in cmeta:
                 _typed(cmeta[key], (str,), f"{what}.{key}", src)
+        if "description" in cmeta:
+            _text(cmeta["description"], f"{what}.description", src)
         if "role" in cmeta and cmeta["role"] not in ROLES:
             raise ManifestError(f"{src}: {what}.role {cmeta['role']!r} is not one of "
                                 f"{', '.join(ROLES)}")
@@ -244,7 +276,7 @@ def _load_run(r: Any, k: int, root: Path, src: Path, seen: set[str]) -> RunSpec:
                             f"(MAT variables or struct paths such as \"Fe.Out\"), got "
                             f"{str(variables)[:40]!r}")
     return RunSpec(rid, file, kind, None if fs is None else float(fs), clean, tags,
-                   _typed(r.get("description", ""), (str,), f"{where}: description", src),
+                   _text(r.get("description", ""), f"{where}: description", src),
                    fmt, _typed(r.get("allow_nan", False), (bool,), f"{where}: allow_nan", src),
                    variables)
 
@@ -274,9 +306,9 @@ def load(path: str | os.PathLike) -> Campaign:
         raise ManifestError(f"{src}: no [[runs]] entries")
     seen: set[str] = set()
     runs = [_load_run(r, k, root, src, seen) for k, r in enumerate(runs_doc)]
-    name = _typed(doc.get("name", root.name), (str,), "name", src)
+    name = check_name(doc.get("name", root.name), src, "name" in doc)
     camp = Campaign(root, name, runs, [],
-                    _typed(doc.get("description", ""), (str,), "description", src),
+                    _text(doc.get("description", ""), "description", src),
                     dict(_typed(doc.get("reference", {}), (dict,), "reference", src)))
     analyses_doc = doc.get("analyses", [])
     if not isinstance(analyses_doc, list):
@@ -373,7 +405,8 @@ def resolve_analyses(camp: Campaign, docs: Any, src: Path) -> list[AnalysisSpec]
         files = tuple(_resolve_file(camp, params[key.name], where, key.name)
                       for key in atype.keys if key.kind == "file" and params[key.name] is not None)
         specs.append(AnalysisSpec(aid, t, tuple(runs), params,
-                                  str(a.get("description", "")), of, files))
+                                  _text(a.get("description", ""),
+                                        f"analysis {aid!r}: description", src), of, files))
     _check_cycles(specs, src)
     # analyses of results apply to the runs of what they use (unless they select)
     by_id = {s.id: s for s in specs}
