@@ -378,7 +378,7 @@ def options(spec: AnalysisType, given: Mapping[str, Any] | None = None, *,
             lo is not None and hi is not None and lo >= hi):
         # either edge may be unset (--fmax alone): say which one is wrong
         shown = ", ".join("unset" if v is None else f"{v:g}" for v in (lo, hi))
-        raise ManifestError(f"{prefix}band [fmin, fmax] = [{shown}] Hz must satisfy "
+        raise ManifestError(f"{prefix}band [{shown}] Hz must satisfy "
                             "0 <= fmin < fmax (and fmax > 0)")
     return out
 

@@ -88,7 +88,7 @@ def test_ids_and_texts_are_limited_in_size(root, manifest, match):
     ('resolution = 1e12', r"key 'resolution' .* got 1000000000000.0"),
     ('nperseg = 1099511627776', r"key 'nperseg' .* must be 4 <= value < 2.14748e\+09"),
     ('nperseg = 64\nresolution = 1.0', r"keys 'nperseg' and 'resolution' both given"),
-    ('fmax = 0.0', r"band \[fmin, fmax\] = \[unset, 0\] Hz must satisfy"),
+    ('fmax = 0.0', r"band \[unset, 0\] Hz must satisfy"),
 ])
 def test_spectral_options_are_checked_at_load(root, extra, match):
     refused(root, RUN + PSD + extra + "\n", match)
