@@ -120,3 +120,28 @@ def test_the_tiny_campaign_itself_runs(tiny):
     res = run("run", tiny, "--no-report", "--json")
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["failed"] == 0
+
+
+def test_a_model_file_nested_too_deep_is_one_error_line(tmp_path):
+    """A grey-box or transfer-function model file nested 5000 deep: exit 2, one line (was an
+    internal RecursionError)."""
+    from sysid.cli import cli
+
+    deep = "x = " + "[" * 5000 + "]" * 5000 + "\n"
+    run = tmp_path / "run.csv"
+    run.write_text("time,u,y\n" + "".join(f"{k / 100},{k % 7},{k % 5}\n" for k in range(200)))
+    for name, args in (("m.toml", ["greybox", "{m}", str(run)]),
+                       ("m.json", None)):
+        m = tmp_path / name
+        m.write_text(deep if name.endswith(".toml") else "[" * 100000 + "]" * 100000)
+        if args is None:
+            from sysid.errors import FormatError
+            from sysid.io import read_model
+
+            with pytest.raises(FormatError, match="m.json: not a valid model file"):
+                read_model(m)
+            continue
+        r = CliRunner().invoke(cli, [a.format(m=m) for a in args])
+        assert r.exit_code == 2, r.output
+        assert r.stderr.startswith(f"error: {m}: not a valid TOML model file (arrays or tables "
+                                   "nested too deep)") and r.stderr.count("\n") == 1

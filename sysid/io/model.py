@@ -57,7 +57,7 @@ def read_model(path: str | os.PathLike) -> StateSpaceModel | TFModel:
         return read_tf_model(p)
     try:
         kind = tomllib.loads(p.read_text(encoding="utf-8")).get("kind")
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError):
         kind = None  # the grey-box reader gives the precise message
     return read_tf_model(p) if kind == TF_MODEL_KIND else read_ss_model(p)
 
@@ -93,6 +93,9 @@ def read_ss_model(path: str | os.PathLike) -> StateSpaceModel:
         raise FormatError(f"{path}: no such model file") from e
     except tomllib.TOMLDecodeError as e:
         raise FormatError(f"{path}: not a valid TOML model file: {e}") from e
+    except RecursionError:  # tomllib recurses once per nesting level
+        raise FormatError(f"{path}: not a valid TOML model file (arrays or tables nested too "
+                          "deep)") from None
     except UnicodeDecodeError as e:
         raise FormatError(f"{path}: not a TOML model file (not UTF-8 text at byte "
                           f"{e.start})") from e
@@ -181,6 +184,8 @@ def read_tf_model(path: str | os.PathLike) -> TFModel:
             d = tomllib.loads(text)
     except (UnicodeDecodeError, json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
         raise FormatError(f"{path}: not a valid model file ({exc})") from exc
+    except RecursionError:
+        raise FormatError(f"{path}: not a valid model file (nested too deep)") from None
     if not isinstance(d, dict) or d.get("kind") != TF_MODEL_KIND:
         raise FormatError(f"{path}: expected kind = {TF_MODEL_KIND!r}, found {d.get('kind')!r}"
                           if isinstance(d, dict) else f"{path}: not a model table")
