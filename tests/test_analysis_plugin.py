@@ -149,3 +149,21 @@ def test_toy_type_bad_input_is_one_error_line(toy, tmp_path):
     r = CliRunner().invoke(cli, ["rms", str(root / "raw" / "a.csv"), "--channel", "nope"])
     assert r.exit_code == 2 and r.stderr.startswith("error: ") and "nope" in r.stderr
     assert r.stderr.count("\n") == 1
+
+
+def test_a_campaign_run_in_this_process_leaves_the_environment_alone(tmp_path, monkeypatch):
+    """``--jobs 1`` (or a notebook) runs tasks here: the matplotlib backend they draw with must not
+    leak into the environment the caller's child processes inherit (a notebook kernel started
+    afterwards lost its inline figures)."""
+    import os
+
+    from sysid import campaign
+
+    monkeypatch.delenv("MPLBACKEND", raising=False)
+    root = _campaign(tmp_path / "experiments" / "toy")
+    (root / "campaign.toml").write_text(
+        (root / "campaign.toml").read_text().replace('type = "rms"', 'type = "psd"')
+        .replace('channel = "x"\nscale = 0.5\n', 'channel = "x"\n'), encoding="utf-8")
+    res = campaign.run(root, jobs=1, report=False)
+    assert not res.failed and res.outcomes[0]["figures"] == ["figure.png"]
+    assert "MPLBACKEND" not in os.environ

@@ -312,7 +312,8 @@ def execute_task(task: dict) -> dict:
 
     import warnings
 
-    os.environ.setdefault("MPLBACKEND", "Agg")
+    # figures are drawn on Agg (matplotlib.use below); the caller's environment is left as it is:
+    # a campaign run in this process (jobs=1, a notebook) must not change what its children inherit
     warnings.simplefilter("ignore", RuntimeWarning)  # as the CLI: errors are errors, not warnings
     t0 = time.perf_counter()
     spec = get(task["type"])
