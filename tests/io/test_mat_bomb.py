@@ -60,6 +60,18 @@ def _zero_variable(name: bytes, n: int, trailing: bytes = b"") -> bytes:
     return _zlib_of_zeros(head, nbytes, trailing)
 
 
+def _info_refused(path, what: str) -> tuple[dict, str]:
+    """``sysid info PATH`` in a measured child: exit 2 with one ``error:`` line; its peak RSS."""
+    run = subprocess.run([sys.executable, "-c", _MEASURE, sys.executable, "-c", _INFO,
+                          str(path)], capture_output=True, text=True, check=True)
+    out = json.loads(run.stdout)
+    print(f"{what}; peak RSS {out['peak_rss'] / 2**20:.0f} MiB, {out['seconds']:.2f} s")
+    assert out["rc"] == 2, out["stderr"]
+    lines = out["stderr"].splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), out["stderr"]
+    return out, lines[0]
+
+
 def test_the_bomb_builder_makes_a_file_scipy_reads(tmp_path):
     fs = _zlib_of_zeros(_matrix(b"fs", 1)[0], 0, struct.pack("<d", 100.0))
     (tmp_path / "z.mat").write_bytes(_mat_file(_zero_variable(b"u", 1000), fs))
@@ -96,17 +108,10 @@ def test_a_3_gb_bomb_is_refused_from_its_tag_whatever_the_free_memory(tmp_path):
     path.write_bytes(_mat_file(_zero_variable(b"u", n)))
     size = path.stat().st_size
     assert size < 4_000_000                                     # ~3 MB declaring 3 GB
-    run = subprocess.run([sys.executable, "-c", _MEASURE, sys.executable, "-c", _INFO,
-                          str(path)], capture_output=True, text=True, check=True)
-    out = json.loads(run.stdout)
-    print(f"bomb: {size} bytes declaring {8 * n} bytes; peak RSS {out['peak_rss'] / 2**20:.0f} "
-          f"MiB, {out['seconds']:.2f} s")
-    assert out["rc"] == 2, out["stderr"]
-    lines = out["stderr"].splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), out["stderr"]
+    out, line = _info_refused(path, f"bomb: {size} bytes declaring {8 * n} bytes")
     assert "bomb.mat: corrupt or truncated MAT v5 file: compressed variable declares " \
-           f"{8 * n + 56} bytes" in lines[0]
-    assert f"more than a file of {size} bytes plausibly holds" in lines[0]
+           f"{8 * n + 56} bytes" in line
+    assert f"more than a file of {size} bytes plausibly holds" in line
     assert out["peak_rss"] < 1 << 30                            # memory is behaviour: < 1 GiB
 
 
@@ -164,14 +169,7 @@ def test_a_v73_dataset_declaring_gigabytes_the_file_cannot_hold_is_refused(tmp_p
         f["fs"].attrs["MATLAB_class"] = np.bytes_("double")
     size = path.stat().st_size
     assert size < 100_000
-    run = subprocess.run([sys.executable, "-c", _MEASURE, sys.executable, "-c", _INFO,
-                          str(path)], capture_output=True, text=True, check=True)
-    out = json.loads(run.stdout)
-    print(f"v7.3: {size} bytes declaring 3.2e9 bytes; peak RSS {out['peak_rss'] / 2**20:.0f} MiB, "
-          f"{out['seconds']:.2f} s")
-    assert out["rc"] == 2, out["stderr"]
-    lines = out["stderr"].splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), out["stderr"]
+    out, line = _info_refused(path, f"v7.3: {size} bytes declaring 3.2e9 bytes")
     assert f"sparse.mat: corrupt MAT v7.3 file: variable 'u' declares 3200000000 bytes (shape " \
-           f"(1, 400000000)), more than a file of {size} bytes plausibly holds" in lines[0]
+           f"(1, 400000000)), more than a file of {size} bytes plausibly holds" in line
     assert out["peak_rss"] < 1 << 30
