@@ -298,6 +298,9 @@ def _print_run(result, as_json: bool) -> int:
                 state = "cached" if a["cached"] else "done"
                 stmt = a["result"].get("statement") if isinstance(a["result"], dict) else None
                 click.echo(f"  {state:6}  {where}" + (f": {stmt}" if stmt else ""))
+        if out.get("warnings"):
+            click.echo(f"{out['warnings']} warning(s): listed in the report beside their "
+                       "analyses, and in each result's \"warnings\"")
         if out["report"]:
             click.echo(f"report: {out['report']['html']}")
             click.echo(f"        {out['report']['pdf']}"
@@ -493,6 +496,7 @@ def _run_analysis(atype, values: dict) -> None:
     """The one path of every analysis command: check the outputs, read, analyse, write,
     plot, emit."""
     from .analyses import analyse
+    from .core import warning_sentences
     from .files import check_output
     from .io import write
 
@@ -518,7 +522,13 @@ def _run_analysis(atype, values: dict) -> None:
         write(atype.out_object(result), out)
         summary["out"] = str(out)
     atype.write_extra(result, values, summary)
-    for line in atype.notices(result, paths):
+    summary.setdefault("warnings", [])
+    lines = list(atype.notices(result, paths))
+    for w in warning_sentences(summary):
+        line = f"warning: {w}"
+        if not any(w in old for old in lines):
+            lines.append(line)
+    for line in lines:
         click.echo(line, err=True)
     _save_plot(result, plot_path, summary)
     if as_json:

@@ -44,6 +44,8 @@ __all__ = [
     "power_unit",
     "ratio_unit",
     "summary_html",
+    "format_uncertain",
+    "warning_sentences",
     "MODE_KEYS",
     "mode_row",
     "modes_frame",
@@ -888,6 +890,79 @@ class Spectrum(Result):
                 f"{self.freq[0]:g}..{self.freq[-1]:g} Hz>")
 
 
+def format_uncertain(value: Any, std: Any, unit: str = "") -> str:
+    """``value ± std`` shown to the digits the σ supports.
+
+    σ keeps two significant digits and the value is rounded to the same decimal
+    place: ``1.2701 ± 0.0021``, ``11.4 ± 4.7``, ``120 ± 47``; where that would need
+    more than six decimals or a huge number, both share the value's power of ten:
+    ``(7.906000 ± 0.000043)e-3``. A missing σ (None, NaN, zero) shows the value to
+    four significant digits alone; a missing value shows ``n/a``. JSON keeps full
+    precision: this is for text a person reads.
+    """
+    tail = f" {unit}" if unit else ""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return "n/a"
+    if not math.isfinite(v):
+        return "n/a"
+    try:
+        s = abs(float(std))
+    except (TypeError, ValueError):
+        s = float("nan")
+    if not math.isfinite(s) or s == 0.0:
+        return f"{v:.4g}{tail}"
+    s = float(f"{s:.2g}")                      # two significant digits, rounding first
+    d = 1 - math.floor(math.log10(s))          # decimals of the σ's second digit
+    if -6 <= d <= 6 and abs(v) < 1e6:
+        if d >= 0:
+            return f"{v:.{d}f} ± {s:.{d}f}{tail}"
+        q = 10.0 ** (-d)
+        return f"{round(v / q) * q:.0f} ± {round(s / q) * q:.0f}{tail}"
+    e = math.floor(math.log10(abs(v))) if v != 0.0 else -d
+    dm = max(d + e, 0)
+    body = f"{v / 10.0 ** e:.{dm}f} ± {s / 10.0 ** e:.{dm}f}"
+    return f"{body}{tail}" if e == 0 else f"({body})e{e}{tail}"
+
+
+def warning_sentences(summary: Mapping[str, Any] | None) -> list[str]:
+    """The ``warnings`` of a result summary as plain sentences (DESIGN.md: a list of
+    sentences in every result); a structured entry gives its ``message``/``reason``."""
+    out = []
+    for w in (summary or {}).get("warnings") or ():
+        if isinstance(w, Mapping):
+            text = str(w.get("message") or w.get("reason") or w.get("warning") or "")
+            hit = w.get("hit")
+            w = f"hit {hit}: {text}" if hit is not None and text else text or json.dumps(
+                dict(w), default=str)
+        w = " ".join(str(w).split())
+        if w and w not in out:
+            out.append(w)
+    return out
+
+
+def _std_key(key: str) -> str:
+    """The σ's key of ``key`` (``zeta`` → ``zeta_std``, ``freq_hz`` → ``freq_std_hz``)."""
+    return key[:-3] + "_std_hz" if key.endswith("_hz") else key + "_std"
+
+
+def _pair_stds(rows: Mapping[str, Any]) -> dict:
+    """Rows with each number and its σ in one ``v ± σ`` cell, rounded to the σ."""
+    out = {}
+    stds = set()
+    for k, v in rows.items():
+        sk = _std_key(str(k))
+        s = rows.get(sk)
+        if (isinstance(v, (int, float)) and not isinstance(v, bool)
+                and isinstance(s, (int, float)) and not isinstance(s, bool)):
+            out[k] = format_uncertain(v, s)
+            stds.add(sk)
+        else:
+            out[k] = v
+    return {k: v for k, v in out.items() if k not in stds}
+
+
 def summary_html(title: str, rows: Mapping[str, Any]) -> str:
     """A small escaped HTML table of headline numbers, for ``_repr_html_`` in notebooks."""
     def cell(v: Any) -> str:
@@ -897,6 +972,7 @@ def summary_html(title: str, rows: Mapping[str, Any]) -> str:
             return ", ".join(cell(x) for x in v)
         return "—" if v is None else str(v)
 
+    rows = _pair_stds(rows)
     body = "".join(f"<tr><th style='text-align:left'>{html.escape(str(k))}</th>"
                    f"<td>{html.escape(cell(v))}</td></tr>" for k, v in rows.items())
     return f"<table><caption>{html.escape(title)}</caption>{body}</table>"

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from ..errors import ManifestError, ParameterError
+from ..core import format_uncertain
 
 __all__ = ["Key", "Option", "Command", "AnalysisType", "Context", "options", "as_list",
            "NUM", "BAND", "WELCH", "welch_options", "OF", "QUANTITY", "NEAR", "COMMON_KEYS",
@@ -533,9 +534,12 @@ def format_num(v: Any, fmt: str = ".4g") -> str:
 
 
 def format_pm(v: Any, s: Any, fmt: str = ".4g", sfmt: str = ".2g") -> str:
-    if s is None or (isinstance(s, float) and not math.isfinite(s)):
+    """``v ± s`` rounded to the σ (:func:`sysid.core.format_uncertain`); ``v`` alone
+    in ``fmt`` where there is no σ. ``sfmt`` is kept for callers; σ always has two
+    significant digits."""
+    if s is None or (isinstance(s, float) and not math.isfinite(s)) or s == 0:
         return format_num(v, fmt)
-    return f"{format_num(v, fmt)} ± {format_num(s, sfmt)}"
+    return format_uncertain(v, s)
 
 
 def format_poly(c: Sequence[float], s: Sequence[float] | None = None) -> str:

@@ -330,6 +330,7 @@ def execute_task(task: dict) -> dict:
         result = analyse(task["type"], inputs, task["params"], context=ctx)
         summary = result.summary()
         summary = json.loads(json.dumps(summary, default=json_default))
+        summary.setdefault("warnings", [])   # DESIGN.md: in every result
         import matplotlib
 
         matplotlib.use("Agg", force=False)

@@ -16,6 +16,7 @@ import platform
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from ..core import warning_sentences
 from ..report import Section, table, write_report
 
 __all__ = ["campaign_sections", "build_campaign_report", "store_report"]
@@ -54,6 +55,21 @@ def _loaded(outcomes: Sequence[Mapping]) -> list:
 # --------------------------------------------------------------------------
 # sections
 # --------------------------------------------------------------------------
+def _warning_rows(outcomes: Sequence[Mapping], analysis: str | None = None) -> list[dict]:
+    """One row per warning of the completed outcomes (of one analysis, or all)."""
+    return [{"analysis": o["analysis"], "run": o["run"] or "all", "warning": w}
+            for o in outcomes if o["error"] is None
+            and (analysis is None or o["analysis"] == analysis)
+            for w in warning_sentences(o["result"])]
+
+
+def _add_warnings(sec: Section, outcomes: Sequence[Mapping]) -> None:
+    """The warnings of a section's outcomes, as a table beside its numbers."""
+    rows = [{k: v for k, v in r.items() if k != "analysis"} for r in _warning_rows(outcomes)]
+    if rows:
+        sec.tables.append(table(rows, "Warnings"))
+
+
 def _summary_section(camp, outcomes: list, results: list, tags: dict) -> Section:
     from ..analyses import get
 
@@ -82,6 +98,15 @@ def _summary_section(camp, outcomes: list, results: list, tags: dict) -> Section
         if rows:
             sec.tables.append(table(rows, caption))
     sec.paragraphs.extend(s for _, s in sorted(statements))
+    warned = _warning_rows(outcomes)
+    if warned:
+        n_an = len({w["analysis"] for w in warned})
+        sec.paragraphs.append(f"{len(warned)} warning(s) in {n_an} analyses: an estimate that "
+                              "disagrees with its cross-check, a default that was a guess, an "
+                              "interval left open (listed below and beside each analysis).")
+        sec.tables.append(table(warned, "Warnings"))
+    else:
+        sec.paragraphs.append("No analysis gave a warning.")
     failed = [{"analysis": o["analysis"], "run": o["run"] or "all", "error": o["error"]}
               for o in outcomes if o["error"] is not None]
     if failed:
@@ -103,6 +128,7 @@ def _own_sections(camp, outcomes: list, results: list) -> list[Section]:
         if mine:
             sec = atype.section([o for o, _ in mine], [r for _, r in mine])
             if sec is not None:
+                _add_warnings(sec, [o for o, _ in mine])
                 out.append(sec)
     return out
 
@@ -125,6 +151,7 @@ def _analysis_sections(camp, outcomes: list, results: list, tags: dict) -> list[
                 for row in atype.rows(r, o["run"], _varying(o["run"], tags, a.runs))]
         if rows:
             sec.tables.append(table(rows))
+        _add_warnings(sec, [o for o, _ in mine])
         for o, r in mine:
             statement = atype.statement(r) if r is not None else ""
             if statement:

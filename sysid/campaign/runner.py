@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from ..core import Result
+from ..core import Result, warning_sentences
 from ..errors import ManifestError
 
 __all__ = ["run", "CampaignResult", "Progress"]
@@ -74,6 +74,8 @@ class CampaignResult(Result):
             "report": {k: str(v) for k, v in self.report.items()},
             "report_cached": self.report_cached,
             "failed": len(self.failed),
+            "warnings": sum(len(warning_sentences(o["result"])) for o in self.outcomes
+                            if o["error"] is None),
             "seconds": self.seconds,
         }
 
