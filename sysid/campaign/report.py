@@ -16,7 +16,7 @@ import platform
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from ..core import warning_sentences
+from ..core import format_uncertain, warning_sentences
 from ..report import Section, table, write_report
 
 __all__ = ["campaign_sections", "build_campaign_report", "store_report"]
@@ -70,7 +70,15 @@ def _add_warnings(sec: Section, outcomes: Sequence[Mapping]) -> None:
         sec.tables.append(table(rows, "Warnings"))
 
 
-def _summary_section(camp, outcomes: list, results: list, tags: dict) -> Section:
+def _check_rows(checks: Sequence[Mapping]) -> list[dict]:
+    return [{"check": c["check"], "quantity": c["quantity"],
+             "value": format_uncertain(c["value"], c["std"]),
+             "other": format_uncertain(c["other"], c["other_std"]),
+             "agrees": {True: "yes", False: "NO", None: "no σ"}[c["agrees"]]} for c in checks]
+
+
+def _summary_section(camp, outcomes: list, results: list, tags: dict,
+                     checks: Sequence[Mapping] = ()) -> Section:
     from ..analyses import get
 
     n_failed = sum(o["error"] is not None for o in outcomes)
@@ -98,7 +106,9 @@ def _summary_section(camp, outcomes: list, results: list, tags: dict) -> Section
         if rows:
             sec.tables.append(table(rows, caption))
     sec.paragraphs.extend(s for _, s in sorted(statements))
-    warned = _warning_rows(outcomes)
+    warned = _warning_rows(outcomes) + [
+        {"analysis": " vs ".join(c["analyses"]), "run": " vs ".join(c["runs"]),
+         "warning": c["warning"]} for c in checks if "warning" in c]
     if warned:
         n_an = len({w["analysis"] for w in warned})
         sec.paragraphs.append(f"{len(warned)} warning(s) in {n_an} analyses: an estimate that "
@@ -107,6 +117,10 @@ def _summary_section(camp, outcomes: list, results: list, tags: dict) -> Section
         sec.tables.append(table(warned, "Warnings"))
     else:
         sec.paragraphs.append("No analysis gave a warning.")
+    if checks:
+        sec.tables.append(table(_check_rows(checks), "Cross-checks between analyses: the same "
+                                "mode's damping from a free decay and a modal fit at one "
+                                "condition (±1σ; they agree within 1.96 σ combined)"))
     failed = [{"analysis": o["analysis"], "run": o["run"] or "all", "error": o["error"]}
               for o in outcomes if o["error"] is not None]
     if failed:
@@ -213,7 +227,7 @@ def campaign_sections(camp, result) -> list[Section]:
     tags = {r.id: dict(r.tags) for r in camp.runs}
     outcomes = result.outcomes
     results = _loaded(outcomes)
-    return [_summary_section(camp, outcomes, results, tags),
+    return [_summary_section(camp, outcomes, results, tags, result.checks),
             *_own_sections(camp, outcomes, results),
             *_analysis_sections(camp, outcomes, results, tags),
             _runs_section(camp, result.runs), _provenance_section(camp, result.runs, outcomes)]

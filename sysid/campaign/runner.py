@@ -50,6 +50,13 @@ class CampaignResult(Result):
     seconds: float = 0.0
 
     @property
+    def checks(self) -> list[dict]:
+        """Cross-checks between analyses (:func:`sysid.campaign.checks.campaign_checks`)."""
+        from .checks import campaign_checks
+
+        return campaign_checks({r.id: dict(r.tags) for r in self.campaign.runs}, self.outcomes)
+
+    @property
     def failed(self) -> list:
         return [o for o in self.outcomes if o["error"] is not None]
 
@@ -75,7 +82,9 @@ class CampaignResult(Result):
             "report_cached": self.report_cached,
             "failed": len(self.failed),
             "warnings": sum(len(warning_sentences(o["result"])) for o in self.outcomes
-                            if o["error"] is None),
+                            if o["error"] is None)
+                        + sum("warning" in c for c in self.checks),
+            "checks": self.checks,
             "seconds": self.seconds,
         }
 
