@@ -248,6 +248,11 @@ class AnalysisType:
         """Its own report section (types with ``section_title``); see the Envelope."""
         return None
 
+    def verdict(self, outcome: Mapping[str, Any], result: Any) -> dict | None:
+        """What the report's first box says for this outcome, or None: ``{"headline": str,
+        "stop": bool, "lines": [str], "rows": [dict]}`` (the flutter go/stop)."""
+        return None
+
     # ---- the command line -----------------------------------------------
     def dispatch(self, paths: Mapping[str, Any]) -> "AnalysisType":
         """The type that computes what the command was given (``sysid hammer A B``

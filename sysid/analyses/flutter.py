@@ -96,6 +96,32 @@ class FlutterAnalysis(AnalysisType):
     def rows(self, res, run, where):
         return onset_rows(res.summary())
 
+    def verdict(self, outcome, res):
+        """Go or stop for the next step, the three onsets and which one decided (the lowest
+        90 % lower bound among the found onsets), and the margin the step keeps to it."""
+        r = res.summary()
+        onsets = r.get("onset") or {}
+        found = {k: v for k, v in onsets.items()
+                 if v and v.get("found") and v.get("q_low") is not None}
+        decided = min(found, key=lambda k: found[k]["q_low"]) if found else None
+        rows = [dict(row, decides="yes" if k == decided else "")
+                for k, row in zip([k for k in ("model", "margin", "damping") if onsets.get(k)],
+                                  onset_rows(r))]
+        nq = r.get("next_q")
+        head = (f"{'STOP' if r.get('stop') else 'GO'}: the next step to {r['against']} = "
+                f"{format_num(nq, 'g')}")
+        lines = [f"{outcome['analysis']}: {r['statement']}."]
+        if decided is not None and nq:
+            lo = found[decided]["q_low"]
+            lines.append(f"Worst case: the lowest 90% lower bound of the onset is {_g3(lo)} "
+                         f"({_PREDICTORS[decided]}); the next step is "
+                         f"{abs(100 * (nq / lo - 1)):.0f}% {'above' if nq >= lo else 'below'} "
+                         "it.")
+        else:
+            lines.append("No predictor found an onset below the search limit: the envelope "
+                         "is open, not cleared.")
+        return {"headline": head, "stop": bool(r.get("stop")), "lines": lines, "rows": rows}
+
     def summary_rows(self, res, outcome, where):
         r = res.summary()
         return [((6, outcome["analysis"]), f"Envelope ({outcome['analysis']}): predicted "

@@ -70,6 +70,33 @@ def _add_warnings(sec: Section, outcomes: Sequence[Mapping]) -> None:
         sec.tables.append(table(rows, "Warnings"))
 
 
+def _verdict_section(camp, outcomes: list, results: list, checks: Sequence[Mapping]) -> Section:
+    """The box the report opens with: go or stop for the next step (the types that judge
+    one, the flutter envelope), then what failed and how many warnings were given."""
+    from ..analyses import get
+
+    verdicts = [v for o, r in zip(outcomes, results) if r is not None
+                for v in [get(o["type"]).verdict(o, r)] if v]
+    n_failed = sum(o["error"] is not None for o in outcomes)
+    n_warn = len(_warning_rows(outcomes)) + sum("warning" in c for c in checks)
+    stop = any(v["stop"] for v in verdicts)
+    head = ("; ".join(v["headline"] for v in verdicts) if verdicts else
+            "No analysis of this campaign judges a next step (a flutter analysis does).")
+    sec = Section("Verdict", head, kind="verdict stop" if stop else "verdict")
+    for v in verdicts:
+        sec.paragraphs.extend(v["lines"])
+        if v["rows"]:
+            sec.tables.append(table(v["rows"], "Predicted flutter onset: the three predictors "
+                                               "(90% intervals); 'decides': the lowest lower "
+                                               "bound"))
+    n_disagree = sum(c.get("agrees") is False for c in checks)
+    sec.paragraphs.append(
+        f"{n_failed} of {len(outcomes)} analysis tasks failed; {n_warn} warning(s)"
+        + (f", {n_disagree} of {len(checks)} cross-checks between analyses disagree"
+           if checks else "") + " (listed in the Summary and beside each analysis).")
+    return sec
+
+
 def _check_rows(checks: Sequence[Mapping]) -> list[dict]:
     return [{"check": c["check"], "quantity": c["quantity"],
              "value": format_uncertain(c["value"], c["std"]),
@@ -227,7 +254,9 @@ def campaign_sections(camp, result) -> list[Section]:
     tags = {r.id: dict(r.tags) for r in camp.runs}
     outcomes = result.outcomes
     results = _loaded(outcomes)
-    return [_summary_section(camp, outcomes, results, tags, result.checks),
+    checks = result.checks
+    return [_verdict_section(camp, outcomes, results, checks),
+            _summary_section(camp, outcomes, results, tags, checks),
             *_own_sections(camp, outcomes, results),
             *_analysis_sections(camp, outcomes, results, tags),
             _runs_section(camp, result.runs), _provenance_section(camp, result.runs, outcomes)]

@@ -102,7 +102,7 @@ def render_html(sections: Sequence, path: str | os.PathLike, meta: dict) -> Path
         rendered.append({
             "anchor": f"s{k + 1}", "title": s.title, "text": s.text,
             "paragraphs": list(getattr(s, "paragraphs", []) or []),
-            "level": getattr(s, "level", 2),
+            "level": getattr(s, "level", 2), "kind": getattr(s, "kind", ""),
             "tables": [{"caption": getattr(t, "attrs", {}).get("caption", ""),
                         "columns": [str(c) for c in t.columns],
                         "rows": [[_cell(v) for v in row] for row in t.itertuples(index=False)]}

@@ -30,6 +30,8 @@ class Section:
     captions: list = field(default_factory=list)
     error: str = ""
     level: int = 2
+    #: "verdict" for the box the report opens with; "" for an ordinary section
+    kind: str = ""
 
 
 def table(rows: Sequence[dict], caption: str = ""):

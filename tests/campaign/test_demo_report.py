@@ -154,3 +154,87 @@ def test_explore_notebook_runs(demo):
     text = json.dumps([o.get("text", "") for o in outputs])
     assert "zeta = " in text
     assert any("image/png" in o.get("data", {}) for o in outputs)      # a re-plotted figure
+
+
+# --------------------------------------------------------------------------
+# every ±σ of the demo against the truth it was simulated from (issue 18)
+# --------------------------------------------------------------------------
+MODAL_TYPES = ("tfest", "hammer", "logdec", "oma")
+
+
+def _demo_rows(root: Path) -> list[tuple]:
+    """(analysis, run, mode, quantity, truth, estimate, std) for every estimated mode
+    of a per-run modal analysis matched to the run's true mode (nearest frequency,
+    within 10 %); a free decay is compared with the damped frequency it measures."""
+    camp = root / "experiments" / "demo"
+    truth = json.loads((camp / "truth.json").read_text())
+    rows = []
+    for p in sorted((camp / "results").glob("*/*/summary.json")):
+        doc = json.loads(p.read_text())
+        res, run = doc["result"], doc["run"]
+        if doc["type"] not in MODAL_TYPES or run not in truth["runs"]:
+            continue
+        true_modes = truth["runs"][run].get("modes") or []
+        modes = list(res.get("modes") or [])
+        if doc["type"] == "logdec":
+            modes = [{k: res.get(k) for k in ("freq_hz", "freq_std_hz", "zeta", "zeta_std")}]
+        for m in modes:
+            f = m.get("freq_hz")
+            if f is None or not true_modes:
+                continue
+            t = min(true_modes, key=lambda t: abs(t["freq_hz"] - f))
+            if abs(t["freq_hz"] - f) > 0.1 * t["freq_hz"]:
+                continue
+            f_true = t.get("freq_damped_hz", t["freq_hz"]) if doc["type"] == "logdec" \
+                else t["freq_hz"]
+            rows.append((doc["analysis"], run, t.get("name"), "freq_hz", f_true, f,
+                         m.get("freq_std_hz")))
+            rows.append((doc["analysis"], run, t.get("name"), "zeta", t["zeta"], m.get("zeta"),
+                         m.get("zeta_std")))
+    return rows
+
+
+def test_every_demo_truth_within_three_sigma(demo):
+    rows = _demo_rows(demo["root"])
+    assert len(rows) >= 60                       # the GVT, dwells, servo and sweep fits
+    far = [(a, r, m, q, t, e, s) for a, r, m, q, t, e, s in rows
+           if s is not None and abs(e - t) > 3 * s]
+    assert not far, "\n".join(f"{a} {r} {m} {q}: truth {t:.6g}, {e:.6g} ± {s:.2g} "
+                              f"({(e - t) / s:+.1f} sigma)" for a, r, m, q, t, e, s in far)
+    # a missing sigma is a warning of its own result, never a silent gap
+    for a, r, m, q, t, e, s in rows:
+        if s is None:
+            doc = json.loads((demo["root"] / "experiments" / "demo" / "results" / a / r /
+                              "summary.json").read_text())
+            assert doc["result"]["warnings"], (a, r, q)
+
+
+def test_demo_flutter_onsets_cover_the_truth(demo):
+    camp = demo["root"] / "experiments" / "demo"
+    onset = json.loads((camp / "truth.json").read_text())["flutter"]["onset_q_frac"]
+    env = json.loads((camp / "results" / "envelope" / "all" / "summary.json").read_text())
+    for name, o in env["result"]["onset"].items():
+        if not o.get("found") or o.get("q_low") is None or o.get("q_high") is None:
+            continue
+        # a 90 % interval is ±1.645 sigma: three sigma is the interval widened 3/1.645 times
+        half = (o["q_high"] - o["q_low"]) / 2 * 3 / 1.645
+        mid = (o["q_high"] + o["q_low"]) / 2
+        assert abs(onset - mid) <= half, (name, onset, o)
+
+
+def test_report_opens_with_the_verdict_box(demo):
+    html = (demo["root"] / "reports" / "demo" / "report.html").read_text(encoding="utf-8")
+    first = re.search(r"<section id=\"s1\"([^>]*)>(.*?)</section>", html, re.S)
+    assert first and "verdict" in first.group(1)
+    box = first.group(2)
+    out = demo["out"]
+    env = next(a for a in out["analyses"] if a["type"] == "flutter")["result"]
+    assert ("STOP" if env["stop"] else "GO") in box
+    assert f"q_frac = {env['next_q']:g}" in box
+    # the deciding predictor is the one with the lowest 90 % lower bound, and it is named
+    found = {k: v for k, v in env["onset"].items() if v["found"] and v["q_low"] is not None}
+    decided = min(found, key=lambda k: found[k]["q_low"])
+    names = {"model": "model-based", "margin": "flutter margin", "damping": "damping"}
+    row = re.search(r"<tr><td>([^<]*)</td>(?:<td>[^<]*</td>){3}<td>yes</td></tr>", box)
+    assert row and row.group(1).startswith(names[decided])
+    assert f"{out['warnings']} warning(s)" in box
