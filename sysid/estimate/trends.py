@@ -53,6 +53,9 @@ __all__ = [
     "LinearityResult",
 ]
 
+#: Level of the chi-square test for scatter about a trend beyond the runs' own sigmas.
+EXCESS_SCATTER_LEVEL = 0.05
+
 _WORD = {"zeta": "damping ratio", "freq_hz": "frequency"}
 _SIGMA_OF = {"zeta": "zeta_std", "freq_hz": "freq_std_hz", "freq_natural_hz": "freq_std_hz"}
 
@@ -89,10 +92,20 @@ class TrendResult(Result):
     ----------
     slope, intercept : float
     slope_std, intercept_std : float
-        Standard errors (scaled by the reduced chi-square, so they reflect the
-        actual scatter even when the given sigmas are off by a factor).
+        Standard deviations that cover: where the scale comes from the
+        residuals (``student``), ``+-1.645 std`` is the 90% Student-t interval
+        (the standard error times ``t(0.95, n-2) / 1.645``); else the
+        standard error.
+    slope_se, intercept_se : float
+        Standard errors: ``sqrt`` of the covariance ``(X^T W X)^-1``, scaled
+        by the reduced chi-square when the fit is unweighted, by
+        ``max(1, chi2/dof)`` (the Birge ratio: sigmas are never taken as too
+        large, only as too small) when weighted.
+    reduced_chi2 : float
+        ``chi2 / (n - 2)`` of the weighted residuals (nan unweighted).
     slope_ci, intercept_ci : tuple of float
-        Confidence intervals at ``confidence`` (Student t, ``n - 2`` dof).
+        Confidence intervals at ``confidence`` (Student t, ``n - 2`` dof, where
+        the scale comes from the residuals; normal where the sigmas are trusted).
     p_value : float
         Two-sided p-value of the hypothesis ``slope == 0``.
     significant : bool
@@ -128,12 +141,17 @@ class TrendResult(Result):
     band_lower: np.ndarray = field(repr=False)
     band_upper: np.ndarray = field(repr=False)
     labels: list = field(default_factory=list)
+    slope_se: float = math.nan
+    intercept_se: float = math.nan
+    reduced_chi2: float = math.nan
 
     def summary(self) -> dict:
         """JSON-ready summary: the line, its uncertainty and significance, and ``points``."""
         return {
             "x": self.x_name, "y": self.y_name, "slope": self.slope, "intercept": self.intercept,
             "slope_std": self.slope_std, "intercept_std": self.intercept_std,
+            "slope_se": self.slope_se, "intercept_se": self.intercept_se,
+            "reduced_chi2": self.reduced_chi2,
             "slope_ci": list(self.slope_ci), "intercept_ci": list(self.intercept_ci),
             "p_value": self.p_value, "significant": self.significant, "n": self.n,
             "confidence": self.confidence, "weighted": self.weighted,
@@ -183,6 +201,7 @@ def linear_trend(
     x_name: str = "x",
     y_name: str = "y",
     labels: Sequence[str] | None = None,
+    student: bool | None = None,
 ) -> TrendResult:
     """Weighted least-squares straight line with confidence interval and p-value.
 
@@ -199,6 +218,12 @@ def linear_trend(
     x_name, y_name : str
     labels : sequence of str, optional
         Run ids, carried to the table.
+    student : bool, optional
+        Whether the scale of the errors was estimated from the residuals, so
+        the intervals, p-value and std are Student-t ones (``n - 2`` dof);
+        default: when unweighted. Weighted, the given sigmas are trusted
+        (normal quantiles), and only scaled up (``max(1, chi2/dof)``) where
+        the residuals scatter more than they say.
 
     Returns
     -------
@@ -238,18 +263,27 @@ def linear_trend(
     resid = ys - X @ beta
     dof = xs.size - 2
     chi2 = float(np.sum(w * resid**2))
-    cov = cov_u * (chi2 / dof if dof > 0 else np.nan)
+    red = chi2 / dof if dof > 0 else np.nan
+    # weighted: the sigmas are a floor (a scatter below them is chance, above
+    # them is error they miss); unweighted: the residuals are the only scale
+    scale = max(1.0, red) if weighted else red
+    cov = cov_u * scale
     se = np.sqrt(np.diag(cov))
-    tcrit = float(stats.t.ppf(0.5 + confidence / 2.0, dof)) if dof > 0 else np.nan
+    if student is None:
+        student = not weighted
+    dist = stats.t(dof) if student else stats.norm()
+    std = se * _t_factor(dof) if student else se
+    tcrit = float(dist.ppf(0.5 + confidence / 2.0)) if dof > 0 else np.nan
     tstat = beta[1] / se[1] if se[1] > 0 else np.inf * np.sign(beta[1])
-    p = float(2.0 * stats.t.sf(abs(tstat), dof)) if dof > 0 else float("nan")
+    p = float(2.0 * dist.sf(abs(tstat))) if dof > 0 else float("nan")
     grid = np.linspace(xs.min(), xs.max(), 50)
     G = np.column_stack([np.ones_like(grid), grid])
     line = G @ beta
     half = tcrit * np.sqrt(np.einsum("ij,jk,ik->i", G, cov, G))
     return TrendResult(
-        slope=float(beta[1]), intercept=float(beta[0]), slope_std=float(se[1]),
-        intercept_std=float(se[0]),
+        slope=float(beta[1]), intercept=float(beta[0]), slope_std=float(std[1]),
+        intercept_std=float(std[0]), slope_se=float(se[1]), intercept_se=float(se[0]),
+        reduced_chi2=float(red) if weighted else math.nan,
         slope_ci=(float(beta[1] - tcrit * se[1]), float(beta[1] + tcrit * se[1])),
         intercept_ci=(float(beta[0] - tcrit * se[0]), float(beta[0] + tcrit * se[0])),
         p_value=p, significant=bool(p < 1.0 - confidence), n=int(xs.size),
@@ -258,6 +292,16 @@ def linear_trend(
         band_upper=line + half,
         labels=[str(l) for l, k in zip(labels, ok) if k] if labels is not None else [],
     )
+
+
+def _t_factor(dof: float) -> float:
+    """``t(0.95, dof) / z(0.95)``: the factor that turns a standard error whose scale
+    was estimated from ``dof`` residuals into a std whose +-1.645 covers 90%."""
+    from scipy import stats
+
+    if not dof > 0 or not math.isfinite(dof):
+        return math.nan
+    return float(stats.t.ppf(0.95, dof) / stats.norm.ppf(0.95))
 
 
 def _table(data: Any):
@@ -597,6 +641,10 @@ class TrendAcrossRuns(Result):
     statement: str
     skipped: list = field(default_factory=list)
     extra_scatter: float = 0.0   # added in quadrature to each run's sigma (see trends)
+    warnings: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+    checks: list = field(default_factory=list)
+    params: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
         t = self.trend
@@ -604,11 +652,14 @@ class TrendAcrossRuns(Result):
                 "points": [{"run": p["run"], "x": p["x"], "y": p["y"], "y_std": p["y_std"]}
                            for p in self.points],
                 "slope": t.slope, "slope_std": t.slope_std, "slope_ci": list(t.slope_ci),
+                "slope_se": t.slope_se,
                 "intercept": t.intercept, "intercept_std": t.intercept_std,
                 "p_value": t.p_value, "significant": t.significant,
                 "confidence": t.confidence, "weighted": t.weighted, "n": t.n,
-                "extra_scatter": self.extra_scatter,
-                "statement": self.statement, "skipped": list(self.skipped)}
+                "extra_scatter": self.extra_scatter, "reduced_chi2": t.reduced_chi2,
+                "statement": self.statement, "skipped": list(self.skipped),
+                "warnings": list(self.warnings), "notes": list(self.notes),
+                "checks": list(self.checks), "params": dict(self.params)}
 
     def to_pandas(self):
         return self.trend.to_pandas()
@@ -635,7 +686,9 @@ def trends(upstream: Sequence[Mapping], tags: Mapping, *, quantity: str = "zeta"
     tau = _extra_scatter(x, y, sig) if weighted else 0.0
     t = linear_trend(x, y, np.sqrt(sig ** 2 + tau ** 2) if weighted else None,
                      confidence=confidence, x_name=against, y_name=quantity,
-                     labels=[p["run"] for p in pts])
+                     labels=[p["run"] for p in pts],
+                     student=None if not weighted else tau > 0)
+    notes, warnings, checks = _trend_commentary(x, y, sig, t, tau, weighted)
     word = _WORD.get(quantity, quantity)
     lo, hi = t.slope_ci
     level = f"{100 * confidence:.0f}%"
@@ -650,7 +703,43 @@ def trends(upstream: Sequence[Mapping], tags: Mapping, *, quantity: str = "zeta"
     if tau > 0:
         statement += (f"; the runs scatter about the line more than their own uncertainties "
                       f"allow, so a scatter of {tau:.2g} was added to each before weighting")
-    return TrendAcrossRuns(of, quantity, against, pts, t, statement, skipped, tau)
+    return TrendAcrossRuns(of, quantity, against, pts, t, statement, skipped, tau,
+                           warnings, notes, checks,
+                           {"extra_scatter": tau, "weighted": weighted,
+                            "excess_scatter_test_level": EXCESS_SCATTER_LEVEL})
+
+
+def _trend_commentary(x, y, sig, t: TrendResult, tau: float, weighted: bool):
+    """The notes on how the slope's std was made, and the weighted-vs-unweighted check."""
+    notes, warnings = [], []
+    dof = t.n - 2
+    if not weighted:
+        notes.append("the runs carry no uncertainty for every point: unweighted least "
+                     f"squares, the slope's std from the scatter about the line "
+                     f"(Student t, {dof} dof)")
+    elif tau > 0:
+        notes.append(f"the runs scatter about the line more than their own uncertainties "
+                     f"allow (chi-square test at {100 * EXCESS_SCATTER_LEVEL:g}%): a scatter "
+                     f"tau = {tau:.3g} was added in quadrature to each run's std so the "
+                     f"reduced chi-square is 1, and the slope's std is a Student-t one "
+                     f"({dof} dof)")
+    elif t.reduced_chi2 > 1:
+        notes.append(f"the reduced chi-square about the line is {t.reduced_chi2:.3g} (not "
+                     "significantly above 1): the slope's std is scaled by its square root")
+    checks = []
+    if weighted and dof >= 1:
+        u = linear_trend(x, y, None, confidence=t.confidence)
+        diff = abs(t.slope - u.slope)
+        comb = math.hypot(t.slope_std, u.slope_std)
+        agrees = bool(not math.isfinite(comb) or diff <= 1.96 * comb)
+        checks.append({"check": "weighted vs unweighted least squares", "quantity": "slope",
+                       "value": t.slope, "std": t.slope_std, "other": u.slope,
+                       "other_std": u.slope_std, "agrees": agrees})
+        if not agrees:
+            warnings.append(f"the weighted slope {t.slope:.4g} ± {t.slope_std:.2g} disagrees "
+                            f"with the unweighted one {u.slope:.4g} ± {u.slope_std:.2g}: "
+                            "the most precise runs pull the line away from the others")
+    return notes, warnings, checks
 
 
 def _extra_scatter(x: np.ndarray, y: np.ndarray, sigma: np.ndarray) -> float:
@@ -676,7 +765,7 @@ def _extra_scatter(x: np.ndarray, y: np.ndarray, sigma: np.ndarray) -> float:
         return float(np.sum(w * (y - X @ beta) ** 2))
 
     dof = n - 2
-    if dof < 1 or stats.chi2.sf(chi2(0.0), dof) > 0.05:
+    if dof < 1 or stats.chi2.sf(chi2(0.0), dof) > EXCESS_SCATTER_LEVEL:
         return 0.0
     lo, hi = 0.0, float(np.ptp(y)) + float(sigma.max())
     for _ in range(100):                     # chi2(tau) falls monotonically with tau
@@ -702,15 +791,25 @@ class CompareResult(Result):
     significant: bool
     method: str
     statement: str
+    difference_std: float = math.nan
+    difference_se: float = math.nan
+    warnings: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+    checks: list = field(default_factory=list)
 
     def summary(self) -> dict:
+        std = self.difference_std
         return {"of": self.of, "quantity": self.quantity,
                 "groups": {k: {"mean": g["mean"], "std": g["std"], "n": g["n"],
                                "runs": g["runs"]} for k, g in self.groups.items()},
-                "difference": self.difference, "difference_percent": self.difference_percent,
+                "difference": self.difference,
+                "difference_std": std if math.isfinite(std) else None,
+                "difference_se": self.difference_se,
+                "difference_percent": self.difference_percent,
                 "t": self.t, "dof": self.dof, "p_value": self.p_value, "alpha": self.alpha,
                 "significant": self.significant, "method": self.method,
-                "statement": self.statement}
+                "statement": self.statement, "warnings": list(self.warnings),
+                "notes": list(self.notes), "checks": list(self.checks)}
 
     def to_pandas(self):
         import pandas as pd
@@ -780,8 +879,47 @@ def compare(upstream: Sequence[Mapping], tags: Mapping, *, groups: Mapping[str, 
                      f"({b['mean']:.4g} vs {a['mean']:.4g}, {pct:+.1f}%; p = {p:.2g})")
     method = ("Welch's t-test over runs" if a["method"] == b["method"] == "runs"
               else "Welch's t-test over repeat estimates (hits) within the runs")
+    se = math.sqrt(va + vb)
+    # the scale of each group is its sample std: a Student-t std (Welch dof)
+    std = se * _t_factor(dof)
+    notes = [f"the difference's std is Welch's standard error {se:.3g} times "
+             f"t(0.95, {dof:.3g} dof) / 1.645, so that +-1.645 std is the 90% interval"]
+    warnings, checks = _compare_check(pts, tags, groups, diff, std, quantity)
     return CompareResult(of, quantity, g, float(diff), float(pct), float(res.statistic),
-                         float(dof), p, float(alpha), sig, method, statement)
+                         float(dof), p, float(alpha), sig, method, statement, float(std),
+                         float(se), warnings, notes, checks)
+
+
+def _weighted_mean(vals: np.ndarray, sig: np.ndarray) -> tuple[float, float]:
+    """Inverse-variance mean and its std, scaled by the Birge ratio when it exceeds 1."""
+    w = 1.0 / sig ** 2
+    m = float(np.sum(w * vals) / np.sum(w))
+    red = float(np.sum(w * (vals - m) ** 2)) / (vals.size - 1) if vals.size > 1 else 1.0
+    return m, math.sqrt(max(1.0, red) / float(np.sum(w)))
+
+
+def _compare_check(pts, tags, groups, diff, std, quantity):
+    """Welch over runs vs the difference of the inverse-variance means of the runs."""
+    sel = []
+    for crit in groups.values():
+        sel.append([p for p in pts if all(tag_matches(tags.get(p["run"], {}).get(k), v)
+                                          for k, v in crit.items())])
+    sig = [np.array([p["y_std"] for p in s], dtype=float) for s in sel]
+    if any(len(s) < 2 or not np.all(np.isfinite(q) & (q > 0)) for s, q in zip(sel, sig)):
+        return [], []
+    (ma, sa), (mb, sb) = (_weighted_mean(np.array([p["y"] for p in s], float), q)
+                          for s, q in zip(sel, sig))
+    other, other_std = mb - ma, math.hypot(sa, sb)
+    comb = math.hypot(std, other_std)
+    agrees = bool(not math.isfinite(comb) or abs(diff - other) <= 1.96 * comb)
+    checks = [{"check": "Welch over runs vs inverse-variance weighted means",
+               "quantity": f"{quantity} difference", "value": float(diff), "std": float(std),
+               "other": float(other), "other_std": float(other_std), "agrees": agrees}]
+    warnings = [] if agrees else [
+        f"the difference of the group means {diff:.4g} ± {std:.2g} disagrees with that of "
+        f"the inverse-variance weighted means {other:.4g} ± {other_std:.2g}: the runs' own "
+        "uncertainties differ widely or misstate their scatter"]
+    return warnings, checks
 
 
 # ---------------------------------------------------------------- linearity

@@ -30,7 +30,9 @@ def test_exact_line_and_interval():
     assert r.significant and r.p_value < 1e-6
     # textbook OLS standard error, t interval with n-2 dof
     res = stats.linregress(x, r.y)
-    assert r.slope_std == pytest.approx(res.stderr, rel=1e-9)
+    assert r.slope_se == pytest.approx(res.stderr, rel=1e-9)
+    # the std covers: +-1.645 std is the 90% Student-t interval (issue 18)
+    assert r.slope_std == pytest.approx(res.stderr * stats.t.ppf(0.95, 4) / 1.645, rel=1e-3)
     assert r.p_value == pytest.approx(res.pvalue, rel=1e-6)
     half = stats.t.ppf(0.975, 4) * res.stderr
     assert r.slope_ci[1] - r.slope == pytest.approx(half, rel=1e-9)
@@ -161,3 +163,95 @@ def test_welch_standard_errors_are_in_the_result():
     art = r.plot().artists
     bars = art["mean_1"].lines[2][0].get_segments()[0]
     assert bars[1, 1] - bars[0, 1] == pytest.approx(2 * r.sem_b, rel=1e-9)
+
+
+# ---- issue 17: the excess-scatter rule, each part pinned by an independent solution
+from scipy import optimize  # noqa: E402
+
+from sysid.estimate.trends import trends  # noqa: E402
+
+#: The demo's dwell damping: a curved trend, the wind-off run 20x more precise.
+PINNED_X = np.array([0.0, 0.2, 0.4, 0.6, 0.8])
+PINNED_Y = np.array([0.005, 0.0207, 0.0271, 0.0321, 0.0363])
+PINNED_SIG = np.array([3.6e-5, 3e-4, 4.5e-4, 7.5e-4, 9.7e-4])
+
+
+def _trend_of(x, y, sig):
+    ups = [{"run": f"r{k}", "result": {"zeta_each": [], "zeta": float(v), "zeta_std": float(s),
+                                       "freq_hz": 1.4, "freq_std_hz": 1e-3}}
+           for k, (v, s) in enumerate(zip(y, sig))]
+    return trends(ups, {f"r{k}": {"q": float(v)} for k, v in enumerate(x)}, against="q")
+
+
+def _reduced_chi2(x, y, sig, tau):
+    """Straight line by numpy's weighted polyfit (weights multiply the residuals)."""
+    tot = np.sqrt(sig ** 2 + tau ** 2)
+    line = np.polyval(np.polyfit(x, y, 1, w=1.0 / tot), x)
+    return float(np.sum(((y - line) / tot) ** 2)) / (x.size - 2)
+
+
+def test_excess_scatter_tau_solves_reduced_chi2_of_one():
+    tau = optimize.brentq(lambda t: _reduced_chi2(PINNED_X, PINNED_Y, PINNED_SIG, t) - 1.0,
+                          0.0, 0.1, xtol=1e-12)
+    assert tau == pytest.approx(0.0040789, rel=1e-4)
+    r = _trend_of(PINNED_X, PINNED_Y, PINNED_SIG)
+    assert r.extra_scatter == pytest.approx(tau, rel=1e-6)
+    assert r.summary()["extra_scatter"] == pytest.approx(tau, rel=1e-6)
+
+
+def test_excess_scatter_weights_are_inverse_total_variance():
+    r = _trend_of(PINNED_X, PINNED_Y, PINNED_SIG)
+    tau = r.extra_scatter
+    slope = np.polyfit(PINNED_X, PINNED_Y, 1, w=1.0 / np.sqrt(PINNED_SIG ** 2 + tau ** 2))[0]
+    assert slope == pytest.approx(0.0371542, rel=1e-5)
+    assert r.summary()["slope"] == pytest.approx(slope, rel=1e-6)
+    # other weightings give other slopes: 1/sigma^2 alone and 1/(sigma + tau)^2
+    assert abs(np.polyfit(PINNED_X, PINNED_Y, 1, w=1.0 / PINNED_SIG)[0] - slope) > 1e-3
+    assert abs(np.polyfit(PINNED_X, PINNED_Y, 1, w=1.0 / (PINNED_SIG + tau))[0]
+               - slope) > 1e-5
+
+
+def _residual_pattern(x):
+    """A unit vector orthogonal to [1, x]: residuals a straight line cannot absorb."""
+    X = np.column_stack([np.ones_like(x), x])
+    v = np.cos(np.arange(x.size) * 2.0)
+    v = v - X @ np.linalg.lstsq(X, v, rcond=None)[0]
+    return v / np.linalg.norm(v)
+
+
+@pytest.mark.parametrize("p_target, scattered", [(0.217, False), (0.03, True)])
+def test_excess_scatter_test_is_at_five_percent(p_target, scattered):
+    x = np.array([0.0, 0.2, 0.4, 0.6, 0.8])
+    sig = np.full(x.size, 1e-3)
+    chi2 = stats.chi2.isf(p_target, x.size - 2)       # reduced chi-square 1.48 at p = 0.217
+    y = 0.02 + 0.01 * x + sig[0] * np.sqrt(chi2) * _residual_pattern(x)
+    assert stats.chi2.sf(_reduced_chi2(x, y, sig, 0.0) * (x.size - 2), 3) == \
+        pytest.approx(p_target, rel=1e-6)
+    r = _trend_of(x, y, sig)
+    if scattered:
+        assert r.extra_scatter > 0
+        assert _reduced_chi2(x, y, sig, r.extra_scatter) == pytest.approx(1.0, rel=1e-6)
+    else:
+        assert r.extra_scatter == 0.0
+        assert r.summary()["slope"] == pytest.approx(np.polyfit(x, y, 1, w=1 / sig)[0],
+                                                     rel=1e-9)
+        # the sigmas are scaled up by the Birge ratio: chi2/dof = 1.48 > 1
+        X = np.column_stack([np.ones_like(x), x]) / sig[:, None]
+        formal = np.sqrt(np.linalg.inv(X.T @ X)[1, 1])
+        assert r.summary()["slope_se"] == pytest.approx(formal * np.sqrt(chi2 / 3), rel=1e-9)
+
+
+def test_trend_result_has_warnings_notes_and_check():
+    r = _trend_of(PINNED_X, PINNED_Y, PINNED_SIG).summary()
+    assert r["warnings"] == [] or all(isinstance(w, str) for w in r["warnings"])
+    assert any("tau" in n for n in r["notes"])
+    (c,) = r["checks"]
+    assert c["check"] == "weighted vs unweighted least squares"
+    assert c["other"] == pytest.approx(np.polyfit(PINNED_X, PINNED_Y, 1)[0], rel=1e-9)
+    # a clean case: right sigmas, no excess scatter -> no warning, no tau note
+    rng = np.random.default_rng(4)
+    sig = np.full(6, 1e-3)
+    x = np.linspace(0, 1, 6)
+    clean = _trend_of(x, 0.02 + 0.01 * x + sig * rng.standard_normal(6), sig).summary()
+    assert clean["warnings"] == [] and clean["checks"][0]["agrees"]
+    assert clean["extra_scatter"] == 0.0
