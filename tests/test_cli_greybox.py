@@ -128,3 +128,38 @@ def test_greybox_bad_model_tables_and_run_at_rest(campaign, tmp_path):
     assert res.exit_code == 2 and not out.exists()
     assert res.stderr.startswith(f"error: {rest}: excites none of the model's inputs")
     assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_greybox_new_input_fits_the_vane_column(tmp_path):
+    """`--new-input NAME`: the B column of NAME with the rest of MODEL.toml fixed."""
+    path = Path(__file__).parent / "fit" / "test_greybox_column.py"
+    spec = importlib.util.spec_from_file_location("greybox_column_runs", path)
+    col = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(col)
+    true, _ = col.ART.make_article(4)
+    model = tmp_path / "fitted.toml"
+    save_model(col.ART.model_of(true), model)
+    runs = []
+    for seed in (11, 12):
+        p = tmp_path / f"gust{seed}.parquet"
+        parquet.write(col.gust_run(true, seed), p)
+        runs.append(str(p))
+    out = tmp_path / "with_vane.toml"
+    res = CliRunner().invoke(cli, ["greybox", str(model), *runs, "--new-input", "gust_vane",
+                                   "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    for key in ("column", "column_std", "fit_percent", "fit_percent_frf", "warnings"):
+        assert key in d
+    assert d["column"]["eta2_dot"] == pytest.approx(400.0, rel=0.02)
+    assert d["column"]["eta1_dot"] == pytest.approx(-30.0, rel=0.02)
+    assert d["column_std"]["theta"] is None and d["column_std"]["q"] > 0
+    assert min(d["fit_percent"].values()) > 90
+    saved = load_model(out)
+    assert saved.inputs[-1] == "gust_vane"
+    assert saved.B[5, -1] == pytest.approx(400.0, rel=0.02)
+    text = CliRunner().invoke(cli, ["greybox", str(model), *runs, "--new-input", "gust_vane"])
+    assert text.exit_code == 0, text.output
+    assert "B column of gust_vane" in text.stdout and "eta2_dot" in text.stdout
+    bad = CliRunner().invoke(cli, ["greybox", str(model), runs[0], "--new-input", "wind"])
+    assert bad.exit_code == 2 and "wind" in bad.output and "error:" in bad.output

@@ -17,7 +17,10 @@ class GreyboxAnalysis(AnalysisType):
         Key("hold", (str,), "foh", choices=("foh", "zoh"),
             doc="Input between samples: linear (measured deflections) or held (commands)."),
         Key("fmin", BAND[0].types, doc="Lower edge of the band in Hz."),
-        Key("fmax", BAND[1].types, doc="Upper edge of the band in Hz."))
+        Key("fmax", BAND[1].types, doc="Upper edge of the band in Hz."),
+        Key("new_input", (str,), kind="channel", metavar="NAME",
+            doc="Fit only the B column of this new input (a channel of the runs, e.g. "
+                "gust_vane) with the rest of MODEL.toml fixed: give the fitted model."))
     per_run = False
     captions = {"figure": "measured, prior and adjusted FRFs"}
     command = Command(
@@ -29,21 +32,37 @@ class GreyboxAnalysis(AnalysisType):
     fit per output/input pair before and after, the modes and the parameter
     table with standard deviations.
 
+    With --new-input NAME the model is kept as it is (give the fitted one)
+    and only the B column of the new input NAME is fitted, to the runs that
+    measured it (gust runs with the vane angle): prints the column with its
+    standard deviations and the time-domain and FRF fits.
+
     Example: sysid greybox wing.toml elevator.parquet aileron_in.parquet
     aileron_out.parquet --out wing_fitted.toml --json
+
+    Example: sysid greybox wing_fitted.toml gust.parquet --new-input gust_vane
     """, arguments=(("model_file", "MODEL.toml", 1), ("runs", "RUN...", -1)),
         options=(Option("fs", "--fs", "rate", "Sample rate in Hz for runs with no time base."),),
         out=(".toml",), out_help="Write the fitted model to FITTED.toml (same format, "
                                  "atomically).", out_what="--out model")
 
     def compute(self, recs, p, ctx):
-        from ..fit.greybox import fit_greybox
+        from ..fit.greybox import fit_greybox, fit_input_column
 
+        if p.get("new_input"):
+            # the model file is fixed as given: the campaign names the fitted model
+            # (the upstream adjustment's ``--out``, or a file written from it)
+            return fit_input_column(ctx.model(p["model"]), list(recs), p["new_input"],
+                                    hold=p["hold"])
         return fit_greybox(ctx.model(p["model"]), list(recs), fmin=p["fmin"],
                            fmax=p["fmax"], hold=p["hold"])
 
     def rows(self, res, run, where):
         r = res.summary()
+        if "column" in r:
+            std = r.get("column_std") or {}
+            return [{"state": st, f"B[{st}, {r['input']}]": format_pm(v, std.get(st))}
+                    for st, v in r["column"].items() if std.get(st) is not None]
         prior = r["modes_prior"]
         rows = []
         for k, m in enumerate(r["modes"]):
@@ -55,6 +74,8 @@ class GreyboxAnalysis(AnalysisType):
         return rows
 
     def summary_rows(self, res, outcome, where):
+        if "column" in res.summary():
+            return []
         return summary_modes(res.summary()["modes"], outcome["analysis"], "all",
                              "model adjustment")
 
@@ -85,6 +106,8 @@ class GreyboxAnalysis(AnalysisType):
         return summary
 
     def text(self, res, summary, paths, values):
+        if "column" in summary:
+            return self._column_text(summary, paths, values)
         lines = [f"{paths['model_file']}: {len(res.parameters)} free parameters, "
                  f"{len(paths['runs'])} runs, hold {values['hold']}",
                  f"  {'pair':28} {'prior FRF %':>12} {'fitted FRF %':>13} {'fitted time %':>14}"]
@@ -115,6 +138,24 @@ class GreyboxAnalysis(AnalysisType):
                              f"({s['nfev']})")
         if summary.get("out"):
             lines.append(f"fitted model written to {summary['out']}")
+        return lines
+
+
+
+    def _column_text(self, summary, paths, values):
+        lines = [f"{paths['model_file']}: B column of {summary['input']} with the rest fixed, "
+                 f"{len(paths['runs'])} runs, hold {values['hold']}",
+                 f"  {'state':12} {'B':>12} {'+-':>10}"]
+        for st, v in summary["column"].items():
+            sd = summary["column_std"].get(st)
+            if sd is not None:
+                lines.append(f"  {st:12} {format_pm(v, sd)}")
+        for pair, v in summary["fit_percent"].items():
+            frf = summary["fit_percent_frf"].get(pair)
+            lines.append(f"  fit {pair}: time {v:.2f} %, FRF "
+                         f"{'n/a' if frf is None else format(frf, '.2f') + ' %'}")
+        if summary.get("out"):
+            lines.append(f"model with the new column written to {summary['out']}")
         return lines
 
 

@@ -1257,6 +1257,13 @@ class InputColumnResult(Result):
     time, measured, simulated : list of ndarray
         Per run: time (s), measured and simulated outputs (p, N), offsets removed.
     params : dict
+    fit_percent_frf : dict
+        ``"output/input"`` -> fit (%) of the fitted model's sampled-data FRF to
+        the measured (Welch H1) FRF of the gust runs, over the lines whose
+        coherence is at least 0.6 (nan where none is).
+    frf_measured, frf_fitted : list of FRF
+        Per run: measured and model FRFs of the outputs w.r.t. the new input.
+    warnings, notes : list of str
     """
 
     model: StateSpaceModel
@@ -1268,17 +1275,44 @@ class InputColumnResult(Result):
     measured: list[np.ndarray]
     simulated: list[np.ndarray]
     params: dict = field(default_factory=dict)
+    fit_percent_frf: dict = field(default_factory=dict)
+    frf_measured: list = field(default_factory=list, repr=False)
+    frf_fitted: list = field(default_factory=list, repr=False)
+    warnings: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
 
     def summary(self) -> dict:
-        """JSON-ready summary: ``input``, ``column`` and ``std`` (per state, None where not
-        free), ``fit_percent``, ``B`` (the new model's), ``params``."""
+        """JSON-ready summary: ``input``, ``column`` and ``column_std`` (``{state: value}``,
+        std None where the row is not free), ``std`` (the same as a list), ``fit_percent``
+        (time domain), ``fit_percent_frf``, ``B`` (the new model's), ``params``,
+        ``warnings``, ``notes``, ``checks``."""
         def num(v):
             return None if not np.isfinite(v) else float(v)
 
-        return {"input": self.input, "states": list(self.model.states),
-                "column": [num(v) for v in self.column], "std": [num(v) for v in self.std],
-                "fit_percent": dict(self.fit_percent), "B": self.model.B.tolist(),
-                "params": self.params}
+        states = list(self.model.states)
+        return {"input": self.input, "states": states,
+                "column": {st: float(v) for st, v in zip(states, self.column)},
+                "column_std": {st: num(v) for st, v in zip(states, self.std)},
+                "std": [num(v) for v in self.std],
+                "fit_percent": dict(self.fit_percent),
+                "fit_percent_frf": {k: num(v) for k, v in self.fit_percent_frf.items()},
+                "B": self.model.B.tolist(), "params": self.params,
+                "warnings": list(self.warnings), "notes": list(self.notes), "checks": []}
+
+    def validate(self, runs: Sequence[Record], skip_s: float | None = None) -> dict[str, float]:
+        """Time-domain fit (%) per ``"output/input"`` of the model with the fitted column
+        on other runs (not used for the fit) that carry the new input and every output."""
+        if isinstance(runs, Record):
+            runs = [runs]
+        skip = self.params.get("skip_s", 0.0) if skip_s is None else skip_s
+        for k, rec in enumerate(runs):
+            missing = [c for c in [self.input] + list(self.model.outputs) if c not in rec.names]
+            if missing:
+                raise ChannelError(f"{_run_name(rec, k)}: channel(s) {', '.join(missing)} not "
+                                   f"in the run; the run has: {', '.join(rec.names)}")
+        _, fits = _column_fits(self.model, self.model, list(runs), self.input,
+                               self.params.get("hold", "foh"), skip, [None] * len(runs))
+        return fits
 
     def to_pandas(self):
         """One row per state: ``B[state,input]`` estimate and std."""
@@ -1374,13 +1408,57 @@ def fit_input_column(
         std[row] = math.sqrt(max(cov[k, k], 0.0))
     fitted = model.with_input(input, col)
     sims, fits = _column_fits(model, fitted, runs, input, hold, skip_s, meas)
+    frf_meas, frf_fit, fits_frf = _column_frf_fits(fitted, runs, input, hold)
+    rows_used = [model.states[r] for r in free_rows]
+    notes = [f"the rest of the model is fixed; {input} enters the equations of "
+             f"{', '.join(rows_used)}" + (" (every state that is not a kinematic relation)"
+                                          if rows is None else "")]
+    warnings = [f"the fitted model's {pair} FRF fits the measured one only {v:.0f}% over "
+                "the coherent lines: the fixed part of the model may not hold at the gust "
+                "runs' condition" for pair, v in fits_frf.items() if math.isfinite(v) and v < 50]
     return InputColumnResult(
         model=fitted, input=input, column=col, std=std, fit_percent=fits, time=times,
         measured=meas, simulated=sims,
-        params={"hold": hold, "skip_s": skip_s, "rows": [model.states[r] for r in free_rows],
+        params={"hold": hold, "skip_s": skip_s, "rows": rows_used,
                 "runs": runs_info, "residual_std": math.sqrt(s2),
                 "output_units": {o: runs[0].unit(o) for o in model.outputs}},
+        fit_percent_frf=fits_frf, frf_measured=frf_meas, frf_fitted=frf_fit,
+        warnings=warnings, notes=notes,
     )
+
+
+def _column_frf_fits(fitted: StateSpaceModel, runs: Sequence[Record], input: str, hold: str,
+                     min_coherence: float = 0.6):
+    """Measured (Welch H1) and model FRFs of every output w.r.t. the new input, and the
+    fit (%) per output over the lines whose coherence reaches ``min_coherence``."""
+    from ..estimate.spectral import frf as welch_frf, psd
+
+    j = fitted.inputs.index(input)
+    A, B, C, D = fitted.matrices()
+    meas, model, acc = [], [], {}
+    for rec in runs:
+        # segments of about 20 s: a lightly damped mode's peak needs the resolution
+        nps = default_nperseg(rec)
+        h = welch_frf(rec, input, list(fitted.outputs), nperseg=nps)
+        sp = psd(rec, [input], nperseg=nps)
+        g = np.interp(h.freq, sp.freq, sp.psd[0])
+        # the lines the vane excites: within EXCITED_DB of its autospectrum's peak
+        keep = ((h.freq > 0) & (h.freq < 0.45 * rec.fs)
+                & (g >= g.max() * 10 ** (-EXCITED_DB / 10)))
+        f = h.freq[keep]
+        Hm = sampled_frf(A, B[:, [j]], C, D[:, [j]], f, rec.fs, hold)
+        mf = FRF(f, np.moveaxis(Hm, 0, -1), [input], list(fitted.outputs), estimator="model")
+        meas.append(h)
+        model.append(mf)
+        for o, y in enumerate(fitted.outputs):
+            use = (np.ones(f.size, bool) if h.coherence is None
+                   else h.coherence[o, 0, keep] >= min_coherence)
+            a, b = acc.setdefault(f"{y}/{input}", ([], []))
+            a.append(mf.data[o, 0, use])
+            b.append(h.data[o, 0, keep][use])
+    fits = {k: (round(fit_percent(np.concatenate(a), np.concatenate(b)), 3)
+                if sum(x.size for x in a) else math.nan) for k, (a, b) in acc.items()}
+    return meas, model, fits
 
 
 def _with_free_column(model: StateSpaceModel, input: str, rows):
