@@ -392,6 +392,12 @@ class _Problem:
         #: per run, (outputs, samples) of its block of the time residual
         self.time_layout = [(r.Y.shape[0], r.Y.shape[1] - k) for r, k in zip(runs, self.skip)]
 
+    def freq_layout(self, kind: str) -> list[tuple[int, int, int]]:
+        """Per run, (parts, lines, outputs) of its block of the frequency residual: the
+        rows are line-major within each part (log-magnitude; and phase for ``"log"``)."""
+        parts = 1 if kind == "logmag" else 2
+        return [(parts, int(r.lines.size), r.Y.shape[0]) for r in self.runs]
+
     # -- frequency domain -------------------------------------------------
     def _frf_and_jac(self, theta, run: _Run, jac: bool):
         (A, B, C, D), d = self.sim.discretise(theta, run.fs, jac)
@@ -759,6 +765,8 @@ class GreyboxResult(Result):
     fit_percent_time_prior: dict[str, float] = field(default_factory=dict)
     stages: list[dict] = field(default_factory=list)
     params: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
 
     @property
     def sys(self):
@@ -777,6 +785,7 @@ class GreyboxResult(Result):
             "fit_percent_time_prior": self.fit_percent_time_prior,
             "modes": self.modes, "modes_prior": self.modes_prior,
             "parameters": self.parameters, "stages": self.stages, "params": self.params,
+            "warnings": list(self.warnings), "notes": list(self.notes), "checks": [],
         }
 
     def to_pandas(self, table: str = "parameters"):
@@ -989,8 +998,16 @@ def fit_greybox(
             "that no run excites); add the time stage or a run exciting those inputs")
     stage_last, sol_last, act = last
     cov = np.full((len(par), len(par)), np.inf)     # not identified by these runs
-    cov[np.ix_(act, act)] = _covariance(sol_last, par.scales[act],
-                                        problem.time_layout if stage_last == "time" else None)
+    if stage_last == "time":
+        cov_act, line_factor = _covariance(sol_last, par.scales[act],
+                                           problem.time_layout), 1.0
+    else:
+        # neighbouring FRF lines share leakage and Welch segments: their residuals are
+        # correlated, and s^2 (J^T J)^-1 counts them as independent
+        line_factor = _line_correlation_factor(np.asarray(sol_last.fun),
+                                               problem.freq_layout(stage_last))
+        cov_act = _covariance(sol_last, par.scales[act]) * line_factor
+    cov[np.ix_(act, act)] = cov_act
     parameters = _parameter_table(par, theta, cov)
     measured = [FRF(r.frf.freq[r.lines], r.frf.data[:, :, r.lines], r.frf.inputs, r.frf.outputs,
                     coherence=None if r.frf.coherence is None else r.frf.coherence[:, :, r.lines],
@@ -1000,6 +1017,8 @@ def fit_greybox(
     frf_fitted = _model_frfs(fitted, prepared, hold)
     used = np.concatenate([m.freq for m in measured])
     band = [float(used.min()), float(used.max())] if used.size else [None, None]
+    not_identified = [q for q, a in zip(par.names, act) if not a]
+    notes, warnings = _greybox_commentary(stage_last, line_factor, history, not_identified)
     return GreyboxResult(
         model=fitted, prior=model, parameters=parameters, covariance=cov,
         fit_percent_time=_time_fit_table(fitted, prepared, hold, skip_s),
@@ -1020,8 +1039,31 @@ def fit_greybox(
                          for r, rec in zip(prepared, runs)],
                 "model_source": model.source,
                 "n_parameters": len(par), "uncertainty_from": stage_last,
-                "not_identified": [q for q, a in zip(par.names, act) if not a]},
+                "line_correlation_factor": line_factor,
+                "not_identified": not_identified},
+        warnings=warnings, notes=notes,
     )
+
+
+def _greybox_commentary(stage_last: str, line_factor: float, history, not_identified):
+    """How the parameters' std were made (notes), and what could not be (warnings)."""
+    if stage_last == "time":
+        notes = ["the parameters' std come from the time-domain output error as a sandwich "
+                 "over the residual spectra of each run: coloured residuals (unmeasured "
+                 "turbulence, model error) widen them where they stand at the modes"]
+    else:
+        notes = [f"the parameters' std come from the {stage_last!r} FRF residuals, scaled "
+                 "by their scatter (model error included) and by "
+                 f"{line_factor:.3g} for the correlation of neighbouring lines"]
+    warnings = []
+    if not_identified:
+        warnings.append(f"no std for {', '.join(not_identified)}: no run moves their input, "
+                        "so they stay at the prior")
+    for st in history[-1:]:          # the stage the std come from
+        if not st["converged"]:
+            warnings.append(f"stage {st['stage']!r} stopped at its evaluation limit "
+                            f"({st['nfev']}): the std assume the minimum was reached")
+    return notes, warnings
 
 
 def _checked_stages(model, stages, hold, estimator, min_coherence, fmin, fmax,
@@ -1189,6 +1231,30 @@ def _covariance(sol, scales, layout=None) -> np.ndarray:
         cov_x[touched, :] = np.inf
         cov_x[:, touched] = np.inf
     return cov_x * np.outer(scales, scales)
+
+
+#: Largest variance inflation from the correlation of neighbouring FRF lines.
+_MAX_LINE_FACTOR = 20.0
+
+
+def _line_correlation_factor(r: np.ndarray, layout) -> float:
+    """Variance inflation ``(1 + rho) / (1 - rho)`` from the lag-1 correlation ``rho`` of
+    the residuals of neighbouring FRF lines (pooled over runs, parts and outputs): the
+    number of independent residuals is that of the lines divided by it (an AR(1)
+    effective sample size). 1 where they are uncorrelated or anti-correlated."""
+    num = den = 0.0
+    start = 0
+    for parts, lines, p in layout:
+        for _ in range(parts):
+            stop = start + lines * p
+            block = r[start:stop].reshape(lines, p)
+            num += float(np.sum(block[1:] * block[:-1]))
+            den += float(np.sum(block ** 2))
+            start = stop
+    if den <= 0 or start != r.size:
+        return 1.0
+    rho = float(np.clip(num / den, 0.0, 0.99))
+    return float(min((1 + rho) / (1 - rho), _MAX_LINE_FACTOR))
 
 
 def _coloured_noise_information(J: np.ndarray, r: np.ndarray, layout,
