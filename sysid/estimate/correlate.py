@@ -167,7 +167,8 @@ class CorrelationResult(Result):
     def summary(self) -> dict:
         """JSON-ready summary: ``modes`` (the rows), ``unmatched_measured``, ``params``."""
         return {"modes": [dict(r) for r in self.rows],
-                "unmatched_measured": list(self.unmatched_measured), "params": self.params}
+                "unmatched_measured": list(self.unmatched_measured), "params": self.params,
+                "warnings": _unmatched_warnings(self), "notes": [], "checks": []}
 
     def plot(self, ax: Any = None, **kwargs: Any):
         """Measured vs reference frequency; see :func:`sysid.plot.trends.plot_correlation`.
@@ -284,6 +285,18 @@ def correlate(
                                      "mac_min": mac_min, "reference_name": reference_name})
 
 
+def _unmatched_warnings(corr: CorrelationResult) -> list[str]:
+    """A sentence per reference mode no measured mode was paired with."""
+    out = []
+    for r in corr.rows:
+        f = r.get("freq_measured_hz")
+        if f is None or (isinstance(f, float) and not math.isfinite(f)):
+            out.append(f"reference mode {r.get('mode')!r} at "
+                       f"{r.get('freq_reference_hz', float('nan')):.4g} Hz has no measured "
+                       "mode paired with it: no comparison for it")
+    return out
+
+
 # ---------------------------------------------------------------- over per-run results
 
 @dataclass(eq=False)
@@ -300,7 +313,9 @@ class ReferenceComparison(Result):
     def summary(self) -> dict:
         return {"of": self.of, "reference_name": self.reference_name, "rows": list(self.rows),
                 "unmatched_measured": list(self.correlation.unmatched_measured)
-                if self.correlation is not None else []}
+                if self.correlation is not None else [],
+                "warnings": _unmatched_warnings(self.correlation)
+                if self.correlation is not None else [], "notes": [], "checks": []}
 
     def to_pandas(self):
         import pandas as pd

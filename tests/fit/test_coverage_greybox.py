@@ -2,11 +2,12 @@
 the frequency-stage covariance.
 
 The draws are those of ``tests/benchmarks/coverage/greybox.py`` (two-mode modal-form
-model, two runs, SNR 20-50 dB, coloured output noise in half the draws), through the
-default stages. The full path costs seconds a draw, so 12 draws, fixed seed, pooled
-over the four free A entries and the two modes' frequency and damping (96 values):
-the 90 % interval must cover 0.75-0.99 (formal white-noise σ do not: see the
-benchmark's Gauss-Newton row in the closing note of issue 18).
+model, two runs, SNR 20-50 dB), here with coloured output noise in every draw, through
+the default stages. The full path costs about a CPU-second a draw, so 12 draws, fixed
+seed, pooled over the four free A entries and the two modes' frequency and damping
+(96 values): the 90 % interval must cover 0.75-0.99, and at least 0.88: on these
+draws the sandwich covariance covers 0.958, the white-noise Gauss-Newton
+``s^2 (J^T J)^-1`` (the formal σ this replaced) 0.833, so a regression fails.
 """
 
 from __future__ import annotations
@@ -30,11 +31,13 @@ def _load():
 
 
 def test_ninety_percent_interval_covers():
-    rows = _load().run(12, 5)
+    rows = _load().run(12, 5, coloured=True)
     assert len(rows) == 12 * 8
     assert all(r["std"] is not None and r["std"] > 0 for r in rows)
     z = np.array([abs(r["estimate"] - r["truth"]) / r["std"] for r in rows])
-    assert 0.75 <= np.mean(z <= 1.645) <= 0.99
+    cover = np.mean(z <= 1.645)
+    assert 0.75 <= cover <= 0.99
+    assert cover >= 0.88, cover
     assert 0.3 < np.median(z) < 1.2
 
 

@@ -54,7 +54,7 @@ def _inputs(rng, n):
     return t, [sweep, rand]
 
 
-def _runs(rng, true, snr_db, coloured, duration=40.0):
+def _runs(rng, true, snr_db, coloured, duration=40.0, level=1.0):
     n = int(duration * FS)
     t, us = _inputs(rng, n)
     A, B, C, D = true
@@ -66,14 +66,15 @@ def _runs(rng, true, snr_db, coloured, duration=40.0):
         if coloured:
             lp = scipy.signal.butter(1, rng.uniform(1.0, 5.0), fs=FS)
             c = scipy.signal.lfilter(*lp, rng.standard_normal(y.shape), axis=0)
-            noise += sd * c / c.std(axis=0)
+            noise += level * sd * c / c.std(axis=0)
         y = y + noise
         recs.append(sysid.Record(np.c_[u, y], FS, ["u", "y1", "y2"], kind="sweep",
                                  id=f"run{k}"))
     return recs
 
 
-def _draw(rng, fast: bool = False, coloured: bool | None = None) -> list[dict]:
+def _draw(rng, fast: bool = False, coloured: bool | None = None,
+          level: float = 1.0) -> list[dict]:
     """One draw; ``fast``: the time stage only, from a prior 1-2 % off
     (the test suite's version: the same covariance, a tenth of the cost)."""
     f = np.array([rng.uniform(0.8, 2.0), rng.uniform(3.0, 8.0)])
@@ -85,7 +86,7 @@ def _draw(rng, fast: bool = False, coloured: bool | None = None) -> list[dict]:
                       z * (rng.uniform(0.9, 1.1, 2) if fast else rng.choice([0.5, 2.0], 2)),
                       b * rng.uniform(0.8, 1.2, 2))
     recs = _runs(rng, true, rng.uniform(20.0, 50.0),
-                 (rng.random() < 0.5) if coloured is None else coloured, 40.0)
+                 (rng.random() < 0.5) if coloured is None else coloured, 40.0, level)
     res = fit_greybox(_model(prior), recs, fmin=0.2, fmax=15.0,
                       stages=("time",) if fast else ("logmag", "log", "time"))
     rows = []
@@ -106,12 +107,12 @@ def _draw(rng, fast: bool = False, coloured: bool | None = None) -> list[dict]:
     return rows
 
 
-def run(n_draws: int, seed: int, fast: bool = False, coloured: bool | None = None
-        ) -> list[dict]:
+def run(n_draws: int, seed: int, fast: bool = False, coloured: bool | None = None,
+        level: float = 1.0) -> list[dict]:
     """``coloured``: coloured output noise in every draw (True), none (False), or in
-    half of them (None, the benchmark)."""
+    half of them (None, the benchmark); ``level``: its std over the white noise's."""
     rng = np.random.default_rng(seed)
     rows = []
     for _ in range(n_draws):
-        rows += _draw(rng, fast, coloured)
+        rows += _draw(rng, fast, coloured, level)
     return rows
