@@ -392,6 +392,12 @@ class _Problem:
         #: per run, (outputs, samples) of its block of the time residual
         self.time_layout = [(r.Y.shape[0], r.Y.shape[1] - k) for r, k in zip(runs, self.skip)]
 
+    def freq_layout(self, kind: str) -> list[tuple[int, int, int]]:
+        """Per run, (parts, lines, outputs) of its block of the frequency residual: the
+        rows are line-major within each part (log-magnitude; and phase for ``"log"``)."""
+        parts = 1 if kind == "logmag" else 2
+        return [(parts, int(r.lines.size), r.Y.shape[0]) for r in self.runs]
+
     # -- frequency domain -------------------------------------------------
     def _frf_and_jac(self, theta, run: _Run, jac: bool):
         (A, B, C, D), d = self.sim.discretise(theta, run.fs, jac)
@@ -759,6 +765,8 @@ class GreyboxResult(Result):
     fit_percent_time_prior: dict[str, float] = field(default_factory=dict)
     stages: list[dict] = field(default_factory=list)
     params: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
 
     @property
     def sys(self):
@@ -777,6 +785,7 @@ class GreyboxResult(Result):
             "fit_percent_time_prior": self.fit_percent_time_prior,
             "modes": self.modes, "modes_prior": self.modes_prior,
             "parameters": self.parameters, "stages": self.stages, "params": self.params,
+            "warnings": list(self.warnings), "notes": list(self.notes), "checks": [],
         }
 
     def to_pandas(self, table: str = "parameters"):
@@ -989,8 +998,16 @@ def fit_greybox(
             "that no run excites); add the time stage or a run exciting those inputs")
     stage_last, sol_last, act = last
     cov = np.full((len(par), len(par)), np.inf)     # not identified by these runs
-    cov[np.ix_(act, act)] = _covariance(sol_last, par.scales[act],
-                                        problem.time_layout if stage_last == "time" else None)
+    if stage_last == "time":
+        cov_act, line_factor = _covariance(sol_last, par.scales[act],
+                                           problem.time_layout), 1.0
+    else:
+        # neighbouring FRF lines share leakage and Welch segments: their residuals are
+        # correlated, and s^2 (J^T J)^-1 counts them as independent
+        line_factor = _line_correlation_factor(np.asarray(sol_last.fun),
+                                               problem.freq_layout(stage_last))
+        cov_act = _covariance(sol_last, par.scales[act]) * line_factor
+    cov[np.ix_(act, act)] = cov_act
     parameters = _parameter_table(par, theta, cov)
     measured = [FRF(r.frf.freq[r.lines], r.frf.data[:, :, r.lines], r.frf.inputs, r.frf.outputs,
                     coherence=None if r.frf.coherence is None else r.frf.coherence[:, :, r.lines],
@@ -1000,6 +1017,8 @@ def fit_greybox(
     frf_fitted = _model_frfs(fitted, prepared, hold)
     used = np.concatenate([m.freq for m in measured])
     band = [float(used.min()), float(used.max())] if used.size else [None, None]
+    not_identified = [q for q, a in zip(par.names, act) if not a]
+    notes, warnings = _greybox_commentary(stage_last, line_factor, history, not_identified)
     return GreyboxResult(
         model=fitted, prior=model, parameters=parameters, covariance=cov,
         fit_percent_time=_time_fit_table(fitted, prepared, hold, skip_s),
@@ -1020,8 +1039,31 @@ def fit_greybox(
                          for r, rec in zip(prepared, runs)],
                 "model_source": model.source,
                 "n_parameters": len(par), "uncertainty_from": stage_last,
-                "not_identified": [q for q, a in zip(par.names, act) if not a]},
+                "line_correlation_factor": line_factor,
+                "not_identified": not_identified},
+        warnings=warnings, notes=notes,
     )
+
+
+def _greybox_commentary(stage_last: str, line_factor: float, history, not_identified):
+    """How the parameters' std were made (notes), and what could not be (warnings)."""
+    if stage_last == "time":
+        notes = ["the parameters' std come from the time-domain output error as a sandwich "
+                 "over the residual spectra of each run: coloured residuals (unmeasured "
+                 "turbulence, model error) widen them where they stand at the modes"]
+    else:
+        notes = [f"the parameters' std come from the {stage_last!r} FRF residuals, scaled "
+                 "by their scatter (model error included) and by "
+                 f"{line_factor:.3g} for the correlation of neighbouring lines"]
+    warnings = []
+    if not_identified:
+        warnings.append(f"no std for {', '.join(not_identified)}: no run moves their input, "
+                        "so they stay at the prior")
+    for st in history[-1:]:          # the stage the std come from
+        if not st["converged"]:
+            warnings.append(f"stage {st['stage']!r} stopped at its evaluation limit "
+                            f"({st['nfev']}): the std assume the minimum was reached")
+    return notes, warnings
 
 
 def _checked_stages(model, stages, hold, estimator, min_coherence, fmin, fmax,
@@ -1191,6 +1233,30 @@ def _covariance(sol, scales, layout=None) -> np.ndarray:
     return cov_x * np.outer(scales, scales)
 
 
+#: Largest variance inflation from the correlation of neighbouring FRF lines.
+_MAX_LINE_FACTOR = 20.0
+
+
+def _line_correlation_factor(r: np.ndarray, layout) -> float:
+    """Variance inflation ``(1 + rho) / (1 - rho)`` from the lag-1 correlation ``rho`` of
+    the residuals of neighbouring FRF lines (pooled over runs, parts and outputs): the
+    number of independent residuals is that of the lines divided by it (an AR(1)
+    effective sample size). 1 where they are uncorrelated or anti-correlated."""
+    num = den = 0.0
+    start = 0
+    for parts, lines, p in layout:
+        for _ in range(parts):
+            stop = start + lines * p
+            block = r[start:stop].reshape(lines, p)
+            num += float(np.sum(block[1:] * block[:-1]))
+            den += float(np.sum(block ** 2))
+            start = stop
+    if den <= 0 or start != r.size:
+        return 1.0
+    rho = float(np.clip(num / den, 0.0, 0.99))
+    return float(min((1 + rho) / (1 - rho), _MAX_LINE_FACTOR))
+
+
 def _coloured_noise_information(J: np.ndarray, r: np.ndarray, layout,
                                 Ninv: np.ndarray | None = None) -> np.ndarray:
     """``J^T Cov(e) J`` for residuals ``r`` stationary within each run's block.
@@ -1257,6 +1323,13 @@ class InputColumnResult(Result):
     time, measured, simulated : list of ndarray
         Per run: time (s), measured and simulated outputs (p, N), offsets removed.
     params : dict
+    fit_percent_frf : dict
+        ``"output/input"`` -> fit (%) of the fitted model's sampled-data FRF to
+        the measured (Welch H1) FRF of the gust runs, over the lines whose
+        coherence is at least 0.6 (nan where none is).
+    frf_measured, frf_fitted : list of FRF
+        Per run: measured and model FRFs of the outputs w.r.t. the new input.
+    warnings, notes : list of str
     """
 
     model: StateSpaceModel
@@ -1268,17 +1341,44 @@ class InputColumnResult(Result):
     measured: list[np.ndarray]
     simulated: list[np.ndarray]
     params: dict = field(default_factory=dict)
+    fit_percent_frf: dict = field(default_factory=dict)
+    frf_measured: list = field(default_factory=list, repr=False)
+    frf_fitted: list = field(default_factory=list, repr=False)
+    warnings: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
 
     def summary(self) -> dict:
-        """JSON-ready summary: ``input``, ``column`` and ``std`` (per state, None where not
-        free), ``fit_percent``, ``B`` (the new model's), ``params``."""
+        """JSON-ready summary: ``input``, ``column`` and ``column_std`` (``{state: value}``,
+        std None where the row is not free), ``std`` (the same as a list), ``fit_percent``
+        (time domain), ``fit_percent_frf``, ``B`` (the new model's), ``params``,
+        ``warnings``, ``notes``, ``checks``."""
         def num(v):
             return None if not np.isfinite(v) else float(v)
 
-        return {"input": self.input, "states": list(self.model.states),
-                "column": [num(v) for v in self.column], "std": [num(v) for v in self.std],
-                "fit_percent": dict(self.fit_percent), "B": self.model.B.tolist(),
-                "params": self.params}
+        states = list(self.model.states)
+        return {"input": self.input, "states": states,
+                "column": {st: float(v) for st, v in zip(states, self.column)},
+                "column_std": {st: num(v) for st, v in zip(states, self.std)},
+                "std": [num(v) for v in self.std],
+                "fit_percent": dict(self.fit_percent),
+                "fit_percent_frf": {k: num(v) for k, v in self.fit_percent_frf.items()},
+                "B": self.model.B.tolist(), "params": self.params,
+                "warnings": list(self.warnings), "notes": list(self.notes), "checks": []}
+
+    def validate(self, runs: Sequence[Record], skip_s: float | None = None) -> dict[str, float]:
+        """Time-domain fit (%) per ``"output/input"`` of the model with the fitted column
+        on other runs (not used for the fit) that carry the new input and every output."""
+        if isinstance(runs, Record):
+            runs = [runs]
+        skip = self.params.get("skip_s", 0.0) if skip_s is None else skip_s
+        for k, rec in enumerate(runs):
+            missing = [c for c in [self.input] + list(self.model.outputs) if c not in rec.names]
+            if missing:
+                raise ChannelError(f"{_run_name(rec, k)}: channel(s) {', '.join(missing)} not "
+                                   f"in the run; the run has: {', '.join(rec.names)}")
+        _, fits = _column_fits(self.model, self.model, list(runs), self.input,
+                               self.params.get("hold", "foh"), skip, [None] * len(runs))
+        return fits
 
     def to_pandas(self):
         """One row per state: ``B[state,input]`` estimate and std."""
@@ -1374,13 +1474,57 @@ def fit_input_column(
         std[row] = math.sqrt(max(cov[k, k], 0.0))
     fitted = model.with_input(input, col)
     sims, fits = _column_fits(model, fitted, runs, input, hold, skip_s, meas)
+    frf_meas, frf_fit, fits_frf = _column_frf_fits(fitted, runs, input, hold)
+    rows_used = [model.states[r] for r in free_rows]
+    notes = [f"the rest of the model is fixed; {input} enters the equations of "
+             f"{', '.join(rows_used)}" + (" (every state that is not a kinematic relation)"
+                                          if rows is None else "")]
+    warnings = [f"the fitted model's {pair} FRF fits the measured one only {v:.0f}% over "
+                "the coherent lines: the fixed part of the model may not hold at the gust "
+                "runs' condition" for pair, v in fits_frf.items() if math.isfinite(v) and v < 50]
     return InputColumnResult(
         model=fitted, input=input, column=col, std=std, fit_percent=fits, time=times,
         measured=meas, simulated=sims,
-        params={"hold": hold, "skip_s": skip_s, "rows": [model.states[r] for r in free_rows],
+        params={"hold": hold, "skip_s": skip_s, "rows": rows_used,
                 "runs": runs_info, "residual_std": math.sqrt(s2),
                 "output_units": {o: runs[0].unit(o) for o in model.outputs}},
+        fit_percent_frf=fits_frf, frf_measured=frf_meas, frf_fitted=frf_fit,
+        warnings=warnings, notes=notes,
     )
+
+
+def _column_frf_fits(fitted: StateSpaceModel, runs: Sequence[Record], input: str, hold: str,
+                     min_coherence: float = 0.6):
+    """Measured (Welch H1) and model FRFs of every output w.r.t. the new input, and the
+    fit (%) per output over the lines whose coherence reaches ``min_coherence``."""
+    from ..estimate.spectral import frf as welch_frf, psd
+
+    j = fitted.inputs.index(input)
+    A, B, C, D = fitted.matrices()
+    meas, model, acc = [], [], {}
+    for rec in runs:
+        # segments of about 20 s: a lightly damped mode's peak needs the resolution
+        nps = default_nperseg(rec)
+        h = welch_frf(rec, input, list(fitted.outputs), nperseg=nps)
+        sp = psd(rec, [input], nperseg=nps)
+        g = np.interp(h.freq, sp.freq, sp.psd[0])
+        # the lines the vane excites: within EXCITED_DB of its autospectrum's peak
+        keep = ((h.freq > 0) & (h.freq < 0.45 * rec.fs)
+                & (g >= g.max() * 10 ** (-EXCITED_DB / 10)))
+        f = h.freq[keep]
+        Hm = sampled_frf(A, B[:, [j]], C, D[:, [j]], f, rec.fs, hold)
+        mf = FRF(f, np.moveaxis(Hm, 0, -1), [input], list(fitted.outputs), estimator="model")
+        meas.append(h)
+        model.append(mf)
+        for o, y in enumerate(fitted.outputs):
+            use = (np.ones(f.size, bool) if h.coherence is None
+                   else h.coherence[o, 0, keep] >= min_coherence)
+            a, b = acc.setdefault(f"{y}/{input}", ([], []))
+            a.append(mf.data[o, 0, use])
+            b.append(h.data[o, 0, keep][use])
+    fits = {k: (round(fit_percent(np.concatenate(a), np.concatenate(b)), 3)
+                if sum(x.size for x in a) else math.nan) for k, (a, b) in acc.items()}
+    return meas, model, fits
 
 
 def _with_free_column(model: StateSpaceModel, input: str, rows):
