@@ -97,14 +97,23 @@ def _where(record: Record, channel: str) -> str:
 
 
 def _dominant_frequency(x: np.ndarray, fs: float, fmin: float, fmax: float) -> float:
-    """Frequency of the dominant mode of a decay in [fmin, fmax], interpolated.
+    """Frequency of the dominant mode of a decay in [fmin, fmax] (see :func:`_dominant_mode`)."""
+    return _dominant_mode(x, fs, fmin, fmax)[0]
 
-    The dominant mode is the one with the largest amplitude in the decay,
-    not the tallest periodogram peak: a decaying sine of amplitude ``A`` and
-    decay rate ``sigma`` peaks at ``A / (2 sigma)``, so a weaker, lightly
-    damped higher mode can stand taller. Each peak (10% of the tallest or
-    more) is scored by its height times its half-power width (``sigma /
-    pi``), i.e. by its amplitude.
+
+def _dominant_mode(x: np.ndarray, fs: float, fmin: float, fmax: float) -> tuple[float, list]:
+    """Frequency of the mode that dominates a decay in [fmin, fmax], interpolated,
+    and the frequencies of the other clear peaks passed over.
+
+    The dominant mode is the one with the most energy in the decay, not the
+    tallest periodogram peak nor the largest initial amplitude: a decaying
+    sine of amplitude ``A`` and decay rate ``sigma`` peaks at ``A / (2 sigma)``
+    with a half-power width ``sigma / pi``, so a weaker, lightly damped higher
+    mode can stand taller, and a higher mode with a larger initial
+    acceleration that dies in a few tenths of a second holds little of the
+    decay. Each peak (10% of the tallest or more) is scored by its energy,
+    height squared times half-power width (``A^2 / (4 sigma)``, the integral
+    of its power; resolution-limited for a decay that outlasts the record).
     """
     from scipy.signal import find_peaks
 
@@ -114,11 +123,12 @@ def _dominant_frequency(x: np.ndarray, fs: float, fmin: float, fmax: float) -> f
     freq = np.fft.rfftfreq(nfft, 1.0 / fs)
     sel = np.flatnonzero((freq >= fmin) & (freq <= fmax))
     if sel.size < 3:
-        return float("nan")
+        return float("nan"), []
     k = sel[np.argmax(spec[sel])]
     pk, _ = find_peaks(spec[sel], prominence=0.1 * spec[k])
+    others: list = []
     if pk.size > 1:
-        def amplitude(j):
+        def energy(j):
             lvl = spec[j] / math.sqrt(2.0)
             lo = j
             while lo > 0 and spec[lo - 1] >= lvl:
@@ -126,21 +136,23 @@ def _dominant_frequency(x: np.ndarray, fs: float, fmin: float, fmax: float) -> f
             hi = j
             while hi < spec.size - 1 and spec[hi + 1] >= lvl:
                 hi += 1
-            return spec[j] * (hi - lo + 1)
+            return spec[j] ** 2 * (hi - lo + 1)
 
         # switch only to a clear winner standing well out of the noise
         floor = 6.0 * float(np.median(spec[sel]))
-        ref = 1.5 * amplitude(k)
-        cands = [(amplitude(j), j) for j in sel[pk] if j != k and spec[j] > floor]
-        cands = [c for c in cands if c[0] > ref]
+        ref = 1.5 * energy(k)
+        clear = [j for j in sel[pk] if j != k and spec[j] > floor]
+        cands = [(energy(j), j) for j in clear if energy(j) > ref]
         if cands:
+            others.append(float(freq[k]))
             k = max(cands)[1]
+        others += [float(freq[j]) for j in clear if j != k]
     if 0 < k < spec.size - 1:
         y0, y1, y2 = np.log(spec[k - 1 : k + 2] + 1e-300)
         den = y0 - 2 * y1 + y2
         p = 0.5 * (y0 - y2) / den if den != 0 else 0.0
-        return float((k + np.clip(p, -0.5, 0.5)) * fs / nfft)
-    return float(freq[k])
+        return float((k + np.clip(p, -0.5, 0.5)) * fs / nfft), sorted(others)
+    return float(freq[k]), sorted(others)
 
 
 def _neighbour_modes(x: np.ndarray, fs: float, f0: float, f_floor: float):
@@ -229,7 +241,77 @@ def _noise_floor(t: np.ndarray, env: np.ndarray, f0: float) -> float:
     # the floor is reached only if the decay falls well under it in the record
     if sigma <= 0 or ln_a2 - 2.0 * sigma * tt[-1] > ln_n2 - math.log(4.0):
         return float("nan")
+    if not _floor_is_flat(tt, le, ln_a2, sigma, ln_n2, f0):
+        return float("nan")
     return float(math.exp(0.5 * ln_n2) / math.sqrt(2.0))
+
+
+def _floor_is_flat(tt: np.ndarray, le: np.ndarray, ln_a2: float, sigma: float,
+                   ln_n2: float, f0: float) -> bool:
+    """Whether the envelope really lies on a floor at the end of the record: the
+    part after the fitted decay has fallen an e-fold under the floor lasts ten
+    cycles or a tenth of the record, and falls there by less than a third. A
+    decay whose damping falls with its amplitude slows down and bends like a
+    decay reaching a floor, but it goes on falling."""
+    t_cross = (ln_a2 - ln_n2) / (2.0 * sigma)
+    tail = tt > t_cross + 1.0 / sigma
+    dur = tt[-1] - (t_cross + 1.0 / sigma)
+    if np.count_nonzero(tail) < 8 or dur < max(10.0 / f0, 0.1 * tt[-1]):
+        return False
+    slope = np.polyfit(tt[tail], le[tail], 1)[0]
+    return bool(-0.5 * slope * dur < math.log(1.5))
+
+
+def _rough_decay_rate(t: np.ndarray, env: np.ndarray) -> float:
+    """Decay rate (1/s) of an envelope from its maximum to where it first falls
+    to a fifth of it (a straight line through ln env); 0 where it does not fall."""
+    i0 = int(np.argmax(env))
+    below = np.flatnonzero(env[i0:] < 0.2 * env[i0])
+    i1 = i0 + (int(below[0]) if below.size else env.size - i0 - 1)
+    if i1 - i0 < 4:
+        return 0.0
+    slope = np.polyfit(t[i0:i1 + 1], np.log(np.maximum(env[i0:i1 + 1], 1e-300)), 1)[0]
+    return float(max(-slope, 0.0))
+
+
+def _spectral_noise(x: np.ndarray, fs: float, f0: float, sos, sigma: float = 0.0) -> float:
+    """In-band noise RMS from the spectrum away from the mode.
+
+    The Welch PSD of the (offset-removed, unfiltered) decay, its median over
+    the filter's pass band outside ``f0 +/- max(2.5 lines, 25%, 1.3 sigma)`` (the median
+    ignores other narrow peaks; corrected for its bias under the chi-square
+    scatter of the averaged periodogram) is the noise density; times the
+    equivalent noise bandwidth of the zero-phase filter (``int |H|^4 df``)
+    it is the noise variance after the filter. The Hann window tapers each
+    segment, so the decay leaks no broadband tail into the lines far from f0.
+    """
+    from scipy import signal
+    from scipy.stats import chi2
+
+    n = x.size
+    # about eight averages, the resolution between f0 / 16 and f0 / 4
+    nper = int(min(max(n // 4, 4.0 * fs / f0, 32), 16.0 * fs / f0, max(n // 2, 8)))
+    if n < 16 or nper < 8:
+        return float("nan")
+    f, pxx = signal.welch(x - np.mean(x), fs, window="hann", nperseg=nper,
+                          noverlap=nper // 2, detrend="constant")
+    if sos is not None:
+        _, h = signal.sosfreqz(sos, worN=f, fs=fs)
+        g = np.abs(h) ** 4                       # forward and backward
+    else:
+        g = np.ones_like(f)
+    df = f[1] - f[0]
+    # a Hann-tapered decay of rate sigma leaks (as 1/f^6 in power) out to a few
+    # sigma / (2 pi) of f0, a heavily damped one over much of the band
+    excl = max(2.5 * df, 0.25 * f0, 1.3 * sigma)
+    away = (g >= 0.25) & (np.abs(f - f0) > excl) & (f >= min(f0 / 4, 4 * df))
+    away &= f < 0.49 * fs
+    if np.count_nonzero(away) < 3:
+        return float("nan")
+    k_avg = max(1, (n - nper) // (nper // 2) + 1)
+    density = float(np.median(pxx[away])) / (chi2.median(2 * k_avg) / (2 * k_avg))
+    enbw = float(np.sum(g) * df)
+    return math.sqrt(density * enbw) if density > 0 else float("nan")
 
 
 def _find_peaks(x: np.ndarray, fs: float, f0: float) -> tuple[np.ndarray, np.ndarray]:
@@ -361,6 +443,31 @@ def _propagated_delta_std(pk: _PeakFit, times: np.ndarray, amps: np.ndarray,
     return math.sqrt(var) if var > 0 else float("nan")
 
 
+def _propagated_freq_std(pk: _PeakFit, times: np.ndarray, amps: np.ndarray,
+                         dist: "_Disturbance") -> float:
+    """Standard error of the damped frequency (from the peak times) under the disturbance.
+
+    A disturbance ``n`` moves the peak of ``a_i cos(w t)`` by ``n'(t_i) / (a_i w^2)``;
+    the errors of successive peak times are correlated as the derivative of the
+    disturbance is (``-R''`` of its autocovariance), which the straight-line fit
+    to the peak times ignores. ``Var(period) = c' S c`` with ``c`` the slope row
+    of that fit and ``S_ij = Cov(n'(t_i), n'(t_j)) / (a_i a_j w^4)``.
+    """
+    if times.size < 4 or dist is None:
+        return float("nan")
+    half = 2.0 * pk.cycles
+    X = np.column_stack([half, np.ones_like(half)])
+    c = np.linalg.pinv(X)[0]
+    lag = np.abs(times[:, None] - times[None, :])
+    R = dist.derivative_cov(lag)
+    w = 2.0 * math.pi * pk.freq_hz
+    g = np.sign(amps) / (np.exp(pk.ln_fit) * w**2)
+    var_half = float(c @ (R * np.outer(g, g)) @ c)
+    if not var_half > 0:
+        return float("nan")
+    return 2.0 * math.sqrt(var_half) * pk.freq_hz**2
+
+
 def _mode_acov(lag: np.ndarray, sigma: float, wd: float) -> np.ndarray:
     """Autocorrelation (1 at lag 0) of a mode's stationary response to white force."""
     lag = np.abs(lag)
@@ -429,6 +536,25 @@ class _Disturbance:
     @property
     def noise_rms(self) -> float:
         return math.sqrt(max(self.noise_var, 0.0))
+
+    def derivative_cov(self, lag_s: np.ndarray) -> np.ndarray:
+        """Autocovariance of the disturbance's rate: the mode part exactly (the
+        velocity of a mode under white force), the noise part as the central
+        difference over one sample each side that a three-point peak
+        interpolation sees."""
+        lag = np.abs(np.asarray(lag_s, dtype=float))
+        wn2 = self.sigma**2 + self.wd**2
+        mode = wn2 * np.exp(-self.sigma * lag) * (np.cos(self.wd * lag)
+                                                  - self.sigma / self.wd * np.sin(self.wd * lag))
+        k = np.rint(lag * self.fs).astype(int)
+        kv = self.noise_acov
+
+        def r(j):
+            j = np.abs(j)
+            return np.where(j < kv.size, kv[np.minimum(j, kv.size - 1)], 0.0)
+
+        noise = (2.0 * r(k) - r(k + 2) - r(k - 2)) * self.fs**2 / 4.0
+        return self.mode_var * mode + self.noise_var * noise
 
     def cov(self, lag_s: np.ndarray) -> np.ndarray:
         k = np.rint(np.asarray(lag_s) * self.fs).astype(int)
@@ -522,8 +648,13 @@ class DecaySegment:
     offset : float
         Offset of the response (its unit), from the tail of the record.
     noise_level : float
-        RMS of the filtered response once the decay has died out (nan when
-        the record ends before the decay reaches its noise floor).
+        In-band noise RMS after the filter: from the spectrum away from the
+        mode, or the floor the envelope settles on where that is higher (nan
+        when neither can be measured).
+    noise_from : str
+        ``"spectrum away from the mode"`` or ``"floor of the envelope"``.
+    passed_over : list of float
+        Other clear spectral peaks (Hz) of the decay, not chosen as its mode.
     stop_from : str
         ``"input:<name>"``, ``"envelope"`` or ``"start"``.
     settle_s : float
@@ -542,6 +673,8 @@ class DecaySegment:
     settle_s: float
     filtered_signal: np.ndarray = field(repr=False, default_factory=lambda: np.empty(0))
     sos: Any = field(repr=False, default=None)
+    noise_from: str = ""
+    passed_over: list = field(default_factory=list)
 
     def filtered(self, y: np.ndarray, offset: float) -> np.ndarray:
         """``y - offset`` through the segment's zero-phase filter."""
@@ -740,7 +873,7 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
         if np.isfinite(fd):
             lo, hi = fd / 1.5, min(fd * 1.5, 0.45 * fs)
     seg0 = y[t >= t_stop] if t_stop is not None else y
-    f0 = _dominant_frequency(seg0, fs, lo, hi)
+    f0, passed_over = _dominant_mode(seg0, fs, lo, hi)
     if not np.isfinite(f0):
         raise EstimationError(f"{where}: no spectral peak between {lo:g} and {hi:g} Hz")
     # zero-phase Butterworth filter around the mode. The default is a
@@ -792,7 +925,15 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
             f"decay of {where} too short: {t_start:.4g}..{t_last:.4g} s after skipping "
             f"the stop transient and the filter settling ({settle:.3g} s)"
         )
-    noise = _noise_floor(t[usable], env[usable], f0)
+    # the noise where the signal is not (the spectrum away from the mode), or
+    # the floor the envelope settles on where it really does (turbulence
+    # response of the mode, which the spectrum attributes to the mode)
+    noise_sp = _spectral_noise(y[usable] - offset, fs, f0, sos,
+                               _rough_decay_rate(t[usable], env[usable]))
+    noise_env = _noise_floor(t[usable], env[usable], f0)
+    noise, noise_from = noise_sp, "spectrum away from the mode"
+    if np.isfinite(noise_env) and not noise_env <= noise_sp:
+        noise, noise_from = noise_env, "floor of the envelope"
     t_end = t_last
     if np.isfinite(noise):
         below = np.flatnonzero(usable & (env < noise_factor * noise))
@@ -811,7 +952,8 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
     return DecaySegment(
         channel=channel, t_stop=float(t_stop), t_start=float(t_start), t_end=float(t_end),
         f0=float(f0), band=band, offset=offset, noise_level=noise, stop_from=stop_from,
-        settle_s=float(settle), filtered_signal=yf, sos=sos,
+        settle_s=float(settle), filtered_signal=yf, sos=sos, noise_from=noise_from,
+        passed_over=passed_over,
     )
 
 
@@ -1246,6 +1388,7 @@ def log_decrement(
     pk = _peak_decrement(pt, pa, f0)
     delta_std, zeta_std, std_from, dist = _decrement_std(
         pk, pt, pa, fit, ts, yfs if filter else ys, fs, seg, filter)
+    freq_std, freq_from = _freq_std(pk, pt, pa, dist)
     # unfiltered comparison on the same segment
     ut, ua = _peaks_from(ys - offset, ts, fs, f0)
     if filter and ut.size >= 3:
@@ -1260,6 +1403,7 @@ def log_decrement(
     fn = pk.freq_hz / math.sqrt(1.0 - zeta**2) if abs(zeta) < 1 else float("nan")
     ch = record.channel(channel)
     params = _decrement_params(opts, seg, pk, fs, min_peaks, std_from, dist)
+    params.update(freq_std_from=freq_from, freq_std_regression=pk.freq_std_hz)
     amp_dep = amplitude_dependence(pt, pa, f0)
     warns = _decay_warnings(zeta, zeta_std, fit, amp_dep)
     return DecayResult(
@@ -1269,7 +1413,7 @@ def log_decrement(
         zeta_each_std=float(np.std(each, ddof=1)) if each.size > 1 else float("nan"),
         delta=pk.delta, delta_std=delta_std, delta_n_cycles=pk.delta_n,
         n_cycles=pk.n_cycles, n_peaks=int(pt.size), freq_hz=pk.freq_hz,
-        freq_std_hz=pk.freq_std_hz, freq_natural_hz=float(fn), t_stop=seg.t_stop,
+        freq_std_hz=float(freq_std), freq_natural_hz=float(fn), t_stop=seg.t_stop,
         t_start=float(ts[0]), t_end=float(ts[-1]), peak_times=pt, peak_amplitudes=pa,
         zeta_unfiltered=float(z_unf), zeta_unfiltered_std=float(z_unf_std),
         unfiltered_peak_times=ut, unfiltered_peak_amplitudes=ua, fit=fit, band=seg.band,
@@ -1365,6 +1509,15 @@ def _decrement_std(pk: _PeakFit, pt: np.ndarray, pa: np.ndarray, fit: DampedSine
     return delta_std, zeta_std, std_from, dist
 
 
+def _freq_std(pk: _PeakFit, pt: np.ndarray, pa: np.ndarray, dist: Any) -> tuple[float, str]:
+    """The damped frequency's std: the peak-time regression's, or the propagated
+    disturbance where larger (consecutive peak times share the disturbance)."""
+    f_prop = _propagated_freq_std(pk, pt, pa, dist) if dist is not None else float("nan")
+    if np.isfinite(f_prop) and not f_prop <= pk.freq_std_hz:
+        return f_prop, "disturbance propagation"
+    return pk.freq_std_hz, "regression"
+
+
 def _decrement_params(opts: DecayOptions, seg: DecaySegment, pk: _PeakFit, fs: float,
                       min_peaks: int, std_from: str, dist: Any) -> dict:
     """The ``params`` of a log-decrement result: options, choices made, the std's source."""
@@ -1398,14 +1551,17 @@ def amplitude_dependence(peak_times: Any, peak_amplitudes: Any, f0: float) -> di
     gives ``zeta`` and the peak spacing ``freq_hz``, at the window's
     geometric-mean ``amplitude``. One exponential has the same ``zeta`` in
     every window; a damping that falls (friction, clearance) or rises with
-    amplitude shows as a trend, stated in ``statement``.
+    amplitude shows as a trend over all windows, stated in ``statement``.
 
     Returns
     -------
     dict
         ``amplitude``, ``zeta``, ``freq_hz``, ``zeta_std`` (lists, largest
         amplitude first), ``one_exponential`` (bool or None with fewer than
-        two windows) and ``statement``.
+        two windows), ``statement``, and with two windows or more the trend
+        over all of them (:func:`_amplitude_trend`): ``trend`` (``"falls"``,
+        ``"rises"`` as the amplitude falls, or ``"none"``), ``regressor``,
+        ``slope``, ``slope_std``, ``p_value``.
     """
     t = np.asarray(peak_times, dtype=float)
     a = np.asarray(peak_amplitudes, dtype=float)
@@ -1435,28 +1591,69 @@ def amplitude_dependence(peak_times: Any, peak_amplitudes: Any, f0: float) -> di
     if z.size < 2:
         out["statement"] = "one amplitude window (the envelope halves less than twice)"
         return out
-    spread = float(np.max(z) - np.min(z))
-    sig = 3.0 * float(np.sqrt(np.nanmax(zs) ** 2 + np.nanmin(zs) ** 2)) if np.all(
-        np.isfinite(zs)) else 0.0
-    varies = spread > max(sig, 0.1 * float(np.mean(np.abs(z))))
-    out["one_exponential"] = not varies
-    if varies:
-        trend = "falls" if z[-1] < z[0] else "rises"
-        out["statement"] = (f"the decay is not one exponential: damping {trend} with amplitude "
-                            f"from zeta {z[0]:.4g} at {amp[0]:.4g} to {z[-1]:.4g} at "
-                            f"{amp[-1]:.4g} (amplitude-dependent damping, e.g. friction)")
-        if trend == "falls":
-            out["statement"] = (f"the decay is not one exponential: damping falls as the "
-                                f"amplitude falls, from zeta {z[0]:.4g} at {amp[0]:.4g} to "
-                                f"{z[-1]:.4g} at {amp[-1]:.4g} (amplitude-dependent damping)")
-        else:
-            out["statement"] = (f"the decay is not one exponential: damping rises as the "
-                                f"amplitude falls, from zeta {z[0]:.4g} at {amp[0]:.4g} to "
-                                f"{z[-1]:.4g} at {amp[-1]:.4g} (amplitude-dependent damping)")
-    else:
-        out["statement"] = (f"one exponential: zeta {np.min(z):.4g}..{np.max(z):.4g} over "
-                            f"amplitudes {amp[0]:.4g}..{amp[-1]:.4g}, within its uncertainty")
+    out.update(_amplitude_trend(z, zs, amp))
     return out
+
+
+def _weighted_line(x: np.ndarray, z: np.ndarray, w: np.ndarray, formal: bool):
+    """Weighted straight line ``z = c0 + c1 (x - xbar)``: coefficients, the slope's
+    std (scaled up by the reduced chi-square where larger than 1; by it alone
+    without formal weights), the reduced chi-square."""
+    xb = np.average(x, weights=w)
+    X = np.column_stack([np.ones_like(x), x - xb])
+    A = X.T @ (w[:, None] * X)
+    coef = np.linalg.solve(A, X.T @ (w * z))
+    dof = z.size - 2
+    chi2_red = float(np.sum(w * (z - X @ coef) ** 2)) / dof if dof > 0 else 1.0
+    scale = max(chi2_red, 1.0) if formal else chi2_red
+    slope_std = float(math.sqrt(max(np.linalg.inv(A)[1, 1] * scale, 0.0)))
+    return coef, xb, slope_std, chi2_red
+
+
+def _amplitude_trend(z: np.ndarray, zs: np.ndarray, amp: np.ndarray) -> dict:
+    """The trend of the window damping with amplitude, from all windows.
+
+    Weighted least squares of ``zeta`` on the amplitude or on its logarithm
+    (whichever fits the windows better: a damping linear in amplitude, or one
+    changing by a factor per halving), weights ``1 / zeta_std^2``, the slope's
+    std scaled up by the reduced chi-square where the windows scatter more than
+    their std say; its two-sided p-value (Student t; normal with two windows).
+    The damping depends on the amplitude where p < 0.005 (two candidate
+    regressors) and the fitted change over the amplitude range exceeds 10% of
+    the mean damping.
+    """
+    from scipy import stats
+
+    formal = bool(np.all(np.isfinite(zs) & (zs > 0)))
+    w = 1.0 / zs**2 if formal else np.ones_like(z)
+    fits = []
+    for name, x in (("ln(amplitude)", np.log(amp)), ("amplitude", amp)):
+        coef, xb, sd, chi2_red = _weighted_line(x, z, w, formal)
+        fits.append((chi2_red, name, x, coef, xb, sd))
+    chi2_red, name, x, coef, xb, slope_std = min(fits, key=lambda f: f[0])
+    slope = float(coef[1])
+    dof = z.size - 2
+    if slope_std > 0 and np.isfinite(slope_std):
+        tval = slope / slope_std
+        p = float(2 * (stats.t.sf(abs(tval), dof) if dof > 0 else stats.norm.sf(abs(tval))))
+    else:
+        p = 0.0 if slope_std == 0 and slope != 0 else float("nan")
+    fit_hi = float(coef[0] + slope * (x[0] - xb))
+    fit_lo = float(coef[0] + slope * (x[-1] - xb))
+    varies = bool(p < 0.005 and abs(fit_hi - fit_lo) > 0.1 * float(np.mean(np.abs(z))))
+    between = (f"over {z.size} amplitude windows ({amp[0]:.4g} to {amp[-1]:.4g}; regression "
+               f"of zeta on {name}: slope {slope:.3g} ± {slope_std:.2g}, p = {p:.2g})")
+    if varies:
+        trend = "falls" if fit_lo < fit_hi else "rises"
+        statement = (f"the decay is not one exponential: damping {trend} as the amplitude "
+                     f"falls, from zeta {fit_hi:.4g} to {fit_lo:.4g} {between} "
+                     "(amplitude-dependent damping)")
+    else:
+        trend = "none"
+        statement = (f"one exponential: zeta {np.min(z):.4g}..{np.max(z):.4g} {between}, no "
+                     "significant trend with amplitude")
+    return {"one_exponential": not varies, "statement": statement, "trend": trend,
+            "regressor": name, "slope": slope, "slope_std": slope_std, "p_value": p}
 
 
 def _decay_warnings(zeta: float, zeta_std: float, fit: Any, amp_dep: dict) -> list[str]:
