@@ -72,14 +72,16 @@ class LogdecAnalysis(AnalysisType):
                 else f"low-pass {res.band[1]:.4g} Hz")
         fit = res.fit
         rows = [
-            ("zeta (log decrement)", f"{res.zeta:.5g} ± {res.zeta_std:.2g}"),
+            ("zeta (log decrement)", format_pm(res.zeta, res.zeta_std)),
             ("zeta each (mean ± std)", f"{res.zeta_each_mean:.5g} ± {res.zeta_each_std:.2g} "
                                        f"({res.zeta_each.size} cycles)"
              if math.isfinite(res.zeta_each_std) else "n/a (fewer than 2 cycles)"),
-            ("zeta damped-sine fit", f"{fit.zeta:.5g} ± {fit.zeta_std:.2g}" if fit else "n/a"),
+            ("zeta damped-sine fit", format_pm(fit.zeta, fit.zeta_std) if fit else "n/a"),
+            ("zeta envelope fit", format_pm(res.envelope.zeta, res.envelope.zeta_std)
+             if res.envelope is not None else "n/a"),
             ("zeta unfiltered", f"{res.zeta_unfiltered:.5g}"
              if math.isfinite(res.zeta_unfiltered) else "n/a"),
-            ("damped frequency", f"{res.freq_hz:.5g} Hz"),
+            ("damped frequency", f"{format_pm(res.freq_hz, res.freq_std_hz, '.5g')} Hz"),
             ("natural frequency", f"{res.freq_natural_hz:.5g} Hz"),
             ("peaks used", f"{res.n_peaks}"),
             ("segment", f"{res.t_start:.4g}..{res.t_end:.4g} s (stop at {res.t_stop:.4g} s, "
@@ -92,8 +94,14 @@ class LogdecAnalysis(AnalysisType):
         amp = summary.get("amplitude_dependence") or {}
         if amp.get("statement"):
             lines.append(f"  amplitude dependence: {amp['statement']}")
-        for wn in summary.get("warnings") or ():
-            lines.append(f"  warning: {wn if isinstance(wn, str) else wn.get('warning', wn)}")
+        for c in summary.get("checks") or ():
+            lines.append(f"  check {c['check']} ({c['quantity']}): "
+                         f"{format_pm(c['value'], c['std'], '.5g')} vs "
+                         f"{format_pm(c['other'], c['other_std'], '.5g')}"
+                         f"{'' if c['agrees'] else '  DISAGREE'}")
+        for note in summary.get("notes") or ():
+            lines.append(f"  note: {note}")
+        # warnings are printed once, by the generic CLI code (COMMON contract 1)
         return lines
 
 

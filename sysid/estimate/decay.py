@@ -56,10 +56,12 @@ __all__ = [
     "DecaySegment",
     "DecayResult",
     "DampedSineFit",
+    "EnvelopeFit",
     "DampingComparison",
     "decay_segment",
     "log_decrement",
     "damped_sine_fit",
+    "envelope_fit",
     "compare_damping",
     "zeta_from_decrement",
 ]
@@ -655,6 +657,9 @@ class DecaySegment:
         ``"spectrum away from the mode"`` or ``"floor of the envelope"``.
     passed_over : list of float
         Other clear spectral peaks (Hz) of the decay, not chosen as its mode.
+    noise_stop : bool
+        Whether the segment ends where the envelope meets the noise rule
+        (False: at the end of the record).
     stop_from : str
         ``"input:<name>"``, ``"envelope"`` or ``"start"``.
     settle_s : float
@@ -675,6 +680,7 @@ class DecaySegment:
     sos: Any = field(repr=False, default=None)
     noise_from: str = ""
     passed_over: list = field(default_factory=list)
+    noise_stop: bool = False
 
     def filtered(self, y: np.ndarray, offset: float) -> np.ndarray:
         """``y - offset`` through the segment's zero-phase filter."""
@@ -934,11 +940,12 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
     noise, noise_from = noise_sp, "spectrum away from the mode"
     if np.isfinite(noise_env) and not noise_env <= noise_sp:
         noise, noise_from = noise_env, "floor of the envelope"
-    t_end = t_last
+    t_end, noise_stop = t_last, False
     if np.isfinite(noise):
         below = np.flatnonzero(usable & (env < noise_factor * noise))
         if below.size:
             t_end = float(t[below[0]])
+            noise_stop = True
         if t_end < t_start + 1.0 / f0:
             raise EstimationError(
                 f"no decay above the noise floor in {where} after t={t_start:.4g} s: the "
@@ -953,7 +960,7 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
         channel=channel, t_stop=float(t_stop), t_start=float(t_start), t_end=float(t_end),
         f0=float(f0), band=band, offset=offset, noise_level=noise, stop_from=stop_from,
         settle_s=float(settle), filtered_signal=yf, sos=sos, noise_from=noise_from,
-        passed_over=passed_over,
+        passed_over=passed_over, noise_stop=noise_stop,
     )
 
 
@@ -1218,9 +1225,17 @@ class DecayResult(Result):
     #: ``{amplitude, zeta, freq_hz}`` (lists, one entry per amplitude window,
     #: largest amplitude first) and ``statement``; see :func:`amplitude_dependence`.
     amplitude_dependence: dict = field(default_factory=dict)
-    #: What is doubtful about the estimate (negative damping, decrement and
-    #: damped-sine fit disagreeing, damping that changes with amplitude).
+    #: What is doubtful about the estimate (negative damping, a cross-check
+    #: disagreeing, damping that changes with amplitude, a span cut short).
     warnings: list = field(default_factory=list)
+    #: The cross-checks, always computed: decrement vs damped-sine fit (zeta,
+    #: frequency) and vs the envelope fit, ``{check, quantity, value, std, other,
+    #: other_std, agrees}``.
+    checks: list = field(default_factory=list)
+    #: The choices the defaults made (mode, band, span, noise floor), in words.
+    notes: list = field(default_factory=list)
+    #: The Hilbert-envelope fit of the same segment (:func:`envelope_fit`).
+    envelope: Any = None
 
     @property
     def peak_ln_amplitudes(self) -> np.ndarray:
@@ -1272,7 +1287,11 @@ class DecayResult(Result):
             "peaks": [{"t": float(a), "amplitude": float(b)}
                       for a, b in zip(self.peak_times, self.peak_amplitudes)],
             "amplitude_dependence": dict(self.amplitude_dependence),
+            "zeta_envelope": self.envelope.zeta if self.envelope else None,
+            "zeta_envelope_std": self.envelope.zeta_std if self.envelope else None,
             "warnings": list(self.warnings),
+            "checks": [dict(c) for c in self.checks],
+            "notes": list(self.notes),
             "params": {k: v for k, v in self.params.items() if k != "cycles"},
         }
 
@@ -1405,9 +1424,13 @@ def log_decrement(
     params = _decrement_params(opts, seg, pk, fs, min_peaks, std_from, dist)
     params.update(freq_std_from=freq_from, freq_std_regression=pk.freq_std_hz)
     amp_dep = amplitude_dependence(pt, pa, f0)
-    warns = _decay_warnings(zeta, zeta_std, fit, amp_dep)
+    env = envelope_fit(ts, yfs if filter else ys - offset, pk.freq_hz)
+    checks = _cross_checks(zeta, zeta_std, pk.freq_hz, freq_std, fit, env)
+    warns = _decay_warnings(zeta, zeta_std, fit, amp_dep, checks) + _span_warnings(seg, opts, ts)
+    params.update(noise_from=seg.noise_from, mode_passed_over_hz=list(seg.passed_over))
+    notes = _decay_notes(seg, opts, ts, noise)
     return DecayResult(
-        amplitude_dependence=amp_dep, warnings=warns,
+        amplitude_dependence=amp_dep, warnings=warns, checks=checks, notes=notes, envelope=env,
         zeta=zeta, zeta_std=zeta_std, zeta_each=each,
         zeta_each_mean=float(np.mean(each)) if each.size else float("nan"),
         zeta_each_std=float(np.std(each, ddof=1)) if each.size > 1 else float("nan"),
@@ -1423,6 +1446,41 @@ def log_decrement(
         peak_ln_fit=pk.ln_fit,
         params=params, provenance=record.provenance,
     )
+
+
+def _span_warnings(seg: DecaySegment, opts: DecayOptions, ts: np.ndarray) -> list[str]:
+    """A band whose settling skips much of the decay, said in words."""
+    skipped = seg.t_start - seg.t_stop - 1.0 / seg.f0
+    if seg.stop_from == "start" or seg.band is None or seg.band[0] is None or skipped <= 0:
+        return []
+    total = float(ts[-1]) - seg.t_stop
+    if skipped < 0.25 * total:
+        return []
+    given = "given" if opts.fmin is not None else "automatic"
+    return [f"the settling ({seg.settle_s:.3g} s) of the {given} band-pass "
+            f"{seg.band[0]:.4g}..{seg.band[1]:.4g} Hz skips {seg.t_stop:.4g}..{seg.t_start:.4g} s, "
+            f"{100 * skipped / total:.0f}% of the decay analysed: a wider band, or a low-pass "
+            "only (no fmin), keeps the start of the decay"]
+
+
+def _decay_notes(seg: DecaySegment, opts: DecayOptions, ts: np.ndarray, noise: float) -> list:
+    """One sentence per choice the defaults made: the mode, the band, the span."""
+    notes = []
+    if seg.passed_over:
+        others = ", ".join(f"{f:.4g}" for f in seg.passed_over)
+        notes.append(f"mode {seg.f0:.4g} Hz: the spectral peak holding the most energy of "
+                     f"the decay (passed over: {others} Hz)")
+    if seg.band is not None and (opts.fmin is None or opts.fmax is None):
+        band = (f"low-pass {seg.band[1]:.4g} Hz" if seg.band[0] is None
+                else f"band-pass {seg.band[0]:.4g}..{seg.band[1]:.4g} Hz")
+        notes.append(f"filter: {band} (zero phase) around the mode at {seg.f0:.4g} Hz")
+    end = float(ts[-1])
+    if np.isfinite(noise):
+        level = f"{opts.noise_factor:g} x the in-band noise {noise:.3g} ({seg.noise_from})"
+        reason = (f"where its envelope falls to {level}" if seg.noise_stop
+                  else f"the end of the record, still above {level}")
+        notes.append(f"decay followed from {float(ts[0]):.4g} to {end:.4g} s: {reason}")
+    return notes
 
 
 def _one_mode_fit(ts: np.ndarray, y: np.ndarray, f0: float, zeta: float) -> DampedSineFit | None:
@@ -1656,20 +1714,138 @@ def _amplitude_trend(z: np.ndarray, zs: np.ndarray, amp: np.ndarray) -> dict:
             "regressor": name, "slope": slope, "slope_std": slope_std, "p_value": p}
 
 
-def _decay_warnings(zeta: float, zeta_std: float, fit: Any, amp_dep: dict) -> list[str]:
+@dataclass
+class EnvelopeFit:
+    """Damping from a straight line through the log of the Hilbert envelope.
+
+    Attributes
+    ----------
+    zeta, zeta_std : float
+        ``sigma / sqrt(sigma^2 + wd^2)`` and its std (delete-a-block jackknife
+        over contiguous stretches of the decay: the envelope's errors are
+        correlated over cycles).
+    sigma : float
+        Decay rate (1/s).
+    t_start, t_end : float
+        Span fitted (s): the segment less one period at each end (the
+        Hilbert transform's end effects).
+    """
+
+    zeta: float
+    zeta_std: float
+    sigma: float
+    t_start: float
+    t_end: float
+
+
+def envelope_fit(t: np.ndarray, x: np.ndarray, freq_hz: float) -> EnvelopeFit | None:
+    """Damping of a decay ``x(t)`` (filtered, offset removed) from its Hilbert envelope.
+
+    The independent cross-check of the decrement and of the damped-sine fit:
+    it uses every sample, not the peaks, and assumes no waveform. None where
+    the segment is shorter than four periods.
+
+    Examples
+    --------
+    >>> t = np.arange(4000) / 200.0
+    >>> x = np.exp(-0.03 * 2 * np.pi * 1.5 * t) * np.cos(2 * np.pi * 1.5 * t)
+    >>> round(envelope_fit(t, x, 1.5).zeta, 3)
+    0.03
+    """
+    from scipy import signal
+
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    fs = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    per = int(round(fs / freq_hz)) if freq_hz > 0 and fs > 0 else 0
+    if per < 2 or x.size < 4 * per:
+        return None
+    env = np.abs(signal.hilbert(x))
+    keep = slice(per, x.size - per)
+    step = max(1, per // 4)
+    tt, le = t[keep][::step], np.log(np.maximum(env[keep][::step], 1e-300))
+    if tt.size < 6:
+        return None
+    wd = TWO_PI * freq_hz
+
+    def zeta_of(sel):
+        sigma = -np.polyfit(tt[sel], le[sel], 1)[0]
+        return sigma / math.hypot(sigma, wd), sigma
+
+    z, sigma = zeta_of(np.ones(tt.size, dtype=bool))
+    n_cyc = (tt[-1] - tt[0]) * freq_hz
+    g = int(min(20, max(4, n_cyc // 2)))
+    blocks = np.array_split(np.arange(tt.size), g)
+    zj = []
+    for b in blocks:
+        sel = np.ones(tt.size, dtype=bool)
+        sel[b] = False
+        if np.count_nonzero(sel) >= 4:
+            zj.append(zeta_of(sel)[0])
+    zj = np.asarray(zj)
+    z_std = float(math.sqrt((zj.size - 1) / zj.size * np.sum((zj - zj.mean()) ** 2))) \
+        if zj.size >= 3 else float("nan")
+    return EnvelopeFit(zeta=float(z), zeta_std=z_std, sigma=float(sigma),
+                       t_start=float(tt[0]), t_end=float(tt[-1]))
+
+
+#: Relative floors of the cross-checks (known small biases between the methods:
+#: peak interpolation, filter transients), beside 1.96 combined sigma.
+CHECK_FLOOR = {"zeta": 0.05, "freq_hz": 0.002}
+
+
+def _check(name: str, quantity: str, x: float, sx: float, y: float, sy: float) -> dict | None:
+    """One cross-check row (COMMON contract 3), None where either value is missing."""
+    if not (np.isfinite(x) and np.isfinite(y)):
+        return None
+    sd = math.hypot(sx if np.isfinite(sx) else 0.0, sy if np.isfinite(sy) else 0.0)
+    agrees = bool(abs(x - y) <= max(1.96 * sd, CHECK_FLOOR[quantity] * abs(x)))
+    return {"check": name, "quantity": quantity, "value": float(x),
+            "std": float(sx) if np.isfinite(sx) else None, "other": float(y),
+            "other_std": float(sy) if np.isfinite(sy) else None, "agrees": agrees}
+
+
+def _cross_checks(zeta: float, zeta_std: float, freq: float, freq_std: float, fit: Any,
+                  env: Any) -> list[dict]:
+    """Log decrement against the damped-sine fit and the envelope fit."""
+    rows = []
+    if fit is not None:
+        rows.append(_check("log decrement vs damped-sine fit", "zeta", zeta, zeta_std,
+                           fit.zeta, fit.zeta_std))
+        if np.isfinite(freq) and hasattr(fit, "freq_hz"):
+            rows.append(_check("log decrement vs damped-sine fit", "freq_hz", freq, freq_std,
+                               fit.freq_hz, getattr(fit, "freq_std_hz", float("nan"))))
+    if env is not None:
+        rows.append(_check("log decrement vs envelope fit", "zeta", zeta, zeta_std,
+                           env.zeta, env.zeta_std))
+    return [r for r in rows if r is not None]
+
+
+def _check_warning(c: dict) -> str:
+    unit = " Hz" if c["quantity"] == "freq_hz" else ""
+    name = "frequency" if c["quantity"] == "freq_hz" else "zeta"
+    a, b = c["check"].split(" vs ")
+
+    def pm(v, s):
+        return f"{v:.5g}" + (f" ± {s:.2g}" if s is not None else "")
+
+    return (f"{a} ({name} {pm(c['value'], c['std'])}{unit}) and {b} ({name} "
+            f"{pm(c['other'], c['other_std'])}{unit}) disagree by more than 1.96 combined "
+            f"sigma and {100 * CHECK_FLOOR[c['quantity']]:g}%: check the band, the start "
+            "and the end of the decay (a second mode beating, a record too short, damping "
+            "that changes with amplitude)")
+
+
+def _decay_warnings(zeta: float, zeta_std: float, fit: Any, amp_dep: dict,
+                    checks: list | None = None) -> list[str]:
     """Doubts about a decay estimate, in words (empty when there are none)."""
     out = []
     if not zeta > 0:
         out.append(f"negative damping (zeta {zeta:.4g}): the response grows, this is no "
                    "free decay (still excited, or unstable)")
-    zf = fit.zeta if fit is not None else float("nan")
-    if np.isfinite(zf) and np.isfinite(zeta):
-        sd = math.hypot(zeta_std if np.isfinite(zeta_std) else 0.0,
-                        fit.zeta_std if np.isfinite(fit.zeta_std) else 0.0)
-        if abs(zf - zeta) > max(3.0 * sd, 0.1 * abs(zeta)):
-            out.append(f"decrement (zeta {zeta:.4g}) and damped-sine fit (zeta {zf:.4g}) "
-                       f"disagree by more than 3 sigma and 10%: check the band and the "
-                       "start of the decay")
+    if checks is None:
+        checks = _cross_checks(zeta, zeta_std, float("nan"), float("nan"), fit, None)
+    out += [_check_warning(c) for c in checks if not c["agrees"]]
     if amp_dep.get("one_exponential") is False:
         out.append(amp_dep["statement"])
     return out
