@@ -1454,7 +1454,7 @@ def _span_warnings(seg: DecaySegment, opts: DecayOptions, ts: np.ndarray) -> lis
     if seg.stop_from == "start" or seg.band is None or seg.band[0] is None or skipped <= 0:
         return []
     total = float(ts[-1]) - seg.t_stop
-    if skipped < 0.25 * total:
+    if skipped < 0.1 * total:
         return []
     given = "given" if opts.fmin is not None else "automatic"
     return [f"the settling ({seg.settle_s:.3g} s) of the {given} band-pass "
