@@ -29,13 +29,31 @@ Pitfalls handled
   (at the stop of the input and at the end of the record) are trimmed by the
   measured settling time of the filter's impulse response.
 * Noise lifting late peaks: the segment ends where the filtered envelope
-  falls to ``noise_factor`` (20) times the in-band noise level.
+  falls to ``noise_factor`` (20) times the in-band noise level. The noise is
+  measured where the signal is not -- the spectrum of the decay away from the
+  mode, through the filter -- or, where higher, the floor the envelope settles
+  on at the end of the record (the turbulence response of the mode), taken only
+  where the envelope really is flat there: a decay whose damping falls with its
+  amplitude slows down like one reaching a floor, but goes on falling, and is
+  followed as far as it stays above the noise.
+* A higher mode with a larger initial acceleration that dies in a fraction of
+  a second (a root accelerometer): the mode analysed is the spectral peak
+  holding the most energy of the decay (``notes`` names the peaks passed over).
+* Damping that changes with amplitude: ``amplitude_dependence`` regresses the
+  damping of every amplitude window on the amplitude and says whether the
+  trend is significant.
+* Self-checks: the decrement against a damped-sine fit and a Hilbert-envelope
+  fit of the same segment, always computed, in ``checks``; a disagreement
+  beyond 1.96 combined sigma (and 5 %) is a warning.
 * Turbulence still acting in the decay: the mode's random response is
   correlated over as many cycles as the decay lasts, so the scatter about the
   ln-amplitude line hides most of its effect, and a one-mode fit absorbs most
   of it too. ``zeta_std`` propagates a model of the disturbance (mode response
   plus filtered noise) whose levels are matched to the fit residual with that
-  absorption accounted for (see :func:`_disturbance_model`).
+  absorption accounted for (see :func:`_disturbance_model`). The same model
+  gives ``freq_std_hz``: the disturbance moves each peak in time by its rate
+  over the peak's curvature, and those shifts are correlated over cycles as
+  the rate is, which a straight line through the peak times ignores.
 """
 
 from __future__ import annotations
@@ -775,7 +793,8 @@ class DecayOptions(OptionSet):
         Butterworth order of the band-pass (applied forward and backward).
     noise_factor : float
         The segment ends where the smoothed envelope falls to this many times
-        the in-band noise level.
+        the in-band noise level (measured from the spectrum away from the
+        mode, or the floor the envelope settles on, where that is higher).
     """
 
     input: str | None = None
@@ -1149,7 +1168,11 @@ class DecayResult(Result):
     n_peaks : int
         Peaks used (both signs).
     freq_hz, freq_std_hz : float
-        Damped frequency from the peak spacing (Hz).
+        Damped frequency from the peak spacing (Hz) -- the truth it estimates
+        is ``omega_d / 2 pi`` -- and its std: the straight-line fit's, or
+        where larger the disturbance model propagated to the peak times
+        (:func:`_propagated_freq_std`; ``params["freq_std_from"]`` says which,
+        ``params["freq_std_regression"]`` keeps the fit's).
     freq_natural_hz : float
         ``freq_hz / sqrt(1 - zeta^2)``.
     t_stop, t_start, t_end : float

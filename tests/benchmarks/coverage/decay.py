@@ -4,7 +4,9 @@ Each draw is a new dwell-then-stop record with new true parameters: natural
 frequency 1-20 Hz, zeta 0.3-8 % (log-uniform), SNR 20-50 dB (first peak against
 the white measurement noise), a record that ends after 1.5-8 decay time constants
 (some still ringing), a DC offset, and in 40 % of the draws a second, weaker mode
-(2.6-5x the frequency, 5-30 % of the amplitude). ``freq_hz`` of a log decrement is
+(2.6-5x the frequency, 5-30 % of the amplitude), and in a third of them the
+random response of the mode to turbulence going on through the decay (rms 0.3-3 %
+of the first peak, as on a wind-tunnel dwell). ``freq_hz`` of a log decrement is
 the damped frequency of the decay, so its truth is ``fn sqrt(1 - zeta^2)``.
 """
 
@@ -43,6 +45,15 @@ def draw(rng: np.random.Generator) -> tuple[sysid.Record, float, float]:
         a2 = rng.uniform(0.05, 0.3)
         y = y + np.where(free, a2 * np.exp(-z2 * w2 * tau) * np.sin(w2 * math.sqrt(1 - z2**2) * tau
                                                                    + rng.uniform(0, 6.3)), 0.0)
+    if rng.random() < 1.0 / 3.0:
+        # a wind-tunnel dwell: turbulence keeps exciting the mode through the decay
+        # (its random response, rms 0.3-3 % of the first peak; exact discretisation)
+        from scipy import signal
+
+        p = np.exp((-z * wn + 1j * wd) / fs)
+        w = signal.lfilter([1.0], [1.0, -2 * p.real, abs(p) ** 2],
+                           rng.standard_normal(n + int(5 * tau_c * fs) + 100))[-n:]
+        y = y + float(np.exp(rng.uniform(math.log(0.003), math.log(0.03)))) * w / np.std(w)
     noise = 10 ** (-snr_db / 20.0) / math.sqrt(2.0)
     y = y + rng.uniform(-2.0, 2.0) + noise * rng.standard_normal(n)
     u = np.where(free, 0.0, np.sin(wd * tau)) + 1e-3 * rng.standard_normal(n)
