@@ -176,7 +176,7 @@ def _dominant_mode(x: np.ndarray, fs: float, fmin: float, fmax: float) -> tuple[
 
 
 def _neighbour_modes(x: np.ndarray, fs: float, f0: float, f_floor: float):
-    """Nearest spectral peaks below ``f0 / 1.25`` and within ``1.25 f0 .. 2.5 f0``
+    """Nearest spectral peaks below ``f0 / 1.25`` and within ``1.25 f0 .. 6 f0``
     whose prominence exceeds 10% of the peak at ``f0`` and which stand 6x
     above the median of the spectrum (None where there is none)."""
     from scipy import signal
@@ -196,7 +196,9 @@ def _neighbour_modes(x: np.ndarray, fs: float, f0: float, f_floor: float):
     fp = freq[pk]
     fp = fp[np.abs(fp - f0) > 4.0 * fs / n]    # resolved from the main lobe
     below = fp[(fp > f_floor) & (fp < f0 / 1.25)]
-    above = fp[(fp > 1.25 * f0) & (fp < 2.5 * f0)]
+    # up to 6 f0: a mode just above the default low-pass edge (2.5 f0) passes it
+    # half-attenuated
+    above = fp[(fp > 1.25 * f0) & (fp < 6.0 * f0)]
     return (float(below.max()) if below.size else None,
             float(above.min()) if above.size else None)
 
@@ -784,7 +786,7 @@ class DecayOptions(OptionSet):
         Band-pass edges (Hz). Default: a low-pass at ``2.5 f0`` (``f0`` the
         decay's dominant frequency) and no high-pass, the offset being
         subtracted instead; where another mode shows in the decay's spectrum
-        below ``f0/1.25`` or in ``1.25 f0 .. 2.5 f0``, the edge on that side
+        below ``f0/1.25`` or in ``1.25 f0 .. 6 f0``, the edge on that side
         goes to the geometric mean of the two frequencies. Give both for a
         narrow band when two modes are closer than that.
     filter : bool
@@ -913,7 +915,7 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
         auto_lo = math.sqrt(f_lo * f0) if f_lo is not None and used is not None else None
         if used is not None:
             used["auto_highpass"] = auto_lo is not None and fmin is None
-        auto_hi = math.sqrt(f_hi * f0) if f_hi is not None else 2.5 * f0
+        auto_hi = min(math.sqrt(f_hi * f0), 2.5 * f0) if f_hi is not None else 2.5 * f0
         band = (fmin if fmin is not None else auto_lo,
                 fmax if fmax is not None else min(auto_hi, 0.9 * nyq))
         if band[0] is not None:
@@ -953,8 +955,13 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
     # the noise where the signal is not (the spectrum away from the mode), or
     # the floor the envelope settles on where it really does (turbulence
     # response of the mode, which the spectrum attributes to the mode)
-    noise_sp = _spectral_noise(y[usable] - offset, fs, f0, sos,
-                               _rough_decay_rate(t[usable], env[usable]))
+    rate = _rough_decay_rate(t[usable], env[usable])
+    if used is not None and used.get("auto_highpass") and settle * rate > 1.0:
+        raise EstimationError(
+            f"decay of {where}: the settling ({settle:.3g} s) of the automatic high-pass at "
+            f"{band[0]:.3g} Hz outlasts the decay's time constant ({1.0 / rate:.3g} s)"
+        )
+    noise_sp = _spectral_noise(y[usable] - offset, fs, f0, sos, rate)
     noise_env = _noise_floor(t[usable], env[usable], f0)
     noise, noise_from = noise_sp, "spectrum away from the mode"
     if np.isfinite(noise_env) and not noise_env <= noise_sp:
@@ -1578,7 +1585,8 @@ def _decrement_std(pk: _PeakFit, pt: np.ndarray, pa: np.ndarray, fit: DampedSine
     # the regression's standard error misses disturbance correlated over
     # cycles (turbulence); propagate the disturbance, measured from the fit
     # residual and corrected for what the fit absorbed, where larger
-    delta_std, zeta_std, std_from = pk.delta_std, pk.zeta_std, "regression"
+    k = _small_sample_factor(pk.design.shape[0] - pk.design.shape[1])
+    delta_std, zeta_std, std_from = k * pk.delta_std, k * pk.zeta_std, "regression"
     dist = None
     if fit is not None:
         dist = _disturbance_model(fit, ts, x - fit.model(ts), fs,
@@ -1590,13 +1598,25 @@ def _decrement_std(pk: _PeakFit, pt: np.ndarray, pa: np.ndarray, fit: DampedSine
     return delta_std, zeta_std, std_from, dist
 
 
+def _small_sample_factor(dof: int) -> float:
+    """``t_0.95(dof) / z_0.95``: a regression std estimated from few residuals
+    scaled so that ±1.645 of it is the 90 % interval (Student t)."""
+    from scipy import stats
+
+    if dof < 1:
+        return float("nan")
+    return float(stats.t.ppf(0.95, dof) / stats.norm.ppf(0.95))
+
+
 def _freq_std(pk: _PeakFit, pt: np.ndarray, pa: np.ndarray, dist: Any) -> tuple[float, str]:
-    """The damped frequency's std: the peak-time regression's, or the propagated
-    disturbance where larger (consecutive peak times share the disturbance)."""
+    """The damped frequency's std: the peak-time regression's (Student-t scaled
+    for few peaks), or the propagated disturbance where larger (consecutive peak
+    times share the disturbance)."""
+    reg = pk.freq_std_hz * _small_sample_factor(pt.size - 2)
     f_prop = _propagated_freq_std(pk, pt, pa, dist) if dist is not None else float("nan")
-    if np.isfinite(f_prop) and not f_prop <= pk.freq_std_hz:
+    if np.isfinite(f_prop) and not f_prop <= reg:
         return f_prop, "disturbance propagation"
-    return pk.freq_std_hz, "regression"
+    return reg, "regression"
 
 
 def _decrement_params(opts: DecayOptions, seg: DecaySegment, pk: _PeakFit, fs: float,
