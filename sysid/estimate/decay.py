@@ -29,13 +29,31 @@ Pitfalls handled
   (at the stop of the input and at the end of the record) are trimmed by the
   measured settling time of the filter's impulse response.
 * Noise lifting late peaks: the segment ends where the filtered envelope
-  falls to ``noise_factor`` (20) times the in-band noise level.
+  falls to ``noise_factor`` (20) times the in-band noise level. The noise is
+  measured where the signal is not -- the spectrum of the decay away from the
+  mode, through the filter -- or, where higher, the floor the envelope settles
+  on at the end of the record (the turbulence response of the mode), taken only
+  where the envelope really is flat there: a decay whose damping falls with its
+  amplitude slows down like one reaching a floor, but goes on falling, and is
+  followed as far as it stays above the noise.
+* A higher mode with a larger initial acceleration that dies in a fraction of
+  a second (a root accelerometer): the mode analysed is the spectral peak
+  holding the most energy of the decay (``notes`` names the peaks passed over).
+* Damping that changes with amplitude: ``amplitude_dependence`` regresses the
+  damping of every amplitude window on the amplitude and says whether the
+  trend is significant.
+* Self-checks: the decrement against a damped-sine fit and a Hilbert-envelope
+  fit of the same segment, always computed, in ``checks``; a disagreement
+  beyond 1.96 combined sigma (and 5 %) is a warning.
 * Turbulence still acting in the decay: the mode's random response is
   correlated over as many cycles as the decay lasts, so the scatter about the
   ln-amplitude line hides most of its effect, and a one-mode fit absorbs most
   of it too. ``zeta_std`` propagates a model of the disturbance (mode response
   plus filtered noise) whose levels are matched to the fit residual with that
-  absorption accounted for (see :func:`_disturbance_model`).
+  absorption accounted for (see :func:`_disturbance_model`). The same model
+  gives ``freq_std_hz``: the disturbance moves each peak in time by its rate
+  over the peak's curvature, and those shifts are correlated over cycles as
+  the rate is, which a straight line through the peak times ignores.
 """
 
 from __future__ import annotations
@@ -56,10 +74,12 @@ __all__ = [
     "DecaySegment",
     "DecayResult",
     "DampedSineFit",
+    "EnvelopeFit",
     "DampingComparison",
     "decay_segment",
     "log_decrement",
     "damped_sine_fit",
+    "envelope_fit",
     "compare_damping",
     "zeta_from_decrement",
 ]
@@ -97,14 +117,23 @@ def _where(record: Record, channel: str) -> str:
 
 
 def _dominant_frequency(x: np.ndarray, fs: float, fmin: float, fmax: float) -> float:
-    """Frequency of the dominant mode of a decay in [fmin, fmax], interpolated.
+    """Frequency of the dominant mode of a decay in [fmin, fmax] (see :func:`_dominant_mode`)."""
+    return _dominant_mode(x, fs, fmin, fmax)[0]
 
-    The dominant mode is the one with the largest amplitude in the decay,
-    not the tallest periodogram peak: a decaying sine of amplitude ``A`` and
-    decay rate ``sigma`` peaks at ``A / (2 sigma)``, so a weaker, lightly
-    damped higher mode can stand taller. Each peak (10% of the tallest or
-    more) is scored by its height times its half-power width (``sigma /
-    pi``), i.e. by its amplitude.
+
+def _dominant_mode(x: np.ndarray, fs: float, fmin: float, fmax: float) -> tuple[float, list]:
+    """Frequency of the mode that dominates a decay in [fmin, fmax], interpolated,
+    and the frequencies of the other clear peaks passed over.
+
+    The dominant mode is the one with the most energy in the decay, not the
+    tallest periodogram peak nor the largest initial amplitude: a decaying
+    sine of amplitude ``A`` and decay rate ``sigma`` peaks at ``A / (2 sigma)``
+    with a half-power width ``sigma / pi``, so a weaker, lightly damped higher
+    mode can stand taller, and a higher mode with a larger initial
+    acceleration that dies in a few tenths of a second holds little of the
+    decay. Each peak (10% of the tallest or more) is scored by its energy,
+    height squared times half-power width (``A^2 / (4 sigma)``, the integral
+    of its power; resolution-limited for a decay that outlasts the record).
     """
     from scipy.signal import find_peaks
 
@@ -114,11 +143,12 @@ def _dominant_frequency(x: np.ndarray, fs: float, fmin: float, fmax: float) -> f
     freq = np.fft.rfftfreq(nfft, 1.0 / fs)
     sel = np.flatnonzero((freq >= fmin) & (freq <= fmax))
     if sel.size < 3:
-        return float("nan")
+        return float("nan"), []
     k = sel[np.argmax(spec[sel])]
     pk, _ = find_peaks(spec[sel], prominence=0.1 * spec[k])
+    others: list = []
     if pk.size > 1:
-        def amplitude(j):
+        def energy(j):
             lvl = spec[j] / math.sqrt(2.0)
             lo = j
             while lo > 0 and spec[lo - 1] >= lvl:
@@ -126,25 +156,27 @@ def _dominant_frequency(x: np.ndarray, fs: float, fmin: float, fmax: float) -> f
             hi = j
             while hi < spec.size - 1 and spec[hi + 1] >= lvl:
                 hi += 1
-            return spec[j] * (hi - lo + 1)
+            return spec[j] ** 2 * (hi - lo + 1)
 
         # switch only to a clear winner standing well out of the noise
         floor = 6.0 * float(np.median(spec[sel]))
-        ref = 1.5 * amplitude(k)
-        cands = [(amplitude(j), j) for j in sel[pk] if j != k and spec[j] > floor]
-        cands = [c for c in cands if c[0] > ref]
+        ref = 1.5 * energy(k)
+        clear = [j for j in sel[pk] if j != k and spec[j] > floor]
+        cands = [(energy(j), j) for j in clear if energy(j) > ref]
         if cands:
+            others.append(float(freq[k]))
             k = max(cands)[1]
+        others += [float(freq[j]) for j in clear if j != k]
     if 0 < k < spec.size - 1:
         y0, y1, y2 = np.log(spec[k - 1 : k + 2] + 1e-300)
         den = y0 - 2 * y1 + y2
         p = 0.5 * (y0 - y2) / den if den != 0 else 0.0
-        return float((k + np.clip(p, -0.5, 0.5)) * fs / nfft)
-    return float(freq[k])
+        return float((k + np.clip(p, -0.5, 0.5)) * fs / nfft), sorted(others)
+    return float(freq[k]), sorted(others)
 
 
 def _neighbour_modes(x: np.ndarray, fs: float, f0: float, f_floor: float):
-    """Nearest spectral peaks below ``f0 / 1.25`` and within ``1.25 f0 .. 2.5 f0``
+    """Nearest spectral peaks below ``f0 / 1.25`` and within ``1.25 f0 .. 6 f0``
     whose prominence exceeds 10% of the peak at ``f0`` and which stand 6x
     above the median of the spectrum (None where there is none)."""
     from scipy import signal
@@ -164,7 +196,9 @@ def _neighbour_modes(x: np.ndarray, fs: float, f0: float, f_floor: float):
     fp = freq[pk]
     fp = fp[np.abs(fp - f0) > 4.0 * fs / n]    # resolved from the main lobe
     below = fp[(fp > f_floor) & (fp < f0 / 1.25)]
-    above = fp[(fp > 1.25 * f0) & (fp < 2.5 * f0)]
+    # up to 6 f0: a mode just above the default low-pass edge (2.5 f0) passes it
+    # half-attenuated
+    above = fp[(fp > 1.25 * f0) & (fp < 6.0 * f0)]
     return (float(below.max()) if below.size else None,
             float(above.min()) if above.size else None)
 
@@ -229,7 +263,77 @@ def _noise_floor(t: np.ndarray, env: np.ndarray, f0: float) -> float:
     # the floor is reached only if the decay falls well under it in the record
     if sigma <= 0 or ln_a2 - 2.0 * sigma * tt[-1] > ln_n2 - math.log(4.0):
         return float("nan")
+    if not _floor_is_flat(tt, le, ln_a2, sigma, ln_n2, f0):
+        return float("nan")
     return float(math.exp(0.5 * ln_n2) / math.sqrt(2.0))
+
+
+def _floor_is_flat(tt: np.ndarray, le: np.ndarray, ln_a2: float, sigma: float,
+                   ln_n2: float, f0: float) -> bool:
+    """Whether the envelope really lies on a floor at the end of the record: the
+    part after the fitted decay has fallen an e-fold under the floor lasts ten
+    cycles or a tenth of the record, and falls there by less than a third. A
+    decay whose damping falls with its amplitude slows down and bends like a
+    decay reaching a floor, but it goes on falling."""
+    t_cross = (ln_a2 - ln_n2) / (2.0 * sigma)
+    tail = tt > t_cross + 1.0 / sigma
+    dur = tt[-1] - (t_cross + 1.0 / sigma)
+    if np.count_nonzero(tail) < 8 or dur < max(10.0 / f0, 0.1 * tt[-1]):
+        return False
+    slope = np.polyfit(tt[tail], le[tail], 1)[0]
+    return bool(-0.5 * slope * dur < math.log(1.5))
+
+
+def _rough_decay_rate(t: np.ndarray, env: np.ndarray) -> float:
+    """Decay rate (1/s) of an envelope from its maximum to where it first falls
+    to a fifth of it (a straight line through ln env); 0 where it does not fall."""
+    i0 = int(np.argmax(env))
+    below = np.flatnonzero(env[i0:] < 0.2 * env[i0])
+    i1 = i0 + (int(below[0]) if below.size else env.size - i0 - 1)
+    if i1 - i0 < 4:
+        return 0.0
+    slope = np.polyfit(t[i0:i1 + 1], np.log(np.maximum(env[i0:i1 + 1], 1e-300)), 1)[0]
+    return float(max(-slope, 0.0))
+
+
+def _spectral_noise(x: np.ndarray, fs: float, f0: float, sos, sigma: float = 0.0) -> float:
+    """In-band noise RMS from the spectrum away from the mode.
+
+    The Welch PSD of the (offset-removed, unfiltered) decay, its median over
+    the filter's pass band outside ``f0 +/- max(2.5 lines, 25%, 1.3 sigma)`` (the median
+    ignores other narrow peaks; corrected for its bias under the chi-square
+    scatter of the averaged periodogram) is the noise density; times the
+    equivalent noise bandwidth of the zero-phase filter (``int |H|^4 df``)
+    it is the noise variance after the filter. The Hann window tapers each
+    segment, so the decay leaks no broadband tail into the lines far from f0.
+    """
+    from scipy import signal
+    from scipy.stats import chi2
+
+    n = x.size
+    # about eight averages, the resolution between f0 / 16 and f0 / 4
+    nper = int(min(max(n // 4, 4.0 * fs / f0, 32), 16.0 * fs / f0, max(n // 2, 8)))
+    if n < 16 or nper < 8:
+        return float("nan")
+    f, pxx = signal.welch(x - np.mean(x), fs, window="hann", nperseg=nper,
+                          noverlap=nper // 2, detrend="constant")
+    if sos is not None:
+        _, h = signal.sosfreqz(sos, worN=f, fs=fs)
+        g = np.abs(h) ** 4                       # forward and backward
+    else:
+        g = np.ones_like(f)
+    df = f[1] - f[0]
+    # a Hann-tapered decay of rate sigma leaks (as 1/f^6 in power) out to a few
+    # sigma / (2 pi) of f0, a heavily damped one over much of the band
+    excl = max(2.5 * df, 0.25 * f0, 1.3 * sigma)
+    away = (g >= 0.25) & (np.abs(f - f0) > excl) & (f >= min(f0 / 4, 4 * df))
+    away &= f < 0.49 * fs
+    if np.count_nonzero(away) < 3:
+        return float("nan")
+    k_avg = max(1, (n - nper) // (nper // 2) + 1)
+    density = float(np.median(pxx[away])) / (chi2.median(2 * k_avg) / (2 * k_avg))
+    enbw = float(np.sum(g) * df)
+    return math.sqrt(density * enbw) if density > 0 else float("nan")
 
 
 def _find_peaks(x: np.ndarray, fs: float, f0: float) -> tuple[np.ndarray, np.ndarray]:
@@ -361,6 +465,31 @@ def _propagated_delta_std(pk: _PeakFit, times: np.ndarray, amps: np.ndarray,
     return math.sqrt(var) if var > 0 else float("nan")
 
 
+def _propagated_freq_std(pk: _PeakFit, times: np.ndarray, amps: np.ndarray,
+                         dist: "_Disturbance") -> float:
+    """Standard error of the damped frequency (from the peak times) under the disturbance.
+
+    A disturbance ``n`` moves the peak of ``a_i cos(w t)`` by ``n'(t_i) / (a_i w^2)``;
+    the errors of successive peak times are correlated as the derivative of the
+    disturbance is (``-R''`` of its autocovariance), which the straight-line fit
+    to the peak times ignores. ``Var(period) = c' S c`` with ``c`` the slope row
+    of that fit and ``S_ij = Cov(n'(t_i), n'(t_j)) / (a_i a_j w^4)``.
+    """
+    if times.size < 4 or dist is None:
+        return float("nan")
+    half = 2.0 * pk.cycles
+    X = np.column_stack([half, np.ones_like(half)])
+    c = np.linalg.pinv(X)[0]
+    lag = np.abs(times[:, None] - times[None, :])
+    R = dist.derivative_cov(lag)
+    w = 2.0 * math.pi * pk.freq_hz
+    g = np.sign(amps) / (np.exp(pk.ln_fit) * w**2)
+    var_half = float(c @ (R * np.outer(g, g)) @ c)
+    if not var_half > 0:
+        return float("nan")
+    return 2.0 * math.sqrt(var_half) * pk.freq_hz**2
+
+
 def _mode_acov(lag: np.ndarray, sigma: float, wd: float) -> np.ndarray:
     """Autocorrelation (1 at lag 0) of a mode's stationary response to white force."""
     lag = np.abs(lag)
@@ -429,6 +558,25 @@ class _Disturbance:
     @property
     def noise_rms(self) -> float:
         return math.sqrt(max(self.noise_var, 0.0))
+
+    def derivative_cov(self, lag_s: np.ndarray) -> np.ndarray:
+        """Autocovariance of the disturbance's rate: the mode part exactly (the
+        velocity of a mode under white force), the noise part as the central
+        difference over one sample each side that a three-point peak
+        interpolation sees."""
+        lag = np.abs(np.asarray(lag_s, dtype=float))
+        wn2 = self.sigma**2 + self.wd**2
+        mode = wn2 * np.exp(-self.sigma * lag) * (np.cos(self.wd * lag)
+                                                  - self.sigma / self.wd * np.sin(self.wd * lag))
+        k = np.rint(lag * self.fs).astype(int)
+        kv = self.noise_acov
+
+        def r(j):
+            j = np.abs(j)
+            return np.where(j < kv.size, kv[np.minimum(j, kv.size - 1)], 0.0)
+
+        noise = (2.0 * r(k) - r(k + 2) - r(k - 2)) * self.fs**2 / 4.0
+        return self.mode_var * mode + self.noise_var * noise
 
     def cov(self, lag_s: np.ndarray) -> np.ndarray:
         k = np.rint(np.asarray(lag_s) * self.fs).astype(int)
@@ -522,8 +670,16 @@ class DecaySegment:
     offset : float
         Offset of the response (its unit), from the tail of the record.
     noise_level : float
-        RMS of the filtered response once the decay has died out (nan when
-        the record ends before the decay reaches its noise floor).
+        In-band noise RMS after the filter: from the spectrum away from the
+        mode, or the floor the envelope settles on where that is higher (nan
+        when neither can be measured).
+    noise_from : str
+        ``"spectrum away from the mode"`` or ``"floor of the envelope"``.
+    passed_over : list of float
+        Other clear spectral peaks (Hz) of the decay, not chosen as its mode.
+    noise_stop : bool
+        Whether the segment ends where the envelope meets the noise rule
+        (False: at the end of the record).
     stop_from : str
         ``"input:<name>"``, ``"envelope"`` or ``"start"``.
     settle_s : float
@@ -542,6 +698,9 @@ class DecaySegment:
     settle_s: float
     filtered_signal: np.ndarray = field(repr=False, default_factory=lambda: np.empty(0))
     sos: Any = field(repr=False, default=None)
+    noise_from: str = ""
+    passed_over: list = field(default_factory=list)
+    noise_stop: bool = False
 
     def filtered(self, y: np.ndarray, offset: float) -> np.ndarray:
         """``y - offset`` through the segment's zero-phase filter."""
@@ -627,7 +786,7 @@ class DecayOptions(OptionSet):
         Band-pass edges (Hz). Default: a low-pass at ``2.5 f0`` (``f0`` the
         decay's dominant frequency) and no high-pass, the offset being
         subtracted instead; where another mode shows in the decay's spectrum
-        below ``f0/1.25`` or in ``1.25 f0 .. 2.5 f0``, the edge on that side
+        below ``f0/1.25`` or in ``1.25 f0 .. 6 f0``, the edge on that side
         goes to the geometric mean of the two frequencies. Give both for a
         narrow band when two modes are closer than that.
     filter : bool
@@ -636,7 +795,8 @@ class DecayOptions(OptionSet):
         Butterworth order of the band-pass (applied forward and backward).
     noise_factor : float
         The segment ends where the smoothed envelope falls to this many times
-        the in-band noise level.
+        the in-band noise level (measured from the spectrum away from the
+        mode, or the floor the envelope settles on, where that is higher).
     """
 
     input: str | None = None
@@ -740,7 +900,7 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
         if np.isfinite(fd):
             lo, hi = fd / 1.5, min(fd * 1.5, 0.45 * fs)
     seg0 = y[t >= t_stop] if t_stop is not None else y
-    f0 = _dominant_frequency(seg0, fs, lo, hi)
+    f0, passed_over = _dominant_mode(seg0, fs, lo, hi)
     if not np.isfinite(f0):
         raise EstimationError(f"{where}: no spectral peak between {lo:g} and {hi:g} Hz")
     # zero-phase Butterworth filter around the mode. The default is a
@@ -755,7 +915,7 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
         auto_lo = math.sqrt(f_lo * f0) if f_lo is not None and used is not None else None
         if used is not None:
             used["auto_highpass"] = auto_lo is not None and fmin is None
-        auto_hi = math.sqrt(f_hi * f0) if f_hi is not None else 2.5 * f0
+        auto_hi = min(math.sqrt(f_hi * f0), 2.5 * f0) if f_hi is not None else 2.5 * f0
         band = (fmin if fmin is not None else auto_lo,
                 fmax if fmax is not None else min(auto_hi, 0.9 * nyq))
         if band[0] is not None:
@@ -792,12 +952,26 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
             f"decay of {where} too short: {t_start:.4g}..{t_last:.4g} s after skipping "
             f"the stop transient and the filter settling ({settle:.3g} s)"
         )
-    noise = _noise_floor(t[usable], env[usable], f0)
-    t_end = t_last
+    # the noise where the signal is not (the spectrum away from the mode), or
+    # the floor the envelope settles on where it really does (turbulence
+    # response of the mode, which the spectrum attributes to the mode)
+    rate = _rough_decay_rate(t[usable], env[usable])
+    if used is not None and used.get("auto_highpass") and settle * rate > 1.0:
+        raise EstimationError(
+            f"decay of {where}: the settling ({settle:.3g} s) of the automatic high-pass at "
+            f"{band[0]:.3g} Hz outlasts the decay's time constant ({1.0 / rate:.3g} s)"
+        )
+    noise_sp = _spectral_noise(y[usable] - offset, fs, f0, sos, rate)
+    noise_env = _noise_floor(t[usable], env[usable], f0)
+    noise, noise_from = noise_sp, "spectrum away from the mode"
+    if np.isfinite(noise_env) and not noise_env <= noise_sp:
+        noise, noise_from = noise_env, "floor of the envelope"
+    t_end, noise_stop = t_last, False
     if np.isfinite(noise):
         below = np.flatnonzero(usable & (env < noise_factor * noise))
         if below.size:
             t_end = float(t[below[0]])
+            noise_stop = True
         if t_end < t_start + 1.0 / f0:
             raise EstimationError(
                 f"no decay above the noise floor in {where} after t={t_start:.4g} s: the "
@@ -811,7 +985,8 @@ def _decay_segment(record: Record, channel: str, opts: DecayOptions | None = Non
     return DecaySegment(
         channel=channel, t_stop=float(t_stop), t_start=float(t_start), t_end=float(t_end),
         f0=float(f0), band=band, offset=offset, noise_level=noise, stop_from=stop_from,
-        settle_s=float(settle), filtered_signal=yf, sos=sos,
+        settle_s=float(settle), filtered_signal=yf, sos=sos, noise_from=noise_from,
+        passed_over=passed_over, noise_stop=noise_stop,
     )
 
 
@@ -1000,7 +1175,11 @@ class DecayResult(Result):
     n_peaks : int
         Peaks used (both signs).
     freq_hz, freq_std_hz : float
-        Damped frequency from the peak spacing (Hz).
+        Damped frequency from the peak spacing (Hz) -- the truth it estimates
+        is ``omega_d / 2 pi`` -- and its std: the straight-line fit's, or
+        where larger the disturbance model propagated to the peak times
+        (:func:`_propagated_freq_std`; ``params["freq_std_from"]`` says which,
+        ``params["freq_std_regression"]`` keeps the fit's).
     freq_natural_hz : float
         ``freq_hz / sqrt(1 - zeta^2)``.
     t_stop, t_start, t_end : float
@@ -1076,9 +1255,17 @@ class DecayResult(Result):
     #: ``{amplitude, zeta, freq_hz}`` (lists, one entry per amplitude window,
     #: largest amplitude first) and ``statement``; see :func:`amplitude_dependence`.
     amplitude_dependence: dict = field(default_factory=dict)
-    #: What is doubtful about the estimate (negative damping, decrement and
-    #: damped-sine fit disagreeing, damping that changes with amplitude).
+    #: What is doubtful about the estimate (negative damping, a cross-check
+    #: disagreeing, damping that changes with amplitude, a span cut short).
     warnings: list = field(default_factory=list)
+    #: The cross-checks, always computed: decrement vs damped-sine fit (zeta,
+    #: frequency) and vs the envelope fit, ``{check, quantity, value, std, other,
+    #: other_std, agrees}``.
+    checks: list = field(default_factory=list)
+    #: The choices the defaults made (mode, band, span, noise floor), in words.
+    notes: list = field(default_factory=list)
+    #: The Hilbert-envelope fit of the same segment (:func:`envelope_fit`).
+    envelope: Any = None
 
     @property
     def peak_ln_amplitudes(self) -> np.ndarray:
@@ -1130,7 +1317,11 @@ class DecayResult(Result):
             "peaks": [{"t": float(a), "amplitude": float(b)}
                       for a, b in zip(self.peak_times, self.peak_amplitudes)],
             "amplitude_dependence": dict(self.amplitude_dependence),
+            "zeta_envelope": self.envelope.zeta if self.envelope else None,
+            "zeta_envelope_std": self.envelope.zeta_std if self.envelope else None,
             "warnings": list(self.warnings),
+            "checks": [dict(c) for c in self.checks],
+            "notes": list(self.notes),
             "params": {k: v for k, v in self.params.items() if k != "cycles"},
         }
 
@@ -1246,6 +1437,7 @@ def log_decrement(
     pk = _peak_decrement(pt, pa, f0)
     delta_std, zeta_std, std_from, dist = _decrement_std(
         pk, pt, pa, fit, ts, yfs if filter else ys, fs, seg, filter)
+    freq_std, freq_from = _freq_std(pk, pt, pa, dist)
     # unfiltered comparison on the same segment
     ut, ua = _peaks_from(ys - offset, ts, fs, f0)
     if filter and ut.size >= 3:
@@ -1260,16 +1452,21 @@ def log_decrement(
     fn = pk.freq_hz / math.sqrt(1.0 - zeta**2) if abs(zeta) < 1 else float("nan")
     ch = record.channel(channel)
     params = _decrement_params(opts, seg, pk, fs, min_peaks, std_from, dist)
+    params.update(freq_std_from=freq_from, freq_std_regression=pk.freq_std_hz)
     amp_dep = amplitude_dependence(pt, pa, f0)
-    warns = _decay_warnings(zeta, zeta_std, fit, amp_dep)
+    env = envelope_fit(ts, yfs if filter else ys - offset, pk.freq_hz)
+    checks = _cross_checks(zeta, zeta_std, pk.freq_hz, freq_std, fit, env)
+    warns = _decay_warnings(zeta, zeta_std, fit, amp_dep, checks) + _span_warnings(seg, opts, ts)
+    params.update(noise_from=seg.noise_from, mode_passed_over_hz=list(seg.passed_over))
+    notes = _decay_notes(seg, opts, ts, noise)
     return DecayResult(
-        amplitude_dependence=amp_dep, warnings=warns,
+        amplitude_dependence=amp_dep, warnings=warns, checks=checks, notes=notes, envelope=env,
         zeta=zeta, zeta_std=zeta_std, zeta_each=each,
         zeta_each_mean=float(np.mean(each)) if each.size else float("nan"),
         zeta_each_std=float(np.std(each, ddof=1)) if each.size > 1 else float("nan"),
         delta=pk.delta, delta_std=delta_std, delta_n_cycles=pk.delta_n,
         n_cycles=pk.n_cycles, n_peaks=int(pt.size), freq_hz=pk.freq_hz,
-        freq_std_hz=pk.freq_std_hz, freq_natural_hz=float(fn), t_stop=seg.t_stop,
+        freq_std_hz=float(freq_std), freq_natural_hz=float(fn), t_stop=seg.t_stop,
         t_start=float(ts[0]), t_end=float(ts[-1]), peak_times=pt, peak_amplitudes=pa,
         zeta_unfiltered=float(z_unf), zeta_unfiltered_std=float(z_unf_std),
         unfiltered_peak_times=ut, unfiltered_peak_amplitudes=ua, fit=fit, band=seg.band,
@@ -1279,6 +1476,41 @@ def log_decrement(
         peak_ln_fit=pk.ln_fit,
         params=params, provenance=record.provenance,
     )
+
+
+def _span_warnings(seg: DecaySegment, opts: DecayOptions, ts: np.ndarray) -> list[str]:
+    """A band whose settling skips much of the decay, said in words."""
+    skipped = seg.t_start - seg.t_stop - 1.0 / seg.f0
+    if seg.stop_from == "start" or seg.band is None or seg.band[0] is None or skipped <= 0:
+        return []
+    total = float(ts[-1]) - seg.t_stop
+    if skipped < 0.1 * total:
+        return []
+    given = "given" if opts.fmin is not None else "automatic"
+    return [f"the settling ({seg.settle_s:.3g} s) of the {given} band-pass "
+            f"{seg.band[0]:.4g}..{seg.band[1]:.4g} Hz skips {seg.t_stop:.4g}..{seg.t_start:.4g} s, "
+            f"{100 * skipped / total:.0f}% of the decay analysed: a wider band, or a low-pass "
+            "only (no fmin), keeps the start of the decay"]
+
+
+def _decay_notes(seg: DecaySegment, opts: DecayOptions, ts: np.ndarray, noise: float) -> list:
+    """One sentence per choice the defaults made: the mode, the band, the span."""
+    notes = []
+    if seg.passed_over:
+        others = ", ".join(f"{f:.4g}" for f in seg.passed_over)
+        notes.append(f"mode {seg.f0:.4g} Hz: the spectral peak holding the most energy of "
+                     f"the decay (passed over: {others} Hz)")
+    if seg.band is not None and (opts.fmin is None or opts.fmax is None):
+        band = (f"low-pass {seg.band[1]:.4g} Hz" if seg.band[0] is None
+                else f"band-pass {seg.band[0]:.4g}..{seg.band[1]:.4g} Hz")
+        notes.append(f"filter: {band} (zero phase) around the mode at {seg.f0:.4g} Hz")
+    end = float(ts[-1])
+    if np.isfinite(noise):
+        level = f"{opts.noise_factor:g} x the in-band noise {noise:.3g} ({seg.noise_from})"
+        reason = (f"where its envelope falls to {level}" if seg.noise_stop
+                  else f"the end of the record, still above {level}")
+        notes.append(f"decay followed from {float(ts[0]):.4g} to {end:.4g} s: {reason}")
+    return notes
 
 
 def _one_mode_fit(ts: np.ndarray, y: np.ndarray, f0: float, zeta: float) -> DampedSineFit | None:
@@ -1353,7 +1585,8 @@ def _decrement_std(pk: _PeakFit, pt: np.ndarray, pa: np.ndarray, fit: DampedSine
     # the regression's standard error misses disturbance correlated over
     # cycles (turbulence); propagate the disturbance, measured from the fit
     # residual and corrected for what the fit absorbed, where larger
-    delta_std, zeta_std, std_from = pk.delta_std, pk.zeta_std, "regression"
+    k = _small_sample_factor(pk.design.shape[0] - pk.design.shape[1])
+    delta_std, zeta_std, std_from = k * pk.delta_std, k * pk.zeta_std, "regression"
     dist = None
     if fit is not None:
         dist = _disturbance_model(fit, ts, x - fit.model(ts), fs,
@@ -1363,6 +1596,27 @@ def _decrement_std(pk: _PeakFit, pt: np.ndarray, pa: np.ndarray, fit: DampedSine
             delta_std, std_from = d_prop, "disturbance propagation"
             zeta_std = _dzeta_ddelta(pk.delta) * d_prop
     return delta_std, zeta_std, std_from, dist
+
+
+def _small_sample_factor(dof: int) -> float:
+    """``t_0.95(dof) / z_0.95``: a regression std estimated from few residuals
+    scaled so that ±1.645 of it is the 90 % interval (Student t)."""
+    from scipy import stats
+
+    if dof < 1:
+        return float("nan")
+    return float(stats.t.ppf(0.95, dof) / stats.norm.ppf(0.95))
+
+
+def _freq_std(pk: _PeakFit, pt: np.ndarray, pa: np.ndarray, dist: Any) -> tuple[float, str]:
+    """The damped frequency's std: the peak-time regression's (Student-t scaled
+    for few peaks), or the propagated disturbance where larger (consecutive peak
+    times share the disturbance)."""
+    reg = pk.freq_std_hz * _small_sample_factor(pt.size - 2)
+    f_prop = _propagated_freq_std(pk, pt, pa, dist) if dist is not None else float("nan")
+    if np.isfinite(f_prop) and not f_prop <= reg:
+        return f_prop, "disturbance propagation"
+    return reg, "regression"
 
 
 def _decrement_params(opts: DecayOptions, seg: DecaySegment, pk: _PeakFit, fs: float,
@@ -1398,14 +1652,17 @@ def amplitude_dependence(peak_times: Any, peak_amplitudes: Any, f0: float) -> di
     gives ``zeta`` and the peak spacing ``freq_hz``, at the window's
     geometric-mean ``amplitude``. One exponential has the same ``zeta`` in
     every window; a damping that falls (friction, clearance) or rises with
-    amplitude shows as a trend, stated in ``statement``.
+    amplitude shows as a trend over all windows, stated in ``statement``.
 
     Returns
     -------
     dict
         ``amplitude``, ``zeta``, ``freq_hz``, ``zeta_std`` (lists, largest
         amplitude first), ``one_exponential`` (bool or None with fewer than
-        two windows) and ``statement``.
+        two windows), ``statement``, and with two windows or more the trend
+        over all of them (:func:`_amplitude_trend`): ``trend`` (``"falls"``,
+        ``"rises"`` as the amplitude falls, or ``"none"``), ``regressor``,
+        ``slope``, ``slope_std``, ``p_value``.
     """
     t = np.asarray(peak_times, dtype=float)
     a = np.asarray(peak_amplitudes, dtype=float)
@@ -1435,44 +1692,203 @@ def amplitude_dependence(peak_times: Any, peak_amplitudes: Any, f0: float) -> di
     if z.size < 2:
         out["statement"] = "one amplitude window (the envelope halves less than twice)"
         return out
-    spread = float(np.max(z) - np.min(z))
-    sig = 3.0 * float(np.sqrt(np.nanmax(zs) ** 2 + np.nanmin(zs) ** 2)) if np.all(
-        np.isfinite(zs)) else 0.0
-    varies = spread > max(sig, 0.1 * float(np.mean(np.abs(z))))
-    out["one_exponential"] = not varies
-    if varies:
-        trend = "falls" if z[-1] < z[0] else "rises"
-        out["statement"] = (f"the decay is not one exponential: damping {trend} with amplitude "
-                            f"from zeta {z[0]:.4g} at {amp[0]:.4g} to {z[-1]:.4g} at "
-                            f"{amp[-1]:.4g} (amplitude-dependent damping, e.g. friction)")
-        if trend == "falls":
-            out["statement"] = (f"the decay is not one exponential: damping falls as the "
-                                f"amplitude falls, from zeta {z[0]:.4g} at {amp[0]:.4g} to "
-                                f"{z[-1]:.4g} at {amp[-1]:.4g} (amplitude-dependent damping)")
-        else:
-            out["statement"] = (f"the decay is not one exponential: damping rises as the "
-                                f"amplitude falls, from zeta {z[0]:.4g} at {amp[0]:.4g} to "
-                                f"{z[-1]:.4g} at {amp[-1]:.4g} (amplitude-dependent damping)")
-    else:
-        out["statement"] = (f"one exponential: zeta {np.min(z):.4g}..{np.max(z):.4g} over "
-                            f"amplitudes {amp[0]:.4g}..{amp[-1]:.4g}, within its uncertainty")
+    out.update(_amplitude_trend(z, zs, amp))
     return out
 
 
-def _decay_warnings(zeta: float, zeta_std: float, fit: Any, amp_dep: dict) -> list[str]:
+def _weighted_line(x: np.ndarray, z: np.ndarray, w: np.ndarray, formal: bool):
+    """Weighted straight line ``z = c0 + c1 (x - xbar)``: coefficients, the slope's
+    std (scaled up by the reduced chi-square where larger than 1; by it alone
+    without formal weights), the reduced chi-square."""
+    xb = np.average(x, weights=w)
+    X = np.column_stack([np.ones_like(x), x - xb])
+    A = X.T @ (w[:, None] * X)
+    coef = np.linalg.solve(A, X.T @ (w * z))
+    dof = z.size - 2
+    chi2_red = float(np.sum(w * (z - X @ coef) ** 2)) / dof if dof > 0 else 1.0
+    scale = max(chi2_red, 1.0) if formal else chi2_red
+    slope_std = float(math.sqrt(max(np.linalg.inv(A)[1, 1] * scale, 0.0)))
+    return coef, xb, slope_std, chi2_red
+
+
+def _amplitude_trend(z: np.ndarray, zs: np.ndarray, amp: np.ndarray) -> dict:
+    """The trend of the window damping with amplitude, from all windows.
+
+    Weighted least squares of ``zeta`` on the amplitude or on its logarithm
+    (whichever fits the windows better: a damping linear in amplitude, or one
+    changing by a factor per halving), weights ``1 / zeta_std^2``, the slope's
+    std scaled up by the reduced chi-square where the windows scatter more than
+    their std say; its two-sided p-value (Student t; normal with two windows).
+    The damping depends on the amplitude where p < 0.005 (two candidate
+    regressors) and the fitted change over the amplitude range exceeds 10% of
+    the mean damping.
+    """
+    from scipy import stats
+
+    formal = bool(np.all(np.isfinite(zs) & (zs > 0)))
+    w = 1.0 / zs**2 if formal else np.ones_like(z)
+    fits = []
+    for name, x in (("ln(amplitude)", np.log(amp)), ("amplitude", amp)):
+        coef, xb, sd, chi2_red = _weighted_line(x, z, w, formal)
+        fits.append((chi2_red, name, x, coef, xb, sd))
+    chi2_red, name, x, coef, xb, slope_std = min(fits, key=lambda f: f[0])
+    slope = float(coef[1])
+    dof = z.size - 2
+    if slope_std > 0 and np.isfinite(slope_std):
+        tval = slope / slope_std
+        p = float(2 * (stats.t.sf(abs(tval), dof) if dof > 0 else stats.norm.sf(abs(tval))))
+    else:
+        p = 0.0 if slope_std == 0 and slope != 0 else float("nan")
+    fit_hi = float(coef[0] + slope * (x[0] - xb))
+    fit_lo = float(coef[0] + slope * (x[-1] - xb))
+    varies = bool(p < 0.005 and abs(fit_hi - fit_lo) > 0.1 * float(np.mean(np.abs(z))))
+    between = (f"over {z.size} amplitude windows ({amp[0]:.4g} to {amp[-1]:.4g}; regression "
+               f"of zeta on {name}: slope {slope:.3g} ± {slope_std:.2g}, p = {p:.2g})")
+    if varies:
+        trend = "falls" if fit_lo < fit_hi else "rises"
+        statement = (f"the decay is not one exponential: damping {trend} as the amplitude "
+                     f"falls, from zeta {fit_hi:.4g} to {fit_lo:.4g} {between} "
+                     "(amplitude-dependent damping)")
+    else:
+        trend = "none"
+        statement = (f"one exponential: zeta {np.min(z):.4g}..{np.max(z):.4g} {between}, no "
+                     "significant trend with amplitude")
+    return {"one_exponential": not varies, "statement": statement, "trend": trend,
+            "regressor": name, "slope": slope, "slope_std": slope_std, "p_value": p}
+
+
+@dataclass
+class EnvelopeFit:
+    """Damping from a straight line through the log of the Hilbert envelope.
+
+    Attributes
+    ----------
+    zeta, zeta_std : float
+        ``sigma / sqrt(sigma^2 + wd^2)`` and its std (delete-a-block jackknife
+        over contiguous stretches of the decay: the envelope's errors are
+        correlated over cycles).
+    sigma : float
+        Decay rate (1/s).
+    t_start, t_end : float
+        Span fitted (s): the segment less one period at each end (the
+        Hilbert transform's end effects).
+    """
+
+    zeta: float
+    zeta_std: float
+    sigma: float
+    t_start: float
+    t_end: float
+
+
+def envelope_fit(t: np.ndarray, x: np.ndarray, freq_hz: float) -> EnvelopeFit | None:
+    """Damping of a decay ``x(t)`` (filtered, offset removed) from its Hilbert envelope.
+
+    The independent cross-check of the decrement and of the damped-sine fit:
+    it uses every sample, not the peaks, and assumes no waveform. None where
+    the segment is shorter than four periods.
+
+    Examples
+    --------
+    >>> t = np.arange(4000) / 200.0
+    >>> x = np.exp(-0.03 * 2 * np.pi * 1.5 * t) * np.cos(2 * np.pi * 1.5 * t)
+    >>> round(envelope_fit(t, x, 1.5).zeta, 3)
+    0.03
+    """
+    from scipy import signal
+
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    fs = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    per = int(round(fs / freq_hz)) if freq_hz > 0 and fs > 0 else 0
+    if per < 2 or x.size < 4 * per:
+        return None
+    env = np.abs(signal.hilbert(x))
+    keep = slice(per, x.size - per)
+    step = max(1, per // 4)
+    tt, le = t[keep][::step], np.log(np.maximum(env[keep][::step], 1e-300))
+    if tt.size < 6:
+        return None
+    wd = TWO_PI * freq_hz
+
+    def zeta_of(sel):
+        sigma = -np.polyfit(tt[sel], le[sel], 1)[0]
+        return sigma / math.hypot(sigma, wd), sigma
+
+    z, sigma = zeta_of(np.ones(tt.size, dtype=bool))
+    n_cyc = (tt[-1] - tt[0]) * freq_hz
+    g = int(min(20, max(4, n_cyc // 2)))
+    blocks = np.array_split(np.arange(tt.size), g)
+    zj = []
+    for b in blocks:
+        sel = np.ones(tt.size, dtype=bool)
+        sel[b] = False
+        if np.count_nonzero(sel) >= 4:
+            zj.append(zeta_of(sel)[0])
+    zj = np.asarray(zj)
+    z_std = float(math.sqrt((zj.size - 1) / zj.size * np.sum((zj - zj.mean()) ** 2))) \
+        if zj.size >= 3 else float("nan")
+    return EnvelopeFit(zeta=float(z), zeta_std=z_std, sigma=float(sigma),
+                       t_start=float(tt[0]), t_end=float(tt[-1]))
+
+
+#: Relative floors of the cross-checks (known small biases between the methods:
+#: peak interpolation, filter transients), beside 1.96 combined sigma.
+CHECK_FLOOR = {"zeta": 0.05, "freq_hz": 0.002}
+
+
+def _check(name: str, quantity: str, x: float, sx: float, y: float, sy: float) -> dict | None:
+    """One cross-check row (COMMON contract 3), None where either value is missing."""
+    if not (np.isfinite(x) and np.isfinite(y)):
+        return None
+    sd = math.hypot(sx if np.isfinite(sx) else 0.0, sy if np.isfinite(sy) else 0.0)
+    agrees = bool(abs(x - y) <= max(1.96 * sd, CHECK_FLOOR[quantity] * abs(x)))
+    return {"check": name, "quantity": quantity, "value": float(x),
+            "std": float(sx) if np.isfinite(sx) else None, "other": float(y),
+            "other_std": float(sy) if np.isfinite(sy) else None, "agrees": agrees}
+
+
+def _cross_checks(zeta: float, zeta_std: float, freq: float, freq_std: float, fit: Any,
+                  env: Any) -> list[dict]:
+    """Log decrement against the damped-sine fit and the envelope fit."""
+    rows = []
+    if fit is not None:
+        rows.append(_check("log decrement vs damped-sine fit", "zeta", zeta, zeta_std,
+                           fit.zeta, fit.zeta_std))
+        if np.isfinite(freq) and hasattr(fit, "freq_hz"):
+            rows.append(_check("log decrement vs damped-sine fit", "freq_hz", freq, freq_std,
+                               fit.freq_hz, getattr(fit, "freq_std_hz", float("nan"))))
+    if env is not None:
+        rows.append(_check("log decrement vs envelope fit", "zeta", zeta, zeta_std,
+                           env.zeta, env.zeta_std))
+    return [r for r in rows if r is not None]
+
+
+def _check_warning(c: dict) -> str:
+    unit = " Hz" if c["quantity"] == "freq_hz" else ""
+    name = "frequency" if c["quantity"] == "freq_hz" else "zeta"
+    a, b = c["check"].split(" vs ")
+
+    def pm(v, s):
+        return f"{v:.5g}" + (f" ± {s:.2g}" if s is not None else "")
+
+    return (f"{a} ({name} {pm(c['value'], c['std'])}{unit}) and {b} ({name} "
+            f"{pm(c['other'], c['other_std'])}{unit}) disagree by more than 1.96 combined "
+            f"sigma and {100 * CHECK_FLOOR[c['quantity']]:g}%: check the band, the start "
+            "and the end of the decay (a second mode beating, a record too short, damping "
+            "that changes with amplitude)")
+
+
+def _decay_warnings(zeta: float, zeta_std: float, fit: Any, amp_dep: dict,
+                    checks: list | None = None) -> list[str]:
     """Doubts about a decay estimate, in words (empty when there are none)."""
     out = []
     if not zeta > 0:
         out.append(f"negative damping (zeta {zeta:.4g}): the response grows, this is no "
                    "free decay (still excited, or unstable)")
-    zf = fit.zeta if fit is not None else float("nan")
-    if np.isfinite(zf) and np.isfinite(zeta):
-        sd = math.hypot(zeta_std if np.isfinite(zeta_std) else 0.0,
-                        fit.zeta_std if np.isfinite(fit.zeta_std) else 0.0)
-        if abs(zf - zeta) > max(3.0 * sd, 0.1 * abs(zeta)):
-            out.append(f"decrement (zeta {zeta:.4g}) and damped-sine fit (zeta {zf:.4g}) "
-                       f"disagree by more than 3 sigma and 10%: check the band and the "
-                       "start of the decay")
+    if checks is None:
+        checks = _cross_checks(zeta, zeta_std, float("nan"), float("nan"), fit, None)
+    out += [_check_warning(c) for c in checks if not c["agrees"]]
     if amp_dep.get("one_exponential") is False:
         out.append(amp_dep["statement"])
     return out
