@@ -314,7 +314,8 @@ def _poly_roots(c: np.ndarray) -> np.ndarray:
     if c.size < 2:
         return np.array([])
     r = np.roots(c[::-1])
-    r = r[np.abs(r.imag) <= 1e-9 * np.maximum(1.0, np.abs(r.real))].real
+    # real roots, the tolerance relative to the root (no unit of q enters)
+    r = r[np.abs(r.imag) <= 1e-9 * np.abs(r)].real
     return np.sort(r)
 
 

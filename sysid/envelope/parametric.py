@@ -59,7 +59,12 @@ from ..fit.greybox import (
 from ..goodness import fit_percent
 from ..models import StateSpaceModel
 
-__all__ = ["ParametricFit", "fit_parametric", "coupling_entries"]
+__all__ = ["ParametricFit", "fit_parametric", "coupling_entries", "onset_draws", "draw_vectors",
+           "first_crossings"]
+
+#: The joint fit's solver: Levenberg-Marquardt (MINPACK's QR of the Jacobian, not the
+#: SVD per iteration of the trust-region reflective method: no bounds are needed)
+_METHOD = "lm"
 
 #: Coherence cap of the weights (a line with coherence 0.999 is not 100x better).
 _COHERENCE_CAP = 0.99
@@ -153,6 +158,9 @@ class ParametricFit(Result):
     per_q: list[dict]
     fit: dict = field(default_factory=dict)
     _par: Any = None
+    _basis: Any = None            # the fit's unit-free basis t = (q - qc) / qs
+    _theta: Any = None            # the fitted vector in it
+    _cov_t: Any = None            # its covariance
 
     @property
     def q_measured(self) -> list[float]:
@@ -187,6 +195,19 @@ class ParametricFit(Result):
     def growth(self, q_grid, coef_flat=None) -> np.ndarray:
         """Largest eigenvalue real part of ``A(q)`` over ``q_grid`` (1/s): >= 0 is unstable."""
         return np.linalg.eigvals(self.state_matrices(q_grid, coef_flat)).real.max(axis=1)
+
+    def _growth_t(self, q: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+        """Largest eigenvalue real part at ``q`` (D, m) for the vectors ``thetas`` (D, P)
+        of the fit's basis: every matrix in one stacked eigenvalue call."""
+        b = self._basis
+        t = (np.asarray(q, float) - b.qc) / b.qs                         # (D, m)
+        powers = np.array([j for _, j in b.layout])
+        onehot = np.zeros((len(b.layout), b.K))
+        onehot[np.arange(len(b.layout)), [e for e, _ in b.layout]] = 1.0
+        coef = t[..., None] ** powers * thetas[:, None, :]               # (D, m, P)
+        vals = b.base + coef @ onehot                                     # (D, m, K)
+        A = self._par.fixed["A"] + np.einsum("dmk,kij->dmij", vals, self._par.G["A"])
+        return np.linalg.eigvals(A).real.max(axis=-1)
 
     def eigen_tracks(self, q_grid, coef_flat=None) -> np.ndarray:
         """Upper-half-plane eigenvalues of ``A(q)`` over ``q_grid`` (ascending),
@@ -390,10 +411,15 @@ class _Problem:
         H = (np.einsum("pi,li->pl", C, X) + D[:, [j]]) * d.hold
         if not jac:
             return H, None
-        Y = np.einsum("pi,lij->lpj", C, R)                            # (L, p, n) = C R
-        dH = (np.einsum("lpi,kij,lj->kpl", Y, GA, X, optimize=True)
-              + np.einsum("lpi,ki->kpl", Y, GB[:, :, j])
-              + np.einsum("kpi,li->kpl", GC, X)
+        # the derivatives as matrix products (not einsum): C R (G_A)_k R B is the
+        # contraction of (C R)_pi (R B)_j with the entries (i, j) of every G_A slice
+        L, p = d.s.size, C.shape[0]
+        K = GA.shape[0]
+        Y = np.matmul(C[None], R)                                     # (L, p, n) = C R
+        Z = (Y[:, :, :, None] * X[:, None, None, :]).reshape(L * p, n * n)
+        dH = ((Z @ GA.reshape(K, n * n).T) + Y.reshape(L * p, n) @ GB[:, :, j].T)  # (L p, K)
+        dH = (dH.T.reshape(K, L, p).transpose(0, 2, 1)
+              + (GC.reshape(K * p, n) @ X.T).reshape(K, p, L)
               + GD[:, :, j][:, :, None])
         return H, dH * d.hold
 
@@ -417,11 +443,10 @@ class _Problem:
                     de = dH / Hm[None]                                # d log H, (K, p, L)
                 de = np.where(bad[None] | ~np.isfinite(de), 0.0, de)
                 dP = dvals_of_run(r)                                  # (K, P)
-                jr = np.einsum("kpl,kq->plq", de.real * d.w, dP).reshape(-1, dP.shape[1])
-                jparts.append(jr)
+                K = dP.shape[0]
+                jparts.append((de.real * d.w).reshape(K, -1).T @ dP)
                 if stage == "log":
-                    ji = np.einsum("kpl,kq->plq", de.imag * d.w, dP).reshape(-1, dP.shape[1])
-                    jparts.append(ji)
+                    jparts.append((de.imag * d.w).reshape(K, -1).T @ dP)
         r_all = np.concatenate(parts)
         if dvals_of_run is None:
             return r_all
@@ -471,13 +496,23 @@ def _solve_stage(problem: _Problem, theta: np.ndarray, sub: np.ndarray, scales: 
         v[sub] = x
         return v
 
-    fun = lambda x, kind=kind: problem.resid(lambda r: problem.at(full(x), r), idx, kind)
-    jac = lambda x, kind=kind: problem.resid(lambda r: problem.at(full(x), r), idx, kind,
-                                             lambda r: dvals[r][:, sub])[1]
+    # residuals and Jacobian from one model evaluation: the solver asks for the
+    # Jacobian at the point whose residuals it has just accepted
+    last: dict = {}
+
+    def evaluate(x):
+        key = np.asarray(x, float).tobytes()
+        if last.get("key") != key:
+            r, J = problem.resid(lambda r: problem.at(full(x), r), idx, kind,
+                                 lambda r: dvals[r][:, sub])
+            last.update(key=key, r=r, J=J)
+        return last
+
     try:
-        sol = scipy.optimize.least_squares(fun, theta[sub], jac=jac, x_scale=scales[sub],
-                                           method="trf", max_nfev=nfev, xtol=1e-10,
-                                           ftol=1e-10)
+        sol = scipy.optimize.least_squares(lambda x: evaluate(x)["r"], theta[sub],
+                                           jac=lambda x, *_: evaluate(x)["J"],
+                                           x_scale=scales[sub], method=_METHOD, max_nfev=nfev,
+                                           xtol=1e-10, ftol=1e-10)
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise EstimationError(f"fit in q (runs at {', '.join(f'{x:g}' for x in sorted(qin))})"
                               f" cannot be evaluated ({exc})") from exc
@@ -514,7 +549,7 @@ def _result(model: StateSpaceModel, problem: _Problem, degree: np.ndarray, theta
              "n_lines": int(sum(d.freq.size for d in data)), "n_parameters": int(theta.size),
              "order": order, "fit_percent": fit_pct, "stages": stages,
              "not_identified": [n for n, d in zip(par.names, degree) if d < 0]},
-        _par=par,
+        _par=par, _basis=basis, _theta=theta.copy(), _cov_t=cov_t,
     )
 
 
@@ -580,31 +615,79 @@ def onset_draws(fit: ParametricFit, q_grid: np.ndarray, n_draws: int,
                 seed: int = 0) -> tuple[float, np.ndarray]:
     """The onset of the fitted model and of ``n_draws`` coefficient draws.
 
-    The onset is the first ``q`` of ``q_grid`` (ascending) where an eigenvalue
-    of ``A(q)`` reaches the imaginary axis, linearly interpolated between grid
-    points. Returns (onset, draws), ``inf`` where no crossing lies on the
-    grid, NaN draws when the covariance is not finite.
+    The onset is the first ``q`` of the span of ``q_grid`` (ascending; its
+    points are the coarse search, so choose them relative to the runs' own
+    ``q``) where an eigenvalue of ``A(q)`` reaches the imaginary axis,
+    bracketed on the grid and refined by bisection to 1e-9 of the span (the
+    result does not depend on the unit of ``q``). The draws are of the fitted
+    vector in the fit's own basis ``t = (q - q_c) / q_s`` (unit-free, so the
+    same draws in any unit of ``q``), ``theta + S z`` with ``S S^T`` the
+    covariance and ``z`` standard normal; every draw's eigenvalues are
+    computed in one stacked call. Returns (onset, draws), ``inf`` where no
+    crossing lies on the grid's span, NaN draws when the covariance is not finite.
     """
-    flat = fit._flat()
-    best = _first_crossing(fit.growth(q_grid, flat), q_grid)
-    cov = np.asarray(fit.covariance, float)
+    q_grid = np.asarray(q_grid, float)
+    best = float(_onsets(fit, fit._theta[None], q_grid)[0])
+    cov = np.asarray(fit._cov_t, float)
     if not np.all(np.isfinite(cov)):
         return best, np.full(n_draws, np.nan)
-    rng = np.random.default_rng(seed)
-    # symmetric square root: robust to a semi-definite covariance
+    thetas = draw_vectors(fit._theta, cov, n_draws, np.random.default_rng(seed))
+    return best, _onsets(fit, thetas, q_grid)
+
+
+def draw_vectors(theta: np.ndarray, cov: np.ndarray, n_draws: int,
+                 rng: np.random.Generator) -> np.ndarray:
+    """``(n_draws, P)`` draws ``theta + S z`` of N(theta, cov): ``S`` the symmetric square
+    root of ``cov`` (robust to a semi-definite one), so each draw's spread is the std."""
     lam, V = np.linalg.eigh(0.5 * (cov + cov.T))
     S = V * np.sqrt(np.clip(lam, 0, None))
-    draws = np.array([_first_crossing(fit.growth(q_grid, flat + S @ rng.standard_normal(flat.size)),
-                                      q_grid) for _ in range(n_draws)])
-    return best, draws
+    return np.asarray(theta, float)[None] + rng.standard_normal((n_draws, theta.size)) @ S.T
 
 
-def _first_crossing(g: np.ndarray, q_grid: np.ndarray) -> float:
-    up = np.flatnonzero(g >= 0)
-    if not up.size:
-        return math.inf
-    k = int(up[0])
-    if k == 0:
-        return float(q_grid[0])
-    g0, g1 = g[k - 1], g[k]
-    return float(q_grid[k - 1] + (q_grid[k] - q_grid[k - 1]) * (-g0) / (g1 - g0))
+#: matrices per stacked eigenvalue call (bounds the memory of the batched sweeps)
+_CHUNK = 100_000
+#: bisection steps after the grid bracket (2^-32 of a grid step)
+_BISECT = 32
+
+
+def _onsets(fit: ParametricFit, thetas: np.ndarray, q_grid: np.ndarray) -> np.ndarray:
+    """First crossing of each vector of ``thetas`` on the span of ``q_grid``."""
+    return first_crossings(lambda q, rows: fit._growth_t(q, thetas[rows]), thetas.shape[0],
+                           q_grid)
+
+
+def first_crossings(growth, n: int, q_grid: np.ndarray) -> np.ndarray:
+    """The first ``q`` where ``growth`` reaches zero, for ``n`` curves at once.
+
+    ``growth(q, rows)`` gives the curves ``rows`` at ``q`` of shape (len(rows), m).
+    Each curve is evaluated on ``q_grid``, its first grid point with growth >= 0
+    brackets the crossing with the point before, and bisection on the bracket
+    (all curves at once), then a linear interpolation in the last bracket, gives
+    it. ``q_grid[0]`` where a curve starts at or above zero, ``inf`` where it
+    stays below on the grid.
+    """
+    q_grid = np.asarray(q_grid, float)
+    out = np.full(n, math.inf)
+    if n == 0:
+        return out
+    step = max(1, _CHUNK // max(q_grid.size, 1))
+    g = np.concatenate([growth(np.broadcast_to(q_grid, (len(r), q_grid.size)), r)
+                        for r in np.array_split(np.arange(n), max(1, math.ceil(n / step)))])
+    up = g >= 0
+    any_up = up.any(axis=1)
+    k = np.argmax(up, axis=1)
+    out[any_up & (k == 0)] = q_grid[0]
+    rows = np.flatnonzero(any_up & (k > 0))
+    if not rows.size:
+        return out
+    a, b = q_grid[k[rows] - 1], q_grid[k[rows]]
+    ga, gb = g[rows, k[rows] - 1], g[rows, k[rows]]
+    for _ in range(_BISECT):
+        m = 0.5 * (a + b)
+        gm = growth(m[:, None], rows)[:, 0]
+        hi = gm >= 0
+        b, gb = np.where(hi, m, b), np.where(hi, gm, gb)
+        a, ga = np.where(hi, a, m), np.where(hi, ga, gm)
+    out[rows] = a + (b - a) * (-ga) / np.where(gb > ga, gb - ga, 1.0)
+    return out
+

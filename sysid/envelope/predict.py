@@ -34,7 +34,27 @@ from .extrapolation import damping_extrapolation, flutter_margin
 from .parametric import coupling_entries, fit_parametric, onset_draws
 from .tracking import follow_pair, q_of_run
 
-__all__ = ["FlutterResult", "flutter", "format_g3"]
+__all__ = ["FlutterResult", "flutter", "format_g3", "draw_interval"]
+
+#: points of the coarse onset search between the highest run and ``q_max`` (the
+#: crossings are then refined by bisection)
+SEARCH_POINTS = 101
+
+
+def draw_interval(draws: np.ndarray, confidence: float) -> tuple[float, float]:
+    """The two-sided interval of Monte Carlo onsets: their ``(1 - c)/2`` and ``(1 + c)/2``
+    quantiles, draws without an onset counting as beyond every bound (inf)."""
+    draws = np.asarray(draws, float)
+    if not draws.size:
+        return math.nan, math.nan
+    alpha = (1 - confidence) / 2
+    finite = np.isfinite(draws)
+    top = float(draws[finite].max()) if finite.any() else 0.0
+    # a stand-in beyond every onset (inf would give inf - inf in the interpolation)
+    big = 1e300
+    qs = np.quantile(np.where(finite, draws, big), [alpha, 1 - alpha])
+    lo, hi = (float(v) if v <= top else math.inf for v in qs)
+    return lo, hi
 
 @dataclass(eq=False)
 class FlutterResult(Result):
@@ -114,15 +134,15 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
                          fmax=p["fmax"])
     qs = fit.q_measured
     unstable = [q for q, g in zip(qs, fit.growth(qs)) if g >= 0]
-    # the onset is searched above the runs: below, the runs were flown stable
-    grid = np.linspace(qs[-1], q_max, int(round((q_max - qs[-1]) / 0.005)) + 1)
+    # the onset is searched above the runs (below, they were flown stable), on a grid of
+    # steps relative to the span searched and refined by bisection: no step in the tag's unit
+    grid = np.linspace(qs[-1], q_max, SEARCH_POINTS)
     best, draws = onset_draws(fit, grid, p["draws"], seed=0)
     alpha = (1 - confidence) / 2
     finite = np.isfinite(draws)
-    lo = float(np.quantile(np.where(finite, draws, np.inf), alpha)) if draws.size else math.nan
-    hi = float(np.quantile(np.where(finite, draws, np.inf), 1 - alpha)) if draws.size else math.nan
-    locus_q = np.round(np.linspace(qs[0], min(max(best if math.isfinite(best) else q_max,
-                                                  qs[-1]) * 1.1, q_max), 41), 4)
+    lo, hi = draw_interval(draws, confidence)
+    locus_q = np.linspace(qs[0], min(max(best if math.isfinite(best) else q_max,
+                                         qs[-1]) * 1.1, q_max), 41)
     tracks = fit.eigen_tracks(locus_q)
     found = math.isfinite(best) and not unstable
     crossing = ""

@@ -254,3 +254,53 @@ def test_manifest_refuses_a_bad_pair(demo_folder, tmp_path):
     assert out.returncode == 2
     assert out.stderr.startswith("error: ") and "key 'pair' must name two modes" in out.stderr
     assert "Traceback" not in out.stderr and not (folder / "results").exists()
+
+
+# -- the unit of the dynamic-pressure tag ------------------------------------------
+
+def _library_inputs(folder: Path) -> dict:
+    """What the campaign handed the ``envelope`` analysis: the per-run modes it read,
+    the tags, the sweeps and the model file."""
+    from sysid.campaign.cache import read_summary
+    from sysid.campaign.manifest import load
+    from sysid.io import read, read_model
+    from sysid.store import run_path
+
+    camp = load(folder)
+    spec = next(a for a in camp.analyses if a.id == "envelope")
+    ups = [{"run": r, "analysis": of,
+            "result": read_summary(folder / "results" / of / r)["result"]}
+           for of in spec.of for r in next(a for a in camp.analyses if a.id == of).runs]
+    records = []
+    for r in spec.runs:
+        rec = read(run_path(camp.store_dir, r))
+        rec.id = rec.id or r
+        records.append(rec)
+    return {"upstream": ups, "tags": {r.id: dict(r.tags) for r in camp.runs},
+            "records": records, "model": read_model(folder / MODEL), "params": spec.params}
+
+
+def test_onsets_are_the_same_with_q_in_kpa_and_in_pa(full_series):
+    """q_frac read as kPa, then the same runs tagged in Pa: every onset and interval
+    agrees to 0.1% (the search steps relative to the runs' q, the draws are unit-free)."""
+    folder, res = full_series
+    inp = _library_inputs(folder)
+    out = {}
+    for unit, scale in (("kPa", 1.0), ("Pa", 1000.0)):
+        tags = {r: {**t, "q_frac": t["q_frac"] * scale} for r, t in inp["tags"].items()}
+        out[unit] = flutter(inp["upstream"], tags, against="q_frac", pair=inp["params"]["pair"],
+                            records=inp["records"], model=inp["model"],
+                            params=inp["params"]).summary()
+    # the library call is the campaign's: the same onsets as the campaign wrote
+    camp = _envelope(res)["result"]["onset"]
+    assert out["kPa"]["onset"]["model"]["q"] == pytest.approx(camp["model"]["q"], rel=1e-9)
+    for k in ("damping", "margin", "model"):
+        a, b = out["kPa"]["onset"][k], out["Pa"]["onset"][k]
+        assert a["found"] and b["found"], k
+        for f in ("q", "q_low", "q_high"):
+            if a[f] is None:
+                assert b[f] is None, (k, f)
+                continue
+            assert b[f] / 1000.0 == pytest.approx(a[f], rel=1e-3), (k, f, a[f], b[f])
+    assert out["Pa"]["next_q"] == pytest.approx(1000.0 * out["kPa"]["next_q"], rel=1e-12)
+    assert out["Pa"]["stop"] == out["kPa"]["stop"]
