@@ -547,6 +547,7 @@ def _result(model: StateSpaceModel, problem: _Problem, degree: np.ndarray, theta
         fit={"cost": 0.5 * float(r_fin @ r_fin), "nfev": sum(st["nfev"] for st in stages),
              "converged": stages[-1]["converged"],
              "n_lines": int(sum(d.freq.size for d in data)), "n_parameters": int(theta.size),
+             "n_observations": int(r_fin.size),
              "order": order, "fit_percent": fit_pct, "stages": stages,
              "not_identified": [n for n, d in zip(par.names, degree) if d < 0]},
         _par=par, _basis=basis, _theta=theta.copy(), _cov_t=cov_t,

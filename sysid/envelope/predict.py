@@ -36,6 +36,18 @@ from .tracking import follow_pair, q_of_run
 
 __all__ = ["FlutterResult", "flutter", "format_g3", "draw_interval"]
 
+
+class _Quantiles(dict):
+    """Two-sided normal quantile of a confidence level (1.645 at 90%)."""
+
+    def __missing__(self, c: float) -> float:
+        from scipy import stats
+
+        return float(stats.norm.ppf(0.5 + c / 2))
+
+
+_Z = _Quantiles()
+
 #: points of the coarse onset search between the highest run and ``q_max`` (the
 #: crossings are then refined by bisection)
 SEARCH_POINTS = 101
@@ -70,6 +82,8 @@ class FlutterResult(Result):
     statement: str
     stop: bool
     notes: list = field(default_factory=list)
+    confidence: float = 0.9
+    q_max: float = math.nan
 
     def onset(self) -> dict:
         out = {}
@@ -95,8 +109,60 @@ class FlutterResult(Result):
             "margin": self.margin.summary() if self.margin is not None else None,
             "model": self.model, "tracks": self.tracks,
             "next_q": self.next_q, "stop": self.stop, "statement": self.statement,
-            "notes": list(self.notes),
+            "notes": list(self.notes) + self._scaling_notes(),
+            "checks": self.checks(), "warnings": self.warnings(),
         }
+
+    def _scaling_notes(self) -> list[str]:
+        """Where a fit's reduced chi-square exceeds 1, its interval was widened by it."""
+        out = []
+        for name, p in [*((f"damping extrapolation ({k})", v) for k, v in self.damping.items()),
+                        ("flutter margin", self.margin)]:
+            if p is not None and p.scaled and math.isfinite(p.chi2_red) and p.chi2_red > 1:
+                out.append(f"{name}: reduced chi-square {p.chi2_red:.3g} > 1 (scatter beyond "
+                           f"the runs' stds), so its covariance and interval are scaled by it "
+                           f"(Student t, {p.dof} dof)")
+        if self.model is not None and self.model.get("chi2_red") is not None:
+            out.append(f"model-based: reduced chi-square of the joint fit "
+                       f"{self.model['chi2_red']:.3g}; the coefficient covariance is the sandwich "
+                       "of the residuals themselves, so it carries that scatter")
+        return out
+
+    def checks(self) -> list[dict]:
+        """The model-based onset against each classical one: std = half the 90% interval
+        over 1.645; they agree when they differ by at most 1.96 combined stds."""
+        onset = self.onset()
+        m = onset.get("model")
+        out = []
+        if m is None or not m["found"] or m["q_high"] is None or m["q_low"] is None:
+            return out
+        z = _Z[self.confidence]
+        sm = (m["q_high"] - m["q_low"]) / (2 * z)
+        for k, label in (("margin", "flutter margin"), ("damping", "damping extrapolation")):
+            v = onset.get(k)
+            if v is None or not v["found"] or v["q_high"] is None or v["q_low"] is None:
+                continue
+            sv = (v["q_high"] - v["q_low"]) / (2 * z)
+            agrees = bool(abs(m["q"] - v["q"]) <= 1.96 * math.hypot(sm, sv))
+            out.append({"check": f"model-based vs {label}", "quantity": "onset_q",
+                        "value": m["q"], "std": sm, "other": v["q"], "other_std": sv,
+                        "agrees": agrees})
+        return out
+
+    def warnings(self) -> list[str]:
+        """Open intervals of the reported onsets and disagreeing cross-checks."""
+        out = []
+        for k, v in self.onset().items():
+            if v["found"] and v["q_high"] is None:
+                out.append(f"the {v['method']} onset's {100 * self.confidence:g}% interval has "
+                           f"no upper bound below {self.against} = {self.q_max:g}")
+        for c in self.checks():
+            if not c["agrees"]:
+                a, b = c["check"].split(" vs ")
+                out.append(f"the {a} and {b} onsets disagree: "
+                           f"{c['value']:.4g} ± {c['std']:.2g} against "
+                           f"{c['other']:.4g} ± {c['other_std']:.2g} ({self.against})")
+        return out
 
     def to_pandas(self):
         import pandas as pd
@@ -170,6 +236,8 @@ def _model_prediction(records, q_of, model, p, q_max, confidence) -> dict:
         "q": _num(best), "q_low": _num(lo), "q_high": _num(hi), "method": "model-based",
         "found": found, "note": note, "confidence": confidence,
         "flutter_hz": _num(flutter_hz),
+        "chi2_red": _num(2 * fit.fit["cost"] / max(fit.fit["n_observations"]
+                                                   - fit.fit["n_parameters"], 1)),
         "draws_without_onset": int(np.sum(~finite)), "n_draws": int(draws.size),
         "coupling_entries": coupling_entries(model),
         "fit": fit.fit, "entries": fit.summary()["entries"], "per_q": fit.per_q,
@@ -297,4 +365,4 @@ def flutter(upstream: Sequence[Mapping], tags: Mapping, *, against: str, pair: M
                       model_pred["q_high"] if model_pred["q_high"] is not None else math.inf))
     statement, stop = _statement(next_q, preds, against, last_q, confidence)
     return FlutterResult(against, dict(pair), tracks, damping, margin, model_pred, next_q,
-                         statement, stop, notes)
+                         statement, stop, notes, confidence=confidence, q_max=q_max)

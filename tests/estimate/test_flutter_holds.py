@@ -195,3 +195,20 @@ def test_onsets_do_not_depend_on_the_unit_of_q(scale):
                 continue
             assert b[k][f] / scale == pytest.approx(a[k][f], rel=1e-3), (k, f)
     assert a["margin"]["q_high"] is not None            # both ends compared at least once
+
+
+def test_an_open_interval_is_a_warning_and_scaling_is_a_note():
+    qs = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+    ups, tags = _series(qs)
+    rng = np.random.default_rng(4)
+    for u in ups:                  # scatter 10x the stated stds: the fits are scaled
+        for m in u["result"]["modes"]:
+            m["zeta"] += 0.01 * rng.standard_normal()
+    s = flutter(ups, tags, against="q", pair={"pitch": 0.3, "bending1": 1.42}).summary()
+    open_ = [k for k, v in s["onset"].items() if v["found"] and v["q_high"] is None]
+    assert len([w for w in s["warnings"] if "has no upper bound below q = " in w]) == len(open_)
+    assert s["checks"] == []                         # no model: nothing to check against
+    scaled = [n for n in s["notes"] if "so its covariance and interval are scaled by it" in n]
+    assert scaled and all("reduced chi-square" in n for n in scaled)
+    fits = [*s["damping"].values(), s["margin"]]
+    assert len(scaled) == sum(f["scaled"] and f["chi2_red"] > 1 for f in fits)
