@@ -4,7 +4,7 @@ section with a new onset, a new number of runs and new per-run mode noise each d
 
 The row's std is the interval's half width over 1.645 (see the draw module), so the
 1.645σ coverage is that of the interval's width; a regression to intervals from the
-stated stds alone (no reduced chi-square scaling, the normal quantile with 1 dof)
+stated stds alone (no reduced chi-square scaling: the draws state stds 0.5-4x off)
 falls below 0.75. The damping extrapolation is not held here: on a hump mode its
 interval misses (0.78 at 1.645σ over 200 draws, where it predicts at all; see
 ``bench_coverage.py``).

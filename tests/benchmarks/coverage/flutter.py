@@ -6,7 +6,9 @@ so a new true onset ``q_F`` (the first q where a mode's damping reaches zero); a
 number of subcritical runs (4 to 8, from 0.1-0.3 q_F up to 0.7-0.95 q_F); and new
 per-run modes: the true frequency and damping of both modes plus Gaussian noise of the
 stated std (damping 3-15 % of itself plus 0.0005-0.002, frequency 0.1-0.5 %), which the
-modes carry as ``freq_std_hz`` / ``zeta_std``. The library call is the campaign's
+modes carry as ``freq_std_hz`` / ``zeta_std``, while the actual scatter is 0.5-4x
+those stated stds (log-uniform: real per-run stds are seldom exact, and the fits'
+reduced chi-square is what widens the intervals then). The library call is the campaign's
 ``flutter`` analysis (:func:`sysid.envelope.flutter`) on those per-run modes.
 
 A predictor gives a two-sided 90 % interval, not a std: the row's ``std`` is
@@ -70,12 +72,15 @@ def _draw(rng: np.random.Generator) -> tuple[list, dict, dict, float]:
     n = int(rng.integers(4, 9))
     q = np.linspace(rng.uniform(0.1, 0.3), rng.uniform(0.7, 0.95), n) * q_f
     rz, az, rf = rng.uniform(0.03, 0.15), rng.uniform(0.0005, 0.002), rng.uniform(0.001, 0.005)
+    # the stated stds are those of a real estimator: right within a factor (0.5 to 4x
+    # the stated std is the actual scatter), as the reduced chi-square then shows
+    under = float(np.exp(rng.uniform(np.log(0.5), np.log(4.0))))
     ups, tags = [], {}
     for i, qi in enumerate(q):
         f, z = modes(qi)
         sz, sf = rz * z + az, rf * f
-        rows = [{"freq_hz": float(fk + sfk * rng.standard_normal()),
-                 "zeta": float(zk + szk * rng.standard_normal()),
+        rows = [{"freq_hz": float(fk + under * sfk * rng.standard_normal()),
+                 "zeta": float(zk + under * szk * rng.standard_normal()),
                  "freq_std_hz": float(sfk), "zeta_std": float(szk)}
                 for fk, zk, sfk, szk in zip(f, z, sf, sz)]
         ups.append({"run": f"r{i}", "analysis": "modes", "result": {"modes": rows}})
