@@ -18,6 +18,14 @@ The statement compares the next step with the lowest lower bound of the
 predictions that found an onset (the most cautious): a step at or beyond it
 is inside a 90% interval: stop. Onsets are written to three significant
 digits (:func:`format_g3`, also the report's).
+
+Every onset is in the unit of the ``against`` tag and does not depend on it: the
+model's onset is searched on a grid of :data:`SEARCH_POINTS` between the highest run
+and ``q_max`` (3x the highest ``q`` by default) and refined by bisection. The summary's
+``checks`` compare the model-based onset with the flutter margin's and the damping
+extrapolation's (std: half the 90% interval over 1.645; agreement within 1.96
+combined stds), ``warnings`` name an open interval or a disagreement, and ``notes``
+say where a fit's reduced chi-square above 1 widened its interval.
 """
 
 from __future__ import annotations
