@@ -743,6 +743,9 @@ class FRF(Result):
             "units": {"input": self.input_units[i],
                       "outputs": dict(zip(self.outputs, self.output_units))},
             "params": self.params,
+            "warnings": list(self.params.get("warnings", ())),
+            "notes": list(self.params.get("notes", ())),
+            "checks": list(self.params.get("checks", ())),
         }
 
     def plot(self, ax: Any = None, **kwargs: Any):
@@ -848,6 +851,8 @@ class Spectrum(Result):
             "units": {c: power_unit(u) for c, u in zip(self.channels, self.units)},
             "random_error": self.random_error() if n_d else None,
             "params": self.params,
+            "warnings": list(self.params.get("warnings", ())),
+            "notes": list(self.params.get("notes", ())),
         }
 
     def to_pandas(self):

@@ -47,20 +47,23 @@ class FrfAnalysis(AnalysisType):
     def text(self, h, summary, paths, values):
         import numpy as np
 
+        from ..estimate.spectral import frf_peak
+
         file, input_ = paths["file"], h.inputs[0]
         lines = [f"{file}: {h.estimator} FRF from {input_!r}, {h.freq.size} lines "
                  f"{h.freq[0]:g}..{h.freq[-1]:g} Hz",
                  "  " + welch_params_line(h.params),
                  f"  {'output':<16} {'peak |H|':>11} {'at Hz':>9} {'coh median':>11} "
                  f"{'coh min':>8}"]
+        peaks = h.params.get("peaks", {})
         for name in h.outputs:
-            mag = np.abs(h.pair(name, input_))
             coh = h.coherence_of(name, input_)
-            k = int(np.argmax(mag))
+            pk = peaks.get(name) or frf_peak(h.freq, np.abs(h.pair(name, input_)))
             known = coh is not None and np.isfinite(coh).any()
-            lines.append(f"  {name:<16} {mag[k]:>11.4g} {h.freq[k]:>9.4g} "
+            lines.append(f"  {name:<16} {pk['mag']:>11.4g} {pk['freq_hz']:>9.4g} "
                          + (f"{np.nanmedian(coh):>11.3f} {np.nanmin(coh):>8.3f}" if known
-                            else f"{'n/a':>11} {'n/a':>8}"))
+                            else f"{'n/a':>11} {'n/a':>8}")
+                         + ("  (band edge: not a resonance)" if pk["at_edge"] else ""))
         if summary.get("out"):
             lines.append(f"  table written to {summary['out']}")
         return lines

@@ -298,8 +298,8 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
     if fmin is None and fmax is None and isinstance(source, Record) and spec.params.get("sweep"):
         # a sweep excites only its band: peaks outside it are noise or mains
         fmin, fmax, by = _sweep_band(source, spec.params["sweep"])
-        band_rule = (f"excited band: {by!r} (the widest sweep) within "
-                     f"{EXCITED_DB:g} dB of its maximum")
+        band_rule = (f"swept band of {by!r} (the widest sweep), within its excited band "
+                     f"({EXCITED_DB:g} dB of its maximum)")
     lo, hi = check_band(fmin, fmax, fs)
     inband = np.flatnonzero((f >= lo) & (f <= hi))
     if spec.params.get("detrend", "constant") is not False:
@@ -348,17 +348,22 @@ def _sweep_band(record: Record, sweep: dict) -> tuple[float, float, str]:
     channel's full-record spectrum is within ``EXCITED_DB`` of its maximum."""
     from .spectral import detect_sweep, excited_band
 
-    best = (sweep["fmax"] - sweep["fmin"], sweep["channel"])
+    best = (sweep["fmax"] - sweep["fmin"], sweep["channel"], sweep)
     for name in record.names:
         if name == sweep["channel"]:
             continue
         d = detect_sweep(record[name], record.fs)
         if d is not None and d["fmax"] - d["fmin"] > best[0]:
-            best = (d["fmax"] - d["fmin"], name)
+            best = (d["fmax"] - d["fmin"], name, d)
     u = record[best[1]]
     g = np.abs(np.fft.rfft(u - u.mean())) ** 2
     f = np.fft.rfftfreq(u.size, 1.0 / record.fs)
     lo, hi = excited_band(f[1:], g[1:])
+    # the leakage of the sweep's ends reaches past the frequencies it visits
+    sw = best[2]
+    s_lo, s_hi = sw.get("swept_fmin", sw["fmin"]), sw.get("swept_fmax", sw["fmax"])
+    if max(lo, s_lo) < min(hi, s_hi):
+        lo, hi = max(lo, s_lo), min(hi, s_hi)
     return lo, hi, best[1]
 
 

@@ -313,8 +313,54 @@ def detect_sweep(x: Any, fs: float) -> dict | None:
     rho = float(spearmanr(np.arange(fk.size), fk)[0])
     if not (np.isfinite(rho) and abs(rho) >= SWEEP_MIN_RHO):
         return None
-    return {"f_start": float(fk[0]), "f_end": float(fk[-1]), "fmin": float(fk.min()),
-            "fmax": float(fk.max()), "rho": rho, "direction": "up" if rho > 0 else "down"}
+    # each window's frequency is the one at its centre: the sweep went on for
+    # half a window (one hop) beyond the first and last powered windows
+    hop_s = (nper // 2) / fs
+    # (plus one bin: a window's peak is known to its bin), where the analytic
+    # signal's frequency at the ends of the record says how far
+    pad = abs(_sweep_rate(keep * hop_s, fk)) * hop_s + (f[1] - f[0])
+    lo, hi = float(fk.min()), float(fk.max())
+    rate = abs(_sweep_rate(keep * hop_s, fk))
+    lo_e, hi_e = _edge_frequencies(x, fs)
+    # three half periods tell the edge frequency to 5 % only if the sweep moves
+    # less than that over them; else the edge is the window's frequency - pad
+    lo_e = lo_e if np.isfinite(lo_e) and rate * 1.5 < 0.05 * lo_e ** 2 else lo - pad
+    # (a noise crossing shortens a half period: it can only raise the estimate,
+    # so at the top a slow sweep's edge stays the last window's frequency)
+    hi_e = hi if np.isfinite(hi_e) and rate * 1.5 < 0.05 * hi_e ** 2 else hi + pad
+    return {"f_start": float(fk[0]), "f_end": float(fk[-1]), "fmin": lo,
+            "fmax": hi, "rho": rho, "direction": "up" if rho > 0 else "down",
+            "swept_fmin": float(np.clip(lo_e, max(lo - pad, 0.0), lo)),
+            "swept_fmax": float(np.clip(hi_e, hi, hi + pad))}
+
+
+def _edge_frequencies(x: np.ndarray, fs: float) -> tuple[float, float]:
+    """Lowest and highest frequency of a sweep at its two ends: from the median of
+    the first and of the last three half periods (zero crossings) of the span that carries the signal
+    (the analytic signal's envelope above 10 % of its maximum); NaN where too short."""
+    from scipy.signal import hilbert
+
+    xc = x - x.mean()
+    amp = np.abs(hilbert(xc))
+    on = np.flatnonzero(amp >= 0.1 * amp.max())
+    if on.size < 100:
+        return float("nan"), float("nan")
+    sgn = np.signbit(xc[on[0]:on[-1] + 1])
+    z = np.flatnonzero(sgn[1:] != sgn[:-1])
+    if z.size < 12:
+        return float("nan"), float("nan")
+    half = np.diff(z) / fs                       # half periods, in time order
+    # the first and last few half periods (noise crossings only shorten them,
+    # which the caller's clip to the short-time band makes harmless)
+    a, b = 0.5 / np.median(half[:3]), 0.5 / np.median(half[-3:])
+    return float(min(a, b)), float(max(a, b))
+
+def _sweep_rate(t: np.ndarray, f: np.ndarray) -> float:
+    """Least-squares slope of frequency against time (Hz/s)."""
+    t = np.asarray(t, dtype=float)
+    tc = t - t.mean()
+    den = float(np.dot(tc, tc))
+    return float(np.dot(tc, f - f.mean()) / den) if den > 0 else 0.0
 
 
 def _sweep_from_phase(x: np.ndarray, fs: float) -> dict | None:
@@ -337,8 +383,12 @@ def _sweep_from_phase(x: np.ndarray, fs: float) -> dict | None:
     lo, hi = float(np.percentile(fk, 2)), float(np.percentile(fk, 98))
     if not (np.isfinite(rho) and abs(rho) >= SWEEP_MIN_RHO and lo > 0 and hi > 1.5 * lo):
         return None
+    # the median filter and the percentiles trim the ends: pad by the travel
+    # of the sweep over the trimmed span
+    pad = abs(_sweep_rate(powered / fs, fk)) * (m + 0.02 * x.size) / fs
     return {"f_start": float(fk[0]), "f_end": float(fk[-1]), "fmin": lo, "fmax": hi,
-            "rho": rho, "direction": "up" if rho > 0 else "down"}
+            "rho": rho, "direction": "up" if rho > 0 else "down",
+            "swept_fmin": max(0.0, lo - pad), "swept_fmax": min(fs / 2, hi + pad)}
 
 
 def record_kind(record: Record, channels: Sequence[str] = ()) -> tuple[str, dict | None]:
@@ -954,11 +1004,22 @@ def _full_record_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[
     gxx = (np.abs(U) ** 2) / (fs * n)
     df = fs / n
     ex_lo, ex_hi = excited_band(freq[1:], gxx[1:])
-    lo = ex_lo if fmin is None else float(fmin)
-    hi = ex_hi if fmax is None else float(fmax)
+    # the leakage of a sweep's start and end stretches the 40 dB band past the
+    # frequencies the sweep visits, where |U| is a fraction of its in-band level
+    # and Y / U is the transient's, not the FRF: keep inside the swept band
+    sw_lo = float(sweep.get("swept_fmin", sweep["fmin"]))
+    sw_hi = float(sweep.get("swept_fmax", sweep["fmax"]))
+    if not (0 <= sw_lo < sw_hi and sw_hi > 0):
+        sw_lo, sw_hi = ex_lo, ex_hi
+    d_lo, d_hi = max(ex_lo, sw_lo), min(ex_hi, sw_hi)
+    if d_lo >= d_hi:
+        d_lo, d_hi = ex_lo, ex_hi
+    lo = d_lo if fmin is None else float(fmin)
+    hi = d_hi if fmax is None else float(fmax)
     band_rule = ("given" if fmin is not None and fmax is not None else
-                 f"excited band: input within {EXCITED_DB:g} dB of its maximum "
-                 f"({ex_lo:.4g}..{ex_hi:.4g} Hz)")
+                 f"swept band {sw_lo:.4g}..{sw_hi:.4g} Hz (from the input's short-time "
+                 f"spectrum) within the excited band (input within {EXCITED_DB:g} dB of its "
+                 f"maximum, {ex_lo:.4g}..{ex_hi:.4g} Hz): {d_lo:.4g}..{d_hi:.4g} Hz")
     keep = _band_slice(freq, lo, hi, drop_dc=detrend is not False)
     where = f" of {source}" if source else ""
     s_lo, s_hi = max(lo, sweep["fmin"]), min(hi, sweep["fmax"])
@@ -1069,9 +1130,14 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
         raise ParameterError(f"channel {both!r} is both the input and an output")
     x = _channel_rows(record, [record.index(n) for n in ins + outs])
     check_option("spectrum", spectrum, ("auto", "welch", "full"))
-    kind, sweep = record_kind(record, ins)
-    if sweep is not None and sweep["channel"] not in ins:
-        sweep = None  # only a sweeping reference makes a sweep FRF
+    kind, sweep = record.kind, None
+    user_welch = opts.nperseg is not None or opts.resolution is not None
+    if spectrum == "auto" and not user_welch and len(ins) == 1 \
+            and record.kind in ("other", "sweep"):
+        # only a sweeping reference makes a sweep FRF: one detection, on it
+        sweep = detect_sweep(record.data[:, record.index(ins[0])], record.fs)
+        if sweep is not None:
+            kind, sweep = "sweep", {**sweep, "channel": ins[0]}
     if spectrum == "welch":
         sweep = None
     elif spectrum == "full":
@@ -1082,11 +1148,55 @@ def frf(record: Record, inputs: str | Sequence[str], outputs: str | Sequence[str
         sweep = sweep or detect_sweep(record[ins[0]], record.fs) or {
             "fmin": 0.0, "fmax": record.fs / 2, "channel": ins[0]}
         kind = "sweep"
-    return _estimate_frf(
+    h = _estimate_frf(
         x, record.fs, ins, outs, estimator=estimator, opts=opts, fmin=fmin, fmax=fmax,
         kind=kind, kind_given=record.kind, sweep=sweep, source=record.provenance.source,
         input_units=[record.unit(n) for n in ins], output_units=[record.unit(n) for n in outs],
         provenance=record.provenance)
+    return _with_peak_checks(h, band_given=fmin is not None or fmax is not None)
+
+
+#: A largest |H| is a resonance in the band when |H| falls below this
+#: fraction of it (the half-power level) on both sides inside the band.
+EDGE_FALL = 1.0 / math.sqrt(2.0)
+
+
+def frf_peak(freq: np.ndarray, mag: np.ndarray) -> dict:
+    """The largest ``|H|`` of one pair and whether it is a resonance inside the band.
+
+    Returns ``freq_hz``, ``mag`` (at the largest line) and ``at_edge``: True
+    when ``|H|`` does not fall to ``EDGE_FALL`` of the peak on both sides
+    within the band (the peak is then the band's edge, or a resonance
+    outside it, not a resonance in it).
+    """
+    mag = np.asarray(mag, dtype=float)
+    k = int(np.argmax(mag))
+    low = mag < EDGE_FALL * mag[k]
+    at_edge = not (low[:k].any() and low[k + 1:].any())
+    return {"freq_hz": float(freq[k]), "mag": float(mag[k]), "at_edge": bool(at_edge)}
+
+
+def _with_peak_checks(h: FRF, band_given: bool) -> FRF:
+    """Add to ``params`` each output's largest |H| (``peaks``) and a warning
+    for each that sits on an edge of the band (not a resonance there)."""
+    peaks, warns = {}, list(h.params.get("warnings", ()))
+    for o, name in enumerate(h.outputs):
+        pk = frf_peak(h.freq, np.abs(h.data[o, 0]))
+        peaks[name] = pk
+        if pk["at_edge"]:
+            how = "the band given" if band_given else "the default band"
+            warns.append(
+                f"the largest |H| of {h.inputs[0]!r} -> {name!r} ({pk['mag']:.4g} at "
+                f"{pk['freq_hz']:.4g} Hz) is on the edge of {how} {h.freq[0]:.4g}.."
+                f"{h.freq[-1]:.4g} Hz (|H| does not fall to half power on both sides): "
+                "not a resonance in the band")
+    h.params["peaks"] = peaks
+    h.params["warnings"] = warns
+    if not band_given and h.params.get("band_rule"):
+        h.params.setdefault("notes", []).append(
+            f"band {h.freq[0]:.4g}..{h.freq[-1]:.4g} Hz chosen by default: "
+            f"{h.params['band_rule']}")
+    return h
 
 
 def frf_arrays(x: Any, y: Any, fs: float, *, fs_output: float | None = None,

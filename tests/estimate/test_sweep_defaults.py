@@ -90,8 +90,12 @@ def test_sweep_frf_uses_every_sample_over_the_excited_band():
     h = frf(rec, "force", "disp")
     p = h.params
     assert p["nperseg"] == rec.n_samples and p["spectrum"] == "full record"
-    # 40 dB down: the splatter of a sweep cut at full amplitude reaches past 5 Hz
-    assert h.freq[0] < 0.5 and 5.0 < h.freq[-1] < 8.0 and "excited band" in p["band_rule"]
+    # 40 dB down, the splatter of a sweep cut at full amplitude reaches past 5 Hz,
+    # where |U| is weak and Y / U is the transient's: the default band is the swept
+    # 0.5..5 Hz (issue 17 item 1; this asserted the splatter-wide band before)
+    assert h.freq[0] < 0.65 and 4.85 < h.freq[-1] <= 5.05
+    assert "swept band" in p["band_rule"] and "excited band" in p["band_rule"]
+    assert h.summary()["warnings"] == []
     # one segment: no coherence of 1.000 pretending to mean something
     js = h.summary()
     assert all(c is None or np.isnan(c) for c in js["outputs"]["disp"]["coherence"])
@@ -158,12 +162,16 @@ def test_f16_level1_sweep_defaults(shared_data):
     for ch in ("Acceleration_2", "Acceleration_3"):
         pk = psd_peaks(rec, ch)
         assert pk.summary()["kind_detected"] == "sweep"
-        assert 1.0 < pk.params["fmin"] < 2.0 and 15.0 < pk.params["fmax"] < 16.0
+        # the sweep runs 15 -> 2 Hz: no default band below its start (issue 17 item 1;
+        # this asserted the leakage-wide 1..2 / 15..16 Hz edges before)
+        assert 1.95 <= pk.params["fmin"] < 2.1 and 14.9 < pk.params["fmax"] <= 15.1
         for ref in (5.20, 7.32):
             assert np.min(np.abs(pk.freq_hz - ref)) < 0.05
     h = frf(rec, "Force", ["Acceleration_2", "Acceleration_3"])
     assert h.params["nperseg"] == rec.n_samples
-    assert 1.0 < h.freq[0] < 2.0 and 15.0 < h.freq[-1] < 16.0
+    assert 1.95 <= h.freq[0] < 2.1 and 14.9 < h.freq[-1] <= 15.1
+    assert h.summary()["warnings"] == []           # both peaks inside the band
+    assert any("chosen by default" in n for n in h.summary()["notes"])
     for ch in ("Acceleration_2", "Acceleration_3"):
         mag = np.abs(h.pair(ch))
         assert abs(h.freq[np.argmax(mag)] - 7.32) < 0.02      # peak |H| is the torsion mode
