@@ -51,6 +51,18 @@ __all__ = [
 PEAK_KIND = "resonant (PSD peak)"
 RESPONSES = ("displacement", "velocity", "acceleration")
 
+#: Family-wise false-alarm rate of the default significance test of a peak.
+PEAK_ALPHA = 0.01
+#: A peak must rise this far above the lower of its bases (half power).
+MIN_PEAK_PROMINENCE_DB = 3.0
+#: The local floor: medians over blocks of 1/FLOOR_BLOCKS of the searched lines,
+#: the higher of the lowest of the FLOOR_REACH blocks on each side (a broad
+#: resonance does not raise its own floor, a slope does not lower it).
+FLOOR_BLOCKS = 40
+FLOOR_REACH = 4
+
+
+
 
 def interpolate_peak(freq: np.ndarray, values: np.ndarray, k: int) -> tuple[float, float]:
     """Sub-bin frequency and level of a peak at bin ``k``.
@@ -144,11 +156,20 @@ class PeakResult(Result):
     spectrum: Spectrum | None = None
     run: str = ""
     provenance: Provenance = field(default_factory=Provenance)
+    floor_psd: np.ndarray | None = None
+    excess_db: np.ndarray | None = None
+    p_value: np.ndarray | None = None
+    warnings: list = field(default_factory=list)
+    checks: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.freq_hz = np.asarray(self.freq_hz, dtype=float)
+        nan = np.full(self.freq_hz.shape, np.nan)
         if self.freq_std_hz is None:
-            self.freq_std_hz = np.full(self.freq_hz.shape, np.nan)
+            self.freq_std_hz = nan
+        for name in ("floor_psd", "excess_db", "p_value"):
+            v = getattr(self, name)
+            setattr(self, name, nan.copy() if v is None else np.asarray(v, dtype=float))
 
     def __len__(self) -> int:
         return int(np.size(self.freq_hz))
@@ -160,20 +181,29 @@ class PeakResult(Result):
     def to_records(self) -> list[dict]:
         """One dict per peak: ``freq_hz``, ``psd``, ``prominence`` (dB),
         ``freq_std_hz`` (None where unknown), ``which``."""
+        def num(v):
+            return float(v) if np.isfinite(v) else None
+
         return [
             {"freq_hz": float(f), "psd": float(p), "prominence": float(pr),
-             "freq_std_hz": float(sd) if np.isfinite(sd) else None, "which": self.which}
-            for f, p, pr, sd in zip(self.freq_hz, self.psd, self.prominence_db, self.freq_std_hz)
+             "freq_std_hz": num(sd), "which": self.which, "floor_psd": num(fl),
+             "significance_db": num(ex), "p_value": num(pv)}
+            for f, p, pr, sd, fl, ex, pv in zip(self.freq_hz, self.psd, self.prominence_db,
+                                                self.freq_std_hz, self.floor_psd,
+                                                self.excess_db, self.p_value)
         ]
 
     def summary(self) -> dict:
         """The JSON summary ``sysid peaks --json`` prints: ``channel``, ``peaks``
-        (sorted by frequency, each ``{freq_hz, psd, prominence, which}``),
+        (sorted by frequency, each ``{freq_hz, psd, prominence, which, floor_psd,
+        significance_db, p_value}``), ``warnings``, ``notes``, ``checks``,
         ``which``, ``unit``, ``resolution_hz``, ``params``."""
         return {
             "channel": self.channel, "peaks": self.to_records(), "which": self.which,
             "unit": self.unit, "resolution_hz": self.resolution_hz,
             "kind_detected": self.params.get("kind_detected"), "params": self.params,
+            "warnings": list(self.warnings), "notes": list(self.params.get("notes", ())),
+            "checks": list(self.checks),
         }
 
     @property
@@ -217,8 +247,16 @@ class PeakResult(Result):
 
 def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: int = 5,
               fmin: float | None = None, fmax: float | None = None,
-              min_prominence_db: float = 0.0, **psd_kwargs: Any) -> PeakResult:
-    """The ``count`` most prominent PSD peaks of a channel in a band.
+              min_prominence_db: float = 0.0, alpha: float | None = PEAK_ALPHA,
+              **psd_kwargs: Any) -> PeakResult:
+    """The PSD peaks of a channel in a band that stand out of its noise, at most ``count``.
+
+    By default (``alpha``) only peaks significant against the local noise
+    floor are kept, the ``count`` highest above it (see
+    :func:`spectral_peaks`); ``alpha=None`` keeps the ``count`` most
+    prominent, significant or not. Where the record has an input (a channel
+    of role input, or the sweeping channel) each peak is checked against the
+    FRF peak (``checks``; a warning where they differ).
 
     Peaks are found with ``scipy.signal.find_peaks`` on the log-PSD (so a
     weak mode 20 dB above its surroundings counts as much as a strong
@@ -295,9 +333,11 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
     f = spec.freq
     fs = float(spec.params.get("fs", 2 * f[-1]))
     band_rule = "given" if fmin is not None or fmax is not None else "0..fs/2"
+    sweep_by = None
     if fmin is None and fmax is None and isinstance(source, Record) and spec.params.get("sweep"):
         # a sweep excites only its band: peaks outside it are noise or mains
         fmin, fmax, by = _sweep_band(source, spec.params["sweep"])
+        sweep_by = by
         band_rule = (f"swept band of {by!r} (the widest sweep), within its excited band "
                      f"({EXCITED_DB:g} dB of its maximum)")
     lo, hi = check_band(fmin, fmax, fs)
@@ -322,24 +362,88 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
     n_d = spec.params.get("n_averages_effective") or spec.params.get("n_averages")
     random_psd = n_d and spec.params.get("kind") != "sweep"
     noise_db = 10.0 * np.log10(np.e) / np.sqrt(float(n_d)) if random_psd else 0.0
+    n_avg = float(n_d) if n_d else 1.0
     found = spectral_peaks(f, p, inband, count=count, min_prominence_db=min_prominence_db,
-                           noise_db=noise_db)
-    if found["freq_hz"].size == 0:
+                           noise_db=noise_db, alpha=alpha, n_averages=n_avg)
+    if found["n_found"] == 0:
         raise EstimationError(
             f"no PSD peak of channel {channel!r} in {band} (the PSD is monotonic there)"
         )
+    notes, warns = [], []
+    if band_rule != "given":
+        notes.append(f"band {lo:.4g}..{hi:.4g} Hz chosen by default: {band_rule}")
+    if alpha is not None:
+        thr = significance_threshold_db(inband.size, n_avg, alpha)
+        notes.append(
+            f"peaks kept: {found['n_significant']} of {found['n_found']} local maxima rise "
+            f"{thr:.1f} dB above the local floor (false-alarm rate {alpha:g} over "
+            f"{inband.size} lines, {n_avg:.3g} averages) and {MIN_PEAK_PROMINENCE_DB:g} dB "
+            f"over their bases; the {len(found['freq_hz'])} highest above the floor are "
+            f"listed (count {count} is a maximum)")
+        if found["freq_hz"].size == 0:
+            warns.append(f"no PSD peak of channel {channel!r} in {band} stands out of the "
+                         f"local noise floor (false-alarm rate {alpha:g})")
     params = {"count": count, "fmin": lo, "fmax": hi, "band_rule": band_rule,
-              "min_prominence_db": min_prominence_db,
-              "n_found": found["n_found"], "psd": dict(spec.params),
-              "kind_detected": spec.params.get("kind_detected")}
-    return PeakResult(
+              "min_prominence_db": min_prominence_db, "alpha": alpha,
+              "n_found": found["n_found"], "n_significant": found["n_significant"],
+              "psd": dict(spec.params), "kind_detected": spec.params.get("kind_detected"),
+              "sweep_channel": sweep_by, "notes": notes}
+    res = PeakResult(
         channel=channel, freq_hz=found["freq_hz"], psd=found["value"],
         prominence_db=found["prominence_db"], bin_hz=found["bin_hz"],
         freq_std_hz=found["freq_std_hz"],
         resolution_hz=float(f[1] - f[0]),
         unit=unit, params=params, spectrum=spec, run=run,
-        provenance=spec.provenance,
+        provenance=spec.provenance, floor_psd=found["floor"],
+        excess_db=found["excess_db"], p_value=found["p_value"], warnings=warns,
     )
+    if isinstance(source, Record):
+        _check_against_frf(res, source, psd_kwargs)
+    return res
+
+
+def _check_against_frf(res: "PeakResult", record: Record, welch: dict) -> None:
+    """PSD peak <-> FRF peak where the record has an input: each PSD peak
+    against the nearest local maximum of ``|H(input -> channel)|``."""
+    from .spectral import frf
+
+    inputs = [n for n in record.by_role("input") if n != res.channel]
+    if not inputs and res.params.get("sweep_channel") not in (None, res.channel):
+        inputs = [res.params["sweep_channel"]]
+    if not inputs or not len(res):
+        return
+    try:
+        h = frf(record, inputs[0], res.channel, fmin=res.params["fmin"],
+                fmax=res.params["fmax"], **welch)
+    except Exception:  # noqa: BLE001 - the check is optional: no FRF, no check
+        return
+    mag = np.abs(h.pair(res.channel, inputs[0]))
+    from scipy.signal import find_peaks
+
+    kk, _ = find_peaks(mag)
+    if not kk.size:
+        return
+    bin_hz = res.resolution_hz
+    moved = []
+    for fp, sd in zip(res.freq_hz, res.freq_std_hz):
+        j = kk[np.argmin(np.abs(h.freq[kk] - fp))]
+        fh, _ = interpolate_peak(h.freq, mag ** 2, int(j))
+        if abs(fh - fp) > 0.05 * fp:
+            continue  # no FRF peak near it: nothing to compare
+        sx = float(sd) if np.isfinite(sd) else 0.0
+        tol = max(1.96 * sx, 0.5 * bin_hz)
+        ok = bool(abs(fp - fh) <= tol)
+        res.checks.append({"check": "PSD peak vs FRF peak", "quantity": "freq_hz",
+                           "value": float(fp), "std": sx if sx else None, "other": float(fh),
+                           "other_std": None, "agrees": ok,
+                           "threshold": f"1.96 sigma or half a PSD line ({0.5 * bin_hz:.3g} Hz)"})
+        if not ok:
+            moved.append(f"{fp:.4g} Hz (FRF peak {fh:.4g} Hz, {100 * (fp / fh - 1):+.2f} %)")
+    if moved:
+        res.warnings.append(
+            f"PSD peaks of {res.channel!r} are response peaks, not resonances: "
+            f"{', '.join(moved)} against |H| from {inputs[0]!r} (the input's spectrum is not "
+            "flat there); use the FRF peaks for resonances")
 
 
 def _sweep_band(record: Record, sweep: dict) -> tuple[float, float, str]:
@@ -367,9 +471,54 @@ def _sweep_band(record: Record, sweep: dict) -> tuple[float, float, str]:
     return lo, hi, best[1]
 
 
+def local_floor_db(logp: np.ndarray) -> np.ndarray:
+    """The local noise floor of a log-spectrum (dB), one value per line.
+
+    Medians over blocks of ``len / FLOOR_BLOCKS`` lines (at least 8); at each
+    block the higher of the lowest block medians within ``FLOOR_REACH`` blocks
+    on its left and on its right (a peak must stand over both sides, as a
+    prominence, but measured on medians so a noisy line cannot deepen it),
+    interpolated between block centres.
+    """
+    n = logp.size
+    b = max(8, n // FLOOR_BLOCKS)
+    nb = int(np.ceil(n / b))
+    med = np.array([np.median(logp[i * b:(i + 1) * b]) for i in range(nb)])
+    low = np.empty(nb)
+    for i in range(nb):
+        left = med[max(0, i - FLOOR_REACH):i]
+        right = med[i + 1:i + 1 + FLOOR_REACH]
+        sides = [v.min() for v in (left, right) if v.size]
+        # the higher of the two sides' lowest blocks: a peak must stand over both
+        # (a broad one does, a ripple on a skirt does not)
+        low[i] = min(max(sides), med[i]) if sides else med[i]
+    centre = np.minimum((np.arange(nb) + 0.5) * b, n - 1)
+    return np.interp(np.arange(n), centre, low)
+
+
+def significance_threshold_db(n_lines: int, n_averages: float, alpha: float = PEAK_ALPHA
+                              ) -> float:
+    """Level above the local median floor (dB) that a noise line of a Welch
+    spectrum of ``n_averages`` exceeds with probability ``alpha / n_lines``
+    (chi-square with ``2 n_averages`` degrees of freedom; Bonferroni over lines)."""
+    from scipy.stats import chi2
+
+    dof = 2.0 * max(float(n_averages), 1.0)
+    return float(10.0 * np.log10(chi2.isf(alpha / max(n_lines, 1), dof) / chi2.median(dof)))
+
+
+def _p_value(excess_db: np.ndarray, n_lines: int, n_averages: float) -> np.ndarray:
+    from scipy.stats import chi2
+
+    dof = 2.0 * max(float(n_averages), 1.0)
+    ratio = 10.0 ** (np.asarray(excess_db) / 10.0) * chi2.median(dof)
+    return np.minimum(1.0, n_lines * chi2.sf(ratio, dof))
+
+
 def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None = None, *,
                    count: int = 5, min_prominence_db: float = 0.0,
-                   noise_db: float = 0.0) -> dict:
+                   noise_db: float = 0.0, alpha: float | None = None,
+                   n_averages: float = 1.0) -> dict:
     """The ``count`` most prominent peaks of a power-like spectrum (PSD, ``|H|**2``).
 
     Parameters
@@ -381,6 +530,15 @@ def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None
         Indices of the contiguous lines to search (default: all).
     count : int
     min_prominence_db : float
+    alpha : float, optional
+        Keep only the peaks significant at this family-wise false-alarm rate
+        against the local floor (:func:`local_floor_db`,
+        :func:`significance_threshold_db`) that also rise
+        ``MIN_PEAK_PROMINENCE_DB`` over their bases, ranked by their level
+        above the floor (``count`` is then a maximum). None: the ``count``
+        most prominent, significant or not.
+    n_averages : float
+        Effective averages of the spectrum (1 for a single FFT or one of unknown making).
     noise_db : float
         Standard deviation of one line's level in dB (random error of a
         Welch PSD: ``4.34 / sqrt(n_d)``). Zero (a clean spectrum): the
@@ -405,7 +563,17 @@ def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None
     seg = power[lines]
     logp = 10.0 * np.log10(np.maximum(seg, max(float(np.max(seg)), 1e-300) * 1e-30))
     idx, props = find_peaks(logp, prominence=max(float(min_prominence_db), 0.0))
-    best = np.argsort(props["prominences"])[::-1][:count]
+    floor = local_floor_db(logp)
+    excess = logp[idx] - floor[idx]
+    pval = _p_value(excess, seg.size, n_averages)
+    if alpha is None:
+        cand = np.arange(idx.size)
+        best = cand[np.argsort(props["prominences"])[::-1][:count]]
+    else:
+        thr = significance_threshold_db(seg.size, n_averages, alpha)
+        cand = np.flatnonzero((excess > thr)
+                              & (props["prominences"] >= MIN_PEAK_PROMINENCE_DB))
+        best = cand[np.argsort(excess[cand])[::-1][:count]]
     order = best[np.argsort(idx[best])]
     kk = lines[idx[order]]
     interp = []
@@ -423,6 +591,10 @@ def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None
         "prominence_db": np.asarray(props["prominences"][order], dtype=float),
         "bin_hz": freq[kk].astype(float),
         "n_found": int(idx.size),
+        "n_significant": int(cand.size),
+        "floor": 10.0 ** (floor[idx[order]] / 10.0),
+        "excess_db": np.asarray(excess[order], dtype=float),
+        "p_value": np.asarray(pval[order], dtype=float),
     }
 
 

@@ -61,7 +61,12 @@ def test_count_keeps_most_prominent_sorted_by_frequency():
     rec = _sweep_run(1.0, 0)
     one = psd_peaks(rec, "disp", count=1, fmin=1.0, fmax=12.0)
     assert one.freq_hz.size == 1 and abs(one.freq_hz[0] - 3.0) < 0.03   # taller mode
-    many = psd_peaks(rec, "disp", count=6, fmin=1.0, fmax=12.0)
+    # count is a maximum: only the two modes stand out of the noise (issue 17 item 6;
+    # this asserted six peaks, four of them noise, before)
+    sig = psd_peaks(rec, "disp", count=6, fmin=1.0, fmax=12.0)
+    np.testing.assert_allclose(sig.freq_hz, [3.0, 7.5], rtol=0.01)
+    assert np.all(np.array([r["p_value"] for r in sig.to_records()]) < 0.01)
+    many = psd_peaks(rec, "disp", count=6, fmin=1.0, fmax=12.0, alpha=None)
     assert many.freq_hz.size == 6 and np.all(np.diff(many.freq_hz) > 0)
     top2 = np.sort(many.freq_hz[np.argsort(many.prominence_db)[::-1][:2]])
     np.testing.assert_allclose(top2, [3.0, 7.5], rtol=0.01)
