@@ -12,28 +12,42 @@ class PeaksAnalysis(AnalysisType):
     doc = "most prominent PSD peaks"
     keys = (Key("channel", (str,), required=True, kind="channel",
                 doc="Channel whose PSD is searched."),
-            Key("count", (int,), 5, bounds=(1, None), doc="Number of most prominent peaks."),
+            Key("count", (int,), 5, bounds=(1, None),
+                doc="Most peaks listed (only those significant against the noise floor)."),
             *WELCH, *BAND)
     captions = {"figure": "PSD with the peaks found"}
     command = Command(
-        "peaks", """The COUNT most prominent PSD peaks of a channel, sorted by frequency.
+        "peaks", """The PSD peaks of a channel that stand out of its noise floor (at most COUNT),
+    sorted by frequency.
 
-    Frequencies are resonant (PSD-peak) frequencies, interpolated between bins.
+    FILE is a time record or a spectrum file (LabVIEW .lvm with a frequency axis).
+    Frequencies are response (PSD-peak) frequencies, interpolated between bins.
 
     Example: sysid peaks sweep.csv --channel acc_tip --count 3 --fmin 2 --fmax 15 --json
     """, options=(kind_option(),), out=(".parquet", ".csv"),
         out_help="Write the peaks table (.parquet or .csv) atomically.")
 
     def compute(self, rec, p, ctx):
+        from ..core import Spectrum
+        from ..errors import ChannelError
         from ..estimate.peaks import psd_peaks
 
+        if isinstance(rec, Spectrum):  # a spectrum file: its lines are searched as they are
+            if p["channel"] not in rec.channels:
+                raise ChannelError(f"no channel {p['channel']!r} in the spectrum; available: "
+                                   f"{', '.join(rec.channels)}")
+            return psd_peaks(rec, p["channel"], count=p["count"], fmin=p["fmin"],
+                             fmax=p["fmax"])
         return psd_peaks(rec, p["channel"], count=p["count"], fmin=p["fmin"], fmax=p["fmax"],
                          **welch_options(p))
 
     def read_inputs(self, paths, values):
-        from ..io import read
+        from ..io import SpectrumFileError, read, read_spectrum
 
-        return read(paths["file"], kind=values.get("kind"))
+        try:
+            return read(paths["file"], kind=values.get("kind"))
+        except SpectrumFileError:
+            return read_spectrum(paths["file"])   # peaks of a spectrum a file holds
 
     def modes(self, pk):
         from ..core import mode_row
@@ -49,13 +63,19 @@ class PeaksAnalysis(AnalysisType):
                  "conditions": where} for k, m in enumerate(s["peaks"])]
 
     def text(self, pk, summary, paths, values):
-        lines = [f"{paths['file']}: {len(pk)} PSD peaks of {pk.channel!r} ({pk.which})",
-                 "  " + welch_params_line(pk.params["psd"])]
+        lines = [f"{paths['file']}: {len(pk)} PSD peaks of {pk.channel!r} ({pk.which})"]
+        if "nperseg" in pk.params["psd"]:
+            lines.append("  " + welch_params_line(pk.params["psd"]))
+        for note in pk.params.get("notes", ()):
+            lines.append(f"  note: {note}")
         unit = f" [{pk.unit}^2/Hz]" if pk.unit else ""
-        lines.append(f"  {'freq Hz':>10} {'PSD' + unit:>16} {'prominence dB':>14}")
+        lines.append(f"  {'freq Hz':>12} {'PSD' + unit:>16} {'prominence dB':>14} "
+                     f"{'above floor dB':>15}")
         for row in pk.to_records():
-            lines.append(f"  {row['freq_hz']:>10.4f} {row['psd']:>16.4g} "
-                         f"{row['prominence']:>14.1f}")
+            sig = row["significance_db"]
+            lines.append(f"  {format_pm(row['freq_hz'], row['freq_std_hz'], '.6g'):>12} "
+                         f"{row['psd']:>16.4g} {row['prominence']:>14.1f} "
+                         f"{'' if sig is None else f'{sig:.1f}':>15}")
         return lines
 
 

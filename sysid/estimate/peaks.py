@@ -573,6 +573,8 @@ def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None
         thr = significance_threshold_db(seg.size, n_averages, alpha)
         cand = np.flatnonzero((excess > thr)
                               & (props["prominences"] >= MIN_PEAK_PROMINENCE_DB))
+        if noise_db > 0:
+            cand = _tops_only(logp, idx, cand, excess, props, noise_db)
         best = cand[np.argsort(excess[cand])[::-1][:count]]
     order = best[np.argsort(idx[best])]
     kk = lines[idx[order]]
@@ -596,6 +598,42 @@ def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None
         "excess_db": np.asarray(excess[order], dtype=float),
         "p_value": np.asarray(pval[order], dtype=float),
     }
+
+
+def _smooth_top(smooth: np.ndarray, j: int, bases: tuple[int, int]) -> int | None:
+    """Climb the smoothed log-spectrum from line ``j`` to its top; None when the
+    climb leaves the peak's bases (a ripple on a skirt, not the top of a peak)."""
+    js = j
+    while 0 < js < smooth.size - 1 and max(smooth[js - 1], smooth[js + 1]) > smooth[js]:
+        js = js - 1 if smooth[js - 1] > smooth[js + 1] else js + 1
+        if not (bases[0] <= js <= bases[1]):
+            return None
+    return js
+
+
+def _tops_only(logp: np.ndarray, idx: np.ndarray, cand: np.ndarray, excess: np.ndarray,
+               props: dict, noise_db: float) -> np.ndarray:
+    """Of the candidate maxima of a noisy (Welch) log-PSD, those that are the top
+    of a peak on the log-PSD smoothed below 0.5 dB of ripple, one per top."""
+    from scipy.ndimage import uniform_filter1d
+
+    m = int(np.ceil((noise_db / 0.5) ** 2)) | 1
+    smooth = uniform_filter1d(logp, m, mode="nearest") if m > 1 else logp
+    from scipy.signal import peak_prominences
+
+    tops: dict[int, int] = {}
+    for c in cand:
+        bases = (int(props["left_bases"][c]), int(props["right_bases"][c]))
+        top = _smooth_top(smooth, int(idx[c]), bases)
+        if top is None or not 0 < top < smooth.size - 1:
+            continue
+        # a separate peak stands half power over the dips that part it from
+        # higher ones on the smoothed spectrum too (a ripple on a skirt does not)
+        if peak_prominences(smooth, [top])[0][0] < MIN_PEAK_PROMINENCE_DB:
+            continue
+        if top not in tops or excess[c] > excess[tops[top]]:
+            tops[top] = int(c)
+    return np.array(sorted(tops.values()), dtype=int)
 
 
 def _fit_peak_top(freq: np.ndarray, logp: np.ndarray, lines: np.ndarray, j: int,

@@ -63,7 +63,7 @@ __all__ = ["read", "describe", "detect_format", "reader", "file_sha256", "FORMAT
            "read_tf_model", "write_tf_model"]
 
 #: Format name -> module, in probing order.
-FORMATS = ("parquet", "mat", "tdms", "uff", "lvm", "wav", "csv")
+FORMATS = ("parquet", "mat", "tdms", "uff", "lvm", "wav", "npy", "csv")
 
 
 #: The format table of :func:`write`: ``(type, writer)`` pairs, the first whose type
