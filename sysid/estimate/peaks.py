@@ -426,10 +426,11 @@ def _check_against_frf(res: "PeakResult", record: Record, welch: dict) -> None:
     bin_hz = res.resolution_hz
     moved = []
     for fp, sd in zip(res.freq_hz, res.freq_std_hz):
-        j = kk[np.argmin(np.abs(h.freq[kk] - fp))]
-        fh, _ = interpolate_peak(h.freq, mag ** 2, int(j))
-        if abs(fh - fp) > 0.05 * fp:
+        near = kk[np.abs(h.freq[kk] - fp) <= 0.05 * fp]
+        if not near.size:
             continue  # no FRF peak near it: nothing to compare
+        j = near[np.argmax(mag[near])]             # the highest |H| within 5 %
+        fh, _ = interpolate_peak(h.freq, mag ** 2, int(j))
         sx = float(sd) if np.isfinite(sd) else 0.0
         tol = max(1.96 * sx, 0.5 * bin_hz)
         ok = bool(abs(fp - fh) <= tol)
@@ -600,17 +601,6 @@ def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None
     }
 
 
-def _smooth_top(smooth: np.ndarray, j: int, bases: tuple[int, int]) -> int | None:
-    """Climb the smoothed log-spectrum from line ``j`` to its top; None when the
-    climb leaves the peak's bases (a ripple on a skirt, not the top of a peak)."""
-    js = j
-    while 0 < js < smooth.size - 1 and max(smooth[js - 1], smooth[js + 1]) > smooth[js]:
-        js = js - 1 if smooth[js - 1] > smooth[js + 1] else js + 1
-        if not (bases[0] <= js <= bases[1]):
-            return None
-    return js
-
-
 def _tops_only(logp: np.ndarray, idx: np.ndarray, cand: np.ndarray, excess: np.ndarray,
                props: dict, noise_db: float) -> np.ndarray:
     """Of the candidate maxima of a noisy (Welch) log-PSD, those that are the top
@@ -624,9 +614,11 @@ def _tops_only(logp: np.ndarray, idx: np.ndarray, cand: np.ndarray, excess: np.n
     tops: dict[int, int] = {}
     for c in cand:
         bases = (int(props["left_bases"][c]), int(props["right_bases"][c]))
-        top = _smooth_top(smooth, int(idx[c]), bases)
-        if top is None or not 0 < top < smooth.size - 1:
-            continue
+        # the candidate's peak on the smoothed spectrum: its highest point
+        # between the candidate's bases (a ripple's bases are close, a peak's wide)
+        top = bases[0] + int(np.argmax(smooth[bases[0]:bases[1] + 1]))
+        if not 0 < top < smooth.size - 1 or max(smooth[top - 1], smooth[top + 1]) > smooth[top]:
+            continue  # the smoothed spectrum only rises to an edge there: no top
         # a separate peak stands half power over the dips that part it from
         # higher ones on the smoothed spectrum too (a ripple on a skirt does not)
         if peak_prominences(smooth, [top])[0][0] < MIN_PEAK_PROMINENCE_DB:
