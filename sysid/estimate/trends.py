@@ -799,16 +799,23 @@ class LinearityResult(Result):
     trend: Any
     statement: str
     units: str = ""
+    significant: bool | None = None
+    modes: list = field(default_factory=list)      # every resonance followed
+    notes: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
     def summary(self) -> dict:
         t = self.trend
+        sig = self.significant if self.significant is not None else (
+            bool(t.significant) if t else False)
         return {"input": self.input, "output": self.output, "against": self.against,
                 "points": list(self.points), "freq_mean_hz": self.freq_mean_hz,
                 "freq_std_hz": self.freq_std_hz, "slope": t.slope if t else None,
                 "slope_ci": list(t.slope_ci) if t else None,
                 "p_value": t.p_value if t else None,
-                "significant": bool(t.significant) if t else False,
-                "statement": self.statement}
+                "significant": bool(sig), "statement": self.statement,
+                "modes": list(self.modes), "notes": list(self.notes),
+                "warnings": list(self.warnings), "checks": []}
 
     def to_pandas(self):
         import pandas as pd
@@ -829,38 +836,133 @@ class LinearityResult(Result):
 def linearity(records: Sequence[Any], *, input: str, output: str, against: str,
               fmin: float | None = None, fmax: float | None = None,
               nperseg: int | None = None, confidence: float = 0.95) -> LinearityResult:
-    """Peak of ``|H(input -> output)|`` in the band for runs at several amplitudes."""
-    from .peaks import interpolate_peak
+    """Peak of ``|H(input -> output)|`` for runs at several amplitudes: does it move?
+
+    With a band (``fmin``/``fmax``) the largest ``|H|`` in it is followed. With
+    none, every resonance found in every run is followed (:func:`_run_modes`:
+    significant ``|H|`` peaks, none on an edge of the band, matched across runs
+    within 5 %); the result's ``modes`` holds each one's trend, and the top-level
+    ``points``/``slope`` are the mode whose peak moves most significantly,
+    judged at ``1 - confidence`` divided by the number of modes (Bonferroni);
+    ``notes`` says which was chosen.
+    """
     from .spectral import frf
 
     if len(records) < 2:
         raise DataError(f"linearity needs runs at 2 or more amplitudes, got {len(records)}")
-    pts, frfs = [], []
+    xs, frfs = [], []
     for rec in records:
         x = rec.tags.get(against)
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise DataError(f"run {rec.id!r}: tag {against!r} = {x!r} is not a number")
-        h = frf(rec, input, output, nperseg=nperseg, fmin=fmin, fmax=fmax)
-        mag = np.abs(h.pair(output, input))
-        k = int(np.argmax(mag[1:])) + 1 if mag.size > 2 else int(np.argmax(mag))
-        fk, mk = interpolate_peak(h.freq, mag, k)
-        pts.append({"run": rec.id, "x": float(x), "peak_freq_hz": fk, "peak_mag": mk})
-        frfs.append(h)
+        xs.append(float(x))
+        frfs.append(frf(rec, input, output, nperseg=nperseg, fmin=fmin, fmax=fmax))
+    ids = [rec.id for rec in records]
+    band_given = fmin is not None or fmax is not None
+    notes, warns = [], []
+    tracks = None if band_given else _run_modes(frfs, input, output)
+    if not tracks:
+        if not band_given:
+            warns.append("no resonance found inside the band in every run: the largest |H| "
+                         "of each run is followed (it may be a band edge)")
+        tracks = [[_largest_peak(h, input, output) for h in frfs]]
+    modes = [_mode_trend(tr, xs, ids, against, confidence) for tr in tracks]
+    tested = [m for m in modes if m["trend"] is not None]
+    level = (1.0 - confidence) / max(len(tested), 1)
+    for m in tested:
+        m["significant"] = bool(m["trend"].p_value < level)
+    chosen = min(tested, key=lambda m: m["trend"].p_value) if tested else modes[0]
+    if len(modes) > 1:
+        notes.append(
+            f"no band given: {len(modes)} resonances followed in every run (near "
+            + ", ".join(f"{m['freq_mean_hz']:.4g}" for m in modes)
+            + f" Hz); the one near {chosen['freq_mean_hz']:.4g} Hz, whose peak moves most "
+            f"significantly, is reported (significance at {level:.3g} = "
+            f"{1 - confidence:g} / {len(tested)} modes)")
+    pts, t = chosen["points"], chosen["trend"]
     f = np.array([p["peak_freq_hz"] for p in pts])
     mean, std = float(f.mean()), float(f.std(ddof=1))
-    xs = [p["x"] for p in pts]
-    t = None
-    if len(pts) >= 3 and np.ptp(xs) > 0:
-        t = linear_trend(xs, f, None, confidence=confidence, x_name=against,
-                         y_name="peak_freq_hz", labels=[p["run"] for p in pts])
+    significant = bool(chosen.get("significant", False))
     span = f"{min(xs):g} to {max(xs):g}"
-    if t is not None and t.significant:
-        statement = (f"the peak moves with {against} ({t.slope:.3g} Hz per unit, "
+    if t is not None and significant:
+        statement = (f"the peak near {mean:.4g} Hz moves with {against} ({t.slope:.3g} Hz per "
+                     f"unit, {f[np.argmin(xs)]:.4g} -> {f[np.argmax(xs)]:.4g} Hz, "
                      f"p = {t.p_value:.2g}): the response is amplitude dependent")
     elif t is not None:
-        statement = (f"the peak stays at {mean:.4g} Hz (std {std:.2g} Hz) for {against} "
-                     f"{span}: no significant amplitude dependence (p = {t.p_value:.2g})")
+        statement = (f"the peak stays at {mean:.4g} Hz (std {std:.2g} Hz) for {against} {span}: "
+                     f"no significant amplitude dependence (p = {t.p_value:.2g})")
     else:
         statement = (f"the peak is at {mean:.4g} Hz (std {std:.2g} Hz) for {against} {span} "
                      "(too few amplitudes for a trend test)")
-    return LinearityResult(input, output, against, pts, frfs, mean, std, t, statement)
+    edge = [p["run"] for p in pts if p.get("at_edge")]
+    if edge:
+        warns.append(f"the peak followed is on an edge of the band in run(s) {', '.join(edge)}: "
+                     "not a resonance there; give band = [fmin, fmax] around the mode")
+    res = LinearityResult(input, output, against, pts, frfs, mean, std, t, statement)
+    res.significant = significant
+    res.modes = [{"freq_mean_hz": m["freq_mean_hz"], "points": m["points"],
+                  "slope": m["trend"].slope if m["trend"] else None,
+                  "p_value": m["trend"].p_value if m["trend"] else None,
+                  "significant": bool(m.get("significant", False))} for m in modes]
+    res.notes, res.warnings = notes, warns
+    return res
+
+
+def _largest_peak(h: Any, input: str, output: str) -> dict:
+    from .peaks import interpolate_peak
+    from .spectral import frf_peak
+
+    mag = np.abs(h.pair(output, input))
+    k = int(np.argmax(mag[1:])) + 1 if mag.size > 2 else int(np.argmax(mag))
+    fk, mk = interpolate_peak(h.freq, mag, k)
+    return {"peak_freq_hz": fk, "peak_mag": mk,
+            "at_edge": frf_peak(h.freq, mag)["at_edge"]}
+
+
+def _run_modes(frfs: Sequence[Any], input: str, output: str, rel_tol: float = 0.05
+               ) -> list[list[dict]]:
+    """The resonances of ``|H|`` found in every run, one list of peaks per mode.
+
+    Per run: the significant peaks of ``|H|^2`` (:func:`sysid.estimate.peaks.spectral_peaks`)
+    whose half-power points lie inside the band (not an edge); a mode is a group
+    of peaks within ``rel_tol`` of each other holding one peak of every run.
+    """
+    from .peaks import PEAK_ALPHA, spectral_peaks
+    from .spectral import EDGE_FALL
+
+    per_run = []
+    for h in frfs:
+        mag = np.abs(h.pair(output, input))
+        found = spectral_peaks(h.freq, mag ** 2, count=12, alpha=PEAK_ALPHA, n_averages=1.0)
+        keep = []
+        for fk, v in zip(found["freq_hz"], found["value"]):
+            k = int(np.argmin(np.abs(h.freq - fk)))
+            low = mag < EDGE_FALL * np.sqrt(v)
+            if low[:k].any() and low[k + 1:].any():
+                keep.append({"peak_freq_hz": float(fk), "peak_mag": float(np.sqrt(v)),
+                             "at_edge": False})
+        per_run.append(keep)
+    if not per_run[0]:
+        return []
+    tracks = []
+    for ref in per_run[0]:
+        tr = [ref]
+        for pk in per_run[1:]:
+            near = [p for p in pk if abs(p["peak_freq_hz"] / ref["peak_freq_hz"] - 1) <= rel_tol]
+            if not near:
+                break
+            tr.append(max(near, key=lambda p: p["peak_mag"]))
+        if len(tr) == len(per_run):
+            tracks.append(tr)
+    return tracks
+
+
+def _mode_trend(track: list[dict], xs: list[float], ids: list[str], against: str,
+                confidence: float) -> dict:
+    pts = [{"run": r, "x": x, **p} for r, x, p in zip(ids, xs, track)]
+    f = np.array([p["peak_freq_hz"] for p in pts])
+    t = None
+    if len(pts) >= 3 and np.ptp(xs) > 0:
+        t = linear_trend(xs, f, None, confidence=confidence, x_name=against,
+                         y_name="peak_freq_hz", labels=ids)
+    return {"freq_mean_hz": float(f.mean()), "points": pts, "trend": t}
