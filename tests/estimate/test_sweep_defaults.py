@@ -95,7 +95,8 @@ def test_sweep_frf_uses_every_sample_over_the_excited_band():
     # 0.5..5 Hz (issue 17 item 1; this asserted the splatter-wide band before)
     assert h.freq[0] < 0.65 and 4.85 < h.freq[-1] <= 5.05
     assert "swept band" in p["band_rule"] and "excited band" in p["band_rule"]
-    assert h.summary()["warnings"] == []
+    assert not any("edge" in w for w in h.summary()["warnings"])
+    assert any("no sigma of |H|" in w for w in h.summary()["warnings"])   # null, and said
     # one segment: no coherence of 1.000 pretending to mean something
     js = h.summary()
     assert all(c is None or np.isnan(c) for c in js["outputs"]["disp"]["coherence"])
@@ -170,7 +171,7 @@ def test_f16_level1_sweep_defaults(shared_data):
     h = frf(rec, "Force", ["Acceleration_2", "Acceleration_3"])
     assert h.params["nperseg"] == rec.n_samples
     assert 1.95 <= h.freq[0] < 2.1 and 14.9 < h.freq[-1] <= 15.1
-    assert h.summary()["warnings"] == []           # both peaks inside the band
+    assert not any("edge" in w for w in h.summary()["warnings"])   # peaks inside the band
     assert any("chosen by default" in n for n in h.summary()["notes"])
     for ch in ("Acceleration_2", "Acceleration_3"):
         mag = np.abs(h.pair(ch))
