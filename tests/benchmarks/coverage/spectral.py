@@ -27,8 +27,8 @@ def _system(rng):
     return fn, zeta, fs, (A, B, C, D), (b[0], a)
 
 
-def _simulate(sys_ss, fs, u, snr_db, rng):
-    y = ss.dlsim((*sys_ss, 1 / fs), u)[1][:, 0]
+def _simulate(tf, fs, u, snr_db, rng):
+    y = ss.lfilter(tf[0], tf[1], u)
     noise = np.std(y) * 10 ** (-snr_db / 20)
     return y + noise * rng.standard_normal(y.size)
 
@@ -52,7 +52,7 @@ def _draw(rng):
     n = int(fs * rng.uniform(60, 400) / fn * 10)
     n = max(4096, min(n, 60000))
     u = rng.standard_normal(n)
-    y = _simulate(sys_ss, fs, u, snr, rng)
+    y = _simulate(tf, fs, u, snr, rng)
     rec = sysid.Record(np.c_[u, y], fs, [sysid.Channel("u", role="input"), "y"], kind="random")
     # PSD peak (the response PSD under white force: the peak of |H|^2)
     fine = np.linspace(0.5 * fn, 1.5 * fn, 20001)
@@ -76,7 +76,7 @@ def _draw(rng):
     ns = max(8192, min(n, 40000))
     t = np.arange(ns) / fs
     us = ss.chirp(t, 0.3 * fn, t[-1], 2.5 * fn)
-    ys = _simulate(sys_ss, fs, us, snr, rng)
+    ys = _simulate(tf, fs, us, snr, rng)
     recs = sysid.Record(np.c_[us, ys], fs, ["u", "y"])
     try:
         hs = frf(recs, "u", "y")
