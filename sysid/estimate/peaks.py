@@ -412,6 +412,8 @@ def _check_against_frf(res: "PeakResult", record: Record, welch: dict) -> None:
         inputs = [res.params["sweep_channel"]]
     if not inputs or not len(res):
         return
+    if len(inputs) > 1:  # the input that moves: a logged surface held still is only its noise
+        inputs.sort(key=lambda n: -float(np.nanstd(record[n])))
     try:
         h = frf(record, inputs[0], res.channel, fmin=res.params["fmin"],
                 fmax=res.params["fmax"], **welch)
