@@ -450,14 +450,40 @@ def refine_poles(freq, H, poles, *, frf_type="accelerance", lines=5.0, max_shift
     """
     from scipy.optimize import least_squares
 
+    lam0 = np.asarray(poles, dtype=complex).ravel()
+    out = lam0.copy()
+    for m, x0, resid, _ in _local_problems(freq, H, lam0, frf_type, lines):
+        fn0, z0 = math.exp(x0[0]), math.exp(x0[1])
+        lo = np.array([math.log(fn0 * (1 - max_shift)), math.log(z0 * 0.2)])
+        hi = np.array([math.log(fn0 * (1 + max_shift)), math.log(min(z0 * 5, 0.9))])
+        try:
+            sol = least_squares(resid, x0, bounds=(lo, hi), x_scale=[1e-3, 0.05],
+                                xtol=1e-12, ftol=1e-12, max_nfev=100)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        if sol.success and np.all(np.isfinite(sol.x)):
+            out[m] = _pole(math.exp(sol.x[0]), math.exp(sol.x[1]))
+    return out
+
+
+def _local_problems(freq, H, poles, frf_type, lines=5.0):
+    """Per pole, the local output-error problem :func:`refine_poles` solves.
+
+    Yields ``(m, x0, resid, n_lines)``: ``x = (ln f_n, ln zeta)`` at the
+    pole, the residual function of ``x`` (residues and ``c0 + c1 s`` of
+    every response eliminated by linear least squares, the other modes'
+    global LSFD terms subtracted) and the lines used. Poles whose band holds
+    fewer than 8 lines are skipped.
+    """
     f = np.asarray(freq, dtype=float)
     h = np.atleast_2d(np.asarray(H, dtype=complex))
     lam0 = np.asarray(poles, dtype=complex).ravel()
-    out = lam0.copy()
     if lam0.size == 0:
-        return out
+        return
     fn0, z0 = _pole_params(lam0)
-    mids = np.r_[-np.inf, 0.5 * (fn0[1:] + fn0[:-1]), np.inf]
+    order = np.argsort(fn0)
+    fs = fn0[order]
+    mids_s = np.r_[-np.inf, 0.5 * (fs[1:] + fs[:-1]), np.inf]
     p = FRF_TYPES[frf_type]
     df = float(np.median(np.diff(f))) if f.size > 1 else 0.0
     # the other modes' terms (from a global LSFD) are subtracted before each
@@ -467,38 +493,85 @@ def refine_poles(freq, H, poles, *, frf_type="accelerance", lines=5.0, max_shift
     terms = np.array([(res_all[:, [m]] / (s_all - l) + np.conj(res_all[:, [m]]) / (s_all - np.conj(l)))
                       * s_all**p for m, l in enumerate(lam0)])  # (M, n_out, F)
     total = terms.sum(axis=0)
-    for m in range(lam0.size):
+    for j, m in enumerate(order):
         bw = max(2 * z0[m] * fn0[m], 2 * df)
-        sel = (f >= max(mids[m], fn0[m] - lines * bw)) & (f <= min(mids[m + 1], fn0[m] + lines * bw))
+        sel = ((f >= max(mids_s[j], fn0[m] - lines * bw))
+               & (f <= min(mids_s[j + 1], fn0[m] + lines * bw)))
         if sel.sum() < 8:
             continue
-        fb = f[sel]
-        s = 2j * np.pi * fb
+        s = 2j * np.pi * f[sel]
         hb = (h - (total - terms[m]))[:, sel]
         hb = hb / np.sqrt(np.mean(np.abs(hb) ** 2, axis=1, keepdims=True))
-        B = np.r_[hb.real.T, hb.imag.T]
+        yield int(m), np.array([math.log(fn0[m]), math.log(z0[m])]), _local_resid(s, hb, p), int(sel.sum())
 
-        def resid(x):
-            lam = _pole(math.exp(x[0]), math.exp(x[1]))
-            a, b = 1 / (s - lam), 1 / (s - np.conj(lam))
-            cols = np.array([(a + b) * s**p, 1j * (a - b) * s**p, np.ones_like(s), 1j * np.ones_like(s),
-                             s, 1j * s]).T
-            A = np.r_[cols.real, cols.imag]
-            nrm = np.linalg.norm(A, axis=0)
-            coef = np.linalg.lstsq(A / nrm, B, rcond=None)[0]
-            return (B - (A / nrm) @ coef).ravel()
 
-        x0 = np.array([math.log(fn0[m]), math.log(z0[m])])
-        lo = np.array([math.log(fn0[m] * (1 - max_shift)), math.log(z0[m] * 0.2)])
-        hi = np.array([math.log(fn0[m] * (1 + max_shift)), math.log(min(z0[m] * 5, 0.9))])
-        try:
-            sol = least_squares(resid, x0, bounds=(lo, hi), x_scale=[1e-3, 0.05],
-                                xtol=1e-12, ftol=1e-12, max_nfev=100)
-        except (ValueError, np.linalg.LinAlgError):
+def _local_resid(s, hb, p):
+    """Residual of the one-pole local model on lines ``s`` for responses ``hb``."""
+    B = np.r_[hb.real.T, hb.imag.T]
+    one = np.ones_like(s)
+
+    def resid(x):
+        lam = _pole(math.exp(x[0]), math.exp(x[1]))
+        a, b = 1 / (s - lam), 1 / (s - np.conj(lam))
+        cols = np.array([(a + b) * s**p, 1j * (a - b) * s**p, one, 1j * one, s, 1j * s]).T
+        A = np.r_[cols.real, cols.imag]
+        nrm = np.linalg.norm(A, axis=0)
+        coef = np.linalg.lstsq(A / nrm, B, rcond=None)[0]
+        return (B - (A / nrm) @ coef).ravel()
+    return resid
+
+
+def _window_inflation(df: float, tau: float | None) -> float:
+    """Variance inflation of a smooth fit to FRF lines from records windowed by ``exp(-t/tau)``.
+
+    The window correlates neighbouring lines: noise white in time gives line
+    covariances ``C(d)`` with ``sum_d C(d) / C(0) = N w(0)**2 / sum w**2``
+    (``T / ((tau/2) (1 - exp(-2T/tau)))`` for a record ``T = 1/df``), the factor
+    by which a fit over many lines, given the per-line variance, underrates
+    its parameter variance.
+    """
+    if not tau or not np.isfinite(tau) or df <= 0:
+        return 1.0
+    T = 1.0 / df
+    return float(max(1.0, T / (0.5 * tau * (1 - math.exp(-2 * T / tau)))))
+
+
+def _pole_std(b: "_LscfBand", poles, sm: "_Selected", frf_type: str, tau, frf):
+    """Standard deviations of each reported mode's frequency and damping (window removed).
+
+    From the local output-error fit of each pole (as :func:`refine_poles`),
+    the other fitted poles' terms subtracted: ``cov = s**2 (J^T J)^-1`` with
+    ``J`` the Jacobian of the residual (linear terms projected out) in
+    ``(ln f, ln zeta)`` and ``s**2`` its residual variance (noise and what
+    the model misses, from the data themselves: with one hit the coherence
+    says nothing), times the window's line-correlation inflation.
+    """
+    k = poles.size
+    f_std, z_std = np.full(k, np.nan), np.full(k, np.nan)
+    df = float(np.median(np.diff(b.freq))) if b.freq.size > 1 else 0.0
+    kappa = _window_inflation(df, tau)
+    allp = sm.all_poles
+    for m, x0, resid, n_l in _local_problems(b.freq, b.h, allp, frf_type):
+        if m >= k:
             continue
-        if sol.success and np.all(np.isfinite(sol.x)):
-            out[m] = _pole(math.exp(sol.x[0]), math.exp(sol.x[1]))
-    return out
+        r0 = resid(x0)
+        n_par = 2 + 6 * b.h.shape[0]
+        dof = r0.size - n_par
+        if dof < 4:
+            continue
+        step = np.array([1e-6, 1e-4])
+        J = np.array([(resid(x0 + e) - resid(x0 - e)) / (2 * e[i])
+                      for i, e in enumerate(np.diag(step))]).T
+        try:
+            cov = np.linalg.inv(J.T @ J) * (r0 @ r0 / dof) * kappa
+        except np.linalg.LinAlgError:
+            continue
+        if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) < 0):
+            continue
+        fn, zn = math.exp(x0[0]), math.exp(x0[1])
+        f_std[m] = fn * math.sqrt(cov[0, 0])
+        z_std[m] = zn * math.sqrt(cov[1, 1])  # the window shift is exact: same sigma
+    return f_std, z_std
 
 
 # ---------------------------------------------------------------------------
@@ -548,9 +621,11 @@ def _lscf_poles(blocks, order, dt, m=1):
     n1 = order + 1
     k = m * n1
     M = np.zeros((k, k))
+    X = []  # R^-1 S per output: the numerator is beta_o = -X_o alpha
     for R, S, T in blocks:
         Sn = S[:n1, :k]
-        M += T[:k, :k] - Sn.T @ np.linalg.solve(R[:n1, :n1], Sn)
+        X.append(np.linalg.solve(R[:n1, :n1], Sn))
+        M += T[:k, :k] - Sn.T @ X[-1]
     mn = m * order
     try:
         alpha = np.linalg.solve(M[:mn, :mn], -M[:mn, mn:])
@@ -561,7 +636,16 @@ def _lscf_poles(blocks, order, dt, m=1):
     C[-m:, :] = -np.hstack([a.T for a in alpha.reshape(order, m, m)])  # -alpha_j^T
     zr, V = np.linalg.eig(C)
     ok = np.abs(zr) > 0
-    return np.log(zr[ok].astype(complex)) / dt, V[:m, ok]
+    zr = zr[ok].astype(complex)
+    if m > 1:
+        return np.log(zr) / dt, V[:m, ok]
+    # one reference: the residue of output o at pole z_p is N_o(z_p) / D'(z_p),
+    # D' common to every output, so N_o(z_p) over the outputs is the mode's
+    # shape vector, from the numerators the reduced equations eliminated
+    # (the stabilization's vector criterion without an LSFD fit per order)
+    a_full = np.r_[alpha.ravel(), 1.0]
+    beta = np.array([-x @ a_full for x in X])            # (n_out, n1)
+    return np.log(zr) / dt, beta @ np.vander(zr, n1, increasing=True).T
 
 
 def _physical_poles(poles, fmin, fmax, max_zeta):
@@ -635,6 +719,13 @@ class ModalResult(Result):
         The LSFD model evaluated at ``freq`` (windowed poles, as fitted).
     params : dict
         Band, orders, tolerances, window tau, frf type.
+    warnings : list of str
+        Where a cross-check disagrees, a requested number of modes could not
+        be given, or a standard deviation could not be computed.
+    checks : list of dict
+        Per mode and independent method, ``{check, quantity, mode, value,
+        std, other, other_std, agrees}`` (LSCF damping against the circle
+        fit and the half-power bandwidth on the same lines).
     unit : str
         Unit of the fitted FRFs (``unit_out/unit_in``; "" when unknown or mixed).
     """
@@ -659,6 +750,8 @@ class ModalResult(Result):
     unit: str = ""
     participation: np.ndarray | None = None
     residues_by_input: np.ndarray | None = None
+    warnings: list = field(default_factory=list)
+    checks: list = field(default_factory=list)
 
     @property
     def n_modes(self) -> int:
@@ -683,7 +776,8 @@ class ModalResult(Result):
             cf = self.circle[m] if m < len(self.circle) else {}
             out.append(mode_row(
                 float(self.freq_hz[m]), float(self.zeta[m]),
-                freq_std_hz=float(self.freq_std_hz[m]), zeta_std=float(self.zeta_std[m]), **{
+                freq_std_hz=_finite_or_none(self.freq_std_hz[m]),
+                zeta_std=_finite_or_none(self.zeta_std[m]), **{
                 "zeta_spread": float(self.zeta_spread[m]),
                 "freq_spread_hz": float(self.freq_spread_hz[m]),
                 "n_stable": int(self.n_stable[m]),
@@ -736,6 +830,7 @@ class ModalResult(Result):
         params["cross_checks_rejected"] = [
             {**r, "mode": keep.index(r["mode"])}
             for r in params.get("cross_checks_rejected", []) if r["mode"] in keep]
+        checks = [{**c, "mode": keep.index(c["mode"])} for c in self.checks if c["mode"] in keep]
         params["modes_dropped"] = list(params.get("modes_dropped", [])) + [
             {"freq_hz": float(self.freq_hz[m]), "zeta": float(self.zeta[m]),
              "zeta_std": float(self.zeta_std[m]), "reason": why} for m in drop]
@@ -750,7 +845,7 @@ class ModalResult(Result):
                                else self.residues_by_input[:, :, idx]),
             half_power=[self.half_power[k] for k in keep if k < len(self.half_power)],
             circle=[self.circle[k] for k in keep if k < len(self.circle)],
-            params=params,
+            params=params, checks=checks,
         )
 
     def stabilization_table(self):
@@ -761,9 +856,11 @@ class ModalResult(Result):
 
     def summary(self) -> dict:
         """JSON-ready summary: ``modes`` (as :meth:`modes`), ``n_modes``, ``outputs``,
-        ``inputs``, ``unit``, ``params``."""
+        ``inputs``, ``unit``, ``params``, ``warnings``, ``notes``, ``checks``."""
         return {"modes": self.modes(), "n_modes": self.n_modes, "outputs": list(self.outputs),
-                "inputs": list(self.inputs), "unit": self.unit, "params": self.params}
+                "inputs": list(self.inputs), "unit": self.unit, "params": self.params,
+                "warnings": list(self.warnings), "notes": list(self.params.get("notes", [])),
+                "checks": [dict(c) for c in self.checks]}
 
     def plot(self, ax: Any = None, **kwargs: Any):
         """Stabilization diagram over the FRF; see :func:`sysid.plot.modal.plot_stabilization`.
@@ -787,6 +884,12 @@ class ModalResult(Result):
     def __repr__(self) -> str:
         modes = ", ".join(f"{f:.4g} Hz/{z:.3%}" for f, z in zip(self.freq_hz, self.zeta))
         return f"<ModalResult {self.n_modes} modes: {modes}>"
+
+
+def _finite_or_none(x) -> float | None:
+    """A standard deviation for JSON: None (null) where it was not computed."""
+    x = float(x)
+    return x if math.isfinite(x) else None
 
 
 def _common(units) -> str:
@@ -990,28 +1093,37 @@ def lscf(
     freq, h = b.freq, b.h
     omega = 2 * np.pi * freq
     dt = 1.0 / (2.0 * b.whi)  # the band's top maps to the Nyquist point z = -1
-    blocks = _lscf_normal_equations(omega, b.h3, dt, max_order, b.wts)
-
-    orders = list(range(min_order, max_order + 1))
+    notes = []
+    top, n_peaks = _orders_needed(b, min_order, max_order)
+    if top < max_order:
+        notes.append(f"model orders {min_order}..{top}: what the {n_peaks} resonance peak(s) "
+                     f"of the band need (max_order {max_order} not used)")
+    blocks = _lscf_normal_equations(omega, b.h3, dt, top, b.wts)
+    orders = list(range(min_order, top + 1))
     if min_stable is None:
         min_stable = max(3, len(orders) // 4)
-    stab, stable_pts = _stabilization(b, blocks, dt, orders, max_zeta, frf_type,
-                                      freq_tol, zeta_tol, mac_tol)
-    clusters = [c for c in _cluster(stable_pts, freq_tol, min_stable) if len({p["order"] for p in c}) >= min_stable]
-    if not clusters:
+    stab, stable_pts, freq_pts = _stabilization(b, blocks, dt, orders, max_zeta, frf_type,
+                                                freq_tol, zeta_tol, mac_tol)
+    clusters = [c for c in _cluster(stable_pts, freq_tol, min_stable)
+                if len({p["order"] for p in c}) >= min_stable]
+    candidates = _representatives([c for c in _cluster(freq_pts, freq_tol, min_stable)
+                                   if len({p["order"] for p in c}) >= min_stable])
+    if not clusters and not candidates:
         raise EstimationError(
-            f"LSCF: no pole stable in at least {min_stable} of orders {min_order}..{max_order} "
+            f"LSCF: no pole stable in at least {min_stable} of orders {min_order}..{top} "
             f"in {b.wlo:g}..{b.whi:g} Hz (tolerances: frequency {freq_tol:.0%}, damping {zeta_tol:.0%})"
         )
     sm = _select_modes(b, _representatives(clusters), refine, frf_type, min_contribution,
-                       n_modes)
+                       n_modes, candidates)
     reps, poles, contrib, residues = sm.reps, sm.poles, sm.contrib, sm.residues
     n_in, outs, ins = b.n_in, b.outs, b.ins
     k_in = poles.size
     f_meas, z_meas = _pole_params(poles)
     f_true, z_true = remove_window_damping(f_meas, z_meas, tau)
+    f_std, z_std = _pole_std(b, poles, sm, frf_type, tau, frf)
     shapes, participation = _rank_one(residues.reshape(len(outs), n_in, k_in))
-    notes = []
+    warnings = list(sm.warnings)
+    notes += sm.notes
     if sm.neighbours_fitted:
         notes.append("fitted with the neighbouring mode(s) just outside the band at "
                      + ", ".join(f"{d['freq_hz']:.5g} Hz" for d in sm.neighbours_fitted)
@@ -1019,12 +1131,24 @@ def lscf(
     hp_list, cf_list, rejected_checks = _cross_checks(b, f_meas, z_meas, residues,
                                                       sm.neighbours_fitted, tau, frf_type,
                                                       max_zeta)
+    checks = _check_rows(f_true, z_true, z_std, hp_list, cf_list, f_meas, z_meas,
+                         sm.neighbours_fitted, b)
+    warnings += [c.pop("warning") for c in checks if "warning" in c]
+    loose = [m for m in range(k_in) if np.isfinite(z_std[m]) and z_std[m] > 0.5 * abs(z_true[m])]
+    if loose:
+        warnings.append("LSCF: the damping of the mode(s) at " + ", ".join(
+            f"{f_true[m]:.5g} Hz ({z_true[m]:.3g} +- {z_std[m]:.2g})" for m in loose)
+            + " is uncertain by more than half its value: possibly a pole of the noise")
+    if np.any(~np.isfinite(z_std)):
+        warnings.append("LSCF: the damping/frequency standard deviation could not be computed "
+                        "for the mode(s) at " + ", ".join(
+                            f"{f:.5g} Hz" for f, z in zip(f_true, z_std) if not np.isfinite(z))
+                        + " (too few lines in the local fit)")
 
-    nan = np.full(f_meas.size, np.nan)
     method = "LSCF" if n_in == 1 else "PolyMAX"
     return ModalResult(
         freq_hz=np.asarray(f_true), zeta=np.asarray(z_true),
-        zeta_std=nan.copy(), freq_std_hz=nan.copy(),
+        zeta_std=z_std, freq_std_hz=f_std,
         zeta_spread=np.array([r[3] for r in reps]),
         freq_spread_hz=np.array([r[2] for r in reps]),
         n_stable=np.array([r[4] for r in reps]),
@@ -1033,24 +1157,53 @@ def lscf(
         unit=_common(frf.units_of(o, i) for o in outs for i in ins),
         participation=participation,
         residues_by_input=residues.reshape(len(outs), n_in, k_in),
+        warnings=warnings, checks=checks,
         params={
             "method": method, "fmin_hz": b.lo, "fmax_hz": b.hi, "min_order": min_order,
-            "max_order": max_order, "freq_tol": freq_tol, "zeta_tol": zeta_tol,
+            "max_order": max_order, "max_order_used": top, "n_peaks": n_peaks,
+            "freq_tol": freq_tol, "zeta_tol": zeta_tol,
             "mac_tol": mac_tol, "min_stable": min_stable, "max_zeta": max_zeta,
             "tau_s": tau, "window_correction": "pole shift 1/tau" if tau else None,
             "frf_type": frf_type, "dt_s": dt, "n_references": n_in,
             "fit_band_hz": [b.wlo, b.whi], "neighbours": neighbours,
             "neighbours_fitted": sm.neighbours_fitted, "notes": notes,
             "stability_vector": ("participation vectors" if n_in > 1 else
-                                 "LSFD residues" if h.shape[0] > 1 else None),
+                                 "LSCF numerators" if h.shape[0] > 1 else None),
             "refined": bool(refine), "min_contribution": min_contribution,
             "contribution": contrib.tolist(), "dropped_poles": sm.dropped,
+            "merged_poles": sm.merged, "added_poles": sm.added,
             "freq_lscf_hz": [r[0] for r in reps], "zeta_lscf": [r[1] for r in reps],
             "weighting": "given per line" if b.wts is not None else "unit RMS per response", "n_lines": int(freq.size),
             "freq_measured_hz": f_meas.tolist(), "zeta_measured": z_meas.tolist(),
             "cross_checks_rejected": rejected_checks,
+            "std_source": ("local output-error fit of each pole: Jacobian with the residual "
+                           "variance, inflated for the exponential window's line correlation"),
         },
     )
+
+
+def _orders_needed(b: "_LscfBand", min_order: int, max_order: int) -> tuple[int, int]:
+    """The highest model order the band needs, and the resonance peaks it counted.
+
+    Each mode takes two poles (and a few more to settle once noise and the
+    modes outside the band are modelled): ``8 * peaks + 12``, at least 20,
+    at most ``max_order``. Peaks: local maxima of the responses' root-sum-
+    square magnitude standing 6 dB above their surroundings, after a moving
+    average of the power over 5 lines (3 in bands under 400 lines, none under
+    100: noise alone makes 6 dB spikes from line to line where the FRF is
+    low). Two close modes may show as one peak; the floor and slack leave
+    them room.
+    """
+    from scipy.signal import find_peaks
+
+    power = np.sum(np.abs(b.h) ** 2, axis=0)
+    k = 5 if power.size >= 400 else 3 if power.size >= 100 else 1
+    power = np.convolve(power, np.ones(k) / k, mode="same")
+    with np.errstate(divide="ignore"):
+        logm = 0.5 * np.log(np.maximum(power, np.finfo(float).tiny))
+    pk, _ = find_peaks(logm, prominence=math.log(2.0))
+    n_pk = int(pk.size)
+    return int(min(max_order, max(min_order, 20, 8 * n_pk + 12))), n_pk
 
 
 @dataclass
@@ -1125,6 +1278,10 @@ def _lscf_band(frf: FRF, fmin, fmax, input, outputs, weights, max_order: int,
     return _LscfBand(ins, outs, n_in, lo, hi, wlo, whi, freq, h3, h, pairs, wts)
 
 
+#: The stabilization statuses whose poles are clustered into modes.
+_STABLE = ("s",)
+
+
 def _stabilization(b: _LscfBand, blocks, dt: float, orders: list[int], max_zeta: float,
                    frf_type: str, freq_tol: float, zeta_tol: float, mac_tol: float):
     """Each order's physical poles, marked stable or not against the order below.
@@ -1136,6 +1293,7 @@ def _stabilization(b: _LscfBand, blocks, dt: float, orders: list[int], max_zeta:
     stab: list[dict] = []
     prev: list[dict] = []
     stable_pts: list[dict] = []
+    freq_pts: list[dict] = []  # frequency-stable: candidates the fit may still need
     # the vector criterion: participation vectors with several references
     # (PolyMAX), LSFD residues with one reference and several responses
     multi = n_in > 1 or h.shape[0] > 1
@@ -1143,12 +1301,9 @@ def _stabilization(b: _LscfBand, blocks, dt: float, orders: list[int], max_zeta:
         all_poles, part = _lscf_poles(blocks, n, dt, n_in)
         idx = _physical_poles(all_poles, b.wlo, b.whi, max_zeta)
         poles = all_poles[idx]
-        if n_in > 1:
-            res = part[:, idx]
-        elif poles.size and h.shape[0] > 1:
-            res, *_ = lsfd(freq, h, poles, frf_type=frf_type, _fast=True)
-        else:  # one response: the vector criterion is void
-            res = np.ones((h.shape[0], poles.size), dtype=complex)
+        # participation vectors (several references) or the numerators'
+        # shape vectors (one reference): no LSFD per order
+        res = part[:, idx] if multi else np.ones((h.shape[0], poles.size), dtype=complex)
         cur = []
         fz = _pole_params(poles)
         for m, p in enumerate(poles):
@@ -1167,11 +1322,13 @@ def _stabilization(b: _LscfBand, blocks, dt: float, orders: list[int], max_zeta:
             d = {"order": n, "freq_hz": fm, "zeta": zm, "status": status,
                  "pole": complex(p), "shape": res[:, m]}
             cur.append(d)
-            if status == "s":
+            if status in _STABLE:
                 stable_pts.append(d)
+            if status != "o":
+                freq_pts.append(d)
         stab += [{k: d[k] for k in ("order", "freq_hz", "zeta", "status")} for d in cur]
         prev = cur
-    return stab, stable_pts
+    return stab, stable_pts, freq_pts
 
 
 def _representatives(clusters: list[list[dict]]) -> list[tuple]:
@@ -1197,13 +1354,125 @@ class _Selected:
     synthesis: np.ndarray        # the LSFD synthesis of every fitted pole
     dropped: list[dict]          # stable poles explaining too little
     neighbours_fitted: list[dict]  # resonances just outside the band, fitted, not reported
+    all_poles: np.ndarray        # every fitted pole (reported modes first, then neighbours)
+    merged: list[dict] = field(default_factory=list)   # poles merged into a neighbour
+    added: list[dict] = field(default_factory=list)    # frequency-stable poles added
+    warnings: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+#: A pole is a mode of its own only if removing it (and refitting the rest)
+#: raises the RMS misfit of the LSFD model near it by more than this share:
+#: a pole that splits one physical peak with its twin does not.
+MERGE_TOL = 0.10
+
+
+#: A candidate pole (frequency-stable, not stable in damping) is added as a
+#: mode where it lowers the RMS misfit near it by more than this share.
+ADD_TOL = 0.25
+
+
+def _local_misfit(freq, h, synthesis, f0: float, bw: float) -> float:
+    """RMS misfit (responses scaled to unit RMS) within ``2 bw`` (and 10 lines) of ``f0``.
+
+    Ten lines at least, so a pole that fits a noise spike of a line or two
+    gains little there (6 parameters per response against 40 numbers)."""
+    df = float(np.median(np.diff(freq))) if freq.size > 1 else 0.0
+    half = max(2 * bw, 10 * df)
+    sel = (freq >= f0 - half) & (freq <= f0 + half)
+    if sel.sum() < 3:
+        return float("nan")
+    scale = np.sqrt(np.mean(np.abs(h) ** 2, axis=1, keepdims=True))
+    return float(np.sqrt(np.mean(np.abs((h - synthesis)[:, sel] / scale) ** 2)))
+
+
+def _merge_split_poles(b: "_LscfBand", poles, reps, refine: bool, frf_type: str):
+    """Drop the poles that only split a physical peak with a close neighbour.
+
+    Every pole is removed in turn and the others refitted (LSFD; refined too
+    where one lies within 4 half-bandwidths ``zeta f``, a twin that may take
+    over the peak); where the misfit near it grows by less than
+    :data:`MERGE_TOL` the pole is not a mode of its own (a split pole, or
+    one that fits a noise spike). Repeated until no pole can go. Returns the
+    poles, reps and what was merged (``into_hz`` None where no twin is near).
+    """
+    freq, h = b.freq, b.h
+    df = float(np.median(np.diff(freq))) if freq.size > 1 else 0.0
+    merged = []
+    while poles.size > 1:
+        fn, zn = _pole_params(poles)
+        hb = np.maximum(zn * fn, df)
+        syn = lsfd(freq, h, poles, frf_type=frf_type)[3]
+        best = None
+        for m in range(poles.size):
+            near = np.abs(fn - fn[m]) < 4 * np.maximum(hb, hb[m])
+            near[m] = False
+            rest = np.delete(poles, m)
+            if refine and near.any():
+                rest = refine_poles(freq, h, rest, frf_type=frf_type)
+            base = _local_misfit(freq, h, syn, fn[m], hb[m])
+            without = _local_misfit(freq, h, lsfd(freq, h, rest, frf_type=frf_type)[3],
+                                    fn[m], hb[m])
+            ratio = without / base if base > 0 else np.inf
+            if ratio < 1 + MERGE_TOL and (best is None or ratio < best[0]):
+                best = (ratio, m, rest)
+        if best is None:
+            break
+        ratio, m, rest = best
+        others = np.delete(fn, m)
+        twin = int(np.argmin(np.abs(others - fn[m])))
+        is_twin = abs(others[twin] - fn[m]) < 4 * max(hb[m], np.delete(hb, m)[twin])
+        merged.append({"freq_hz": float(fn[m]), "zeta": float(zn[m]),
+                       "into_hz": float(_pole_params(rest[twin:twin + 1])[0][0]) if is_twin
+                       else None, "misfit_ratio": float(ratio)})
+        keep_rep = list(reps[:m]) + list(reps[m + 1:])
+        if is_twin:
+            r = keep_rep[twin]
+            keep_rep[twin] = (r[0], r[1], r[2], r[3], max(r[4], reps[m][4]))
+        poles, reps = rest, keep_rep
+    return poles, reps, merged
+
+
+def _add_missing(b: "_LscfBand", poles, reps, candidates, refine: bool, frf_type: str):
+    """Add the frequency-stable poles the fit still needs (a weak mode beside a strong one).
+
+    With one response and a noisy FRF, a real mode's damping can wander by
+    more than the damping tolerance from order to order, so it never counts
+    as stable. Each frequency-stable cluster away from the modes found (the
+    six seen in most orders) is tried: added, every pole refitted, it stays
+    where it lowers the misfit near it by more than :data:`ADD_TOL`.
+    """
+    freq, h = b.freq, b.h
+    added = []
+    cands = sorted(candidates, key=lambda r: -r[4])
+    tried = 0
+    for r in cands:
+        if tried >= 6:
+            break
+        fn, zn = _pole_params(poles) if poles.size else (np.zeros(0), np.zeros(0))
+        if np.any(np.abs(fn - r[0]) < np.maximum(zn * fn, r[1] * r[0]) * 2):
+            continue
+        tried += 1
+        trial = np.r_[poles, _pole(r[0], r[1])]
+        if refine:
+            trial = refine_poles(freq, h, trial, frf_type=frf_type)
+        hb = max(r[1] * r[0], float(np.median(np.diff(freq))))
+        before = _local_misfit(freq, h, lsfd(freq, h, poles, frf_type=frf_type)[3], r[0], hb)
+        after = _local_misfit(freq, h, lsfd(freq, h, trial, frf_type=frf_type)[3], r[0], hb)
+        if after > 0 and before / after > 1 + ADD_TOL:
+            order = np.argsort(trial.imag)
+            reps = [(list(reps) + [r])[k] for k in order]
+            poles = trial[order]
+            added.append({"freq_hz": float(r[0]), "misfit_ratio": float(before / after)})
+    return poles, reps, added
 
 
 def _select_modes(b: _LscfBand, reps: list[tuple], refine: bool, frf_type: str,
-                  min_contribution: float, n_modes: int | None) -> _Selected:
+                  min_contribution: float, n_modes: int | None,
+                  candidates: list[tuple] = ()) -> _Selected:
     """Which stable poles are resonances of this data, and which of those lie in the band."""
     freq, h, lo, hi = b.freq, b.h, b.lo, b.hi
-    poles = np.array([_pole(r[0], r[1]) for r in reps])
+    poles = np.array([_pole(r[0], r[1]) for r in reps], dtype=complex)
     if refine:
         poles = refine_poles(freq, h, poles, frf_type=frf_type)
     # A stable pole whose mode explains less than min_contribution of the
@@ -1216,12 +1485,38 @@ def _select_modes(b: _LscfBand, reps: list[tuple], refine: bool, frf_type: str,
                 "contribution": float(contrib[m])} for m in range(poles.size) if m not in keep]
     reps = [reps[m] for m in keep]
     poles = poles[keep]
-    contrib = contrib[keep]
+    poles, reps, added = _add_missing(b, poles, reps, candidates, refine, frf_type)
+    poles, reps, merged = _merge_split_poles(b, poles, reps, refine, frf_type)
+    notes, warnings = [], []
+    if added:
+        notes.append("added the frequency-stable pole(s) at " + ", ".join(
+            f"{d['freq_hz']:.5g} Hz" for d in added) + " (their damping not stable across "
+            f"orders; each lowers the local misfit by more than {ADD_TOL:.0%})")
+    if merged:
+        notes.append("dropped pole(s) at " + ", ".join(
+            f"{d['freq_hz']:.5g} Hz" + (f" (split from {d['into_hz']:.5g} Hz)" if d["into_hz"]
+                                        else "") for d in merged)
+            + f": removing them raised the local misfit by less than {MERGE_TOL:.0%}")
+    res_now, _, _, _ = lsfd(freq, h, poles, frf_type=frf_type) if poles.size else (None,) * 4
+    contrib = (_contribution(freq, h, poles, res_now, frf_type) if poles.size
+               else np.zeros(0))
     # every resonance found is fitted; those outside the band are neighbours
     f_fit = _pole_params(poles)[0]
     inside = np.flatnonzero((f_fit >= lo) & (f_fit <= hi))
     if n_modes is not None:
-        inside = np.array(sorted(sorted(inside, key=lambda m: -reps[m][4])[:n_modes]), dtype=int)
+        if inside.size > n_modes:
+            # the strongest resonances: their share of the FRF at their frequency
+            top = sorted(inside, key=lambda m: -contrib[m])[:n_modes]
+            notes.append(f"{n_modes} mode(s) requested: kept the {n_modes} explaining most of "
+                         f"the FRF of the {inside.size} found")
+            inside = np.array(sorted(top), dtype=int)
+        elif inside.size < n_modes:
+            warnings.append(
+                f"{n_modes} mode(s) requested, {inside.size} found in {lo:.5g}..{hi:.5g} Hz: "
+                "no other pole is stable across model orders and explains at least "
+                f"{min_contribution:.0%} of the FRF at its frequency"
+                + (f" ({len(merged)} split pole(s) merged into their neighbour)" if merged
+                   else ""))
     if inside.size == 0:
         raise EstimationError(
             f"LSCF: the stable poles in {lo:g}..{hi:g} Hz explain less than "
@@ -1236,7 +1531,8 @@ def _select_modes(b: _LscfBand, reps: list[tuple], refine: bool, frf_type: str,
     return _Selected(reps=[reps[m] for m in inside], poles=poles[inside],
                      contrib=contrib[inside], residues=res_all[:, :k_in],
                      synthesis=synthesis, dropped=dropped,
-                     neighbours_fitted=neighbours_fitted)
+                     neighbours_fitted=neighbours_fitted, all_poles=poles[fitted],
+                     merged=merged, added=added, warnings=warnings, notes=notes)
 
 
 def _cross_checks(b: _LscfBand, f_meas: np.ndarray, z_meas: np.ndarray, residues: np.ndarray,
@@ -1276,6 +1572,50 @@ def _cross_checks(b: _LscfBand, f_meas: np.ndarray, z_meas: np.ndarray, residues
             if why:
                 rejected_checks.append({"mode": m, "method": name, "reason": why})
     return hp_list, cf_list, rejected_checks
+
+
+#: Relative standard deviation given to a circle-fit or half-power damping
+#: in the checks: their known bias from a neighbouring mode's skirt, a few
+#: lines across the peak, and (half-power) the O(zeta) error off mobility.
+CROSS_CHECK_REL_STD = 0.15
+
+
+def _check_rows(f_true, z_true, z_std, hp_list, cf_list, f_meas, z_meas, neighbours, b):
+    """LSCF damping against the circle fit and the half-power bandwidth of each mode.
+
+    A cross-check enters where it could be made and is not resolution-
+    limited, and (half-power) where no other fitted mode lies within three
+    half-power bands, whose skirt would move its -3 dB points. Disagreement:
+    ``|x - y| > 1.96 sqrt(sx**2 + sy**2)`` with ``sy`` the cross-check's
+    :data:`CROSS_CHECK_REL_STD` of its value; each one also carries a
+    ``warning`` sentence (popped by the caller).
+    """
+    f_all = np.r_[f_meas, [d["freq_hz"] for d in neighbours]]
+    rows = []
+    for m in range(len(f_true)):
+        others = np.delete(f_all, m)
+        gap = float(np.min(np.abs(others - f_meas[m]))) if others.size else np.inf
+        isolated = gap > 3 * 2 * z_meas[m] * f_meas[m]
+        sx = float(z_std[m]) if np.isfinite(z_std[m]) else 0.0
+        for name, est, ok in (("circle fit", cf_list[m], True),
+                              ("half-power", hp_list[m], isolated)):
+            if not est or est.get("resolution_limited") or not ok:
+                continue
+            y = float(est["zeta"])
+            sy = CROSS_CHECK_REL_STD * abs(y)
+            x = float(z_true[m])
+            agrees = bool(abs(x - y) <= 1.96 * math.hypot(sx, sy))
+            row = {"check": f"LSCF vs {name}", "quantity": "zeta", "mode": m,
+                   "freq_hz": float(f_true[m]), "value": x, "std": sx if sx > 0 else None,
+                   "other": y, "other_std": sy, "agrees": agrees}
+            if not agrees:
+                row["warning"] = (
+                    f"mode at {f_true[m]:.5g} Hz: LSCF damping {x:.3g} disagrees with the "
+                    f"{name} damping {y:.3g} on the same lines (more than 1.96 sigma apart, "
+                    f"{CROSS_CHECK_REL_STD:.0%} allowed for the {name}): a split or "
+                    "mis-fitted pole, or a neighbouring mode not fitted")
+            rows.append(row)
+    return rows
 
 
 def polymax(frf: FRF, fmin: float | None = None, fmax: float | None = None,

@@ -466,10 +466,13 @@ def test_unrepeatable_noise_pole_is_not_a_mode():
         assert f == pytest.approx(m[0], rel=1e-3)
         assert z == pytest.approx(m[1], rel=0.03)
         assert res.modes.zeta_std[k] < 0.1 * z
-    dropped = res.modes.params["modes_dropped"]
-    assert len(dropped) == 1 and 100 < dropped[0]["freq_hz"] < 115
-    assert "not repeatable" in dropped[0]["reason"]
-    assert dropped[0]["zeta_std"] > 0.5 * abs(dropped[0]["zeta"])
+    # LSCF's orders now stop at what the band needs (issue 20), and the noise
+    # pole may not reach the average's diagram at all; where it does, it is dropped
+    dropped = res.modes.params.get("modes_dropped", [])
+    assert len(dropped) <= 1 and not np.any((res.modes.freq_hz > 100) & (res.modes.freq_hz < 115))
+    for d in dropped:
+        assert 100 < d["freq_hz"] < 115 and "not repeatable" in d["reason"]
+        assert d["zeta_std"] > 0.5 * abs(d["zeta"])
     assert sorted({d["mode"] for d in res.per_hit}) == [0, 1, 2]
     assert len(res.window["mode_end_level"]) == 3
     assert len(res.summary()["modes"]) == 3

@@ -130,7 +130,11 @@ def test_lscf_mdof_exact():
         assert res.circle[m]["zeta"] == pytest.approx(z, rel=0.05)
         assert res.circle[m]["freq_hz"] == pytest.approx(fn, rel=1e-3)
     assert np.all(res.n_stable >= 10)
-    assert np.all(np.isnan(res.zeta_std))  # one FRF: no repeat statistics
+    # exact data: the fit's own sigma is computed and ~0 (was NaN before issue 18)
+    assert np.all(np.isfinite(res.zeta_std)) and np.all(res.zeta_std < 1e-6 * res.zeta)
+    assert res.summary()["warnings"] == []
+    assert all(c["agrees"] for c in res.summary()["checks"])
+    assert len(res.summary()["checks"]) == 6
     # the LSFD synthesis reproduces the measurement
     err = np.abs(res.synthesis - res.frf) / np.abs(res.frf).max()
     assert err.max() < 1e-3

@@ -104,7 +104,7 @@ def test_neighbour_outside_the_band_is_fitted(skirt_frf):
     assert res.zeta[0] == pytest.approx(MAIN[1], rel=0.05)
     nb = res.params["neighbours_fitted"]
     assert len(nb) == 1 and nb[0]["freq_hz"] == pytest.approx(NEIGHBOUR[0], rel=1e-3)
-    assert "neighbouring mode(s) just outside the band at 1255 Hz" in res.params["notes"][0]
+    assert any("neighbouring mode(s) just outside the band at 1255 Hz" in n for n in res.params["notes"])
     assert res.params["fit_band_hz"] == pytest.approx([480.0, 1320.0])
     bare = lscf(skirt_frf, 600.0, 1200.0, neighbours=0)
     assert bare.params["neighbours_fitted"] == [] and bare.n_modes == 1
