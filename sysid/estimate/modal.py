@@ -1133,20 +1133,28 @@ def lscf(
                                                       max_zeta)
     checks = _check_rows(f_true, z_true, z_std, hp_list, cf_list, f_meas, z_meas,
                          sm.neighbours_fitted, b)
-    warnings += [c.pop("warning") for c in checks if "warning" in c]
+    # a pole whose damping the data cannot fix to within half its value is
+    # a pole of the noise (a real mode that weak is no estimate either)
     loose = [m for m in range(k_in) if np.isfinite(z_std[m]) and z_std[m] > 0.5 * abs(z_true[m])]
+    if len(loose) == k_in:
+        loose = []
+        warnings.append("LSCF: the damping of every mode found is uncertain by more than half "
+                        "its value: the FRF may hold no resonance above its noise")
     if loose:
-        warnings.append("LSCF: the damping of the mode(s) at " + ", ".join(
-            f"{f_true[m]:.5g} Hz ({z_true[m]:.3g} +- {z_std[m]:.2g})" for m in loose)
-            + " is uncertain by more than half its value: possibly a pole of the noise")
-    if np.any(~np.isfinite(z_std)):
+        notes.append("dropped the pole(s) at " + ", ".join(
+            f"{f_true[m]:.5g} Hz (zeta {z_true[m]:.3g} +- {z_std[m]:.2g})" for m in loose)
+            + ": damping uncertain by more than half its value (noise)")
+    warnings += [c.pop("warning") for c in checks if "warning" in c and c["mode"] not in loose]
+    for c in checks:
+        c.pop("warning", None)
+    if any(not np.isfinite(z_std[m]) for m in range(k_in) if m not in loose):
         warnings.append("LSCF: the damping/frequency standard deviation could not be computed "
                         "for the mode(s) at " + ", ".join(
                             f"{f:.5g} Hz" for f, z in zip(f_true, z_std) if not np.isfinite(z))
                         + " (too few lines in the local fit)")
 
     method = "LSCF" if n_in == 1 else "PolyMAX"
-    return ModalResult(
+    res = ModalResult(
         freq_hz=np.asarray(f_true), zeta=np.asarray(z_true),
         zeta_std=z_std, freq_std_hz=f_std,
         zeta_spread=np.array([r[3] for r in reps]),
@@ -1180,6 +1188,10 @@ def lscf(
                            "variance, inflated for the exponential window's line correlation"),
         },
     )
+    if loose:
+        res = res.select([m for m in range(k_in) if m not in loose],
+                         "damping uncertain by more than half its value (noise)")
+    return res
 
 
 def _orders_needed(b: "_LscfBand", min_order: int, max_order: int) -> tuple[int, int]:

@@ -470,8 +470,9 @@ def test_unrepeatable_noise_pole_is_not_a_mode():
     # pole may not reach the average's diagram at all; where it does, it is dropped
     dropped = res.modes.params.get("modes_dropped", [])
     assert len(dropped) <= 1 and not np.any((res.modes.freq_hz > 100) & (res.modes.freq_hz < 115))
-    for d in dropped:
-        assert 100 < d["freq_hz"] < 115 and "not repeatable" in d["reason"]
+    for d in dropped:  # by the hits' scatter, or already by LSCF's own damping sigma
+        assert 100 < d["freq_hz"] < 115
+        assert "not repeatable" in d["reason"] or "damping uncertain" in d["reason"]
         assert d["zeta_std"] > 0.5 * abs(d["zeta"])
     assert sorted({d["mode"] for d in res.per_hit}) == [0, 1, 2]
     assert len(res.window["mode_end_level"]) == 3

@@ -47,7 +47,7 @@ def hit():
     return one_hit()
 
 
-@pytest.mark.parametrize("kw", [{"modes": 2}, {"fmin": 850.0, "fmax": 1500.0}])
+@pytest.mark.parametrize("kw", [{}, {"modes": 2}, {"fmin": 850.0, "fmax": 1500.0}])
 def test_close_pair_through_hammer_test(hit, kw):
     """Defaults, --modes 2 and --fmin 850 --fmax 1500 all give exactly the two modes
     (before: the main peak split in three poles, ζ -64 %, the 1246 Hz mode lost, one
