@@ -1200,10 +1200,10 @@ def _orders_needed(b: "_LscfBand", min_order: int, max_order: int) -> tuple[int,
     Each mode takes two poles (and a few more to settle once noise and the
     modes outside the band are modelled): ``8 * peaks + 12``, at least 20,
     at most ``max_order``. Peaks: local maxima of the responses' root-sum-
-    square magnitude standing 6 dB above their surroundings, after a moving
-    average of the power over 5 lines (3 in bands under 400 lines, none under
-    100: noise alone makes 6 dB spikes from line to line where the FRF is
-    low). Two close modes may show as one peak; the floor and slack leave
+    square magnitude standing 10 dB above their surroundings (as the hammer's
+    default band counts them), after a moving average of the power over 5
+    lines (3 in bands under 400 lines, none under 100: where the FRF is low,
+    noise alone makes 6 dB spikes from line to line). Two close modes may show as one peak; the floor and slack leave
     them room.
     """
     from scipy.signal import find_peaks
@@ -1213,7 +1213,7 @@ def _orders_needed(b: "_LscfBand", min_order: int, max_order: int) -> tuple[int,
     power = np.convolve(power, np.ones(k) / k, mode="same")
     with np.errstate(divide="ignore"):
         logm = 0.5 * np.log(np.maximum(power, np.finfo(float).tiny))
-    pk, _ = find_peaks(logm, prominence=math.log(2.0))
+    pk, _ = find_peaks(logm, prominence=math.log(10 ** 0.5))
     n_pk = int(pk.size)
     return int(min(max_order, max(min_order, 20, 8 * n_pk + 12))), n_pk
 
