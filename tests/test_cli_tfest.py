@@ -206,7 +206,7 @@ def test_compare_text_output(sweep_csv):
               "--zeros", 0, "--fmin", 0.5, "--fmax", 8, "--compare", "2/1")
     assert res.exit_code == 0, res.output
     assert "model comparison:" in res.output and "name 2p1z" in res.output
-    assert "2p0z preferred" in res.output and "fit on the sweep" in res.output
+    assert "2p0z preferred" in res.output and "lowest AICc" in res.output   # was the sweep fit
 
 
 @pytest.mark.parametrize("spec", ["2", "two/1", "2/x", "=/"])

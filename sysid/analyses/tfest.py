@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import math
 
-from .base import BAND, AnalysisType, Command, Key, Option, format_num, format_pm, format_poly
+from .base import (BAND, AnalysisType, Command, Key, Option, format_num, format_pm, format_poly,
+                   summary_modes)
 from . import register
 from ..errors import ManifestError, ParameterError
 
@@ -31,6 +32,30 @@ def candidate(text: str) -> dict:
         raise ParameterError(f"invalid --compare {text!r}: expected [NAME=]POLES/ZEROS "
                              f"such as 2/1 or 'with zero=2/1'")
     return {"name": name.strip() or f"{int(p)}p{int(z)}z", "poles": int(p), "zeros": int(z)}
+
+
+def _system(r) -> str:
+    """``"structure"`` or ``"servo"`` of a tfest summary (servo for summaries stored
+    before the key existed)."""
+    return r.get("system") or "servo"
+
+
+def _complex_modes(r) -> list:
+    return [m for m in r.get("modes") or [] if not m.get("real")]
+
+
+def _servo_figures(r) -> dict:
+    """A servo's natural frequency and damping per complex pair, DC gain, -3 dB bandwidth
+    and (only when one was estimated or given) the delay."""
+    modes = _complex_modes(r)
+    out = {"ωn Hz": "; ".join(format_pm(m["freq_hz"], m["freq_std_hz"], ".4g")
+                              for m in modes) or "—",
+           "ζ": "; ".join(format_pm(m["zeta"], m["zeta_std"], ".3g") for m in modes) or "—",
+           "DC gain": format_pm(r.get("dc_gain"), r.get("dc_gain_std")),
+           "bandwidth Hz": format_num(r.get("bandwidth_hz"))}
+    if (r.get("params") or {}).get("delay") is not None:
+        out["delay ms"] = format_pm(1e3 * r["delay_s"], 1e3 * r["delay_std_s"])
+    return out
 
 
 def _check_model_entry(m: dict, where: str) -> None:
@@ -148,22 +173,32 @@ class TfestAnalysis(AnalysisType):
         r = res.summary()
         v = r["validation"] or {}
         c = r["comparison"] or {}
-        return [{"run": run, "pair": f"{r['input']} -> {r['output']}",
-                 "num": format_poly(r["num"], r["num_std"]),
-                 "den": format_poly(r["den"], r["den_std"]),
-                 "delay ms": format_pm(1e3 * r["delay_s"], 1e3 * r["delay_std_s"]),
-                 "fit %": format_num(r["fit_percent"], ".2f"),
-                 "validation time fit %": format_num(v.get("time_fit_percent"), ".2f")
-                 if v else "—",
-                 "preferred": c.get("preferred", "—")}]
+        tail = {"fit %": format_num(r["fit_percent"], ".2f"),
+                "validation time fit %": format_num(v.get("time_fit_percent"), ".2f")
+                if v else "—",
+                "preferred": c.get("preferred", "—")}
+        head = {"run": run, "pair": f"{r['input']} -> {r['output']}",
+                "structure": f"{len(r['den']) - 1}p{len(r['num']) - 1}z"}
+        if _system(r) == "structure":
+            modes = _complex_modes(r)
+            if not modes:
+                return [{**head, "mode": "—", "freq Hz": "—", "zeta": "—", **tail}]
+            return [{**head, "mode": k + 1,
+                     "freq Hz": format_pm(m["freq_hz"], m["freq_std_hz"], ".5g"),
+                     "zeta": format_pm(m["zeta"], m["zeta_std"]), **tail}
+                    for k, m in enumerate(modes)]
+        return [{**head, "num": format_poly(r["num"], r["num_std"]),
+                 "den": format_poly(r["den"], r["den_std"]), **_servo_figures(r), **tail}]
 
     def summary_rows(self, res, outcome, where):
         r = res.summary()
+        if _system(r) == "structure":
+            return summary_modes(_complex_modes(r), outcome["analysis"], outcome["run"], where)
         return [(*SERVO_TABLE, [{
             "analysis": outcome["analysis"], "run": outcome["run"],
             "model": f"({format_poly(r['num'], r['num_std'])}) / "
                      f"({format_poly(r['den'], r['den_std'])})",
-            "delay ms": format_pm(1e3 * r["delay_s"], 1e3 * r["delay_std_s"]),
+            **_servo_figures(r),
             "fit %": format_num(r["fit_percent"], ".2f"),
             "validation time fit %": format_num((r["validation"] or {}).get("time_fit_percent"),
                                                 ".2f")}])]
@@ -201,10 +236,6 @@ class TfestAnalysis(AnalysisType):
             write_model(ident.estimate, values["save"])
         summary["model_file"] = str(values["save"]) if values["save"] else None
 
-    def notices(self, ident, paths):
-        est = ident.estimate
-        return [] if est.converged else [f"warning: {paths['file']}: {est.message}"]
-
     def cli_summary(self, ident, paths, values):
         return {**ident.summary(), "file": str(paths["file"])}
 
@@ -220,12 +251,25 @@ class TfestAnalysis(AnalysisType):
         if values["delay"] is not None:
             lines.append(f"  delay: {est.delay:.6g} s +- {est.delay_std:.3g}")
         for m in est.modes:
-            lines.append(f"  mode: {m['freq_hz']:.4g} Hz +- {m['freq_std_hz']:.2g}, "
-                         f"zeta {m['zeta']:.4g} +- {m['zeta_std']:.2g}")
-        lines.append(f"  DC gain: {est.dc_gain:.6g}")
+            if m["real"]:
+                lines.append(f"  real pole: {format_pm(m['freq_hz'], m['freq_std_hz'])} Hz")
+            else:
+                lines.append(f"  mode: {format_pm(m['freq_hz'], m['freq_std_hz'])} Hz, "
+                             f"zeta {format_pm(m['zeta'], m['zeta_std'])}")
+        reason = est.params["system"]["reason"]
+        if est.system == "servo":
+            bw = est.bandwidth_hz
+            lines.append(f"  servo ({reason}): DC gain {format_pm(est.dc_gain, est.dc_gain_std)}"
+                         f"{' ' + est.unit if est.unit else ''}, -3 dB bandwidth "
+                         f"{format_num(bw)} Hz")
+        else:
+            lines.append(f"  structure ({reason}): modes above; no DC gain (the fit "
+                         f"describes its band only)")
         lines.append(f"  fit: {est.fit_percent:.2f} %  "
                      f"({'converged' if est.converged else 'NOT CONVERGED'})")
-        lines.append(f"  optimiser: {est.message}")
+        lines.append(f"  optimiser: {est.message.split('; ')[0]}")
+        for note in summary.get("notes") or ():
+            lines.append(f"  note: {note}")
         if val is not None:
             lines.append(f"validation on {values['validate_file']}: time fit "
                          f"{val.time_fit.fit_percent:.2f} %")

@@ -34,10 +34,28 @@ class TFIdentification(Result):
     comparison: Any = None
 
     def summary(self) -> dict:
-        """``num``, ``den``, ``fit_percent``, ... plus ``validation`` and ``comparison``."""
+        """``num``, ``den``, ``fit_percent``, ... plus ``validation`` and ``comparison``;
+        ``warnings``, ``notes`` and ``checks`` gather the fit's, the comparison's and the
+        validation check's."""
         out = self.estimate.summary()
         out["validation"] = self.validation.summary() if self.validation is not None else None
         out["comparison"] = self.comparison.summary() if self.comparison is not None else None
+        notes, warns, checks = list(out["notes"]), list(out["warnings"]), list(out["checks"])
+        if self.comparison is not None:
+            notes += self.comparison.notes
+            warns += self.comparison.warnings
+            out["preferred_by"] = self.comparison.params.get("preferred_by")
+        if self.validation is not None:
+            notes += self.validation.notes
+            check = validation_check(self.estimate, self.validation)
+            checks.append(check)
+            if not check["agrees"]:
+                warns.append(
+                    f"{self.estimate.input}->{self.estimate.output}: the model fits the FRF to "
+                    f"{check['other']:.1f}% but the validation run {self.validation.time_fit.run}"
+                    f" only to {check['value']:.1f}% (more than {VALIDATION_GAP:g} points "
+                    f"less): the model may not describe that run")
+        out.update(notes=notes, warnings=list(dict.fromkeys(warns)), checks=checks)
         return out
 
     def to_pandas(self):
@@ -60,6 +78,18 @@ class TFIdentification(Result):
             "validation time fit %": (s["validation"] or {}).get("time_fit_percent"),
             "preferred": (s["comparison"] or {}).get("preferred"),
         })
+
+
+#: The validation run's time fit may fall this many points below the FRF fit.
+VALIDATION_GAP = 20.0
+
+
+def validation_check(est, val) -> dict:
+    """The FRF fit of ``est`` against its time fit on a validation run."""
+    v, f = float(val.time_fit.fit_percent), float(est.fit_percent)
+    return {"check": "tfest FRF fit vs validation time fit", "quantity": "fit_percent",
+            "value": v, "std": None, "other": f, "other_std": None,
+            "agrees": bool(v >= min(f, 100.0) - VALIDATION_GAP)}
 
 
 def _candidates(models: Sequence[Mapping[str, Any]]) -> list[dict]:

@@ -45,7 +45,9 @@ Algorithm (what a specialist would do, with the usual pitfalls handled):
    account for them.
 7. **Uncertainty.** The coefficient covariance is the sandwich (Newey-West)
    estimate ``(J'J)^-1 Omega (J'J)^-1`` from the Jacobian and the residuals
-   at the optimum. Unlike ``s^2 (J'J)^-1`` it stays honest when the weights
+   at the optimum, each line's residual divided by ``1 - h`` (its leverage,
+   HC3), because a lightly damped mode is carried by the few lines the fit
+   itself pulls towards the data. Unlike ``s^2 (J'J)^-1`` it stays honest when the weights
    are only approximately the inverse variances and when neighbouring
    Welch lines are correlated (window and overlap); ``covariance="classic"``
    gives the textbook formula.
@@ -74,6 +76,19 @@ _SK_TOL = 1e-10
 _MIN_REFLECT_DAMPING = 1e-4
 # Lower bound of the log-coefficients in the stable parametrisation (scaled units).
 _U_MIN, _U_MAX = -30.0, 30.0
+# A pole this many times beyond the band's top means the fit ran away.
+_DIVERGED_FACTOR = 1e3
+# The residual phase says "delay" when a line through the origin explains this much of it
+# and the phase at the band's top reaches this many radians.
+_DELAY_R2, _DELAY_MIN_PHASE = 0.7, 0.05
+# Self-check against the FRF: lines per band part, the residual-to-noise limit of a part,
+# a measured peak's prominence (decades) and the residual at it (times the noise).
+_CHECK_MIN_LINES = 20
+# Leverage cap of the HC3 correction (a line that alone fixes a parameter).
+_MAX_LEVERAGE = 0.95
+_PART_CHI2_LIMIT = 25.0
+_PEAK_PROMINENCE_DEX = 0.15
+_PEAK_RESID_LIMIT = 25.0
 
 
 # ---------------------------------------------------------------------------
@@ -139,8 +154,26 @@ class TFEstimate(Result):
     output_unit: str = ""
     params: dict = field(default_factory=dict)
     provenance: Provenance = field(default_factory=Provenance)
+    notes: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    checks: list = field(default_factory=list)
 
     # -- derived quantities ------------------------------------------------
+    @property
+    def system(self) -> str:
+        """``"structure"`` (force -> motion units, or as many zeros as poles) or ``"servo"``."""
+        return self.params.get("system", {}).get("kind", "servo")
+
+    @property
+    def diverged(self) -> bool:
+        """True when the fit ran away: a pole far outside the band (see ``warnings``)."""
+        return bool(self.params.get("diverged"))
+
+    @property
+    def aicc(self) -> float:
+        """Corrected Akaike criterion of the weighted complex FRF residual (lower is better)."""
+        return float(self.params.get("aicc", math.nan))
+
     @property
     def sys(self):
         """The rational part as a python-control ``TransferFunction``.
@@ -193,32 +226,7 @@ class TFEstimate(Result):
         coefficient covariance through the pole sensitivities
         ``dp/da_k = -p^k / D'(p)``.
         """
-        out = []
-        n = self.n_poles
-        dden = np.polyder(self.den)
-        a = slice(self.n_zeros + 1, self.n_zeros + 1 + n)
-        cov_a = self.cov[a, a]
-        for p in self.poles:
-            if p.imag < 0:
-                continue
-            wn = abs(p)
-            zeta = -p.real / wn if wn > 0 else 1.0
-            # cov_a is over den[1:], i.e. a_{n-1}..a_0 -> powers n-1..0
-            powers = np.arange(n - 1, -1, -1)
-            dp = -(p ** powers) / np.polyval(dden, p)
-            if wn > 0:
-                dwn = (np.conj(p) / wn * dp).real
-                dzeta = -dp.real / wn + p.real / wn**2 * dwn
-            else:
-                dwn = dzeta = np.zeros(n)
-            var_wn = float(dwn @ cov_a @ dwn)
-            var_z = float(dzeta @ cov_a @ dzeta)
-            is_real = abs(p.imag) <= 1e-12 * max(wn, 1.0)
-            out.append(mode_row(
-                wn / (2 * np.pi), 1.0 if is_real else zeta,
-                freq_std_hz=math.sqrt(max(var_wn, 0.0)) / (2 * np.pi),
-                zeta_std=0.0 if is_real else math.sqrt(max(var_z, 0.0)), real=bool(is_real)))
-        return sorted(out, key=lambda m: m["freq_hz"])
+        return _modes_of(self.num, self.den, self.cov, self.n_zeros)
 
     def response(self, freq_hz: np.ndarray) -> np.ndarray:
         """Model frequency response (delay included) at ``freq_hz``."""
@@ -277,7 +285,26 @@ class TFEstimate(Result):
             "iterations": int(self.iterations),
             "message": self.message,
             "params": {k: v for k, v in self.params.items() if k != "fixed_mask"},
+            "system": self.system,
+            "diverged": self.diverged,
+            "aicc": _finite_or_none(self.aicc),
+            "bandwidth_hz": self.bandwidth_hz,
+            "notes": list(self.notes),
+            "warnings": list(self.warnings),
+            "checks": list(self.checks),
         }
+
+    @property
+    def bandwidth_hz(self) -> float | None:
+        """-3 dB bandwidth of a servo fit (first frequency where |G| falls 3 dB below
+        its DC gain), None for a structure, an integrator or when not reached below
+        100 times the band's top."""
+        if self.system != "servo" or not math.isfinite(self.dc_gain) or self.dc_gain == 0:
+            return None
+        f = np.geomspace(max(self.band[0], 1e-6) * 1e-3, 100 * self.band[1], 4000)
+        mag = np.abs(np.polyval(self.num, 2j * np.pi * f) / np.polyval(self.den, 2j * np.pi * f))
+        below = np.flatnonzero(mag < abs(self.dc_gain) / math.sqrt(2))
+        return float(f[below[0]]) if below.size else None
 
     @property
     def unit(self) -> str:
@@ -481,9 +508,27 @@ def tfest(
             "fit_percent_uncorrected": fit_percent(Ghat, G_raw),
         }
     fit_pct = fit_percent(Ghat, G)
-    notes += _fit_notes(data, d, num, zeros, fit_pct, delay_mode)
-    message = "; ".join([fit.message] + notes)
     frf = d.frf
+    system = _system_kind(frf.input_units[frf.inputs.index(d.inp)],
+                          frf.output_units[frf.outputs.index(d.out)], poles, zeros)
+    warn = []
+    delay_hint = _fit_notes(data, d, num, zeros, fit_pct, delay_mode, G, Ghat,
+                            system["kind"], notes)
+    diverged = _divergence(den, omega, d.where)
+    converged = bool(fit.converged) and not diverged
+    if diverged:
+        warn.append(diverged)
+    elif not fit.converged:
+        warn.append(f"{d.where}: {poles}/{zeros} fit: {fit.message}")
+    if delay_hint:
+        warn.append(delay_hint)
+    n_par = n_free + n_tr
+    rss = float(np.sum(d.w * np.abs(G - Ghat) ** 2))
+    aicc = _aicc(rss, 2 * n_used, n_par)
+    checks, check_warn = _frf_checks(freq, G, Ghat, d.w, num, den, full_cov, zeros, taux,
+                                     f"{poles}/{zeros} model {d.inp}->{d.out}")
+    warn += check_warn
+    message = "; ".join([fit.message] + notes + ([diverged] if diverged else []))
     params = {
         "poles": poles, "zeros": zeros, "fmin": fmin, "fmax": fmax, "band_rule": d.band_rule,
         "weight": d.weight_desc,
@@ -498,17 +543,19 @@ def tfest(
         "transient": transient_info,
         "parametrisation": parametrisation, "n_lines": int(freq.size),
         "estimator": frf.estimator, "frf_params": dict(frf.params),
+        "system": system, "diverged": bool(diverged), "aicc": aicc,
+        "n_parameters": int(n_par), "weighted_rss": rss,
     }
     inp, out = d.inp, d.out
     return TFEstimate(
         num=num, den=den, num_std=num_std, den_std=den_std, delay=float(taux),
         delay_std=delay_std, cov=full_cov, fit_percent=fit_pct,
-        band=(float(freq[0]), float(freq[-1])), converged=bool(fit.converged),
+        band=(float(freq[0]), float(freq[-1])), converged=converged,
         iterations=int(fit.iterations), message=message, freq=freq, measured=G,
         coherence=d.coh, model_response=Ghat, input=inp, output=out,
         input_unit=frf.input_units[frf.inputs.index(inp)],
         output_unit=frf.output_units[frf.outputs.index(out)],
-        params=params, provenance=frf.provenance,
+        params=params, provenance=frf.provenance, notes=notes, warnings=warn, checks=checks,
     )
 
 
@@ -663,27 +710,191 @@ def _physical_coefficients(fit: _Fit, sc: _Scaled, covariance: str, n_tr: int,
     return num, den, taux, full_cov
 
 
-def _fit_notes(data, d: _TfData, num, zeros: int, fit_pct: float, delay_mode: str) -> list[str]:
-    """What the user should know about this fit: weak excitation, a missing delay, Welch bias."""
-    notes = []
+def _fit_notes(data, d: _TfData, num, zeros: int, fit_pct: float, delay_mode: str, G, Ghat,
+               system: str, notes: list[str]) -> str:
+    """Append what the user should know (weak excitation, Welch bias) to ``notes``;
+    return the delay warning when the residual phase says a delay is missing, else ''."""
     input_psd, freq = d.input_psd, d.freq
     weak = _weakly_excited(freq, None if input_psd is None else input_psd[d.sel])
     if weak:
         notes.append(weak)
-    if delay_mode == "none":
-        rhp = [z for z in (np.roots(num) if zeros else []) if z.real > 0]
-        if rhp or (fit_pct < 95.0 and not weak):
-            why = (f"right-half-plane zero at {rhp[0].real:.4g} rad/s" if rhp
-                   else f"fit only {fit_pct:.1f}%")
-            notes.append(f"{why}: an input delay would do this: estimate one "
-                         "(--delay auto; delay='auto' in Python)")
     if (isinstance(data, Record) and input_psd is None and data.kind in ("sweep", "step")):
         notes.append(f"Welch-averaged FRF of a {data.kind} run: each segment sees a transient, "
                      f"which biases the coefficients by up to several percent beyond their "
                      f"standard deviations; spectrum='full' is the estimate for this run")
-    return notes
+    if delay_mode != "none":
+        return ""
+    omega = 2 * np.pi * freq
+    tau, r2 = _residual_delay(omega, G, Ghat, d.w)
+    rhp = [z for z in (np.roots(num) if zeros else []) if z.real > 0]
+    if tau > 0 and r2 >= _DELAY_R2 and tau * omega[-1] >= _DELAY_MIN_PHASE:
+        why = (f"the residual phase falls linearly with frequency "
+               f"({np.degrees(tau * omega[-1]):.3g} deg at {freq[-1]:.4g} Hz, {tau:.3g} s)")
+    elif rhp and system == "servo":
+        why = f"right-half-plane zero at {rhp[0].real:.4g} rad/s"
+    else:
+        return ""
+    return (f"{d.where}: {why}: an input delay would do this: estimate one "
+            "(--delay auto; delay='auto' in Python)")
 
 
+def _residual_delay(omega, G, Ghat, w) -> tuple[float, float]:
+    """Delay (s) the residual phase of ``G / Ghat`` says, and how much of that phase
+    (weighted R^2) a pure delay explains: a missing mode leaves a local bump, a delay
+    a straight line through the origin."""
+    ok = (w > 0) & (np.abs(Ghat) > 0)
+    if ok.sum() < 3:
+        return 0.0, 0.0
+    ph = np.unwrap(np.angle(G[ok] / Ghat[ok]))
+    ph -= 2 * np.pi * np.round(ph[0] / (2 * np.pi))
+    ww, om = w[ok], omega[ok]
+    tau = float(-np.sum(ww * om * ph) / np.sum(ww * om**2))
+    tot = float(np.sum(ww * ph**2))
+    r2 = 1.0 - float(np.sum(ww * (ph + om * tau) ** 2)) / tot if tot > 0 else 0.0
+    return tau, r2
+
+
+_FORCE_UNITS = {"n", "kn", "mn", "lbf", "kgf", "newton", "newtons"}
+_MOTION_UNITS = {"m", "mm", "um", "µm", "in", "m/s", "mm/s", "in/s", "m/s^2", "m/s2", "m/s**2",
+                 "mm/s^2", "in/s^2", "g", "g0", "gn"}
+
+
+def _system_kind(input_unit: str, output_unit: str, poles: int, zeros: int) -> dict:
+    """Whether a fit describes a structure (modes) or a servo (gain, bandwidth)."""
+    iu, ou = (str(u or "").strip().lower() for u in (input_unit, output_unit))
+    if iu in _FORCE_UNITS and ou in _MOTION_UNITS:
+        return {"kind": "structure", "reason": f"force -> motion units ({input_unit} -> "
+                                               f"{output_unit})"}
+    if zeros == poles:
+        return {"kind": "structure", "reason": "as many zeros as poles (relative degree 0: "
+                                               "an accelerance-like FRF)"}
+    return {"kind": "servo", "reason": f"relative degree {poles - zeros}"
+                                       + (f", units {input_unit} -> {output_unit}"
+                                          if iu or ou else "")}
+
+
+def _divergence(den, omega, where: str) -> str:
+    """A sentence when the fit ran away (a pole far outside the band), else ''."""
+    p = np.roots(den)
+    if p.size == 0:
+        return ""
+    far = np.abs(p) > _DIVERGED_FACTOR * omega[-1]
+    if not far.any() and np.all(np.isfinite(den)):
+        return ""
+    worst = p[np.argmax(np.abs(p))]
+    return (f"{where}: the {len(den) - 1}-pole fit diverged: a pole at {worst.real:.3g}"
+            f"{worst.imag:+.3g}j rad/s, {abs(worst) / omega[-1]:.3g} times the band's top "
+            f"({omega[-1] / (2 * np.pi):.4g} Hz), coefficients up to "
+            f"{np.max(np.abs(den)):.3g}; the structure does not suit the data")
+
+
+def _aicc(rss: float, n_obs: int, k: int) -> float:
+    """AICc of a Gaussian fit with weighted residual sum of squares ``rss``."""
+    if rss <= 0 or n_obs - k - 1 <= 0:
+        return math.nan
+    return float(n_obs * math.log(rss / n_obs) + 2 * k + 2 * k * (k + 1) / (n_obs - k - 1))
+
+
+def _finite_or_none(x):
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def _frf_checks(freq, G, Ghat, w, num, den, cov, zeros, delay, label):
+    """The self-check of a fit against the nonparametric FRF it was fitted to.
+
+    1. Per band part (up to 5 parts of equal line count): the weighted residual's mean
+       square against the noise level of the measured FRF itself (model-free: from the
+       second difference of neighbouring lines, see :func:`_frf_noise`). A part the model misses
+       (a mode it does not hold) has far more residual than noise there.
+    2. Per prominent peak of the measured |FRF| where the residual is far above the
+       noise: the nearest model mode's frequency against the FRF peak.
+    """
+    checks, warn = [], []
+    ok = w > 0
+    r2 = np.where(ok, w * np.abs(G - Ghat) ** 2, 0.0)
+    n = int(ok.sum())
+    if n < 2 * _CHECK_MIN_LINES:
+        return checks, warn
+    noise = _frf_noise(G, w)
+    if noise <= 0:
+        return checks, warn
+    idx = np.flatnonzero(ok)
+    parts = np.array_split(idx, min(5, n // _CHECK_MIN_LINES))
+    bad = []
+    for part in parts:
+        ratio = float(np.mean(r2[part]) / noise)
+        fp = fit_percent(Ghat[part], G[part]) if part.size > 1 else math.nan
+        agrees = ratio <= _PART_CHI2_LIMIT
+        checks.append({"check": "tfest vs nonparametric FRF", "quantity":
+                       "residual_to_noise_ratio", "band_hz": [float(freq[part[0]]),
+                                                              float(freq[part[-1]])],
+                       "value": ratio, "std": None, "other": 1.0, "other_std": None,
+                       "fit_percent": fp, "agrees": bool(agrees)})
+        if not agrees:
+            bad.append((part, ratio, fp))
+    if bad:
+        txt = ", ".join(f"{freq[p[0]]:.4g}-{freq[p[-1]]:.4g} Hz ({ratio:.3g} times the noise, "
+                        f"fit {fp:.1f}% there)" for p, ratio, fp in bad)
+        warn.append(f"{label} misses the measured FRF in {txt}: the structure may lack a mode "
+                    f"or zero there (limit {_PART_CHI2_LIMIT:g} times the band's noise level)")
+    warn += _peak_checks(freq, G, Ghat, w, r2, noise, num, den, cov, zeros, label, checks)
+    return checks, warn
+
+
+def _frf_noise(G, w) -> float:
+    """Weighted noise variance of the measured FRF, without a model.
+
+    ``e_k = G_k - (G_{k-1} + G_{k+1}) / 2`` has variance 1.5 sigma^2 where the FRF is
+    smooth over two lines; the median of ``w |e|^2`` (an exponential variable, median
+    ``ln 2`` times its mean) ignores the few lines where a sharp peak is not smooth.
+    """
+    if G.size < 3:
+        return 0.0
+    e = G[1:-1] - 0.5 * (G[:-2] + G[2:])
+    ww = w[1:-1]
+    ok = ww > 0
+    if not ok.any():
+        return 0.0
+    return float(np.median(ww[ok] * np.abs(e[ok]) ** 2)) / math.log(2) / 1.5
+
+
+def _peak_checks(freq, G, Ghat, w, r2, noise, num, den, cov, zeros, label, checks):
+    """Model mode vs measured FRF peak, where the residual at the peak is significant."""
+    from scipy.signal import find_peaks
+
+    mag = np.abs(G)
+    if mag.size < 5 or not np.any(mag > 0):
+        return []
+    lm = np.log10(np.maximum(mag, 1e-300 + 1e-12 * mag.max()))
+    pk, _ = find_peaks(lm, prominence=_PEAK_PROMINENCE_DEX)
+    df = float(np.median(np.diff(freq))) if freq.size > 1 else 0.0
+    modes = [m for m in _modes_of(num, den, cov, zeros) if not m["real"] and m["zeta"] < 0.5]
+    warn = []
+    for k in pk:
+        if mag[k] < 0.03 * mag.max():
+            continue
+        lo, hi = max(k - 1, 0), min(k + 2, mag.size)
+        if np.max(r2[lo:hi]) < _PEAK_RESID_LIMIT * noise:
+            continue                                   # the model follows this peak
+        fp = float(freq[k])
+        if modes:
+            m = min(modes, key=lambda m: abs(m["freq_hz"] - fp))
+            fm, sm, zm = m["freq_hz"], m["freq_std_hz"], m["zeta"]
+        else:
+            fm, sm, zm = math.nan, None, 0.0
+        s_peak = df / math.sqrt(12)
+        tol = max(1.96 * math.hypot(sm or 0.0, s_peak), 2 * df, 2 * zm * fp)
+        agrees = math.isfinite(fm) and abs(fm - fp) <= tol
+        checks.append({"check": "tfest mode vs FRF peak", "quantity": "freq_hz", "value": fm,
+                       "std": sm, "other": fp, "other_std": s_peak, "agrees": bool(agrees)})
+        if not agrees:
+            near = f"the nearest model mode is at {fm:.4g} Hz" if math.isfinite(fm) else \
+                "the model has no lightly damped mode"
+            warn.append(f"{label}: the measured FRF peaks at {fp:.4g} Hz where the residual is "
+                        f"far above the noise, and {near} (tolerance {tol:.3g} Hz: the larger of "
+                        f"1.96 combined sigma, two lines and the half-power width); a mode may "
+                        f"be missing: try more poles")
+    return warn
 
 
 # ---------------------------------------------------------------------------
@@ -976,6 +1187,35 @@ def _pv(c_asc: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
+def _modes_of(num, den, cov, zeros) -> list[dict]:
+    """Mode rows of a fit from its denominator and coefficient covariance."""
+    out = []
+    n = len(den) - 1
+    dden = np.polyder(den)
+    a = slice(zeros + 1, zeros + 1 + n)
+    cov_a = cov[a, a]
+    powers = np.arange(n - 1, -1, -1)         # cov_a is over den[1:]: powers n-1..0
+    for p in _sorted_roots(den):
+        if p.imag < 0:
+            continue
+        wn = abs(p)
+        zeta = -p.real / wn if wn > 0 else 1.0
+        dp = -(p ** powers) / np.polyval(dden, p)
+        if wn > 0:
+            dwn = (np.conj(p) / wn * dp).real
+            dzeta = -dp.real / wn + p.real / wn**2 * dwn
+        else:
+            dwn = dzeta = np.zeros(n)
+        var_wn = float(dwn @ cov_a @ dwn)
+        var_z = float(dzeta @ cov_a @ dzeta)
+        is_real = abs(p.imag) <= 1e-12 * max(wn, 1.0)
+        out.append(mode_row(
+            wn / (2 * np.pi), 1.0 if is_real else zeta,
+            freq_std_hz=math.sqrt(max(var_wn, 0.0)) / (2 * np.pi),
+            zeta_std=0.0 if is_real else math.sqrt(max(var_z, 0.0)), real=bool(is_real)))
+    return sorted(out, key=lambda m: m["freq_hz"])
+
+
 def _sorted_roots(c_desc: np.ndarray) -> np.ndarray:
     r = np.roots(c_desc)
     return r[np.lexsort((r.imag, np.abs(r)))]
@@ -1068,6 +1308,13 @@ def _covariance(J, r, kind, n_lines) -> np.ndarray:
     if kind == "classic":
         return Binv * (r @ r) / dof
     F = n_lines
+    # leverage of each line (Re and Im rows together): a lightly damped mode is carried
+    # by a few lines whose residuals the fit itself shrinks, so the plain sandwich is too
+    # small (1.645 sigma covered 0.77 of the frequencies); the jackknife (HC3) score
+    # r / (1 - h) undoes that shrinkage
+    h = np.einsum("ij,jk,ik->i", J, Binv, J)
+    h_line = np.clip(h[:F] + h[F:], 0.0, _MAX_LEVERAGE)
+    r = r / np.r_[1 - h_line, 1 - h_line]
     g = J[:F] * r[:F, None] + J[F:] * r[F:, None]     # score of each line (Re and Im together)
     lags = int(np.floor(4 * (F / 100.0) ** (2 / 9)))
     omega = g.T @ g

@@ -285,18 +285,64 @@ def time_fit(
     TimeFit
         Fit percentage (MATLAB ``compare``) and residual.
     """
+    check_option("initial", initial, ("steady", "zero", "estimate"))
     input = _default_channel(record, input, "input")
     output = _default_channel(record, output, "output")
     y = _channel(record, output, "output")
-    ysim = simulate(model, record, input, method=method, initial=initial)
     denom = np.linalg.norm(y - y.mean())
     if denom == 0:
         src = record.provenance.source or record.id or "record"
         raise DataError(f"{src}: output channel {output!r} is constant; no fit can be computed")
+    params = {"method": method, "initial": initial, "fs": record.fs}
+    if initial == "estimate":
+        ysim, start = _simulate_estimated_start(model, record, input, y, method)
+        params.update(start)
+    else:
+        ysim = simulate(model, record, input, method=method, initial=initial)
     fit = fit_percent(ysim, y)
     return TimeFit(fit, record.time, y.copy(), ysim, y - ysim, input, output,
-                   record.unit(output), record.id,
-                   {"method": method, "initial": initial, "fs": record.fs})
+                   record.unit(output), record.id, params)
+
+
+def _simulate_estimated_start(model, record: Record, input: str, y: np.ndarray, method: str):
+    """The response with the initial state and an output offset estimated by least squares.
+
+    What an output-error fit (MATLAB ``compare`` with estimated initial conditions) does:
+    the forced response from a steady start plus the free response of each state and a
+    constant, their amplitudes fitted to the measured output. A step that does not start
+    from rest, or a sensor with an offset, no longer costs the model fit points.
+    """
+    import scipy.signal as sig
+
+    num, den, _ = _as_num_den_delay(model)
+    steady = den[-1] != 0
+    forced = simulate(model, record, input, method=method,
+                      initial="steady" if steady else "zero")
+    n = den.size - 1
+    cols = [np.ones(y.size)]
+    if n:
+        A, _, C, _ = sig.tf2ss(num, den)
+        Ad = _expm(A / record.fs)
+        imp = np.zeros(y.size + 1)
+        imp[0] = 1.0
+        free = np.empty((y.size, n))
+        for j in range(n):                 # C Ad^k e_j: the impulse response of (Ad, e_j)
+            b, a = sig.ss2tf(Ad, np.eye(n)[:, [j]], C, np.zeros((1, 1)))
+            free[:, j] = sig.lfilter(np.ravel(b), a, imp)[1:]
+        scale = np.max(np.abs(free), axis=0)
+        cols += [free[:, j] / scale[j] for j in range(n) if scale[j] > 0]
+    B = np.column_stack(cols)
+    coef, *_ = np.linalg.lstsq(B, y - forced, rcond=None)
+    ysim = forced + B @ coef
+    return ysim, {"offset": float(coef[0]),
+                  "initial_response": float(np.max(np.abs(B[:, 1:] @ coef[1:])))
+                  if B.shape[1] > 1 else 0.0}
+
+
+def _expm(M):
+    import scipy.linalg as la
+
+    return la.expm(M)
 
 
 # ---------------------------------------------------------------------------
@@ -562,6 +608,7 @@ class Validation(Result):
     measured_step: StepMetrics | None
     model_step: StepMetrics | None
     step_note: str = ""
+    notes: list = field(default_factory=list)
 
     def summary(self) -> dict:
         """JSON-ready summary (``validation`` in ``sysid tfest --validate --json``)."""
@@ -569,6 +616,9 @@ class Validation(Result):
             "run": self.time_fit.run,
             "time_fit_percent": self.time_fit.fit_percent,
             "residual_rms": self.time_fit.residual_rms,
+            "initial": self.time_fit.params.get("initial"),
+            "offset": self.time_fit.params.get("offset"),
+            "notes": list(self.notes),
             "step": None if self.measured_step is None else {
                 "measured": self.measured_step.summary(), "model": self.model_step.summary()},
             "step_note": self.step_note,
@@ -596,13 +646,17 @@ class Validation(Result):
 
 def validate_model(model: Any, record: Record, input: str | None = None,
                    output: str | None = None, *, method: str = "foh",
-                   smooth_s: float | None = None) -> Validation:
+                   smooth_s: float | None = None, initial: str = "estimate") -> Validation:
     """Time fit of ``model`` on ``record`` and, if the run is a step, step metrics.
 
     The step figures of the model are taken from its response to the
-    measured input, so both see the same (non-ideal) step.
+    measured input, so both see the same (non-ideal) step. By default
+    (``initial="estimate"``) the initial state and an output offset are
+    estimated by least squares, as an output-error fit would: a run that
+    does not start at rest or an output sensor with an offset is not held
+    against the model.
     """
-    tf = time_fit(model, record, input, output, method=method)
+    tf = time_fit(model, record, input, output, method=method, initial=initial)
     try:
         meas = step_metrics(record, tf.input, tf.output, smooth_s=smooth_s)
         mod = step_metrics(record, tf.input, tf.output, model=model, smooth_s=smooth_s)
@@ -610,7 +664,15 @@ def validate_model(model: Any, record: Record, input: str | None = None,
     except DataError as exc:
         meas = mod = None
         note = f"no step metrics: {exc}"
-    return Validation(tf, meas, mod, note)
+    val = Validation(tf, meas, mod, note)
+    if initial == "estimate":
+        unit = f" {tf.output_unit}" if tf.output_unit else ""
+        val.notes.append(
+            f"validation on {tf.run or 'the run'}: initial state and output offset estimated "
+            f"by least squares, as an output-error fit would (offset "
+            f"{tf.params['offset']:.4g}{unit}, initial free response up to "
+            f"{tf.params['initial_response']:.3g}{unit})")
+    return val
 
 
 # ---------------------------------------------------------------------------
@@ -652,13 +714,13 @@ class ModelComparison(Result):
                    "frf_fit_percent": math.nan, "sweep_time_fit_percent": math.nan,
                    "validation_time_fit_percent": math.nan, "overshoot_percent": math.nan,
                    "rise_time_s": math.nan, "settling_time_s": math.nan,
-                   "converged": False, "preferred": c["name"] == self.preferred,
-                   "error": c["error"]}
+                   "aicc": math.nan, "converged": False, "diverged": False,
+                   "preferred": c["name"] == self.preferred, "error": c["error"]}
             if est is not None:
                 row.update(num=list(est.num), den=list(est.den), num_std=list(est.num_std),
                            den_std=list(est.den_std), frf_fit_percent=est.fit_percent,
                            sweep_time_fit_percent=c["sweep"].fit_percent,
-                           converged=est.converged)
+                           aicc=est.aicc, converged=est.converged, diverged=est.diverged)
             if val is not None:
                 row["validation_time_fit_percent"] = val.time_fit.fit_percent
                 if val.model_step is not None:
@@ -699,8 +761,35 @@ class ModelComparison(Result):
                 if row.get(k) is not None:
                     row[k] = int(row[k])
         return {"models": models, "preferred": self.preferred, "reason": self.reason,
+                "preferred_by": self.params.get("preferred_by"),
                 "measured_step": None if self.measured_step is None
-                else self.measured_step.summary(), "table": table}
+                else self.measured_step.summary(), "table": table,
+                "notes": self.notes, "warnings": self.warnings}
+
+    @property
+    def notes(self) -> list[str]:
+        """Why the preferred candidate was preferred (one sentence)."""
+        by = self.params.get("preferred_by")
+        if by is None:
+            return []
+        e = self.estimate()
+        how = ("its time-domain fit on the validation run" if by == "validation time fit"
+               else "the lowest AICc of the weighted complex FRF residual (no validation run)")
+        return [f"candidate structure {self.preferred} ({e.n_poles} poles, {e.n_zeros} zeros) "
+                f"preferred by {how}; see 'reason' for every candidate's numbers"]
+
+    @property
+    def warnings(self) -> list[str]:
+        """Candidates whose fit diverged or failed (the preferred one's own warnings are
+        the estimate's)."""
+        out = []
+        for c in self.candidates:
+            e = c["estimate"]
+            if e is None:
+                out.append(f"candidate {c['name']} could not be fitted: {c['error']}")
+            elif c["name"] != self.preferred:
+                out += [w for w in e.warnings if "diverged" in w or "did not converge" in w]
+        return out
 
     def estimate(self, name: str | None = None):
         """The TFEstimate of candidate ``name`` (default: the preferred one)."""
@@ -788,11 +877,15 @@ def compare_models(
 
     Notes
     -----
-    Rule: candidates are ranked by number of coefficients; the simplest is
-    preferred unless a richer one improves the time-domain fit by more than
-    ``threshold`` points on the validation run (on the sweep when there is
-    no validation run). A fit on data not used for estimation is what shows
-    whether an extra zero describes the servo or only the sweep's noise.
+    Rule: candidates are ranked by number of coefficients. With a validation
+    run the simplest is preferred unless a richer one improves the time-domain
+    fit on it by more than ``threshold`` points: a fit on data not used for
+    estimation shows whether an extra zero describes the servo or only the
+    sweep's noise. Without one, the lowest AICc of the weighted complex FRF
+    residual decides (the simpler unless a richer one lowers it by more than
+    ``DEFAULT_AICC_MARGIN``): a rule that suits structures too, where a
+    second mode in a narrow band changes the sweep's time fit by less than a
+    point. A diverged fit is never preferred.
     """
     from .tfest import tfest
 
@@ -849,41 +942,70 @@ def compare_models(
             if c["validation"] is not None and c["validation"].measured_step is not None:
                 measured_step = c["validation"].measured_step
                 break
-    preferred, reason = _prefer(out, validation is not None, threshold)
+    preferred, reason, preferred_by = _prefer(out, validation is not None, threshold)
     params = {"input": input, "output": output, "fmin": fmin, "fmax": fmax,
               "threshold": threshold, "validation_run": validation.id if validation else None,
+              "preferred_by": preferred_by, "aicc_margin": DEFAULT_AICC_MARGIN,
               "tfest_options": {k: v for k, v in tfest_options.items()
                                 if not isinstance(v, np.ndarray)}}
     return ModelComparison(out, preferred, reason, measured_step, params)
 
 
+#: Without a validation run a richer candidate must lower the AICc by more than this.
+DEFAULT_AICC_MARGIN = 2.0
+
+
 def _prefer(cands, have_validation, threshold):
+    """The preferred candidate, the reason (one paragraph) and the rule's key."""
     ok = [c for c in cands if c["estimate"] is not None]
     if not ok:
         errs = "; ".join(f"{c['name']}: {c['error']}" for c in cands)
         raise EstimationError(f"no candidate model could be fitted ({errs})")
+    sound = [c for c in ok if not c["estimate"].diverged] or ok
     where = "validation run" if have_validation else "sweep"
-
-    def score(c):
-        return c["validation"].time_fit.fit_percent if have_validation else c["sweep"].fit_percent
 
     def size(c):
         e = c["estimate"]
         return (e.n_poles + e.n_zeros + 1 + (e.params.get("delay") == "auto"), e.n_poles)
 
-    ranked = sorted(ok, key=size)
-    best = ranked[0]
-    for c in ranked[1:]:
-        if score(c) > score(best) + threshold:
-            best = c
-    rule = (f"rule: prefer the simpler model unless a richer one improves the time-domain "
-            f"fit on the {where} by more than {threshold:g} percentage points")
+    ranked = sorted(sound, key=size)
+    if have_validation:
+        def score(c):
+            return c["validation"].time_fit.fit_percent
+
+        best = ranked[0]
+        for c in ranked[1:]:
+            if score(c) > score(best) + threshold:
+                best = c
+        by = "validation time fit"
+        rule = (f"rule: prefer the simpler model unless a richer one improves the time-domain "
+                f"fit on the {where} by more than {threshold:g} percentage points")
+    else:
+        aic = {c["name"]: c["estimate"].aicc for c in ranked}
+        finite = [v for v in aic.values() if math.isfinite(v)]
+        low = min(finite) if finite else math.nan
+        best = next((c for c in ranked if math.isfinite(aic[c["name"]])
+                     and aic[c["name"]] <= low + DEFAULT_AICC_MARGIN), ranked[0])
+        by = "FRF AICc"
+        rule = (f"rule: the lowest AICc of the weighted complex FRF residual (fit with a "
+                f"penalty per coefficient); the simpler model unless a richer one lowers it by "
+                f"more than {DEFAULT_AICC_MARGIN:g}")
+
+    def describe(c):
+        e = c["estimate"]
+        txt = f"{c['name']}: "
+        if have_validation:
+            txt += f"validation fit {c['validation'].time_fit.fit_percent:.2f}%, "
+        txt += f"FRF fit {e.fit_percent:.2f}%, AICc {e.aicc:.6g}"
+        cm = [m for m in e.modes if not m["real"]]
+        if cm:
+            txt += ", modes " + ", ".join(f"{m['freq_hz']:.4g} Hz" for m in cm)
+        if e.diverged:
+            txt += " (diverged: never preferred)"
+        return txt
+
     others = [c for c in ok if c is not best]
-    parts = [f"{best['name']}: {where} fit {score(best):.2f}%, FRF fit "
-             f"{best['estimate'].fit_percent:.2f}%"]
-    for c in others:
-        parts.append(f"{c['name']}: {where} fit {score(c):.2f}%, FRF fit "
-                     f"{c['estimate'].fit_percent:.2f}%")
+    parts = [describe(best)] + [describe(c) for c in others]
     shape = ""
     if have_validation and best["validation"].measured_step is not None:
         m = best["validation"].measured_step
@@ -902,10 +1024,7 @@ def _prefer(cands, have_validation, threshold):
                  if sd > 0 and abs(v) < 2 * sd]
         if weak:
             shape += f"; {c['name']}: {', '.join(weak)} not significant (|value| < 2 sigma)"
-    for c in ok:
-        hint = [n for n in c["estimate"].message.split("; ") if "try delay" in n]
-        if hint:
-            shape += f"; {c['name']}: {hint[0]}"
     unconv = [c["name"] for c in ok if not c["estimate"].converged]
     warn = f"; did not converge: {', '.join(unconv)}" if unconv else ""
-    return best["name"], f"{best['name']} preferred ({rule}). " + "; ".join(parts) + shape + warn
+    reason = f"{best['name']} preferred ({rule}). " + "; ".join(parts) + shape + warn
+    return best["name"], reason, by

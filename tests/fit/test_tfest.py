@@ -294,8 +294,13 @@ def test_fixed_delay_and_estimated_delay():
     np.testing.assert_allclose(auto.num, num, rtol=1e-5)
     none = tfest(frf, 2, 0)                      # ignoring the delay biases the model
     assert abs(none.den[1] / den[1] - 1) > 0.05
+    # the hint is a warning now (it was a part of ``message``): the residual phase of the
+    # delay-free fit falls linearly, which is what a missing delay does
+    assert any("input delay would do this" in w and "residual phase" in w
+               for w in none.warnings), none.warnings
     pade = tfest(frf, 2, 1)                      # ... or gives a right-half-plane zero
-    assert "--delay auto" in pade.message and np.any(pade.zeros.real > 0)
+    assert any("--delay auto" in w for w in pade.warnings) and np.any(pade.zeros.real > 0)
+    assert not any("delay" in w for w in auto.warnings)
 
 
 def test_estimated_delay_on_noisy_sweep():

@@ -239,11 +239,16 @@ def test_compare_models_prefers_the_zero_when_the_servo_has_one():
     assert fits["with zero"] > fits["no zero"] + 1.0
 
 
-def test_compare_models_without_validation_uses_the_sweep_time_fit():
+def test_compare_models_without_validation_uses_the_frf_aicc():
+    # the rule without a validation run was the sweep's time fit (issue 17 item 5: it
+    # cannot tell a second mode in a narrow band); it is the FRF's AICc now
     rng = np.random.default_rng(10)
     sweep = sweep_run(*DEMO, rng, T=30.0)
     cmp_ = compare_models(sweep, CANDIDATES, fmin=0.5, fmax=8.0)
-    assert cmp_.preferred == "no zero" and "fit on the sweep" in cmp_.reason
+    assert cmp_.preferred == "no zero" and "lowest AICc" in cmp_.reason
+    assert cmp_.summary()["preferred_by"] == "FRF AICc"
+    aic = {c["name"]: c["estimate"].aicc for c in cmp_.candidates}
+    assert aic["no zero"] <= aic["with zero"] + 2.0
     assert cmp_.measured_step is None
     df = cmp_.to_pandas()
     assert list(df["name"]) == ["with zero", "no zero"]
