@@ -335,10 +335,16 @@ class TFEstimate(Result):
             "structure": f"{self.n_poles} poles, {self.n_zeros} zeros",
             "fit (%)": self.fit_percent,
             "band (Hz)": [float(self.band[0]), float(self.band[1])],
-            "DC gain": f"{self.dc_gain:.5g} {self.unit}".rstrip(),
-            "delay (s)": self.delay if self.params.get("delay") is not None else None,
+            "system": f"{self.system} ({self.params.get('system', {}).get('reason', '')})",
             "converged": "yes" if self.converged else f"no ({self.message})",
         }
+        if self.system == "servo":
+            rows["DC gain"] = f"{self.dc_gain:.5g} {self.unit}".rstrip()
+            rows["bandwidth (Hz)"] = self.bandwidth_hz
+        if self.params.get("delay") is not None:
+            rows["delay (s)"] = self.delay
+        for k, w in enumerate(self.warnings):
+            rows[f"warning {k + 1}"] = w
         for k, m in enumerate(self.modes):
             if not m["real"]:
                 rows[f"mode {k}"] = f"{m['freq_hz']:.5g} Hz, zeta {m['zeta']:.4g}"
