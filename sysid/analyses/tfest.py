@@ -85,6 +85,9 @@ class TfestAnalysis(AnalysisType):
             doc="FRF estimate: full-record with a leakage (transient) term (sweeps, steps, "
                 "cropped logs) or Welch H1 (random excitation); auto chooses by the run's "
                 "kind."),
+        Key("system", (str,), choices=("structure", "servo"),
+            doc="What the fit describes (report: modes, or gain, bandwidth and delay); "
+                "default: from the units and the relative degree."),
         Key("validate", (str,), kind="run", cli=False,
             doc="run to check the model on (a step)"),
         Key("fmin", BAND[0].types, doc="Lower edge of the fitting band in Hz."),
@@ -160,7 +163,7 @@ class TfestAnalysis(AnalysisType):
         return identify_tf(rec, input=p["input"], output=p["output"], poles=p["poles"],
                            zeros=p["zeros"], models=p["models"] or (), validation=val,
                            fmin=p["fmin"], fmax=p["fmax"], delay=delay_value(p["delay"]),
-                           spectrum=p["spectrum"])
+                           spectrum=p["spectrum"], system=p.get("system"))
 
     def figures(self, result):
         figs = [("figure", result.plot().figure)]

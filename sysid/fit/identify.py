@@ -109,7 +109,7 @@ def identify_tf(record: Record, *, input: str, output: str, poles: int | None = 
                 zeros: int | None = None, models: Sequence[Mapping[str, Any]] = (),
                 validation: Record | None = None, fmin: float | None = None,
                 fmax: float | None = None, delay: Any = None,
-                spectrum: str = "auto") -> TFIdentification:
+                spectrum: str = "auto", system: str | None = None) -> TFIdentification:
     """Fit ``input -> output`` of ``record``; compare candidates; validate on a second run.
 
     Parameters
@@ -124,7 +124,7 @@ def identify_tf(record: Record, *, input: str, output: str, poles: int | None = 
         ``--compare``); the main structure is added when it is not among them.
     validation : Record, optional
         A second run (e.g. a step) for the time fit and step metrics.
-    fmin, fmax, delay, spectrum
+    fmin, fmax, delay, spectrum, system
         As :func:`sysid.fit.tfest.tfest`.
 
     Returns
@@ -149,12 +149,12 @@ def identify_tf(record: Record, *, input: str, output: str, poles: int | None = 
     if cands:
         cmp_ = compare_models(record, cands, input=input, output=output,
                               validation=validation, fmin=fmin, fmax=fmax, delay=delay,
-                              spectrum=spectrum, require=main)
+                              spectrum=spectrum, require=main, system=system)
         name = main or cmp_.preferred
         est = cmp_.estimate(name)
         val = next(c["validation"] for c in cmp_.candidates if c["name"] == name)
         return TFIdentification(est, val, cmp_)
     est = tfest(record, poles, zeros, input=input, output=output, fmin=fmin, fmax=fmax,
-                delay=delay, spectrum=spectrum)
+                delay=delay, spectrum=spectrum, system=system)
     val = validate_model(est, validation, input, output) if validation is not None else None
     return TFIdentification(est, val, None)

@@ -379,6 +379,7 @@ def tfest(
     spectrum: str = "auto",
     frf_options: Mapping[str, Any] | None = None,
     transient: bool | None = None,
+    system: str | None = None,
 ) -> TFEstimate:
     """Fit a continuous-time transfer function to a measured FRF.
 
@@ -442,6 +443,12 @@ def tfest(
         otherwise (an FRF carries no input spectrum, a Welch average no
         single transient).
 
+    system : {None, "structure", "servo"}
+        What the fit describes, which decides how it is reported (modes, or
+        gain, bandwidth and delay). None: from the units (force -> motion or
+        strain is a structure) and the relative degree (as many zeros as poles
+        is a structure), else a servo.
+
     Returns
     -------
     TFEstimate
@@ -469,6 +476,7 @@ def tfest(
         raise ParameterError(f"min_coherence must be in [0, 1), got {min_coherence!r}")
 
     spectrum = check_option("spectrum", spectrum, ("auto", "full", "welch"))
+    given = None if system is None else check_option("system", system, ("structure", "servo"))
     d = _tf_data(data, input, output, spectrum, frf_options, transient, fmin, fmax,
                  min_coherence, weight)
     freq, G, transient = d.freq, d.G, d.transient
@@ -516,7 +524,7 @@ def tfest(
     fit_pct = fit_percent(Ghat, G)
     frf = d.frf
     system = _system_kind(frf.input_units[frf.inputs.index(d.inp)],
-                          frf.output_units[frf.outputs.index(d.out)], poles, zeros)
+                          frf.output_units[frf.outputs.index(d.out)], poles, zeros, given)
     warn = []
     delay_hint = _fit_notes(data, d, num, zeros, fit_pct, delay_mode, G, Ghat,
                             system["kind"], notes)
@@ -761,13 +769,20 @@ def _residual_delay(omega, G, Ghat, w) -> tuple[float, float]:
 
 
 _FORCE_UNITS = {"n", "kn", "mn", "lbf", "kgf", "newton", "newtons"}
+_STRAIN_UNITS = {"ustrain", "µstrain", "ue", "µe", "με", "microstrain", "strain", "m/m",
+                 "um/m", "µm/m"}
 _MOTION_UNITS = {"m", "mm", "um", "µm", "in", "m/s", "mm/s", "in/s", "m/s^2", "m/s2", "m/s**2",
                  "mm/s^2", "in/s^2", "g", "g0", "gn"}
 
 
-def _system_kind(input_unit: str, output_unit: str, poles: int, zeros: int) -> dict:
+def _system_kind(input_unit: str, output_unit: str, poles: int, zeros: int,
+                 given: str | None = None) -> dict:
     """Whether a fit describes a structure (modes) or a servo (gain, bandwidth)."""
+    if given is not None:
+        return {"kind": given, "reason": "given"}
     iu, ou = (str(u or "").strip().lower() for u in (input_unit, output_unit))
+    if ou in _STRAIN_UNITS:
+        return {"kind": "structure", "reason": f"a strain output ({output_unit})"}
     if iu in _FORCE_UNITS and ou in _MOTION_UNITS:
         return {"kind": "structure", "reason": f"force -> motion units ({input_unit} -> "
                                                f"{output_unit})"}

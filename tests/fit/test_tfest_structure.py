@@ -162,3 +162,20 @@ def test_compare_models_warns_for_a_candidate_that_failed():
                           fmin=6.8, fmax=7.2)
     assert cmp_.preferred == "ok"
     assert any("too many could not be fitted" in w for w in cmp_.summary()["warnings"])
+
+
+@pytest.mark.parametrize("units, zeros, given, kind", [
+    (("N", "m/s^2"), 0, None, "structure"),        # force -> motion
+    (("deg", "ustrain"), 2, None, "structure"),    # a strain response
+    (("", ""), 2, None, "structure"),              # relative degree 0
+    (("deg", "deg"), 0, None, "servo"),
+    (("deg", "deg"), 0, "structure", "structure"),  # the user says so
+])
+def test_structure_or_servo(units, zeros, given, kind):
+    f = np.linspace(0.5, 10, 200)
+    s = 2j * np.pi * f
+    w = 2 * np.pi * 4.0
+    G = (s**2 if zeros == 2 else 1.0) * w**2 / (s**2 + 0.1 * w * s + w**2)
+    frf = sysid.FRF(f, G, ["u"], ["y"], input_units=[units[0]], output_units=[units[1]])
+    est = tfest(frf, 2, zeros, system=given)
+    assert est.system == kind and est.summary()["system"] == kind
