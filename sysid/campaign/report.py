@@ -16,6 +16,7 @@ import platform
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from ..core import format_uncertain, warning_sentences
 from ..report import Section, table, write_report
 
 __all__ = ["campaign_sections", "build_campaign_report", "store_report"]
@@ -54,7 +55,57 @@ def _loaded(outcomes: Sequence[Mapping]) -> list:
 # --------------------------------------------------------------------------
 # sections
 # --------------------------------------------------------------------------
-def _summary_section(camp, outcomes: list, results: list, tags: dict) -> Section:
+def _warning_rows(outcomes: Sequence[Mapping], analysis: str | None = None) -> list[dict]:
+    """One row per warning of the completed outcomes (of one analysis, or all)."""
+    return [{"analysis": o["analysis"], "run": o["run"] or "all", "warning": w}
+            for o in outcomes if o["error"] is None
+            and (analysis is None or o["analysis"] == analysis)
+            for w in warning_sentences(o["result"])]
+
+
+def _add_warnings(sec: Section, outcomes: Sequence[Mapping]) -> None:
+    """The warnings of a section's outcomes, as a table beside its numbers."""
+    rows = [{k: v for k, v in r.items() if k != "analysis"} for r in _warning_rows(outcomes)]
+    if rows:
+        sec.tables.append(table(rows, "Warnings"))
+
+
+def _verdict_section(camp, outcomes: list, results: list, checks: Sequence[Mapping]) -> Section:
+    """The box the report opens with: go or stop for the next step (the types that judge
+    one, the flutter envelope), then what failed and how many warnings were given."""
+    from ..analyses import get
+
+    verdicts = [v for o, r in zip(outcomes, results) if r is not None
+                for v in [get(o["type"]).verdict(o, r)] if v]
+    n_failed = sum(o["error"] is not None for o in outcomes)
+    n_warn = len(_warning_rows(outcomes)) + sum("warning" in c for c in checks)
+    stop = any(v["stop"] for v in verdicts)
+    head = ("; ".join(v["headline"] for v in verdicts) if verdicts else
+            "No analysis of this campaign judges a next step (a flutter analysis does).")
+    sec = Section("Verdict", head, kind="verdict stop" if stop else "verdict")
+    for v in verdicts:
+        sec.paragraphs.extend(v["lines"])
+        if v["rows"]:
+            sec.tables.append(table(v["rows"], "Predicted flutter onset: the three predictors "
+                                               "(90% intervals); 'decides': the lowest lower "
+                                               "bound"))
+    n_disagree = sum(c.get("agrees") is False for c in checks)
+    sec.paragraphs.append(
+        f"{n_failed} of {len(outcomes)} analysis tasks failed; {n_warn} warning(s)"
+        + (f", {n_disagree} of {len(checks)} cross-checks between analyses disagree"
+           if checks else "") + " (listed in the Summary and beside each analysis).")
+    return sec
+
+
+def _check_rows(checks: Sequence[Mapping]) -> list[dict]:
+    return [{"check": c["check"], "quantity": c["quantity"],
+             "value": format_uncertain(c["value"], c["std"]),
+             "other": format_uncertain(c["other"], c["other_std"]),
+             "agrees": {True: "yes", False: "NO", None: "no σ"}[c["agrees"]]} for c in checks]
+
+
+def _summary_section(camp, outcomes: list, results: list, tags: dict,
+                     checks: Sequence[Mapping] = ()) -> Section:
     from ..analyses import get
 
     n_failed = sum(o["error"] is not None for o in outcomes)
@@ -82,6 +133,21 @@ def _summary_section(camp, outcomes: list, results: list, tags: dict) -> Section
         if rows:
             sec.tables.append(table(rows, caption))
     sec.paragraphs.extend(s for _, s in sorted(statements))
+    warned = _warning_rows(outcomes) + [
+        {"analysis": " vs ".join(c["analyses"]), "run": " vs ".join(c["runs"]),
+         "warning": c["warning"]} for c in checks if "warning" in c]
+    if warned:
+        n_an = len({w["analysis"] for w in warned})
+        sec.paragraphs.append(f"{len(warned)} warning(s) in {n_an} analyses: an estimate that "
+                              "disagrees with its cross-check, a default that was a guess, an "
+                              "interval left open (listed below and beside each analysis).")
+        sec.tables.append(table(warned, "Warnings"))
+    else:
+        sec.paragraphs.append("No analysis gave a warning.")
+    if checks:
+        sec.tables.append(table(_check_rows(checks), "Cross-checks between analyses: the same "
+                                "mode's damping from a free decay and a modal fit at one "
+                                "condition (±1σ; they agree within 1.96 σ combined)"))
     failed = [{"analysis": o["analysis"], "run": o["run"] or "all", "error": o["error"]}
               for o in outcomes if o["error"] is not None]
     if failed:
@@ -103,6 +169,7 @@ def _own_sections(camp, outcomes: list, results: list) -> list[Section]:
         if mine:
             sec = atype.section([o for o, _ in mine], [r for _, r in mine])
             if sec is not None:
+                _add_warnings(sec, [o for o, _ in mine])
                 out.append(sec)
     return out
 
@@ -125,6 +192,7 @@ def _analysis_sections(camp, outcomes: list, results: list, tags: dict) -> list[
                 for row in atype.rows(r, o["run"], _varying(o["run"], tags, a.runs))]
         if rows:
             sec.tables.append(table(rows))
+        _add_warnings(sec, [o for o, _ in mine])
         for o, r in mine:
             statement = atype.statement(r) if r is not None else ""
             if statement:
@@ -186,7 +254,9 @@ def campaign_sections(camp, result) -> list[Section]:
     tags = {r.id: dict(r.tags) for r in camp.runs}
     outcomes = result.outcomes
     results = _loaded(outcomes)
-    return [_summary_section(camp, outcomes, results, tags),
+    checks = result.checks
+    return [_verdict_section(camp, outcomes, results, checks),
+            _summary_section(camp, outcomes, results, tags, checks),
             *_own_sections(camp, outcomes, results),
             *_analysis_sections(camp, outcomes, results, tags),
             _runs_section(camp, result.runs), _provenance_section(camp, result.runs, outcomes)]
