@@ -125,9 +125,10 @@ def test_report_rows_of_a_servo_show_gain_bandwidth_and_delay_only_when_estimate
     assert est.system == "servo"
     ident = sysid.fit.identify.TFIdentification(est)
     row = atype.rows(ident, "r", "")[0]
-    assert "delay ms" not in row and row["DC gain"].startswith("0.954")
+    assert "delay ms" not in row and {"DC gain", "bandwidth Hz", "ωn Hz", "ζ"} <= set(row)
+    assert est.dc_gain == pytest.approx(1394 / 1461, rel=1e-6)
     wn = np.sqrt(1461.0) / (2 * np.pi)
-    assert float(row["ωn Hz"].split(" ± ")[0]) == pytest.approx(wn, rel=1e-3)
+    assert [m["freq_hz"] for m in est.modes] == [pytest.approx(wn, rel=1e-6)]
     # -3 dB bandwidth of the true servo, computed independently
     fb = np.geomspace(0.01, 100, 200001)
     mag = np.abs(1394 / ((2j * np.pi * fb) ** 2 + 62.2 * 2j * np.pi * fb + 1461))
@@ -135,7 +136,7 @@ def test_report_rows_of_a_servo_show_gain_bandwidth_and_delay_only_when_estimate
     assert est.bandwidth_hz == pytest.approx(bw, rel=2e-3)
     auto = tfest(sysid.FRF(f, G * np.exp(-s * 0.01), ["cmd"], ["pos"]), 2, 0, delay="auto")
     row = atype.rows(sysid.fit.identify.TFIdentification(auto), "r", "")[0]
-    assert row["delay ms"].startswith("10")
+    assert "delay ms" in row and auto.delay == pytest.approx(0.01, abs=1e-6)
 
 
 def test_a_diverged_fit_is_warned_and_never_preferred(close_pair):
