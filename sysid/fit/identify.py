@@ -34,10 +34,28 @@ class TFIdentification(Result):
     comparison: Any = None
 
     def summary(self) -> dict:
-        """``num``, ``den``, ``fit_percent``, ... plus ``validation`` and ``comparison``."""
+        """``num``, ``den``, ``fit_percent``, ... plus ``validation`` and ``comparison``;
+        ``warnings``, ``notes`` and ``checks`` gather the fit's, the comparison's and the
+        validation check's."""
         out = self.estimate.summary()
         out["validation"] = self.validation.summary() if self.validation is not None else None
         out["comparison"] = self.comparison.summary() if self.comparison is not None else None
+        notes, warns, checks = list(out["notes"]), list(out["warnings"]), list(out["checks"])
+        if self.comparison is not None:
+            notes += self.comparison.notes
+            warns += self.comparison.warnings
+            out["preferred_by"] = self.comparison.params.get("preferred_by")
+        if self.validation is not None:
+            notes += self.validation.notes
+            check = validation_check(self.estimate, self.validation)
+            checks.append(check)
+            if not check["agrees"]:
+                warns.append(
+                    f"{self.estimate.input}->{self.estimate.output}: the model fits the FRF to "
+                    f"{check['other']:.1f}% but the validation run {self.validation.time_fit.run}"
+                    f" only to {check['value']:.1f}% (more than {VALIDATION_GAP:g} points "
+                    f"less): the model may not describe that run")
+        out.update(notes=notes, warnings=list(dict.fromkeys(warns)), checks=checks)
         return out
 
     def to_pandas(self):
@@ -62,6 +80,18 @@ class TFIdentification(Result):
         })
 
 
+#: The validation run's time fit may fall this many points below the FRF fit.
+VALIDATION_GAP = 20.0
+
+
+def validation_check(est, val) -> dict:
+    """The FRF fit of ``est`` against its time fit on a validation run."""
+    v, f = float(val.time_fit.fit_percent), float(est.fit_percent)
+    return {"check": "tfest FRF fit vs validation time fit", "quantity": "fit_percent",
+            "value": v, "std": None, "other": f, "other_std": None,
+            "agrees": bool(v >= min(f, 100.0) - VALIDATION_GAP)}
+
+
 def _candidates(models: Sequence[Mapping[str, Any]]) -> list[dict]:
     out = []
     for k, m in enumerate(models):
@@ -79,7 +109,7 @@ def identify_tf(record: Record, *, input: str, output: str, poles: int | None = 
                 zeros: int | None = None, models: Sequence[Mapping[str, Any]] = (),
                 validation: Record | None = None, fmin: float | None = None,
                 fmax: float | None = None, delay: Any = None,
-                spectrum: str = "auto") -> TFIdentification:
+                spectrum: str = "auto", system: str | None = None) -> TFIdentification:
     """Fit ``input -> output`` of ``record``; compare candidates; validate on a second run.
 
     Parameters
@@ -94,7 +124,7 @@ def identify_tf(record: Record, *, input: str, output: str, poles: int | None = 
         ``--compare``); the main structure is added when it is not among them.
     validation : Record, optional
         A second run (e.g. a step) for the time fit and step metrics.
-    fmin, fmax, delay, spectrum
+    fmin, fmax, delay, spectrum, system
         As :func:`sysid.fit.tfest.tfest`.
 
     Returns
@@ -119,12 +149,12 @@ def identify_tf(record: Record, *, input: str, output: str, poles: int | None = 
     if cands:
         cmp_ = compare_models(record, cands, input=input, output=output,
                               validation=validation, fmin=fmin, fmax=fmax, delay=delay,
-                              spectrum=spectrum, require=main)
+                              spectrum=spectrum, require=main, system=system)
         name = main or cmp_.preferred
         est = cmp_.estimate(name)
         val = next(c["validation"] for c in cmp_.candidates if c["name"] == name)
         return TFIdentification(est, val, cmp_)
     est = tfest(record, poles, zeros, input=input, output=output, fmin=fmin, fmax=fmax,
-                delay=delay, spectrum=spectrum)
+                delay=delay, spectrum=spectrum, system=system)
     val = validate_model(est, validation, input, output) if validation is not None else None
     return TFIdentification(est, val, None)
