@@ -39,7 +39,7 @@ __all__ = ["register", "get", "types", "registry", "analyse", "options", "Contex
 
 #: The built-in analysis types, one module each (manifest order of DESIGN.md).
 BUILTIN = ("frf", "psd", "peaks", "logdec", "hammer", "hammer_multi", "tfest", "greybox",
-           "trends", "compare", "linearity", "correlate", "flutter")
+           "trends", "compare", "linearity", "correlate", "flutter", "oma")
 
 _REGISTRY: dict[str, AnalysisType] = {}
 _loaded = False

@@ -17,7 +17,7 @@ class CorrelateAnalysis(AnalysisType):
             Key("reference_name", (str,), "model"))
     per_run = False
     uses = "results"
-    of_types = ("hammer", "greybox", "peaks", "logdec", "tfest")
+    of_types = ("hammer", "greybox", "peaks", "logdec", "tfest", "oma")
     captions = {"figure": "test against reference"}
     summary_order = 5
 

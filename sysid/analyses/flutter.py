@@ -61,7 +61,7 @@ class FlutterAnalysis(AnalysisType):
         Key("confidence", NUM, 0.9, bounds=(0.5, 1.0)), *BAND)
     per_run = False
     uses = "results"
-    of_types = ("tfest", "logdec", "hammer")
+    of_types = ("tfest", "logdec", "hammer", "oma")
     captions = {"figure": "damping against the dynamic pressure with the extrapolations "
                           "(90% bands), the flutter margin, and the root locus of the "
                           "identified A(q); dotted red: the next step"}

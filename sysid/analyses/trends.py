@@ -6,7 +6,7 @@ from .base import NEAR, NUM, OF, QUANTITY, AnalysisType, Key, format_num, format
 from . import register
 
 #: The per-run analyses whose results give a quantity per run.
-MODAL_TYPES = ("logdec", "hammer", "peaks", "tfest")
+MODAL_TYPES = ("logdec", "hammer", "peaks", "tfest", "oma")
 
 
 class TrendsAnalysis(AnalysisType):

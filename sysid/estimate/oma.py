@@ -168,12 +168,11 @@ def _mpc(phi: np.ndarray) -> np.ndarray:
     sxx = np.sum(re * re, axis=0)
     syy = np.sum(im * im, axis=0)
     sxy = np.sum(re * im, axis=0)
+    # eigenvalues of the 2x2 covariance of (Re, Im): one dominant = collinear (Pappa)
+    half = np.sqrt(((sxx - syy) / 2) ** 2 + sxy ** 2)
+    tot = sxx + syy
     with np.errstate(invalid="ignore", divide="ignore"):
-        eta = (syy - sxx) / (2 * sxy)
-        root = np.sqrt(eta ** 2 + 1)
-        lam1 = (sxx + syy) / 2 + sxy * root
-        lam2 = (sxx + syy) / 2 - sxy * root
-        out = ((lam1 - lam2) / (lam1 + lam2)) ** 2
+        out = (2 * half / tot) ** 2
     return np.where(np.isfinite(out), out, 1.0)
 
 
@@ -316,16 +315,20 @@ def ssi_cov(y: Any, fs: float, *, band: Sequence[float] | None = None,
     orders = list(range(2, max_order + 1, 2))
     rows = _stabilization(u, s, orders, m, fs, band, opt)
     groups = _cluster(rows, len(orders), opt)
-    modes = []
+    modes, rejected = [], []
     svds = _perturbed_svds(t_blocks, t_mean, 0.02) if groups else []
     for g in groups:
         rep = _representative(g)
         fsd, zsd = _perturbation_std(svds, 0.02, rep, m, fs)
+        if not (zsd <= 0.5 * rep["zeta"] and fsd <= 0.02 * rep["freq_hz"]):
+            rejected.append({"freq_hz": rep["freq_hz"], "zeta": rep["zeta"],
+                             "freq_std_hz": fsd, "zeta_std": zsd})
+            continue     # damping not 2σ from zero, or frequency loose: not a mode
         modes.append(mode_row(rep["freq_hz"], rep["zeta"], fsd, zsd, shape=rep["shape"],
                               mpc=rep["mpc"], order=rep["order"],
                               n_stable=len({x["order"] for x in g})))
     return SsiResult(modes, rows, s, {"lags": i, "blocks": n_blocks, "orders": orders,
-                                      "refs": refs.tolist()}, groups)
+                                      "refs": refs.tolist(), "rejected": rejected}, groups)
 
 
 # ------------------------------------------------------------------ FDD / EFDD
@@ -483,16 +486,18 @@ def noise_floor_band(y: np.ndarray, fs: float, *, rise_db: float = 10.0):
     p = (p / np.maximum(p.sum(axis=0), 1e-300)).sum(axis=1)
     p = scipy.ndimage.uniform_filter1d(p, 5) if p.size > 20 else p
     floor = np.percentile(p[1:], 20)
-    pk, _ = scipy.signal.find_peaks(p, prominence=p * 0.5)
-    above = [k for k in pk if p[k] > floor * 10 ** (rise_db / 10) and f[k] > 2 * f[1]]
+    thr = floor * 10 ** (rise_db / 10)
+    pk, _ = scipy.signal.find_peaks(p, prominence=p * 0.25)
+    above = [k for k in pk if p[k] > thr and f[k] > 2 * f[1]]
     if not above:
         return None, (f"no peak of the outputs' spectra rises {rise_db:g} dB above their "
                       "noise floor")
+    last = np.flatnonzero(p > thr)[-1]
     lo = 0.7 * f[above[0]]
-    hi = min(1.3 * f[above[-1]], 0.9 * fs / 2)
+    hi = min(max(1.3 * f[above[-1]], 1.1 * f[last]), 0.9 * fs / 2)
     return (float(lo), float(hi)), (
         f"band {lo:.4g}..{hi:.4g} Hz: where the outputs' spectra rise {rise_db:g} dB above "
-        f"their noise floor (0.7 x the first, 1.3 x the last peak above it)")
+        f"their noise floor (0.7 x the first peak above it to 1.3 x the last, or 1.1 x the last frequency above it)")
 
 
 def _check(what: str, quantity: str, x, sx, yv, sy, floor: float) -> dict:
@@ -613,7 +618,7 @@ def oma(rec: Record, channels: Sequence[str] | None = None, *, fmin: float | Non
     if fmin is None or fmax is None:
         auto, note = noise_floor_band(y, rec.fs)
         if auto is None:
-            auto = (rec.fs / rec.n_samples * 10, 0.9 * rec.fs / 2)
+            auto = (MIN_CYCLES * rec.fs / rec.n_samples, 0.9 * rec.fs / 2)
             warnings.append(f"{note}: no mode can be identified; the band "
                             f"{auto[0]:.4g}..{auto[1]:.4g} Hz was searched")
         else:
@@ -636,6 +641,10 @@ def oma(rec: Record, channels: Sequence[str] | None = None, *, fmin: float | Non
     params = {"fs_used": fsd, "decimation": q, "band_given": [fmin, fmax],
               "channels": channels}
     ssi = ssi_cov(yd, fsd, band=(f_low, band[1]), options=opt)
+    for c in ssi.params["rejected"]:
+        notes.append(f"a pole stable across orders at {c['freq_hz']:.4g} Hz (zeta "
+                     f"{c['zeta']:.3g} ± {c['zeta_std']:.2g}) was not kept: its damping is not "
+                     "2σ from zero or its frequency is loose")
     params.update({"lags": ssi.params["lags"], "blocks": ssi.params["blocks"],
                    "max_order": ssi.params["orders"][-1] if ssi.params["orders"] else 0})
     if method == "ssi-cov":
@@ -683,7 +692,7 @@ def _cross_checks(pairs, what, opt, warnings) -> list:
                 warnings.append(
                     f"mode {k + 1}: the {a} {q} {c['value']:{fmt}} and the {b} "
                     f"{c['other']:{fmt}} disagree by more than 1.96 combined σ "
-                    f"(+{c['floor_relative']:.0%} of the {b} value for its known bias)")
+                    f"(+{c['floor_relative']:.1%} of the {b} value for its known bias)")
     return checks
 
 
@@ -694,7 +703,7 @@ def _record_notes(modes, dur, band, notes, warnings, params, method) -> None:
         return
     notes.append(f"{method}: {len(modes)} mode(s) kept in {band[0]:.4g}..{band[1]:.4g} Hz"
                  + (f" (poles stable over orders 2..{params['max_order']}, damping "
-                    f"0..15 %, MPC >= 0.7; σ by first-order perturbation over "
+                    f"0..15 %, MPC >= 0.7, ζ at least 2σ from zero, f within 2 %; σ by first-order perturbation over "
                     f"{params['blocks']} blocks of the record)" if method == "ssi-cov" else ""))
     for k, m in enumerate(modes):
         zs = m.get("zeta_std")
