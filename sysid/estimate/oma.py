@@ -70,8 +70,10 @@ class OmaOptions:
     min_stable: float = 0.3
     fdd_groups: int = 6
     bell_mac: float = 0.8
-    #: relative floor of the SSI/EFDD agreement: EFDD's known leakage and bell-truncation bias
-    check_floor_zeta: float = 0.15
+    #: EFDD damping's known bias (leakage, bell truncation) as a fraction of ζ, in its σ
+    efdd_bias: float = 0.2
+    #: relative floor of the SSI/EFDD agreement beyond the combined σ
+    check_floor_zeta: float = 0.1
     check_floor_freq: float = 0.002
 
 
@@ -244,6 +246,23 @@ def _representative(group: list[dict]) -> dict:
     return group[int(np.argmin(d))]
 
 
+def _pick(group: list[dict], svds, m: int, fs: float, n_try: int = 7):
+    """The cluster's estimate: of up to ``n_try`` members spread over its orders (nearest
+    the median frequency and damping first), the one whose damping σ is the median of
+    theirs: an order whose truncation cuts through the noise subspace gives an erratic σ,
+    the median does not follow it."""
+    by_order = {}
+    for r in sorted(group, key=lambda r: r["order"]):
+        by_order.setdefault(r["order"], []).append(r)
+    orders = sorted(by_order)
+    take = [orders[k] for k in np.unique(np.linspace(0, len(orders) - 1, n_try).round()
+                                         .astype(int))]
+    members = [_representative(by_order[o]) for o in take]
+    sig = [_perturbation_std(svds, 0.02, r, m, fs) for r in members]
+    k = int(np.argsort([s[1] for s in sig])[len(sig) // 2])
+    return members[k], sig[k][0], sig[k][1]
+
+
 def _perturbed_svds(t_blocks, t_mean, eps: float):
     """SVDs of the mean Toeplitz matrix moved by ``eps`` x each block's deviation."""
     return [scipy.linalg.svd(t_mean + eps * (tb - t_mean), full_matrices=False,
@@ -318,8 +337,7 @@ def ssi_cov(y: Any, fs: float, *, band: Sequence[float] | None = None,
     modes, rejected = [], []
     svds = _perturbed_svds(t_blocks, t_mean, 0.02) if groups else []
     for g in groups:
-        rep = _representative(g)
-        fsd, zsd = _perturbation_std(svds, 0.02, rep, m, fs)
+        rep, fsd, zsd = _pick(g, svds, m, fs)
         if not (zsd <= 0.5 * rep["zeta"] and fsd <= 0.02 * rep["freq_hz"]):
             rejected.append({"freq_hz": rep["freq_hz"], "zeta": rep["zeta"],
                              "freq_std_hz": fsd, "zeta_std": zsd})
@@ -372,13 +390,20 @@ def _efdd_one(freq, s1, u1, f0, fs, lagwin, opt: OmaOptions):
     df = freq[1] - freq[0]
     k0 = int(np.argmin(np.abs(freq - f0)))
     lo_k, hi_k = max(1, k0 - 3), min(freq.size - 2, k0 + 3)
-    k0 = lo_k + int(np.argmax(s1[lo_k:hi_k + 1]))
+    # the bell ends at its MAC edge, 20 dB down, or where the spectrum (smoothed over 3 %
+    # of the frequency) rises again towards a neighbour
+    width = max(5, int(0.03 * f0 / df) | 1)
+    sm = scipy.ndimage.uniform_filter1d(s1, width)
+    k0 = lo_k + int(np.argmax(sm[lo_k:hi_k + 1]))
     macs = mac(u1.T, u1[k0])[:, 0]
     lo = k0
-    while lo > 1 and macs[lo - 1] >= opt.bell_mac and s1[lo - 1] < s1[lo] * 1.5:
+    low = sm[k0] * 1e-2
+    while (lo > 1 and macs[lo - 1] >= opt.bell_mac and sm[lo - 1] > low
+           and (k0 - lo < width or sm[lo - 1] <= sm[lo])):
         lo -= 1
     hi = k0
-    while hi < freq.size - 2 and macs[hi + 1] >= opt.bell_mac and s1[hi + 1] < s1[hi] * 1.5:
+    while (hi < freq.size - 2 and macs[hi + 1] >= opt.bell_mac and sm[hi + 1] > low
+           and (hi - k0 < width or sm[hi + 1] <= sm[hi])):
         hi += 1
     if hi - lo < 2:
         return None
@@ -425,7 +450,8 @@ def fdd(y: Any, fs: float, *, nperseg: int | None = None, near_hz: Sequence[floa
     ``near_hz`` (the cross-check of SSI), or, with none given, at the peaks of the
     first singular value that stand 10 dB above their surroundings in ``band``.
     σ: the spread of the estimate over ``fdd_groups`` groups of Welch segments,
-    divided by √groups.
+    divided by √groups, with EFDD's known bias added in quadrature (a quarter of the
+    frequency line; ``efdd_bias`` x ζ).
     """
     opt = options or OmaOptions()
     y = np.asarray(y, dtype=float)
@@ -455,6 +481,10 @@ def fdd(y: Any, fs: float, *, nperseg: int | None = None, near_hz: Sequence[floa
         fsd = zsd = None
         if len(reps) >= 3:
             fsd, zsd = (float(v) for v in reps.std(axis=0, ddof=1) / math.sqrt(len(reps)))
+            # EFDD's known bias (leakage, bell truncation): a quarter line in frequency and
+            # opt.efdd_bias of the damping, added in quadrature to the spread
+            fsd = math.hypot(fsd, 0.25 * freq[1])
+            zsd = math.hypot(zsd, opt.efdd_bias * est[1])
         k = int(np.argmin(np.abs(freq - est[0])))
         modes.append(mode_row(float(est[0]), float(est[1]), fsd, zsd,
                               shape=_normalise(u1[k][:, None])[:, 0],
