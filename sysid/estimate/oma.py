@@ -338,10 +338,10 @@ def ssi_cov(y: Any, fs: float, *, band: Sequence[float] | None = None,
     svds = _perturbed_svds(t_blocks, t_mean, 0.02) if groups else []
     for g in groups:
         rep, fsd, zsd = _pick(g, svds, m, fs)
-        if not (zsd <= 0.5 * rep["zeta"] and fsd <= 0.02 * rep["freq_hz"]):
+        if not (zsd <= rep["zeta"] and fsd <= 0.05 * rep["freq_hz"]):
             rejected.append({"freq_hz": rep["freq_hz"], "zeta": rep["zeta"],
                              "freq_std_hz": fsd, "zeta_std": zsd})
-            continue     # damping not 2σ from zero, or frequency loose: not a mode
+            continue     # damping not 1σ from zero, or frequency loose: not a mode
         modes.append(mode_row(rep["freq_hz"], rep["zeta"], fsd, zsd, shape=rep["shape"],
                               mpc=rep["mpc"], order=rep["order"],
                               n_stable=len({x["order"] for x in g})))
@@ -507,7 +507,7 @@ def noise_floor_band(y: np.ndarray, fs: float, *, rise_db: float = 10.0):
     """The band where the channels' spectra rise ``rise_db`` above their noise floor.
 
     The floor is the 20th percentile of the summed, variance-normalised PSDs (most
-    of a response spectrum is floor); the band runs from 0.7 x the first to 1.3 x
+    of a response spectrum is floor); the band runs from 0.7 x the first to 1.4 x
     the last spectral peak above it (clipped to 0.9 x Nyquist). Returns
     ``((fmin, fmax) or None, note)``.
     """
@@ -522,12 +522,11 @@ def noise_floor_band(y: np.ndarray, fs: float, *, rise_db: float = 10.0):
     if not above:
         return None, (f"no peak of the outputs' spectra rises {rise_db:g} dB above their "
                       "noise floor")
-    last = np.flatnonzero(p > thr)[-1]
     lo = 0.7 * f[above[0]]
-    hi = min(max(1.3 * f[above[-1]], 1.1 * f[last]), 0.9 * fs / 2)
+    hi = min(1.4 * f[above[-1]], 0.9 * fs / 2)
     return (float(lo), float(hi)), (
         f"band {lo:.4g}..{hi:.4g} Hz: where the outputs' spectra rise {rise_db:g} dB above "
-        f"their noise floor (0.7 x the first peak above it to 1.3 x the last, or 1.1 x the last frequency above it)")
+        f"their noise floor (0.7 x the first peak above it to 1.4 x the last)")
 
 
 def _check(what: str, quantity: str, x, sx, yv, sy, floor: float) -> dict:
@@ -674,7 +673,7 @@ def oma(rec: Record, channels: Sequence[str] | None = None, *, fmin: float | Non
     for c in ssi.params["rejected"]:
         notes.append(f"a pole stable across orders at {c['freq_hz']:.4g} Hz (zeta "
                      f"{c['zeta']:.3g} ± {c['zeta_std']:.2g}) was not kept: its damping is not "
-                     "2σ from zero or its frequency is loose")
+                     "1σ from zero or its frequency is loose by 5 %")
     params.update({"lags": ssi.params["lags"], "blocks": ssi.params["blocks"],
                    "max_order": ssi.params["orders"][-1] if ssi.params["orders"] else 0})
     if method == "ssi-cov":
@@ -733,8 +732,9 @@ def _record_notes(modes, dur, band, notes, warnings, params, method) -> None:
         return
     notes.append(f"{method}: {len(modes)} mode(s) kept in {band[0]:.4g}..{band[1]:.4g} Hz"
                  + (f" (poles stable over orders 2..{params['max_order']}, damping "
-                    f"0..15 %, MPC >= 0.7, ζ at least 2σ from zero, f within 2 %; σ by first-order perturbation over "
-                    f"{params['blocks']} blocks of the record)" if method == "ssi-cov" else ""))
+                    "0..15 %, MPC >= 0.7, ζ at least 1σ from zero, σ_f within 5 %; σ by "
+                    f"first-order perturbation over {params['blocks']} blocks of the record)"
+                    if method == "ssi-cov" else ""))
     for k, m in enumerate(modes):
         zs = m.get("zeta_std")
         if zs is None:

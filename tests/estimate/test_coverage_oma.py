@@ -1,0 +1,38 @@
+"""Fast coverage of the ``oma`` family (the full table: ``bench_coverage.py --only oma``):
+40 simulated turbulence runs with new truth and noise each, shorter records than the
+benchmark's; the 90 % interval of SSI-cov's frequency and damping must cover."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "coverage" / "oma.py"
+
+
+@pytest.fixture(scope="module")
+def rows():
+    spec = importlib.util.spec_from_file_location("coverage_oma", PATH)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.run(40, 7, cycles=(300, 500))
+
+
+@pytest.mark.parametrize("parameter", ["freq_hz", "zeta"])
+def test_ssi_cov_90_percent_intervals_cover(rows, parameter):
+    sel = [r for r in rows if r["estimator"] == "ssi-cov" and r["parameter"] == parameter]
+    assert len(sel) == 120
+    found = [r for r in sel if r["std"] is not None]
+    assert len(found) >= 0.9 * len(sel)          # modes found
+    z = np.array([abs(r["estimate"] - r["truth"]) / r["std"] for r in found])
+    assert 0.75 <= np.mean(z <= 1.645) <= 0.99
+
+
+def test_efdd_cross_check_has_a_sigma_that_is_not_formal_only(rows):
+    sel = [r for r in rows if r["estimator"] == "efdd" and r["parameter"] == "zeta"
+           and r["std"] is not None]
+    z = np.array([abs(r["estimate"] - r["truth"]) / r["std"] for r in sel])
+    assert len(sel) >= 90 and 0.6 <= np.mean(z <= 1.645) <= 0.99
