@@ -216,8 +216,10 @@ def _stabilization(u, s, orders, m, fs, band, opt: OmaOptions):
 
 
 def _cluster(rows: list, n_orders: int, opt: OmaOptions) -> list[list[dict]]:
-    """Stable, physical poles grouped into modes (frequency distance + 1 - MAC)."""
-    cand = [r for r in rows if r["status"] == "s" and 0 < r["zeta"] < opt.zeta_max
+    """Stable (frequency and MAC), physical poles grouped into modes (frequency distance +
+    1 - MAC), kept where stable in at least ``min_stable`` of the orders."""
+    # frequency and shape stable (damping, the noisiest, may wander between orders)
+    cand = [r for r in rows if r["status"] in "sv" and 0 < r["zeta"] < opt.zeta_max
             and r["mpc"] >= opt.mpc_min]
     if not cand:
         return []
@@ -260,7 +262,7 @@ def _pick(group: list[dict], svds, m: int, fs: float, n_try: int = 7):
     members = [_representative(by_order[o]) for o in take]
     sig = [_perturbation_std(svds, 0.02, r, m, fs) for r in members]
     k = int(np.argsort([s[1] for s in sig])[len(sig) // 2])
-    return members[k], sig[k][0], sig[k][1]
+    return members[k], float(np.median([s[0] for s in sig])), sig[k][1]
 
 
 def _perturbed_svds(t_blocks, t_mean, eps: float):
@@ -405,8 +407,8 @@ def _efdd_one(freq, s1, u1, f0, fs, lagwin, opt: OmaOptions):
     while (hi < freq.size - 2 and macs[hi + 1] >= opt.bell_mac and sm[hi + 1] > low
            and (hi - k0 < width or sm[hi + 1] <= sm[hi])):
         hi += 1
-    if hi - lo < 2:
-        return None
+    if hi - lo < 2 or np.count_nonzero(s1[lo:hi + 1] >= s1[k0] / 2) < 3:
+        return None        # resolution-limited: fewer than 3 lines in the half-power band
     bell = np.zeros_like(s1)
     bell[lo:hi + 1] = s1[lo:hi + 1]
     nseg = lagwin.size
@@ -503,7 +505,7 @@ def _sv_peaks(freq, sv, band) -> list[float]:
 
 
 # ------------------------------------------------------------------ band and checks
-def noise_floor_band(y: np.ndarray, fs: float, *, rise_db: float = 10.0):
+def noise_floor_band(y: np.ndarray, fs: float, *, rise_db: float = 6.0):
     """The band where the channels' spectra rise ``rise_db`` above their noise floor.
 
     The floor is the 20th percentile of the summed, variance-normalised PSDs (most
@@ -694,19 +696,20 @@ def oma(rec: Record, channels: Sequence[str] | None = None, *, fmin: float | Non
         what = "efdd vs ssi-cov"
     params.update({"nperseg": fd.params["nperseg"], "fdd_resolution_hz":
                    fd.params["resolution_hz"]})
-    checks = _cross_checks(pairs, what, opt, warnings)
+    checks = _cross_checks(pairs, what, opt, warnings, notes)
     _record_notes(modes, dur, band, notes, warnings, params, method)
     return OmaResult(method, channels, modes, (float(band[0]), float(band[1])), ssi, fd,
                      checks, warnings, notes, params)
 
 
-def _cross_checks(pairs, what, opt, warnings) -> list:
+def _cross_checks(pairs, what, opt, warnings, notes) -> list:
     checks = []
     a, b = what.split(" vs ")
     for k, (m, o) in enumerate(pairs):
         if o is None:
-            warnings.append(f"mode {k + 1} at {m['freq_hz']:.4g} Hz: {b} found no mode there "
-                            f"to cross-check the {a} estimate")
+            notes.append(f"mode {k + 1} at {m['freq_hz']:.4g} Hz: {b} found no mode there "
+                         f"(or its frequency lines are too coarse for the bell) to "
+                         f"cross-check the {a} estimate")
             continue
         cf = _check(what, "freq_hz", m["freq_hz"], m["freq_std_hz"], o["freq_hz"],
                     o["freq_std_hz"], opt.check_floor_freq)
