@@ -76,16 +76,15 @@ def sysid_efdd(res):
 
 
 def pyoma_runs(y, fs, freqs):
-    """pyOMA-2 SSIcov (with its own stabilization diagram and clustering where the
-    installed version has it, else picked at the true frequencies) and EFDD."""
-    from pyoma2.algorithms import EFDD, SSIcov
+    """pyOMA-2's SSI (method "cov", its bootstrap uncertainty) and EFDD, their modes
+    picked at the true frequencies (pyOMA-2's ``mpe`` with ``sel_freq``)."""
+    from pyoma2.algorithms import EFDD, SSI
     from pyoma2.setup import SingleSetup
 
     out = {}
     setup = SingleSetup(y, fs=fs)
-    fmax = 1.3 * freqs[-1]
-    ssi = SSIcov(name="SSIcov", br=int(max(20, fs / (0.7 * freqs[0]))), ordmax=40,
-                 calc_unc=True)
+    ssi = SSI(name="SSIcov", method="cov", br=int(max(20, fs / (0.7 * freqs[0]))),
+              ordmax=40, calc_unc=True)
     efdd = EFDD(name="EFDD", nxseg=int(2 * y.shape[0] / 33), method_SD="per")
     setup.add_algorithms(ssi, efdd)
     t = time.perf_counter()
@@ -99,7 +98,6 @@ def pyoma_runs(y, fs, freqs):
     setup.mpe("EFDD", sel_freq=list(freqs), MAClim=0.8)
     r = setup["EFDD"].result
     out["pyOMA-2 EFDD"] = (_rows(r.Fn, r.Xi, None, None), time.perf_counter() - t)
-    del fmax
     return out
 
 
@@ -140,6 +138,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--no-pyoma", action="store_true")
+    ap.add_argument("--pyoma-seeds", type=int, default=None,
+                    help="run pyOMA-2 on the first N seeds only (its bootstrap is slow)")
     a = ap.parse_args(argv)
     have_pyoma = not a.no_pyoma
     if have_pyoma:
@@ -165,7 +165,7 @@ def main(argv=None) -> int:
         warn_count += len(res.warnings)
         results.setdefault("sysid ssi-cov", []).append((modes, freqs, zetas))
         results.setdefault("sysid efdd", []).append((sysid_efdd(res), freqs, zetas))
-        if have_pyoma:
+        if have_pyoma and seed < (a.seeds if a.pyoma_seeds is None else a.pyoma_seeds):
             tracemalloc.start()
             try:
                 for name, (rows, dt) in pyoma_runs(y, fs, freqs).items():
@@ -184,7 +184,8 @@ def main(argv=None) -> int:
         print(score(name, per_seed))
     print(f"sysid warnings over all seeds: {warn_count}")
     for name, t in times.items():
-        print(f"time {name}: {t / a.seeds:.2f} s per record")
+        print(f"time {name}: {t / len(results[name if name in results else 'sysid ssi-cov']):.2f}"
+              " s per record")
     for name, p in peak.items():
         print(f"peak Python memory {name}: {p:.0f} MiB")
     return 0
