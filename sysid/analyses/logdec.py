@@ -6,6 +6,7 @@ import math
 
 from .base import MODES_TABLE, NUM, AnalysisType, Command, Key, format_num, format_pm
 from . import register
+from ..core import format_uncertain
 
 
 
@@ -73,7 +74,7 @@ class LogdecAnalysis(AnalysisType):
         fit = res.fit
         rows = [
             ("zeta (log decrement)", format_pm(res.zeta, res.zeta_std)),
-            ("zeta each (mean ± std)", f"{res.zeta_each_mean:.5g} ± {res.zeta_each_std:.2g} "
+            ("zeta each (mean ± std)", f"{format_uncertain(res.zeta_each_mean, res.zeta_each_std)} "
                                        f"({res.zeta_each.size} cycles)"
              if math.isfinite(res.zeta_each_std) else "n/a (fewer than 2 cycles)"),
             ("zeta damped-sine fit", format_pm(fit.zeta, fit.zeta_std) if fit else "n/a"),

@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping, Sequence
 
+from ..core import format_uncertain
+
 __all__ = ["EXCITATION_TAGS", "condition", "campaign_checks"]
 
 #: Tag-name fragments that describe how a run was excited, not the article's state.
@@ -90,8 +92,8 @@ def campaign_checks(runs_tags: Mapping[str, Mapping], outcomes: Sequence[Mapping
                 if not entry["agrees"]:
                     where = ", ".join(f"{k} {v}" for k, v in cond.items())
                     entry["warning"] = (
-                        f"at {where} the free decay of {d['run']} gives zeta {z:.4g} ± {zs:.2g} "
-                        f"and the modal fit of {m['run']} gives {oz:.4g} ± {ozs:.2g} for the "
+                        f"at {where} the free decay of {d['run']} gives zeta {format_uncertain(z, zs)} "
+                        f"and the modal fit of {m['run']} gives {format_uncertain(oz, ozs)} for the "
                         f"{float(mode['freq_hz']):.4g} Hz mode: they differ by more than their "
                         "combined uncertainty")
             out.append(entry)

@@ -36,7 +36,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core import Result, summary_html
+from ..core import format_uncertain, Result, summary_html
 from ..errors import DataError, ParameterError
 from .extrapolation import damping_extrapolation, flutter_margin
 from .parametric import coupling_entries, fit_parametric, onset_draws
@@ -168,8 +168,8 @@ class FlutterResult(Result):
             if not c["agrees"]:
                 a, b = c["check"].split(" vs ")
                 out.append(f"the {a} and {b} onsets disagree: "
-                           f"{c['value']:.4g} ± {c['std']:.2g} against "
-                           f"{c['other']:.4g} ± {c['other_std']:.2g} ({self.against})")
+                           f"{format_uncertain(c['value'], c['std'])} against "
+                           f"{format_uncertain(c['other'], c['other_std'])} ({self.against})")
         return out
 
     def to_pandas(self):

@@ -64,7 +64,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core import Provenance, Record, Result, summary_html
+from ..core import format_uncertain, Provenance, Record, Result, summary_html
 from ..errors import EstimationError, ParameterError
 from ..goodness import fit_percent
 from .options import OptionSet
@@ -1351,7 +1351,7 @@ class DecayResult(Result):
     def _repr_html_(self) -> str:
         return summary_html(f"Log decrement of {self.channel}" + (f" ({self.run_id})"
                                                                   if self.run_id else ""), {
-            "zeta": f"{self.zeta:.5g} ± {self.zeta_std:.2g}",
+            "zeta": f"{format_uncertain(self.zeta, self.zeta_std)}",
             "damped frequency (Hz)": self.freq_hz,
             "peaks used": self.n_peaks,
             "segment (s)": [self.t_start, self.t_end],
@@ -1361,7 +1361,7 @@ class DecayResult(Result):
 
     def __repr__(self) -> str:
         return (
-            f"<DecayResult {self.channel}: zeta={self.zeta:.5g} ± {self.zeta_std:.2g}, "
+            f"<DecayResult {self.channel}: zeta={format_uncertain(self.zeta, self.zeta_std)}, "
             f"f={self.freq_hz:.5g} Hz, {self.n_peaks} peaks, "
             f"{self.t_start:.4g}..{self.t_end:.4g} s>"
         )
@@ -1743,7 +1743,7 @@ def _amplitude_trend(z: np.ndarray, zs: np.ndarray, amp: np.ndarray) -> dict:
     fit_lo = float(coef[0] + slope * (x[-1] - xb))
     varies = bool(p < 0.005 and abs(fit_hi - fit_lo) > 0.1 * float(np.mean(np.abs(z))))
     between = (f"over {z.size} amplitude windows ({amp[0]:.4g} to {amp[-1]:.4g}; regression "
-               f"of zeta on {name}: slope {slope:.3g} ± {slope_std:.2g}, p = {p:.2g})")
+               f"of zeta on {name}: slope {format_uncertain(slope, slope_std)}, p = {p:.2g})")
     if varies:
         trend = "falls" if fit_lo < fit_hi else "rises"
         statement = (f"the decay is not one exponential: damping {trend} as the amplitude "

@@ -34,7 +34,7 @@ import scipy.linalg
 import scipy.ndimage
 import scipy.signal
 
-from ..core import Record, Result, mode_row
+from ..core import format_uncertain, Record, Result, mode_row
 from ..errors import DataError, ParameterError
 from .correlate import mac
 
@@ -674,7 +674,7 @@ def oma(rec: Record, channels: Sequence[str] | None = None, *, fmin: float | Non
     ssi = ssi_cov(yd, fsd, band=(f_low, band[1]), options=opt)
     for c in ssi.params["rejected"]:
         notes.append(f"a pole stable across orders at {c['freq_hz']:.4g} Hz (zeta "
-                     f"{c['zeta']:.3g} ± {c['zeta_std']:.2g}) was not kept: its damping is not "
+                     f"{format_uncertain(c['zeta'], c['zeta_std'])}) was not kept: its damping is not "
                      "1σ from zero or its frequency is loose by 5 %")
     params.update({"lags": ssi.params["lags"], "blocks": ssi.params["blocks"],
                    "max_order": ssi.params["orders"][-1] if ssi.params["orders"] else 0})

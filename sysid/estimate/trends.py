@@ -31,7 +31,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..core import Result, summary_html
+from ..core import format_uncertain, Result, summary_html
 from ..errors import DataError, ParameterError
 
 __all__ = [
@@ -180,7 +180,7 @@ class TrendResult(Result):
 
     def _repr_html_(self) -> str:
         return summary_html(f"Trend of {self.y_name} against {self.x_name}", {
-            "slope": f"{self.slope:.4g} ± {self.slope_std:.2g}",
+            "slope": f"{format_uncertain(self.slope, self.slope_std)}",
             f"slope {100 * self.confidence:g}% CI": list(self.slope_ci),
             "intercept": self.intercept, "p-value": self.p_value,
             "significant": "yes" if self.significant else "no", "points": self.n,
@@ -437,8 +437,8 @@ class WelchResult(Result):
     def _repr_html_(self) -> str:
         a, b = self.labels
         return summary_html(f"Welch t-test of {self.quantity}: {b} - {a}", {
-            f"mean {a}": f"{self.mean_a:.4g} ± {self.sem_a:.2g} (n = {self.n_a})",
-            f"mean {b}": f"{self.mean_b:.4g} ± {self.sem_b:.2g} (n = {self.n_b})",
+            f"mean {a}": f"{format_uncertain(self.mean_a, self.sem_a)} (n = {self.n_a})",
+            f"mean {b}": f"{format_uncertain(self.mean_b, self.sem_b)} (n = {self.n_b})",
             "difference": self.difference, "difference CI": list(self.difference_ci),
             "p-value": self.p_value, "significant": "yes" if self.significant else "no",
         })
@@ -736,8 +736,8 @@ def _trend_commentary(x, y, sig, t: TrendResult, tau: float, weighted: bool):
                        "value": t.slope, "std": t.slope_std, "other": u.slope,
                        "other_std": u.slope_std, "agrees": agrees})
         if not agrees:
-            warnings.append(f"the weighted slope {t.slope:.4g} ± {t.slope_std:.2g} disagrees "
-                            f"with the unweighted one {u.slope:.4g} ± {u.slope_std:.2g}: "
+            warnings.append(f"the weighted slope {format_uncertain(t.slope, t.slope_std)} disagrees "
+                            f"with the unweighted one {format_uncertain(u.slope, u.slope_std)}: "
                             "the most precise runs pull the line away from the others")
     return notes, warnings, checks
 
@@ -916,8 +916,8 @@ def _compare_check(pts, tags, groups, diff, std, quantity):
                "quantity": f"{quantity} difference", "value": float(diff), "std": float(std),
                "other": float(other), "other_std": float(other_std), "agrees": agrees}]
     warnings = [] if agrees else [
-        f"the difference of the group means {diff:.4g} ± {std:.2g} disagrees with that of "
-        f"the inverse-variance weighted means {other:.4g} ± {other_std:.2g}: the runs' own "
+        f"the difference of the group means {format_uncertain(diff, std)} disagrees with that of "
+        f"the inverse-variance weighted means {format_uncertain(other, other_std)}: the runs' own "
         "uncertainties differ widely or misstate their scatter"]
     return warnings, checks
 

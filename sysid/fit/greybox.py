@@ -49,7 +49,7 @@ import scipy.linalg
 import scipy.optimize
 import scipy.signal
 
-from ..core import check_option, FRF, mode_row, Record, Result, summary_html
+from ..core import check_option, FRF, format_uncertain, mode_row, Record, Result, summary_html
 from ..errors import ChannelError, DataError, EstimationError, ParameterError
 from ..goodness import fit_percent
 from ..models import StateSpaceModel
@@ -1398,7 +1398,7 @@ class InputColumnResult(Result):
 
     def _repr_html_(self) -> str:
         rows: dict[str, Any] = {
-            f"B[{s}]": f"{v:.5g} ± {e:.2g}" for s, v, e in zip(self.model.states, self.column,
+            f"B[{s}]": f"{format_uncertain(v, e)}" for s, v, e in zip(self.model.states, self.column,
                                                                self.std) if np.isfinite(e)}
         rows.update({f"fit {k} (%)": v for k, v in self.fit_percent.items()})
         return summary_html(f"Input column {self.input}", rows)

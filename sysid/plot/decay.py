@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from . import Plot, label
+from ..core import format_uncertain
 
 __all__ = ["plot_decay", "plot_damping_comparison"]
 
@@ -48,7 +49,7 @@ def plot_decay(result: Any, ax=None, *, show_unfiltered: bool = True) -> Plot:
     ax_t.set_xlabel("time [s]")
     ax_t.set_ylabel(label(f"{result.channel}{unit}"))
     ax_t.set_title(label(
-        f"{result.channel}: zeta = {result.zeta:.4g} ± {result.zeta_std:.2g}, "
+        f"{result.channel}: zeta = {format_uncertain(result.zeta, result.zeta_std)}, "
         f"f = {result.freq_hz:.4g} Hz"
     ))
     ax_t.legend(loc="upper right", fontsize="small")
