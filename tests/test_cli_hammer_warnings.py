@@ -47,11 +47,16 @@ def test_hammer_json_warnings(tmp_path, spacing, warned):
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
     assert out["hits_used"] == 3 and out["rejected"] == []
-    assert [w["hit"] for w in out["warnings"]] == warned
+    assert [w["hit"] for w in out["hit_warnings"]] == warned
+    # contract 1: warnings are plain sentences, each naming its hit
+    assert all(isinstance(w, str) for w in out["warnings"])
+    assert [w.split(":")[0] for w in out["warnings"]] == [f"hit {k}" for k in warned]
     level = np.exp(-2 * np.pi * 1.42 * 0.005 * (spacing - 0.0065))  # 41 % / 6.9 %
     for h in out["hits"][1:]:
         assert h["ringing_level"] == pytest.approx(level, rel=0.03, abs=2e-3)
         assert ("1.42 Hz" in h["warning"]) == bool(warned)
     text = CliRunner().invoke(cli, ["hammer", str(path), "--force", "hammer", "--response", "acc"])
     assert text.exit_code == 0
-    assert text.output.count("warning: hit") == len(warned)
+    # the CLI's generic code prints result warnings on stderr; the type's text
+    # hook no longer prints them itself (they would be printed twice)
+    assert "warning: hit" not in text.stdout

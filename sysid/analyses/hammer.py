@@ -126,8 +126,6 @@ class HammerAnalysis(ModalFigures, AnalysisType):
         for h in res.hits:
             lines.append(f"  {h.hit:>3} {h.time_s:>9.4f} {h.peak_force:>9.4g} "
                          f"{h.pulse_width_s * 1e3:>8.3f}  {'used' if h.accepted else h.reason}")
-        for wn in res.warnings:
-            lines.append(f"  warning: hit {wn['hit']}: {wn['warning']}")
         refined = res.params.get("time_refinement")
         if isinstance(refined, dict) and refined.get("applied"):
             lines.append("  poles refined in time against the whole record (Y = H F across "

@@ -75,8 +75,6 @@ class HammerMultiAnalysis(ModalFigures, AnalysisType):
                         else "no exponential window"))
         for r in summary["rejected"]:
             lines.append(f"  rejected: {r['reference']} hit {r['hit']}: {r['reason']}")
-        for w in summary["warnings"]:
-            lines.append(f"  warning: {w['reference']} hit {w['hit']}: {w['warning']}")
         lines.append(f"  {'mode':>4} {'freq Hz':>10} {'zeta':>9} {'zeta std':>9}  "
                      "participation")
         for k, m in enumerate(summary["modes"]):

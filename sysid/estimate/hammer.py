@@ -93,6 +93,8 @@ PRETRIGGER_LIMIT = 0.05
 #: the frequency-domain poles only when it cuts the RMS time residual by at
 #: least this fraction (see _refine_in_time).
 TIME_REFINE_MIN_GAIN = 0.05
+#: The time-domain fit's own damping bias (relative), a floor of its zeta_std.
+TIME_REFINE_ZETA_BIAS = 0.006
 #: Default record length (continuous record): at least RESOLVE_LINES lines
 #: per RESOLVE_SPACING of the lowest mode found, so two modes that close
 #: are separated by the line spacing (as far as the spacing of the hits allows).
@@ -250,10 +252,22 @@ class HammerResult(Result):
         return [{"hit": h.hit, "reason": h.reason} for h in self.hits if not h.accepted]
 
     @property
-    def warnings(self) -> list[dict]:
+    def hit_warnings(self) -> list[dict]:
         """``{hit, warning}`` for every hit whose record may not start from
         rest (the previous hit still ringing); such hits are still used."""
         return [{"hit": h.hit, "warning": h.warning} for h in self.hits if h.warning]
+
+    @property
+    def warnings(self) -> list[str]:
+        """Plain sentences: hits whose records may not start from rest, and
+        what the uncertainty could not be computed for (``params["warnings"]``)."""
+        out = [f"hit {w['hit']}: {w['warning']}" for w in self.hit_warnings]
+        return out + [str(w) for w in self.params.get("warnings", [])]
+
+    @property
+    def notes(self) -> list[str]:
+        """Plain sentences on the choices the defaults made (``params["notes"]``)."""
+        return [str(n) for n in self.params.get("notes", [])]
 
     def summary(self) -> dict:
         """JSON-ready summary (the ``sysid hammer --json`` object)."""
@@ -263,6 +277,8 @@ class HammerResult(Result):
             "hits_used": self.hits_used,
             "rejected": self.rejected,
             "warnings": self.warnings,
+            "hit_warnings": self.hit_warnings,
+            "notes": self.notes,
             "modes": modes,
             "hits": [h.summary() for h in self.hits],
             "window": dict(self.window),
@@ -665,7 +681,9 @@ def _process(
     params.update(fmin_hz=fmin, fmax_hz=fmax)
 
     frf = FRF(
-        freq=freq, data=H, inputs=[force], outputs=list(responses), coherence=coh,
+        # one hit's coherence is 1 by construction (it says nothing): none is given
+        freq=freq, data=H, inputs=[force], outputs=list(responses),
+        coherence=coh if len(used) > 1 else None,
         estimator=estimator, input_units=[units[0]], output_units=list(units[1]),
         params={
             "method": "impact hammer", "n_averages": len(used), "hits_used": used,
@@ -1263,21 +1281,52 @@ def hammer_test(
                  f"{n / fs:g} s record ({rule})")
         reset_overloads()
         res = run(limit, tau2, rule2, fmax)
-    if (res.modes is not None and res.modes.n_modes and res.warnings
+    if (res.modes is not None and res.modes.n_modes and res.hit_warnings
             and not any(h.reason.startswith("overload") for h in hits)):
         # the force is the pulses, zero between them (the force window of the
         # whole record): sensor noise there would bias the fit (noise in the
         # regressor) and carries no excitation
-        f_win = np.zeros_like(f)
-        margin = max(2, int(round(0.002 * fs)))
-        for ev, s in zip(events, starts):
-            a, b = max(s + ev.start - margin, 0), min(s + ev.end + margin + 1, f.size)
-            f_win[a:b] = f[a:b]
-        _refine_in_time(res, f_win * polarity, y_all, fs)
+        m = res.modes
+        gaps = prev_gap[np.isfinite(prev_gap)]
+        sig = 2 * np.pi * m.freq_hz * np.clip(m.zeta, 0.0, None)
+        ring = (np.exp(-sig * max(float(gaps.min()), 0.0)) > RINGING_LIMIT if gaps.size
+                else np.zeros(m.n_modes, bool))
+        if ring.any():
+            _refine_in_time(res, _pulse_force(f, events, starts, noise, fs) * polarity, y_all,
+                            fs, ring, starts)
+        else:
+            # the warnings come from the pre-trigger only: no mode found rings
+            # into the next hit, so the poles have nothing to gain from it
+            res.params["time_refinement"] = {
+                "applied": False, "reason": "no mode found rings into the next hit above "
+                f"{RINGING_LIMIT:.0%} of its start (the warning is from the pre-trigger)"}
     return res
 
 
-def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) -> None:
+def _pulse_force(f: np.ndarray, events: list[_Event], starts: np.ndarray, noise: float,
+                 fs: float) -> np.ndarray:
+    """The force of the whole record, zero outside the impact events.
+
+    Every pulse of an event counts (a double hit's second pulse excites the
+    structure as much as the first, and the whole-record relation Y = H F
+    only holds with it): from the main pulse's contact start to where the
+    force is back below the edge level after the event's last pulse.
+    """
+    f_win = np.zeros_like(f)
+    margin = max(2, int(round(0.002 * fs)))
+    for ev, s in zip(events, starts):
+        last = s + max(p.peak for p in ev.pulses)
+        edge = max(_EDGE_LEVEL * ev.main.height, 3 * noise)
+        after = np.flatnonzero(f[last:] < edge)
+        end = last + (int(after[0]) if after.size else f.size - last)
+        first = s + min(ev.start, min(p.peak for p in ev.pulses))
+        a, b = max(first - margin, 0), min(max(end, s + ev.end) + margin + 1, f.size)
+        f_win[a:b] = f[a:b]
+    return f_win
+
+
+def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float,
+                    ring: np.ndarray, seg_starts: np.ndarray) -> None:
     """Refine the poles against the whole record when hits ring into each other.
 
     A record that starts while the previous hit still rings is not a free
@@ -1303,10 +1352,12 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) 
     from scipy.optimize import least_squares
 
     m = res.modes
-    fn0 = np.asarray(m.freq_hz, dtype=float)
-    z0 = np.clip(np.asarray(m.zeta, dtype=float), 1e-4, 0.5)
-    lo = max(0.5 * fn0.min(), 2.0 * fs / f.size)
-    hi = min(2.0 * fn0.max(), 0.45 * fs)
+    fn_all = np.asarray(m.freq_hz, dtype=float)
+    z_all = np.clip(np.asarray(m.zeta, dtype=float), 1e-4, 0.5)
+    free_idx = np.flatnonzero(ring)
+    fn0, z0 = fn_all[free_idx], z_all[free_idx]
+    lo = max(0.5 * fn_all.min(), 2.0 * fs / f.size)
+    hi = min(2.0 * fn_all.max(), 0.45 * fs)
     if not lo < hi:
         return
     # causal filtering of both channels keeps Y = H F exactly from the first
@@ -1319,40 +1370,46 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) 
     q = max(1, int(fs // (10.0 * hi)))
     ff, yf, fs = ff[::q], yf[:, ::q], fs / q
     edge = int(min(ff.size // 10, 3 * fs / lo))    # the filters' start-up
-    keep = slice(edge, ff.size)
-    scale = np.linalg.norm(yf[:, keep]) or 1.0
+    scale = np.linalg.norm(yf[:, edge:]) or 1.0
     n_idx = np.arange(ff.size)
 
-    def basis(theta):
-        fn, z = theta[:fn0.size], theta[fn0.size:]
+    def columns(fn, z):
         w = 2 * np.pi * fn
         lam = -z * w + 1j * w * np.sqrt(np.clip(1 - z * z, 1e-12, None))
-        cols = [ff, np.ones_like(ff)]
+        cols = []
         for p in np.exp(lam / fs):
             x = sig.lfilter([1.0], [1.0, -p], ff.astype(complex))
             free = p ** n_idx            # a record that does not start at rest
             cols += [x.real, x.imag, free.real, free.imag]
-        return np.array(cols).T[keep]
+        return cols
 
-    def resid(theta):
-        A = basis(theta)
+    # the modes that do not ring into the next hit keep their poles: their
+    # columns are computed once
+    fixed = np.array([ff, np.ones_like(ff)]
+                     + columns(np.delete(fn_all, free_idx), np.delete(z_all, free_idx))).T
+
+    def resid(theta, keep):
+        A = np.c_[fixed, np.array(columns(theta[:fn0.size], theta[fn0.size:])).T][keep]
         coef, *_ = np.linalg.lstsq(A, yf[:, keep].T, rcond=None)
         return ((A @ coef).T - yf[:, keep]).ravel() / scale
 
+    keep_all = np.zeros(ff.size, bool)
+    keep_all[edge:] = True
     theta0 = np.r_[fn0, z0]
-    r0 = resid(theta0)
+    bounds = (np.r_[fn0 * 0.9, np.full(fn0.size, 1e-5)], np.r_[fn0 * 1.1, np.full(fn0.size, 0.5)])
+    x_scale = np.r_[fn0 * 1e-3, z0 * 0.1]
+    r0 = resid(theta0, keep_all)
     try:
-        sol = least_squares(resid, theta0, x_scale=np.r_[fn0 * 1e-3, z0 * 0.1],
-                            bounds=(np.r_[fn0 * 0.9, np.full(fn0.size, 1e-5)],
-                                    np.r_[fn0 * 1.1, np.full(fn0.size, 0.5)]),
-                            max_nfev=60 * theta0.size)
+        sol = least_squares(resid, theta0, x_scale=x_scale, bounds=bounds,
+                            max_nfev=60 * theta0.size, args=(keep_all,))
     except (ValueError, np.linalg.LinAlgError):
         return
     before, after = float(np.sqrt(np.mean(r0**2))), float(np.sqrt(np.mean(sol.fun**2)))
     gain = 1.0 - after / before if before > 0 else 0.0
     applied = bool(sol.success and gain >= TIME_REFINE_MIN_GAIN)
     info = {"band_hz": [float(lo), float(hi)], "decimation": q,
-            "freq_hz_frequency_domain": fn0.tolist(),
+            "modes_refined": free_idx.tolist(),
+            "freq_hz_frequency_domain": fn_all.tolist(),
             "zeta_frequency_domain": [float(v) for v in m.zeta],
             "rms_residual_before": before, "rms_residual_after": after,
             "residual_reduction": gain, "min_reduction": TIME_REFINE_MIN_GAIN,
@@ -1361,11 +1418,70 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) 
         info["reason"] = (
             f"kept the frequency-domain poles: the refinement reduced the time residual by "
             f"{gain:.1%} (needs {TIME_REFINE_MIN_GAIN:.0%}), so they already explain the record")
-    if info["applied"]:
-        m.freq_hz = sol.x[:fn0.size].copy()
-        m.zeta = sol.x[fn0.size:].copy()
+    else:
+        f_std, z_std, how = _time_refinement_std(
+            sol, resid, keep_all, bounds, x_scale, seg_starts // q, fn0.size,
+            fn_all[free_idx], np.asarray(m.zeta)[free_idx],
+            np.asarray(m.freq_std_hz)[free_idx], np.asarray(m.zeta_std)[free_idx])
+        # the fit's own bias (the force's discretisation at the decimated rate:
+        # 0.2-0.8 % of zeta in simulation) is a floor under the scatter
+        z_std = np.hypot(z_std, TIME_REFINE_ZETA_BIAS * sol.x[fn0.size:])
+        info["std_source"] = how + (f", with {TIME_REFINE_ZETA_BIAS:.1%} of zeta added in "
+                                    "quadrature for the fit's own bias")
+        m.freq_hz = m.freq_hz.copy()
+        m.zeta = m.zeta.copy()
+        m.freq_hz[free_idx] = sol.x[:fn0.size]
+        m.zeta[free_idx] = sol.x[fn0.size:]
+        m.freq_std_hz[free_idx] = f_std
+        m.zeta_std[free_idx] = z_std
     m.params["time_refinement"] = info
     res.params["time_refinement"] = info
+
+
+def _time_refinement_std(sol, resid, keep_all, bounds, x_scale, seg_starts, n_free,
+                         f_fd, z_fd, f_fd_std, z_fd_std):
+    """σ of the time-domain poles: jackknife over the hits (3 or more), else a bound.
+
+    Delete-one-hit jackknife: the residual of one hit's stretch of the record
+    (its start to the next hit's start) is left out and the poles refitted from
+    the whole-record solution; ``var = (n-1)/n sum (theta_i - mean)^2``. The
+    time residual is band-passed, decimated noise (correlated over many
+    samples), so its formal σ is far too small and is not used alone: with
+    fewer than 3 hits the σ is the larger of the frequency-domain σ and the
+    change the refinement made.
+    """
+    from scipy.optimize import least_squares
+    from scipy.stats import t as student_t
+
+    n = len(seg_starts)
+    if n >= 3:
+        bounds_ = seg_starts.tolist() + [keep_all.size]
+        thetas = []
+        for i in range(n):
+            keep = keep_all.copy()
+            keep[bounds_[i]: bounds_[i + 1]] = False
+            try:
+                s_i = least_squares(resid, sol.x, x_scale=x_scale, bounds=bounds,
+                                    max_nfev=20 * sol.x.size, args=(keep,))
+                thetas.append(s_i.x)
+            except (ValueError, np.linalg.LinAlgError):
+                continue
+        if len(thetas) >= 3:
+            th = np.array(thetas)
+            k = th.shape[0]
+            sd = np.sqrt((k - 1) / k * np.sum((th - th.mean(axis=0)) ** 2, axis=0))
+            # a jackknife over few hits has few degrees of freedom: widen it
+            # by the Student-t quantile of its k - 1 degrees of freedom
+            sd = sd * float(student_t.ppf(0.95, k - 1) / 1.6448536)
+            return sd[:n_free], sd[n_free:], (
+                f"delete-one-hit jackknife over the {k} hits of the whole-record time fit, "
+                f"widened by the Student-t quantile of {k - 1} degrees of freedom")
+    df = np.abs(sol.x[:n_free] - f_fd)
+    dz = np.abs(sol.x[n_free:] - z_fd)
+    return (np.fmax(np.nan_to_num(f_fd_std, nan=0.0), df),
+            np.fmax(np.nan_to_num(z_fd_std, nan=0.0), dz),
+            "fewer than 3 hits: the larger of the frequency-domain σ and the change the "
+            "time-domain refinement made")
 
 
 def hammer_test_from_hits(
@@ -1540,8 +1656,15 @@ class MultiHammerResult(Result):
         return self._each("rejected")
 
     @property
-    def warnings(self) -> list[dict]:
-        return self._each("warnings")
+    def hit_warnings(self) -> list[dict]:
+        """``{run, reference, hit, warning}``; ``hit`` counts within its run."""
+        return self._each("hit_warnings")
+
+    @property
+    def warnings(self) -> list[str]:
+        """Plain sentences, each naming its reference."""
+        out = [f"{w['reference']} hit {w['hit']}: {w['warning']}" for w in self.hit_warnings]
+        return out + [str(w) for w in self.params.get("warnings", [])]
 
     @property
     def participation(self) -> list[dict]:
@@ -1569,6 +1692,7 @@ class MultiHammerResult(Result):
             "hits_used": self.hits_used,
             "rejected": self.rejected,
             "warnings": self.warnings,
+            "hit_warnings": self.hit_warnings,
             "modes": self.modes.modes() if self.modes is not None else [],
             "references": refs,
             "participation": self.participation,
@@ -1716,7 +1840,8 @@ def hammer_test_multi(
     runs = cut("none" if tau is None else tau)
     freq = runs[0].frf.freq
     data = np.concatenate([r.frf.data for r in runs], axis=1)
-    coh = np.concatenate([r.frf.coherence for r in runs], axis=1)
+    coh = (None if any(r.frf.coherence is None for r in runs) else
+           np.concatenate([r.frf.coherence for r in runs], axis=1))
     band_given = opt.fmin is not None or opt.fmax is not None
     fmin = opt.fmin if opt.fmin is not None else min(a.params["fmin_hz"] for a in alone)
     fmax = opt.fmax if opt.fmax is not None else max(a.params["fmax_hz"] for a in alone)

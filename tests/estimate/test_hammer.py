@@ -533,7 +533,7 @@ def test_hits_still_ringing_are_warned_continuous():
     rec, modes = _weak_low_mode_test(0.005, 1000.0, 20.0, 3e-3)
     res = hammer_test(rec, "F", "a1")
     assert res.hits_used == 3 and res.rejected == []
-    assert [w["hit"] for w in res.warnings] == [1, 2]
+    assert [w["hit"] for w in res.hit_warnings] == [1, 2]
     # from the previous main pulse (1.5 ms into it) to the record start (5 ms pre-trigger)
     truth = np.exp(-2 * np.pi * 1.42 * 0.005 * (20.0 - 0.0065))
     for h in res.hits[1:]:
@@ -541,7 +541,7 @@ def test_hits_still_ringing_are_warned_continuous():
         assert "1.42 Hz" in h.warning and f"{h.ringing_level:.0%}" in h.warning
     assert res.hits[0].warning == "" and res.hits[0].ringing_level is None
     s = res.summary()
-    assert [w["hit"] for w in s["warnings"]] == [1, 2]
+    assert [w["hit"] for w in s["hit_warnings"]] == [1, 2]
     assert s["hits"][1]["warning"] == res.hits[1].warning
     # well spaced (3 s, slowest mode decays to 5e-4): no warning
     ok = hammer_test(impact_test(), "F", "a1")
@@ -561,8 +561,8 @@ def test_hits_still_ringing_are_warned_separate_records():
             for t in hits]
     res = hammer_test_from_hits(cuts, "F", "a1", modal=False)
     assert res.hits_used == 5
-    assert [w["hit"] for w in res.warnings] == [1, 2, 3, 4]
-    assert all("pre-trigger" in w["warning"] for w in res.warnings)
+    assert [w["hit"] for w in res.hit_warnings] == [1, 2, 3, 4]
+    assert all("pre-trigger" in w["warning"] for w in res.hit_warnings)
     assert all(h.pretrigger_level > PRETRIGGER_LIMIT for h in res.hits[1:])
     assert res.hits[0].pretrigger_level < 0.01
     # the same hits 3 s apart: quiet pre-triggers
