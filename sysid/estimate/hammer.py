@@ -700,9 +700,10 @@ def _process(
     if modal:
         order = min(max_order, _lines_in_band(freq, fmin, fmax) - 2)
         params["lscf_max_order"] = order
-        modes, per_hit, mode_end = _hammer_modes(
+        modes, per_hit, mode_end, std_warnings = _hammer_modes(
             frf, freq, X, Y, used, fmin, fmax, tau, frf_type, n_modes, order, band_given,
-            length, t_peak)
+            length, t_peak, n, fs)
+        params["warnings"] = std_warnings
     _ringing_warnings(hits, modes, prev_gap_s, pretrigger / fs)
 
     env_after = ratio * math.exp(-(length * 0.975 - t_peak) / tau) if tau else ratio
@@ -825,7 +826,7 @@ def _hit_spectra(force_cuts: np.ndarray, resp_cuts: np.ndarray, events: list[_Ev
 
 
 def _hammer_modes(frf: FRF, freq, X, Y, used, fmin, fmax, tau, frf_type, n_modes, order,
-                  band_given, length, t_peak):
+                  band_given, length, t_peak, n_rec, fs):
     """LSCF modes of the averaged FRF with their spread over hits; each mode's end level."""
     modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=order, tau=tau,
                  neighbours=0.2 if band_given else 0.0,
@@ -842,7 +843,159 @@ def _hammer_modes(frf: FRF, freq, X, Y, used, fmin, fmax, tau, frf_type, n_modes
     mode_end = np.exp(-sig * decay_t)
     per_hit = _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type)
     _fill_std(modes, per_hit)
-    return _drop_unrepeatable(modes, per_hit, mode_end, len(used))
+    modes, per_hit, mode_end = _drop_unrepeatable(modes, per_hit, mode_end, len(used))
+    std_warnings = _estimate_std(modes, freq, X, Y, used, n_rec, fs, tau, fmin, fmax, frf_type)
+    return modes, per_hit, mode_end, std_warnings
+
+
+def _estimate_std(modes: ModalResult, freq, X, Y, used, n_rec, fs, tau, fmin, fmax,
+                  frf_type) -> list[str]:
+    """σ of each mode's frequency and damping estimated from the averaged FRF.
+
+    The per-hit spread (``_fill_std``) is the scatter of *one* hit's estimate:
+    about sqrt(n) too large for the average of n hits. Here:
+
+    - the formal σ of the averaged FRF's local output-error fit (the pole
+      fitted on the lines around it, the other modes subtracted), with the
+      noise of H1 correlated between lines as the exponential window makes
+      it (``cov = J+ C J+^T``, C from the window and the hits' force spectra),
+      scaled by the residual (reduced chi^2) of that fit;
+    - with 3 or more hits, the delete-one-hit jackknife (the poles refined
+      on the average of the other hits), widened by the Student-t quantile
+      of its n - 1 degrees of freedom; the σ is the larger of the two.
+
+    Returns the sentences for ``warnings`` (a σ that could not be computed).
+    """
+    n = len(used)
+    m_all = modes.n_modes
+    formal = _formal_std(modes, freq, X, n_rec, fs, tau, fmin, fmax, frf_type)
+    jk = np.full((2, m_all), np.nan)
+    if n >= 3:
+        sxy = np.einsum("hof,hf->hof", Y, np.conj(X))
+        sxx = np.abs(X) ** 2
+        tot_xy, tot_xx = sxy.sum(axis=0), sxx.sum(axis=0)
+
+        def leave_one_out():
+            for j, k in enumerate(used):
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    yield int(k), (tot_xy - sxy[j]) / (tot_xx - sxx[j])[None, :]
+        est = _refined_estimates(freq, leave_one_out(), modes, fmin, fmax, tau, frf_type, "hit")
+        from scipy.stats import t as student_t
+        widen = float(student_t.ppf(0.95, n - 1) / 1.6448536)
+        for m in range(m_all):
+            fz = np.array([(d["freq_hz"], d["zeta"]) for d in est if d["mode"] == m])
+            if fz.shape[0] >= 3:
+                k = fz.shape[0]
+                jk[:, m] = widen * np.sqrt((k - 1) / k * np.sum((fz - fz.mean(axis=0)) ** 2,
+                                                                 axis=0))
+    sd = np.fmax(formal, np.nan_to_num(jk, nan=0.0))
+    sd[:, ~np.isfinite(formal).all(axis=0) & ~np.isfinite(jk).all(axis=0)] = np.nan
+    modes.freq_std_hz = sd[0].copy()
+    modes.zeta_std = sd[1].copy()
+    modes.params["std_source"] = (
+        "σ of the estimate over all hits: the larger of the formal σ of the averaged FRF's "
+        "local fit (lines correlated by the window, scaled by its reduced chi^2) and, with 3 "
+        "or more hits, the delete-one-hit jackknife widened by the Student-t quantile"
+        if n >= 3 else
+        f"formal σ of the averaged FRF's local fit ({n} hit{'s' if n > 1 else ''}: too few for "
+        "a jackknife), lines correlated by the window, scaled by its reduced chi^2")
+    modes.params["std_formal"] = {"freq_hz": formal[0].tolist(), "zeta": formal[1].tolist()}
+    modes.params["std_jackknife"] = {"freq_hz": jk[0].tolist(), "zeta": jk[1].tolist()}
+    out = []
+    for m in np.flatnonzero(~np.isfinite(sd).all(axis=0)):
+        out.append(f"the σ of the {modes.freq_hz[m]:.4g} Hz mode could not be computed (too "
+                   "few lines around it for its local fit): its freq_std_hz and zeta_std are null")
+    return out
+
+
+def _formal_std(modes: ModalResult, freq, X, n_rec, fs, tau, fmin, fmax, frf_type):
+    """(2, n_modes) formal σ of (freq, zeta) of the local fits on the averaged H1."""
+    from .modal import FRF_TYPES, _pole, _pole_params, lsfd
+
+    out = np.full((2, modes.n_modes), np.nan)
+    if modes.freq is None or modes.frf is None or modes.n_modes == 0:
+        return out
+    f = np.asarray(modes.freq, dtype=float)
+    h = np.atleast_2d(np.asarray(modes.frf))
+    idx_band = np.clip(np.searchsorted(freq, f), 0, freq.size - 1)
+    if h.shape[-1] != f.size or not np.allclose(freq[idx_band], f):
+        return out
+    lam = np.array([_pole(a, b) for a, b in zip(modes.params["freq_measured_hz"],
+                                                modes.params["zeta_measured"])])
+    order = np.argsort(lam.imag)
+    lam_s = lam[order]
+    fn0, z0 = _pole_params(lam_s)
+    p = FRF_TYPES[frf_type]
+    s_all = 2j * np.pi * f
+    res_all, *_ = lsfd(f, h, lam_s, frf_type=frf_type)
+    terms = np.array([(res_all[:, [m]] / (s_all - l) + np.conj(res_all[:, [m]])
+                       / (s_all - np.conj(l))) * s_all**p for m, l in enumerate(lam_s)])
+    total = terms.sum(axis=0)
+    # the noise of H1 between lines k, l: sum_j X_j*(k) X_j(l) W2(k - l) / (S_k S_l)
+    t = np.arange(n_rec) / fs
+    w2 = np.exp(-2 * t / tau) if tau else np.ones(n_rec)
+    W2 = np.fft.fft(w2)
+    Xb = X[:, idx_band]
+    S = np.sum(np.abs(Xb) ** 2, axis=0)
+    mids = np.r_[-np.inf, 0.5 * (fn0[1:] + fn0[:-1]), np.inf]
+    df = float(np.median(np.diff(f))) if f.size > 1 else 0.0
+    for mi in range(lam_s.size):
+        bw = max(2 * z0[mi] * fn0[mi], 2 * df)
+        sel = (f >= max(mids[mi], fn0[mi] - 5 * bw)) & (f <= min(mids[mi + 1], fn0[mi] + 5 * bw))
+        L = int(sel.sum())
+        if L < 8:
+            continue
+        s = s_all[sel]
+        hb = (h - (total - terms[mi]))[:, sel]
+        B = np.r_[hb.real.T, hb.imag.T]
+
+        def design(x):
+            lm = _pole(math.exp(x[0]), math.exp(x[1]))
+            a, b = 1 / (s - lm), 1 / (s - np.conj(lm))
+            cols = np.array([(a + b) * s**p, 1j * (a - b) * s**p, np.ones_like(s),
+                             1j * np.ones_like(s), s, 1j * s]).T
+            A = np.r_[cols.real, cols.imag]
+            return A / np.linalg.norm(A, axis=0)
+
+        def resid(x):
+            A = design(x)
+            return (B - A @ np.linalg.lstsq(A, B, rcond=None)[0]).ravel()
+
+        x0 = np.array([math.log(fn0[mi]), math.log(z0[mi])])
+        r0 = resid(x0)
+        J = np.empty((r0.size, 2))
+        for c, step in enumerate((1e-7, 1e-5)):
+            dx = np.zeros(2)
+            dx[c] = step
+            J[:, c] = (resid(x0 + dx) - resid(x0 - dx)) / (2 * step)
+        k_idx = np.flatnonzero(sel)
+        d = k_idx[:, None] - k_idx[None, :]
+        Xs = Xb[:, k_idx]
+        C = (W2[d % n_rec] * (np.conj(Xs).T @ Xs)) / np.outer(S[k_idx], S[k_idx])
+        Cr = 0.5 * np.block([[C.real, -C.imag], [C.imag, C.real]])
+        n_out = hb.shape[0]
+        Sig = np.kron(np.eye(n_out), Cr) if n_out > 1 else Cr
+        # stack order of resid: B is (2L, n_out) raveled row-major -> (line, out)
+        if n_out > 1:
+            perm = np.arange(2 * L * n_out).reshape(n_out, 2 * L).T.ravel()
+            Sig = Sig[np.ix_(perm, perm)]
+        A = design(x0)
+        Afull = np.kron(A, np.eye(n_out)) if n_out > 1 else A
+        Q, _ = np.linalg.qr(np.c_[Afull, J])
+        dof = float(np.trace(Sig) - np.trace(Q.T @ Sig @ Q))
+        if not dof > 0:
+            continue
+        s2 = float(r0 @ r0) / dof
+        try:
+            Jp = np.linalg.pinv(J)
+        except np.linalg.LinAlgError:
+            continue
+        cov = s2 * Jp @ Sig @ Jp.T
+        sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+        m = order[mi]
+        out[0, m] = fn0[mi] * sd[0]
+        out[1, m] = z0[mi] * sd[1]
+    return out
 
 
 def _pulses(events: list[_Event], polarity: np.ndarray, force_cuts: np.ndarray):
