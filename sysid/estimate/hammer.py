@@ -42,8 +42,13 @@ The pipeline a modal-test engineer expects, in one call
    record per hit (:func:`hammer_test_from_hits`) the records cannot be
    made longer: only that window applies.
 6. **Averaging** of the accepted hits into H1 (or H2/Hv) with coherence,
-   and modal parameters by :func:`sysid.estimate.modal.lscf`, with the
-   spread of the per-hit estimates as their standard deviation.
+   and modal parameters by :func:`sysid.estimate.modal.lscf`. Their
+   standard deviation is that of the estimate from all hits (not the
+   spread of one hit's): the formal σ of the averaged FRF's local fit
+   (lines correlated by the window, scaled by the fit's residual) and,
+   with 3 or more hits, the delete-one-hit jackknife; the larger of the two
+   (``modes.params["std_source"]``). One hit has no coherence (it is 1 by
+   construction): ``frf.coherence`` is None.
 7. **Hits too close for the decay**: a record that starts while the
    previous hit still rings (some mode of it above ``RINGING_LIMIT`` at the
    record start, from the poles and the hit spacing; or a response above
@@ -197,7 +202,8 @@ class HammerResult(Result):
         windows are applied (poles moved by ``1/tau``, amplitudes exact).
     modes : ModalResult or None
         Modal parameters with the window damping removed; ``zeta_std`` and
-        ``freq_std_hz`` are the standard deviations over the accepted hits.
+        ``freq_std_hz`` are the standard deviations of the estimate from all
+        accepted hits (see ``modes.params["std_source"]``).
     window : dict
         ``force_window_s`` (end of the force window after the record start),
         ``taper_s``, ``exponential`` (bool), ``tau_s`` (None if not applied),
@@ -208,9 +214,11 @@ class HammerResult(Result):
         uncertain by up to that fraction; None without modes),
         ``damping_correction``.
     record_length_s, pretrigger_s : float
-    warnings : list of dict
-        (property) ``{hit, warning}`` of the hits whose record starts while
-        the previous hit still rings (see ``Hit.warning``).
+    warnings : list of str
+        (property) Plain sentences: each hit whose record starts while the
+        previous hit still rings (``hit k: ...``), a σ that could not be computed.
+    hit_warnings : list of dict
+        (property) ``{hit, warning}`` of those hits (see ``Hit.warning``).
     per_hit : list of dict
         Modal estimates of each accepted hit (``hit``, ``mode``,
         ``freq_hz``, ``zeta``), from which the standard deviations come.
