@@ -655,6 +655,7 @@ def _process(
     params: dict,
     polarity: np.ndarray,
     prev_gap_s: np.ndarray | None = None,
+    std: bool = True,
 ) -> HammerResult:
     n_hits, n = force_cuts.shape
     if n < 16 or resp_cuts.size == 0:
@@ -710,7 +711,7 @@ def _process(
         params["lscf_max_order"] = order
         modes, per_hit, mode_end, std_warnings = _hammer_modes(
             frf, freq, X, Y, used, fmin, fmax, tau, frf_type, n_modes, order, band_given,
-            length, t_peak, n, fs)
+            length, t_peak, n, fs, std)
         params["warnings"] = std_warnings
     _ringing_warnings(hits, modes, prev_gap_s, pretrigger / fs)
 
@@ -834,7 +835,7 @@ def _hit_spectra(force_cuts: np.ndarray, resp_cuts: np.ndarray, events: list[_Ev
 
 
 def _hammer_modes(frf: FRF, freq, X, Y, used, fmin, fmax, tau, frf_type, n_modes, order,
-                  band_given, length, t_peak, n_rec, fs):
+                  band_given, length, t_peak, n_rec, fs, std=True):
     """LSCF modes of the averaged FRF with their spread over hits; each mode's end level."""
     modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=order, tau=tau,
                  neighbours=0.2 if band_given else 0.0,
@@ -852,8 +853,20 @@ def _hammer_modes(frf: FRF, freq, X, Y, used, fmin, fmax, tau, frf_type, n_modes
     per_hit = _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type)
     _fill_std(modes, per_hit)
     modes, per_hit, mode_end = _drop_unrepeatable(modes, per_hit, mode_end, len(used))
-    std_warnings = _estimate_std(modes, freq, X, Y, used, n_rec, fs, tau, fmin, fmax, frf_type)
+    std_warnings = (_estimate_std(modes, freq, X, Y, used, n_rec, fs, tau, fmin, fmax, frf_type)
+                    if std else [])
     return modes, per_hit, mode_end, std_warnings
+
+
+def _finish_std(res: HammerResult, fs: float) -> None:
+    """The σ of the final records' modes (skipped on records that were cut again)."""
+    if res.modes is None or res.spectra is None:
+        return
+    used, X, Y = res.spectra
+    n_rec = int(round(res.record_length_s * fs))
+    res.params["warnings"] = _estimate_std(
+        res.modes, res.frf.freq, X, Y, used, n_rec, fs, res.window["tau_s"],
+        res.params["fmin_hz"], res.params["fmax_hz"], res.params["frf_type"])
 
 
 def _estimate_std(modes: ModalResult, freq, X, Y, used, n_rec, fs, tau, fmin, fmax,
@@ -1395,7 +1408,8 @@ def hammer_test(
         return _process(
             np.array([f[s: s + n_rec] for s in starts]),
             np.array([y_all[:, s: s + n_rec] for s in starts]),
-            events, hits, exp_window=window, fmax=band_top, prev_gap_s=prev_gap, **common,
+            events, hits, exp_window=window, fmax=band_top, prev_gap_s=prev_gap, std=False,
+            **common,
             params={**base_params, "record_length_rule": rule_text},
         )
 
@@ -1442,6 +1456,7 @@ def hammer_test(
                  f"{n / fs:g} s record ({rule})")
         reset_overloads()
         res = run(limit, tau2, rule2, fmax)
+    _finish_std(res, fs)
     if (res.modes is not None and res.modes.n_modes and res.hit_warnings
             and not any(h.reason.startswith("overload") for h in hits)):
         # the force is the pulses, zero between them (the force window of the
@@ -1510,6 +1525,7 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float,
     frequency-domain fit for the time fit's own bias (there +4 % on zeta).
     """
     import scipy.signal as sig
+    from scipy.linalg import lstsq
     from scipy.optimize import least_squares
 
     m = res.modes
@@ -1551,7 +1567,9 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float,
 
     def resid(theta, keep):
         A = np.c_[fixed, np.array(columns(theta[:fn0.size], theta[fn0.size:])).T][keep]
-        coef, *_ = np.linalg.lstsq(A, yf[:, keep].T, rcond=None)
+        # QR with pivoting: the SVD solver costs ~10x as much on these tall,
+        # well-conditioned systems (hundreds of thousands of samples)
+        coef = lstsq(A, yf[:, keep].T, lapack_driver="gelsy", check_finite=False)[0]
         return ((A @ coef).T - yf[:, keep]).ravel() / scale
 
     keep_all = np.zeros(ff.size, bool)
