@@ -67,10 +67,12 @@ def measure(name: str, rec) -> dict:
     for _ in range(5):
         sig.csd(f, y, fs=rec.fs, nperseg=min(f.size, int(rec.fs)))
     base = (time.process_time() - t0) / 5
-    tracemalloc.start()
     t0 = time.process_time()
     res = hammer_test(rec, "force", "acc")
     cpu = time.process_time() - t0
+    # memory in a second run: tracemalloc slows every allocation (not timed)
+    tracemalloc.start()
+    hammer_test(rec, "force", "acc")
     peak = tracemalloc.get_traced_memory()[1] / 2**20
     tracemalloc.stop()
     return {"case": name, "cpu_s": cpu, "csd_s": base, "ratio": cpu / base if base else float("nan"),
