@@ -42,8 +42,13 @@ The pipeline a modal-test engineer expects, in one call
    record per hit (:func:`hammer_test_from_hits`) the records cannot be
    made longer: only that window applies.
 6. **Averaging** of the accepted hits into H1 (or H2/Hv) with coherence,
-   and modal parameters by :func:`sysid.estimate.modal.lscf`, with the
-   spread of the per-hit estimates as their standard deviation.
+   and modal parameters by :func:`sysid.estimate.modal.lscf`. Their
+   standard deviation is that of the estimate from all hits (not the
+   spread of one hit's): the formal σ of the averaged FRF's local fit
+   (lines correlated by the window, scaled by the fit's residual) and,
+   with 3 or more hits, the delete-one-hit jackknife; the larger of the two
+   (``modes.params["std_source"]``). One hit has no coherence (it is 1 by
+   construction): ``frf.coherence`` is None.
 7. **Hits too close for the decay**: a record that starts while the
    previous hit still rings (some mode of it above ``RINGING_LIMIT`` at the
    record start, from the poles and the hit spacing; or a response above
@@ -93,6 +98,8 @@ PRETRIGGER_LIMIT = 0.05
 #: the frequency-domain poles only when it cuts the RMS time residual by at
 #: least this fraction (see _refine_in_time).
 TIME_REFINE_MIN_GAIN = 0.05
+#: The time-domain fit's own damping bias (relative), a floor of its zeta_std.
+TIME_REFINE_ZETA_BIAS = 0.006
 #: Default record length (continuous record): at least RESOLVE_LINES lines
 #: per RESOLVE_SPACING of the lowest mode found, so two modes that close
 #: are separated by the line spacing (as far as the spacing of the hits allows).
@@ -195,7 +202,8 @@ class HammerResult(Result):
         windows are applied (poles moved by ``1/tau``, amplitudes exact).
     modes : ModalResult or None
         Modal parameters with the window damping removed; ``zeta_std`` and
-        ``freq_std_hz`` are the standard deviations over the accepted hits.
+        ``freq_std_hz`` are the standard deviations of the estimate from all
+        accepted hits (see ``modes.params["std_source"]``).
     window : dict
         ``force_window_s`` (end of the force window after the record start),
         ``taper_s``, ``exponential`` (bool), ``tau_s`` (None if not applied),
@@ -206,9 +214,11 @@ class HammerResult(Result):
         uncertain by up to that fraction; None without modes),
         ``damping_correction``.
     record_length_s, pretrigger_s : float
-    warnings : list of dict
-        (property) ``{hit, warning}`` of the hits whose record starts while
-        the previous hit still rings (see ``Hit.warning``).
+    warnings : list of str
+        (property) Plain sentences: each hit whose record starts while the
+        previous hit still rings (``hit k: ...``), a σ that could not be computed.
+    hit_warnings : list of dict
+        (property) ``{hit, warning}`` of those hits (see ``Hit.warning``).
     per_hit : list of dict
         Modal estimates of each accepted hit (``hit``, ``mode``,
         ``freq_hz``, ``zeta``), from which the standard deviations come.
@@ -250,10 +260,22 @@ class HammerResult(Result):
         return [{"hit": h.hit, "reason": h.reason} for h in self.hits if not h.accepted]
 
     @property
-    def warnings(self) -> list[dict]:
+    def hit_warnings(self) -> list[dict]:
         """``{hit, warning}`` for every hit whose record may not start from
         rest (the previous hit still ringing); such hits are still used."""
         return [{"hit": h.hit, "warning": h.warning} for h in self.hits if h.warning]
+
+    @property
+    def warnings(self) -> list[str]:
+        """Plain sentences: hits whose records may not start from rest, and
+        what the uncertainty could not be computed for (``params["warnings"]``)."""
+        out = [f"hit {w['hit']}: {w['warning']}" for w in self.hit_warnings]
+        return out + [str(w) for w in self.params.get("warnings", [])]
+
+    @property
+    def notes(self) -> list[str]:
+        """Plain sentences on the choices the defaults made (``params["notes"]``)."""
+        return [str(n) for n in self.params.get("notes", [])]
 
     def summary(self) -> dict:
         """JSON-ready summary (the ``sysid hammer --json`` object)."""
@@ -263,6 +285,8 @@ class HammerResult(Result):
             "hits_used": self.hits_used,
             "rejected": self.rejected,
             "warnings": self.warnings,
+            "hit_warnings": self.hit_warnings,
+            "notes": self.notes,
             "modes": modes,
             "hits": [h.summary() for h in self.hits],
             "window": dict(self.window),
@@ -631,6 +655,7 @@ def _process(
     params: dict,
     polarity: np.ndarray,
     prev_gap_s: np.ndarray | None = None,
+    std: bool = True,
 ) -> HammerResult:
     n_hits, n = force_cuts.shape
     if n < 16 or resp_cuts.size == 0:
@@ -665,7 +690,9 @@ def _process(
     params.update(fmin_hz=fmin, fmax_hz=fmax)
 
     frf = FRF(
-        freq=freq, data=H, inputs=[force], outputs=list(responses), coherence=coh,
+        # one hit's coherence is 1 by construction (it says nothing): none is given
+        freq=freq, data=H, inputs=[force], outputs=list(responses),
+        coherence=coh if len(used) > 1 else None,
         estimator=estimator, input_units=[units[0]], output_units=list(units[1]),
         params={
             "method": "impact hammer", "n_averages": len(used), "hits_used": used,
@@ -682,9 +709,10 @@ def _process(
     if modal:
         order = min(max_order, _lines_in_band(freq, fmin, fmax) - 2)
         params["lscf_max_order"] = order
-        modes, per_hit, mode_end = _hammer_modes(
+        modes, per_hit, mode_end, std_warnings = _hammer_modes(
             frf, freq, X, Y, used, fmin, fmax, tau, frf_type, n_modes, order, band_given,
-            length, t_peak)
+            length, t_peak, n, fs, std)
+        params["warnings"] = std_warnings
     _ringing_warnings(hits, modes, prev_gap_s, pretrigger / fs)
 
     env_after = ratio * math.exp(-(length * 0.975 - t_peak) / tau) if tau else ratio
@@ -807,7 +835,7 @@ def _hit_spectra(force_cuts: np.ndarray, resp_cuts: np.ndarray, events: list[_Ev
 
 
 def _hammer_modes(frf: FRF, freq, X, Y, used, fmin, fmax, tau, frf_type, n_modes, order,
-                  band_given, length, t_peak):
+                  band_given, length, t_peak, n_rec, fs, std=True):
     """LSCF modes of the averaged FRF with their spread over hits; each mode's end level."""
     modes = lscf(frf, fmin, fmax, n_modes=n_modes, max_order=order, tau=tau,
                  neighbours=0.2 if band_given else 0.0,
@@ -824,7 +852,171 @@ def _hammer_modes(frf: FRF, freq, X, Y, used, fmin, fmax, tau, frf_type, n_modes
     mode_end = np.exp(-sig * decay_t)
     per_hit = _per_hit_modes(freq, X, Y, used, modes, fmin, fmax, tau, frf_type)
     _fill_std(modes, per_hit)
-    return _drop_unrepeatable(modes, per_hit, mode_end, len(used))
+    modes, per_hit, mode_end = _drop_unrepeatable(modes, per_hit, mode_end, len(used))
+    std_warnings = (_estimate_std(modes, freq, X, Y, used, n_rec, fs, tau, fmin, fmax, frf_type)
+                    if std else [])
+    return modes, per_hit, mode_end, std_warnings
+
+
+def _finish_std(res: HammerResult, fs: float) -> None:
+    """The σ of the final records' modes (skipped on records that were cut again)."""
+    if res.modes is None or res.spectra is None:
+        return
+    used, X, Y = res.spectra
+    n_rec = int(round(res.record_length_s * fs))
+    res.params["warnings"] = _estimate_std(
+        res.modes, res.frf.freq, X, Y, used, n_rec, fs, res.window["tau_s"],
+        res.params["fmin_hz"], res.params["fmax_hz"], res.params["frf_type"])
+
+
+def _estimate_std(modes: ModalResult, freq, X, Y, used, n_rec, fs, tau, fmin, fmax,
+                  frf_type) -> list[str]:
+    """σ of each mode's frequency and damping estimated from the averaged FRF.
+
+    The per-hit spread (``_fill_std``) is the scatter of *one* hit's estimate:
+    about sqrt(n) too large for the average of n hits. Here:
+
+    - the formal σ of the averaged FRF's local output-error fit (the pole
+      fitted on the lines around it, the other modes subtracted), with the
+      noise of H1 correlated between lines as the exponential window makes
+      it (``cov = J+ C J+^T``, C from the window and the hits' force spectra),
+      scaled by the residual (reduced chi^2) of that fit;
+    - with 3 or more hits, the delete-one-hit jackknife (the poles refined
+      on the average of the other hits), widened by the Student-t quantile
+      of its n - 1 degrees of freedom; the σ is the larger of the two.
+
+    Returns the sentences for ``warnings`` (a σ that could not be computed).
+    """
+    n = len(used)
+    m_all = modes.n_modes
+    formal = _formal_std(modes, freq, X, n_rec, fs, tau, fmin, fmax, frf_type)
+    jk = np.full((2, m_all), np.nan)
+    if n >= 3:
+        sxy = np.einsum("hof,hf->hof", Y, np.conj(X))
+        sxx = np.abs(X) ** 2
+        tot_xy, tot_xx = sxy.sum(axis=0), sxx.sum(axis=0)
+
+        def leave_one_out():
+            for j, k in enumerate(used):
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    yield int(k), (tot_xy - sxy[j]) / (tot_xx - sxx[j])[None, :]
+        est = _refined_estimates(freq, leave_one_out(), modes, fmin, fmax, tau, frf_type, "hit")
+        from scipy.stats import t as student_t
+        widen = float(student_t.ppf(0.95, n - 1) / 1.6448536)
+        for m in range(m_all):
+            fz = np.array([(d["freq_hz"], d["zeta"]) for d in est if d["mode"] == m])
+            if fz.shape[0] >= 3:
+                k = fz.shape[0]
+                jk[:, m] = widen * np.sqrt((k - 1) / k * np.sum((fz - fz.mean(axis=0)) ** 2,
+                                                                 axis=0))
+    sd = np.fmax(formal, np.nan_to_num(jk, nan=0.0))
+    sd[:, ~np.isfinite(formal).all(axis=0) & ~np.isfinite(jk).all(axis=0)] = np.nan
+    modes.freq_std_hz = sd[0].copy()
+    modes.zeta_std = sd[1].copy()
+    modes.params["std_source"] = (
+        "σ of the estimate over all hits: the larger of the formal σ of the averaged FRF's "
+        "local fit (lines correlated by the window, scaled by its reduced chi^2) and, with 3 "
+        "or more hits, the delete-one-hit jackknife widened by the Student-t quantile"
+        if n >= 3 else
+        f"formal σ of the averaged FRF's local fit ({n} hit{'s' if n > 1 else ''}: too few for "
+        "a jackknife), lines correlated by the window, scaled by its reduced chi^2")
+    modes.params["std_formal"] = {"freq_hz": formal[0].tolist(), "zeta": formal[1].tolist()}
+    modes.params["std_jackknife"] = {"freq_hz": jk[0].tolist(), "zeta": jk[1].tolist()}
+    out = []
+    for m in np.flatnonzero(~np.isfinite(sd).all(axis=0)):
+        out.append(f"the σ of the {modes.freq_hz[m]:.4g} Hz mode could not be computed (too "
+                   "few lines around it for its local fit): its freq_std_hz and zeta_std are null")
+    return out
+
+
+def _formal_std(modes: ModalResult, freq, X, n_rec, fs, tau, fmin, fmax, frf_type):
+    """(2, n_modes) formal σ of (freq, zeta) of the local fits on the averaged H1."""
+    from .modal import FRF_TYPES, _pole, _pole_params, lsfd
+
+    out = np.full((2, modes.n_modes), np.nan)
+    if modes.freq is None or modes.frf is None or modes.n_modes == 0:
+        return out
+    f = np.asarray(modes.freq, dtype=float)
+    h = np.atleast_2d(np.asarray(modes.frf))
+    idx_band = np.clip(np.searchsorted(freq, f), 0, freq.size - 1)
+    if h.shape[-1] != f.size or not np.allclose(freq[idx_band], f):
+        return out
+    lam = np.array([_pole(a, b) for a, b in zip(modes.params["freq_measured_hz"],
+                                                modes.params["zeta_measured"])])
+    order = np.argsort(lam.imag)
+    lam_s = lam[order]
+    fn0, z0 = _pole_params(lam_s)
+    p = FRF_TYPES[frf_type]
+    s_all = 2j * np.pi * f
+    res_all, *_ = lsfd(f, h, lam_s, frf_type=frf_type)
+    terms = np.array([(res_all[:, [m]] / (s_all - l) + np.conj(res_all[:, [m]])
+                       / (s_all - np.conj(l))) * s_all**p for m, l in enumerate(lam_s)])
+    total = terms.sum(axis=0)
+    # the noise of H1 between lines k, l: sum_j X_j*(k) X_j(l) W2(k - l) / (S_k S_l)
+    t = np.arange(n_rec) / fs
+    w2 = np.exp(-2 * t / tau) if tau else np.ones(n_rec)
+    W2 = np.fft.fft(w2)
+    Xb = X[:, idx_band]
+    S = np.sum(np.abs(Xb) ** 2, axis=0)
+    mids = np.r_[-np.inf, 0.5 * (fn0[1:] + fn0[:-1]), np.inf]
+    df = float(np.median(np.diff(f))) if f.size > 1 else 0.0
+    for mi in range(lam_s.size):
+        bw = max(2 * z0[mi] * fn0[mi], 2 * df)
+        sel = (f >= max(mids[mi], fn0[mi] - 5 * bw)) & (f <= min(mids[mi + 1], fn0[mi] + 5 * bw))
+        L = int(sel.sum())
+        if L < 8:
+            continue
+        s = s_all[sel]
+        hb = (h - (total - terms[mi]))[:, sel]
+        B = np.r_[hb.real.T, hb.imag.T]
+
+        def design(x):
+            lm = _pole(math.exp(x[0]), math.exp(x[1]))
+            a, b = 1 / (s - lm), 1 / (s - np.conj(lm))
+            cols = np.array([(a + b) * s**p, 1j * (a - b) * s**p, np.ones_like(s),
+                             1j * np.ones_like(s), s, 1j * s]).T
+            A = np.r_[cols.real, cols.imag]
+            return A / np.linalg.norm(A, axis=0)
+
+        def resid(x):
+            A = design(x)
+            return (B - A @ np.linalg.lstsq(A, B, rcond=None)[0]).ravel()
+
+        x0 = np.array([math.log(fn0[mi]), math.log(z0[mi])])
+        r0 = resid(x0)
+        J = np.empty((r0.size, 2))
+        for c, step in enumerate((1e-7, 1e-5)):
+            dx = np.zeros(2)
+            dx[c] = step
+            J[:, c] = (resid(x0 + dx) - resid(x0 - dx)) / (2 * step)
+        k_idx = np.flatnonzero(sel)
+        d = k_idx[:, None] - k_idx[None, :]
+        Xs = Xb[:, k_idx]
+        C = (W2[d % n_rec] * (np.conj(Xs).T @ Xs)) / np.outer(S[k_idx], S[k_idx])
+        Cr = 0.5 * np.block([[C.real, -C.imag], [C.imag, C.real]])
+        n_out = hb.shape[0]
+        Sig = np.kron(np.eye(n_out), Cr) if n_out > 1 else Cr
+        # stack order of resid: B is (2L, n_out) raveled row-major -> (line, out)
+        if n_out > 1:
+            perm = np.arange(2 * L * n_out).reshape(n_out, 2 * L).T.ravel()
+            Sig = Sig[np.ix_(perm, perm)]
+        A = design(x0)
+        Afull = np.kron(A, np.eye(n_out)) if n_out > 1 else A
+        Q, _ = np.linalg.qr(np.c_[Afull, J])
+        dof = float(np.trace(Sig) - np.trace(Q.T @ Sig @ Q))
+        if not dof > 0:
+            continue
+        s2 = float(r0 @ r0) / dof
+        try:
+            Jp = np.linalg.pinv(J)
+        except np.linalg.LinAlgError:
+            continue
+        cov = s2 * Jp @ Sig @ Jp.T
+        sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+        m = order[mi]
+        out[0, m] = fn0[mi] * sd[0]
+        out[1, m] = z0[mi] * sd[1]
+    return out
 
 
 def _pulses(events: list[_Event], polarity: np.ndarray, force_cuts: np.ndarray):
@@ -1216,7 +1408,8 @@ def hammer_test(
         return _process(
             np.array([f[s: s + n_rec] for s in starts]),
             np.array([y_all[:, s: s + n_rec] for s in starts]),
-            events, hits, exp_window=window, fmax=band_top, prev_gap_s=prev_gap, **common,
+            events, hits, exp_window=window, fmax=band_top, prev_gap_s=prev_gap, std=False,
+            **common,
             params={**base_params, "record_length_rule": rule_text},
         )
 
@@ -1263,21 +1456,53 @@ def hammer_test(
                  f"{n / fs:g} s record ({rule})")
         reset_overloads()
         res = run(limit, tau2, rule2, fmax)
-    if (res.modes is not None and res.modes.n_modes and res.warnings
+    _finish_std(res, fs)
+    if (res.modes is not None and res.modes.n_modes and res.hit_warnings
             and not any(h.reason.startswith("overload") for h in hits)):
         # the force is the pulses, zero between them (the force window of the
         # whole record): sensor noise there would bias the fit (noise in the
         # regressor) and carries no excitation
-        f_win = np.zeros_like(f)
-        margin = max(2, int(round(0.002 * fs)))
-        for ev, s in zip(events, starts):
-            a, b = max(s + ev.start - margin, 0), min(s + ev.end + margin + 1, f.size)
-            f_win[a:b] = f[a:b]
-        _refine_in_time(res, f_win * polarity, y_all, fs)
+        m = res.modes
+        gaps = prev_gap[np.isfinite(prev_gap)]
+        sig = 2 * np.pi * m.freq_hz * np.clip(m.zeta, 0.0, None)
+        ring = (np.exp(-sig * max(float(gaps.min()), 0.0)) > RINGING_LIMIT if gaps.size
+                else np.zeros(m.n_modes, bool))
+        if ring.any():
+            _refine_in_time(res, _pulse_force(f, events, starts, noise, fs) * polarity, y_all,
+                            fs, ring, starts)
+        else:
+            # the warnings come from the pre-trigger only: no mode found rings
+            # into the next hit, so the poles have nothing to gain from it
+            res.params["time_refinement"] = {
+                "applied": False, "reason": "no mode found rings into the next hit above "
+                f"{RINGING_LIMIT:.0%} of its start (the warning is from the pre-trigger)"}
     return res
 
 
-def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) -> None:
+def _pulse_force(f: np.ndarray, events: list[_Event], starts: np.ndarray, noise: float,
+                 fs: float) -> np.ndarray:
+    """The force of the whole record, zero outside the impact events.
+
+    Every pulse of an event counts (a double hit's second pulse excites the
+    structure as much as the first, and the whole-record relation Y = H F
+    only holds with it): from the main pulse's contact start to where the
+    force is back below the edge level after the event's last pulse.
+    """
+    f_win = np.zeros_like(f)
+    margin = max(2, int(round(0.002 * fs)))
+    for ev, s in zip(events, starts):
+        last = s + max(p.peak for p in ev.pulses)
+        edge = max(_EDGE_LEVEL * ev.main.height, 3 * noise)
+        after = np.flatnonzero(f[last:] < edge)
+        end = last + (int(after[0]) if after.size else f.size - last)
+        first = s + min(ev.start, min(p.peak for p in ev.pulses))
+        a, b = max(first - margin, 0), min(max(end, s + ev.end) + margin + 1, f.size)
+        f_win[a:b] = f[a:b]
+    return f_win
+
+
+def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float,
+                    ring: np.ndarray, seg_starts: np.ndarray) -> None:
     """Refine the poles against the whole record when hits ring into each other.
 
     A record that starts while the previous hit still rings is not a free
@@ -1300,13 +1525,16 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) 
     frequency-domain fit for the time fit's own bias (there +4 % on zeta).
     """
     import scipy.signal as sig
+    from scipy.linalg import lstsq
     from scipy.optimize import least_squares
 
     m = res.modes
-    fn0 = np.asarray(m.freq_hz, dtype=float)
-    z0 = np.clip(np.asarray(m.zeta, dtype=float), 1e-4, 0.5)
-    lo = max(0.5 * fn0.min(), 2.0 * fs / f.size)
-    hi = min(2.0 * fn0.max(), 0.45 * fs)
+    fn_all = np.asarray(m.freq_hz, dtype=float)
+    z_all = np.clip(np.asarray(m.zeta, dtype=float), 1e-4, 0.5)
+    free_idx = np.flatnonzero(ring)
+    fn0, z0 = fn_all[free_idx], z_all[free_idx]
+    lo = max(0.5 * fn_all.min(), 2.0 * fs / f.size)
+    hi = min(2.0 * fn_all.max(), 0.45 * fs)
     if not lo < hi:
         return
     # causal filtering of both channels keeps Y = H F exactly from the first
@@ -1319,40 +1547,48 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) 
     q = max(1, int(fs // (10.0 * hi)))
     ff, yf, fs = ff[::q], yf[:, ::q], fs / q
     edge = int(min(ff.size // 10, 3 * fs / lo))    # the filters' start-up
-    keep = slice(edge, ff.size)
-    scale = np.linalg.norm(yf[:, keep]) or 1.0
+    scale = np.linalg.norm(yf[:, edge:]) or 1.0
     n_idx = np.arange(ff.size)
 
-    def basis(theta):
-        fn, z = theta[:fn0.size], theta[fn0.size:]
+    def columns(fn, z):
         w = 2 * np.pi * fn
         lam = -z * w + 1j * w * np.sqrt(np.clip(1 - z * z, 1e-12, None))
-        cols = [ff, np.ones_like(ff)]
+        cols = []
         for p in np.exp(lam / fs):
             x = sig.lfilter([1.0], [1.0, -p], ff.astype(complex))
             free = p ** n_idx            # a record that does not start at rest
             cols += [x.real, x.imag, free.real, free.imag]
-        return np.array(cols).T[keep]
+        return cols
 
-    def resid(theta):
-        A = basis(theta)
-        coef, *_ = np.linalg.lstsq(A, yf[:, keep].T, rcond=None)
+    # the modes that do not ring into the next hit keep their poles: their
+    # columns are computed once
+    fixed = np.array([ff, np.ones_like(ff)]
+                     + columns(np.delete(fn_all, free_idx), np.delete(z_all, free_idx))).T
+
+    def resid(theta, keep):
+        A = np.c_[fixed, np.array(columns(theta[:fn0.size], theta[fn0.size:])).T][keep]
+        # QR with pivoting: the SVD solver costs ~10x as much on these tall,
+        # well-conditioned systems (hundreds of thousands of samples)
+        coef = lstsq(A, yf[:, keep].T, lapack_driver="gelsy", check_finite=False)[0]
         return ((A @ coef).T - yf[:, keep]).ravel() / scale
 
+    keep_all = np.zeros(ff.size, bool)
+    keep_all[edge:] = True
     theta0 = np.r_[fn0, z0]
-    r0 = resid(theta0)
+    bounds = (np.r_[fn0 * 0.9, np.full(fn0.size, 1e-5)], np.r_[fn0 * 1.1, np.full(fn0.size, 0.5)])
+    x_scale = np.r_[fn0 * 1e-3, z0 * 0.1]
+    r0 = resid(theta0, keep_all)
     try:
-        sol = least_squares(resid, theta0, x_scale=np.r_[fn0 * 1e-3, z0 * 0.1],
-                            bounds=(np.r_[fn0 * 0.9, np.full(fn0.size, 1e-5)],
-                                    np.r_[fn0 * 1.1, np.full(fn0.size, 0.5)]),
-                            max_nfev=60 * theta0.size)
+        sol = least_squares(resid, theta0, x_scale=x_scale, bounds=bounds,
+                            max_nfev=60 * theta0.size, args=(keep_all,))
     except (ValueError, np.linalg.LinAlgError):
         return
     before, after = float(np.sqrt(np.mean(r0**2))), float(np.sqrt(np.mean(sol.fun**2)))
     gain = 1.0 - after / before if before > 0 else 0.0
     applied = bool(sol.success and gain >= TIME_REFINE_MIN_GAIN)
     info = {"band_hz": [float(lo), float(hi)], "decimation": q,
-            "freq_hz_frequency_domain": fn0.tolist(),
+            "modes_refined": free_idx.tolist(),
+            "freq_hz_frequency_domain": fn_all.tolist(),
             "zeta_frequency_domain": [float(v) for v in m.zeta],
             "rms_residual_before": before, "rms_residual_after": after,
             "residual_reduction": gain, "min_reduction": TIME_REFINE_MIN_GAIN,
@@ -1361,11 +1597,70 @@ def _refine_in_time(res: HammerResult, f: np.ndarray, y: np.ndarray, fs: float) 
         info["reason"] = (
             f"kept the frequency-domain poles: the refinement reduced the time residual by "
             f"{gain:.1%} (needs {TIME_REFINE_MIN_GAIN:.0%}), so they already explain the record")
-    if info["applied"]:
-        m.freq_hz = sol.x[:fn0.size].copy()
-        m.zeta = sol.x[fn0.size:].copy()
+    else:
+        f_std, z_std, how = _time_refinement_std(
+            sol, resid, keep_all, bounds, x_scale, seg_starts // q, fn0.size,
+            fn_all[free_idx], np.asarray(m.zeta)[free_idx],
+            np.asarray(m.freq_std_hz)[free_idx], np.asarray(m.zeta_std)[free_idx])
+        # the fit's own bias (the force's discretisation at the decimated rate:
+        # 0.2-0.8 % of zeta in simulation) is a floor under the scatter
+        z_std = np.hypot(z_std, TIME_REFINE_ZETA_BIAS * sol.x[fn0.size:])
+        info["std_source"] = how + (f", with {TIME_REFINE_ZETA_BIAS:.1%} of zeta added in "
+                                    "quadrature for the fit's own bias")
+        m.freq_hz = m.freq_hz.copy()
+        m.zeta = m.zeta.copy()
+        m.freq_hz[free_idx] = sol.x[:fn0.size]
+        m.zeta[free_idx] = sol.x[fn0.size:]
+        m.freq_std_hz[free_idx] = f_std
+        m.zeta_std[free_idx] = z_std
     m.params["time_refinement"] = info
     res.params["time_refinement"] = info
+
+
+def _time_refinement_std(sol, resid, keep_all, bounds, x_scale, seg_starts, n_free,
+                         f_fd, z_fd, f_fd_std, z_fd_std):
+    """σ of the time-domain poles: jackknife over the hits (3 or more), else a bound.
+
+    Delete-one-hit jackknife: the residual of one hit's stretch of the record
+    (its start to the next hit's start) is left out and the poles refitted from
+    the whole-record solution; ``var = (n-1)/n sum (theta_i - mean)^2``. The
+    time residual is band-passed, decimated noise (correlated over many
+    samples), so its formal σ is far too small and is not used alone: with
+    fewer than 3 hits the σ is the larger of the frequency-domain σ and the
+    change the refinement made.
+    """
+    from scipy.optimize import least_squares
+    from scipy.stats import t as student_t
+
+    n = len(seg_starts)
+    if n >= 3:
+        bounds_ = seg_starts.tolist() + [keep_all.size]
+        thetas = []
+        for i in range(n):
+            keep = keep_all.copy()
+            keep[bounds_[i]: bounds_[i + 1]] = False
+            try:
+                s_i = least_squares(resid, sol.x, x_scale=x_scale, bounds=bounds,
+                                    max_nfev=20 * sol.x.size, args=(keep,))
+                thetas.append(s_i.x)
+            except (ValueError, np.linalg.LinAlgError):
+                continue
+        if len(thetas) >= 3:
+            th = np.array(thetas)
+            k = th.shape[0]
+            sd = np.sqrt((k - 1) / k * np.sum((th - th.mean(axis=0)) ** 2, axis=0))
+            # a jackknife over few hits has few degrees of freedom: widen it
+            # by the Student-t quantile of its k - 1 degrees of freedom
+            sd = sd * float(student_t.ppf(0.95, k - 1) / 1.6448536)
+            return sd[:n_free], sd[n_free:], (
+                f"delete-one-hit jackknife over the {k} hits of the whole-record time fit, "
+                f"widened by the Student-t quantile of {k - 1} degrees of freedom")
+    df = np.abs(sol.x[:n_free] - f_fd)
+    dz = np.abs(sol.x[n_free:] - z_fd)
+    return (np.fmax(np.nan_to_num(f_fd_std, nan=0.0), df),
+            np.fmax(np.nan_to_num(z_fd_std, nan=0.0), dz),
+            "fewer than 3 hits: the larger of the frequency-domain σ and the change the "
+            "time-domain refinement made")
 
 
 def hammer_test_from_hits(
@@ -1540,8 +1835,15 @@ class MultiHammerResult(Result):
         return self._each("rejected")
 
     @property
-    def warnings(self) -> list[dict]:
-        return self._each("warnings")
+    def hit_warnings(self) -> list[dict]:
+        """``{run, reference, hit, warning}``; ``hit`` counts within its run."""
+        return self._each("hit_warnings")
+
+    @property
+    def warnings(self) -> list[str]:
+        """Plain sentences, each naming its reference."""
+        out = [f"{w['reference']} hit {w['hit']}: {w['warning']}" for w in self.hit_warnings]
+        return out + [str(w) for w in self.params.get("warnings", [])]
 
     @property
     def participation(self) -> list[dict]:
@@ -1569,6 +1871,7 @@ class MultiHammerResult(Result):
             "hits_used": self.hits_used,
             "rejected": self.rejected,
             "warnings": self.warnings,
+            "hit_warnings": self.hit_warnings,
             "modes": self.modes.modes() if self.modes is not None else [],
             "references": refs,
             "participation": self.participation,
@@ -1716,7 +2019,8 @@ def hammer_test_multi(
     runs = cut("none" if tau is None else tau)
     freq = runs[0].frf.freq
     data = np.concatenate([r.frf.data for r in runs], axis=1)
-    coh = np.concatenate([r.frf.coherence for r in runs], axis=1)
+    coh = (None if any(r.frf.coherence is None for r in runs) else
+           np.concatenate([r.frf.coherence for r in runs], axis=1))
     band_given = opt.fmin is not None or opt.fmax is not None
     fmin = opt.fmin if opt.fmin is not None else min(a.params["fmin_hz"] for a in alone)
     fmax = opt.fmax if opt.fmax is not None else max(a.params["fmax_hz"] for a in alone)
