@@ -270,12 +270,24 @@ class HammerResult(Result):
         """Plain sentences: hits whose records may not start from rest, and
         what the uncertainty could not be computed for (``params["warnings"]``)."""
         out = [f"hit {w['hit']}: {w['warning']}" for w in self.hit_warnings]
-        return out + [str(w) for w in self.params.get("warnings", [])]
+        out += [str(w) for w in self.params.get("warnings", [])]
+        if self.modes is not None:
+            out += [str(w) for w in self.modes.warnings if str(w) not in out]
+        return out
 
     @property
     def notes(self) -> list[str]:
-        """Plain sentences on the choices the defaults made (``params["notes"]``)."""
-        return [str(n) for n in self.params.get("notes", [])]
+        """Plain sentences on the choices the defaults made (``params["notes"]``,
+        then the modal fit's own notes)."""
+        out = [str(n) for n in self.params.get("notes", [])]
+        if self.modes is not None:
+            out += [str(n) for n in self.modes.params.get("notes", []) if str(n) not in out]
+        return out
+
+    @property
+    def checks(self) -> list[dict]:
+        """The modal fit's cross-checks (circle fit, half-power) per mode."""
+        return [] if self.modes is None else [dict(c) for c in self.modes.checks]
 
     def summary(self) -> dict:
         """JSON-ready summary (the ``sysid hammer --json`` object)."""
@@ -287,6 +299,7 @@ class HammerResult(Result):
             "warnings": self.warnings,
             "hit_warnings": self.hit_warnings,
             "notes": self.notes,
+            "checks": self.checks,
             "modes": modes,
             "hits": [h.summary() for h in self.hits],
             "window": dict(self.window),

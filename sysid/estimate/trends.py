@@ -858,8 +858,11 @@ def compare(upstream: Sequence[Mapping], tags: Mapping, *, groups: Mapping[str, 
                 raise DataError(f"group {name!r} has one run ({p['run']}) and no repeat "
                                 f"estimates of {quantity}; a t-test needs 2 or more values "
                                 "per group")
-            g[name] = {"mean": p["y"], "std": p["y_std"], "n": int(p["n"]), "runs": [p["run"]],
-                       "values": [p["y"]], "method": "repeats"}
+            # the result's std is that of its estimate over all n repeats (the
+            # hammer's σ over hits), so one repeat's spread is std·√n
+            n_rep = int(p["n"])
+            g[name] = {"mean": p["y"], "std": p["y_std"] * math.sqrt(n_rep), "n": n_rep,
+                       "runs": [p["run"]], "values": [p["y"]], "method": "repeats"}
     a, b = g[name_a], g[name_b]
     res = stats.ttest_ind_from_stats(b["mean"], b["std"], b["n"], a["mean"], a["std"], a["n"],
                                      equal_var=False)

@@ -61,8 +61,32 @@ def test_compare_over_runs_and_over_hits():
     assert not c.significant and "did not change the damping ratio significantly" in c.statement
     from scipy import stats
 
-    ref = stats.ttest_ind_from_stats(0.0055, 0.002, 5, 0.005, 0.002, 5, equal_var=False)
+    # zeta_std is the σ of the estimate over the 5 hits: one hit spreads √5 more
+    per_hit = 0.002 * np.sqrt(5)
+    ref = stats.ttest_ind_from_stats(0.0055, per_hit, 5, 0.005, per_hit, 5, equal_var=False)
     assert c.p_value == pytest.approx(ref.pvalue)
+    assert c.summary()["groups"]["A"]["std"] == pytest.approx(per_hit)
+
+
+def test_compare_over_hits_covers_the_true_difference():
+    """One impact run per group, σ of each estimate over its hits (as sysid hammer
+    gives): the difference's ±1.645σ holds the truth ~90 % of draws."""
+    rng = np.random.default_rng(7)
+    tags = {"a": {"cfg": "A"}, "b": {"cfg": "B"}}
+    inside, n_draws = 0, 400
+    for _ in range(n_draws):
+        n_a, n_b = rng.integers(3, 8, 2)
+        za, zb = rng.uniform(0.005, 0.03), rng.uniform(0.005, 0.03)
+        spread = rng.uniform(0.02, 0.2) * za          # one hit's scatter
+        ha = za + spread * rng.standard_normal(n_a)
+        hb = zb + spread * rng.standard_normal(n_b)
+        ups = [{"run": r, "result": {"hits_used": int(h.size), "modes": [
+            {"freq_hz": 1.4, "zeta": float(h.mean()), "freq_std_hz": 1e-3,
+             "zeta_std": float(h.std(ddof=1) / np.sqrt(h.size))}]}}
+            for r, h in (("a", ha), ("b", hb))]
+        s = compare(ups, tags, groups={"A": {"cfg": "A"}, "B": {"cfg": "B"}}).summary()
+        inside += abs(s["difference"] - (zb - za)) <= 1.645 * s["difference_std"]
+    assert 0.85 <= inside / n_draws <= 0.95
 
 
 def test_quantity_picks_the_mode_nearest_a_frequency():
