@@ -28,6 +28,7 @@ from typing import Any, Callable, Iterator
 
 import numpy as np
 import scipy.io
+import scipy.signal
 
 from ..core import json_default
 from ..errors import ParameterError
@@ -54,6 +55,16 @@ HAMMER_FS = 2000.0
 TURBULENCE = {"rms_deg": 0.05, "dryden_tau_s": 0.05,
               "description": "unmeasured free-stream turbulence (deg of gust angle) through "
                              "the gust-vane column of B; zero effect wind-off"}
+#: The turbulence runs: the tunnel's turbulence grid installed (a gust angle of
+#: 0.5 deg rms, small eddies: Dryden time scale 0.02 s, so its spectrum reaches the
+#: second bending at ~10 Hz), every surface held; the logger records the responses
+#: at OMA_FS for OMA_DURATION_S (some 12000 cycles of the second bending, 20 minutes).
+GRID_TURBULENCE = {"rms_deg": 0.5, "dryden_tau_s": 0.02,
+                   "description": "turbulence grid installed: free-stream turbulence (deg of "
+                                  "gust angle) through the gust-vane column of B, surfaces "
+                                  "held; the only excitation of the turbulence runs"}
+OMA_FS = 50.0
+OMA_DURATION_S = 1200.0
 SURFACES = AeroelasticArticle.INPUTS
 
 
@@ -109,13 +120,15 @@ def _surfaces(t: np.ndarray, fs: float, commands: dict[str, Callable]) -> tuple[
 
 def _tunnel_run(article: AeroelasticArticle, q_frac: float, duration: float,
                 commands: dict[str, Callable], rng: np.random.Generator,
-                acc_matrix: bool = False) -> tuple[dict, dict, dict]:
+                acc_matrix: bool = False,
+                turbulence: dict | None = None) -> tuple[dict, dict, dict]:
     fs = TUNNEL_FS
     t = np.arange(int(round(duration * fs))) / fs
     logged, surf = _surfaces(t, fs, commands)
     turb = np.zeros_like(t)
+    tb = turbulence or TURBULENCE
     if q_frac > 0:
-        turb = sim.dryden_gust(t.size, fs, TURBULENCE["dryden_tau_s"], TURBULENCE["rms_deg"], rng)
+        turb = sim.dryden_gust(t.size, fs, tb["dryden_tau_s"], tb["rms_deg"], rng)
     u = np.vstack([surf[n] + (turb if n == "gust_vane" else 0.0) for n in SURFACES])
     y = sim.simulate(article.plant(q_frac), u, fs)
     ch, units, roles = {}, {}, {}
@@ -270,6 +283,37 @@ def _tunnel_runs(article: AeroelasticArticle, seed: int) -> list[_Run]:
                    "excitation": {"type": "Dryden-filtered random vane command",
                                   "dryden_tau_s": 0.15, "rms_deg": 3.0}},
             description=f"gust vane driven by Dryden-filtered noise (3 deg rms), q_frac {q:g}",
+        ))
+    runs += _turbulence_runs(article, seed)
+    return runs
+
+
+def _turbulence_runs(article: AeroelasticArticle, seed: int) -> list[_Run]:
+    """Turbulence runs at each wind-on dynamic pressure: no surface moves, the grid's
+    turbulence is the only excitation (output-only modal analysis of the second
+    bending, which the servos cannot drive). Simulated at the tunnel rate, logged
+    at OMA_FS through the logger's anti-alias filter (polyphase, zero phase)."""
+    runs = []
+    step = int(round(TUNNEL_FS / OMA_FS))
+    for k in range(1, 6):
+        q = round(0.2 * k, 1)
+        run_id = f"turb-q{int(round(q * 10)):02d}"
+        ch, units, roles = _tunnel_run(article, q, OMA_DURATION_S, {}, _rng(seed, run_id),
+                                       turbulence=GRID_TURBULENCE)
+        keep = list(article.OUTPUTS)
+        ch = {n: scipy.signal.resample_poly(ch[n], 1, step) for n in keep}
+        runs.append(_Run(
+            id=run_id, file=f"raw/turbulence_q{int(round(q * 10)):02d}.mat", kind="gust",
+            fmt="mat-fs", fs=OMA_FS, channels=ch, units={n: units[n] for n in keep},
+            roles={n: roles[n] for n in keep},
+            tags={"q_frac": q, "excitation": "turbulence", "surface": "none"},
+            truth={**_plant_truth(article, q),
+                   "excitation": {"type": "tunnel turbulence with the grid installed, no "
+                                  "surface moving", **{k: v for k, v in GRID_TURBULENCE.items()
+                                                        if k != "description"}},
+                   "logged_fs_hz": OMA_FS},
+            description=f"turbulence grid, surfaces held, {OMA_DURATION_S:g} s of responses "
+                        f"at {OMA_FS:g} Hz; q_frac {q:g}",
         ))
     return runs
 
@@ -472,6 +516,10 @@ ANALYSES = [
     {"id": "bending-modes", "type": "tfest",
      "runs": [f"ail-sweep-q{k:02d}" for k in (0, 2, 4, 6, 8, 10)],
      "input": "aileron_out", "output": "strain", "poles": 4, "zeros": 2, "band": [0.2, 4.0]},
+    {"id": "turbulence-modes", "type": "oma", "select": {"excitation": "turbulence"},
+     "channel": ["acc_fwd", "acc_aft", "strain"], "band": [6.0, 15.0]},
+    {"id": "bending2-damping-trend", "type": "trends", "of": "turbulence-modes",
+     "quantity": "zeta", "near_hz": 10.3, "against": "q_frac"},
     {"id": "envelope", "type": "flutter", "of": ["pitch-modes", "bending-modes"],
      "against": "q_frac", "pair": {"pitch": 0.3, "bending1": 1.42},
      "runs": [f"{s}-sweep-q{k:02d}" for k in (0, 2, 4, 6, 8, 10) for s in ("elev", "ail")],
@@ -610,6 +658,7 @@ def _truth(seed: int, article: AeroelasticArticle, structure: WingStructure,
         },
         "sensors": {n: s.to_dict() for n, s in SENSORS.items()},
         "turbulence": TURBULENCE,
+        "turbulence_grid": GRID_TURBULENCE,
         "greybox": {
             "q_frac": greybox_start["q_frac"], "inputs": greybox_start["inputs"],
             "outputs": greybox_start["outputs"], "model_file": "models/aeroelastic_initial.toml",
