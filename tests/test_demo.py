@@ -135,7 +135,7 @@ def _read_raw(campaign: Path, run: dict) -> tuple[dict, float]:
 def test_manifest_parses_and_every_file_exists(campaign, manifest):
     assert manifest["name"] == "demo"
     ids = [r["id"] for r in manifest["runs"]]
-    assert len(ids) == len(set(ids)) == 31
+    assert len(ids) == len(set(ids)) == 36
     for r in manifest["runs"]:
         assert re.fullmatch(r"[a-z0-9]+(-[a-z0-9]+)*", r["id"]), r["id"]
         assert set(r) <= {"id", "file", "kind", "fs", "channels", "tags", "description"}, r["id"]
@@ -168,10 +168,11 @@ def test_analyses_name_existing_runs_channels_and_model(campaign, manifest):
         if "runs" in a:
             chosen = [runs[i] for i in a["runs"]]
         else:
-            chosen = [r for r in runs.values() if r["kind"] == a["select"]["kind"]]
+            chosen = [r for r in runs.values()
+                      if all(r["tags"].get(k, r.get(k)) == v for k, v in a["select"].items())]
         assert chosen, a
-        names = [a.get(k) for k in ("input", "channel", "force")]
-        for key in ("output", "response"):
+        names = [a.get(k) for k in ("input", "force")]
+        for key in ("output", "response", "channel"):
             v = a.get(key, [])
             names += v if isinstance(v, list) else [v]
         for r in chosen:
@@ -228,7 +229,7 @@ def test_same_seed_same_bytes_other_seed_other_noise(campaign, tmp_path):
     for rel in files:
         assert (campaign / rel).read_bytes() == (again / rel).read_bytes(), rel
     total = sum((campaign / rel).stat().st_size for rel in files)
-    assert total < 40e6
+    assert total < 42e6
     other = write_demo(tmp_path / "c", seed=SEED + 1)
     rel = Path("raw/servo_sweep.csv")
     assert (campaign / rel).read_bytes() != (other / rel).read_bytes()

@@ -301,7 +301,8 @@ def _turbulence_runs(article: AeroelasticArticle, seed: int) -> list[_Run]:
         ch, units, roles = _tunnel_run(article, q, OMA_DURATION_S, {}, _rng(seed, run_id),
                                        turbulence=GRID_TURBULENCE)
         keep = list(article.OUTPUTS)
-        ch = {n: scipy.signal.resample_poly(ch[n], 1, step) for n in keep}
+        # a 24-bit logger's samples: single precision holds them
+        ch = {n: scipy.signal.resample_poly(ch[n], 1, step).astype(np.float32) for n in keep}
         runs.append(_Run(
             id=run_id, file=f"raw/turbulence_q{int(round(q * 10)):02d}.mat", kind="gust",
             fmt="mat-fs", fs=OMA_FS, channels=ch, units={n: units[n] for n in keep},

@@ -238,3 +238,32 @@ def test_report_opens_with_the_verdict_box(demo):
     row = re.search(r"<tr><td>([^<]*)</td>(?:<td>[^<]*</td>){3}<td>yes</td></tr>", box)
     assert row and row.group(1).startswith(names[decided])
     assert f"{out['warnings']} warning(s)" in box
+
+
+def test_demo_second_bending_damping_from_turbulence_runs(demo):
+    """Issue 22: the second bending (~10.3 Hz, beyond the servos) from output-only
+    modal analysis of the turbulence runs: frequency and damping within 2σ of truth
+    at every q, and the damping trend against q rising, as in truth, with the true
+    slope inside its 90 % interval."""
+    camp = demo["root"] / "experiments" / "demo"
+    truth = json.loads((camp / "truth.json").read_text())
+    qs, true_z = [], []
+    for k in range(1, 6):
+        run = f"turb-q{2 * k:02d}"
+        res = json.loads((camp / "results" / "turbulence-modes" / run /
+                          "summary.json").read_text())["result"]
+        t = next(m for m in truth["runs"][run]["modes"] if m["name"] == "bending2")
+        found = [m for m in res["modes"] if abs(m["freq_hz"] / t["freq_hz"] - 1) < 0.03]
+        assert len(found) == 1, (run, res["modes"])
+        m = found[0]
+        assert abs(m["freq_hz"] - t["freq_hz"]) <= 2 * m["freq_std_hz"], (run, m, t)
+        assert abs(m["zeta"] - t["zeta"]) <= 2 * m["zeta_std"], (run, m, t)
+        qs.append(truth["runs"][run]["tags"]["q_frac"])
+        true_z.append(t["zeta"])
+    import numpy as np
+
+    true_slope = float(np.polyfit(qs, true_z, 1)[0])
+    trend = json.loads((camp / "results" / "bending2-damping-trend" / "all" /
+                        "summary.json").read_text())["result"]
+    assert true_slope > 0 and trend["slope"] > 0
+    assert abs(trend["slope"] - true_slope) <= 1.645 * trend["slope_std"]

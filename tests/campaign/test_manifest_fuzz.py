@@ -115,8 +115,12 @@ def _mutants(doc, n, seed):
 
 
 def _linked_copy(src: Path, dst: Path) -> Path:
-    """The demo campaign's folder without copying its raw data (hard links)."""
+    """The demo campaign's folder without copying its raw data (hard links); the
+    manifest is a copy, since the test rewrites it (through a link it would rewrite
+    the shared demo's own manifest for every later test)."""
     def link(a, b):
+        if Path(a).name == "campaign.toml":
+            return shutil.copy2(a, b)
         try:
             os.link(a, b)
         except OSError:
