@@ -89,12 +89,36 @@ def _verdict_section(camp, outcomes: list, results: list, checks: Sequence[Mappi
             sec.tables.append(table(v["rows"], "Predicted flutter onset: the three predictors "
                                                "(90% intervals); 'decides': the lowest lower "
                                                "bound"))
+    damping = _damping_trend_rows(outcomes, results)
+    if damping:
+        sec.tables.append(table(damping, "Damping against the test condition: every damping "
+                                         "trend of the campaign (actuator-driven and "
+                                         "output-only), slope with its σ"))
     n_disagree = sum(c.get("agrees") is False for c in checks)
     sec.paragraphs.append(
         f"{n_failed} of {len(outcomes)} analysis tasks failed; {n_warn} warning(s)"
         + (f", {n_disagree} of {len(checks)} cross-checks between analyses disagree"
            if checks else "") + " (listed in the Summary and beside each analysis).")
     return sec
+
+
+def _damping_trend_rows(outcomes: list, results: list) -> list[dict]:
+    """One row per damping trend (``trends`` of ``zeta``): what it follows, the slope and
+    what the slope says, so a mode whose damping falls is in the first box."""
+    rows = []
+    for o, r in zip(outcomes, results):
+        if r is None or o["type"] != "trends":
+            continue
+        s = r.summary()
+        if s.get("quantity") != "zeta" or s.get("slope") is None:
+            continue
+        reading = ("no significant trend" if not s.get("significant")
+                   else "rises" if s["slope"] > 0 else "FALLS")
+        rows.append({"trend": o["analysis"], "of": s.get("of", ""),
+                     "against": s.get("against", ""),
+                     "slope": format_uncertain(s["slope"], s.get("slope_std")),
+                     "reading": reading, "runs": s.get("n", "")})
+    return rows
 
 
 def _check_rows(checks: Sequence[Mapping]) -> list[dict]:

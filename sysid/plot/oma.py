@@ -102,8 +102,8 @@ def plot_sv_spectrum(result, ax: Any = None) -> Plot:
         ax.set_xlim(0, fd.freq[-1])
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("singular value [dB]")
-    ax.set_title("Singular values of the output spectral matrix (FDD); shaded: outside the "
-                 "band, orange: EFDD bells")
+    ax.set_title("FDD: singular values of the output spectral matrix\n"
+                 "grey: outside the band; orange: EFDD bells", fontsize="medium")
     ax.grid(True, alpha=0.3)
     if sv_lines:
         ax.legend(loc="upper right", fontsize="small")

@@ -238,6 +238,12 @@ def test_report_opens_with_the_verdict_box(demo):
     row = re.search(r"<tr><td>([^<]*)</td>(?:<td>[^<]*</td>){3}<td>yes</td></tr>", box)
     assert row and row.group(1).startswith(names[decided])
     assert f"{out['warnings']} warning(s)" in box
+    # every damping trend, actuator-driven and output-only, with its reading
+    for name in ("damping-trend", "bending2-damping-trend"):
+        trend = next(a for a in out["analyses"] if a["id"] == name)["result"]
+        reading = ("rises" if trend["slope"] > 0 else "FALLS") if trend["significant"] \
+            else "no significant trend"
+        assert re.search(rf"<tr><td>{name}</td>.*?<td>{reading}</td>", box), name
 
 
 def test_demo_second_bending_damping_from_turbulence_runs(demo):
