@@ -532,7 +532,7 @@ def _manifest(runs: list[_Run]) -> str:
     doc: dict[str, Any] = {
         "name": CAMPAIGN_NAME,
         "description": "Simulated low-cost aeroelastic wind-tunnel model: servo bench, GVT "
-                       "with an impact hammer, sweeps, dwells and gust runs at several dynamic "
+                       "with an impact hammer, sweeps, dwells, gust and turbulence runs at several dynamic "
                        "pressures",
         "runs": [], "analyses": [],
     }
