@@ -532,8 +532,8 @@ def _manifest(runs: list[_Run]) -> str:
     doc: dict[str, Any] = {
         "name": CAMPAIGN_NAME,
         "description": "Simulated low-cost aeroelastic wind-tunnel model: servo bench, GVT "
-                       "with an impact hammer, sweeps, dwells, gust and turbulence runs at several dynamic "
-                       "pressures",
+                       "with an impact hammer, sweeps, dwells, gust and turbulence runs at "
+                       "several dynamic pressures",
         "runs": [], "analyses": [],
     }
     for r in runs:
