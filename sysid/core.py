@@ -899,9 +899,10 @@ def format_uncertain(value: Any, std: Any, unit: str = "") -> str:
     """``value ± std`` shown to the digits the σ supports.
 
     σ keeps two significant digits and the value is rounded to the same decimal
-    place: ``1.2701 ± 0.0021``, ``11.4 ± 4.7``, ``120 ± 47``; where that would need
-    more than six decimals or a huge number, both share the value's power of ten:
-    ``(7.906000 ± 0.000043)e-3``. A missing σ (None, NaN, zero) shows the value to
+    place: ``1.2701 ± 0.0021``, ``11.4 ± 4.7``, ``120 ± 47``, ``10.29999990 ±
+    0.00000025`` (up to nine decimals for a value of 1 or more); where that would
+    need more decimals, or for a small value needing more than six, or a huge
+    number, both share the value's power of ten: ``(7.906000 ± 0.000043)e-3``. A missing σ (None, NaN, zero) shows the value to
     four significant digits alone; a missing value shows ``n/a``. JSON keeps full
     precision: this is for text a person reads.
     """
@@ -920,7 +921,7 @@ def format_uncertain(value: Any, std: Any, unit: str = "") -> str:
         return f"{v:.4g}{tail}"
     s = float(f"{s:.2g}")                      # two significant digits, rounding first
     d = 1 - math.floor(math.log10(s))          # decimals of the σ's second digit
-    if -6 <= d <= 6 and abs(v) < 1e6:
+    if (-6 <= d <= 6 or (d <= 9 and abs(v) >= 1.0)) and abs(v) < 1e6:
         if d >= 0:
             return f"{v:.{d}f} ± {s:.{d}f}{tail}"
         q = 10.0 ** (-d)

@@ -250,9 +250,10 @@ class TfestAnalysis(AnalysisType):
         for name, coef, std in (("num", est.num, est.num_std), ("den", est.den, est.den_std)):
             deg = len(coef) - 1
             for k, (c, s) in enumerate(zip(coef, std)):
-                lines.append(f"  {name} s^{deg - k}: {c:14.6g} +- {s:.3g}")
+                lines.append(f"  {name} s^{deg - k}: "
+                             + (f"{c:.6g} (fixed)" if s == 0 else format_pm(c, s)))
         if values["delay"] is not None:
-            lines.append(f"  delay: {est.delay:.6g} s +- {est.delay_std:.3g}")
+            lines.append(f"  delay: {format_pm(est.delay, est.delay_std, '.6g')} s")
         for m in est.modes:
             if m["real"]:
                 lines.append(f"  real pole: {format_pm(m['freq_hz'], m['freq_std_hz'])} Hz")

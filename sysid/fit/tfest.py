@@ -61,7 +61,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..core import check_option, FRF, mode_row, Provenance, ratio_unit, Record, Result, summary_html
+from ..core import check_option, format_uncertain, FRF, mode_row, Provenance, ratio_unit, Record, Result, summary_html
 from ..errors import ChannelError, EstimationError, ParameterError
 from ..goodness import fit_percent
 
@@ -542,6 +542,9 @@ def tfest(
     checks, check_warn = _frf_checks(freq, G, Ghat, d.w, num, den, full_cov, zeros, taux,
                                      f"{poles}/{zeros} model {d.inp}->{d.out}")
     warn += check_warn
+    if not diverged:
+        warn += _unsupported_modes(_modes_of(num, den, full_cov, zeros), freq[0], freq[-1],
+                                   f"{poles}/{zeros} model {d.inp}->{d.out}")
     message = "; ".join([fit.message] + notes + ([diverged] if diverged else []))
     params = {
         "poles": poles, "zeros": zeros, "fmin": fmin, "fmax": fmax, "band_rule": d.band_rule,
@@ -1205,6 +1208,27 @@ def _pv(c_asc: np.ndarray, x: np.ndarray) -> np.ndarray:
     out = np.full(x.shape, c_asc[-1], dtype=complex)
     for c in c_asc[-2::-1]:
         out = out * x + c
+    return out
+
+
+def _unsupported_modes(modes: list, f_lo: float, f_hi: float, what: str) -> list[str]:
+    """Sentences for the pole pairs the data do not support as modes: outside the band
+    fitted (nothing measured there constrains them) or with a damping not 1σ from zero
+    (a pair the fit spends on a residual ripple)."""
+    out = []
+    for m in modes:
+        if m.get("real") or m.get("freq_hz") is None:
+            continue
+        f, z, zs = m["freq_hz"], m.get("zeta"), m.get("zeta_std")
+        text = format_uncertain(f, m.get("freq_std_hz"), "Hz")
+        if not f_lo <= f <= f_hi:
+            out.append(f"{what}: the pole pair at {text} lies outside the band fitted "
+                       f"({f_lo:.4g}..{f_hi:.4g} Hz): no measured line constrains it; do "
+                       "not read it as a mode (fewer poles, or a wider band)")
+        elif z is not None and zs is not None and math.isfinite(zs) and abs(z) < zs:
+            out.append(f"{what}: the pole pair at {text} has a damping ratio "
+                       f"{format_uncertain(z, zs)} not distinguishable from zero: a pair "
+                       "fitting a ripple of the residual rather than a mode (fewer poles)")
     return out
 
 

@@ -37,6 +37,8 @@ def plot_spectrum(spectrum, channels: str | Sequence[str] | None = None, ax: Any
         [channels] if isinstance(channels, str) else list(channels))
     if ax is None:
         fig, ax = plt.subplots(figsize=(7, 4))
+        # a fixed layout (cheap, and room for the axis labels and peak labels)
+        fig.subplots_adjust(left=0.12, right=0.97, bottom=0.14, top=0.88)
     else:
         fig = ax.figure
     f = spectrum.freq
@@ -47,11 +49,11 @@ def plot_spectrum(spectrum, channels: str | Sequence[str] | None = None, ax: Any
         text = name if len(units) == 1 else f"{name} [{spectrum.unit_of(name)}]"
         lines[name] = ax.plot(f[pos], spectrum.of(name)[pos], label=label(text), **line_kw)[0]
     markers, texts = None, []
+    ax.set_xscale(xscale)
+    ax.set_yscale("log")
     if peaks is not None:
         marked = plot_peaks(peaks, ax=ax)
         markers, texts = marked.artists["markers"], marked.artists["labels"]
-    ax.set_xscale(xscale)
-    ax.set_yscale("log")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel(label(f"PSD [{units.pop()}]" if len(units) == 1 else "PSD"))
     ax.grid(True, which="both", alpha=0.3)
@@ -71,6 +73,8 @@ def plot_peaks(peaks, ax: Any = None, **marker_kw: Any) -> Plot:
 
     if ax is None:
         fig, ax = plt.subplots(figsize=(7, 4))
+        # a fixed layout (cheap, and room for the axis labels and peak labels)
+        fig.subplots_adjust(left=0.12, right=0.97, bottom=0.14, top=0.88)
         ax.set_yscale("log")
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel(label(f"PSD [{peaks.psd_unit}]"))
@@ -85,6 +89,9 @@ def plot_peaks(peaks, ax: Any = None, **marker_kw: Any) -> Plot:
     labels = [ax.annotate(f"{fr:.4g} Hz", (fr, v), textcoords="offset points",
                           xytext=(0, 6), ha="center", fontsize="small")
               for fr, v in zip(freq, val)]
+    if val.size and ax.get_yscale() == "log" and np.all(val > 0):
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(lo, max(hi, float(val.max()) * 8.0))   # room for the labels
     return Plot(fig, (ax,), {"markers": markers, "labels": labels})
 
 
@@ -105,6 +112,8 @@ def plot_peak_stats(stats, ax: Any = None, **kw: Any) -> Plot:
 
     if ax is None:
         fig, ax = plt.subplots(figsize=(7, 4))
+        # a fixed layout (cheap, and room for the axis labels and peak labels)
+        fig.subplots_adjust(left=0.12, right=0.97, bottom=0.14, top=0.88)
     else:
         fig = ax.figure
     points, bars = [], []
