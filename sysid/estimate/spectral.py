@@ -291,8 +291,8 @@ def detect_sweep(x: Any, fs: float) -> dict | None:
     if n < 512 or not np.all(np.isfinite(x)):
         return None
     nper = max(64, _largest_pow2(max(n // 32, 64)))
-    f, _, S = spectrogram(x, fs, window="hann", nperseg=nper, noverlap=nper // 2,
-                          detrend="constant")
+    f, t_win, S = spectrogram(x, fs, window="hann", nperseg=nper, noverlap=nper // 2,
+                              detrend="constant")
     if f.size < 4 or not np.any(S > 0):
         return None
     p = S.max(axis=0)
@@ -322,12 +322,21 @@ def detect_sweep(x: Any, fs: float) -> dict | None:
     lo, hi = float(fk.min()), float(fk.max())
     rate = abs(_sweep_rate(keep * hop_s, fk))
     lo_e, hi_e = _edge_frequencies(x, fs)
-    # three half periods tell the edge frequency to 5 % only if the sweep moves
-    # less than that over them; else the edge is the window's frequency - pad
-    lo_e = lo_e if np.isfinite(lo_e) and rate * 1.5 < 0.05 * lo_e ** 2 else lo - pad
+    # where three half periods cannot tell an edge (the sweep moves more than 5 %
+    # over them), the sweep's law fitted to the windows' frequencies (above three
+    # bins) is followed to where the signal starts and stops; failing that, the
+    # window's frequency -+ pad
+    amp = np.abs(x - x.mean())
+    on = np.flatnonzero(amp >= 0.1 * amp.max())
+    reliable = fk > 3 * (f[1] - f[0])
+    law = (_sweep_law_ends(t_win[keep][reliable], fk[reliable],
+                           np.array([on[0], on[-1]], dtype=float) / fs)
+           if on.size else None)
+    law_lo, law_hi = (lo - pad, hi + pad) if law is None else sorted(law)
+    lo_e = lo_e if np.isfinite(lo_e) and rate * 1.5 < 0.05 * lo_e ** 2 else law_lo
     # (a noise crossing shortens a half period: it can only raise the estimate,
     # so at the top a slow sweep's edge stays the last window's frequency)
-    hi_e = hi if np.isfinite(hi_e) and rate * 1.5 < 0.05 * hi_e ** 2 else hi + pad
+    hi_e = hi if np.isfinite(hi_e) and rate * 1.5 < 0.05 * hi_e ** 2 else law_hi
     return {"f_start": float(fk[0]), "f_end": float(fk[-1]), "fmin": lo,
             "fmax": hi, "rho": rho, "direction": "up" if rho > 0 else "down",
             "swept_fmin": float(np.clip(lo_e, max(lo - pad, 0.0), lo)),
@@ -383,12 +392,50 @@ def _sweep_from_phase(x: np.ndarray, fs: float) -> dict | None:
     lo, hi = float(np.percentile(fk, 2)), float(np.percentile(fk, 98))
     if not (np.isfinite(rho) and abs(rho) >= SWEEP_MIN_RHO and lo > 0 and hi > 1.5 * lo):
         return None
-    # the median filter and the percentiles trim the ends: pad by the travel
-    # of the sweep over the trimmed span
-    pad = abs(_sweep_rate(powered / fs, fk)) * (m + 0.02 * x.size) / fs
+    # the median filter and the percentiles trim the ends: follow the sweep's law
+    # (linear or exponential in time, whichever fits the instantaneous frequency
+    # better) to the first and last samples that carry the signal
+    on = np.flatnonzero(amp >= 0.1 * amp.max())
+    t_ends = np.array([on[0], on[-1]], dtype=float) / fs
+    # where the smoothed instantaneous frequency is trustworthy: three periods in
+    # the median window, and a window away from where the signal starts and stops
+    dense = np.arange(on[0] + m, on[-1] - m, max(1, m // 8))
+    fd = smooth[dense] if dense.size else np.zeros(0)
+    good = fd > 3.0 * fs / m
+    edges = _sweep_law_ends(dense[good] / fs, fd[good], t_ends)
+    if edges is None:
+        pad = abs(_sweep_rate(powered / fs, fk)) * (m + 0.02 * x.size) / fs
+        f_a, f_b = max(0.0, lo - pad), min(fs / 2, hi + pad)
+    else:
+        f_a, f_b = sorted(edges)
+        f_a, f_b = max(0.0, f_a), min(fs / 2, f_b)
     return {"f_start": float(fk[0]), "f_end": float(fk[-1]), "fmin": lo, "fmax": hi,
             "rho": rho, "direction": "up" if rho > 0 else "down",
-            "swept_fmin": max(0.0, lo - pad), "swept_fmax": min(fs / 2, hi + pad)}
+            "swept_fmin": float(f_a), "swept_fmax": float(f_b)}
+
+
+def _sweep_law_ends(t: np.ndarray, f: np.ndarray, t_ends: np.ndarray):
+    """The frequencies at ``t_ends`` of the straight line fitted to ``f(t)`` or to
+    ``log f(t)`` (a linear or an exponential sweep), whichever leaves the smaller
+    relative residual; None when neither describes the sweep to 10 %."""
+    ok = f > 0
+    if ok.sum() < 8:
+        return None
+    t, f = t[ok], f[ok]
+    best = None
+    for law in ("linear", "exponential"):
+        y = f if law == "linear" else np.log(f)
+        c = np.polyfit(t, y, 1)
+        fit = np.polyval(c, t)
+        model = fit if law == "linear" else np.exp(fit)
+        err = float(np.median(np.abs(model / f - 1.0)))
+        ends = np.polyval(c, t_ends)
+        ends = ends if law == "linear" else np.exp(ends)
+        if best is None or err < best[0]:
+            best = (err, ends)
+    if best[0] > 0.1:
+        return None
+    return float(best[1][0]), float(best[1][1])
 
 
 def record_kind(record: Record, channels: Sequence[str] = ()) -> tuple[str, dict | None]:

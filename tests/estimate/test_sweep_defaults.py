@@ -232,3 +232,29 @@ def test_sweep_frf_removes_the_transient(start_ringing):
     band = (f >= 2.5) & (f <= 7.6)
     e0 = np.abs(Y[band] / U[band] - truth(f[band])) / np.abs(truth(f[band]))
     assert np.median(e0) > 0.2
+
+
+@pytest.mark.parametrize("f0, f1, fs, law", [(0.1, 10.0, 1000.0, "log"),
+                                             (0.2, 12.0, 200.0, "log"),
+                                             (1.0, 20.0, 200.0, "linear")])
+def test_swept_band_of_a_slow_start_follows_the_sweep_law(f0, f1, fs, law):
+    """A sweep that starts at a few tenths of a hertz (the servo bench's 0.1-10 Hz log
+    sweep): the short windows cannot follow its start, the analytic signal's frequency
+    is followed instead, and the band comes from the sweep's law fitted where that
+    frequency is reliable, extrapolated to where the signal starts and stops (before:
+    0..8.52 Hz for 0.1..10, the default band then ended 15 % short)."""
+    from sysid.demo.simulation import log_sweep
+    from sysid.estimate.spectral import detect_sweep
+
+    t = np.arange(int(60.0 * fs)) / fs
+    if law == "log":
+        x = log_sweep(f0, f1, 0.5, 59.5, 10.0)(t)
+    else:
+        tau = np.clip(t - 0.5, 0.0, 59.0)
+        x = 10.0 * np.sin(2 * np.pi * (f0 * tau + 0.5 * (f1 - f0) / 59.0 * tau ** 2))
+        x[(t < 0.5) | (t > 59.5)] = 0.0
+    x = x + 0.01 * np.random.default_rng(3).standard_normal(t.size)
+    sw = detect_sweep(x, fs)
+    assert sw is not None and sw["direction"] == "up"
+    assert sw["swept_fmin"] == pytest.approx(f0, rel=0.1)
+    assert sw["swept_fmax"] == pytest.approx(f1, rel=0.05)
