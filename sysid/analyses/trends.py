@@ -17,7 +17,8 @@ class TrendsAnalysis(AnalysisType):
     per_run = False
     uses = "results"
     of_types = MODAL_TYPES
-    captions = {"figure": "quantity against the tag, with its line and confidence band"}
+    captions = {"figure": "quantity against the tag, with its line and confidence band (and, "
+                          "where AICc prefers it, the quadratic, its band and its turnover)"}
     summary_order = 2
     statement_label = "Trend"
 
@@ -31,6 +32,18 @@ class TrendsAnalysis(AnalysisType):
         r = res.summary()
         return [{"run": p["run"], r["against"]: format_num(p["x"]),
                  r["quantity"]: format_pm(p["y"], p["y_std"])} for p in r["points"]]
+
+    def verdict(self, outcome, res):
+        """A damping that turns over (its quadratic's maximum in or just beyond the tested
+        range) is named in the report's first box; it judges no step."""
+        r = res.summary()
+        turn = r.get("turnover")
+        if not (turn and turn.get("precedes_flutter")):
+            return None
+        mode = f"mode near {format_num(r['freq_hz'], '.3g')} Hz, " if r.get("freq_hz") else ""
+        return {"headline": "", "stop": False, "rows": [],
+                "lines": [f"damping turnover: {outcome['analysis']} ({mode}{r['against']} ≈ "
+                          f"{format_pm(turn['x'], turn['x_std'], '.3g')})."]}
 
 
 register(TrendsAnalysis())

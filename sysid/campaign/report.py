@@ -72,7 +72,8 @@ def _add_warnings(sec: Section, outcomes: Sequence[Mapping]) -> None:
 
 def _verdict_section(camp, outcomes: list, results: list, checks: Sequence[Mapping]) -> Section:
     """The box the report opens with: go or stop for the next step (the types that judge
-    one, the flutter envelope), then what failed and how many warnings were given."""
+    one, the flutter envelope), what the others flag (a damping trend that turns over),
+    then what failed and how many warnings were given."""
     from ..analyses import get
 
     verdicts = [v for o, r in zip(outcomes, results) if r is not None
@@ -80,7 +81,8 @@ def _verdict_section(camp, outcomes: list, results: list, checks: Sequence[Mappi
     n_failed = sum(o["error"] is not None for o in outcomes)
     n_warn = len(_warning_rows(outcomes)) + sum("warning" in c for c in checks)
     stop = any(v["stop"] for v in verdicts)
-    head = ("; ".join(v["headline"] for v in verdicts) if verdicts else
+    heads = [v["headline"] for v in verdicts if v["headline"]]  # a flag alone has none
+    head = ("; ".join(heads) if heads else
             "No analysis of this campaign judges a next step (a flutter analysis does).")
     sec = Section("Verdict", head, kind="verdict stop" if stop else "verdict")
     for v in verdicts:

@@ -34,6 +34,7 @@ import numpy as np
 
 from ..core import Result, summary_html
 from ..errors import DataError, ParameterError
+from ..goodness import aicc as quasi_aicc
 from .margin import FREQ_KINDS, TWO_PI, margin, margin_std
 
 __all__ = ["OnsetPrediction", "damping_extrapolation", "flutter_margin"]
@@ -257,13 +258,6 @@ def _quantile(confidence: float, fit: _Fit) -> float:
     return float(stats.norm.ppf(0.5 + confidence / 2))
 
 
-def _aicc(chi2: float, k: int, n: int, c_hat: float) -> float | None:
-    """Quasi-AICc: chi2 / c_hat + 2k + 2k(k+1)/(n-k-1); None where undefined."""
-    if n - k - 1 <= 0:
-        return None
-    return chi2 / c_hat + 2 * k + 2 * k * (k + 1) / (n - k - 1)
-
-
 def _choose(q: np.ndarray, y: np.ndarray, sigma: np.ndarray, forms: tuple[str, ...],
             n_distinct: int, known_sigma: bool, what: str,
             tolerance: float) -> tuple[_Fit, dict, str]:
@@ -285,7 +279,7 @@ def _choose(q: np.ndarray, y: np.ndarray, sigma: np.ndarray, forms: tuple[str, .
     c_hat = max(1.0, fits[big].chi2_red) if known_sigma and fits[big].dof > 0 else 1.0
     if not known_sigma:
         c_hat = fits[big].chi2_red if fits[big].dof > 0 and fits[big].chi2_red > 0 else 1.0
-    aicc = {f: _aicc(fits[f].chi2, _DEGREE[f] + 1, q.size, c_hat) for f in allowed}
+    aicc = {f: quasi_aicc(fits[f].chi2, _DEGREE[f] + 1, q.size, c_hat) for f in allowed}
     defined = {f: a for f, a in aicc.items() if a is not None}
     if not defined:
         f = allowed[0]

@@ -33,6 +33,7 @@ import numpy as np
 
 from ..core import format_uncertain, Result, summary_html
 from ..errors import DataError, ParameterError
+from ..goodness import aicc
 
 __all__ = [
     "TrendResult",
@@ -46,6 +47,8 @@ __all__ = [
     "tag_matches",
     "quantity_of",
     "trends",
+    "curvature_test",
+    "CurvatureTest",
     "compare",
     "linearity",
     "TrendAcrossRuns",
@@ -255,19 +258,8 @@ def linear_trend(
     if np.ptp(xs) == 0:
         raise DataError(f"all runs have the same {x_name} = {xs[0]:g}; no trend to fit")
     weighted = bool(np.all(np.isfinite(ss)) and np.all(ss > 0))
-    w = 1.0 / ss**2 if weighted else np.ones_like(xs)
-    X = np.column_stack([np.ones_like(xs), xs])
-    XtW = X.T * w
-    cov_u = np.linalg.inv(XtW @ X)
-    beta = cov_u @ (XtW @ ys)
-    resid = ys - X @ beta
-    dof = xs.size - 2
-    chi2 = float(np.sum(w * resid**2))
-    red = chi2 / dof if dof > 0 else np.nan
-    # weighted: the sigmas are a floor (a scatter below them is chance, above
-    # them is error they miss); unweighted: the residuals are the only scale
-    scale = max(1.0, red) if weighted else red
-    cov = cov_u * scale
+    fit = _poly_wls(xs, ys, ss if weighted else None, 1)
+    beta, cov, dof, red = fit["coef"], fit["cov"], fit["dof"], fit["reduced_chi2"]
     se = np.sqrt(np.diag(cov))
     if student is None:
         student = not weighted
@@ -292,6 +284,32 @@ def linear_trend(
         band_upper=line + half,
         labels=[str(l) for l, k in zip(labels, ok) if k] if labels is not None else [],
     )
+
+
+def _poly_wls(x: np.ndarray, y: np.ndarray, sigma: np.ndarray | None, degree: int) -> dict:
+    """Weighted least-squares polynomial: the engine of the line and of the quadratic.
+
+    Weights ``1/sigma^2`` (none: unweighted). Returns the coefficients in
+    ascending powers of ``x`` (``coef``), their covariance (``cov``), ``chi2``,
+    ``dof`` and ``reduced_chi2``. The covariance is scaled: weighted, by
+    ``max(1, chi2/dof)`` (the sigmas are a floor: a scatter below them is
+    chance, above them is error they miss); unweighted, by ``chi2/dof`` (the
+    residuals are the only scale). ``x`` is divided by its largest magnitude
+    for the solve, so its unit does not enter the conditioning.
+    """
+    w = np.ones_like(x) if sigma is None else 1.0 / sigma ** 2
+    s = float(np.max(np.abs(x))) or 1.0
+    X = np.vander(x / s, degree + 1, increasing=True)
+    XtW = X.T * w
+    cov_u = np.linalg.inv(XtW @ X)
+    beta = cov_u @ (XtW @ y)
+    dof = x.size - degree - 1
+    chi2 = float(np.sum(w * (y - X @ beta) ** 2))
+    red = chi2 / dof if dof > 0 else np.nan
+    scale = red if sigma is None else max(1.0, red)
+    D = np.diag(s ** -np.arange(degree + 1.0))
+    return {"coef": D @ beta, "cov": D @ (cov_u * scale) @ D, "chi2": chi2, "dof": dof,
+            "reduced_chi2": red}
 
 
 def _t_factor(dof: float) -> float:
@@ -645,10 +663,17 @@ class TrendAcrossRuns(Result):
     notes: list = field(default_factory=list)
     checks: list = field(default_factory=list)
     params: dict = field(default_factory=dict)
+    quadratic: CurvatureTest | None = None   # the curvature test (None: < 4 distinct tags)
 
     def summary(self) -> dict:
         t = self.trend
-        return {"of": self.of, "quantity": self.quantity, "against": self.against,
+        c = self.quadratic.summary() if self.quadratic is not None else {
+            "model": "linear", "aicc": {"linear": None, "quadratic": None}, "curvature": None,
+            "curvature_std": None, "curvature_p_value": None, "curvature_significant": False,
+            "turnover": None, "quadratic": None}
+        freq = [p["freq_hz"] for p in self.points if math.isfinite(p.get("freq_hz", math.nan))]
+        return {"of": self.of, "quantity": self.quantity, "against": self.against, **c,
+                "freq_hz": float(np.mean(freq)) if freq else None,
                 "points": [{"run": p["run"], "x": p["x"], "y": p["y"], "y_std": p["y_std"]}
                            for p in self.points],
                 "slope": t.slope, "slope_std": t.slope_std, "slope_ci": list(t.slope_ci),
@@ -665,13 +690,15 @@ class TrendAcrossRuns(Result):
         return self.trend.to_pandas()
 
     def plot(self, ax: Any = None, **kwargs: Any):
-        return self.trend.plot(ax=ax, **kwargs)
+        """The line (see :meth:`TrendResult.plot`) and, where AICc chose it, the quadratic
+        with its band and its turnover."""
+        return self.trend.plot(ax=ax, quadratic=self.quadratic, **kwargs)
 
     def _repr_html_(self) -> str:
         s = self.summary()
         return summary_html(f"Trend of {self.quantity} against {self.against}", {
             "slope": s["slope"], "95% CI": s["slope_ci"], "p": s["p_value"],
-            "statement": s["statement"]})
+            "model": s["model"], "statement": s["statement"]})
 
 
 def trends(upstream: Sequence[Mapping], tags: Mapping, *, quantity: str = "zeta",
@@ -692,21 +719,90 @@ def trends(upstream: Sequence[Mapping], tags: Mapping, *, quantity: str = "zeta"
     word = _WORD.get(quantity, quantity)
     lo, hi = t.slope_ci
     level = f"{100 * confidence:.0f}%"
+    line = f"slope {t.slope:.3g} per unit ({level} CI {lo:.3g} to {hi:.3g}"
     if t.significant:
         way = "falls" if t.slope < 0 else "rises"
-        statement = (f"the {word} {way} with {against}: slope {t.slope:.3g} per unit "
-                     f"({level} CI {lo:.3g} to {hi:.3g}), significant (p = {t.p_value:.2g})")
+        statement = (f"the {word} {way} with {against}: {line}), significant "
+                     f"(p = {t.p_value:.2g})")
     else:
-        statement = (f"no significant trend of the {word} with {against}: slope "
-                     f"{t.slope:.3g} per unit ({level} CI {lo:.3g} to {hi:.3g}, "
+        statement = (f"no significant trend of the {word} with {against}: {line}, "
                      f"p = {t.p_value:.2g})")
+    curv = curvature_test(x, y, sig if weighted else None, confidence=confidence)
+    if curv is not None:
+        turn = curv.turnover
+        if turn is not None:
+            turn["precedes_flutter"] = _damping_turnover(quantity, turn, x)
+        notes.append(_curvature_note(curv, against))
+        if curv.model == "quadratic":
+            statement = (_curved_statement(word, against, curv, x) + f"; the straight line's "
+                         f"{line}) does not describe it")
+            if turn is not None and turn["precedes_flutter"]:
+                warnings.append(_turnover_warning(word, against, turn, x))
+    else:
+        notes.append(f"no curvature test: a quadratic beside the line needs "
+                     f"{CURVATURE_MIN_DISTINCT} distinct {against} values, got "
+                     f"{np.unique(x).size}")
     if tau > 0:
         statement += (f"; the runs scatter about the line more than their own uncertainties "
                       f"allow, so a scatter of {tau:.2g} was added to each before weighting")
+        if curv is not None and curv.model == "quadratic" and curv.extra_scatter == 0:
+            statement += " (about the quadratic they do not)"
     return TrendAcrossRuns(of, quantity, against, pts, t, statement, skipped, tau,
                            warnings, notes, checks,
                            {"extra_scatter": tau, "weighted": weighted,
-                            "excess_scatter_test_level": EXCESS_SCATTER_LEVEL})
+                            "excess_scatter_test_level": EXCESS_SCATTER_LEVEL}, curv)
+
+
+def _damping_turnover(quantity: str, turn: dict, x: np.ndarray) -> bool:
+    """Whether a damping maximum lies inside the tested range or within 1.645 of its
+    stds beyond it: the damping levels off and falls, as it does before flutter."""
+    return bool(quantity == "zeta" and turn["kind"] == "maximum"
+                and turn["x"] - 1.645 * turn["x_std"] <= float(x.max()))
+
+
+def _curvature_note(curv: CurvatureTest, against: str) -> str:
+    ic = {k: ("undefined" if v is None else f"{v:.1f}") for k, v in curv.aicc.items()}
+    how = (f"with a scatter {curv.extra_scatter:.3g} added in quadrature to each run's std "
+           "(the quadratic's excess scatter)" if curv.extra_scatter > 0 else
+           "weighted by the runs' own stds" if math.isfinite(curv.reduced_chi2) else
+           "unweighted")
+    return (f"curvature test: a quadratic in {against} fitted beside the line, both {how}; "
+            f"AICc linear {ic['linear']}, quadratic {ic['quadratic']}: the {curv.model} is "
+            f"chosen; curvature {format_uncertain(curv.curvature, curv.curvature_std)} per "
+            f"unit squared (p = {curv.p_value:.2g}"
+            f"{', significant' if curv.significant else ''})")
+
+
+def _curved_statement(word: str, against: str, curv: CurvatureTest, x: np.ndarray) -> str:
+    turn = curv.turnover
+    how = (f"curvature {format_uncertain(curv.curvature, curv.curvature_std)} per unit "
+           f"squared, p = {curv.p_value:.2g}; a quadratic preferred to the straight line by "
+           f"AICc, {curv.aicc['quadratic']:.1f} against {curv.aicc['linear']:.1f}")
+    if turn is None:
+        return f"the {word} curves with {against} ({how})"
+    at = f"{against} ≈ {format_uncertain(turn['x'], turn['x_std'])}"
+    up = turn["kind"] == "maximum"
+    if turn["within_data"]:
+        return (f"the {word} {'rises' if up else 'falls'} with {against} to a {turn['kind']} "
+                f"at {at} and {'falls' if up else 'rises'} beyond it ({how})")
+    beyond = turn["x"] > x.max()
+    way = "rises" if up == beyond else "falls"
+    shape = ("levelling off towards" if beyond else "ever faster away from")
+    where = "above" if beyond else "below"
+    return (f"the {word} {way} with {against}, {shape} a {turn['kind']} at {at}, "
+            f"{where} the tested range ({how})")
+
+
+def _turnover_warning(word: str, against: str, turn: dict, x: np.ndarray) -> str:
+    at = f"{against} ≈ {format_uncertain(turn['x'], turn['x_std'])}"
+    tail = ("the trend that precedes flutter; the straight-line slope does not describe it")
+    if turn["within_data"]:
+        return f"the {word} turns over at {at} and falls at the highest tested points — {tail}"
+    if turn["x"] > x.max():
+        return (f"the {word} levels off towards a maximum at {at}, at or just beyond the "
+                f"highest tested {against} {x.max():g} — {tail}")
+    return (f"the {word} falls ever faster with {against} (the maximum of its quadratic, "
+            f"{at}, lies below the tested range) — {tail}")
 
 
 def _trend_commentary(x, y, sig, t: TrendResult, tau: float, weighted: bool):
@@ -742,8 +838,9 @@ def _trend_commentary(x, y, sig, t: TrendResult, tau: float, weighted: bool):
     return notes, warnings, checks
 
 
-def _extra_scatter(x: np.ndarray, y: np.ndarray, sigma: np.ndarray) -> float:
-    """Scatter ``tau`` to add to each run's sigma when the line does not fit within them.
+def _extra_scatter(x: np.ndarray, y: np.ndarray, sigma: np.ndarray, degree: int = 1) -> float:
+    """Scatter ``tau`` to add to each run's sigma when the line (or the polynomial of
+    ``degree``) does not fit within them.
 
     Weighting by the runs' own sigmas alone lets the most precise run pin the
     line when the points scatter about it by more than those sigmas (a
@@ -755,16 +852,13 @@ def _extra_scatter(x: np.ndarray, y: np.ndarray, sigma: np.ndarray) -> float:
     from scipy import stats
 
     n = x.size
-    if n < 3:
+    if n < degree + 2:
         return 0.0
-    X = np.column_stack([np.ones_like(x), x])
 
     def chi2(tau: float) -> float:
-        w = 1.0 / (sigma ** 2 + tau ** 2)
-        beta = np.linalg.solve((X.T * w) @ X, (X.T * w) @ y)
-        return float(np.sum(w * (y - X @ beta) ** 2))
+        return _poly_wls(x, y, np.sqrt(sigma ** 2 + tau ** 2), degree)["chi2"]
 
-    dof = n - 2
+    dof = n - degree - 1
     if dof < 1 or stats.chi2.sf(chi2(0.0), dof) > EXCESS_SCATTER_LEVEL:
         return 0.0
     lo, hi = 0.0, float(np.ptp(y)) + float(sigma.max())
@@ -772,6 +866,167 @@ def _extra_scatter(x: np.ndarray, y: np.ndarray, sigma: np.ndarray) -> float:
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if chi2(mid) > dof else (lo, mid)
     return 0.5 * (lo + hi)
+
+
+#: A quadratic is fitted beside the line from this many distinct tag values on.
+CURVATURE_MIN_DISTINCT = 4
+
+
+@dataclass(eq=False)
+class CurvatureTest:
+    """The quadratic ``y = c0 + c1 x + c2 x^2`` fitted beside the straight line, and the
+    choice between the two by AICc (:func:`curvature_test`).
+
+    Attributes
+    ----------
+    model : str
+        ``"linear"`` or ``"quadratic"``: the one of lower AICc.
+    aicc : dict
+        ``{"linear": ..., "quadratic": ...}`` (None where undefined: 4 points).
+    coefficients, coefficients_std : ndarray
+        Of the quadratic, ascending powers of ``x``; stds that cover as the line's
+        do (Student t, ``n - 3`` dof, where the scale comes from the residuals).
+    covariance : ndarray
+        Of the coefficients (standard errors squared).
+    curvature, curvature_std : float
+        ``c2`` and its std.
+    p_value : float
+        Two-sided, of ``c2 == 0``; ``significant`` when below ``1 - confidence``.
+    extra_scatter : float
+        ``tau`` added in quadrature to each run's sigma so that the quadratic fits
+        (0 where it fits within them); both models are weighted with it.
+    reduced_chi2 : float
+        Of the quadratic with ``tau`` added (1 where ``tau > 0``; nan unweighted).
+    turnover : dict or None
+        Where the quadratic is chosen: its extremum ``{x, x_std, y, y_std, kind,
+        within_data}`` (``kind`` ``"maximum"`` or ``"minimum"``; ``within_data``:
+        between the lowest and highest tag value).
+    line_x, line_y, band_lower, band_upper : ndarray
+        The quadratic and the confidence band of its mean on a grid (the data's
+        range, stretched to a turnover within half that range of it).
+    """
+
+    model: str
+    aicc: dict
+    coefficients: np.ndarray
+    coefficients_std: np.ndarray
+    covariance: np.ndarray
+    curvature: float
+    curvature_std: float
+    p_value: float
+    significant: bool
+    confidence: float
+    extra_scatter: float
+    reduced_chi2: float
+    student: bool
+    dof: int
+    turnover: dict | None
+    line_x: np.ndarray = field(repr=False)
+    line_y: np.ndarray = field(repr=False)
+    band_lower: np.ndarray = field(repr=False)
+    band_upper: np.ndarray = field(repr=False)
+
+    def summary(self) -> dict:
+        """JSON-ready: the choice, the curvature, the turnover and the quadratic."""
+        return {"model": self.model, "aicc": dict(self.aicc),
+                "curvature": self.curvature, "curvature_std": self.curvature_std,
+                "curvature_p_value": self.p_value, "curvature_significant": self.significant,
+                "turnover": dict(self.turnover) if self.turnover else None,
+                "quadratic": {"coefficients": [float(c) for c in self.coefficients],
+                              "coefficients_std": [float(c) for c in self.coefficients_std],
+                              "extra_scatter": self.extra_scatter,
+                              "reduced_chi2": (self.reduced_chi2
+                                               if math.isfinite(self.reduced_chi2) else None),
+                              "dof": self.dof}}
+
+
+def curvature_test(x: Any, y: Any, sigma: Any = None, *,
+                   confidence: float = 0.95) -> CurvatureTest | None:
+    """Is the trend curved? A weighted quadratic beside the line, chosen between by AICc.
+
+    Both are fitted with weights ``1/(sigma^2 + tau^2)``, ``tau`` the scatter
+    the quadratic (the larger model) leaves beyond the runs' sigmas (as the
+    line's extra scatter, :func:`_extra_scatter`), and ranked by
+    :func:`sysid.goodness.aicc` with the quadratic's overdispersion as
+    ``c_hat`` -- the model choice of the flutter damping extrapolation. With
+    six points the quadratic wins when the curvature is about 3.2 of its
+    standard errors from zero; with five, 4.5; with four its AICc is
+    undefined and the line is kept.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Tag values and estimates (finite).
+    sigma : array_like, optional
+        1-sigma uncertainty of each ``y``; without it (or with any missing)
+        unweighted, the scale from the residuals.
+    confidence : float
+        Level of the band and of ``significant``.
+
+    Returns
+    -------
+    CurvatureTest or None
+        None with fewer than 4 distinct ``x`` values.
+
+    Examples
+    --------
+    >>> x = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
+    >>> y = [0.010, 0.0172, 0.0208, 0.0208, 0.0172, 0.010]
+    >>> c = curvature_test(x, y, [2e-4] * 6)
+    >>> c.model, c.turnover["kind"], round(c.turnover["x"], 2)
+    ('quadratic', 'maximum', 0.5)
+    """
+    from scipy import stats
+
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    if np.unique(x).size < CURVATURE_MIN_DISTINCT or x.size < 4:
+        return None
+    sig = None if sigma is None else np.asarray(sigma, dtype=float).ravel() * np.ones_like(x)
+    weighted = sig is not None and bool(np.all(np.isfinite(sig) & (sig > 0)))
+    tau = _extra_scatter(x, y, sig, degree=2) if weighted else 0.0
+    s_tot = np.sqrt(sig ** 2 + tau ** 2) if weighted else None
+    quad, line = _poly_wls(x, y, s_tot, 2), _poly_wls(x, y, s_tot, 1)
+    red = quad["reduced_chi2"]
+    c_hat = (max(1.0, red) if weighted else red) if red > 0 else 1.0
+    ic = {"linear": aicc(line["chi2"], 2, x.size, c_hat),
+          "quadratic": aicc(quad["chi2"], 3, x.size, c_hat)}
+    quadratic = None not in ic.values() and ic["quadratic"] < ic["linear"]
+    student = not weighted or tau > 0
+    dof = quad["dof"]
+    c, cov = quad["coef"], quad["cov"]
+    se = np.sqrt(np.diag(cov))
+    factor = _t_factor(dof) if student else 1.0
+    dist = stats.t(dof) if student else stats.norm()
+    p = float(2.0 * dist.sf(abs(c[2]) / se[2])) if se[2] > 0 else 0.0
+    turnover = _extremum(c, cov, factor, x) if quadratic and c[2] != 0 else None
+    lo, hi = float(x.min()), float(x.max())
+    if turnover and lo - 0.5 * (hi - lo) <= turnover["x"] <= hi + 0.5 * (hi - lo):
+        lo, hi = min(lo, turnover["x"]), max(hi, turnover["x"])
+    G = np.vander(np.linspace(lo, hi, 60), 3, increasing=True)
+    curve = G @ c
+    half = float(dist.ppf(0.5 + confidence / 2.0)) * np.sqrt(
+        np.maximum(np.einsum("ij,jk,ik->i", G, cov, G), 0.0))
+    return CurvatureTest(
+        model="quadratic" if quadratic else "linear", aicc=ic, coefficients=c,
+        coefficients_std=se * factor, covariance=cov, curvature=float(c[2]),
+        curvature_std=float(se[2] * factor), p_value=p,
+        significant=bool(p < 1.0 - confidence), confidence=float(confidence),
+        extra_scatter=float(tau), reduced_chi2=float(red) if weighted else math.nan,
+        student=bool(student), dof=int(dof), turnover=turnover, line_x=G[:, 1],
+        line_y=curve, band_lower=curve - half, band_upper=curve + half)
+
+
+def _extremum(c: np.ndarray, cov: np.ndarray, factor: float, x: np.ndarray) -> dict:
+    """Vertex of ``c0 + c1 x + c2 x^2`` with stds by first-order propagation."""
+    xe = -c[1] / (2.0 * c[2])
+    gx = np.array([0.0, -1.0 / (2.0 * c[2]), c[1] / (2.0 * c[2] ** 2)])
+    gy = np.array([1.0, -c[1] / (2.0 * c[2]), c[1] ** 2 / (4.0 * c[2] ** 2)])
+    return {"x": float(xe), "x_std": float(factor * math.sqrt(max(gx @ cov @ gx, 0.0))),
+            "y": float(c[0] - c[1] ** 2 / (4.0 * c[2])),
+            "y_std": float(factor * math.sqrt(max(gy @ cov @ gy, 0.0))),
+            "kind": "maximum" if c[2] < 0 else "minimum",
+            "within_data": bool(x.min() <= xe <= x.max())}
 
 
 # ---------------------------------------------------------------- compare

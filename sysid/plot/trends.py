@@ -23,18 +23,23 @@ def _ax(ax, figsize=(6, 4)):
     return ax.figure, ax
 
 
-def plot_trend(result: Any, ax=None) -> Plot:
-    """Points with 1-sigma error bars, the fitted line and its confidence band.
+def plot_trend(result: Any, ax=None, quadratic: Any = None) -> Plot:
+    """Points with 1-sigma error bars, the fitted line and its confidence band; where the
+    curvature test chose the quadratic, it too with its band, and its turnover marked.
 
     Parameters
     ----------
     result : sysid.estimate.trends.TrendResult
     ax : matplotlib Axes, optional
+    quadratic : sysid.estimate.trends.CurvatureTest, optional
+        Drawn when its ``model`` is ``"quadratic"``.
 
     Returns
     -------
     Plot
-        ``artists``: ``points`` (ErrorbarContainer), ``line``, ``band``.
+        ``artists``: ``points`` (ErrorbarContainer), ``line``, ``band``; with the
+        quadratic also ``quadratic``, ``quadratic_band`` and, where it has one,
+        ``turnover`` (ErrorbarContainer: the extremum with its ±1σ in x and y).
     """
     fig, ax = _ax(ax)
     yerr = np.where(np.isfinite(result.sigma), result.sigma, 0.0)
@@ -45,6 +50,18 @@ def plot_trend(result: Any, ax=None) -> Plot:
         "band": ax.fill_between(result.line_x, result.band_lower, result.band_upper, alpha=0.2,
                                 label=f"{100 * result.confidence:g}% confidence"),
     }
+    if quadratic is not None and quadratic.model == "quadratic":
+        art["quadratic"] = ax.plot(quadratic.line_x, quadratic.line_y, "--", color="C3",
+                                   label=f"quadratic (AICc), curvature "
+                                         f"{quadratic.curvature:.3g}")[0]
+        art["quadratic_band"] = ax.fill_between(quadratic.line_x, quadratic.band_lower,
+                                                quadratic.band_upper, color="C3", alpha=0.12)
+        turn = quadratic.turnover
+        if turn is not None:
+            art["turnover"] = ax.errorbar(
+                [turn["x"]], [turn["y"]], xerr=[turn["x_std"]], yerr=[turn["y_std"]],
+                fmt="*", ms=12, color="C3", capsize=3,
+                label=label(f"{turn['kind']} at {result.x_name} = {turn['x']:.3g}"))
     ax.set_xlabel(label(result.x_name))
     ax.set_ylabel(label(result.y_name))
     ax.legend(fontsize="small")
