@@ -753,11 +753,17 @@ def trends(upstream: Sequence[Mapping], tags: Mapping, *, quantity: str = "zeta"
                             "excess_scatter_test_level": EXCESS_SCATTER_LEVEL}, curv)
 
 
+def _last_step(x: np.ndarray) -> float:
+    top = np.unique(x)[-2:]
+    return float(top[1] - top[0])
+
+
 def _damping_turnover(quantity: str, turn: dict, x: np.ndarray) -> bool:
-    """Whether a damping maximum lies inside the tested range or within 1.645 of its
-    stds beyond it: the damping levels off and falls, as it does before flutter."""
+    """Whether a damping maximum lies inside the tested range or less than one step (the
+    last one taken) beyond it: the damping levels off and falls, as it does before
+    flutter, at the points tested or at the next step."""
     return bool(quantity == "zeta" and turn["kind"] == "maximum"
-                and turn["x"] - 1.645 * turn["x_std"] <= float(x.max()))
+                and turn["x"] <= float(x.max()) + _last_step(x))
 
 
 def _curvature_note(curv: CurvatureTest, against: str) -> str:
@@ -799,8 +805,9 @@ def _turnover_warning(word: str, against: str, turn: dict, x: np.ndarray) -> str
     if turn["within_data"]:
         return f"the {word} turns over at {at} and falls at the highest tested points — {tail}"
     if turn["x"] > x.max():
-        return (f"the {word} levels off towards a maximum at {at}, at or just beyond the "
-                f"highest tested {against} {x.max():g} — {tail}")
+        return (f"the {word} levels off towards a maximum at {at}, less than one step "
+                f"({_last_step(x):.3g}) beyond the highest tested {against} {x.max():.4g}: the "
+                f"next step may be past it — {tail}")
     return (f"the {word} falls ever faster with {against} (the maximum of its quadratic, "
             f"{at}, lies below the tested range) — {tail}")
 
@@ -885,7 +892,9 @@ class CurvatureTest:
         ``{"linear": ..., "quadratic": ...}`` (None where undefined: 4 points).
     coefficients, coefficients_std : ndarray
         Of the quadratic, ascending powers of ``x``; stds that cover as the line's
-        do (Student t, ``n - 3`` dof, where the scale comes from the residuals).
+        do: Student t (``n - 3`` dof) where the scale comes from the residuals
+        (unweighted, ``tau > 0``, or a reduced chi-square above 1 that scales the
+        covariance), the standard errors where the runs' sigmas explain the scatter.
     covariance : ndarray
         Of the coefficients (standard errors squared).
     curvature, curvature_std : float
@@ -992,7 +1001,7 @@ def curvature_test(x: Any, y: Any, sigma: Any = None, *,
     ic = {"linear": aicc(line["chi2"], 2, x.size, c_hat),
           "quadratic": aicc(quad["chi2"], 3, x.size, c_hat)}
     quadratic = None not in ic.values() and ic["quadratic"] < ic["linear"]
-    student = not weighted or tau > 0
+    student = not weighted or tau > 0 or red > 1
     dof = quad["dof"]
     c, cov = quad["coef"], quad["cov"]
     se = np.sqrt(np.diag(cov))

@@ -5,6 +5,10 @@ results shaped as the log decrement's JSON.
 Each draw: new true line (or group means), 4-8 runs at new tag values, per-run σ
 spread over a factor 4; in half the draws the σ are right, in the other half the runs
 scatter 1-4 times more than their σ say (an unmodelled condition: excess scatter).
+
+The curvature draws (``curvature_rows``, their own random stream so the draws above do
+not move): a new true quadratic (curvature of either sign or none), 5-8 runs at distinct
+tag values, the same σ and excess scatter; the quadratic's ``curvature`` ± its σ.
 """
 
 from __future__ import annotations
@@ -63,10 +67,27 @@ def _compare_draw(rng) -> dict:
             "estimate": s["difference"], "std": std}
 
 
+def _curvature_draw(rng) -> dict:
+    n = int(rng.integers(5, 9))
+    x = np.sort(rng.choice(np.arange(0.0, 1.01, 0.1), n, replace=False))
+    c = np.array([rng.uniform(0.005, 0.02), rng.uniform(-0.02, 0.05), rng.uniform(-0.04, 0.02)])
+    sig, spread = _scatter(rng, n)
+    y = c[0] + c[1] * x + c[2] * x ** 2 + spread * rng.standard_normal(n)
+    s = trends(_upstream(y, sig), {f"r{k}": {"q": v} for k, v in enumerate(x)},
+               against="q").summary()
+    return {"estimator": "trend", "parameter": "curvature", "truth": float(c[2]),
+            "estimate": s["curvature"], "std": s["curvature_std"]}
+
+
+def curvature_rows(n_draws: int, seed: int) -> list[dict]:
+    rng = np.random.default_rng([seed, 2])
+    return [_curvature_draw(rng) for _ in range(n_draws)]
+
+
 def run(n_draws: int, seed: int) -> list[dict]:
     rng = np.random.default_rng(seed)
     rows = []
     for _ in range(n_draws):
         rows.append(_trend_draw(rng))
         rows.append(_compare_draw(rng))
-    return rows
+    return rows + curvature_rows(n_draws, seed)
