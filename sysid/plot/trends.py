@@ -38,8 +38,9 @@ def plot_trend(result: Any, ax=None, quadratic: Any = None) -> Plot:
     -------
     Plot
         ``artists``: ``points`` (ErrorbarContainer), ``line``, ``band``; with the
-        quadratic also ``quadratic``, ``quadratic_band`` and, where it has one,
-        ``turnover`` (ErrorbarContainer: the extremum with its ±1σ in x and y).
+        quadratic also ``quadratic``, ``quadratic_band`` and, where its extremum lies on
+        the drawn curve, ``turnover`` (ErrorbarContainer: the extremum with its ±1σ in x
+        and y).
     """
     fig, ax = _ax(ax)
     yerr = np.where(np.isfinite(result.sigma), result.sigma, 0.0)
@@ -57,7 +58,8 @@ def plot_trend(result: Any, ax=None, quadratic: Any = None) -> Plot:
         art["quadratic_band"] = ax.fill_between(quadratic.line_x, quadratic.band_lower,
                                                 quadratic.band_upper, color="C3", alpha=0.12)
         turn = quadratic.turnover
-        if turn is not None:
+        # a vertex far off the drawn curve (beyond half the data's range) is not marked
+        if turn is not None and quadratic.line_x[0] <= turn["x"] <= quadratic.line_x[-1]:
             art["turnover"] = ax.errorbar(
                 [turn["x"]], [turn["y"]], xerr=[turn["x_std"]], yerr=[turn["y_std"]],
                 fmt="*", ms=12, color="C3", capsize=3,

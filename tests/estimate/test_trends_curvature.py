@@ -199,3 +199,14 @@ def test_maximum_within_one_step_beyond_the_range_warns_and_a_far_one_does_not()
                    against="q_frac").summary()
         far += bool(s["warnings"])
     assert near >= 40 and far == 0
+
+
+def test_a_vertex_far_off_the_data_is_not_marked():
+    r = trends(_upstream(*_draw(13, (1.42, -0.06, -0.035)), "freq_hz"), _tags(Q),
+               quantity="freq_hz", against="q_frac")
+    assert r.quadratic.model == "quadratic" and r.quadratic.turnover["x"] < -0.5
+    p = r.plot()
+    try:
+        assert "quadratic" in p.artists and "turnover" not in p.artists
+    finally:
+        plt.close(p.figure)
