@@ -72,7 +72,8 @@ def _add_warnings(sec: Section, outcomes: Sequence[Mapping]) -> None:
 
 def _verdict_section(camp, outcomes: list, results: list, checks: Sequence[Mapping]) -> Section:
     """The box the report opens with: go or stop for the next step (the types that judge
-    one, the flutter envelope), then what failed and how many warnings were given."""
+    one, the flutter envelope), what the others flag (a damping trend that turns over),
+    then what failed and how many warnings were given."""
     from ..analyses import get
 
     verdicts = [v for o, r in zip(outcomes, results) if r is not None
@@ -80,7 +81,8 @@ def _verdict_section(camp, outcomes: list, results: list, checks: Sequence[Mappi
     n_failed = sum(o["error"] is not None for o in outcomes)
     n_warn = len(_warning_rows(outcomes)) + sum("warning" in c for c in checks)
     stop = any(v["stop"] for v in verdicts)
-    head = ("; ".join(v["headline"] for v in verdicts) if verdicts else
+    heads = [v["headline"] for v in verdicts if v["headline"]]  # a flag alone has none
+    head = ("; ".join(heads) if heads else
             "No analysis of this campaign judges a next step (a flutter analysis does).")
     sec = Section("Verdict", head, kind="verdict stop" if stop else "verdict")
     for v in verdicts:
@@ -114,9 +116,16 @@ def _damping_trend_rows(outcomes: list, results: list) -> list[dict]:
             continue
         reading = ("no significant trend" if not s.get("significant")
                    else "rises" if s["slope"] > 0 else "FALLS")
+        turn = s.get("turnover")
+        if turn and turn.get("precedes_flutter"):
+            reading = (f"TURNS OVER at {s.get('against', 'x')} ≈ "
+                       f"{format_uncertain(turn['x'], turn.get('x_std'))}")
+        f = s.get("freq_hz")
         rows.append({"trend": o["analysis"], "of": s.get("of", ""),
+                     "mode": "" if f is None else f"{f:.4g} Hz",
                      "against": s.get("against", ""),
                      "slope": format_uncertain(s["slope"], s.get("slope_std")),
+                     "shape": s.get("model", "linear"),
                      "reading": reading, "runs": s.get("n", "")})
     return rows
 
