@@ -517,6 +517,8 @@ ANALYSES = [
     {"id": "bending-modes", "type": "tfest",
      "runs": [f"ail-sweep-q{k:02d}" for k in (0, 2, 4, 6, 8, 10)],
      "input": "aileron_out", "output": "strain", "poles": 4, "zeros": 2, "band": [0.2, 4.0]},
+    {"id": "bending-damping-trend", "type": "trends", "of": "bending-modes",
+     "quantity": "zeta", "near_hz": 1.42, "against": "q_frac"},
     {"id": "turbulence-modes", "type": "oma", "select": {"excitation": "turbulence"},
      "channel": ["acc_fwd", "acc_aft", "strain"], "band": [6.0, 15.0]},
     {"id": "bending2-damping-trend", "type": "trends", "of": "turbulence-modes",

@@ -1227,8 +1227,9 @@ def _unsupported_modes(modes: list, f_lo: float, f_hi: float, what: str) -> list
                        "not read it as a mode (fewer poles, or a wider band)")
         elif z is not None and zs is not None and math.isfinite(zs) and abs(z) < zs:
             out.append(f"{what}: the pole pair at {text} has a damping ratio "
-                       f"{format_uncertain(z, zs)} not distinguishable from zero: a pair "
-                       "fitting a ripple of the residual rather than a mode (fewer poles)")
+                       f"{format_uncertain(z, zs)} not distinguishable from zero: the data "
+                       "hardly determine this pair (a weakly excited mode, or a ripple of "
+                       "the residual); do not read its damping")
     return out
 
 

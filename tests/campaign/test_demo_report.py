@@ -244,6 +244,23 @@ def test_report_opens_with_the_verdict_box(demo):
         reading = ("rises" if trend["slope"] > 0 else "FALLS") if trend["significant"] \
             else "no significant trend"
         assert re.search(rf"<tr><td>{name}</td>.*?<td>{reading}</td>", box), name
+    # the first bending's damping (sweeps up to q 1.0) turns over before flutter, as in
+    # truth (its maximum at q_frac 0.75): the box says so
+    assert re.search(r"<tr><td>bending-damping-trend</td>.*?<td>TURNS OVER at q_frac", box)
+
+
+def test_demo_bending_damping_turnover_where_the_truth_has_it(demo):
+    camp = demo["root"] / "experiments" / "demo"
+    truth = json.loads((camp / "truth.json").read_text())["flutter"]["modes_vs_q"]
+    z = {r["q_frac"]: next(m["zeta"] for m in r["modes"] if m["name"] == "bending1")
+         for r in truth if r["q_frac"] <= 1.0 + 1e-9}
+    q_max = max(z, key=z.get)                                   # 0.75 on a 0.05 grid
+    res = json.loads((camp / "results" / "bending-damping-trend" / "all" /
+                      "summary.json").read_text())["result"]
+    assert res["model"] == "quadratic" and res["turnover"]["kind"] == "maximum"
+    t = res["turnover"]
+    assert abs(t["x"] - q_max) <= 2 * t["x_std"] + 0.05, (t, q_max)
+    assert any("turns over" in w for w in res["warnings"])
 
 
 def test_demo_second_bending_damping_from_turbulence_runs(demo):
