@@ -135,7 +135,7 @@ def _read_raw(campaign: Path, run: dict) -> tuple[dict, float]:
 def test_manifest_parses_and_every_file_exists(campaign, manifest):
     assert manifest["name"] == "demo"
     ids = [r["id"] for r in manifest["runs"]]
-    assert len(ids) == len(set(ids)) == 36
+    assert len(ids) == len(set(ids)) == 38
     for r in manifest["runs"]:
         assert re.fullmatch(r"[a-z0-9]+(-[a-z0-9]+)*", r["id"]), r["id"]
         assert set(r) <= {"id", "file", "kind", "fs", "channels", "tags", "description"}, r["id"]
@@ -229,7 +229,7 @@ def test_same_seed_same_bytes_other_seed_other_noise(campaign, tmp_path):
     for rel in files:
         assert (campaign / rel).read_bytes() == (again / rel).read_bytes(), rel
     total = sum((campaign / rel).stat().st_size for rel in files)
-    assert total < 42e6
+    assert total < 44e6          # 20-minute turbulence runs and four gust runs included
     other = write_demo(tmp_path / "c", seed=SEED + 1)
     rel = Path("raw/servo_sweep.csv")
     assert (campaign / rel).read_bytes() != (other / rel).read_bytes()

@@ -503,6 +503,9 @@ class Context:
     tags: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     root: Path | None = None
     runs: Sequence[str] = ()
+    #: results of the analyses its ``of`` names, for a type on runs that also reads one
+    #: (``{run, analysis, result}``; a greybox vane column reads the fitted model)
+    upstream: Sequence[Mapping[str, Any]] = ()
 
     def record(self, run_id: str):
         if self.records is None:

@@ -20,9 +20,20 @@ class GreyboxAnalysis(AnalysisType):
         Key("fmax", BAND[1].types, doc="Upper edge of the band in Hz."),
         Key("new_input", (str,), kind="channel", metavar="NAME",
             doc="Fit only the B column of this new input (a channel of the runs, e.g. "
-                "gust_vane) with the rest of MODEL.toml fixed: give the fitted model."))
+                "gust_vane) with the rest of MODEL.toml fixed: give the fitted model."),
+        Key("of", (str,), kind="analysis", cli=False,
+            doc="With new_input, in a campaign: the greybox analysis whose fitted A, B, C, D "
+                "are the fixed model (MODEL.toml gives its structure)."),
+        Key("validate", (str,), kind="run", cli=False,
+            doc="With new_input: a run not used for the fit, carrying the new input; the "
+                "model with the fitted column is simulated on it (time-domain fit %)."))
     per_run = False
-    captions = {"figure": "measured, prior and adjusted FRFs"}
+    of_types = ("greybox",)
+    captions = {"figure": "measured, prior and adjusted FRFs",
+                "time_history": "gust runs: measured outputs and the model with the fitted "
+                                "input column (the rest of the model fixed)",
+                "column_frf": "FRFs from the new input: measured (Welch H1) and the model "
+                              "with the fitted column"}
     command = Command(
         "greybox", """Adjust the free entries of a grey-box state-space MODEL.toml to sweep RUNs.
 
@@ -50,12 +61,41 @@ class GreyboxAnalysis(AnalysisType):
         from ..fit.greybox import fit_greybox, fit_input_column
 
         if p.get("new_input"):
-            # the model file is fixed as given: the campaign names the fitted model
-            # (the upstream adjustment's ``--out``, or a file written from it)
-            return fit_input_column(ctx.model(p["model"]), list(recs), p["new_input"],
-                                    hold=p["hold"])
+            # the model is fixed: the file as given (the CLI: the adjustment's --out), or
+            # in a campaign the fitted A, B, C, D of the greybox analysis 'of' names
+            model, fixed = ctx.model(p["model"]), None
+            if p.get("of"):
+                model, fixed = _fitted_model(model, ctx.upstream, p["of"])
+            res = fit_input_column(model, list(recs), p["new_input"], hold=p["hold"],
+                                   fixed_uncertainty=fixed)
+            if p.get("validate"):
+                rec = ctx.record(p["validate"])
+                if not rec.id:
+                    rec.id = p["validate"]
+                res.params["validation"] = {"run": p["validate"],
+                                            "fit_percent": res.validate([rec])}
+            return res
         return fit_greybox(ctx.model(p["model"]), list(recs), fmin=p["fmin"],
                            fmax=p["fmax"], hold=p["hold"])
+
+    def check_resolved(self, p, runs, where):
+        from ..errors import ManifestError
+
+        for k in ("of", "validate"):
+            if p.get(k) is not None and not p.get("new_input"):
+                raise ManifestError(f"{where}: key {k!r} goes with 'new_input' (a B column "
+                                    "fitted with the rest of a fitted model fixed)")
+
+    def extra_runs(self, p):
+        return [p["validate"]] if p.get("validate") else []
+
+    def figures(self, res):
+        if hasattr(res, "column"):
+            from ..plot.greybox import plot_input_column_frf
+
+            return [("time_history", res.plot().figure),
+                    ("column_frf", plot_input_column_frf(res).figure)]
+        return super().figures(res)
 
     def rows(self, res, run, where):
         r = res.summary()
@@ -160,3 +200,27 @@ class GreyboxAnalysis(AnalysisType):
 
 
 register(GreyboxAnalysis())
+
+
+def _fitted_model(structure, upstream, of: str):
+    """The model file's structure with the fitted A, B, C, D of the analysis ``of``, and
+    that fit's parameter covariance (``{entries, covariance}``, None where not stored)."""
+    import numpy as np
+
+    from ..errors import EstimationError
+
+    fitted = [u for u in upstream if u.get("analysis") == of]
+    res = fitted[0].get("result") if fitted else None
+    if res is None or "A" not in res:
+        raise EstimationError(f"analysis {of!r} gave no fitted model (it failed or is not "
+                              "a model adjustment): the input column needs it")
+    for k in ("states", "inputs", "outputs"):
+        if list(res.get(k) or []) != list(getattr(structure, k)):
+            raise EstimationError(f"the fitted model of {of!r} has {k} {res.get(k)}, the "
+                                  f"model file {list(getattr(structure, k))}")
+    model = structure.replace(**{k: np.asarray(res[k], dtype=float) for k in "ABCD"})
+    pars = res.get("parameters") or []
+    fixed = None
+    if res.get("covariance") is not None and all("entries" in q for q in pars):
+        fixed = {"entries": [q["entries"] for q in pars], "covariance": res["covariance"]}
+    return model, fixed

@@ -277,19 +277,25 @@ def _process_pool(jobs: int):
 # --------------------------------------------------------------------------
 def _read_inputs(task: dict, type_spec) -> Any:
     from ..io import read
-    from .cache import read_summary
 
     if type_spec.uses == "results":
-        ups = []
-        for run, folder in task["upstream"]:
-            s = read_summary(folder)
-            ups.append({"run": run, "analysis": Path(folder).parent.name,
-                        "result": None if s is None else s.get("result")})
-        return ups
+        return _upstream_results(task)
     if type_spec.per_run:
         r = task["run"]
         return read(task["run_paths"][r], allow_nan=task["allow_nan"][r])
     return [read(task["run_paths"][r], allow_nan=task["allow_nan"][r]) for r in task["runs"]]
+
+
+def _upstream_results(task: dict) -> list[dict]:
+    """``{run, analysis, result}`` of each result the task reads (None: it failed)."""
+    from .cache import read_summary
+
+    ups = []
+    for run, folder in task["upstream"]:
+        s = read_summary(folder)
+        ups.append({"run": run, "analysis": Path(folder).parent.name,
+                    "result": None if s is None else s.get("result")})
+    return ups
 
 
 def execute_task(task: dict) -> dict:
@@ -326,7 +332,9 @@ def execute_task(task: dict) -> dict:
         inputs = _read_inputs(task, spec)
         ctx = Context(records=lambda r: read(task["run_paths"][r], allow_nan=task["allow_nan"][r]),
                       files={k: v for k, v in task["files"].items()}, tags=task["tags"],
-                      root=None, runs=tuple(task["runs"]))
+                      root=None, runs=tuple(task["runs"]),
+                      upstream=(_upstream_results(task) if spec.uses == "runs"
+                                and task["upstream"] else ()))
         result = analyse(task["type"], inputs, task["params"], context=ctx)
         summary = result.summary()
         summary = json.loads(json.dumps(summary, default=json_default))

@@ -386,7 +386,8 @@ def resolve_analyses(camp: Campaign, docs: Any, src: Path) -> list[AnalysisSpec]
                                                           "description")}
         params = analyses.options(t, given, where=where)
         of: tuple = ()
-        if atype.uses == "results":
+        # a type on runs may read one other analysis's result too (its optional 'of')
+        if atype.uses == "results" or params.get("of") is not None:
             of = tuple(params["of"]) if isinstance(params["of"], list) else (params["of"],)
             for up in of:
                 if up not in ids:

@@ -82,8 +82,13 @@ def plan(camp, runs: Mapping[str, Mapping[str, Any]]) -> list[Task]:
                 key = task_key(a.type, a.params, [runs[r] for r in inputs], file_keys, [])
                 out.append(_task(camp, a, rid, inputs, key, runs, files))
         else:
-            key = task_key(a.type, a.params, [runs[r] for r in a.runs], file_keys, [])
-            out.append(_task(camp, a, None, list(a.runs), key, runs, files))
+            ups = [u for up in a.of for u in by_analysis[up]]   # an optional 'of'
+            inputs = list(dict.fromkeys([*a.runs, *spec.extra_runs(a.params)]))
+            key = task_key(a.type, a.params, [runs[r] for r in inputs], file_keys,
+                           [u.key for u in ups])
+            out.append(_task(camp, a, None, inputs, key, runs, files,
+                             upstream=tuple((u.run or ALL, u.folder) for u in ups),
+                             deps=tuple(u.key for u in ups)))
         by_analysis[a.id] = out
         tasks.extend(out)
     return tasks

@@ -266,8 +266,10 @@ def _tunnel_runs(article: AeroelasticArticle, seed: int) -> list[_Run]:
                                f"raw/adjust_{surface}.{ext}", fmt, surface, amp, 0.6,
                                tags_extra={"purpose": "model adjustment"},
                                purpose="model adjustment"))
-    for q in (0.4, 0.8):
-        run_id = f"gust-q{int(round(q * 10)):02d}"
+    # gust runs: at q 0.4 and 0.8, and two at the model adjustment's q 0.6 (the vane
+    # column is fitted to one, the other is left for validation)
+    for q, run_id in ((0.4, "gust-q04"), (0.8, "gust-q08"), (0.6, "gust-q06"),
+                      (0.6, "gust-q06b")):
         rng = _rng(seed, run_id)
         n = int(60.0 * TUNNEL_FS)
         t = np.arange(n) / TUNNEL_FS
@@ -275,7 +277,7 @@ def _tunnel_runs(article: AeroelasticArticle, seed: int) -> list[_Run]:
         ch, units, roles = _tunnel_run(article, q, 60.0,
                                        {"gust_vane": sim.sampled(t, vane)}, rng)
         runs.append(_Run(
-            id=run_id, file=f"raw/gust_q{int(round(q * 10)):02d}.tsv", kind="gust",
+            id=run_id, file=f"raw/{run_id.replace('-', '_')}.tsv", kind="gust",
             fmt="tsv", fs=TUNNEL_FS, channels=ch, units=units, roles=roles,
             tags={"q_frac": q, "amplitude_deg": 3.0, "surface": "gust_vane"},
             truth={**_plant_truth(article, q), "input": "gust_vane",
@@ -519,6 +521,9 @@ ANALYSES = [
      "input": "aileron_out", "output": "strain", "poles": 4, "zeros": 2, "band": [0.2, 4.0]},
     {"id": "bending-damping-trend", "type": "trends", "of": "bending-modes",
      "quantity": "zeta", "near_hz": 1.42, "against": "q_frac"},
+    {"id": "vane-column", "type": "greybox", "runs": ["gust-q06"], "new_input": "gust_vane",
+     "model": "models/aeroelastic_initial.toml", "of": "model-adjustment",
+     "validate": "gust-q06b"},
     {"id": "turbulence-modes", "type": "oma", "select": {"excitation": "turbulence"},
      "channel": ["acc_fwd", "acc_aft", "strain"], "band": [6.0, 15.0]},
     {"id": "bending2-damping-trend", "type": "trends", "of": "turbulence-modes",
@@ -667,6 +672,10 @@ def _truth(seed: int, article: AeroelasticArticle, structure: WingStructure,
             "outputs": greybox_start["outputs"], "model_file": "models/aeroelastic_initial.toml",
             "true": greybox_truth,
             "start": {k: greybox_start[k] for k in ("A", "B", "C", "D")},
+            # the gust vane's column of B at the same q (fitted with the rest fixed)
+            "vane_column": dict(zip(article.STATES, np.asarray(
+                article.plant(greybox_start["q_frac"]).B)[:, article.INPUTS.index(
+                    "gust_vane")].tolist())),
         },
         "double_hit": double,
         "runs": {r.id: {"file": r.file, "kind": r.kind, "fs": r.fs,

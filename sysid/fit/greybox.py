@@ -785,6 +785,8 @@ class GreyboxResult(Result):
             "fit_percent_time_prior": self.fit_percent_time_prior,
             "modes": self.modes, "modes_prior": self.modes_prior,
             "parameters": self.parameters, "stages": self.stages, "params": self.params,
+            # in ``parameters`` order: what a fit that keeps this model fixed propagates
+            "covariance": np.asarray(self.covariance, dtype=float).tolist(),
             "warnings": list(self.warnings), "notes": list(self.notes), "checks": [],
         }
 
@@ -794,7 +796,8 @@ class GreyboxResult(Result):
 
         check_option("table", table, ("parameters", "modes", "fit"))
         if table == "parameters":
-            return pd.DataFrame(self.parameters).set_index("entry")
+            return (pd.DataFrame(self.parameters).drop(columns="entries", errors="ignore")
+                    .set_index("entry"))
         if table == "fit":
             rows = [{"pair": k, "fit_percent_prior": self.fit_percent_prior.get(k),
                      "fit_percent": v,
@@ -1169,6 +1172,8 @@ def _parameter_table(par, theta: np.ndarray, cov: np.ndarray) -> list[dict]:
             "entry": q.name, "prior": q.prior, "fitted": float(v),
             "change_pct": float(100 * (v / q.prior - 1)) if q.prior else math.nan,
             "std": float(sd) if np.isfinite(sd) else math.nan,
+            # (matrix, row, col, coef): the parameter adds coef * value to each entry
+            "entries": [[m, int(r), int(c), float(k)] for m, r, c, k in q.entries],
         })
     return parameters
 
@@ -1363,6 +1368,7 @@ class InputColumnResult(Result):
                 "fit_percent": dict(self.fit_percent),
                 "fit_percent_frf": {k: num(v) for k, v in self.fit_percent_frf.items()},
                 "B": self.model.B.tolist(), "params": self.params,
+                "validation": self.params.get("validation"),
                 "warnings": list(self.warnings), "notes": list(self.notes), "checks": []}
 
     def validate(self, runs: Sequence[Record], skip_s: float | None = None) -> dict[str, float]:
@@ -1412,6 +1418,7 @@ def fit_input_column(
     rows: Sequence[str] | None = None,
     hold: str = "foh",
     skip_s: float = 0.0,
+    fixed_uncertainty: Mapping[str, Any] | None = None,
 ) -> InputColumnResult:
     """Estimate the B column of an extra input (e.g. a gust vane) with A fixed.
 
@@ -1434,6 +1441,12 @@ def fit_input_column(
     hold : {"foh", "zoh"}
     skip_s : float
         Seconds at the start of each run left out of the residual.
+    fixed_uncertainty : mapping, optional
+        The uncertainty of the fixed part, as a model adjustment gives it:
+        ``{"entries": [[(matrix, row, col, coef), ...] per parameter], "covariance":
+        (K, K)}``. The column's σ then adds what that uncertainty moves it by
+        (first order: the column refitted with each parameter moved by its σ,
+        combined through the covariance), not only the noise of the gust runs.
 
     Returns
     -------
@@ -1466,6 +1479,21 @@ def fit_input_column(
     # what the column does not explain is mostly the unmeasured turbulence's
     # response: coloured, so the white-noise s^2 (M^T M)^-1 would be overconfident
     cov = Ninv @ _coloured_noise_information(M, resid, layout, Ninv) @ Ninv
+    notes_fixed = []
+    if fixed_uncertainty is not None:
+        extra = _fixed_part_covariance(model, runs, input, rows, hold, skip_s, b,
+                                       fixed_uncertainty)
+        if extra is not None:
+            noise_std = np.sqrt(np.clip(np.diag(cov), 0, None))
+            cov = cov + extra
+            share = float(np.max(np.sqrt(np.clip(np.diag(extra), 0, None))
+                                 / np.maximum(np.sqrt(np.diag(cov)), 1e-300)))
+            notes_fixed.append(
+                "the column's std adds the uncertainty of the fixed model (its parameter "
+                "covariance, propagated to first order) to the gust runs' noise "
+                f"(noise alone: {', '.join(f'{v:.3g}' for v in noise_std)}); the fixed "
+                f"model's uncertainty makes up to {100 * share ** 2:.0f}% of an entry's "
+                "variance")
     col = np.zeros(n)
     std = np.full(n, np.nan)
     for k, q in enumerate(par.parameters):
@@ -1478,7 +1506,7 @@ def fit_input_column(
     rows_used = [model.states[r] for r in free_rows]
     notes = [f"the rest of the model is fixed; {input} enters the equations of "
              f"{', '.join(rows_used)}" + (" (every state that is not a kinematic relation)"
-                                          if rows is None else "")]
+                                          if rows is None else "")] + notes_fixed
     warnings = [f"the fitted model's {pair} FRF fits the measured one only {v:.0f}% over "
                 "the coherent lines: the fixed part of the model may not hold at the gust "
                 "runs' condition" for pair, v in fits_frf.items() if math.isfinite(v) and v < 50]
@@ -1487,10 +1515,39 @@ def fit_input_column(
         measured=meas, simulated=sims,
         params={"hold": hold, "skip_s": skip_s, "rows": rows_used,
                 "runs": runs_info, "residual_std": math.sqrt(s2),
-                "output_units": {o: runs[0].unit(o) for o in model.outputs}},
+                "output_units": {o: runs[0].unit(o) for o in model.outputs},
+                "input_unit": runs[0].unit(input)},
         fit_percent_frf=fits_frf, frf_measured=frf_meas, frf_fitted=frf_fit,
         warnings=warnings, notes=notes,
     )
+
+
+def _fixed_part_covariance(model, runs, input, rows, hold, skip_s, b0, fixed):
+    """Covariance the fixed part's uncertainty adds to the column's parameters: the
+    column refitted with each fixed parameter moved by its std (J), then J Σ J^T."""
+    entries = fixed.get("entries") or []
+    cov = np.asarray(fixed.get("covariance") or [], dtype=float)
+    if not entries or cov.shape != (len(entries), len(entries)):
+        return None
+    std = np.sqrt(np.clip(np.diag(cov), 0, None))
+    J = np.zeros((b0.size, len(entries)))
+    mats = {"A": model.A, "B": model.B, "C": model.C, "D": model.D}
+    for i, (ents, sd) in enumerate(zip(entries, std)):
+        if not np.isfinite(sd) or sd == 0:
+            continue
+        moved = {k: v.copy() for k, v in mats.items()}
+        for m, r, c, k in ents:
+            moved[m][int(r), int(c)] += float(k) * sd
+        pert = model.replace(**moved)
+        try:
+            ext, _ = _with_free_column(pert, input, rows)
+            M, y, *_ = _column_regressors(ext, ext.parametrisation(), runs, input, hold,
+                                          skip_s)
+            bi = np.linalg.lstsq(M, y, rcond=None)[0]
+        except (EstimationError, np.linalg.LinAlgError):
+            continue                          # a move that leaves the model unstable
+        J[:, i] = (bi - b0) / sd
+    return J @ cov @ J.T
 
 
 def _column_frf_fits(fitted: StateSpaceModel, runs: Sequence[Record], input: str, hold: str,

@@ -12,7 +12,7 @@ import numpy as np
 
 from . import Plot, label
 
-__all__ = ["plot_greybox", "plot_input_column"]
+__all__ = ["plot_greybox", "plot_input_column", "plot_input_column_frf"]
 
 
 def plot_greybox(result, ax=None, *, outputs: Sequence[str] | None = None,
@@ -116,4 +116,54 @@ def plot_input_column(result, ax=None, **line_kw: Any) -> Plot:
         axes[-1, c].set_xlabel("time [s]")
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
+    return Plot(fig, axes, {"lines": lines})
+
+
+def plot_input_column_frf(result, ax=None) -> Plot:
+    """FRFs from the new input to every output: measured (Welch H1, per gust run) and the
+    model with the fitted column, magnitude over phase (wrapped to ±180°).
+
+    Parameters
+    ----------
+    result : InputColumnResult
+    ax : matplotlib Figure, optional
+
+    Returns
+    -------
+    Plot
+        ``axes``: (2, n_outputs); ``artists["lines"]``: ``{(run, output, which): Line2D}``.
+    """
+    import matplotlib.pyplot as plt
+
+    outs = list(result.model.outputs)
+    fig = ax if ax is not None else plt.figure(figsize=(4.2 * len(outs) + 0.8, 5.2))
+    axes = np.asarray(fig.subplots(2, len(outs), sharex=True, squeeze=False))
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.11, top=0.9, wspace=0.3, hspace=0.12)
+    lines = {}
+    runs = result.params.get("runs", [])
+    for c, (hm, hf) in enumerate(zip(result.frf_measured, result.frf_fitted)):
+        run = runs[c].get("id", f"run {c}") if c < len(runs) else f"run {c}"
+        for o, out in enumerate(outs):
+            keep = (hm.freq >= hf.freq.min()) & (hm.freq <= hf.freq.max())
+            f, g = hm.freq[keep], hm.data[hm.outputs.index(out), 0, keep]
+            gm = hf.data[o, 0]
+            (lm,) = axes[0, o].loglog(f, np.abs(g), color="0.55", lw=0.8,
+                                      label=f"measured {run}")
+            (ls,) = axes[0, o].loglog(hf.freq, np.abs(gm), color=f"C{c}", lw=1.2,
+                                      label=f"model {run}")
+            axes[1, o].semilogx(f, np.degrees(np.angle(g)), color="0.55", lw=0.8)
+            axes[1, o].semilogx(hf.freq, np.degrees(np.angle(gm)), color=f"C{c}", lw=1.2)
+            lines[(run, out, "measured")], lines[(run, out, "model")] = lm, ls
+    for o, out in enumerate(outs):
+        unit = result.params.get("output_units", {}).get(out, "")
+        u_in = result.params.get("input_unit") or result.input
+        axes[0, o].set_title(label(f"{result.input} → {out}"), fontsize=9)
+        axes[0, o].set_ylabel(label(f"|H| [{unit}/{u_in}]" if unit else "|H|"))
+        axes[1, o].set_ylabel("phase [deg]")
+        axes[1, o].set_ylim(-180, 180)
+        axes[1, o].set_yticks([-180, -90, 0, 90, 180])
+        axes[1, o].set_xlabel("frequency [Hz]")
+        for a in axes[:, o]:
+            a.grid(True, which="both", alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
     return Plot(fig, axes, {"lines": lines})

@@ -290,3 +290,23 @@ def test_demo_second_bending_damping_from_turbulence_runs(demo):
                         "summary.json").read_text())["result"]
     assert true_slope > 0 and trend["slope"] > 0
     assert abs(trend["slope"] - true_slope) <= 1.645 * trend["slope_std"]
+
+
+def test_demo_vane_column_with_the_adjusted_model_fixed(demo):
+    """Issue 22, item 4: the gust vane's B column fitted to one gust run with the model
+    adjustment's fitted model fixed (manifest 'of'), its σ including that model's own
+    uncertainty: every entry within 2σ of truth, the bending entry (what drives the
+    strain) within 2 %, and the time-domain fit on the other gust run above 90 %."""
+    camp = demo["root"] / "experiments" / "demo"
+    truth = json.loads((camp / "truth.json").read_text())["greybox"]["vane_column"]
+    folder = camp / "results" / "vane-column" / "all"
+    res = json.loads((folder / "summary.json").read_text())["result"]
+    free = {k: v for k, v in res["column_std"].items() if v is not None}
+    assert set(free) == {"q", "eta1_dot", "eta2_dot"}
+    for st, sd in free.items():
+        assert abs(res["column"][st] - truth[st]) <= 2 * sd, (st, res["column"][st], sd)
+    assert res["column"]["eta1_dot"] == pytest.approx(truth["eta1_dot"], rel=0.02)
+    assert any("uncertainty of the fixed model" in n for n in res["notes"])
+    assert res["validation"]["run"] == "gust-q06b"
+    assert min(res["validation"]["fit_percent"].values()) > 90
+    assert (folder / "column_frf.png").is_file() and (folder / "time_history.png").is_file()
