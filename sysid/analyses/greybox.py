@@ -101,8 +101,15 @@ class GreyboxAnalysis(AnalysisType):
         r = res.summary()
         if "column" in r:
             std = r.get("column_std") or {}
-            return [{"state": st, f"B[{st}, {r['input']}]": format_pm(v, std.get(st))}
+            val = (r.get("validation") or {})
+            rows = [{"entry": f"B[{st}, {r['input']}]", "value": format_pm(v, std.get(st))}
                     for st, v in r["column"].items() if std.get(st) is not None]
+            for pair, v in r["fit_percent"].items():
+                extra = (val.get("fit_percent") or {}).get(pair)
+                rows.append({"entry": f"time fit {pair} (%)",
+                             "value": f"{v:.2f}" + ("" if extra is None else
+                                                    f"; on {val['run']}: {extra:.2f}")})
+            return rows
         prior = r["modes_prior"]
         rows = []
         for k, m in enumerate(r["modes"]):

@@ -10,7 +10,6 @@ workers drew; nothing is recomputed.
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import os
 import platform
 from pathlib import Path
@@ -102,6 +101,21 @@ def _verdict_section(camp, outcomes: list, results: list, checks: Sequence[Mappi
         + (f", {n_disagree} of {len(checks)} cross-checks between analyses disagree"
            if checks else "") + " (listed in the Summary and beside each analysis).")
     return sec
+
+
+def _params_text(params: Mapping[str, Any]) -> str:
+    """An analysis's parameters as the manifest spells them (``band = [0.2, 4]``,
+    ``channel = acc_fwd, acc_aft``), not a JSON object."""
+    def value(v):
+        if isinstance(v, bool):
+            return str(v).lower()
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        if isinstance(v, Mapping):
+            return "{" + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + "}"
+        return f"{v:g}" if isinstance(v, float) else str(v)
+
+    return "; ".join(f"{k} = {value(v)}" for k, v in params.items()) or "defaults"
 
 
 def _damping_trend_rows(outcomes: list, results: list) -> list[dict]:
@@ -219,7 +233,7 @@ def _analysis_sections(camp, outcomes: list, results: list, tags: dict) -> list[
         params = {k: v for k, v in a.params.items() if v is not None}
         text = (f"{a.description + ' ' if a.description else ''}{a.type} on "
                 f"{', '.join(a.runs) if a.runs else 'the results of ' + ', '.join(a.of)}; "
-                f"parameters: {json.dumps(params, default=str)}.")
+                f"parameters: {_params_text(params)}.")
         sec = Section(f"{a.id} ({a.type})", text)
         rows = [row for o, r in mine if r is not None
                 for row in atype.rows(r, o["run"], _varying(o["run"], tags, a.runs))]
@@ -264,8 +278,8 @@ def _provenance_section(camp, runs: list, outcomes: list) -> Section:
     keys = [{"analysis": o["analysis"], "run": o["run"] or "all", "cache key": o["key"][:20],
              "cached": o["cached"]} for o in outcomes]
     params = [{"analysis": a.id, "type": a.type,
-               "parameters": json.dumps({k: v for k, v in a.params.items() if v is not None},
-                                        default=str)} for a in camp.analyses]
+               "parameters": _params_text({k: v for k, v in a.params.items()
+                                           if v is not None})} for a in camp.analyses]
     vers = [{"package": "sysid", "version": __version__},
             {"package": "python", "version": platform.python_version()}]
     for pkg in ("numpy", "scipy", "pandas", "pyarrow", "matplotlib", "control", "jinja2"):
