@@ -88,7 +88,12 @@ document.getElementById('f').onload = function () {
   var d = document.getElementById('f').contentDocument, imgs = d.images, ok = 0;
   for (var i = 0; i < imgs.length; i++) if (imgs[i].complete && imgs[i].naturalWidth > 0) ok++;
   var p = document.createElement('pre'); p.id = 'result';
-  p.textContent = 'IMAGES ' + imgs.length + ' LOADED ' + ok;
+  var first = d.querySelector('section');
+  var yes = first ? first.querySelectorAll('td') : [], decides = '';
+  for (var j = 0; j < yes.length; j++)
+    if (yes[j].textContent == 'yes') decides = yes[j].parentNode.cells[0].textContent;
+  p.textContent = 'IMAGES ' + imgs.length + ' LOADED ' + ok + ' FIRST '
+    + (first ? first.className.replace(/ /g, '_') : 'none') + ' DECIDES ' + decides + ' END';
   document.body.appendChild(p);
 };</script></body></html>""")
     flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -108,6 +113,13 @@ document.getElementById('f').onload = function () {
     assert m, proc.stdout[-500:] + proc.stderr[-2000:]
     n, ok = int(m[1]), int(m[2])
     assert n >= len({a["id"] for a in demo["out"]["analyses"]}) and ok == n
+    # the first section on screen is the verdict box, and it names the deciding predictor
+    first = re.search(r"FIRST (\S+) DECIDES (.*?) END", proc.stdout)
+    assert first and first[1].startswith("verdict"), proc.stdout[-300:]
+    env = next(a for a in demo["out"]["analyses"] if a["type"] == "flutter")["result"]
+    found = {k: v for k, v in env["onset"].items() if v["found"] and v["q_low"] is not None}
+    names = {"model": "model-based", "margin": "flutter margin", "damping": "damping"}
+    assert first[2].startswith(names[min(found, key=lambda k: found[k]["q_low"])])
     console = [ln for ln in proc.stderr.splitlines() if "CONSOLE" in ln and "report.html" in ln]
     assert not console, console
     assert shot.stat().st_size > 20_000
