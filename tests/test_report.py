@@ -76,3 +76,31 @@ def test_thinned_plot_keeps_the_envelope_across_nan():
         tt, xx = _thin(np.arange(x.size) / 100.0, x, 2000)
     assert np.isfinite(xx).all()  # a partly missing bin still has its min and max
     assert xx.max() == np.nanmax(x) and xx.min() == np.nanmin(x)
+
+
+def test_pdf_table_keeps_every_word_of_a_wide_table_whole(tmp_path):
+    """Issue 20, item 4: a table wider than the page narrows its columns, but never
+    below its longest word: no header or cell word is broken across lines ("agains/t",
+    "quadrati/c", "duratio/ns" before)."""
+    import shutil
+    import subprocess
+
+    import pandas as pd
+    import pytest
+
+    if shutil.which("pdftotext") is None:
+        pytest.skip("poppler-utils (pdftotext) is not installed")
+    words = ["against", "quadratic", "durations", "preferred", "structure", "bandwidth"]
+    df = pd.DataFrame([{f"{w} {k}": f"{w} and a long cell text number {k} that wraps"
+                        for k, w in enumerate(words * 2)}])
+    camp = _campaign(tmp_path)
+    out = build_report(camp, tmp_path / "reports" / "tiny",
+                       sections=[Section("Wide", "twelve columns", [df])])
+    text = subprocess.run(["pdftotext", "-raw", str(out["pdf"]), "-"], capture_output=True,
+                          text=True).stdout
+    lines = [ln.strip() for ln in text.splitlines()]
+    for w in words:
+        assert sum(ln.startswith(w) for ln in lines) >= 4, w         # 2 headers, 2 cells
+        broken = [(a, b) for a, b in zip(lines, lines[1:]) for cut in range(2, len(w) - 1)
+                  if a.endswith(w[:cut]) and b.startswith(w[cut:])]
+        assert not broken, (w, broken[:3])

@@ -21,6 +21,8 @@ __all__ = ["render_html", "render_pdf", "png_bytes", "A4"]
 
 #: A4 portrait in inches.
 A4 = (8.27, 11.69)
+#: width of bold (header) text against regular, DejaVu Sans
+BOLD = 1.12
 
 
 def png_bytes(fig: Any, dpi: int = 96) -> bytes:
@@ -204,8 +206,17 @@ class _Pages:
         cols = [str(c) for c in df.columns]
         rows = [[_cell(v) for v in r] for r in df.itertuples(index=False)]
         size = 6.5 if len(cols) > 6 else 7.5
-        char_w = size * 0.0088                        # inches per character (DejaVu Sans)
         pad = 0.08
+        # the longest word of each column (a bold header word ~12 % wider; up to 14
+        # characters): no column is narrower, so no word is broken ("quadrati/c")
+        longest = [min(max(max((len(w) for w in h.split()), default=0) * BOLD,
+                           max((len(w) for r in rows for w in r[j].split()), default=0)), 14)
+                   for j, h in enumerate(cols)]
+        # a table too wide for that at its size is set smaller (down to 5 pt)
+        need = sum(longest) * 0.0088 + pad * len(cols)
+        if need > self.width:
+            size = max(5.0, size * (self.width - pad * len(cols)) / (need - pad * len(cols)))
+        char_w = size * 0.0088                        # inches per character (DejaVu Sans)
         natural = [min(max([len(c) for c in str(h).split()] + [len(r[j]) for r in rows]), 48)
                    for j, h in enumerate(cols)]
         widths = [n * char_w + pad for n in natural]
@@ -217,21 +228,24 @@ class _Pages:
                     hi = cap
                 else:
                     lo = cap
-            # a column is never narrower than its longest header word (up to 10 characters)
-            floor = [min(max(len(w) for w in str(h).split() or [""]), 10) * char_w + pad
-                     for h in cols]
+            floor = [n * char_w + pad for n in longest]
             widths = [max(min(w, lo), f) for w, f in zip(widths, floor)]
-            if sum(widths) > self.width:
-                widths = [w * self.width / sum(widths) for w in widths]
+            if sum(widths) > self.width:      # take the excess from what is above the floors
+                slack = [w - f for w, f in zip(widths, floor)]
+                over = sum(widths) - self.width
+                widths = ([w - over * sl / sum(slack) for w, sl in zip(widths, slack)]
+                          if sum(slack) > over else
+                          [w * self.width / sum(widths) for w in widths])
         wrap_at = [max(int((w - pad) / char_w), 3) for w in widths]
         line_h = size / 72 * 1.25
 
-        def wrapped(cells):
-            out = [textwrap.wrap(c, wrap_at[j], break_long_words=True) or [""]
+        def wrapped(cells, head=False):
+            out = [textwrap.wrap(c, int(wrap_at[j] / BOLD) if head else wrap_at[j],
+                                 break_long_words=not head) or [""]
                    for j, c in enumerate(cells)]
             return out, max(len(c) for c in out) * line_h + 0.04
 
-        head, head_h = wrapped(cols)
+        head, head_h = wrapped(cols, head=True)
         if caption:
             self.room(self.LINE + head_h + line_h)
             self.text(caption, size=8, style="italic")
