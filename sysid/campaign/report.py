@@ -296,13 +296,88 @@ def _provenance_section(camp, runs: list, outcomes: list) -> Section:
                        (keys, "Cache keys"), (vers, "Package versions")) if rows])
 
 
-def campaign_sections(camp, result) -> list[Section]:
-    """Summary, the types' own sections, one section per analysis, the runs, provenance."""
+def snapshot(camp, result) -> dict:
+    """What the next report compares with (kept beside the report): the runs, every
+    estimated number with its σ (``{label: [value, std]}``) and the warnings."""
+    from ..analyses import get
+
+    values: dict[str, list] = {}
+    for o, r in zip(result.outcomes, _loaded(result.outcomes)):
+        if r is None:
+            continue
+        where = f"{o['analysis']} {o['run'] or 'all'}"
+        s = r.summary()
+        for k, m in enumerate(get(o["type"]).modes(r)):
+            for q, sq in (("freq_hz", "freq_std_hz"), ("zeta", "zeta_std")):
+                if m.get(q) is not None:
+                    values[f"{where} mode {k + 1} {q}"] = [m[q], m.get(sq)]
+        if s.get("slope") is not None:
+            values[f"{where} slope"] = [s["slope"], s.get("slope_std")]
+        for name, on in (s.get("onset") or {}).items():
+            if on and on.get("found") and on.get("q_low") is not None:
+                half = (on["q_high"] - on["q_low"]) / (2 * 1.645)
+                values[f"{where} onset ({name})"] = [on["q"], half]
+    return {"generated": _meta(camp)["generated"], "runs": sorted(e.id for e in result.runs),
+            "values": values,
+            "warnings": sorted({f"{w['analysis']}/{w['run']}: {w['warning']}"
+                                for w in _warning_rows(result.outcomes)})}
+
+
+#: how far a number must move, in its combined σ, to be listed as changed
+MOVED_SIGMA = 1.96
+
+
+def _changes_section(prev: Mapping | None, now: Mapping) -> Section:
+    """What an engineer reads after a test day: new or removed runs, the numbers that
+    moved by more than MOVED_SIGMA combined σ, the warnings that are new."""
+    import math
+
+    if not prev:
+        return Section("Since the last report",
+                       "This is the first report of this campaign in this folder: the next "
+                       "one lists the runs added, the numbers that moved beyond their σ and "
+                       "the new warnings.")
+    new_runs = [r for r in now["runs"] if r not in prev.get("runs", [])]
+    gone = [r for r in prev.get("runs", []) if r not in now["runs"]]
+    moved = []
+    for label, (v, sd) in now["values"].items():
+        old = (prev.get("values") or {}).get(label)
+        if old is None or old[0] is None or v is None:
+            continue
+        comb = math.hypot(sd or 0.0, old[1] or 0.0)
+        if comb > 0 and abs(v - old[0]) > MOVED_SIGMA * comb:
+            moved.append({"quantity": label, "before": format_uncertain(old[0], old[1]),
+                          "now": format_uncertain(v, sd),
+                          "change (combined σ)": f"{(v - old[0]) / comb:+.1f}"})
+    new_warn = [w for w in now["warnings"] if w not in prev.get("warnings", [])]
+    n_gone_warn = sum(w not in now["warnings"] for w in prev.get("warnings", []))
+    head = (f"Against the report of {prev.get('generated') or 'the last run'}: "
+            f"{len(new_runs)} new run(s), {len(gone)} removed, {len(moved)} number(s) moved "
+            f"beyond {MOVED_SIGMA:g} combined σ, {len(new_warn)} new warning(s), "
+            f"{n_gone_warn} warning(s) no longer given.")
+    sec = Section("Since the last report", head)
+    if new_runs:
+        sec.paragraphs.append("New runs: " + ", ".join(new_runs) + ".")
+    if gone:
+        sec.paragraphs.append("Runs no longer in the campaign: " + ", ".join(gone) + ".")
+    if moved:
+        sec.tables.append(table(moved, "Numbers that moved beyond their combined σ"))
+    if new_warn:
+        sec.tables.append(table([{"warning": w} for w in new_warn], "New warnings"))
+    return sec
+
+
+def campaign_sections(camp, result, previous: Mapping | None = None,
+                      current: Mapping | None = None) -> list[Section]:
+    """Verdict, what changed since the last report (with ``current``, the snapshot of
+    this run, and ``previous``, the last report's), summary, the types' own sections,
+    one section per analysis, the runs, provenance."""
     tags = {r.id: dict(r.tags) for r in camp.runs}
     outcomes = result.outcomes
     results = _loaded(outcomes)
     checks = result.checks
-    return [_verdict_section(camp, outcomes, results, checks),
+    changes = [] if current is None else [_changes_section(previous, current)]
+    return [_verdict_section(camp, outcomes, results, checks), *changes,
             _summary_section(camp, outcomes, results, tags, checks),
             *_own_sections(camp, outcomes, results),
             *_analysis_sections(camp, outcomes, results, tags),
@@ -318,13 +393,16 @@ def _meta(camp) -> dict:
 
 
 def build_campaign_report(camp, result, out_dir: str | os.PathLike, *,
-                          progress: Any = None) -> dict[str, Path]:
+                          progress: Any = None, previous: Mapping | None = None,
+                          current: Mapping | None = None) -> dict[str, Path]:
     """Write ``out_dir/report.html`` and ``out_dir/report.pdf`` for a campaign run.
 
     ``result`` is a :class:`~sysid.campaign.runner.CampaignResult` whose
-    outcomes carry their figures as PNG bytes (``figure_png``).
+    outcomes carry their figures as PNG bytes (``figure_png``); ``previous`` and
+    ``current`` (see :func:`snapshot`) give the "Since the last report" section.
     """
-    return write_report(campaign_sections(camp, result), out_dir, _meta(camp),
+    meta = _meta(camp)
+    return write_report(campaign_sections(camp, result, previous, current), out_dir, meta,
                         progress=progress)
 
 

@@ -286,21 +286,28 @@ def _report(camp, result: CampaignResult, out_dir: Path, progress: Progress):
     key = hashlib.sha256(json.dumps(state, sort_keys=True).encode()).hexdigest()
     stamp = out_dir / ".sysid-report.json"
     paths = {"html": out_dir / "report.html", "pdf": out_dir / "report.pdf"}
+    previous = None
     try:
-        if (json.loads(stamp.read_text()).get("key") == key
-                and all(p.is_file() for p in paths.values())):
+        last = json.loads(stamp.read_text())
+        if last.get("key") == key and all(p.is_file() for p in paths.values()):
             return paths, True
-    except (OSError, ValueError):
+        previous = last.get("snapshot")
+    except (OSError, ValueError, AttributeError):
         pass
     progress.stage("report", 2)
     for o in result.outcomes:  # the workers drew the figures; the report only lays them out
         folder = Path(o["folder"])
         o["figure_png"] = {Path(f).stem: (folder / f).read_bytes() for f in o.get("figures", [])
                            if (folder / f).is_file()}
-    paths = build_campaign_report(camp, result, out_dir, progress=progress)
+    from .report import snapshot
+
+    current = snapshot(camp, result)
+    paths = build_campaign_report(camp, result, out_dir, progress=progress,
+                                  previous=previous, current=current)
     from ..files import atomic_path
 
     with atomic_path(stamp) as tmp:
-        tmp.write_text(json.dumps({"key": key}), encoding="utf-8")
+        tmp.write_text(json.dumps({"key": key, "snapshot": current}, default=str),
+                       encoding="utf-8")
     progress.done()
     return paths, False

@@ -49,7 +49,7 @@ def built(monkeypatch) -> list:
     writes two small files (the stamp logic is the runner's, not the renderer's)."""
     seen: list = []
 
-    def fake_build(camp, result, out_dir, progress=None):
+    def fake_build(camp, result, out_dir, progress=None, previous=None, current=None):
         out_dir.mkdir(parents=True, exist_ok=True)
         seen.append(camp.description)
         paths = {"html": out_dir / "report.html", "pdf": out_dir / "report.pdf"}
@@ -189,7 +189,7 @@ def test_full_disk_while_ingesting_names_the_run_file_being_written(dwells, monk
 
 
 def test_full_disk_in_the_report_stage_names_the_report_folder(dwells, monkeypatch):
-    def full(camp, result, out_dir, progress=None):
+    def full(camp, result, out_dir, progress=None, **_):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # a writer that names nothing
 
     monkeypatch.setattr(report_mod, "build_campaign_report", full)
