@@ -92,7 +92,8 @@ class TfestAnalysis(AnalysisType):
             doc="run to check the model on (a step)"),
         Key("fmin", BAND[0].types, doc="Lower edge of the fitting band in Hz."),
         Key("fmax", BAND[1].types, doc="Upper edge of the fitting band in Hz."))
-    captions = {"figure": "measured FRF with the fitted model(s), and the time fit",
+    captions = {"figure": "measured FRF with the fitted model(s): magnitude, phase and, "
+                          "where the FRF has one, coherence",
                 "validation": "validation run: measured and simulated output"}
     summary_order = 0
     command = Command(

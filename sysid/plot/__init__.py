@@ -64,3 +64,15 @@ def _flat(axes: Any):
 def label(text: Any) -> str:
     """Text for a label built from names: ``$`` would start matplotlib mathtext."""
     return str(text).replace("$", r"\$")
+
+
+def plain_log_ticks(ax: Any, axis: str = "x") -> None:
+    """Readable ticks on a log axis that spans few decades: labels at 1, 2, 5 x 10^k
+    written as plain numbers (``0.2``, ``0.5``, ``1``, ``2``), minor ticks unlabelled (no
+    overlapping ``3×10⁻¹4×10⁻¹``)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    target.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    target.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    target.set_minor_formatter(NullFormatter())

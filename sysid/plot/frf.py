@@ -7,7 +7,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..core import check_option
-from . import Plot, label
+from . import Plot, label, plain_log_ticks
 
 __all__ = ["plot_frf"]
 
@@ -110,6 +110,8 @@ def plot_frf(frf, outputs: str | Sequence[str] | None = None,
     for a in axes[:n_panels]:
         a.set_xscale(xscale)
         a.grid(True, which="both", alpha=0.3)
+        if xscale == "log":
+            plain_log_ticks(a, "x")
     axes[n_panels - 1].set_xlabel("frequency [Hz]")
     axes[0].set_title(f"FRF ({frf.estimator})")
     if len(lines) > 1:

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from . import Plot
+from . import Plot, plain_log_ticks
 from . import label as _label
 
 __all__ = ["plot_tfest", "plot_time_fit", "plot_comparison", "plot_step_metrics"]
@@ -68,6 +68,7 @@ def plot_tfest(est, ax=None, *, label: str | None = None, show_coherence: bool =
     axes[-1].set_xlabel("frequency [Hz]")
     for a in axes:
         a.grid(True, which="both", alpha=0.3)
+    plain_log_ticks(axes[-1], "x")
     return Plot(fig, tuple(axes), lines)
 
 
