@@ -69,6 +69,7 @@ def plot_tfest(est, ax=None, *, label: str | None = None, show_coherence: bool =
     for a in axes:
         a.grid(True, which="both", alpha=0.3)
     plain_log_ticks(axes[-1], "x")
+    plain_log_ticks(axes[0], "y")
     return Plot(fig, tuple(axes), lines)
 
 
@@ -159,6 +160,9 @@ def plot_comparison(comparison, ax=None) -> Plot:
         axes[2].legend(loc="best", fontsize="small")
     for a in axes:
         a.grid(True, which="both", alpha=0.3)
+    for a in axes[:2]:
+        plain_log_ticks(a, "x")
+    plain_log_ticks(axes[0], "y")
     return Plot(fig, tuple(axes), {"lines": lines})
 
 
