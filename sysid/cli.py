@@ -515,7 +515,9 @@ def _run_analysis(atype, values: dict) -> None:
     try:
         result = analyse(atype.name, inputs, params, context=atype.context(paths, values))
     except SysidError as exc:
-        atype.name_error(exc, paths, inputs)
+        # the files given by option (--validate) count as named too
+        given = {k: v for k, v in values.items() if k.endswith("_file") and v is not None}
+        atype.name_error(exc, {**given, **paths}, inputs)
         raise
     summary = atype.cli_summary(result, paths, values)
     if out is not None:

@@ -242,3 +242,15 @@ def test_constant_output_error_names_the_file(tmp_path):
     assert res.exit_code == 2 and res.stdout == ""
     assert res.stderr.startswith("error: ") and "stuck.csv" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_a_bad_validation_file_is_named_alone(sweep_csv, tmp_path):
+    """An error in the --validate file names that file, not 'sweep.csv: step.csv: ...'."""
+    step = tmp_path / "step_no_time.csv"
+    step.write_text("cmd [deg],pos [deg]\n" + "".join(f"{k % 2},{k % 2}\n" for k in range(200)))
+    res = run("tfest", sweep_csv, "--input", "cmd", "--output", "pos", "--poles", 2,
+              "--zeros", 0, "--validate", step)
+    assert res.exit_code == 2
+    line = res.stderr.strip()
+    assert line.count("\n") == 0 and line.startswith(f"error: {step}: no time column"), line
+    assert str(sweep_csv) not in line

@@ -18,6 +18,7 @@ alike (``band = [fmin, fmax]`` is the manifest's spelling of ``--fmin/--fmax``).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -303,7 +304,9 @@ class AnalysisType:
     def name_error(self, exc: Exception, paths: Mapping[str, Any], inputs: Any) -> None:
         """Make a library error name the file the user gave (the library names runs by id)."""
         files = [paths["file"]] if "file" in paths else list(paths.get("files", ()))
-        if len(files) == 1 and exc.args and str(files[0]) not in str(exc):
+        # every file the command was given (a --validate run names its own file)
+        given = [str(v) for v in paths.values() if isinstance(v, (str, os.PathLike))]
+        if len(files) == 1 and exc.args and not any(g and g in str(exc) for g in given):
             exc.args = (f"{files[0]}: {exc}",) + exc.args[1:]
 
     def write_extra(self, result: Any, values: Mapping[str, Any], summary: dict) -> None:

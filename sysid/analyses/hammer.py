@@ -133,7 +133,7 @@ class HammerAnalysis(ModalFigures, AnalysisType):
         elif isinstance(refined, dict):
             lines.append(f"  time refinement (hits overlap) not applied: "
                          f"{refined.get('reason', '')}")
-        lines.append(f"  {'mode':>4} {'freq Hz':>10} {'zeta':>9} {'zeta std':>9} "
+        lines.append(f"  {'mode':>4} {'freq Hz (± σ)':>22} {'zeta (± σ)':>22} "
                      f"{'half-power':>10} {'circle':>9}")
         coarse = False
         for k, m in enumerate(out["modes"]):
@@ -146,8 +146,9 @@ class HammerAnalysis(ModalFigures, AnalysisType):
                         hp += "*"
                     else:
                         cf += "*"
-            lines.append(f"  {k:>4} {m['freq_hz']:>10.5g} {m['zeta']:>9.5f} "
-                         f"{fmt(m['zeta_std'], '9.2e'):>9} {hp:>10} {cf:>9}")
+            lines.append(f"  {k:>4} {format_pm(m['freq_hz'], m.get('freq_std_hz'), '.6g'):>22} "
+                         f"{format_pm(m['zeta'], m.get('zeta_std'), '.5f'):>22} "
+                         f"{hp:>10} {cf:>9}")
         if coarse:
             lines.append("  * fewer than 3 lines in the half-power band: an order of "
                          "magnitude only")
