@@ -6,13 +6,13 @@ except unit conversions for display (dB).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from . import Plot, label
 
-__all__ = ["plot_stabilization", "plot_hammer", "plot_hit"]
+__all__ = ["plot_stabilization", "plot_hammer", "plot_hit", "stabilization_points"]
 
 #: Marker per stability status: new, frequency, + damping, + vector, all stable.
 _STATUS_STYLE = {
@@ -51,15 +51,7 @@ def plot_stabilization(result, ax: Any = None, *, frf: bool = True, modes: bool 
         fig, ax = plt.subplots(figsize=(8, 4.5), layout="constrained")
     else:
         fig = ax.figure
-    points = {}
-    stab = result.stabilization
-    for status, style in _STATUS_STYLE.items():
-        pts = [(p["freq_hz"], p["order"]) for p in stab if p["status"] == status]
-        if pts:
-            x, y = np.array(pts).T
-            points[status] = ax.scatter(x, y, s=14, marker=style["marker"],
-                                        color=style["color"], label=style["label"],
-                                        linewidths=0.8)
+    points = stabilization_points(ax, result.stabilization, _STATUS_STYLE)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("model order [-]")
     ax.set_title(f"Stabilization diagram ({result.params.get('method', 'LSCF')})")
@@ -180,3 +172,18 @@ def plot_hit(hit, ax: Any = None, *, unit: str = "") -> Plot:
     ax.set_ylabel(label(f"peak force [{unit}]" if unit else "peak force"))
     ax.grid(True, alpha=0.3)
     return Plot(fig, (ax,), {"stem": stem, "label": text})
+
+
+def stabilization_points(ax: Any, stab: Sequence[Mapping], styles: Mapping) -> dict:
+    """Scatter the poles of a stabilization diagram (``{freq_hz, order, status}`` rows),
+    one marker style per status (``{status: {marker, color, label}}``); the artists by
+    status. Shared by the LSCF and SSI-cov diagrams."""
+    points = {}
+    for status, style in styles.items():
+        pts = [(p["freq_hz"], p["order"]) for p in stab if p["status"] == status]
+        if pts:
+            x, y = np.array(pts).T
+            points[status] = ax.scatter(x, y, s=14, marker=style["marker"],
+                                        color=style["color"], label=style["label"],
+                                        linewidths=0.8)
+    return points

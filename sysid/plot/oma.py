@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from . import Plot
+from .modal import stabilization_points
 
 __all__ = ["plot_oma_stabilization", "plot_sv_spectrum"]
 
@@ -46,15 +47,8 @@ def plot_oma_stabilization(result, ax: Any = None, *, sv: bool = True) -> Plot:
         artist), ``mode_lines``, ``sv_line``.
     """
     fig, ax = _axes(ax, (8, 4.5))
-    points = {}
     stab = result.ssi.stabilization if result.ssi is not None else []
-    for status, style in _STATUS.items():
-        pts = [(p["freq_hz"], p["order"]) for p in stab if p["status"] == status]
-        if pts:
-            x, y = np.array(pts).T
-            points[status] = ax.scatter(x, y, s=14, marker=style["marker"],
-                                        color=style["color"], label=style["label"],
-                                        linewidths=0.8)
+    points = stabilization_points(ax, stab, _STATUS)
     lines = [ax.axvline(m["freq_hz"], color="tab:red", alpha=0.5, lw=1) for m in result.modes]
     ax.set_xlim(*result.band)
     ax.set_xlabel("frequency [Hz]")
