@@ -592,6 +592,8 @@ def welch_params_line(p: Mapping[str, Any]) -> str:
     if p.get("band_rule"):
         line += f"\n  band: {p['band_rule']}"
     for note in p.get("notes", ()) or ():
+        if p.get("band_rule") and str(note).endswith(p["band_rule"]):
+            continue                      # the band line above says it already
         line += f"\n  note: {note}"
     return line
 

@@ -1064,8 +1064,8 @@ def _full_record_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[
     lo = d_lo if fmin is None else float(fmin)
     hi = d_hi if fmax is None else float(fmax)
     band_rule = ("given" if fmin is not None and fmax is not None else
-                 f"swept band {sw_lo:.4g}..{sw_hi:.4g} Hz (from the input's short-time "
-                 f"spectrum) within the excited band (input within {EXCITED_DB:g} dB of its "
+                 f"swept band {sw_lo:.4g}..{sw_hi:.4g} Hz (the input's sweep, followed "
+                 f"to where it starts and stops) within the excited band (input within {EXCITED_DB:g} dB of its "
                  f"maximum, {ex_lo:.4g}..{ex_hi:.4g} Hz): {d_lo:.4g}..{d_hi:.4g} Hz")
     keep = _band_slice(freq, lo, hi, drop_dc=detrend is not False)
     where = f" of {source}" if source else ""
