@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import re
+import shutil
+import subprocess
 
 import numpy as np
+import pytest
 
 from sysid import campaign
 from sysid.campaign.report import store_report as build_report
@@ -38,15 +41,21 @@ def test_report_html_and_pdf(tmp_path):
     assert "0.0123" in html  # numbers come from the tables handed in, unchanged
     assert len(re.findall(r'src="data:image/png;base64,', html)) == 2  # one figure per run
     assert "http" not in html.split("<body>")[1]  # self-contained: no external resources
-    pdf = out["pdf"].read_bytes()
-    assert pdf.startswith(b"%PDF")
-    # the content flows onto A4 portrait pages: the catalog, the extra table, 2 run figures
-    pages = len(re.findall(rb"/Type\s*/Page[^s]", pdf))
-    assert 2 <= pages <= 4
-    boxes = re.findall(rb"/MediaBox\s*\[\s*0\s+0\s+([\d.]+)\s+([\d.]+)\s*\]", pdf)
-    assert len(boxes) == pages
-    assert all(abs(float(w) - 595.44) < 1 and abs(float(h) - 841.68) < 1 for w, h in boxes)
+    assert out["pdf"].read_bytes().startswith(b"%PDF")
     assert not list((tmp_path / "reports" / "tiny").glob(".*tmp"))
+    if shutil.which("pdfinfo") is None:
+        pytest.skip("poppler-utils (pdfinfo, pdftotext) is not installed")
+    # the content flows onto A4 portrait pages: the catalog, the extra table, 2 run figures
+    info = subprocess.run(["pdfinfo", "-f", "1", "-l", "99", str(out["pdf"])],
+                          capture_output=True, text=True).stdout
+    sizes = re.findall(r"Page\s+\d+ size:\s+([\d.]+) x ([\d.]+) pts", info)
+    assert 1 <= len(sizes) <= 3
+    assert all(abs(float(w) - 595.28) < 1 and abs(float(h) - 841.89) < 1 for w, h in sizes)
+    text = subprocess.run(["pdftotext", "-layout", str(out["pdf"]), "-"], capture_output=True,
+                          text=True).stdout
+    for word in ("Test campaign: tiny", "two dwells", "dwell-a", "dwell-b", "0.0123",
+                 "Run dwell-a", "strain"):
+        assert word in text, word
 
 
 def test_report_of_a_run_ingested_with_allow_nan(tmp_path):
@@ -82,11 +91,8 @@ def test_pdf_table_keeps_every_word_of_a_wide_table_whole(tmp_path):
     """Issue 20, item 4: a table wider than the page narrows its columns, but never
     below its longest word: no header or cell word is broken across lines ("agains/t",
     "quadrati/c", "duratio/ns" before)."""
-    import shutil
-    import subprocess
 
     import pandas as pd
-    import pytest
 
     if shutil.which("pdftotext") is None:
         pytest.skip("poppler-utils (pdftotext) is not installed")
@@ -100,7 +106,28 @@ def test_pdf_table_keeps_every_word_of_a_wide_table_whole(tmp_path):
                           text=True).stdout
     lines = [ln.strip() for ln in text.splitlines()]
     for w in words:
-        assert sum(ln.startswith(w) for ln in lines) >= 4, w         # 2 headers, 2 cells
+        assert len(re.findall(rf"\b{w}\b", text)) >= 4, w          # 2 headers, 2 cells
         broken = [(a, b) for a, b in zip(lines, lines[1:]) for cut in range(2, len(w) - 1)
                   if a.endswith(w[:cut]) and b.startswith(w[cut:])]
         assert not broken, (w, broken[:3])
+
+
+def test_svg_for_print_rasterizes_dense_artists_only_and_keeps_lettering_as_text():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sysid.plot import svg_bytes
+
+    fig, ax = plt.subplots()
+    dense, = ax.plot(np.random.default_rng(0).normal(size=5000), label="long record")
+    sparse, = ax.plot([0, 2500, 5000], [0, 1, 0], label="fit")
+    ax.set_xlabel("frequency [Hz]")
+    ax.legend()
+    svg = svg_bytes(fig).decode()
+    plt.close(fig)
+    assert svg.count("<image") == 1                 # the 5000-point line, as pixels
+    assert "frequency [Hz]" in svg and "long record" in svg    # text, not outlines
+    assert len(svg) < 200_000                       # 5000 vector points would be more
+    assert not dense.get_rasterized() and not sparse.get_rasterized()   # left as it was

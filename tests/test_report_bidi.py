@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from html.parser import HTMLParser
 
 import pandas as pd
@@ -75,25 +76,42 @@ def test_the_pdf_shows_bidi_controls_as_code_points(text, shown):
     assert bidi_escaped(text) == shown
 
 
-def test_the_pdf_draws_no_bidi_control(tmp_path, monkeypatch):
-    import matplotlib
+def _pdf_text(path) -> str:
+    import shutil
+    import subprocess
 
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
+    if shutil.which("pdftotext") is None:
+        pytest.skip("poppler-utils (pdftotext) is not installed")
+    return subprocess.run(["pdftotext", "-raw", str(path), "-"], capture_output=True,
+                          text=True, check=True).stdout
 
-    from sysid.report.render import BIDI_CONTROLS, render_pdf
 
-    drawn = []
-    real = Figure.text
+def test_the_pdf_draws_no_bidi_control(tmp_path):
+    from sysid.report.render import BIDI_CONTROLS, pdf_content, render_pdf
 
-    def spy(self, x, y, s, *args, **kwargs):
-        drawn.append(s)
-        return real(self, x, y, s, *args, **kwargs)
-
-    monkeypatch.setattr(Figure, "text", spy)
     table = pd.DataFrame({"run": [EVIL]})
-    render_pdf([Section(f"logdec ({EVIL})", EVIL, [table])], tmp_path / "r.pdf",
-               {"name": EVIL, "description": EVIL, "generated": "now", "version": "0",
-                "manifest": "campaign.toml"})
-    assert any("run-<U+202E>cod.exe" in s for s in drawn)
-    assert not any(set(s) & BIDI_CONTROLS for s in drawn)
+    sections = [Section(f"logdec ({EVIL})", EVIL, [table], paragraphs=[EVIL])]
+    meta = {"name": EVIL, "description": EVIL, "generated": "now", "version": "0",
+            "manifest": "campaign.toml"}
+    content = json.dumps(pdf_content(sections, meta, tmp_path), ensure_ascii=False)
+    assert "run-<U+202E>cod.exe" in content and not set(content) & BIDI_CONTROLS
+    render_pdf(sections, tmp_path / "r.pdf", meta)
+    text = _pdf_text(tmp_path / "r.pdf")
+    assert text.count("run-<U+202E>cod.exe") >= 6      # title, heading, text, cell, ...
+    assert not set(text) & BIDI_CONTROLS
+
+
+@pytest.mark.parametrize("word", ['#panic("x")', "*bold* _it_ $x^2$ `raw`",
+                                  "] [ \\ // not a comment", "@label <ref> = heading",
+                                  '#{ "code" }', "#import \"x.typ\""])
+def test_the_pdf_prints_typst_markup_as_text(tmp_path, word):
+    """Every word reaches the PDF's template as a string: a run id or a description that
+    reads as Typst markup is printed as written, and cannot run code."""
+    from sysid.report.render import render_pdf
+
+    sections = [Section(f"logdec ({word})", word, [pd.DataFrame({"run": [word]})])]
+    render_pdf(sections, tmp_path / "r.pdf", {"name": word, "description": word,
+                                               "generated": "now", "version": "0",
+                                               "manifest": word})
+    text = _pdf_text(tmp_path / "r.pdf")
+    assert text.count(word.split()[0]) >= 5, text[:400]

@@ -158,6 +158,7 @@ class FlutterAnalysis(AnalysisType):
                 sec.paragraphs.append(note + ".")
             for name, png in o.get("figure_png", {}).items():
                 sec.figures.append(png)
+                sec.vectors.append(o.get("figure_svg", {}).get(name))
                 sec.captions.append(f"{o['analysis']}: {self.captions.get(name, name)}")
         return sec
 

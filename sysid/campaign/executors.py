@@ -19,6 +19,7 @@ import contextlib
 import os
 from pathlib import Path
 import time
+import zlib
 from typing import Any, Callable
 
 __all__ = ["execute_task", "make_executor", "InlineExecutor"]
@@ -344,6 +345,8 @@ def execute_task(task: dict) -> dict:
         matplotlib.use("Agg", force=False)
         import matplotlib.pyplot as plt
 
+        from ..plot import svg_bytes
+
         folder = Path(task["folder"])
         # a full or read-only disk names the file of the result it was writing (the
         # temporary folder is this process's business, not the user's)
@@ -355,6 +358,13 @@ def execute_task(task: dict) -> dict:
                     with writing(folder / f"{name}.png"):
                         fig.savefig(tmp / f"{name}.png", format="png", dpi=96)
                     out["figures"].append(f"{name}.png")
+                    # the same figure as SVG beside it where that is smaller in the PDF
+                    # (deflated, as the PDF holds it): the report's PDF draws it as vector
+                    # (52 of the demo's 59; a long time history stays a PNG)
+                    svg = svg_bytes(fig)
+                    if len(zlib.compress(svg)) < (tmp / f"{name}.png").stat().st_size:
+                        with writing(folder / f"{name}.svg"):
+                            (tmp / f"{name}.svg").write_bytes(svg)
             finally:
                 for _, fig in figs:
                     plt.close(fig)

@@ -248,6 +248,7 @@ def _analysis_sections(camp, outcomes: list, results: list, tags: dict) -> list[
                 sec.paragraphs.append(f"FAILED on {o['run'] or 'all'}: {o['error']}")
             for name, png in o.get("figure_png", {}).items():
                 sec.figures.append(png)
+                sec.vectors.append(o.get("figure_svg", {}).get(name))
                 sec.captions.append(f"{a.id}, {o['run'] or 'all runs'}: "
                                     f"{atype.captions.get(name, name)}")
         if any(o["error"] is not None for o, _ in mine):

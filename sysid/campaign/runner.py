@@ -283,6 +283,7 @@ def _report(camp, result: CampaignResult, out_dir: Path, progress: Progress):
     from .. import __version__
 
     state["sysid"] = __version__
+    state["pdf"] = "typst"  # how the PDF is laid out: a report laid out otherwise is redone
     key = hashlib.sha256(json.dumps(state, sort_keys=True).encode()).hexdigest()
     stamp = out_dir / ".sysid-report.json"
     paths = {"html": out_dir / "report.html", "pdf": out_dir / "report.pdf"}
@@ -299,6 +300,8 @@ def _report(camp, result: CampaignResult, out_dir: Path, progress: Progress):
         folder = Path(o["folder"])
         o["figure_png"] = {Path(f).stem: (folder / f).read_bytes() for f in o.get("figures", [])
                            if (folder / f).is_file()}
+        o["figure_svg"] = {stem: (folder / f"{stem}.svg").read_bytes() for stem in o["figure_png"]
+                           if (folder / f"{stem}.svg").is_file()}
     from .report import snapshot
 
     current = snapshot(camp, result)

@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Plot", "label"]
+__all__ = ["Plot", "label", "svg_bytes"]
 
 
 @dataclass
@@ -59,6 +59,42 @@ def _flat(axes: Any):
             yield from _flat(a)
     else:
         yield axes
+
+
+def svg_bytes(fig: Any, dense: int = 600, dpi: int = 150) -> bytes:
+    """The figure as SVG for print: text, axes and sparse curves as vector; an artist
+    holding more than ``dense`` points (a long time history, a stabilization diagram's
+    thousands of markers) rasterized at ``dpi``, so the file stays small; the lettering is
+    text, not outlines. The figure is left as it was."""
+    import io
+
+    import matplotlib
+    import numpy as np
+    from matplotlib.collections import Collection
+    from matplotlib.lines import Line2D
+
+    changed = []
+    for ax in fig.axes:
+        for art in (*ax.lines, *ax.collections):
+            if isinstance(art, Line2D):
+                n = np.size(art.get_xdata(orig=False))
+            elif isinstance(art, Collection):
+                n = max(len(art.get_offsets()), sum(len(p.vertices) for p in art.get_paths()))
+            else:
+                continue
+            if n > dense and not art.get_rasterized():
+                art.set_rasterized(True)
+                changed.append(art)
+    try:
+        buf = io.BytesIO()
+        # lettering as text (DejaVu, matplotlib's own font, which the PDF embeds), so it
+        # is sharp, searchable and copyable
+        with matplotlib.rc_context({"svg.fonttype": "none"}):
+            fig.savefig(buf, format="svg", dpi=dpi)
+        return buf.getvalue()
+    finally:
+        for art in changed:
+            art.set_rasterized(False)
 
 
 def label(text: Any) -> str:

@@ -17,8 +17,9 @@ __all__ = ["Section", "table"]
 class Section:
     """One report section: a title, text, tables (DataFrames) and figures.
 
-    ``figures`` are matplotlib figures or PNG bytes; ``captions`` one per
-    figure; ``paragraphs`` further text (statements); ``error`` a failure
+    ``figures`` are matplotlib figures or PNG bytes; ``vectors`` the same figures
+    as SVG bytes where a task wrote one (None where not; the PDF prefers them);
+    ``captions`` one per figure; ``paragraphs`` further text (statements); ``error`` a failure
     to show; ``level`` 2 for a section, 3 for a subsection.
     """
 
@@ -28,6 +29,7 @@ class Section:
     figures: list = field(default_factory=list)
     paragraphs: list = field(default_factory=list)
     captions: list = field(default_factory=list)
+    vectors: list = field(default_factory=list)
     error: str = ""
     level: int = 2
     #: "verdict" for the box the report opens with; "" for an ordinary section

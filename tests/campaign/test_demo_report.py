@@ -133,7 +133,7 @@ def test_pdf_pages_are_a4_with_headings(demo, tmp_path):
                           text=True).stdout
     sizes = re.findall(r"Page\s+\d+ size:\s+([\d.]+) x ([\d.]+) pts", info)
     assert len(sizes) >= 10
-    assert all(abs(float(w) - 595.44) < 1 and abs(float(h) - 841.68) < 1 for w, h in sizes)
+    assert all(abs(float(w) - 595.28) < 1 and abs(float(h) - 841.89) < 1 for w, h in sizes)
     text = subprocess.run([pdftotext, "-layout", str(pdf), "-"], capture_output=True,
                           text=True).stdout
     pages = text.split("\f")[:len(sizes)]
@@ -150,7 +150,13 @@ def test_pdf_pages_are_a4_with_headings(demo, tmp_path):
     # parameters as the manifest spells them, never a JSON object (issue 20, item 4)
     assert "parameters: {" not in text and '{"' not in text
     assert "channel = [acc_fwd" in text
-    first = subprocess.run(["pdftoppm", "-png", "-r", "50", "-f", "1", "-l", "2", str(pdf),
+    # the figures the tasks drew are vector where that is smaller (most): an SVG beside
+    # the PNG, and in the PDF their lettering is text (issue 20, item 4)
+    results = demo["root"] / "experiments" / "demo" / "results"
+    pngs, svgs = list(results.rglob("*.png")), list(results.rglob("*.svg"))
+    assert len(svgs) >= 0.8 * len(pngs) and {p.with_suffix(".png") for p in svgs} <= set(pngs)
+    assert text.count("frequency [Hz]") >= 20
+        first = subprocess.run(["pdftoppm", "-png", "-r", "50", "-f", "1", "-l", "2", str(pdf),
                             str(tmp_path / "page")], capture_output=True)
     assert first.returncode == 0 and len(list(tmp_path.glob("page*.png"))) == 2
 
