@@ -373,6 +373,43 @@ class Record:
             data=self.data[:, idx], channels=[self.channels[i] for i in idx]
         ).with_step("select", channels=list(names))
 
+    def between(self, t0: float, t1: float) -> "Record":
+        """The samples with ``t0 <= time < t1`` (seconds on the record's own clock, so a
+        record that starts at ``t0 = 12.5`` is cut at 12.5 + ...), as a Record whose ``t0``
+        is its first kept sample; the cut is in its processing history.
+
+        Examples
+        --------
+        >>> import numpy as np, sysid
+        >>> rec = sysid.Record(np.zeros((1000, 1)), fs=100.0, channels=["y"])
+        >>> part = rec.between(2.0, 3.5)
+        >>> part.n_samples, part.t0
+        (150, 2.0)
+        """
+        t0, t1 = float(t0), float(t1)
+        if not (math.isfinite(t0) and math.isfinite(t1)) or t1 <= t0:
+            raise ParameterError(f"{self.id or 'record'}: between({t0:g}, {t1:g}) needs "
+                             f"t0 < t1, both finite")
+        # sample k lies at self.t0 + k / fs; a rounding tolerance of a millionth of a sample
+        k0 = max(0, int(math.ceil((t0 - self.t0) * self.fs - 1e-6)))
+        k1 = min(self.n_samples, int(math.ceil((t1 - self.t0) * self.fs - 1e-6)))
+        if k1 <= k0:
+            raise ParameterError(f"{self.id or 'record'}: no sample between {t0:g} and {t1:g} s "
+                             f"(the record spans {self.t0:g} to "
+                             f"{self.t0 + self.duration:g} s)")
+        return self.replace(data=self.data[k0:k1], t0=self.t0 + k0 / self.fs).with_step(
+            "between", t0=t0, t1=t1)
+
+    def explore(self, channels: Sequence[str] | None = None, *, shown: int = 2000):
+        """An interactive, zoomable view of the record for a notebook: each channel in
+        its own row on one time axis, drawn at ``shown`` points per trace (min-max
+        decimation, so peaks stay) and redrawn at full resolution where you zoom (needs
+        the ``explore`` extra, plotly-resampler); see :func:`sysid.plot.explore`.
+        :meth:`plot` stays the static matplotlib figure."""
+        from .plot.explore import explore_record
+
+        return explore_record(self, channels=channels, shown=shown)
+
     def update_channels(self, meta: Mapping[str, Mapping[str, Any]]) -> "Record":
         """Set unit/role/name of channels from ``{name: {unit, role, rename}}``."""
         return self.replace(

@@ -6,7 +6,7 @@
 - no import circle among modules;
 - nothing imports a private name (``_x``) of another module.
 
-The one exception is a result's ``plot()`` or ``_repr_html_()`` delegating to
+The one exception is a result's ``plot()``, ``explore()`` or ``_repr_html_()`` delegating to
 :mod:`sysid.plot` (python-control's habit): those imports are left out.
 """
 
@@ -21,7 +21,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "sysid"
 #: Methods whose imports of sysid.plot are the documented delegation.
-DELEGATING = {"plot", "_repr_html_"}
+DELEGATING = {"plot", "explore", "_repr_html_"}
 #: Ground floor: the core objects and the plumbing every layer needs.
 GROUND = {"core", "errors", "files", "models", "goodness", "__init__", "__main__"}
 

@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import io
 import os
 from pathlib import Path
 import time
-import zlib
 from typing import Any, Callable
 
 __all__ = ["execute_task", "make_executor", "InlineExecutor"]
@@ -345,7 +345,7 @@ def execute_task(task: dict) -> dict:
         matplotlib.use("Agg", force=False)
         import matplotlib.pyplot as plt
 
-        from ..plot import svg_bytes
+        from ..plot import png_from_svg, svg_bytes
 
         folder = Path(task["folder"])
         # a full or read-only disk names the file of the result it was writing (the
@@ -355,16 +355,20 @@ def execute_task(task: dict) -> dict:
             try:
                 figs = spec.figures(result)
                 for name, fig in figs:
-                    with writing(folder / f"{name}.png"):
-                        fig.savefig(tmp / f"{name}.png", format="png", dpi=96)
-                    out["figures"].append(f"{name}.png")
-                    # the same figure as SVG beside it where that is smaller in the PDF
-                    # (deflated, as the PDF holds it): the report's PDF draws it as vector
-                    # (52 of the demo's 59; a long time history stays a PNG)
+                    # drawn once, as SVG (the report's PDF draws it as vector, its dense
+                    # artists at 150 dpi); the PNG beside it is made from that SVG
                     svg = svg_bytes(fig)
-                    if len(zlib.compress(svg)) < (tmp / f"{name}.png").stat().st_size:
-                        with writing(folder / f"{name}.svg"):
-                            (tmp / f"{name}.svg").write_bytes(svg)
+                    try:
+                        png = png_from_svg(svg, dpi=96)
+                    except Exception:  # noqa: BLE001 - an SVG Typst cannot draw: matplotlib's
+                        buf = io.BytesIO()
+                        fig.savefig(buf, format="png", dpi=96)
+                        png = buf.getvalue()
+                    with writing(folder / f"{name}.png"):
+                        (tmp / f"{name}.png").write_bytes(png)
+                    out["figures"].append(f"{name}.png")
+                    with writing(folder / f"{name}.svg"):
+                        (tmp / f"{name}.svg").write_bytes(svg)
             finally:
                 for _, fig in figs:
                     plt.close(fig)

@@ -1,6 +1,6 @@
 """Estimators: pure functions on Records and arrays (no plotting, no files, no printing).
 
-- :mod:`~sysid.estimate.spectral`: Welch PSD/CSD, FRF (H1/H2/Hv), coherence
+- :mod:`~sysid.estimate.spectral`: Welch PSD/CSD, FRF (H1/H2/Hv), coherence, spectrogram
 - :mod:`~sysid.estimate.peaks`: PSD peaks per run and across runs
 - :mod:`~sysid.estimate.hammer`: impact-hammer hit detection, windows, averaged FRFs
 - :mod:`~sysid.estimate.modal`: LSCF poles with stabilization, LSFD shapes, half-power, circle fit
@@ -15,11 +15,12 @@ from .decay import DecayOptions, compare_damping, damped_sine_fit, decay_segment
 from .hammer import HammerOptions, detect_hits, hammer_test, hammer_test_from_hits
 from .modal import circle_fit, half_power_bandwidth, lscf
 from .peaks import peaks_across, psd_peaks
-from .spectral import WelchOptions, cross_spectral_matrix, frf, frf_from_spectra, psd
+from .spectral import (WelchOptions, cross_spectral_matrix, frf, frf_from_spectra, psd,
+                       spectrogram)
 from .trends import linear_trend, trend, welch_test
 
 __all__ = [
-    "frf", "psd", "cross_spectral_matrix", "frf_from_spectra", "WelchOptions",
+    "frf", "psd", "spectrogram", "cross_spectral_matrix", "frf_from_spectra", "WelchOptions",
     "psd_peaks", "peaks_across",
     "detect_hits", "hammer_test", "hammer_test_from_hits", "HammerOptions",
     "lscf", "half_power_bandwidth", "circle_fit",

@@ -49,6 +49,8 @@ __all__ = [
     "frf_arrays",
     "local_rational",
     "psd",
+    "Spectrogram",
+    "spectrogram",
 ]
 
 #: FRF estimators: H1 (noise on the output), H2 (noise on the input),
@@ -1359,3 +1361,92 @@ def psd(record: Record, channels: str | Sequence[str] | None = None, *,
         {"step": "psd", "channels": names, **params},))
     return Spectrum(freq=freq[keep], psd=auto[:, keep], channels=names,
                     units=[record.unit(n) for n in names], params=params, provenance=prov)
+
+
+@dataclass
+class Spectrogram:
+    """A short-time power spectral density of one channel: ``psd[f, t]`` in unit²/Hz at
+    ``freq`` (Hz) and segment centres ``time`` (s, on the record's clock).
+
+    ``params`` holds ``nperseg``, ``noverlap``, ``window``, ``fs`` and the frequency
+    resolution ``df``; each column integrates (``psd.sum(axis=0) * df``) to the mean
+    square of its segment (a one-sided density, like :func:`psd`).
+    """
+
+    time: np.ndarray
+    freq: np.ndarray
+    psd: np.ndarray
+    channel: str
+    unit: str
+    params: dict
+    provenance: Provenance
+
+    def to_pandas(self):
+        """DataFrame: one row per frequency (``freq_hz`` index), one column per segment
+        centre time."""
+        import pandas as pd
+
+        return pd.DataFrame(self.psd, index=pd.Index(self.freq, name="freq_hz"),
+                            columns=pd.Index(self.time, name="time_s"))
+
+    def plot(self, ax: Any = None, **kwargs: Any):
+        """See :func:`sysid.plot.spectrum.plot_spectrogram`."""
+        from ..plot.spectrum import plot_spectrogram
+
+        return plot_spectrogram(self, ax=ax, **kwargs)
+
+    def __repr__(self) -> str:
+        return (f"<Spectrogram {self.channel}: {self.freq.size} lines to "
+                f"{self.freq[-1]:g} Hz (df {self.params['df']:.3g} Hz) x {self.time.size} "
+                f"segments of {self.params['nperseg'] / self.params['fs']:.3g} s>")
+
+
+def spectrogram(record: Record, channel: str, *, nperseg: int | None = None,
+                overlap: float = 0.5, window: str = "hann", fmax: float | None = None,
+                ) -> Spectrogram:
+    """Short-time PSD of one channel of a run: how its spectrum changes over the record
+    (a sweep's ridge, a mode that appears as the tunnel speeds up, a hit's decay).
+
+    Each segment of ``nperseg`` samples (default: about 1/64 of the record, a power of
+    two from 64 to 8192) is detrended (mean), windowed and scaled to a one-sided
+    density in unit²/Hz, as ``scipy.signal.spectrogram(..., scaling="density")``.
+
+    Examples
+    --------
+    >>> import numpy as np, sysid
+    >>> t = np.arange(20000) / 200.0
+    >>> rec = sysid.Record(np.sin(2 * np.pi * 10 * t)[:, None], fs=200.0, channels=["y"])
+    >>> sg = spectrogram(rec, "y", nperseg=400)
+    >>> float(sg.freq[sg.psd[:, 3].argmax()])
+    10.0
+    """
+    from scipy import signal
+
+    check_type(record, Record, "spectrogram(record, ...): record", _RECORD_HINT)
+    x = _channel_rows(record, [record.index(channel)])[0]
+    _check_finite(x[None, :], [channel], record.provenance.source)
+    n = x.size
+    if nperseg is None:
+        nperseg = int(min(8192, max(64, _largest_pow2(max(n // 64, 1)))))
+    nperseg = int(nperseg)
+    if not 8 <= nperseg <= n:
+        raise ParameterError(f"spectrogram of {channel!r}: nperseg = {nperseg} must be "
+                             f"8 to the record's {n} samples")
+    if not 0.0 <= float(overlap) < 1.0:
+        raise ParameterError(f"spectrogram of {channel!r}: overlap = {overlap} must be "
+                             f"0 to below 1")
+    noverlap = _noverlap(nperseg, float(overlap))
+    freq, tt, sxx = signal.spectrogram(x, fs=record.fs, window=window, nperseg=nperseg,
+                                       noverlap=noverlap, detrend="constant",
+                                       scaling="density", mode="psd")
+    lo, hi = check_band(None, fmax, record.fs)
+    keep = (freq >= lo) & (freq <= hi)
+    params = {"nperseg": nperseg, "noverlap": noverlap, "window": str(window),
+              "fs": float(record.fs), "df": float(record.fs / nperseg),
+              "fmax": float(freq[keep][-1])}
+    prov = record.provenance
+    prov = dataclasses.replace(prov, history=prov.history + (
+        {"step": "spectrogram", "channel": channel, **params},))
+    return Spectrogram(time=record.t0 + tt, freq=freq[keep], psd=sxx[keep],
+                       channel=channel, unit=record.unit(channel), params=params,
+                       provenance=prov)

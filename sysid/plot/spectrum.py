@@ -8,7 +8,7 @@ import numpy as np
 
 from . import Plot, label
 
-__all__ = ["plot_spectrum", "plot_peaks", "plot_peak_stats"]
+__all__ = ["plot_spectrum", "plot_peaks", "plot_peak_stats", "plot_spectrogram"]
 
 
 def plot_spectrum(spectrum, channels: str | Sequence[str] | None = None, ax: Any = None, *,
@@ -130,3 +130,35 @@ def plot_peak_stats(stats, ax: Any = None, **kw: Any) -> Plot:
     ax.set_title(label(f"PSD peaks of {stats.channel} across {stats.n_runs} runs"))
     ax.grid(True, alpha=0.3)
     return Plot(fig, (ax,), {"points": points, "bars": bars})
+
+
+def plot_spectrogram(sg, ax: Any = None, *, db_range: float = 60.0, cmap: str = "viridis",
+                     ) -> Plot:
+    """A spectrogram's PSD in dB against time and frequency, the colour scale spanning
+    ``db_range`` dB below its maximum.
+
+    Returns
+    -------
+    Plot
+        ``artists``: ``mesh`` (the QuadMesh), ``colorbar``.
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(8, 4))
+    else:
+        fig = ax.figure
+    with np.errstate(divide="ignore"):
+        db = 10 * np.log10(sg.psd)
+    top = float(np.nanmax(db[np.isfinite(db)])) if np.isfinite(db).any() else 0.0
+    mesh = ax.pcolormesh(sg.time, sg.freq, db, shading="nearest", cmap=cmap,
+                         vmin=top - db_range, vmax=top, rasterized=True)
+    unit = f"{sg.unit}²/Hz" if sg.unit else "1/Hz"
+    cbar = fig.colorbar(mesh, ax=ax, pad=0.01)
+    cbar.set_label(label(f"PSD [dB re 1 {unit}]"))
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("frequency [Hz]")
+    ax.set_title(label(f"{sg.channel}: spectrogram ({sg.params['nperseg']}-sample "
+                       f"{sg.params['window']} segments, df {sg.params['df']:.3g} Hz)"),
+                 fontsize=9)
+    return Plot(fig, (ax,), {"mesh": mesh, "colorbar": cbar})

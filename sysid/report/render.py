@@ -6,7 +6,7 @@ network; it reads on a phone (tables scroll sideways, images shrink) and in
 print. The PDF is typeset by Typst from the same content (its template,
 ``templates/report.typ``, reads every word as a string, never as markup): A4
 portrait, long tables continue on the next page with their header repeated,
-cells wrap between words, figures are vector where the task wrote an SVG, and
+cells wrap between words, figures are vector (the SVG each task wrote), and
 every page carries its section heading.
 """
 
@@ -146,18 +146,16 @@ def _svg_size(svg: bytes) -> tuple[float, float] | None:
 
 def _figure_files(fig: Any, vector: bytes | None) -> tuple[str, bytes, float, float]:
     """(suffix, bytes, width pt, height pt) of a figure for the PDF: the SVG a task wrote
-    beside its PNG (it does where that is smaller in a PDF), a live figure as SVG where
-    that is smaller (deflated) than its PNG, else the PNG."""
+    beside its PNG, a live figure drawn as SVG, else (PNG bytes alone) the PNG."""
     if vector is not None and _svg_size(vector):
         return ("svg", vector, *_svg_size(vector))
     if not isinstance(fig, (bytes, bytearray)):
-        import zlib
-
         from ..plot import svg_bytes
 
-        svg, png = svg_bytes(fig), png_bytes(fig)
-        if len(zlib.compress(svg)) < len(png) and _svg_size(svg):
+        svg = svg_bytes(fig)
+        if _svg_size(svg):
             return ("svg", svg, *_svg_size(svg))
+        png = png_bytes(fig)
         return ("png", png, *_png_size(png))
     png = bytes(fig)
     return ("png", png, *_png_size(png))
@@ -220,7 +218,7 @@ def pdf_content(sections: Sequence, meta: dict, folder: Path) -> dict:
 def render_pdf(sections: Sequence, path: str | os.PathLike, meta: dict) -> Path:
     """Render the same sections into an A4 PDF (atomically), typeset by Typst: tables
     break across pages with their header repeated, words are never cut, figures are
-    vector where the task wrote an SVG. The fonts are matplotlib's DejaVu, the same on
+    vector (the SVG each task wrote; dense artists in it at 150 dpi). The fonts are matplotlib's DejaVu, the same on
     every machine."""
     import json
     import tempfile

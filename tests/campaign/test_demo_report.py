@@ -150,13 +150,17 @@ def test_pdf_pages_are_a4_with_headings(demo, tmp_path):
     # parameters as the manifest spells them, never a JSON object (issue 20, item 4)
     assert "parameters: {" not in text and '{"' not in text
     assert "channel = [acc_fwd" in text
-    # the figures the tasks drew are vector where that is smaller (most): an SVG beside
-    # the PNG, and in the PDF their lettering is text (issue 20, item 4)
+    # every figure a task drew is also an SVG, which the PDF draws as vector: its lettering
+    # is text, and every raster in the PDF (a dense artist) is at 150 dpi or more
     results = demo["root"] / "experiments" / "demo" / "results"
-    pngs, svgs = list(results.rglob("*.png")), list(results.rglob("*.svg"))
-    assert len(svgs) >= 0.8 * len(pngs) and {p.with_suffix(".png") for p in svgs} <= set(pngs)
+    pngs = sorted(results.rglob("*.png"))
+    assert pngs and sorted(p.with_suffix(".png") for p in results.rglob("*.svg")) == pngs
+    listing = subprocess.run(["pdfimages", "-list", str(pdf)], capture_output=True,
+                             text=True).stdout.splitlines()[2:]
+    ppi = [min(int(ln.split()[12]), int(ln.split()[13])) for ln in listing if ln.strip()]
+    assert ppi and min(ppi) >= 149, sorted(ppi)[:5]
     assert text.count("frequency [Hz]") >= 20
-        first = subprocess.run(["pdftoppm", "-png", "-r", "50", "-f", "1", "-l", "2", str(pdf),
+    first = subprocess.run(["pdftoppm", "-png", "-r", "50", "-f", "1", "-l", "2", str(pdf),
                             str(tmp_path / "page")], capture_output=True)
     assert first.returncode == 0 and len(list(tmp_path.glob("page*.png"))) == 2
 
@@ -175,6 +179,13 @@ def test_explore_notebook_runs(demo):
     text = json.dumps([o.get("text", "") for o in outputs])
     assert "zeta = " in text
     assert any("image/png" in o.get("data", {}) for o in outputs)      # a re-plotted figure
+    # issue 20, item 6: the explore extra (in the test extra) gives the zoomable view of a
+    # 1200 s run light enough to send; the FRF follows the sweep's band, not fmax = 20
+    m = re.search(r"explore: 5 channels, 60000 samples each, first view ([\d.]+) MB", text)
+    assert m and float(m[1]) < 2.0, text[:600]
+    assert "0.117 to 10.2 Hz" in text
+    tables = [o["data"]["text/html"] for o in outputs if "text/html" in o.get("data", {})]
+    assert any("bending-modes" in t or "q_frac" in t for t in tables)
 
 
 # --------------------------------------------------------------------------
