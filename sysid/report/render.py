@@ -161,21 +161,22 @@ def _figure_files(fig: Any, vector: bytes | None) -> tuple[str, bytes, float, fl
     return ("png", png, *_png_size(png))
 
 
-#: a word the PDF may have to break: over 20 characters with no space
-_LONG_WORD = re.compile(r"\S{21,}")
+#: a word the PDF may have to break: in a table cell over 20 characters with no space,
+#: in running text over 40 (a path, a hash; "bending-damping-trend" stays whole there)
+_LONG_WORD = {True: re.compile(r"\S{21,}"), False: re.compile(r"\S{41,}")}
 
 
-def _breakable(text: Any) -> str:
-    """``bidi_escaped`` text whose long unbroken words (hashes, paths, file names over 20
-    characters) may break: a zero-width space after each ``/ _ - . ,`` in them, and every
-    16 characters where there is none; the PDF then wraps them in their cell instead of
-    writing over the next one. Words of 20 characters or fewer are untouched."""
+def _breakable(text: Any, cell: bool = False) -> str:
+    """``bidi_escaped`` text whose long unbroken words (hashes, paths, file names: over 20
+    characters in a table ``cell``, over 40 elsewhere) may break: a zero-width space after
+    each ``/ _ - . ,`` in them, and every 16 characters where there is none; the PDF then
+    wraps them in their cell instead of writing over the next one (or past the margin)."""
     def cut(m):
         pieces = re.split(r"(?<=[/_\-.,])", m[0])
         return "\u200b".join("\u200b".join(p[k:k + 16] for k in range(0, len(p), 16))
                               for p in pieces if p)
 
-    return _LONG_WORD.sub(cut, bidi_escaped(text))
+    return _LONG_WORD[cell].sub(cut, bidi_escaped(text))
 
 
 def pdf_content(sections: Sequence, meta: dict, folder: Path) -> dict:
@@ -207,8 +208,8 @@ def pdf_content(sections: Sequence, meta: dict, folder: Path) -> dict:
             "paragraphs": [_breakable(p) for p in getattr(s, "paragraphs", []) or []],
             "error": _breakable(getattr(s, "error", "") or ""),
             "tables": [{"caption": _breakable(getattr(t, "attrs", {}).get("caption", "")),
-                        "columns": [_breakable(c) for c in t.columns],
-                        "rows": [[_breakable(_cell(v)) for v in r]
+                        "columns": [_breakable(c, cell=True) for c in t.columns],
+                        "rows": [[_breakable(_cell(v), cell=True) for v in r]
                                  for r in t.itertuples(index=False)]}
                        for t in s.tables],
             "figures": figures})
