@@ -114,4 +114,4 @@ def test_the_pdf_prints_typst_markup_as_text(tmp_path, word):
                                                "generated": "now", "version": "0",
                                                "manifest": word})
     text = _pdf_text(tmp_path / "r.pdf")
-    assert text.count(word.split()[0]) >= 5, text[:400]
+    assert text.count(word) >= 4, text[:400]      # heading, description, text, cell

@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Plot", "label", "svg_bytes", "png_from_svg"]
+__all__ = ["Plot", "label", "svg_bytes", "png_from_svg", "font_dir"]
 
 
 @dataclass
@@ -97,6 +97,17 @@ def svg_bytes(fig: Any, dense: int = 600, dpi: int = 150) -> bytes:
             art.set_rasterized(False)
 
 
+def font_dir() -> str:
+    """matplotlib's own font folder (DejaVu): what figures are lettered in, and the only
+    fonts Typst is given for them and for the report's PDF, so both look the same on
+    every machine."""
+    from pathlib import Path
+
+    import matplotlib
+
+    return str(Path(matplotlib.get_data_path()) / "fonts" / "ttf")
+
+
 _RASTER = {}
 _RASTER_SOURCE = (b'#set page(width: auto, height: auto, margin: 0pt, fill: white)\n'
                   b'#image(bytes(sys.inputs.svg), format: "svg")\n')
@@ -106,14 +117,10 @@ def png_from_svg(svg: bytes, dpi: int = 96) -> bytes:
     """PNG of an SVG at ``dpi`` (its size in pt), rasterized by Typst's SVG renderer with
     matplotlib's DejaVu fonts: a figure is drawn once, as :func:`svg_bytes`, and its PNG
     made from that in some 20 ms instead of a second matplotlib pass (0.2-0.4 s)."""
-    from pathlib import Path
-
-    import matplotlib
     import typst
 
     if "compiler" not in _RASTER:
-        fonts = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
-        _RASTER["compiler"] = typst.Compiler(font_paths=[str(fonts)], ignore_system_fonts=True)
+        _RASTER["compiler"] = typst.Compiler(font_paths=[font_dir()], ignore_system_fonts=True)
     return _RASTER["compiler"].compile(input=_RASTER_SOURCE, format="png", ppi=float(dpi),
                                        sys_inputs={"svg": svg.decode("utf-8")})
 

@@ -137,28 +137,24 @@ def _png_size(png: bytes) -> tuple[float, float]:
     return w * 0.75, h * 0.75
 
 
-def _svg_size(svg: bytes) -> tuple[float, float] | None:
-    import re
-
+def _svg_size(svg: bytes) -> tuple[float, float]:
+    """Width and height in pt of a matplotlib SVG (its root element's attributes)."""
     m = re.search(rb'<svg[^>]*?width="([\d.]+)pt"[^>]*?height="([\d.]+)pt"', svg[:2000])
-    return (float(m[1]), float(m[2])) if m else None
+    if not m:
+        raise ValueError("an SVG without its size in pt")
+    return float(m[1]), float(m[2])
 
 
 def _figure_files(fig: Any, vector: bytes | None) -> tuple[str, bytes, float, float]:
     """(suffix, bytes, width pt, height pt) of a figure for the PDF: the SVG a task wrote
     beside its PNG, a live figure drawn as SVG, else (PNG bytes alone) the PNG."""
-    if vector is not None and _svg_size(vector):
-        return ("svg", vector, *_svg_size(vector))
-    if not isinstance(fig, (bytes, bytearray)):
+    if vector is None and not isinstance(fig, (bytes, bytearray)):
         from ..plot import svg_bytes
 
-        svg = svg_bytes(fig)
-        if _svg_size(svg):
-            return ("svg", svg, *_svg_size(svg))
-        png = png_bytes(fig)
-        return ("png", png, *_png_size(png))
-    png = bytes(fig)
-    return ("png", png, *_png_size(png))
+        vector = svg_bytes(fig)
+    if vector is not None:
+        return ("svg", vector, *_svg_size(vector))
+    return ("png", bytes(fig), *_png_size(bytes(fig)))
 
 
 #: a word the PDF may have to break: in a table cell over 20 characters with no space,
@@ -219,17 +215,16 @@ def pdf_content(sections: Sequence, meta: dict, folder: Path) -> dict:
 def render_pdf(sections: Sequence, path: str | os.PathLike, meta: dict) -> Path:
     """Render the same sections into an A4 PDF (atomically), typeset by Typst: tables
     break across pages with their header repeated, words are never cut, figures are
-    vector (the SVG each task wrote; dense artists in it at 150 dpi). The fonts are matplotlib's DejaVu, the same on
-    every machine."""
+    vector (the SVG each task wrote; dense artists in it at 150 dpi). The fonts are
+    matplotlib's DejaVu, the same on every machine."""
     import json
     import tempfile
 
-    import matplotlib
     import typst
 
     from ..files import atomic_path
+    from ..plot import font_dir
 
-    fonts = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
     with tempfile.TemporaryDirectory(prefix="sysid-pdf-") as work:
         folder = Path(work)
         content = pdf_content(sections, meta, folder)
@@ -238,6 +233,6 @@ def render_pdf(sections: Sequence, path: str | os.PathLike, meta: dict) -> Path:
         template.write_bytes((Path(__file__).parent / "templates" / "report.typ").read_bytes())
         with atomic_path(path) as tmp:
             Path(tmp).write_bytes(typst.compile(str(template), root=str(folder),
-                                                font_paths=[str(fonts)],
+                                                font_paths=[font_dir()],
                                                 ignore_system_fonts=True))
     return Path(path)
