@@ -33,6 +33,7 @@ import scipy.fft
 import scipy.linalg
 import scipy.ndimage
 import scipy.signal
+import scipy.stats
 
 from ..core import format_uncertain, Record, Result, mode_row
 from ..errors import DataError, ParameterError
@@ -40,6 +41,11 @@ from .correlate import mac
 
 __all__ = ["ssi_cov", "fdd", "oma", "OmaResult", "SsiResult", "FddResult", "OmaOptions",
            "mac_track", "simulate_modes", "noise_floor_band"]
+
+#: A mode's damping must be this many σ above zero (positive at 95 %, one-sided): the
+#: poles of noise stable across orders have ζ about 1σ from zero, real modes 2σ and more
+#: (bench_oma, the coverage draws).
+Z_GATE = 1.645
 
 #: Cycles of the band's lowest frequency a record needs at all, and what practice asks for.
 MIN_CYCLES = 100
@@ -249,10 +255,13 @@ def _representative(group: list[dict]) -> dict:
 
 
 def _pick(group: list[dict], svds, m: int, fs: float, n_try: int = 7):
-    """The cluster's estimate: of up to ``n_try`` members spread over its orders (nearest
-    the median frequency and damping first), the one whose damping σ is the median of
-    theirs: an order whose truncation cuts through the noise subspace gives an erratic σ,
-    the median does not follow it."""
+    """The cluster's estimate from up to ``n_try`` members spread over its orders (each the
+    member nearest its order's median frequency and damping): the frequency of the member
+    whose frequency σ is least, the damping (and shape) of the one whose damping σ is
+    least, each with its own σ. Orders above what the modes need fit noise subspace too;
+    their poles scatter more and their σ says so, while the median over orders of the σ
+    stands for no member's error (it covered 0.98 at 1.645σ on the coverage benchmark,
+    the least-σ member 0.90)."""
     by_order = {}
     for r in sorted(group, key=lambda r: r["order"]):
         by_order.setdefault(r["order"], []).append(r)
@@ -260,9 +269,17 @@ def _pick(group: list[dict], svds, m: int, fs: float, n_try: int = 7):
     take = [orders[k] for k in np.unique(np.linspace(0, len(orders) - 1, n_try).round()
                                          .astype(int))]
     members = [_representative(by_order[o]) for o in take]
-    sig = [_perturbation_std(svds, 0.02, r, m, fs) for r in members]
-    k = int(np.argsort([s[1] for s in sig])[len(sig) // 2])
-    return members[k], float(np.median([s[0] for s in sig])), sig[k][1]
+    sig = np.array([_perturbation_std(svds, 0.02, r, m, fs) for r in members])
+    sig[~np.isfinite(sig) | (sig <= 0)] = np.inf
+    kf, kz = int(np.argmin(sig[:, 0])), int(np.argmin(sig[:, 1]))
+    return members[kz], members[kf]["freq_hz"], float(sig[kf, 0]), float(sig[kz, 1])
+
+
+def _student(n: int) -> float:
+    """σ of a mean over ``n`` replicates, estimated from their own scatter, widened so that
+    ±1.645σ is the 90 % interval of Student's t with n - 1 degrees of freedom (1.22x at 6
+    replicates, 1.05x at 20): with few blocks the scatter itself is uncertain."""
+    return float(scipy.stats.t.ppf(0.95, n - 1) / scipy.stats.norm.ppf(0.95))
 
 
 def _perturbed_svds(t_blocks, t_mean, eps: float):
@@ -283,7 +300,7 @@ def _perturbation_std(svds, eps: float, rep: dict, m: int, fs: float):
         k = int(np.argmin(np.abs(sp - sp0)))
         f, z = _modal(sp[k:k + 1])
         df[j], dz[j] = (f[0] - f0[0]) / eps, (z[0] - z0[0]) / eps
-    scale = 1.0 / math.sqrt(n_b * (n_b - 1))
+    scale = _student(n_b) / math.sqrt(n_b * (n_b - 1))
     return (float(np.sqrt(np.sum((df - df.mean()) ** 2)) * scale),
             float(np.sqrt(np.sum((dz - dz.mean()) ** 2)) * scale))
 
@@ -339,12 +356,13 @@ def ssi_cov(y: Any, fs: float, *, band: Sequence[float] | None = None,
     modes, rejected = [], []
     svds = _perturbed_svds(t_blocks, t_mean, 0.02) if groups else []
     for g in groups:
-        rep, fsd, zsd = _pick(g, svds, m, fs)
-        if not (zsd <= rep["zeta"] and fsd <= 0.05 * rep["freq_hz"]):
-            rejected.append({"freq_hz": rep["freq_hz"], "zeta": rep["zeta"],
-                             "freq_std_hz": fsd, "zeta_std": zsd})
-            continue     # damping not 1σ from zero, or frequency loose: not a mode
-        modes.append(mode_row(rep["freq_hz"], rep["zeta"], fsd, zsd, shape=rep["shape"],
+        rep, f_hz, fsd, zsd = _pick(g, svds, m, fs)
+        if not (Z_GATE * zsd <= rep["zeta"] and fsd <= 0.05 * f_hz):
+            rejected.append({"freq_hz": f_hz, "zeta": rep["zeta"],
+                             "freq_std_hz": fsd if math.isfinite(fsd) else None,
+                             "zeta_std": zsd if math.isfinite(zsd) else None})
+            continue     # damping not significantly positive, or frequency loose
+        modes.append(mode_row(f_hz, rep["zeta"], fsd, zsd, shape=rep["shape"],
                               mpc=rep["mpc"], order=rep["order"],
                               n_stable=len({x["order"] for x in g})))
     return SsiResult(modes, rows, s, {"lags": i, "blocks": n_blocks, "orders": orders,
@@ -452,7 +470,8 @@ def fdd(y: Any, fs: float, *, nperseg: int | None = None, near_hz: Sequence[floa
     ``near_hz`` (the cross-check of SSI), or, with none given, at the peaks of the
     first singular value that stand 10 dB above their surroundings in ``band``.
     σ: the spread of the estimate over ``fdd_groups`` groups of Welch segments,
-    divided by √groups, with EFDD's known bias added in quadrature (a quarter of the
+    divided by √groups and widened for their few degrees of freedom (Student's t), with
+    EFDD's known bias added in quadrature (a quarter of the
     frequency line; ``efdd_bias`` x ζ).
     """
     opt = options or OmaOptions()
@@ -482,7 +501,8 @@ def fdd(y: Any, fs: float, *, nperseg: int | None = None, near_hz: Sequence[floa
         reps = np.array([x[:2] for x in reps if x is not None])
         fsd = zsd = None
         if len(reps) >= 3:
-            fsd, zsd = (float(v) for v in reps.std(axis=0, ddof=1) / math.sqrt(len(reps)))
+            fsd, zsd = (float(v) for v in reps.std(axis=0, ddof=1) / math.sqrt(len(reps))
+                        * _student(len(reps)))
             # EFDD's known bias (leakage, bell truncation): a quarter line in frequency and
             # opt.efdd_bias of the damping, added in quadrature to the spread
             fsd = math.hypot(fsd, 0.25 * freq[1])
@@ -675,7 +695,7 @@ def oma(rec: Record, channels: Sequence[str] | None = None, *, fmin: float | Non
     for c in ssi.params["rejected"]:
         notes.append(f"a pole stable across orders at {c['freq_hz']:.4g} Hz (zeta "
                      f"{format_uncertain(c['zeta'], c['zeta_std'])}) was not kept: its damping is not "
-                     "1σ from zero or its frequency is loose by 5 %")
+                     f"{Z_GATE}σ from zero or its frequency is loose by 5 %")
     params.update({"lags": ssi.params["lags"], "blocks": ssi.params["blocks"],
                    "max_order": ssi.params["orders"][-1] if ssi.params["orders"] else 0})
     if method == "ssi-cov":
@@ -735,7 +755,8 @@ def _record_notes(modes, dur, band, notes, warnings, params, method) -> None:
         return
     notes.append(f"{method}: {len(modes)} mode(s) kept in {band[0]:.4g}..{band[1]:.4g} Hz"
                  + (f" (poles stable over orders 2..{params['max_order']}, damping "
-                    "0..15 %, MPC >= 0.7, ζ at least 1σ from zero, σ_f within 5 %; σ by "
+                    f"0..15 %, MPC >= 0.7, ζ at least {Z_GATE}σ from zero, σ_f within 5 %; "
+                    f"frequency and damping each from the order where its σ is least, σ by "
                     f"first-order perturbation over {params['blocks']} blocks of the record)"
                     if method == "ssi-cov" else ""))
     for k, m in enumerate(modes):

@@ -28,10 +28,11 @@ def test_ssi_cov_90_percent_intervals_cover(rows, parameter):
     found = [r for r in sel if r["std"] is not None]
     assert len(found) >= 0.9 * len(sel)          # modes found
     z = np.array([abs(r["estimate"] - r["truth"]) / r["std"] for r in found])
-    # on these short records (300-500 cycles, 6-8 blocks) the σ is on the safe side: the
-    # damping's 90 % interval covers 0.99 (the 200-draw table on the benchmark's records
-    # is the calibration); a regression to a formal-only σ falls far below 0.75
-    assert 0.75 <= np.mean(z <= 1.645) <= (0.99 if parameter == "freq_hz" else 1.0)
+    # on these short records (300-500 cycles, 6-8 blocks) each σ is estimated from few
+    # replicates and widened for it (Student's t): 0.86 (f) and 0.87 (ζ) with seed 7; a
+    # regression to a formal-only σ falls far below 0.75, the median over orders' σ
+    # (what it was) covered ζ 0.99
+    assert 0.75 <= np.mean(z <= 1.645) <= 0.97
     assert np.median(z) > 0.1                        # not an absurdly wide σ either
 
 
@@ -41,3 +42,22 @@ def test_efdd_cross_check_has_a_sigma_that_is_not_formal_only(rows):
     z = np.array([abs(r["estimate"] - r["truth"]) / r["std"] for r in sel])
     # EFDD declines bells with fewer than 3 lines at half power (short records): ~70 %
     assert len(sel) >= 70 and 0.6 <= np.mean(z <= 1.645) <= 0.99
+
+
+def test_noise_poles_whose_damping_is_not_significant_are_not_modes():
+    """Seed 1010 of bench_oma: a noise pole at 11.8 Hz, stable over 13 orders, with its
+    damping 1.0σ from zero was reported as a fourth mode; it is now a note."""
+    spec = importlib.util.spec_from_file_location("bench_oma", PATH.parents[1] / "bench_oma.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    from sysid.core import Record
+    from sysid.estimate.oma import oma
+
+    y, fs, freqs, zetas = mod.draw(np.random.default_rng(1010))
+    res = oma(Record(y, fs, [f"a{k}" for k in range(y.shape[1])], id="b"))
+    got = sorted(m["freq_hz"] for m in res.modes)
+    assert len(got) == 3
+    assert np.allclose(got, np.sort(freqs), rtol=0.005)
+    for m, z in zip(sorted(res.modes, key=lambda m: m["freq_hz"]), zetas[np.argsort(freqs)]):
+        assert abs(m["zeta"] - z) <= 3 * m["zeta_std"]
+    assert any("was not kept" in n and "11.8" in n for n in res.notes)
