@@ -663,6 +663,10 @@ class FRF(Result):
     #: Multiple coherence (n_outputs, n_freq) of each output with all
     #: inputs together; set when there are several inputs.
     multiple_coherence: np.ndarray | None = None
+    #: Normalised bias of ``|H|`` from the window's resolution (n_outputs, n_inputs,
+    #: n_freq), NaN at the lines of a resonance the lines do not resolve; set by the
+    #: Welch estimators (:func:`sysid.estimate.spectral.resolution_bias`).
+    mag_bias: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.freq = np.asarray(self.freq, dtype=float)
@@ -761,20 +765,26 @@ class FRF(Result):
 
         Keys: ``estimator``, ``input``, ``freq``, ``outputs`` ({name: {re, im,
         coherence, mag_std}}; ``coherence`` and ``mag_std`` are None when
-        unknown), ``units``, ``params``.
+        unknown, and ``mag_std`` null at lines where ``mag_bias`` is NaN), ``units``,
+        ``params``. ``mag_std`` combines the random error (:meth:`random_error`) and
+        the window's resolution bias (``mag_bias``) in quadrature.
         """
         i = self._in(input)
         err = None
         if self.coherence is not None and (
                 self.params.get("n_averages_effective") or self.params.get("n_averages")):
             err = self.random_error()
+            if self.mag_bias is not None:
+                # NaN where the lines do not resolve a resonance: no σ rather than a small one
+                err = np.hypot(err, self.mag_bias)
         outs = {}
         for o, name in enumerate(self.outputs):
             h = self.data[o, i]
             outs[name] = {
                 "re": h.real.tolist(), "im": h.imag.tolist(),
                 "coherence": None if self.coherence is None else self.coherence[o, i].tolist(),
-                "mag_std": None if err is None else (err[o, i] * np.abs(h)).tolist(),
+                "mag_std": None if err is None else [
+                    None if not math.isfinite(v) else v for v in (err[o, i] * np.abs(h)).tolist()],
             }
         return {
             "estimator": self.estimator, "input": self.inputs[i],

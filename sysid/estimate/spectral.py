@@ -555,6 +555,8 @@ class _Setup:
             "n_averages_effective": _effective_averages(self.win, self.nperseg - self.noverlap,
                                                         self.n_segments),
             "resolution_hz": self.fs / self.nperseg,
+            # the window's equivalent noise bandwidth: what a line averages over
+            "enbw_hz": float(self.fs * np.sum(self.win ** 2) / np.sum(self.win) ** 2),
             "nperseg_rule": self.rule,
         }
 
@@ -1228,6 +1230,74 @@ def frf_peak(freq: np.ndarray, mag: np.ndarray) -> dict:
     return {"freq_hz": float(freq[k]), "mag": float(mag[k]), "at_edge": bool(at_edge)}
 
 
+#: A resonance is resolved when the estimate's half-power width is at least this many
+#: times the window's equivalent noise bandwidth (Bendat & Piersol's B_e <= B_r / 4):
+#: narrower, the estimate's own width is mostly the window's and leakage's (a resonance
+#: of 1 line still shows 2.5 B_e), its peak |H| is 5-40 % low, many random errors.
+RESOLVED_BANDWIDTHS = 4.0
+#: Resonances whose peak is this far below the pair's largest |H| (-40 dB) are not
+#: examined: zeros and hold effects near Nyquist make such bumps.
+PEAK_FLOOR = 0.01
+
+
+def resolution_bias(h: FRF) -> tuple[np.ndarray | None, list[dict]]:
+    """Normalised bias of a Welch FRF's ``|H|`` from the window's resolution.
+
+    Each line is the true FRF smoothed over the window's equivalent noise bandwidth
+    ``B_e`` (``params["enbw_hz"]``). To second order that moves ``|H|`` by
+    ``B_e^2 / 24 * d2|H|/df2`` (Bendat & Piersol), here from the estimate's own second
+    difference; at a resonance of half-power bandwidth ``B_r`` it is ``(B_e/B_r)^2 / 6``
+    of the peak, low. ``B_r`` comes from the estimate's half-power crossings with the
+    window's own width taken out (``B_r^2 = B_est^2 - B_e^2``). Where ``B_est`` is under
+    ``RESOLVED_BANDWIDTHS`` x ``B_e`` the peak is not resolved: its half-power lines get
+    NaN (no σ there, rather than a small one).
+
+    Returns the bias (n_outputs, n_inputs, n_freq), or None without ``enbw_hz``, and the
+    unresolved resonances (output, input, freq_hz, half_power_hz).
+    """
+    be = h.params.get("enbw_hz")
+    if not be or h.freq.size < 5:
+        return None, []
+    df = float(h.freq[1] - h.freq[0])
+    mag = np.abs(h.data)
+    d2 = np.zeros_like(mag)
+    d2[..., 1:-1] = mag[..., 2:] - 2 * mag[..., 1:-1] + mag[..., :-2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bias = np.where(mag > 0, (float(be) / df) ** 2 / 24.0 * np.abs(d2) / mag, 0.0)
+    rnd = h.random_error() if h.coherence is not None else np.zeros_like(mag)
+    unresolved = []
+    for o in range(mag.shape[0]):
+        for i in range(mag.shape[1]):
+            m = mag[o, i]
+            top = float(m.max())
+            for k in np.flatnonzero((m[1:-1] > m[:-2]) & (m[1:-1] >= m[2:])
+                                    & (m[1:-1] >= PEAK_FLOOR * top)) + 1:
+                half = m[k] * EDGE_FALL
+                lo = k - 1
+                while lo >= 0 and half <= m[lo] <= m[k]:
+                    lo -= 1
+                hi = k + 1
+                while hi < m.size and half <= m[hi] <= m[k]:
+                    hi += 1
+                if lo < 0 or hi >= m.size or m[lo] > m[k] or m[hi] > m[k]:
+                    continue        # not a resonance standing on its own in the band
+                if rnd[o, i, k] > 1 - EDGE_FALL:
+                    continue        # a wiggle of the noise, not a resonance
+                f_lo = h.freq[lo] + (half - m[lo]) / (m[lo + 1] - m[lo]) * df
+                f_hi = h.freq[hi] - (half - m[hi]) / (m[hi - 1] - m[hi]) * df
+                b_est = f_hi - f_lo
+                b_r = math.sqrt(max(b_est ** 2 - be ** 2, 0.0))
+                lines = slice(lo + 1, hi)
+                if b_est < RESOLVED_BANDWIDTHS * be:
+                    bias[o, i, lines] = np.nan
+                    unresolved.append({"output": h.outputs[o], "input": h.inputs[i],
+                                       "freq_hz": float(h.freq[k]),
+                                       "half_power_hz": float(b_est)})
+                else:
+                    bias[o, i, lines] = np.maximum(bias[o, i, lines], (be / b_r) ** 2 / 6)
+    return bias, unresolved
+
+
 def _with_peak_checks(h: FRF, band_given: bool) -> FRF:
     """Add to ``params`` each output's largest |H| (``peaks``) and a warning
     for each that sits on an edge of the band (not a resonance there)."""
@@ -1243,6 +1313,19 @@ def _with_peak_checks(h: FRF, band_given: bool) -> FRF:
                 f"{h.freq[-1]:.4g} Hz (|H| does not fall to half power on both sides): "
                 "not a resonance in the band")
     h.params["peaks"] = peaks
+    h.mag_bias, unresolved = resolution_bias(h)
+    for u in unresolved:
+        warns.append(
+            f"the resonance of {u['input']!r} -> {u['output']!r} near {u['freq_hz']:.4g} Hz "
+            f"is not resolved: its half-power width {u['half_power_hz']:.3g} Hz is under "
+            f"{RESOLVED_BANDWIDTHS:g}x the window's bandwidth {h.params['enbw_hz']:.3g} Hz "
+            f"(resolution {h.params['resolution_hz']:.3g} Hz), so |H| there is biased low and "
+            f"its mag_std is null; nperseg {4 * h.params['nperseg']} or more resolves it")
+    if h.mag_bias is not None:
+        h.params.setdefault("notes", []).append(
+            "mag_std adds the window's resolution bias (B_e^2/24 |H|'', B_e the equivalent "
+            f"noise bandwidth {h.params['enbw_hz']:.3g} Hz) to the coherence-based random "
+            "error")
     h.params["warnings"] = warns
     if not band_given and h.params.get("band_rule"):
         h.params.setdefault("notes", []).append(

@@ -523,3 +523,50 @@ def test_sixty_second_sweep_places_a_light_1p4_hz_mode(fs, bin_hz, fn):
     assert abs(f_peak - f_res) < 0.02
     pk = psd_peaks(rec, "y", count=1, fmin=0.5, fmax=3.0)
     assert abs(pk.freq_hz[0] - f_res) < 0.005
+
+
+# -- resolution bias in mag_std -------------------------------------------------
+def _sdof_run(zeta: float, seed: int = 3, n: int = 120000, fs: float = 100.0):
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal(n)
+    y = simulate(u, fs, [(5.0, zeta)], [1.0]) * 1e3
+    y += 0.01 * y.std() * rng.standard_normal(n)
+    return sysid.Record(np.c_[u, y], fs, [sysid.Channel("u", role="input"), "y"],
+                        kind="random", id="sdof")
+
+
+def test_an_unresolved_resonance_has_no_sigma_and_a_warning():
+    """ζ 0.2 %: half-power width 0.02 Hz against a Hann window of 0.59 Hz (nperseg 256).
+    The peak |H| is far below the truth; its mag_std must be null, not the small
+    coherence-based number, and a warning names the pair and how to resolve it."""
+    h = frf(_sdof_run(0.002), "u", "y", nperseg=256)
+    js = h.summary()["outputs"]["y"]
+    k = int(np.argmin(np.abs(h.freq - 5.0)))
+    mag = np.abs(h.data[0, 0])
+    true = np.abs(truth(h.freq, 100.0, [(5.0, 0.002)], [1.0]))[k] * 1e3
+    assert mag[k] < 0.5 * true                      # the bias the σ must not hide
+    assert js["mag_std"][k] is None
+    far = int(np.argmin(np.abs(h.freq - 15.0)))
+    assert js["mag_std"][far] is not None and js["mag_std"][far] > 0
+    (w,) = [w for w in h.params["warnings"] if "not resolved" in w]
+    assert "'u' -> 'y'" in w and "nperseg 1024" in w
+
+
+def test_a_resolved_resonance_adds_the_window_bias_to_the_random_error():
+    """ζ 2 %: half-power 0.2 Hz, Hann B_e 0.037 Hz (nperseg 4096): the peak's bias is
+    (B_e/B_r)^2/6 ≈ 0.6 % of |H|, added in quadrature to the random error; the truth
+    lies within 3 mag_std at the peak's lines."""
+    h = frf(_sdof_run(0.02), "u", "y", nperseg=4096)
+    assert not [w for w in h.params["warnings"] if "not resolved" in w]
+    assert h.params["enbw_hz"] == pytest.approx(1.5 * 100.0 / 4096, rel=1e-3)
+    k = int(np.argmin(np.abs(h.freq - 5.0)))
+    b_r = 2 * 0.02 * 5.0
+    assert h.mag_bias[0, 0, k] == pytest.approx((h.params["enbw_hz"] / b_r) ** 2 / 6, rel=0.5)
+    js = h.summary()["outputs"]["y"]
+    rnd = h.random_error()[0, 0, k] * abs(h.data[0, 0, k])
+    assert js["mag_std"][k] > rnd
+    true = np.abs(truth(h.freq, 100.0, [(5.0, 0.02)], [1.0])) * 1e3
+    mag = np.abs(h.data[0, 0])
+    near = slice(k - 3, k + 4)
+    assert np.all(np.abs(mag[near] - true[near]) <= 3 * np.asarray(js["mag_std"][near]))
+    assert any("resolution bias" in n for n in h.params["notes"])
