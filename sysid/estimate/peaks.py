@@ -364,7 +364,8 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
     noise_db = 10.0 * np.log10(np.e) / np.sqrt(float(n_d)) if random_psd else 0.0
     n_avg = float(n_d) if n_d else 1.0
     found = spectral_peaks(f, p, inband, count=count, min_prominence_db=min_prominence_db,
-                           noise_db=noise_db, alpha=alpha, n_averages=n_avg)
+                           noise_db=noise_db, alpha=alpha, n_averages=n_avg,
+                           line_correlation=_line_correlation(spec.params))
     if found["n_found"] == 0:
         raise EstimationError(
             f"no PSD peak of channel {channel!r} in {band} (the PSD is monotonic there)"
@@ -400,6 +401,23 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
     if isinstance(source, Record):
         _check_against_frf(res, source, psd_kwargs)
     return res
+
+
+def _line_correlation(params: dict, n: int = 3) -> list[float]:
+    """Correlation of a Welch PSD's neighbouring lines (1..n apart) from its window:
+    ``|sum w^2 exp(-2j pi k t / N)|^2 / (sum w^2)^2``, the lines' shared spectral lobe."""
+    window, nperseg = params.get("window"), params.get("nperseg")
+    if not window or not nperseg:
+        return []
+    from scipy.signal import get_window
+
+    try:
+        w2 = get_window(window, int(nperseg)) ** 2
+    except (ValueError, TypeError):
+        return []
+    t = np.arange(w2.size)
+    lobes = [abs(np.sum(w2 * np.exp(-2j * np.pi * k * t / w2.size))) for k in range(n + 1)]
+    return [float((v / lobes[0]) ** 2) for v in lobes[1:]]
 
 
 def _check_against_frf(res: "PeakResult", record: Record, welch: dict) -> None:
@@ -521,7 +539,7 @@ def _p_value(excess_db: np.ndarray, n_lines: int, n_averages: float) -> np.ndarr
 def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None = None, *,
                    count: int = 5, min_prominence_db: float = 0.0,
                    noise_db: float = 0.0, alpha: float | None = None,
-                   n_averages: float = 1.0) -> dict:
+                   n_averages: float = 1.0, line_correlation: Sequence[float] = ()) -> dict:
     """The ``count`` most prominent peaks of a power-like spectrum (PSD, ``|H|**2``).
 
     Parameters
@@ -550,6 +568,10 @@ def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None
         (located on a smoothed log-PSD, at least 4 lines), so the random
         ripple of a finely resolved peak does not pull it off, and the
         fit's covariance gives the frequency's standard deviation.
+    line_correlation : sequence of float
+        Correlation of the line errors with the 1st, 2nd, ... neighbour (a window's
+        lines share its spectral lobe: Hann 0.44, 0.03); the fit's covariance is then
+        the sandwich over that correlation, not that of independent lines.
 
     Returns
     -------
@@ -584,7 +606,8 @@ def spectral_peaks(freq: np.ndarray, power: np.ndarray, lines: np.ndarray | None
     interp = []
     for n, j, k in zip(order, idx[order], kk):
         bases = (int(props["left_bases"][n]), int(props["right_bases"][n]))
-        fit = (_fit_peak_top(freq, logp, lines, int(j), float(noise_db), bases)
+        fit = (_fit_peak_top(freq, logp, lines, int(j), float(noise_db), bases,
+                             line_correlation)
                if noise_db > 0 else None)
         if fit is None:
             fit = (*interpolate_peak(freq, power, int(k)), float("nan"))
@@ -631,7 +654,8 @@ def _tops_only(logp: np.ndarray, idx: np.ndarray, cand: np.ndarray, excess: np.n
 
 
 def _fit_peak_top(freq: np.ndarray, logp: np.ndarray, lines: np.ndarray, j: int,
-                  noise_db: float, bases: tuple[int, int]) -> tuple[float, float, float] | None:
+                  noise_db: float, bases: tuple[int, int], line_correlation: Sequence[float] = ()
+                  ) -> tuple[float, float, float] | None:
     """Least-squares parabola over the half-power top of a noisy peak.
 
     The top is found on a moving average of the log-PSD (enough lines to
@@ -675,7 +699,13 @@ def _fit_peak_top(freq: np.ndarray, logp: np.ndarray, lines: np.ndarray, j: int,
     xv = -c1 / (2.0 * c2)
     if not (x[0] <= xv <= x[-1]) or not (freq[lines[bases[0]]] < f0 + xv < freq[lines[bases[1]]]):
         return None
-    cov = noise_db ** 2 * np.linalg.inv(X.T @ X)
+    xtx_inv = np.linalg.inv(X.T @ X)
+    rho = np.zeros(top.size)
+    rho[0] = 1.0
+    r = np.asarray(line_correlation, dtype=float)[:top.size - 1]
+    rho[1:1 + r.size] = r
+    corr = rho[np.abs(np.subtract.outer(np.arange(top.size), np.arange(top.size)))]
+    cov = noise_db ** 2 * xtx_inv @ X.T @ corr @ X @ xtx_inv
     g = np.array([c1 / (2.0 * c2 * c2), -1.0 / (2.0 * c2), 0.0])
     std = float(np.sqrt(max(g @ cov @ g, 0.0)))
     level_db = c0 - c1 * c1 / (4.0 * c2)

@@ -44,7 +44,7 @@ def _lines(h, fn, zeta):
     return sorted({int(np.argmin(np.abs(f - p))) for p in picks})
 
 
-def _draw(rng):
+def _draw(rng, only: str | None = None):
     rows = []
     fn, zeta, fs, sys_ss, tf = _system(rng)
     snr = rng.uniform(20, 50)
@@ -63,6 +63,8 @@ def _draw(rng):
         rows.append({"estimator": "psd_peak", "parameter": "freq_hz", "truth": f_true,
                      "estimate": float(pk.freq_hz[0]),
                      "std": float(sd) if np.isfinite(sd) else None})
+    if only == "psd_peak":
+        return rows
     # Welch FRF |H|
     h = frf(rec, "u", "y")
     js = h.summary()["outputs"]["y"]
@@ -92,9 +94,10 @@ def _draw(rng):
     return rows
 
 
-def run(n_draws: int, seed: int) -> list[dict]:
+def run(n_draws: int, seed: int, only: str | None = None) -> list[dict]:
+    """``only="psd_peak"``: the PSD peak rows alone (the same draws, no FRFs)."""
     rng = np.random.default_rng(seed)
     rows: list[dict] = []
     for _ in range(n_draws):
-        rows += _draw(np.random.default_rng(rng.integers(2 ** 63)))
+        rows += _draw(np.random.default_rng(rng.integers(2 ** 63)), only)
     return rows
