@@ -3,8 +3,8 @@
 Run on demand: ``python tests/benchmarks/bench_oma.py [--seeds 20] [--no-pyoma]``.
 Records as issue 22's done-when asks: simulated turbulence runs, 3-4 sensors, SNR 30-40 dB,
 three modes at damping 1-4 % (one weakly excited), 1000-2000 cycles of the lowest mode.
-Per estimator: modes found / missed / spurious, max |frequency error| (%), median
-|damping error| (% of ζ), coverage of the 90 % interval (±1.645σ) of f and ζ where
+Per estimator: modes found / missed / spurious, max and median |frequency error| (%),
+median |damping error| (% of ζ), coverage of the 90 % interval (±1.645σ) of f and ζ where
 the estimator gives a σ, seconds per record and peak Python memory. sysid's default
 (``oma``: SSI-cov with EFDD cross-check) runs with no settings; pyOMA-2's SSIcov and
 FDD/EFDD (installed only in the benchmark's environment; skipped with a message when
@@ -131,6 +131,7 @@ def score(name, per_seed):
                 zcov.append(abs(m["zeta"] - z) <= 1.645 * m["zeta_std"])
     cov = lambda c: f"{np.mean(c):.2f}" if c else "n/a"  # noqa: E731
     return (f"{name:<18} {found:>5} {missed:>6} {spurious:>5} {max(ferr, default=np.nan):>9.3f} "
+            f"{np.median(ferr) if ferr else np.nan:>9.3f} "
             f"{np.median(zerr) if zerr else np.nan:>9.1f} {cov(fcov):>6} {cov(zcov):>6}")
 
 
@@ -179,7 +180,7 @@ def main(argv=None) -> int:
             tracemalloc.stop()
     print(f"# {a.seeds} seeds; modes at ζ 1-4 %, SNR 30-40 dB, 3-4 sensors, 1000-2000 cycles")
     print(f"{'estimator':<18} {'found':>5} {'missed':>6} {'spur.':>5} {'max|df|%':>9} "
-          f"{'med|dζ|%':>9} {'covf90':>6} {'covζ90':>6}")
+          f"{'med|df|%':>9} {'med|dζ|%':>9} {'covf90':>6} {'covζ90':>6}")
     for name, per_seed in results.items():
         print(score(name, per_seed))
     print(f"sysid warnings over all seeds: {warn_count}")
