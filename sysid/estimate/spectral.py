@@ -1315,12 +1315,19 @@ def _with_peak_checks(h: FRF, band_given: bool) -> FRF:
     h.params["peaks"] = peaks
     h.mag_bias, unresolved = resolution_bias(h)
     for u in unresolved:
+        need = 4 * int(h.params["nperseg"])
+        n = h.params.get("n_samples")
+        fix = (f"nperseg {need} or more resolves it" if not n or n >= 2 * need else
+               f"segments that resolve it (nperseg {need} or more) do not fit twice in this "
+               f"{n}-sample record: a longer record resolves it" +
+               ("" if h.params.get("kind") == "random" else
+                " (or, for a sweep, the full-record FRF: no nperseg)"))
         warns.append(
             f"the resonance of {u['input']!r} -> {u['output']!r} near {u['freq_hz']:.4g} Hz "
             f"is not resolved: its half-power width {u['half_power_hz']:.3g} Hz is under "
             f"{RESOLVED_BANDWIDTHS:g}x the window's bandwidth {h.params['enbw_hz']:.3g} Hz "
             f"(resolution {h.params['resolution_hz']:.3g} Hz), so |H| there is biased low and "
-            f"its mag_std is null; nperseg {4 * h.params['nperseg']} or more resolves it")
+            f"its mag_std is null; {fix}")
     if h.mag_bias is not None:
         h.params.setdefault("notes", []).append(
             "mag_std adds the window's resolution bias (B_e^2/24 |H|'', B_e the equivalent "
