@@ -1238,6 +1238,10 @@ RESOLVED_BANDWIDTHS = 4.0
 #: Resonances whose peak is this far below the pair's largest |H| (-40 dB) are not
 #: examined: zeros and hold effects near Nyquist make such bumps.
 PEAK_FLOOR = 0.01
+#: A peak this many times the pair's median |H| (12 dB; pure noise reaches it about once
+#: in 60,000 lines) with a coherence of 0.3 is a resonance, however leakage lowered its
+#: coherence; lower ones must stand 2 random errors over their half-power points.
+RESONANCE_OVER_MEDIAN = 4.0
 
 
 def resolution_bias(h: FRF) -> tuple[np.ndarray | None, list[dict]]:
@@ -1265,11 +1269,12 @@ def resolution_bias(h: FRF) -> tuple[np.ndarray | None, list[dict]]:
     with np.errstate(divide="ignore", invalid="ignore"):
         bias = np.where(mag > 0, (float(be) / df) ** 2 / 24.0 * np.abs(d2) / mag, 0.0)
     rnd = h.random_error() if h.coherence is not None else np.zeros_like(mag)
+    coh = h.coherence if h.coherence is not None else np.ones_like(mag)
     unresolved = []
     for o in range(mag.shape[0]):
         for i in range(mag.shape[1]):
             m = mag[o, i]
-            top = float(m.max())
+            top, med = float(m.max()), float(np.median(m))
             for k in np.flatnonzero((m[1:-1] > m[:-2]) & (m[1:-1] >= m[2:])
                                     & (m[1:-1] >= PEAK_FLOOR * top)) + 1:
                 half = m[k] * EDGE_FALL
@@ -1281,8 +1286,12 @@ def resolution_bias(h: FRF) -> tuple[np.ndarray | None, list[dict]]:
                     hi += 1
                 if lo < 0 or hi >= m.size or m[lo] > m[k] or m[hi] > m[k]:
                     continue        # not a resonance standing on its own in the band
-                if rnd[o, i, k] > 1 - EDGE_FALL:
-                    continue        # a wiggle of the noise, not a resonance
+                if rnd[o, i, k] > (1 - EDGE_FALL) / 2 and not (
+                        m[k] >= RESONANCE_OVER_MEDIAN * med and coh[o, i, k] >= 0.3):
+                    # its half-power fall is not 2 random errors: noise (a resonance's
+                    # leakage lowers its coherence: one 12 dB over the pair's median |H|
+                    # with some coherence counts anyway)
+                    continue
                 f_lo = h.freq[lo] + (half - m[lo]) / (m[lo + 1] - m[lo]) * df
                 f_hi = h.freq[hi] - (half - m[hi]) / (m[hi - 1] - m[hi]) * df
                 b_est = f_hi - f_lo
@@ -1314,20 +1323,26 @@ def _with_peak_checks(h: FRF, band_given: bool) -> FRF:
                 "not a resonance in the band")
     h.params["peaks"] = peaks
     h.mag_bias, unresolved = resolution_bias(h)
+    by_pair: dict = {}
     for u in unresolved:
+        by_pair.setdefault((u["input"], u["output"]), []).append(u)
+    for (inp, out), us in by_pair.items():
         need = 4 * int(h.params["nperseg"])
         n = h.params.get("n_samples")
-        fix = (f"nperseg {need} or more resolves it" if not n or n >= 2 * need else
-               f"segments that resolve it (nperseg {need} or more) do not fit twice in this "
-               f"{n}-sample record: a longer record resolves it" +
+        it = "it" if len(us) == 1 else "them"
+        fix = (f"nperseg {need} or more resolves {it}" if not n or n >= 2 * need else
+               f"segments that resolve {it} (nperseg {need} or more) do not fit twice in this "
+               f"{n}-sample record: a longer record resolves {it}" +
                ("" if h.params.get("kind") == "random" else
                 " (or, for a sweep, the full-record FRF: no nperseg)"))
+        where = ", ".join(f"{u['freq_hz']:.4g} Hz (half-power width {u['half_power_hz']:.3g} Hz)"
+                          for u in us)
         warns.append(
-            f"the resonance of {u['input']!r} -> {u['output']!r} near {u['freq_hz']:.4g} Hz "
-            f"is not resolved: its half-power width {u['half_power_hz']:.3g} Hz is under "
-            f"{RESOLVED_BANDWIDTHS:g}x the window's bandwidth {h.params['enbw_hz']:.3g} Hz "
-            f"(resolution {h.params['resolution_hz']:.3g} Hz), so |H| there is biased low and "
-            f"its mag_std is null; {fix}")
+            f"{'a resonance' if len(us) == 1 else f'{len(us)} resonances'} of {inp!r} -> "
+            f"{out!r} not resolved, near {where}: under {RESOLVED_BANDWIDTHS:g}x the window's "
+            f"bandwidth {h.params['enbw_hz']:.3g} Hz (resolution "
+            f"{h.params['resolution_hz']:.3g} Hz), so |H| there is biased low and its mag_std "
+            f"is null; {fix}")
     if h.mag_bias is not None:
         h.params.setdefault("notes", []).append(
             "mag_std adds the window's resolution bias (B_e^2/24 |H|'', B_e the equivalent "
