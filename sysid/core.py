@@ -682,6 +682,12 @@ class FRF(Result):
             self.coherence = np.broadcast_to(
                 np.asarray(self.coherence, dtype=float), self.data.shape
             ).copy()
+        if self.mag_bias is not None:
+            bias = np.asarray(self.mag_bias, dtype=float)
+            if bias.shape != self.data.shape:
+                raise DataError(f"FRF mag_bias shape {bias.shape} does not match its data "
+                                f"{self.data.shape}")
+            self.mag_bias = bias
         if not self.input_units:
             self.input_units = [""] * len(self.inputs)
         if not self.output_units:

@@ -365,7 +365,7 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
     n_avg = float(n_d) if n_d else 1.0
     found = spectral_peaks(f, p, inband, count=count, min_prominence_db=min_prominence_db,
                            noise_db=noise_db, alpha=alpha, n_averages=n_avg,
-                           line_correlation=_line_correlation(spec.params))
+                           line_correlation=spec.params.get("line_correlation", ()))
     if found["n_found"] == 0:
         raise EstimationError(
             f"no PSD peak of channel {channel!r} in {band} (the PSD is monotonic there)"
@@ -401,23 +401,6 @@ def psd_peaks(source: Record | Spectrum, channel: str | None = None, *, count: i
     if isinstance(source, Record):
         _check_against_frf(res, source, psd_kwargs)
     return res
-
-
-def _line_correlation(params: dict, n: int = 3) -> list[float]:
-    """Correlation of a Welch PSD's neighbouring lines (1..n apart) from its window:
-    ``|sum w^2 exp(-2j pi k t / N)|^2 / (sum w^2)^2``, the lines' shared spectral lobe."""
-    window, nperseg = params.get("window"), params.get("nperseg")
-    if not window or not nperseg:
-        return []
-    from scipy.signal import get_window
-
-    try:
-        w2 = get_window(window, int(nperseg)) ** 2
-    except (ValueError, TypeError):
-        return []
-    t = np.arange(w2.size)
-    lobes = [abs(np.sum(w2 * np.exp(-2j * np.pi * k * t / w2.size))) for k in range(n + 1)]
-    return [float((v / lobes[0]) ** 2) for v in lobes[1:]]
 
 
 def _check_against_frf(res: "PeakResult", record: Record, welch: dict) -> None:

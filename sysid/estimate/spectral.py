@@ -557,8 +557,19 @@ class _Setup:
             "resolution_hz": self.fs / self.nperseg,
             # the window's equivalent noise bandwidth: what a line averages over
             "enbw_hz": float(self.fs * np.sum(self.win ** 2) / np.sum(self.win) ** 2),
+            # correlation of neighbouring lines' errors (1, 2, 3 lines apart): the
+            # window's shared lobe, |sum w^2 exp(-2j pi k t / N)|^2 / (sum w^2)^2
+            "line_correlation": _line_correlation(self.win),
             "nperseg_rule": self.rule,
         }
+
+
+def _line_correlation(win: np.ndarray, n: int = 3) -> list[float]:
+    """Correlation of a windowed spectrum's line errors with its 1..n-th neighbour."""
+    w2 = np.asarray(win, dtype=float) ** 2
+    t = np.arange(w2.size)
+    lobes = [abs(np.sum(w2 * np.exp(-2j * np.pi * k * t / w2.size))) for k in range(n + 1)]
+    return [round(float((v / lobes[0]) ** 2), 6) for v in lobes[1:]]
 
 
 def _setup(n: int, fs: float, opts: WelchOptions, kind: str = "other",
@@ -1233,7 +1244,7 @@ def frf_peak(freq: np.ndarray, mag: np.ndarray) -> dict:
 #: A resonance is resolved when the estimate's half-power width is at least this many
 #: times the window's equivalent noise bandwidth (Bendat & Piersol's B_e <= B_r / 4):
 #: narrower, the estimate's own width is mostly the window's and leakage's (a resonance
-#: of 1 line still shows 2.5 B_e), its peak |H| is 5-40 % low, many random errors.
+#: of 1 line still shows 2.5 B_e), its peak |H| is 5-60 % low, many random errors.
 RESOLVED_BANDWIDTHS = 4.0
 #: Resonances whose peak is this far below the pair's largest |H| (-40 dB) are not
 #: examined: zeros and hold effects near Nyquist make such bumps.
@@ -1253,8 +1264,10 @@ def resolution_bias(h: FRF) -> tuple[np.ndarray | None, list[dict]]:
     difference; at a resonance of half-power bandwidth ``B_r`` it is ``(B_e/B_r)^2 / 6``
     of the peak, low. ``B_r`` comes from the estimate's half-power crossings with the
     window's own width taken out (``B_r^2 = B_est^2 - B_e^2``). Where ``B_est`` is under
-    ``RESOLVED_BANDWIDTHS`` x ``B_e`` the peak is not resolved: its half-power lines get
-    NaN (no σ there, rather than a small one).
+    ``RESOLVED_BANDWIDTHS`` x ``B_e`` the peak is not resolved: its half-power lines and
+    the window's main lobe beyond them get NaN (no σ there, rather than a small one).
+    Lines of zero |H| and the band's two end lines get no bias term; a resonance whose
+    half-power fall lies outside the band is not examined.
 
     Returns the bias (n_outputs, n_inputs, n_freq), or None without ``enbw_hz``, and the
     unresolved resonances (output, input, freq_hz, half_power_hz).
@@ -1268,8 +1281,14 @@ def resolution_bias(h: FRF) -> tuple[np.ndarray | None, list[dict]]:
     d2[..., 1:-1] = mag[..., 2:] - 2 * mag[..., 1:-1] + mag[..., :-2]
     with np.errstate(divide="ignore", invalid="ignore"):
         bias = np.where(mag > 0, (float(be) / df) ** 2 / 24.0 * np.abs(d2) / mag, 0.0)
-    rnd = h.random_error() if h.coherence is not None else np.zeros_like(mag)
-    coh = h.coherence if h.coherence is not None else np.ones_like(mag)
+    if h.coherence is None or not (h.params.get("n_averages_effective")
+                                   or h.params.get("n_averages")):
+        return None, []
+    rnd = h.random_error()
+    if not np.isfinite(rnd).any():
+        return None, []      # one segment: no coherence, no mag_std to widen
+    coh = h.coherence
+    skirt = int(math.ceil(float(be) / df)) + 1     # the window's main lobe beyond half power
     unresolved = []
     for o in range(mag.shape[0]):
         for i in range(mag.shape[1]):
@@ -1286,6 +1305,8 @@ def resolution_bias(h: FRF) -> tuple[np.ndarray | None, list[dict]]:
                     hi += 1
                 if lo < 0 or hi >= m.size or m[lo] > m[k] or m[hi] > m[k]:
                     continue        # not a resonance standing on its own in the band
+                if not np.isfinite(rnd[o, i, k]):
+                    continue
                 if rnd[o, i, k] > (1 - EDGE_FALL) / 2 and not (
                         m[k] >= RESONANCE_OVER_MEDIAN * med and coh[o, i, k] >= 0.3):
                     # its half-power fall is not 2 random errors: noise (a resonance's
@@ -1298,13 +1319,53 @@ def resolution_bias(h: FRF) -> tuple[np.ndarray | None, list[dict]]:
                 b_r = math.sqrt(max(b_est ** 2 - be ** 2, 0.0))
                 lines = slice(lo + 1, hi)
                 if b_est < RESOLVED_BANDWIDTHS * be:
-                    bias[o, i, lines] = np.nan
+                    # the skirts leak the flattened peak's power too (10-35 % high)
+                    bias[o, i, max(lo + 1 - skirt, 0):hi + skirt] = np.nan
                     unresolved.append({"output": h.outputs[o], "input": h.inputs[i],
                                        "freq_hz": float(h.freq[k]),
                                        "half_power_hz": float(b_est)})
                 else:
                     bias[o, i, lines] = np.maximum(bias[o, i, lines], (be / b_r) ** 2 / 6)
     return bias, unresolved
+
+
+def _with_resolution_check(h: FRF) -> FRF:
+    """Set ``mag_bias`` (:func:`resolution_bias`), warn of each pair's unresolved
+    resonances and say how ``mag_std`` is made."""
+    h.mag_bias, unresolved = resolution_bias(h)
+    if h.mag_bias is None:
+        return h
+    warns = list(h.params.get("warnings", ()))
+    by_pair: dict = {}
+    for u in unresolved:
+        by_pair.setdefault((u["input"], u["output"]), []).append(u)
+    nperseg = int(h.params["nperseg"])
+    need = 4 * nperseg
+    n = h.params.get("n_samples")
+    overlap = float(h.params.get("overlap") or 0.0)
+    for (inp, out), us in by_pair.items():
+        it = "it" if len(us) == 1 else "them"
+        if not n or n >= need * (2 - overlap):        # two such segments fit
+            fix = (f"at least nperseg {need} (4x; more if a resonance is narrower than a "
+                   "line) resolves " + it)
+        else:
+            fix = (f"segments that could resolve {it} (nperseg {need} or more) do not fit "
+                   f"twice in this {n}-sample record: a longer record is needed"
+                   + (" (or, for a sweep, the full-record FRF: no nperseg)"
+                      if len(h.inputs) == 1 and h.params.get("kind") != "random" else ""))
+        where = ", ".join(f"{u['freq_hz']:.4g} Hz (half-power width {u['half_power_hz']:.3g} Hz)"
+                          for u in us)
+        warns.append(
+            f"{'a resonance' if len(us) == 1 else f'{len(us)} resonances'} of {inp!r} -> "
+            f"{out!r} not resolved, near {where}: under {RESOLVED_BANDWIDTHS:g}x the window's "
+            f"bandwidth {h.params['enbw_hz']:.3g} Hz (resolution "
+            f"{h.params['resolution_hz']:.3g} Hz), so |H| there is biased low and its mag_std "
+            f"is null; {fix}")
+    h.params["warnings"] = warns
+    h.params["notes"] = list(h.params.get("notes", ())) + [
+        "mag_std adds the window's resolution bias (B_e^2/24 |H|'', B_e the equivalent "
+        f"noise bandwidth {h.params['enbw_hz']:.3g} Hz) to the coherence-based random error"]
+    return h
 
 
 def _with_peak_checks(h: FRF, band_given: bool) -> FRF:
@@ -1322,33 +1383,8 @@ def _with_peak_checks(h: FRF, band_given: bool) -> FRF:
                 f"{h.freq[-1]:.4g} Hz (|H| does not fall to half power on both sides): "
                 "not a resonance in the band")
     h.params["peaks"] = peaks
-    h.mag_bias, unresolved = resolution_bias(h)
-    by_pair: dict = {}
-    for u in unresolved:
-        by_pair.setdefault((u["input"], u["output"]), []).append(u)
-    for (inp, out), us in by_pair.items():
-        need = 4 * int(h.params["nperseg"])
-        n = h.params.get("n_samples")
-        it = "it" if len(us) == 1 else "them"
-        fix = (f"nperseg {need} or more resolves {it}" if not n or n >= 2 * need else
-               f"segments that resolve {it} (nperseg {need} or more) do not fit twice in this "
-               f"{n}-sample record: a longer record resolves {it}" +
-               ("" if h.params.get("kind") == "random" else
-                " (or, for a sweep, the full-record FRF: no nperseg)"))
-        where = ", ".join(f"{u['freq_hz']:.4g} Hz (half-power width {u['half_power_hz']:.3g} Hz)"
-                          for u in us)
-        warns.append(
-            f"{'a resonance' if len(us) == 1 else f'{len(us)} resonances'} of {inp!r} -> "
-            f"{out!r} not resolved, near {where}: under {RESOLVED_BANDWIDTHS:g}x the window's "
-            f"bandwidth {h.params['enbw_hz']:.3g} Hz (resolution "
-            f"{h.params['resolution_hz']:.3g} Hz), so |H| there is biased low and its mag_std "
-            f"is null; {fix}")
-    if h.mag_bias is not None:
-        h.params.setdefault("notes", []).append(
-            "mag_std adds the window's resolution bias (B_e^2/24 |H|'', B_e the equivalent "
-            f"noise bandwidth {h.params['enbw_hz']:.3g} Hz) to the coherence-based random "
-            "error")
     h.params["warnings"] = warns
+    _with_resolution_check(h)
     if not band_given and h.params.get("band_rule"):
         h.params.setdefault("notes", []).append(
             f"band {h.freq[0]:.4g}..{h.freq[-1]:.4g} Hz chosen by default: "
@@ -1407,10 +1443,10 @@ def frf_arrays(x: Any, y: Any, fs: float, *, fs_output: float | None = None,
         sweep = detect_sweep(xa[0], fs) if xa.shape[0] == 1 else None
         if sweep is not None:
             sweep = {**sweep, "channel": ins[0]}
-    return _estimate_frf(
+    return _with_resolution_check(_estimate_frf(
         np.vstack([xa, ya]), fs, ins, outs, estimator=estimator, opts=opts,
         fmin=fmin, fmax=fmax, kind="sweep" if sweep is not None else kind,
-        kind_given=kind, sweep=sweep)
+        kind_given=kind, sweep=sweep))
 
 
 # --------------------------------------------------------------------------

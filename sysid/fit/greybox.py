@@ -1014,7 +1014,8 @@ def fit_greybox(
     parameters = _parameter_table(par, theta, cov)
     measured = [FRF(r.frf.freq[r.lines], r.frf.data[:, :, r.lines], r.frf.inputs, r.frf.outputs,
                     coherence=None if r.frf.coherence is None else r.frf.coherence[:, :, r.lines],
-                    estimator=r.frf.estimator, params=r.frf.params)
+                    estimator=r.frf.estimator, params=r.frf.params,
+                    mag_bias=None if r.frf.mag_bias is None else r.frf.mag_bias[:, :, r.lines])
                 for r in prepared]
     frf_prior = _model_frfs(model, prepared, hold)
     frf_fitted = _model_frfs(fitted, prepared, hold)
@@ -1105,8 +1106,9 @@ def _attach_frfs(model, runs, prepared, frfs, nperseg, estimator, fmin, fmax,
             except (ChannelError, ParameterError) as e:
                 raise ChannelError(f"{run.id}: FRF given does not fit the run: {e}") from e
             coh = None if fr.coherence is None else fr.coherence[sel][:, [i]]
+            bias = None if fr.mag_bias is None else fr.mag_bias[sel][:, [i]]
             fr = FRF(fr.freq, fr.data[sel][:, [i]], [run.excited], list(model.outputs),
-                     coherence=coh, estimator=fr.estimator, params=fr.params)
+                     coherence=coh, estimator=fr.estimator, params=fr.params, mag_bias=bias)
             nps.append(fr.params.get("nperseg"))
         else:
             n_seg = nperseg or default_nperseg(rec)

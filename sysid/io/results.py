@@ -78,6 +78,8 @@ def write_frf_parquet(frf: FRF, path: str | os.PathLike) -> None:
     }
     if frf.coherence is not None:
         cols["coherence"] = frf.coherence.reshape(-1)
+    if frf.mag_bias is not None:
+        cols["mag_bias"] = frf.mag_bias.reshape(-1)
     table = pa.table(cols).replace_schema_metadata(
         {FRF_KEY: json.dumps(meta, default=json_default).encode()})
     with atomic_path(path) as tmp:
@@ -143,6 +145,7 @@ def _frf_from_table(df, meta: dict, path) -> FRF:
     freq = first["freq_hz"].to_numpy()
     data = np.empty((len(outs), len(ins), freq.size), dtype=complex)
     coh = np.empty(data.shape) if "coherence" in df else None
+    bias = np.empty(data.shape) if "mag_bias" in df else None
     for o, out in enumerate(outs):
         for i, inp in enumerate(ins):
             part = df[(df["output"] == out) & (df["input"] == inp)]
@@ -153,6 +156,8 @@ def _frf_from_table(df, meta: dict, path) -> FRF:
             data[o, i] = part["re"].to_numpy() + 1j * part["im"].to_numpy()
             if coh is not None:
                 coh[o, i] = part["coherence"].to_numpy()
+            if bias is not None:
+                bias[o, i] = part["mag_bias"].to_numpy(dtype=float, na_value=np.nan)
     prov = meta.get("provenance") or {}
     mcoh = meta.get("multiple_coherence")
     return FRF(
@@ -164,6 +169,7 @@ def _frf_from_table(df, meta: dict, path) -> FRF:
                               prov.get("reader", ""),
                               tuple(prov.get("history", ()))),
         multiple_coherence=None if mcoh is None else np.asarray(mcoh, dtype=float),
+        mag_bias=bias,
     )
 
 

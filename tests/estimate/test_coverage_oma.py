@@ -61,3 +61,27 @@ def test_noise_poles_whose_damping_is_not_significant_are_not_modes():
     for m, z in zip(sorted(res.modes, key=lambda m: m["freq_hz"]), zetas[np.argsort(freqs)]):
         assert abs(m["zeta"] - z) <= 3 * m["zeta_std"]
     assert any("was not kept" in n and "11.8" in n for n in res.notes)
+
+
+def test_a_noise_pole_between_one_and_1645_sigma_is_not_a_mode():
+    """Coverage draw 502: a pole at 9.97 Hz, stable across orders, has ζ 1.2σ from zero;
+    a 1σ gate would report it as a fourth mode beside the true three."""
+    spec = importlib.util.spec_from_file_location("coverage_oma", PATH)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    from sysid.estimate.oma import Z_GATE, oma
+
+    rec, freqs, zetas = mod.draw(np.random.default_rng(502))
+    res = oma(rec)
+    assert len(res.modes) == 3
+    assert np.allclose(sorted(m["freq_hz"] for m in res.modes), np.sort(freqs), rtol=0.005)
+    (pole,) = [c for c in res.ssi.params["rejected"] if abs(c["freq_hz"] - 9.97) < 0.05]
+    assert 1.0 < pole["zeta"] / pole["zeta_std"] < Z_GATE
+
+
+def test_student_widening_of_a_sigma_from_few_replicates():
+    from sysid.estimate.oma import _student
+
+    assert _student(6) == pytest.approx(2.015 / 1.645, rel=1e-3)    # t(0.95, 5)
+    assert _student(20) == pytest.approx(1.729 / 1.645, rel=1e-3)
+    assert _student(1000) == pytest.approx(1.0, abs=0.002)

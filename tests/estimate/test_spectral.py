@@ -570,3 +570,42 @@ def test_a_resolved_resonance_adds_the_window_bias_to_the_random_error():
     near = slice(k - 3, k + 4)
     assert np.all(np.abs(mag[near] - true[near]) <= 3 * np.asarray(js["mag_std"][near]))
     assert any("resolution bias" in n for n in h.params["notes"])
+
+
+def test_unresolved_resonance_nulls_its_skirts_and_survives_a_parquet_round_trip(tmp_path):
+    """The lines beside a flattened peak carry its leaked power (10-35 % high): null too;
+    written and read back, the FRF keeps its mag_bias, so its mag_std stays null."""
+    from sysid.io import read_frf, write
+
+    h = frf(_sdof_run(0.002), "u", "y", nperseg=256)
+    k = int(np.argmin(np.abs(h.freq - 5.0)))
+    js = h.summary()["outputs"]["y"]
+    assert all(js["mag_std"][j] is None for j in range(k - 2, k + 3))
+    path = tmp_path / "h.parquet"
+    write(h, path)
+    back = read_frf(path).summary()["outputs"]["y"]["mag_std"]
+    assert [v is None for v in back] == [v is None for v in js["mag_std"]]
+
+
+def test_one_segment_or_pure_noise_raises_no_resolution_warning():
+    rng = np.random.default_rng(4)
+    u = rng.standard_normal(4096)
+    rec = sysid.Record(np.c_[u, 2 * u + 0.3 * rng.standard_normal(4096)], 100.0,
+                       [sysid.Channel("u", role="input"), "y"], kind="random")
+    h = frf(rec, "u", "y", nperseg=4096)
+    assert h.mag_bias is None
+    assert not [w for w in h.params["warnings"] if "not resolved" in w]
+    x = rng.standard_normal((60000, 5))
+    noise = sysid.Record(x, 100.0, [sysid.Channel("u", role="input"), "a", "b", "c", "d"],
+                         kind="random")
+    hn = frf(noise, "u", ["a", "b", "c", "d"], nperseg=1024)
+    assert hn.mag_bias is not None
+    assert not [w for w in hn.params["warnings"] if "not resolved" in w]
+
+
+def test_frf_arrays_widens_mag_std_as_frf_does():
+    rec = _sdof_run(0.002)
+    a = frf_arrays(rec["u"], rec["y"], 100.0, kind="random", nperseg=256)
+    b = frf(rec, "u", "y", nperseg=256)
+    assert np.array_equal(np.isnan(a.mag_bias), np.isnan(b.mag_bias))
+    assert [w for w in a.params["warnings"] if "not resolved" in w]
