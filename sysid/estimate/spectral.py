@@ -1122,8 +1122,9 @@ def _full_record_frf(x: np.ndarray, fs: float, inputs: list[str], outputs: list[
         "fmax": float(f[-1]), "band_rule": band_rule, "n_samples": int(n), "kind": "sweep",
         "kind_given": kind_given, "kind_detected": "sweep", "sweep": sweep,
         "warnings": [f"no sigma of |H| for the full-record sweep FRF{where}: one segment has "
-                     "no coherence and no averages, so mag_std is null; give nperseg for a "
-                     "Welch estimate with coherence and mag_std"],
+                     "no coherence and no averages, so mag_std is null; a Welch estimate "
+                     "(nperseg) has coherence and mag_std where its segments are long "
+                     "enough to resolve the resonances"],
         "notes": ["full-record spectrum of a sweep (one segment): coherence is undefined "
                   "(reported as None); give nperseg for a Welch estimate with coherence"],
     }
