@@ -43,11 +43,15 @@
 #let tbl(t) = {
   let n = t.columns.len()
   set text(if n > 8 { 6pt } else if n > 5 { 6.8pt } else { 7.5pt })
-  figure(kind: table, supplement: none, numbering: none,
-    caption: if t.caption != "" { figure.caption(position: top, w(t.caption)) },
-    table(columns: n, fill: (x, y) => if y == 0 { rgb("#e9ecef") },
-      table.header(..t.columns.map(c => text(weight: "bold", w(c)))),
-      ..t.rows.flatten().map(w)))
+  // the caption sticks to its table: a page never ends on a caption alone
+  if t.caption != "" {
+    block(sticky: true, below: 0.4em, width: 100%,
+          align(center, text(7.5pt, style: "italic", fill: grey, w(t.caption))))
+  }
+  align(center, table(columns: n, fill: (x, y) => if y == 0 { rgb("#e9ecef") },
+    table.header(..t.columns.map(c => text(weight: "bold", w(c)))),
+    ..t.rows.flatten().map(w)))
+  v(0.6em)
 }
 
 #for s in data.sections {
