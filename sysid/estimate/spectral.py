@@ -1270,25 +1270,24 @@ def resolution_bias(h: FRF) -> tuple[np.ndarray | None, list[dict]]:
     Lines of zero |H| and the band's two end lines get no bias term; a resonance whose
     half-power fall lies outside the band is not examined.
 
-    Returns the bias (n_outputs, n_inputs, n_freq), or None without ``enbw_hz``, and the
-    unresolved resonances (output, input, freq_hz, half_power_hz).
+    Returns the bias (n_outputs, n_inputs, n_freq) — None without ``enbw_hz`` or a finite
+    random error (no coherence, one segment), when there is no ``mag_std`` to widen — and
+    the unresolved resonances (output, input, freq_hz, half_power_hz).
     """
     be = h.params.get("enbw_hz")
-    if not be or h.freq.size < 5:
+    if (not be or h.freq.size < 5 or h.coherence is None
+            or not (h.params.get("n_averages_effective") or h.params.get("n_averages"))):
         return None, []
+    rnd = h.random_error()
+    if not np.isfinite(rnd).any():
+        return None, []      # one segment: no coherence, no mag_std to widen
+    coh = h.coherence
     df = float(h.freq[1] - h.freq[0])
     mag = np.abs(h.data)
     d2 = np.zeros_like(mag)
     d2[..., 1:-1] = mag[..., 2:] - 2 * mag[..., 1:-1] + mag[..., :-2]
     with np.errstate(divide="ignore", invalid="ignore"):
         bias = np.where(mag > 0, (float(be) / df) ** 2 / 24.0 * np.abs(d2) / mag, 0.0)
-    if h.coherence is None or not (h.params.get("n_averages_effective")
-                                   or h.params.get("n_averages")):
-        return None, []
-    rnd = h.random_error()
-    if not np.isfinite(rnd).any():
-        return None, []      # one segment: no coherence, no mag_std to widen
-    coh = h.coherence
     skirt = int(math.ceil(float(be) / df)) + 1     # the window's main lobe beyond half power
     unresolved = []
     for o in range(mag.shape[0]):
