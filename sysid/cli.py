@@ -77,20 +77,35 @@ class _Group(click.Group):
 
 
 def _finite(obj: Any) -> Any:
-    """Replace NaN/inf by None so the JSON stays valid (``NaN`` is not JSON)."""
-    if isinstance(obj, float):
+    """``obj`` as JSON types, NaN/inf replaced by None (``NaN`` is not JSON).
+
+    One pass: numpy scalars and arrays and dataclasses go through ``json_default``; a
+    list of finite numbers (the bulk of an FRF's JSON) is checked in one ``all`` call.
+    """
+    t = type(obj)
+    if t is float:
         return obj if math.isfinite(obj) else None
+    if t is str or t is int or t is bool or obj is None:
+        return obj
+    if t is list or t is tuple:
+        try:
+            if all(map(math.isfinite, obj)):
+                return obj if t is list else list(obj)
+        except TypeError:       # strings, None, nested lists: element by element
+            pass
+        return [_finite(v) for v in obj]
     if isinstance(obj, dict):
         return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, float):
+        return float(obj) if math.isfinite(obj) else None
     if isinstance(obj, (list, tuple)):
         return [_finite(v) for v in obj]
-    return obj
+    return _finite(json_default(obj))
 
 
 def emit_json(obj: dict) -> None:
     """Print one JSON object on stdout."""
-    obj = json.loads(json.dumps(obj, default=json_default))
-    click.echo(json.dumps(_finite(obj), allow_nan=False))
+    click.echo(json.dumps(_finite(obj), allow_nan=False, default=json_default))
 
 
 def _show_progress(as_json: bool) -> bool:

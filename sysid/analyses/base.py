@@ -447,6 +447,10 @@ def _welch_default(name: str) -> Any:
 
 def _scipy_window(name: str) -> str:
     """What is wrong with window ``name`` ("" if scipy.signal.get_window knows it)."""
+    from ..estimate.spectral import _COSINE_WINDOWS
+
+    if name.lower() in _COSINE_WINDOWS:  # computed without scipy.signal (a 1.5 s import)
+        return ""
     from scipy.signal import get_window
 
     try:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -67,7 +68,6 @@ DEFAULT_MIN_AVERAGES = 8
 #: Shortest default segment, in samples, before a record counts as short.
 MIN_DEFAULT_NPERSEG = 256
 #: Bytes of FFT output per block of segments (bounds the engine's memory).
-_BLOCK_BYTES = 4 * 2**20  # small blocks stay in cache: faster than large ones
 
 
 # --------------------------------------------------------------------------
@@ -651,40 +651,109 @@ def _welch_engine(x: np.ndarray, s: _Setup, cols: Sequence[int] | None
     auto : ndarray (n_channels, F), real
     cross : ndarray (n_channels, len(cols), F), complex, ``cross[c, r] =
         csd(x[c], x[cols[r]])``; None when ``cols`` is None.
+
+    With a few references and more than ``_GROUP_CHANNELS`` other channels, the
+    channels are split into groups, each with the references, run in threads
+    (numpy's FFT and einsum release the GIL): every number is the same sum in the
+    same order as on one thread, so the result does not depend on the core count.
+    """
+    n_ch = x.shape[0]
+    refs = list(cols) if cols is not None else []
+    if refs != list(range(len(refs))) or len(refs) > _FEW_REFERENCES:
+        return _welch_block_loop(x, s, cols)
+    others = n_ch - len(refs)
+    threads = min(_engine_threads(), others // _GROUP_CHANNELS)
+    # groups of at most _MAX_GROUP channels keep a block in cache (64 channels at once
+    # cost 1.3x per sample what 16 do)
+    n_groups = max(threads, -(-others // _MAX_GROUP))
+    if n_groups < 2:
+        return _welch_block_loop(x, s, cols)
+    from concurrent.futures import ThreadPoolExecutor
+
+    edges = [len(refs) + others * k // n_groups for k in range(n_groups + 1)]
+    groups = [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+    with ThreadPoolExecutor(max_workers=max(threads, 1)) as pool:
+        parts = list(pool.map(lambda g: _welch_block_loop(x, s, cols, group=g), groups))
+    freq = parts[0][0]
+    auto = np.empty((n_ch, freq.size))
+    cross = None if cols is None else np.empty((n_ch, len(refs), freq.size), dtype=complex)
+    for g, (_, a, c) in zip(groups, parts):
+        auto[:len(refs)], auto[g] = a[:len(refs)], a[len(refs):]
+        if cross is not None:
+            cross[:len(refs)], cross[g] = c[:len(refs)], c[len(refs):]
+    return freq, auto, cross
+
+
+#: More references than this: one matmul per block over all channels (no groups).
+_FEW_REFERENCES = 4
+#: Channels (besides the references) per thread below which threads do not pay.
+_GROUP_CHANNELS = 4
+_MAX_GROUP = 8
+#: Segments per block (bounded by ``_MAX_BLOCK_BYTES``): a fixed count, so that the
+#: sums over segments are the same whatever the channel grouping.
+_BLOCK_SEGMENTS = 8
+_MAX_BLOCK_BYTES = 64 * 2**20
+
+
+def _engine_threads() -> int:
+    """Cores this process may use (``SYSID_THREADS`` caps it; 1 turns threads off)."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        n = os.cpu_count() or 1
+    cap = os.environ.get("SYSID_THREADS", "").strip()
+    if cap.isdigit() and int(cap) > 0:
+        n = min(n, int(cap))
+    return max(1, n)
+
+
+def _welch_block_loop(x: np.ndarray, s: _Setup, cols: Sequence[int] | None,
+                      group: slice | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """:func:`_welch_engine` on one thread: segments in blocks, one FFT per channel.
+
+    ``group``: only the references (then ``cols`` is ``range(n_ref)``, the first
+    channels) and the channels of this slice, in that order; no copy of ``x``.
     """
     from numpy.lib.stride_tricks import sliding_window_view
 
-    n_ch = x.shape[0]
     nperseg, step, nseg = s.nperseg, s.nperseg - s.noverlap, s.n_segments
     nfreq = nperseg // 2 + 1
     segs = sliding_window_view(x, nperseg, axis=-1)[:, ::step][:, :nseg]
+    cols = None if cols is None else list(cols)
+    if group is None:
+        views = [segs]
+    else:
+        views = ([segs[:len(cols)]] if cols else []) + [segs[group]]
+    n_ch = sum(v.shape[0] for v in views)
     auto = np.zeros((n_ch, nfreq))
-    cross = None
-    if cols is not None:
-        cols = list(cols)
-        cross = np.zeros((nfreq, n_ch, len(cols)), dtype=complex)
-    per_block = max(1, _BLOCK_BYTES // (16 * nfreq * n_ch))
+    cross = None if cols is None else np.zeros((nfreq, n_ch, len(cols)), dtype=complex)
+    per_block = max(1, min(_BLOCK_SEGMENTS, _MAX_BLOCK_BYTES // (16 * nfreq * n_ch)))
+    wf = support = None
+    if s.detrend == "constant":
+        # (x - mean) w in one pass: FFT(x w) - mean FFT(w), on the lines where FFT(w) is not 0
+        wf = np.fft.rfft(s.win)
+        support = np.flatnonzero(np.abs(wf) > 1e-13 * np.abs(wf).max())
+        wf = wf[support]
     for b0 in range(0, nseg, per_block):
-        blk = segs[:, b0:b0 + per_block]
-        if s.detrend == "constant":
-            blk = (blk - blk.mean(axis=-1, keepdims=True)) * s.win
-        elif s.detrend == "linear":
-            blk = _detrend_linear(blk) * s.win
-        else:
-            blk = blk * s.win
-        X = np.fft.rfft(blk, axis=-1)  # (n_ch, b, F): one FFT per channel per segment
-        Xr, Xi = X.real, X.imag
-        auto += np.einsum("csf,csf->cf", Xr, Xr) + np.einsum("csf,csf->cf", Xi, Xi)
-        if cross is not None:
-            if len(cols) <= 4:
+        Xs = [_segment_spectra(v[:, b0:b0 + per_block], s, wf, support) for v in views]
+        row = 0
+        for X in Xs:
+            rows = slice(row, row + X.shape[0])
+            row = rows.stop
+            Xr, Xi = X.real, X.imag
+            auto[rows] += np.einsum("csf,csf->cf", Xr, Xr) + np.einsum("csf,csf->cf", Xi, Xi)
+            if cross is None:
+                continue
+            if len(cols) <= _FEW_REFERENCES:
                 # few references: real sums over segments per reference, no
                 # conjugated or transposed copy of the block
                 for r, c in enumerate(cols):
-                    xr, xi = Xr[c], Xi[c]
-                    cross[:, :, r] += (np.einsum("csf,sf->fc", Xr, xr)
-                                       + np.einsum("csf,sf->fc", Xi, xi)
-                                       + 1j * (np.einsum("csf,sf->fc", Xr, xi)
-                                               - np.einsum("csf,sf->fc", Xi, xr)))
+                    xr, xi = Xs[0].real[c], Xs[0].imag[c]
+                    cross[:, rows, r] += (np.einsum("csf,sf->fc", Xr, xr)
+                                          + np.einsum("csf,sf->fc", Xi, xi)
+                                          + 1j * (np.einsum("csf,sf->fc", Xr, xi)
+                                                  - np.einsum("csf,sf->fc", Xi, xr)))
             else:
                 Xf = np.ascontiguousarray(X.transpose(2, 0, 1))  # (F, n_ch, b)
                 cross += np.matmul(Xf.conj(), Xf[:, cols, :].transpose(0, 2, 1))
@@ -698,6 +767,19 @@ def _welch_engine(x: np.ndarray, s: _Setup, cols: Sequence[int] | None
     if cross is not None:
         cross = cross.transpose(1, 2, 0) * (scale * dbl)
     return freq, auto, cross
+
+
+def _segment_spectra(blk: np.ndarray, s: _Setup, wf: np.ndarray | None,
+                     support: np.ndarray | None) -> np.ndarray:
+    """FFT of each detrended, windowed segment of a block (n_ch, b, nperseg)."""
+    if s.detrend == "constant":
+        mean = blk.mean(axis=-1)
+        X = np.fft.rfft(blk * s.win, axis=-1)
+        X[..., support] -= mean[..., None] * wf
+        return X
+    if s.detrend == "linear":
+        return np.fft.rfft(_detrend_linear(blk) * s.win, axis=-1)
+    return np.fft.rfft(blk * s.win, axis=-1)
 
 
 def _detrend_linear(seg: np.ndarray) -> np.ndarray:
@@ -1294,8 +1376,15 @@ def resolution_bias(h: FRF) -> tuple[np.ndarray | None, list[dict]]:
         for i in range(mag.shape[1]):
             m = mag[o, i]
             top, med = float(m.max()), float(np.median(m))
+            r, c = rnd[o, i, 1:-1], coh[o, i, 1:-1]
+            # a peak whose half-power fall is not 2 random errors is noise (a resonance's
+            # leakage lowers its coherence: one 12 dB over the pair's median |H| with some
+            # coherence counts anyway)
+            with np.errstate(invalid="ignore"):
+                significant = np.isfinite(r) & ((r <= (1 - EDGE_FALL) / 2) | (
+                    (m[1:-1] >= RESONANCE_OVER_MEDIAN * med) & (c >= 0.3)))
             for k in np.flatnonzero((m[1:-1] > m[:-2]) & (m[1:-1] >= m[2:])
-                                    & (m[1:-1] >= PEAK_FLOOR * top)) + 1:
+                                    & (m[1:-1] >= PEAK_FLOOR * top) & significant) + 1:
                 half = m[k] * EDGE_FALL
                 lo = k - 1
                 while lo >= 0 and half <= m[lo] <= m[k]:
@@ -1305,14 +1394,6 @@ def resolution_bias(h: FRF) -> tuple[np.ndarray | None, list[dict]]:
                     hi += 1
                 if lo < 0 or hi >= m.size or m[lo] > m[k] or m[hi] > m[k]:
                     continue        # not a resonance standing on its own in the band
-                if not np.isfinite(rnd[o, i, k]):
-                    continue
-                if rnd[o, i, k] > (1 - EDGE_FALL) / 2 and not (
-                        m[k] >= RESONANCE_OVER_MEDIAN * med and coh[o, i, k] >= 0.3):
-                    # its half-power fall is not 2 random errors: noise (a resonance's
-                    # leakage lowers its coherence: one 12 dB over the pair's median |H|
-                    # with some coherence counts anyway)
-                    continue
                 f_lo = h.freq[lo] + (half - m[lo]) / (m[lo + 1] - m[lo]) * df
                 f_hi = h.freq[hi] - (half - m[hi]) / (m[hi - 1] - m[hi]) * df
                 b_est = f_hi - f_lo

@@ -136,11 +136,26 @@ def _column(path, pf: pq.ParquetFile, name: str) -> np.ndarray:
                           ) from exc
     if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
         raise DataError(f"{path}: column {name!r} is {col.type}, not numeric")
-    # chunk by chunk: ChunkedArray.to_numpy() goes through pandas (a slow import)
+    # chunk by chunk, from the Arrow buffers: to_numpy() imports pandas (0.4 s)
     if col.num_chunks == 1:
-        return col.chunk(0).to_numpy(zero_copy_only=False).astype(float, copy=False)
-    return np.concatenate([c.to_numpy(zero_copy_only=False) for c in col.chunks]).astype(
-        float, copy=False)
+        return _chunk_as_numpy(col.chunk(0)).astype(float, copy=False)
+    return np.concatenate([_chunk_as_numpy(c) for c in col.chunks]).astype(float, copy=False)
+
+
+def _chunk_as_numpy(chunk: pa.Array) -> np.ndarray:
+    """A numeric Arrow array's values as a numpy view (nulls: Arrow's own conversion)."""
+    dtype = _NUMPY_DTYPES.get(str(chunk.type))
+    if dtype is None or chunk.null_count:
+        return chunk.to_numpy(zero_copy_only=False)
+    return np.frombuffer(chunk.buffers()[1], dtype=dtype, count=len(chunk), offset=chunk.offset
+                         * dtype.itemsize)
+
+
+#: Arrow's names of the numeric types (``str(pa.float64())`` is "double") -> numpy
+_NUMPY_DTYPES = {**{n: np.dtype(n) for n in ("int8", "int16", "int32", "int64", "uint8",
+                                             "uint16", "uint32", "uint64")},
+                 "halffloat": np.dtype("float16"), "float": np.dtype("float32"),
+                 "double": np.dtype("float64")}
 
 
 def _columns_as_array(path, pf: pq.ParquetFile, names: list[str]) -> np.ndarray:

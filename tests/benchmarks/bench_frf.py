@@ -125,9 +125,44 @@ def main() -> None:
               f"({', '.join(f'{w:.2f}' for w, _ in ours)}), peak RSS {max(m for _, m in ours):.0f} MiB")
         print(f"scipy     : best {t_base:6.2f} s of {args.repeat} "
               f"({', '.join(f'{w:.2f}' for w, _ in base)}), peak RSS {max(m for _, m in base):.0f} MiB")
-        print(f"speed-up  : {t_base / t_ours:.2f}x (target >= 3x)")
+        print(f"speed-up  : {t_base / t_ours:.2f}x (target >= 4x)")
         print(f"H1 max relative difference {rel:.2e}, coherence {crel:.2e} (must be < 1e-10)")
         assert rel < 1e-10 and crel < 1e-10
+    engine_scaling(args.repeat)
+
+
+def engine_scaling(repeat: int, minutes: float = 5.0) -> None:
+    """The Welch engine in this process: one thread against all cores, 16 and 64 outputs.
+
+    ``SYSID_THREADS=1`` is the one-thread baseline, measured in the same run; the
+    figure is nanoseconds per sample per channel (best of ``repeat``).
+    """
+    from sysid.estimate import spectral
+
+    n = int(minutes * 60 * FS)
+    rng = np.random.default_rng(1)
+    per_sample = {}
+    print(f"engine ({spectral._engine_threads()} cores), {minutes:g} min at {FS:g} Hz, "
+          f"nperseg {NPERSEG}, 1 reference:")
+    for n_out in (16, 64):
+        x = rng.standard_normal((n_out + 1, n))
+        setup = spectral._setup(n, FS, spectral.WelchOptions(nperseg=NPERSEG), kind="random")
+        best = {}
+        for threads in ("1", ""):
+            os.environ["SYSID_THREADS"] = threads
+            times = []
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                spectral._welch_engine(x, setup, range(1))
+                times.append(time.perf_counter() - t0)
+            best[threads] = min(times)
+        os.environ.pop("SYSID_THREADS")
+        per_sample[n_out] = best[""] / ((n_out + 1) * n) * 1e9
+        print(f"  {n_out:2d} outputs: one thread {best['1']:.3f} s, all cores {best['']:.3f} s "
+              f"= {best['1'] / best['']:.2f}x (target >= 1.5x); "
+              f"{per_sample[n_out]:.1f} ns per sample and channel")
+    print(f"  64 outputs cost {per_sample[64] / per_sample[16]:.2f}x per sample what 16 do "
+          "(target <= 1)")
 
 
 if __name__ == "__main__":

@@ -107,6 +107,40 @@ def test_frf_and_coherence_equal_scipy():
         assert np.max(np.abs(h2.pair("y") - ref2) / np.abs(ref2)) < 1e-10
 
 
+@pytest.mark.parametrize("n_in, n_out", [(1, 20), (2, 11), (0, 19)])
+@pytest.mark.parametrize("window, detrend", [("hann", "constant"), (("kaiser", 8.0), "constant"),
+                                             ("hamming", "linear"), ("boxcar", False)])
+def test_grouped_engine_equals_scipy_and_one_thread(monkeypatch, n_in, n_out, window, detrend):
+    """Many outputs: channel groups in threads; the same numbers as one thread, bit for
+    bit, and as scipy to 1e-10, references first or no references (a PSD)."""
+    from sysid.estimate import spectral
+
+    rng = np.random.default_rng(11)
+    x = rng.standard_normal((n_in + n_out, 6000)) + 4.0        # an offset to remove
+    x[n_in:] += 0.5 * x[:1] if n_in else 0.0
+    s = spectral._setup(6000, 100.0, spectral.WelchOptions(nperseg=512, window=window,
+                                                           detrend=detrend), kind="random")
+    cols = range(n_in) if n_in else None
+    monkeypatch.setenv("SYSID_THREADS", "1")
+    one = spectral._welch_engine(x, s, cols)
+    monkeypatch.setenv("SYSID_THREADS", "2")
+    monkeypatch.setattr(spectral, "_engine_threads", lambda: 2)   # even on one core
+    two = spectral._welch_engine(x, s, cols)
+    whole = spectral._welch_block_loop(x, s, cols)      # all channels at once, no groups
+    for a, b, c in zip(one, two, whole):
+        if a is not None:
+            assert np.array_equal(a, b) and np.array_equal(a, c)
+    f, auto, cross = two
+    nov = 256
+    for c in (0, n_in, n_in + n_out - 1):
+        _, pw = ss.welch(x[c], 100.0, window=window, nperseg=512, noverlap=nov, detrend=detrend)
+        np.testing.assert_allclose(auto[c][1:], pw[1:], rtol=1e-10)
+        for r in range(n_in):
+            _, pc = ss.csd(x[c], x[r], 100.0, window=window, nperseg=512, noverlap=nov,
+                           detrend=detrend)
+            assert np.max(np.abs(cross[c, r][1:] - pc[1:])) <= 1e-10 * np.max(np.abs(pc))
+
+
 def test_psd_equals_welch_and_parseval():
     rng = np.random.default_rng(0)
     x = 2.0 * rng.standard_normal((50_000, 2))
