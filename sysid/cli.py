@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -56,8 +57,6 @@ class _Group(click.Group):
         except (click.exceptions.Exit, click.exceptions.Abort, click.ClickException):
             raise
         except BrokenPipeError:  # `sysid info F | head -1`: the reader has what it wanted
-            import os
-
             with contextlib.suppress(OSError):
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             ctx.exit(0)
@@ -427,8 +426,9 @@ def run(ctx: click.Context, campaign_dir: Path, jobs: int, scheduler: str | None
 @cli.command()
 @click.option("--root", type=click.Path(file_okay=False, path_type=Path), default=Path("."),
               show_default=True, help="Folder that receives experiments/demo and reports/demo.")
-@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Worker processes on this machine.")
+@click.option("--jobs", type=click.IntRange(min=1), default=None,
+              help="Worker processes on this machine (default: the cores this process may "
+                   "use, at most 4).")
 @click.option("--force", is_flag=True,
               help="Overwrite demo files that were edited (raw files, campaign.toml).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
@@ -443,6 +443,11 @@ def demo(ctx: click.Context, root: Path, jobs: int, force: bool, as_json: bool) 
     """
     from .demo.run import run_demo
 
+    if jobs is None:    # the whole pipeline on every core: 50 -> 37 s on 2 cores
+        try:
+            jobs = min(4, len(os.sched_getaffinity(0)))
+        except (AttributeError, OSError):
+            jobs = min(4, os.cpu_count() or 1)
     result = run_demo(root, jobs=jobs, force=force, progress=_StageProgress(as_json))
     ctx.exit(_print_run(result, as_json))
 

@@ -121,13 +121,20 @@ def test_svg_for_print_rasterizes_dense_artists_only_and_keeps_lettering_as_text
     from sysid.plot import svg_bytes
 
     fig, ax = plt.subplots()
-    dense, = ax.plot(np.random.default_rng(0).normal(size=5000), label="long record")
-    sparse, = ax.plot([0, 2500, 5000], [0, 1, 0], label="fit")
+    dense, = ax.plot(np.random.default_rng(0).normal(size=20000), label="long record")
+    sparse, = ax.plot([0, 10000, 20000], [0, 1, 0], label="fit")
     ax.set_xlabel("frequency [Hz]")
     ax.legend()
     svg = svg_bytes(fig).decode()
     plt.close(fig)
-    assert svg.count("<image") == 1                 # the 5000-point line, as pixels
+    assert svg.count("<image") == 1                 # the 20000-point line, as pixels
     assert "frequency [Hz]" in svg and "long record" in svg    # text, not outlines
-    assert len(svg) < 200_000                       # 5000 vector points would be more
+    assert len(svg) < 400_000                       # 20000 vector points would be more
+    # a 3000-point line (a free decay) stays a vector path: cheaper than a figure-sized
+    # raster and its PNG encoding
+    fig, ax = plt.subplots()
+    ax.plot(np.sin(np.arange(3000) / 5.0))
+    svg = svg_bytes(fig).decode()
+    plt.close(fig)
+    assert "<image" not in svg
     assert not dense.get_rasterized() and not sparse.get_rasterized()   # left as it was

@@ -25,7 +25,8 @@ from typing import Any, Callable
 __all__ = ["execute_task", "make_executor", "InlineExecutor"]
 
 _ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-               "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+               "VECLIB_MAXIMUM_THREADS": "1", "NUMEXPR_NUM_THREADS": "1", "MPLBACKEND": "Agg",
+               "SYSID_THREADS": "1"}   # the Welch engine's threads: the workers are the cores
 
 
 def _init_worker(parent: int | None = None) -> None:

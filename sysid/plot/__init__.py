@@ -19,7 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Plot", "label", "svg_bytes", "png_from_svg", "font_dir"]
+__all__ = ["Plot", "label", "svg_bytes", "png_from_svg", "font_dir", "fixed_margins",
+           "plain_log_ticks", "log_ticks"]
 
 
 @dataclass
@@ -61,11 +62,13 @@ def _flat(axes: Any):
         yield axes
 
 
-def svg_bytes(fig: Any, dense: int = 600, dpi: int = 150) -> bytes:
-    """The figure as SVG for print: text, axes and sparse curves as vector; an artist
-    holding more than ``dense`` points (a long time history, a stabilization diagram's
-    thousands of markers) rasterized at ``dpi``, so the file stays small; the lettering is
-    text, not outlines. The figure is left as it was."""
+def svg_bytes(fig: Any, dense: int = 600, dpi: int = 150, dense_line: int = 5000) -> bytes:
+    """The figure as SVG for print: text, axes and sparse curves as vector; a collection
+    of more than ``dense`` points (a stabilization diagram's thousands of markers) or a
+    line of more than ``dense_line`` (a long time history) rasterized at ``dpi``, so the
+    file stays small; the lettering is text, not outlines. The figure is left as it was.
+    (A line of a few thousand points is cheaper as a vector path of some 50 kB than as
+    a raster: the figure-sized image and its PNG encoding cost 40 ms.)"""
     import io
 
     import matplotlib
@@ -82,7 +85,7 @@ def svg_bytes(fig: Any, dense: int = 600, dpi: int = 150) -> bytes:
                 n = max(len(art.get_offsets()), sum(len(p.vertices) for p in art.get_paths()))
             else:
                 continue
-            if n > dense and not art.get_rasterized():
+            if n > (dense_line if isinstance(art, Line2D) else dense) and not art.get_rasterized():
                 art.set_rasterized(True)
                 changed.append(art)
     try:
@@ -130,17 +133,90 @@ def label(text: Any) -> str:
     return str(text).replace("$", r"\$")
 
 
-def plain_log_ticks(ax: Any, axis: str = "x") -> None:
-    """Readable ticks on a log axis that spans few decades: labels at 1, 2, 5 x 10^k
-    written as plain numbers (``0.2``, ``0.5``, ``1``, ``2``), minor ticks unlabelled (no
-    overlapping ``3×10⁻¹4×10⁻¹``)."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+def fixed_margins(fig: Any, *, left: float = 0.9, right: float = 0.25, bottom: float = 0.6,
+                  top: float = 0.45, hspace: float | None = None,
+                  wspace: float | None = None) -> None:
+    """A fixed layout with margins in inches (the same room for labels at any figure size);
+    ``hspace``/``wspace`` as in ``subplots_adjust``. Where the layout is known this replaces
+    constrained layout, which measured every label's extent before each draw (40 % of a
+    two-panel figure's drawing time)."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        hspace=hspace, wspace=wspace)
 
+
+def plain_log_ticks(ax: Any, axis: str = "x") -> None:
+    """Readable, cheap ticks on a log axis, chosen when it is drawn (its limits may still
+    change). Under three decades: labels at 1, 2, 5 x 10^k written as plain numbers
+    (``0.2``, ``0.5``, ``1``, ``2``), minor ticks at 2..9 unlabelled (no overlapping
+    ``3×10⁻¹4×10⁻¹``). Three decades or more: labels at the powers of ten, as plain
+    numbers from 0.1 to 100 and as ``10⁻³`` (Unicode superscripts: no mathtext to lay
+    out) beyond, and no minor ticks (on a PSD of eight decades they were 72 unlabelled
+    ticks, half the figure's drawing time)."""
     target = ax.xaxis if axis == "x" else ax.yaxis
-    lo, hi = ax.get_xlim() if axis == "x" else ax.get_ylim()
-    if lo > 0 and hi / lo > 1e3:      # three decades or more: the powers of ten suffice
-        target.set_minor_formatter(NullFormatter())
+    if target.get_scale() != "log":
         return
-    target.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
-    target.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    major, minor, formatter = _log_tickers()
+    target.set_major_locator(major())
+    target.set_minor_locator(minor())
+    target.set_major_formatter(formatter())
+    from matplotlib.ticker import NullFormatter
+
     target.set_minor_formatter(NullFormatter())
+
+
+def log_ticks(ax: Any) -> None:
+    """:func:`plain_log_ticks` on each log axis of ``ax``."""
+    plain_log_ticks(ax, "x")
+    plain_log_ticks(ax, "y")
+
+
+_TICKERS: dict = {}
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+#: Spans (hi/lo) from which a log axis is ticked at its powers of ten only.
+WIDE_LOG_SPAN = 1e3
+
+
+def _log_tickers():
+    """The (major locator, minor locator, formatter) classes, made once (matplotlib is
+    imported lazily)."""
+    if _TICKERS:
+        return _TICKERS["major"], _TICKERS["minor"], _TICKERS["formatter"]
+    import math
+
+    from matplotlib.ticker import Formatter, LogLocator
+
+    def wide(axis) -> bool:
+        lo, hi = sorted(axis.get_view_interval())
+        return not (lo > 0) or hi / lo >= WIDE_LOG_SPAN
+
+    class Major(LogLocator):
+        """Decades on a wide axis, 1-2-5 on a narrow one."""
+
+        def __init__(self):
+            super().__init__(base=10)
+
+        def tick_values(self, vmin, vmax):
+            self.set_params(subs=(1.0,) if wide(self.axis) else (1.0, 2.0, 5.0))
+            return super().tick_values(vmin, vmax)
+
+    class Minor(LogLocator):
+        """2..9 in each decade of a narrow axis; none on a wide one."""
+
+        def __init__(self):
+            super().__init__(base=10, subs=tuple(range(2, 10)))
+
+        def __call__(self):
+            return [] if wide(self.axis) else super().__call__()
+
+    class Plain(Formatter):
+        def __call__(self, v, pos=None):
+            if not (v > 0):
+                return ""
+            e = math.log10(v)
+            if abs(e - round(e)) < 1e-9 and not -1 <= round(e) <= 2:
+                return "10" + str(int(round(e))).translate(_SUPERSCRIPT)
+            return f"{v:g}"
+
+    _TICKERS.update(major=Major, minor=Minor, formatter=Plain)
+    return Major, Minor, Plain

@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from . import label as _label
+from . import log_ticks
 
 __all__ = ["plot_compare", "plot_linearity"]
 
@@ -56,6 +57,7 @@ def plot_linearity(result: Any, ax: Any = None, **kw: Any):
                                **kw)[0])
         markers.append(ax.plot(p["peak_freq_hz"], p["peak_mag"], "kv")[0])
     unit = h.units_of(result.output, result.input) if hasattr(h, "units_of") else ""
+    log_ticks(ax)
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel(_label(f"|H| {result.output}/{result.input}" + (f" ({unit})" if unit else "")))
     ax.set_title(_label(f"peak {result.freq_mean_hz:.4g} Hz, std {result.freq_std_hz:.2g} Hz"),

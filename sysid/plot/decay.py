@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from . import Plot, label
+from . import Plot, fixed_margins, label
 from ..core import format_uncertain
 
 __all__ = ["plot_decay", "plot_damping_comparison"]
@@ -33,7 +33,8 @@ def plot_decay(result: Any, ax=None, *, show_unfiltered: bool = True) -> Plot:
 
     axes = ax
     if axes is None:
-        fig, axes = plt.subplots(2, 1, figsize=(8, 6), constrained_layout=True)
+        fig, axes = plt.subplots(2, 1, figsize=(8, 6))
+        fixed_margins(fig, hspace=0.35)
     else:
         fig = axes[0].figure
     ax_t, ax_l = axes
@@ -84,7 +85,8 @@ def plot_damping_comparison(comparison: Any, ax=None) -> Plot:
     import matplotlib.pyplot as plt
 
     if ax is None:
-        fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        fixed_margins(fig, left=1.9, top=0.3)    # method names as tick labels
     else:
         fig = ax.figure
     rows = comparison.rows

@@ -88,6 +88,7 @@ def plot_frf(frf, outputs: str | Sequence[str] | None = None,
             lines[(out, inp)] = drawn
     if magnitude == "log":
         axes[0].set_yscale("log")
+        plain_log_ticks(axes[0], "y")
     units = {frf.units_of(o, i) for o in outs for i in ins}
     unit = units.pop() if len(units) == 1 else ""
     if magnitude == "dB":

@@ -10,7 +10,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import Plot, label
+from . import Plot, label, log_ticks
 
 __all__ = ["plot_greybox", "plot_input_column", "plot_input_column_frf"]
 
@@ -68,6 +68,7 @@ def plot_greybox(result, ax=None, *, outputs: Sequence[str] | None = None,
             unit = meas.units_of(out, inp)
             ax_m.set_title(label(f"{run}: {out} / {inp}"), fontsize=9)
             ax_m.set_ylabel(label(f"|H| [{unit}]" if unit else "|H|"))
+            log_ticks(ax_m)
             if phase:
                 axes[r * 2 + 1, c].set_ylabel("phase [deg]")
                 axes[r * 2 + 1, c].set_ylim(-185, 185)
@@ -165,5 +166,6 @@ def plot_input_column_frf(result, ax=None) -> Plot:
         axes[1, o].set_xlabel("frequency [Hz]")
         for a in axes[:, o]:
             a.grid(True, which="both", alpha=0.3)
+            log_ticks(a)
     axes[0, 0].legend(fontsize=7)
     return Plot(fig, axes, {"lines": lines})

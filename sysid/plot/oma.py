@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from . import Plot
+from . import Plot, fixed_margins
 from .modal import stabilization_points
 
 __all__ = ["plot_oma_stabilization", "plot_sv_spectrum"]
@@ -31,7 +31,8 @@ def _axes(ax, size):
     import matplotlib.pyplot as plt
 
     if ax is None:
-        fig, ax = plt.subplots(figsize=size, layout="constrained")
+        fig, ax = plt.subplots(figsize=size)
+        fixed_margins(fig, right=0.85, top=0.7)  # the SV axis on the right; two-line titles
         return fig, ax
     return ax.figure, ax
 

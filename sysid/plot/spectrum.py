@@ -6,7 +6,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import Plot, label
+from . import Plot, label, log_ticks
 
 __all__ = ["plot_spectrum", "plot_peaks", "plot_peak_stats", "plot_spectrogram"]
 
@@ -51,6 +51,7 @@ def plot_spectrum(spectrum, channels: str | Sequence[str] | None = None, ax: Any
     markers, texts = None, []
     ax.set_xscale(xscale)
     ax.set_yscale("log")
+    log_ticks(ax)
     if peaks is not None:
         marked = plot_peaks(peaks, ax=ax)
         markers, texts = marked.artists["markers"], marked.artists["labels"]
@@ -76,6 +77,7 @@ def plot_peaks(peaks, ax: Any = None, **marker_kw: Any) -> Plot:
         # a fixed layout (cheap, and room for the axis labels and peak labels)
         fig.subplots_adjust(left=0.12, right=0.97, bottom=0.14, top=0.88)
         ax.set_yscale("log")
+        log_ticks(ax)
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel(label(f"PSD [{peaks.psd_unit}]"))
         ax.set_title(label(f"PSD peaks of {peaks.channel}"))

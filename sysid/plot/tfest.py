@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from . import Plot, plain_log_ticks
+from . import Plot, fixed_margins, plain_log_ticks
 from . import label as _label
 
 __all__ = ["plot_tfest", "plot_time_fit", "plot_comparison", "plot_step_metrics"]
@@ -128,7 +128,8 @@ def plot_comparison(comparison, ax=None) -> Plot:
     n = 3 if val else 2
     axes = ax
     if axes is None:
-        fig, axes = plt.subplots(n, 1, figsize=(7, 2.4 * n + 0.6), layout="constrained")
+        fig, axes = plt.subplots(n, 1, figsize=(7, 2.4 * n + 0.6))
+        fixed_margins(fig, top=0.3, hspace=0.45)
     else:
         fig = axes[0].figure
     lines: dict[str, Any] = {}
@@ -178,7 +179,8 @@ def plot_step_metrics(metrics, ax=None) -> Plot:
     import matplotlib.pyplot as plt
 
     if ax is None:
-        fig, ax = plt.subplots(figsize=(6, 3), layout="constrained")
+        fig, ax = plt.subplots(figsize=(6, 3))
+        fixed_margins(fig)
     else:
         fig = ax.figure
     art = {"initial": ax.axhline(metrics.initial, color="0.5", ls="--", label="initial"),

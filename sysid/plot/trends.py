@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from . import Plot, label
+from . import Plot, fixed_margins, label
 
 __all__ = ["plot_trend", "plot_welch", "plot_correlation"]
 
@@ -18,7 +18,8 @@ def _ax(ax, figsize=(6, 4)):
     import matplotlib.pyplot as plt
 
     if ax is None:
-        fig, ax = plt.subplots(figsize=figsize, constrained_layout=True)
+        fig, ax = plt.subplots(figsize=figsize)
+        fixed_margins(fig)
         return fig, ax
     return ax.figure, ax
 

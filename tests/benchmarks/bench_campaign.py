@@ -8,14 +8,24 @@ folder with ``--jobs 1`` (the baseline, measured in the same run), ``--jobs 2``
 and ``--scheduler local`` (a Dask LocalCluster of 2 workers), checks the three
 give identical results, and times an unchanged rerun. Each configuration runs
 in its own child process; peak memory is the child's ``ru_maxrss``.
+
+``--loop [--baseline REF]`` times what a user waits for during a test campaign
+(issue 21): a fresh ``sysid run`` of N runs (default 25) with its report, then the
+rerun after one raw file changed, both ``--jobs 1``, as CPU seconds of the child
+and its workers. With ``--baseline REF`` the same is done, interleaved, with the code
+of git revision REF (exported to a temporary folder and put first on the child's
+``PYTHONPATH``; same interpreter and packages): the ratio is old over new.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import multiprocessing as mp
+import os
 import resource
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -118,5 +128,126 @@ def main(n_runs: int = 200) -> None:
               f"rerun cached {rerun['cached']} of {n_runs * 2 + 1}")
 
 
+LOOP_CHILD = """
+import json, resource, sys, time
+from pathlib import Path
+sys.path.insert(0, sys.argv[2])
+from bench_campaign import touch_one_raw_file
+from sysid.campaign.runner import run
+
+def cpu():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+def step(tag):
+    c0, t0 = cpu(), time.perf_counter()
+    res = run(sys.argv[1], jobs=1, report=True)
+    return {tag + "_cpu": cpu() - c0, tag + "_wall": time.perf_counter() - t0,
+            tag + "_failed": len(res.failed),
+            tag + "_cached": sum(bool(o["cached"]) for o in res.outcomes),
+            "tasks": len(res.outcomes)}
+
+out = {"start_cpu": cpu()}
+if sys.argv[3] == "fresh":
+    out.update(step("fresh"))          # a fresh campaign, then in the same process
+    touch_one_raw_file(Path(sys.argv[1]))
+    out.update(step("warm"))           # the rerun after one raw file changed (--watch)
+else:
+    out.update(step("cold"))           # the rerun in a new process (sysid run)
+print(json.dumps(out))
+"""
+
+
+def _loop_step(folder: Path, pythonpath: str | None, what: str) -> dict:
+    """``run(folder, jobs=1, report=True)`` in a child: ``fresh`` (then, in the same
+    process, the rerun after one raw file changed) or ``cold`` (a rerun in a new process)."""
+    env = dict(os.environ, MPLBACKEND="Agg")
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath + os.pathsep + env.get("PYTHONPATH", "")
+    # outside the checkout: `python -c` puts the working folder first on sys.path
+    proc = subprocess.Popen([sys.executable, "-c", LOOP_CHILD, str(folder),
+                             str(Path(__file__).parent), what],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            cwd=str(folder.parent))
+    out, err = proc.communicate()
+    if proc.returncode:
+        raise SystemExit(f"campaign run failed ({pythonpath or 'this tree'}):\n{err.decode()}")
+    return json.loads(out.decode().strip().splitlines()[-1])
+
+
+def touch_one_raw_file(folder: Path) -> str:
+    """Change one sample of the first run's raw CSV (its last digit): a new file to the cache."""
+    doc = tomllib.loads((folder / "campaign.toml").read_text())
+    raw = folder / doc["runs"][0]["file"]
+    lines = raw.read_text().splitlines(keepends=True)
+    k = len(lines) // 2
+    body = lines[k].rstrip("\n")
+    last = body[-1]
+    lines[k] = body[:-1] + ("1" if last != "1" else "2") + "\n"
+    raw.write_text("".join(lines))
+    return doc["runs"][0]["id"]
+
+
+def loop(n_runs: int, baseline: str | None) -> None:
+    """Fresh campaign and the one-file-change rerun, this tree against ``baseline``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        src = build(tmp / "src", n_runs)
+        trees = {"this tree": None}
+        if baseline:
+            old = tmp / "old-code"
+            old.mkdir()
+            repo = Path(__file__).resolve().parents[2]
+            archive = subprocess.run(["git", "-C", str(repo), "archive", baseline, "sysid"],
+                                     check=True, capture_output=True).stdout
+            subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+            trees[f"{baseline} (baseline)"] = str(old)
+        folders = {}
+        for k, name in enumerate(trees):          # one campaign folder per code
+            folders[name] = tmp / f"code-{k}" / "big"
+            shutil.copytree(src, folders[name])
+        got: dict = {name: [] for name in trees}
+        for _ in range(2):                        # interleaved: the same machine load
+            for name, path in trees.items():
+                shutil.rmtree(folders[name] / "results", ignore_errors=True)
+                shutil.rmtree(folders[name] / "reports", ignore_errors=True)
+                r = _loop_step(folders[name], path, "fresh")
+                touch_one_raw_file(folders[name])   # a second change, for the new process
+                r.update(_loop_step(folders[name], path, "cold"))
+                got[name].append(r)
+        print(f"{n_runs} runs (log decrement and PSD peaks each, one damping trend), "
+              "--jobs 1, report on; best of 2; CPU s of the child (RUSAGE_SELF)")
+        print(f"{'code':22} {'fresh':>7} {'one file, same process':>23} "
+              f"{'one file, new process':>22} {'import':>7}")
+        best = {}
+        for name, runs in got.items():
+            r = min(runs, key=lambda x: x["fresh_cpu"])
+            best[name] = r["fresh_cpu"]
+            warm, cold = min(x["warm_cpu"] for x in runs), min(x["cold_cpu"] for x in runs)
+            print(f"{name:22} {r['fresh_cpu']:7.2f} {warm:9.2f} ({warm / r['fresh_cpu']:5.1%}) "
+                  f"{r['warm_cached']:3d}/{r['tasks']} {cold:9.2f} ({cold / r['fresh_cpu']:5.1%})"
+                  f" {r['cold_cached']:3d}/{r['tasks']} {r['start_cpu']:7.2f}")
+            for x in runs:
+                if x["fresh_failed"] or x["warm_failed"] or x["cold_failed"]:
+                    print(f"  failed tasks: {x['fresh_failed']} fresh, {x['warm_failed']} "
+                          f"and {x['cold_failed']} reruns")
+                    break
+        print("(the new-process rerun adds its own imports; the import column is the CPU "
+              "before the first run)")
+        if baseline:
+            old_name = f"{baseline} (baseline)"
+            print(f"fresh campaign: {best[old_name] / best['this tree']:.2f}x less CPU than "
+                  f"{baseline} (target >= 2x); one-file rerun target <= 10 % of fresh")
+
+
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 200)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("n_runs", nargs="?", type=int)
+    ap.add_argument("--loop", action="store_true",
+                    help="fresh campaign with report and the one-file-change rerun")
+    ap.add_argument("--baseline", help="git revision to compare with (with --loop)")
+    args = ap.parse_args()
+    if args.loop:
+        loop(args.n_runs or 25, args.baseline)
+    else:
+        main(args.n_runs or 200)

@@ -8,12 +8,19 @@ unchanged campaign (every result and the report cached), each in its own child
 process, and prints the seconds, each as a ratio to the baseline, and the speed-up
 of the cached rerun. These were test assertions once ("< 90 s", ">= 20x"); on a
 loaded machine they are figures to compare, not pass/fail.
+
+``--baseline REF`` (issue 21) also times ``sysid demo`` with the code of git revision
+REF (exported to a temporary folder, first on the child's ``PYTHONPATH``; same
+interpreter and packages), interleaved with this tree's ``sysid demo`` (its default
+``--jobs``: the cores) and ``sysid demo --jobs 1``, twice each, and prints the best
+wall and CPU seconds of each and the speed-up over REF.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -34,14 +41,57 @@ for _ in range(20):
 """
 
 
-def _timed(args: list[str], env: dict) -> tuple[float, subprocess.CompletedProcess]:
+def _timed(args: list[str], env: dict, cwd: str | None = None
+           ) -> tuple[float, subprocess.CompletedProcess]:
     """(wall seconds, the finished process) of one child process."""
     t0 = time.perf_counter()
-    proc = subprocess.run(args, capture_output=True, text=True, env=env)
+    proc = subprocess.run(args, capture_output=True, text=True, env=env, cwd=cwd)
     seconds = time.perf_counter() - t0
     if proc.returncode != 0:
         sys.exit(f"{' '.join(args[1:])} exited {proc.returncode}: {proc.stderr[-2000:]}")
     return seconds, proc
+
+
+def _demo_cpu(args: list[str], env: dict) -> tuple[float, float]:
+    """(wall, CPU seconds of the child and every process it waited for) of one demo
+    (a worker forked by the fork server is not counted: CPU is the main process's)."""
+    import resource
+
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # outside the checkout: `python -m` puts the working folder first on sys.path
+    wall, _ = _timed(args, env, cwd=tempfile.gettempdir())
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+
+def against(baseline: str, repeat: int = 2) -> None:
+    """``sysid demo`` of this tree against the code of ``baseline``, interleaved."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    py = sys.executable
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        old = tmp / "old-code"
+        old.mkdir()
+        repo = Path(__file__).resolve().parents[2]
+        archive = subprocess.run(["git", "-C", str(repo), "archive", baseline, "sysid"],
+                                 check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+        old_env = dict(env, PYTHONPATH=str(old))
+        cases = {f"{baseline} sysid demo": ([], old_env), "sysid demo": ([], env),
+                 "sysid demo --jobs 1": (["--jobs", "1"], env)}
+        best: dict = {}
+        for k in range(repeat):
+            for name, (extra, e) in cases.items():
+                root = tmp / f"run-{k}-{len(best.get(name, []))}-{name.split()[0]}"
+                got = _demo_cpu([py, "-m", "sysid", "demo", "--root", str(root), *extra], e)
+                best.setdefault(name, []).append(got)
+                shutil.rmtree(root, ignore_errors=True)
+    print(f"sysid demo, best of {repeat}, interleaved, on {os.cpu_count()} cores")
+    print(f"{'code':30} {'wall s':>7} {'CPU s':>7} {'wall vs old':>12}")
+    ref = min(w for w, _ in best[f"{baseline} sysid demo"])
+    for name, runs in best.items():
+        wall, cpu = min(runs)
+        print(f"{name:30} {wall:7.1f} {min(c for _, c in runs):7.1f} {ref / wall:11.2f}x")
 
 
 def main() -> None:
@@ -67,4 +117,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) == 3 and sys.argv[1] == "--baseline":
+        against(sys.argv[2])
+    else:
+        main()
