@@ -67,7 +67,6 @@ MIN_AVERAGES = {"sweep": 3}
 DEFAULT_MIN_AVERAGES = 8
 #: Shortest default segment, in samples, before a record counts as short.
 MIN_DEFAULT_NPERSEG = 256
-#: Bytes of FFT output per block of segments (bounds the engine's memory).
 
 
 # --------------------------------------------------------------------------
@@ -652,10 +651,11 @@ def _welch_engine(x: np.ndarray, s: _Setup, cols: Sequence[int] | None
     cross : ndarray (n_channels, len(cols), F), complex, ``cross[c, r] =
         csd(x[c], x[cols[r]])``; None when ``cols`` is None.
 
-    With a few references and more than ``_GROUP_CHANNELS`` other channels, the
-    channels are split into groups, each with the references, run in threads
-    (numpy's FFT and einsum release the GIL): every number is the same sum in the
-    same order as on one thread, so the result does not depend on the core count.
+    With a few references (the first channels) and more than ``_MAX_GROUP`` other
+    channels, or ``_GROUP_CHANNELS`` per core, the others are split into groups, each
+    run with the references, in threads (numpy's FFT and einsum release the GIL):
+    every number is the same sum in the same order as on one thread, so the result
+    does not depend on the core count.
     """
     n_ch = x.shape[0]
     refs = list(cols) if cols is not None else []
@@ -688,11 +688,20 @@ def _welch_engine(x: np.ndarray, s: _Setup, cols: Sequence[int] | None
 _FEW_REFERENCES = 4
 #: Channels (besides the references) per thread below which threads do not pay.
 _GROUP_CHANNELS = 4
+#: Channels per group at most (a block of them stays in cache).
 _MAX_GROUP = 8
-#: Segments per block (bounded by ``_MAX_BLOCK_BYTES``): a fixed count, so that the
-#: sums over segments are the same whatever the channel grouping.
-_BLOCK_SEGMENTS = 8
+#: FFT output per channel and block of segments: the segments per block follow from the
+#: segment length alone (not the channel count), so the sums over segments are the same
+#: whatever the channel grouping; at least ``_MIN_BLOCK_SEGMENTS``, and no block over
+#: ``_MAX_BLOCK_BYTES`` (only an ungrouped block of very many channels reaches it).
+_BLOCK_BYTES_PER_CHANNEL = 2**19
+_MIN_BLOCK_SEGMENTS = 8
 _MAX_BLOCK_BYTES = 64 * 2**20
+
+
+def _segments_per_block(nfreq: int, n_ch: int) -> int:
+    per = max(_MIN_BLOCK_SEGMENTS, _BLOCK_BYTES_PER_CHANNEL // (16 * nfreq))
+    return max(1, min(per, _MAX_BLOCK_BYTES // (16 * nfreq * n_ch)))
 
 
 def _engine_threads() -> int:
@@ -728,7 +737,7 @@ def _welch_block_loop(x: np.ndarray, s: _Setup, cols: Sequence[int] | None,
     n_ch = sum(v.shape[0] for v in views)
     auto = np.zeros((n_ch, nfreq))
     cross = None if cols is None else np.zeros((nfreq, n_ch, len(cols)), dtype=complex)
-    per_block = max(1, min(_BLOCK_SEGMENTS, _MAX_BLOCK_BYTES // (16 * nfreq * n_ch)))
+    per_block = _segments_per_block(nfreq, n_ch)
     wf = support = None
     if s.detrend == "constant":
         # (x - mean) w in one pass: FFT(x w) - mean FFT(w), on the lines where FFT(w) is not 0
