@@ -195,13 +195,9 @@ def loop(n_runs: int, baseline: str | None) -> None:
         src = build(tmp / "src", n_runs)
         trees = {"this tree": None}
         if baseline:
-            old = tmp / "old-code"
-            old.mkdir()
-            repo = Path(__file__).resolve().parents[2]
-            archive = subprocess.run(["git", "-C", str(repo), "archive", baseline, "sysid"],
-                                     check=True, capture_output=True).stdout
-            subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
-            trees[f"{baseline} (baseline)"] = str(old)
+            from baseline_code import export
+
+            trees[f"{baseline} (baseline)"] = str(export(baseline, tmp / "old-code"))
         folders = {}
         for k, name in enumerate(trees):          # one campaign folder per code
             folders[name] = tmp / f"code-{k}" / "big"

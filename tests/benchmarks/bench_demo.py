@@ -70,13 +70,9 @@ def against(baseline: str, repeat: int = 2) -> None:
     py = sys.executable
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        old = tmp / "old-code"
-        old.mkdir()
-        repo = Path(__file__).resolve().parents[2]
-        archive = subprocess.run(["git", "-C", str(repo), "archive", baseline, "sysid"],
-                                 check=True, capture_output=True).stdout
-        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
-        old_env = dict(env, PYTHONPATH=str(old))
+        from baseline_code import export
+
+        old_env = dict(env, PYTHONPATH=str(export(baseline, tmp / "old-code")))
         cases = {f"{baseline} sysid demo": ([], old_env), "sysid demo": ([], env),
                  "sysid demo --jobs 1": (["--jobs", "1"], env)}
         best: dict = {}
